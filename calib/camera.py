@@ -117,7 +117,7 @@ class Camera:
         """
         p = np.asarray(pixels, dtype=float)
         xy = p - np.array([self.cx, self.cy])
-        f = np.full(xy.shape[:-1] + (1,), self.focal_length_px)
+        f = np.full((*xy.shape[:-1], 1), self.focal_length_px)
         return np.concatenate([xy, f], axis=-1)
 
     def frame_corners(self, margin_px: float = 0.0) -> np.ndarray:
@@ -242,7 +242,9 @@ def blender_intrinsics(
         raise InputError("the rendered frame is smaller than one pixel")
     fit = SensorFit(str(sensor_fit).upper())
     if fit is SensorFit.AUTO:
-        fit_used = SensorFit.HORIZONTAL if ax * winx >= ay * winy else SensorFit.VERTICAL
+        fit_used = (
+            SensorFit.HORIZONTAL if ax * winx >= ay * winy else SensorFit.VERTICAL
+        )
         sensor = sw
     else:
         fit_used = fit

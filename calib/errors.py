@@ -15,7 +15,7 @@ class InputError(FocalgridError, ValueError):
 
 
 class PatternNotFoundError(FocalgridError):
-    """The image does not show a usable pattern (no lines, one family, too few lines)."""
+    """The image shows no usable pattern (no lines, one family, too few lines)."""
 
 
 class NotObservableError(FocalgridError):
