@@ -1,0 +1,32 @@
+"""Names shared by the add-on: operator idnames, panel ids, data-block names.
+
+Kept in one place so that the panel, the tests and the packaging tests spell them
+the same way; these idnames are part of the add-on's public interface.
+"""
+
+#: Operator idnames (``bpy.ops.focalgrid.<name>``).
+OP_GENERATE_RIG = "focalgrid.generate_rig"
+OP_RENDER_VERIFY = "focalgrid.render_verify"
+OP_EXPORT_FABRICATION = "focalgrid.export_fabrication"
+OP_CALIBRATE_IMAGE = "focalgrid.calibrate_image"
+
+#: Sidebar panel.
+PANEL_MAIN = "FOCALGRID_PT_main"
+PANEL_RENDER = "FOCALGRID_PT_render"
+PANEL_RESULT = "FOCALGRID_PT_result"
+PANEL_CATEGORY = "focalgrid"
+
+#: Name of the collection that holds the rig, and of the rig's objects.
+RIG_COLLECTION = "focalgrid rig"
+OBJ_PLATE = "focalgrid plate"
+OBJ_STROKES = "focalgrid strokes"
+OBJ_LIGHT_BOX = "focalgrid light box"
+MAT_PLATE = "focalgrid plate emission"
+MAT_STROKES = "focalgrid strokes"
+MAT_LIGHT_BOX = "focalgrid light box"
+WORLD = "focalgrid world"
+
+#: Custom property that marks every data-block the rig builder creates.
+TAG = "focalgrid_rig"
+#: Custom property (on the rig collection) holding the design JSON.
+DESIGN_PROP = "focalgrid_design"

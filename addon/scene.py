@@ -1,0 +1,396 @@
+"""Building the rig from a Design, and the Blender camera <-> design camera link.
+
+Blender's 1 unit = 1 m; the design is in mm. The conversion happens here and only
+here (:data:`BU_PER_MM`, :func:`matrix_to_blender`, :func:`matrix_from_blender`).
+
+Frames (``docs/conventions.md``): the world frame is Blender's (x right, y forward,
+z up), in mm in the design. The design's camera frame is OpenCV's (x right, y down,
+z forward); a Blender camera looks along its local -Z with +Y up, so the two differ
+by a rotation of 180 degrees about x (:data:`CV_FROM_BLENDER_CAMERA`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ..calib.camera import BlenderIntrinsics, SensorFit, blender_intrinsics
+from ..calib.errors import InputError
+from . import ids
+
+#: Blender units (metres) per millimetre: the add-on's one unit conversion.
+BU_PER_MM = 1e-3
+
+#: Maps Blender camera-local coordinates to the design's camera frame (and back:
+#: it is its own inverse).
+CV_FROM_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
+
+#: Height of the strokes above the plate's top face (mm). The strokes lie in a
+#: plane parallel to the plate, so this offset leaves the vanishing points (and the
+#: focal length) unchanged.
+STROKE_OFFSET_MM = 0.02
+
+#: Default look of the rig (linear RGB).
+PLATE_EMISSION_STRENGTH = 0.9
+WORLD_GREY = 0.05
+LIGHT_BOX_GREY = 0.02
+
+
+# --- units and frames -------------------------------------------------------------
+
+
+def matrix_to_blender(T_mm: np.ndarray) -> Matrix:
+    """A 4x4 rigid transform in mm as a Blender matrix (translation in metres)."""
+    T = np.array(T_mm, dtype=float).reshape(4, 4).copy()
+    T[:3, 3] *= BU_PER_MM
+    return Matrix(T.tolist())
+
+
+def matrix_from_blender(M: Matrix) -> np.ndarray:
+    """Inverse of :func:`matrix_to_blender`: ndarray (4, 4), translation in mm."""
+    T = np.array(M, dtype=float).reshape(4, 4)
+    T[:3, 3] /= BU_PER_MM
+    return T
+
+
+def set_camera_pose(camera_obj: bpy.types.Object, T_world_cam: np.ndarray) -> None:
+    """Put a Blender camera at the design pose ``T_world_cam`` (camera -> world, mm,
+    OpenCV camera frame). Clears the object's parent so the pose is in world space."""
+    camera_obj.parent = None
+    camera_obj.matrix_world = matrix_to_blender(
+        np.asarray(T_world_cam, dtype=float) @ CV_FROM_BLENDER_CAMERA
+    )
+
+
+def camera_pose(camera_obj: bpy.types.Object) -> np.ndarray:
+    """The pose of a Blender camera as ``T_world_cam`` (ndarray (4, 4), mm, OpenCV
+    camera frame), scale removed."""
+    loc, rot, _scale = camera_obj.matrix_world.decompose()
+    M = Matrix.Translation(loc) @ rot.to_matrix().to_4x4()
+    return matrix_from_blender(M) @ CV_FROM_BLENDER_CAMERA
+
+
+def scene_camera(scene: bpy.types.Scene) -> bpy.types.Object:
+    """The scene's camera object (perspective), or raise :class:`InputError`."""
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        raise InputError("the scene has no camera: add one and make it active")
+    if cam.data.type != "PERSP":
+        raise InputError(
+            f"camera {cam.name!r} is {cam.data.type.lower()}; focalgrid needs a "
+            "perspective camera"
+        )
+    return cam
+
+
+def scene_intrinsics(
+    scene: bpy.types.Scene, camera_obj: bpy.types.Object | None = None
+) -> BlenderIntrinsics:
+    """Pixel intrinsics of ``camera_obj`` (default: the scene camera) rendered with
+    ``scene``'s render settings (resolution, percentage, pixel aspect, lens shift).
+    """
+    cam = camera_obj if camera_obj is not None else scene_camera(scene)
+    data = cam.data
+    if data.lens_unit == "FOV" and data.type != "PERSP":
+        raise InputError("focalgrid needs a perspective camera")
+    r = scene.render
+    return blender_intrinsics(
+        data.lens,
+        data.sensor_width,
+        r.resolution_x,
+        r.resolution_y,
+        sensor_height_mm=data.sensor_height,
+        sensor_fit=SensorFit(data.sensor_fit),
+        resolution_percentage=r.resolution_percentage,
+        pixel_aspect_x=r.pixel_aspect_x,
+        pixel_aspect_y=r.pixel_aspect_y,
+        shift_x=data.shift_x,
+        shift_y=data.shift_y,
+    )
+
+
+def ensure_camera(scene: bpy.types.Scene) -> bpy.types.Object:
+    """The scene camera, creating (and activating) one if the scene has none."""
+    if scene.camera is not None and scene.camera.type == "CAMERA":
+        return scene.camera
+    data = bpy.data.cameras.new("Camera")
+    obj = bpy.data.objects.new("Camera", data)
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    return obj
+
+
+# --- the rig ----------------------------------------------------------------------
+
+
+def _tag(idblock: bpy.types.ID) -> bpy.types.ID:
+    idblock[ids.TAG] = True
+    return idblock
+
+
+def _tagged(collection) -> list:
+    return [b for b in collection if b.get(ids.TAG)]
+
+
+def remove_rig(scene: bpy.types.Scene | None = None) -> int:
+    """Delete every data-block the rig builder made (objects, meshes, materials,
+    world, collection).
+
+    Args:
+        scene: unused, kept for symmetry with :func:`build_rig`.
+
+    Returns:
+        int: the number of data-blocks removed.
+    """
+    n = 0
+    for data in (
+        bpy.data.objects,
+        bpy.data.meshes,
+        bpy.data.materials,
+        bpy.data.worlds,
+        bpy.data.collections,
+    ):
+        for block in _tagged(data):
+            data.remove(block, do_unlink=True)
+            n += 1
+    return n
+
+
+def _material_emission(name: str, strength: float) -> bpy.types.Material:
+    mat = _tag(bpy.data.materials.new(name))
+    mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    em.inputs["Strength"].default_value = float(strength)
+    nt.links.new(em.outputs["Emission"], out.inputs["Surface"])
+    mat.diffuse_color = (1.0, 1.0, 1.0, 1.0)
+    return mat
+
+
+def _material_diffuse(name: str, grey: float) -> bpy.types.Material:
+    mat = _tag(bpy.data.materials.new(name))
+    mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (grey, grey, grey, 1.0)
+    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    mat.diffuse_color = (grey, grey, grey, 1.0)
+    return mat
+
+
+def _world(grey: float) -> bpy.types.World:
+    world = _tag(bpy.data.worlds.new(ids.WORLD))
+    world.use_nodes = True
+    nt = world.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    bg = nt.nodes.new("ShaderNodeBackground")
+    bg.inputs["Color"].default_value = (grey, grey, grey, 1.0)
+    bg.inputs["Strength"].default_value = 1.0
+    nt.links.new(bg.outputs["Background"], out.inputs["Surface"])
+    world.color = (grey, grey, grey)
+    return world
+
+
+def _mesh_object(
+    name: str,
+    verts_mm: np.ndarray,
+    faces: list[list[int]],
+    material: bpy.types.Material,
+    collection: bpy.types.Collection,
+    T_world_local: np.ndarray | None = None,
+) -> bpy.types.Object:
+    mesh = _tag(bpy.data.meshes.new(name))
+    mesh.from_pydata((np.asarray(verts_mm, float) * BU_PER_MM).tolist(), [], faces)
+    mesh.validate()
+    mesh.update()
+    mesh.materials.append(material)
+    obj = _tag(bpy.data.objects.new(name, mesh))
+    collection.objects.link(obj)
+    if T_world_local is not None:
+        obj.matrix_world = matrix_to_blender(T_world_local)
+    return obj
+
+
+def _box(x0, x1, y0, y1, z0, z1) -> tuple[np.ndarray, list[list[int]]]:
+    v = np.array(
+        [
+            [x0, y0, z0],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x0, y1, z0],
+            [x0, y0, z1],
+            [x1, y0, z1],
+            [x1, y1, z1],
+            [x0, y1, z1],
+        ],
+        dtype=float,
+    )
+    f = [
+        [0, 3, 2, 1],
+        [4, 5, 6, 7],
+        [0, 1, 5, 4],
+        [1, 2, 6, 5],
+        [2, 3, 7, 6],
+        [3, 0, 4, 7],
+    ]
+    return v, f
+
+
+def _prism_x(profile_yz: list[tuple[float, float]], x0: float, x1: float):
+    """Extrude a convex (y, z) polygon (counter-clockwise seen from +x) along x."""
+    n = len(profile_yz)
+    v = [[x0, y, z] for y, z in profile_yz] + [[x1, y, z] for y, z in profile_yz]
+    faces = [list(range(n - 1, -1, -1)), list(range(n, 2 * n))]
+    for i in range(n):
+        j = (i + 1) % n
+        faces.append([i, j, n + j, n + i])
+    return np.array(v, dtype=float), faces
+
+
+def _design_dict(design: Any) -> dict:
+    return json.loads(design.to_json())
+
+
+def stroke_quads_mm(design: Any) -> list[np.ndarray]:
+    """All stroke quadrilaterals of ``design`` (both families), each ndarray (4, 2)
+    in plate mm, counter-clockwise seen from the camera side (+z of the plate)."""
+    quads = []
+    for family in design.stroke_polygons():
+        for q in family:
+            q = np.asarray(q, dtype=float).reshape(4, 2)
+            x, y = q[:, 0], q[:, 1]
+            area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+            quads.append(q if area2 > 0 else q[::-1].copy())
+    return quads
+
+
+def build_rig(
+    scene: bpy.types.Scene,
+    design: Any,
+    *,
+    light_box: bool = True,
+    move_camera: bool = True,
+    set_world: bool = True,
+    emission_strength: float = PLATE_EMISSION_STRENGTH,
+) -> bpy.types.Collection:
+    """Build (or rebuild) the rig for ``design`` in its own collection.
+
+    Any earlier rig is removed first, so running this again leaves no duplicate
+    objects, meshes or materials. The plate is an emissive box (top face at plate
+    z = 0, body down to -thickness), the strokes are black polygons just above it,
+    the light box is a dark wedge under the plate, and the scene camera is moved
+    to the design's pose.
+
+    Args:
+        scene: the scene to build in.
+        design (calib.design.Design): the pattern design (lengths in mm).
+        light_box (bool): add the light box. Defaults to True.
+        move_camera (bool): move the scene camera to ``design.T_world_cam``.
+            Defaults to True.
+        set_world (bool): give the scene a dark grey world background.
+            Defaults to True.
+        emission_strength (float): plate emission strength (1 = white at the
+            'Standard' view transform). Defaults to 0.9.
+
+    Returns:
+        bpy.types.Collection: the rig collection (holds the design JSON in its
+        ``focalgrid_design`` custom property).
+    """
+    d = _design_dict(design)
+    remove_rig(scene)
+
+    coll = _tag(bpy.data.collections.new(ids.RIG_COLLECTION))
+    scene.collection.children.link(coll)
+    coll[ids.DESIGN_PROP] = design.to_json()
+
+    T_world_plate = np.array(d["T_world_plate"], dtype=float)
+    p = d["plate"]
+    v, f = _box(
+        p["x_min_mm"],
+        p["x_max_mm"],
+        p["y_min_mm"],
+        p["y_max_mm"],
+        -p["thickness_mm"],
+        0,
+    )
+    _mesh_object(
+        ids.OBJ_PLATE,
+        v,
+        f,
+        _material_emission(ids.MAT_PLATE, emission_strength),
+        coll,
+        T_world_plate,
+    )
+
+    quads = stroke_quads_mm(design)
+    verts, faces = [], []
+    for q in quads:
+        k = len(verts)
+        verts.extend([x, y, STROKE_OFFSET_MM] for x, y in q)
+        faces.append([k, k + 1, k + 2, k + 3])
+    _mesh_object(
+        ids.OBJ_STROKES,
+        np.array(verts, dtype=float).reshape(-1, 3),
+        faces,
+        _material_diffuse(ids.MAT_STROKES, 0.0),
+        coll,
+        T_world_plate,
+    )
+
+    if light_box:
+        lb = d["light_box"]
+        w = float(lb["width_mm"])
+        depth = float(lb["depth_mm"])
+        fh, bh = float(lb["front_height_mm"]), float(lb["back_height_mm"])
+        profile = [(0.0, 0.0), (depth, 0.0)]
+        if bh > 1e-9:
+            profile.append((depth, bh))
+        if fh > 1e-9:
+            profile.append((0.0, fh))
+        v, f = _prism_x(profile, -w / 2, w / 2)
+        _mesh_object(
+            ids.OBJ_LIGHT_BOX,
+            v,
+            f,
+            _material_diffuse(ids.MAT_LIGHT_BOX, LIGHT_BOX_GREY),
+            coll,
+            np.eye(4),
+        )
+
+    if set_world:
+        scene.world = _world(WORLD_GREY)
+
+    if move_camera:
+        cam = ensure_camera(scene)
+        set_camera_pose(cam, np.array(d["T_world_cam"], dtype=float))
+        dist_bu = float(d["distance_mm"]) * BU_PER_MM
+        extent_bu = BU_PER_MM * math.hypot(
+            p["x_max_mm"] - p["x_min_mm"], p["y_max_mm"] - p["y_min_mm"]
+        )
+        cam.data.clip_start = min(cam.data.clip_start, 0.05 * dist_bu)
+        cam.data.clip_end = max(cam.data.clip_end, 4.0 * (dist_bu + extent_bu))
+    return coll
+
+
+def rig_collection(scene: bpy.types.Scene | None = None) -> bpy.types.Collection | None:
+    """The rig collection, if a rig has been built."""
+    for coll in _tagged(bpy.data.collections):
+        return coll
+    return None
+
+
+def rig_design_json(scene: bpy.types.Scene | None = None) -> str | None:
+    """The design JSON stored with the current rig, if any."""
+    coll = rig_collection(scene)
+    return None if coll is None else coll.get(ids.DESIGN_PROP)
