@@ -1,0 +1,98 @@
+"""Argument helpers shared by the subcommands (camera, sizes, points)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import InputError
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """'1920x1080' -> (1920, 1080)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"resolution must look like 1920x1080, got {text!r}"
+        ) from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError("resolution must be positive")
+    return w, h
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """'960.5,540' -> (960.5, 540.0)."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a point must look like X,Y (pixels), got {text!r}"
+        ) from None
+    return x, y
+
+
+def add_camera_arguments(p: argparse.ArgumentParser) -> None:
+    """--lens/--sensor-width/--sensor-fit or --focal-px, --resolution, --principal-point."""
+    g = p.add_argument_group("camera (defaults: 35 mm lens, 36 mm sensor, 1920x1080)")
+    g.add_argument("--lens", type=float, metavar="MM", help="lens focal length (mm)")
+    g.add_argument(
+        "--sensor-width",
+        type=float,
+        default=36.0,
+        metavar="MM",
+        help="sensor width (mm). Default 36",
+    )
+    g.add_argument(
+        "--sensor-height",
+        type=float,
+        default=24.0,
+        metavar="MM",
+        help="sensor height (mm), for --sensor-fit VERTICAL. Default 24",
+    )
+    g.add_argument(
+        "--sensor-fit",
+        choices=("AUTO", "HORIZONTAL", "VERTICAL"),
+        default="AUTO",
+        help="Blender's sensor fit. Default AUTO",
+    )
+    g.add_argument(
+        "--focal-px",
+        type=float,
+        metavar="PX",
+        help="focal length in pixels (instead of --lens)",
+    )
+    g.add_argument(
+        "--resolution",
+        type=parse_resolution,
+        default=(1920, 1080),
+        metavar="WxH",
+        help="frame size in pixels. Default 1920x1080",
+    )
+    g.add_argument(
+        "--principal-point",
+        type=parse_point,
+        metavar="X,Y",
+        help="principal point (pixels). Default: the frame centre",
+    )
+
+
+def camera_from_args(args: argparse.Namespace):
+    """Build (Camera, lens_mm | None, sensor_width_mm | None) from the options."""
+    from ..camera import Camera, blender_intrinsics
+
+    w, h = args.resolution
+    if args.focal_px is not None and args.lens is not None:
+        raise InputError("give --lens or --focal-px, not both")
+    if args.focal_px is not None:
+        return Camera(args.focal_px, w, h, args.principal_point), None, None
+    lens = 35.0 if args.lens is None else args.lens
+    intr = blender_intrinsics(
+        lens,
+        args.sensor_width,
+        w,
+        h,
+        sensor_height_mm=args.sensor_height,
+        sensor_fit=args.sensor_fit,
+    )
+    cam = Camera(intr.fx, w, h, args.principal_point)
+    return cam, lens, args.sensor_width

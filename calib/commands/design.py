@@ -1,0 +1,198 @@
+"""``focalgrid design``: the optimal pattern for a camera, as a design JSON."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from .common import add_camera_arguments, camera_from_args
+
+HELP = "design the optimal pattern for a camera and write its design JSON"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``focalgrid design``."""
+    add_camera_arguments(p)
+    g = p.add_argument_group("pattern")
+    size = g.add_mutually_exclusive_group()
+    size.add_argument(
+        "--distance-mm",
+        type=float,
+        metavar="MM",
+        help="camera to pattern centre along the optical axis",
+    )
+    size.add_argument(
+        "--plate-width-mm",
+        type=float,
+        metavar="MM",
+        help="width of the whole plate (default 300 mm)",
+    )
+    g.add_argument(
+        "--lines",
+        type=int,
+        metavar="N",
+        help="lines per family (default: as many as fit, odd)",
+    )
+    g.add_argument(
+        "--alpha",
+        type=float,
+        metavar="DEG",
+        help="angle between the families (default α* = 66.42°)",
+    )
+    g.add_argument(
+        "--beta",
+        type=float,
+        metavar="DEG",
+        help="plate inclination (default: optimal for α)",
+    )
+    g.add_argument(
+        "--stroke-width-px",
+        type=float,
+        default=4.0,
+        metavar="PX",
+        help="stroke width in the image. Default 4",
+    )
+    g.add_argument(
+        "--margin",
+        type=float,
+        default=0.05,
+        metavar="FRAC",
+        help="free margin, fraction of the shorter frame side. Default 0.05",
+    )
+    g.add_argument(
+        "--border-mm",
+        type=float,
+        default=10.0,
+        metavar="MM",
+        help="plate border around the grid. Default 10",
+    )
+    g.add_argument(
+        "--kappa",
+        type=float,
+        default=0.05,
+        metavar="PX2",
+        help="assumed image resolution κ = ε²/ρ for the predicted σ of f "
+        "(default 0.05: ε ≈ 0.3 px on a clean render)",
+    )
+    p.add_argument("--out", type=Path, metavar="FILE", help="write the design JSON")
+    p.add_argument(
+        "--plot",
+        type=Path,
+        metavar="FILE",
+        help="draw the plate pattern and its image side by side",
+    )
+    p.add_argument("--json", action="store_true", help="print the design JSON")
+
+
+def predicted_std(design, kappa: float) -> float | None:
+    """√V[f] (px) of the design's ideal image lines for an assumed κ, or None if the
+    calibrator's estimator is not available."""
+    try:
+        from ..focal import predict_focal_std
+    except ImportError:
+        return None
+    cam = design.camera
+    return float(
+        predict_focal_std(
+            design.image_segments_px(),
+            focal_length_px=cam.focal_length_px,
+            principal_point=cam.principal_point_px,
+            angle_deg=design.alpha_deg,
+            kappa=kappa,
+        )
+    )
+
+
+def summary_lines(design, kappa: float | None = None) -> list[str]:
+    """A readable summary of a design."""
+    from ..design import plate_to_image
+
+    cam, pl, box = design.camera, design.plate, design.light_box
+    lines = [
+        f"camera      f = {cam.focal_length_px:.2f} px, {cam.width_px}x{cam.height_px}"
+        f", principal point ({cam.cx:.1f}, {cam.cy:.1f})"
+        + (
+            f", lens {design.lens_mm:g} mm on {design.sensor_width_mm:g} mm"
+            if design.lens_mm
+            else ""
+        ),
+        f"angles      α = {design.alpha_deg:.4f}°  β = {design.beta_deg:.4f}°",
+        f"pose        distance to the pattern centre {design.distance_mm:.1f} mm; "
+        f"camera {box.camera_distance_mm:.1f} mm in front of the box, "
+        f"{box.camera_height_mm:.1f} mm above the table, optical axis horizontal",
+        f"plate       {pl.width_mm:.1f} x {pl.length_mm:.1f} x {pl.thickness_mm:g} mm "
+        f"(border {pl.border_mm:g} mm)",
+        f"grid region near edge {design.region_mm[1, 0] - design.region_mm[0, 0]:.1f} mm"
+        f", far edge {design.region_mm[2, 0] - design.region_mm[3, 0]:.1f} mm, "
+        f"{design.region_mm[2, 1] - design.region_mm[1, 1]:.1f} mm along the slope",
+    ]
+    widths = [
+        w
+        for f in design.families
+        for s in f.strokes
+        for w in (s.width0_mm, s.width1_mm)
+    ]
+    n = [len(f.strokes) for f in design.families]
+    c = plate_to_image(cam, design.T_cam_plate, design.crossings_mm)
+    lines += [
+        f"strokes     {design.lines_per_family} per family ({n[0]} + {n[1]} drawn), "
+        f"{design.stroke_width_px:g} px in the image = {min(widths):.3f} mm (near) to "
+        f"{max(widths):.3f} mm (far); crossings {abs(c[1, 1] - c[0, 1]):.1f} px apart",
+        f"light box   {box.width_mm:.1f} wide x {box.depth_mm:.1f} deep, "
+        f"front {box.front_height_mm:.1f} mm, back {box.back_height_mm:.1f} mm high, "
+        f"top inclined {box.incline_deg:.2f}° to the front",
+    ]
+    vp = design.vanishing_points_px() - [cam.cx, cam.cy]
+    lines.append(
+        f"vanishing   ({vp[0, 0]:.1f}, {vp[0, 1]:.1f}) and ({vp[1, 0]:.1f}, "
+        f"{vp[1, 1]:.1f}) px from the principal point"
+    )
+    if kappa is not None:
+        s = predicted_std(design, kappa)
+        if s is not None:
+            lines.append(
+                f"predicted   σ_f = {s:.3f} px ({100 * s / cam.focal_length_px:.4f} %) "
+                f"for κ = {kappa:g} px² (σ scales with √κ)"
+            )
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    """Design, print the summary, write the JSON and plot."""
+    from ..design import DesignParams, design_pattern
+    from ..theory import ALPHA_STAR_DEG
+
+    cam, lens, sensor = camera_from_args(args)
+    design = design_pattern(
+        DesignParams(
+            camera=cam,
+            alpha_deg=ALPHA_STAR_DEG if args.alpha is None else args.alpha,
+            beta_deg=args.beta,
+            lines_per_family=args.lines,
+            stroke_width_px=args.stroke_width_px,
+            margin_frac=args.margin,
+            distance_mm=args.distance_mm,
+            plate_width_mm=args.plate_width_mm,
+            border_mm=args.border_mm,
+            lens_mm=lens,
+            sensor_width_mm=sensor,
+        )
+    )
+    if args.json:
+        print(design.to_json())
+    else:
+        print("\n".join(summary_lines(design, args.kappa)))
+    if args.out is not None:
+        design.save(args.out)
+        if not args.json:
+            print(f"wrote {args.out}")
+    if args.plot is not None:
+        from ..plots import plot_design
+
+        plot_design(design, args.plot)
+        if not args.json:
+            print(f"wrote {args.plot}")
+    if not math.isfinite(design.distance_mm):
+        return 1
+    return 0
