@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "calibrate": ".calib.commands.calibrate",
     "fabricate": ".cad.command",
     "verify": ".calib.commands.verify",
+    "study": ".calib.commands.study",
 }
 
 _PACKAGE = __package__.rsplit(".", 1)[0]  # "focalgrid" (or bl_ext.<repo>.focalgrid)
