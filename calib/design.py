@@ -522,6 +522,9 @@ class Design:
         try:
             with os.fdopen(fd, "w") as fh:
                 fh.write(self.to_json())
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

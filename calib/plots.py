@@ -114,7 +114,7 @@ def plot_design(design, path: str | Path) -> Path:
     plt = _pyplot()
     path = Path(path)
     _out_dir(path.parent)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 5.2), dpi=110)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 5.2), dpi=80)
     colours = ("C0", "C3")
     plate = design.plate.corners()
     a1.add_patch(Polygon(plate, closed=True, fc="0.97", ec="0.5"))

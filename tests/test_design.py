@@ -142,7 +142,7 @@ def test_eq65_is_equidistant_only_to_first_order():
     """paper-notes: eq. 65 agrees with exact back-projection at k = 0, N/2, N and is
     off by a few per cent of a step in between (here Ω ≈ 21.8°, β*)."""
     f = 1000.0
-    size = int(round(2 * f * math.tan(math.radians(21.8))))
+    size = round(2 * f * math.tan(math.radians(21.8)))
     cam = Camera(f, size, size)
     n_steps = 10
     d = design_pattern(

@@ -32,7 +32,11 @@ def parse_point(text: str) -> tuple[float, float]:
 
 
 def add_camera_arguments(p: argparse.ArgumentParser) -> None:
-    """--lens/--sensor-width/--sensor-fit or --focal-px, --resolution, --principal-point."""
+    """Camera options: --lens/--sensor-* or --focal-px, --resolution, --principal-point.
+
+    Args:
+        p (ArgumentParser): the subcommand's parser.
+    """
     g = p.add_argument_group("camera (defaults: 35 mm lens, 36 mm sensor, 1920x1080)")
     g.add_argument("--lens", type=float, metavar="MM", help="lens focal length (mm)")
     g.add_argument(

@@ -109,6 +109,7 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
     from ..design import plate_to_image
 
     cam, pl, box = design.camera, design.plate, design.light_box
+    rg = design.region_mm
     lines = [
         f"camera      f = {cam.focal_length_px:.2f} px, {cam.width_px}x{cam.height_px}"
         f", principal point ({cam.cx:.1f}, {cam.cy:.1f})"
@@ -123,9 +124,8 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
         f"{box.camera_height_mm:.1f} mm above the table, optical axis horizontal",
         f"plate       {pl.width_mm:.1f} x {pl.length_mm:.1f} x {pl.thickness_mm:g} mm "
         f"(border {pl.border_mm:g} mm)",
-        f"grid region near edge {design.region_mm[1, 0] - design.region_mm[0, 0]:.1f} mm"
-        f", far edge {design.region_mm[2, 0] - design.region_mm[3, 0]:.1f} mm, "
-        f"{design.region_mm[2, 1] - design.region_mm[1, 1]:.1f} mm along the slope",
+        f"grid region near edge {rg[1, 0] - rg[0, 0]:.1f} mm, far edge "
+        f"{rg[2, 0] - rg[3, 0]:.1f} mm, {rg[2, 1] - rg[1, 1]:.1f} mm along the slope",
     ]
     widths = [
         w
