@@ -80,8 +80,9 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
         f"θ = θ' = {theory.THETA_STAR_DEG:.2f}°",
         (theory.THETA_STAR_DEG, theory.THETA_STAR_DEG),
         textcoords="offset points",
-        xytext=(8, -14),
+        xytext=(-40, -60),
         color="C3",
+        bbox={"fc": "white", "ec": "none", "alpha": 0.8},
     )
     ax.set_xlabel("θ (degrees)")
     ax.set_ylabel("θ' (degrees)")
