@@ -1,0 +1,280 @@
+"""Focal length from two vanishing points at a known angle (eq. 10-12) and its
+variance (eq. 14), iterated on the tentative focal length.
+
+The two families of fitted lines give two vanishing points m, m' (N-vectors defined
+with a tentative f). Eq. 12 is solved for s = (f_hat / f)^2 in the division-free form
+
+    s^2 u v sin^2 a + s (2 A T - cos^2 a (Q v + R u)) + A^2 - Q R cos^2 a = 0
+
+with A = m1 m1' + m2 m2', T = m3 m3', Q = m1^2 + m2^2, R = m1'^2 + m2'^2,
+u = m3^2, v = m3'^2. Of its two
+roots the one is kept for which the scene directions (m, m' oriented away from the
+camera, m3 >= 0) make the angle a rather than pi - a (both sides of eq. 11 have the
+same sign). The weights of the vanishing-point fits depend on f, so f <- f_hat is
+repeated until it settles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .nvector import CovarianceModel, line_covariances, segment_nvectors
+from .vanishing import VanishingPoint, renormalize
+
+
+def focal_from_vanishing_points(
+    m1: np.ndarray, m2: np.ndarray, focal_length_px, angle_rad: float
+) -> np.ndarray:
+    """Solve eq. 12 for the focal length.
+
+    Args:
+        m1 (ndarray (..., 3)): N-vector of the first vanishing point (tentative f).
+        m2 (ndarray (..., 3)): N-vector of the second vanishing point.
+        focal_length_px (float | ndarray (...)): the tentative f that defines them.
+        angle_rad (float): angle between the two scene directions, in (0, pi).
+
+    Returns:
+        ndarray (...): f_hat in pixels; NaN where no positive root gives the angle.
+    """
+    m1 = np.where(np.asarray(m1)[..., 2:3] < 0, -np.asarray(m1), np.asarray(m1))
+    m2 = np.where(np.asarray(m2)[..., 2:3] < 0, -np.asarray(m2), np.asarray(m2))
+    f = np.asarray(focal_length_px, dtype=float)
+    ca = math.cos(angle_rad)
+    c2, s2 = ca * ca, math.sin(angle_rad) ** 2
+    a = m1[..., 0] * m2[..., 0] + m1[..., 1] * m2[..., 1]
+    t = m1[..., 2] * m2[..., 2]
+    q = m1[..., 0] ** 2 + m1[..., 1] ** 2
+    r = m2[..., 0] ** 2 + m2[..., 1] ** 2
+    u, v = m1[..., 2] ** 2, m2[..., 2] ** 2
+    qa = u * v * s2
+    qb = 2.0 * a * t - c2 * (q * v + r * u)
+    qc = a * a - c2 * q * r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
+        roots = np.stack([(-qb + disc) / (2 * qa), (-qb - disc) / (2 * qa)], axis=-1)
+        lin = -qc / qb  # qa -> 0 (one vanishing point at infinity)
+        roots = np.where((np.abs(qa) < 1e-300)[..., None], lin[..., None], roots)
+        cos_fit = (a[..., None] + roots * t[..., None]) / np.sqrt(
+            (q[..., None] + roots * u[..., None])
+            * (r[..., None] + roots * v[..., None])
+        )
+        bad = ~(roots > 0) | ~np.isfinite(cos_fit)
+        err = np.where(bad, np.inf, np.abs(cos_fit - ca))
+        pick = np.argmin(err, axis=-1)
+        s = np.take_along_axis(roots, pick[..., None], axis=-1)[..., 0]
+        ok = np.take_along_axis(err, pick[..., None], axis=-1)[..., 0] < 1e-6 + 1e-3 * (
+            abs(ca) < 1e-9
+        )
+    if abs(ca) < 1e-12:  # double root s = -A / T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = -a / t
+        ok = np.isfinite(s) & (s > 0)
+    return np.where(ok, f * np.sqrt(np.where(ok, s, 1.0)), np.nan)
+
+
+def focal_variance(
+    m1: np.ndarray,
+    cov1: np.ndarray,
+    m2: np.ndarray,
+    cov2: np.ndarray,
+    focal_length_px,
+    angle_rad: float,
+) -> np.ndarray:
+    """V[f] by eq. 14 (m, m' defined with f = the estimate itself).
+
+    Args:
+        m1 (ndarray (..., 3)): first vanishing point N-vector.
+        cov1 (ndarray (..., 3, 3)): its covariance V[m].
+        m2 (ndarray (..., 3)): second vanishing point N-vector.
+        cov2 (ndarray (..., 3, 3)): V[m'].
+        focal_length_px (float | ndarray): f (pixels).
+        angle_rad (float): angle between the scene directions.
+
+    Returns:
+        ndarray (...): V[f] in pixels^2 (inf where the denominator vanishes).
+    """
+    m1 = np.where(np.asarray(m1)[..., 2:3] < 0, -np.asarray(m1), np.asarray(m1))
+    m2 = np.where(np.asarray(m2)[..., 2:3] < 0, -np.asarray(m2), np.asarray(m2))
+    f = np.asarray(focal_length_px, dtype=float)
+    num = np.einsum("...i,...ij,...j->...", m2, cov1, m2) + np.einsum(
+        "...i,...ij,...j->...", m1, cov2, m1
+    )
+    den = 2 * m1[..., 2] * m2[..., 2] - (m1[..., 2] ** 2 + m2[..., 2] ** 2) * math.cos(
+        angle_rad
+    )
+    with np.errstate(divide="ignore"):
+        return f * f * num / (den * den)
+
+
+def observability_denominator(m1: np.ndarray, m2: np.ndarray, angle_rad: float):
+    """2 m3 m3' - (m3^2 + m3'^2) cos a, the denominator of eq. 13-14 (0: f is not
+    observable, e.g. both vanishing points at infinity)."""
+    m1 = np.abs(np.asarray(m1)[..., 2])
+    m2 = np.abs(np.asarray(m2)[..., 2])
+    return 2 * m1 * m2 - (m1**2 + m2**2) * math.cos(angle_rad)
+
+
+@dataclass(frozen=True)
+class LineSet:
+    """One family of fitted image lines (arrays may carry leading batch axes).
+
+    Attributes:
+        midpoints (ndarray (..., N, 2)): segment midpoints (pixels).
+        directions (ndarray (..., N, 2)): unit directions.
+        lengths (ndarray (..., N)): segment lengths w (pixels).
+        mask (ndarray (..., N) of bool | None): which entries are real lines.
+    """
+
+    midpoints: np.ndarray
+    directions: np.ndarray
+    lengths: np.ndarray
+    mask: np.ndarray | None = None
+
+    @classmethod
+    def from_segments(cls, segments: np.ndarray) -> LineSet:
+        """From end points (..., N, 2, 2) in pixels."""
+        seg = np.asarray(segments, dtype=float)
+        d = seg[..., 1, :] - seg[..., 0, :]
+        length = np.linalg.norm(d, axis=-1)
+        return cls(seg.mean(axis=-2), d / length[..., None], length)
+
+
+@dataclass(frozen=True)
+class FocalEstimate:
+    """Result of :func:`estimate_focal` (arrays carry the batch axes).
+
+    Attributes:
+        focal_length_px (ndarray (...)): f_hat.
+        variance_px2 (ndarray (...)): V[f] by eq. 14.
+        vanishing (tuple[VanishingPoint, VanishingPoint]): both vanishing points,
+            defined with the final f.
+        iterations (int): iterations of f <- f_hat.
+        converged (ndarray (...) of bool): whether f settled.
+    """
+
+    focal_length_px: np.ndarray
+    variance_px2: np.ndarray
+    vanishing: tuple[VanishingPoint, VanishingPoint]
+    iterations: int
+    converged: np.ndarray
+
+    @property
+    def std_px(self) -> np.ndarray:
+        """sqrt(V[f]) in pixels."""
+        return np.sqrt(self.variance_px2)
+
+
+def estimate_focal(
+    families: tuple[LineSet, LineSet],
+    *,
+    angle_rad: float,
+    principal_point,
+    kappa,
+    initial_focal_px,
+    covariance_model: CovarianceModel = CovarianceModel.PAPER,
+    max_iterations: int = 50,
+    tolerance: float = 1e-9,
+) -> FocalEstimate:
+    """Steps 2-6 of the appendix, iterated on the tentative focal length.
+
+    Args:
+        families (tuple[LineSet, LineSet]): the two families of fitted lines.
+        angle_rad (float): angle between the families in the scene.
+        principal_point (array-like (2,)): (cx, cy) pixels.
+        kappa (float | ndarray (...)): image resolution eps^2 / rho.
+        initial_focal_px (float | ndarray (...)): starting f.
+        covariance_model (CovarianceModel): V[n] model. Defaults to ``PAPER``.
+        max_iterations (int): f <- f_hat iterations at most. Defaults to 50.
+        tolerance (float): relative change of f that ends the iteration.
+            Defaults to 1e-9.
+
+    Returns:
+        FocalEstimate: f_hat, V[f], the vanishing points and the iteration count.
+    """
+    f = np.asarray(initial_focal_px, dtype=float).copy()
+    kappa = np.asarray(kappa, dtype=float)
+    it = 0
+    converged = np.zeros(f.shape, dtype=bool)
+    vps = None
+    for it in range(1, max_iterations + 1):  # noqa: B007
+        vps = tuple(
+            _fit_family(fam, f, principal_point, kappa, covariance_model)
+            for fam in families
+        )
+        f_new = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
+        bad = ~np.isfinite(f_new)
+        f_new = np.where(bad, f, f_new)
+        step = np.abs(f_new - f) / np.maximum(f, 1e-12)
+        converged = (step <= tolerance) & ~bad
+        f = f_new
+        if np.all(converged | bad):
+            break
+    # the covariances and V[f] at the settled f
+    vps = tuple(
+        _fit_family(fam, f, principal_point, kappa, covariance_model)
+        for fam in families
+    )
+    f_final = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
+    var = focal_variance(vps[0].m, vps[0].cov, vps[1].m, vps[1].cov, f, angle_rad)
+    return FocalEstimate(
+        focal_length_px=f_final,
+        variance_px2=var,
+        vanishing=vps,
+        iterations=it,
+        converged=converged & np.isfinite(f_final),
+    )
+
+
+def _fit_family(fam: LineSet, f, principal_point, kappa, model) -> VanishingPoint:
+    fb = np.asarray(f, dtype=float)[..., None]
+    kb = np.asarray(kappa, dtype=float)[..., None]
+    n = segment_nvectors(fam.midpoints, fam.directions, fb, principal_point)
+    cov = line_covariances(
+        fam.midpoints, fam.directions, fam.lengths, fb, principal_point, kb, model=model
+    )
+    return renormalize(n, cov, mask=fam.mask)
+
+
+def predict_focal_std(
+    segments,
+    *,
+    focal_length_px: float,
+    principal_point,
+    angle_deg: float,
+    kappa: float,
+    covariance_model: CovarianceModel = CovarianceModel.PAPER,
+) -> float:
+    """Predicted sqrt(V[f]) for noise-free image segments of the two families.
+
+    Eq. 2 gives V[n] of each true line, eq. 5 the optimal weights at the true
+    vanishing point, eq. 7-8 V[m] from the moment matrix, eq. 14 V[f].
+
+    Args:
+        segments (list of two ndarray (n, 2, 2)): each family's segments as end
+            points in pixels.
+        focal_length_px (float): true focal length (pixels).
+        principal_point (array-like (2,)): (cx, cy) pixels.
+        angle_deg (float): angle between the families on the plate (degrees).
+        kappa (float): image resolution eps^2 / rho.
+        covariance_model (CovarianceModel): V[n] model. Defaults to ``PAPER``.
+
+    Returns:
+        float: the predicted standard deviation of f_hat (pixels).
+    """
+    fams = [LineSet.from_segments(np.asarray(s, dtype=float)) for s in segments]
+    vps = [
+        _fit_family(fam, focal_length_px, principal_point, kappa, covariance_model)
+        for fam in fams
+    ]
+    var = focal_variance(
+        vps[0].m,
+        vps[0].cov,
+        vps[1].m,
+        vps[1].cov,
+        focal_length_px,
+        math.radians(angle_deg),
+    )
+    return float(np.sqrt(var))

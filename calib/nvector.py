@@ -1,0 +1,167 @@
+"""N-vectors of image points and lines, and the covariance of a fitted line (eq. 2).
+
+Conventions (``docs/conventions.md``): a pixel (x, y) has the N-vector
+N[(x - cx, y - cy, f)]; a line a x + b y + c = 0 in principal-point-centred
+coordinates has N[(a, b, c / f)]. N-vectors are defined up to sign.
+
+A fitted image line is described here by its midpoint G (pixels), its unit direction
+t (pixels) and its length w (pixels); every function broadcasts over leading axes, so
+a batch of Monte Carlo trials is one call.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+import numpy as np
+
+
+class CovarianceModel(StrEnum):
+    """How the covariance V[n] of a fitted line's N-vector is computed.
+
+    ``PAPER`` is eq. 2 of Kanatani & Maruyama:
+    V[n] = 6 kappa / w^3 u u^T + kappa / (2 f^2 w) m_G m_G^T, exact only for a
+    segment through the principal point. ``EXACT`` propagates the same noise model
+    (edge-point noise of variance eps^2 / 2 normal to the line, rho points per pixel)
+    through n = N[(G, f) x (t, 0)] to first order, which stays right for segments far
+    from the principal point.
+    """
+
+    PAPER = "paper"
+    EXACT = "exact"
+
+
+def normalize(v: np.ndarray) -> np.ndarray:
+    """N[v]: scale the last axis to unit length (zero vectors stay zero)."""
+    v = np.asarray(v, dtype=float)
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
+
+
+def point_nvectors(
+    points_px: np.ndarray, focal_length_px, principal_point
+) -> np.ndarray:
+    """N-vectors of image points.
+
+    Args:
+        points_px (ndarray (..., 2)): pixel coordinates.
+        focal_length_px (float | ndarray (...)): focal length (pixels); an array
+            broadcasts against the leading axes of ``points_px``.
+        principal_point (array-like (2,)): (cx, cy) in pixels.
+
+    Returns:
+        ndarray (..., 3): unit vectors N[(x - cx, y - cy, f)].
+    """
+    p = np.asarray(points_px, dtype=float) - np.asarray(principal_point, dtype=float)
+    f = np.broadcast_to(np.asarray(focal_length_px, dtype=float)[..., None], p.shape)
+    return normalize(np.concatenate([p, f[..., :1]], axis=-1))
+
+
+def segment_nvectors(
+    midpoints_px: np.ndarray, directions: np.ndarray, focal_length_px, principal_point
+) -> np.ndarray:
+    """N-vectors of the lines through ``midpoints_px`` along ``directions``.
+
+    Args:
+        midpoints_px (ndarray (..., 2)): a point on each line (pixels).
+        directions (ndarray (..., 2)): unit direction of each line in the image.
+        focal_length_px (float | ndarray): focal length (pixels).
+        principal_point (array-like (2,)): (cx, cy) in pixels.
+
+    Returns:
+        ndarray (..., 3): n = N[(G, f) x (t, 0)].
+    """
+    g = _homogeneous(midpoints_px, focal_length_px, principal_point)
+    tau = _direction3(directions)
+    return normalize(np.cross(g, tau))
+
+
+def line_from_nvector(n: np.ndarray, focal_length_px, principal_point) -> np.ndarray:
+    """Pixel line coefficients (a, b, c) with a x + b y + c = 0 from an N-vector.
+
+    Args:
+        n (ndarray (..., 3)): N-vectors.
+        focal_length_px (float): focal length (pixels).
+        principal_point (array-like (2,)): (cx, cy).
+
+    Returns:
+        ndarray (..., 3): (a, b, c) in absolute pixel coordinates, (a, b) unit.
+    """
+    n = np.asarray(n, dtype=float)
+    cx, cy = principal_point
+    a, b = n[..., 0], n[..., 1]
+    c = n[..., 2] * np.asarray(focal_length_px, dtype=float)
+    c = c - a * cx - b * cy
+    out = np.stack([a, b, c], axis=-1)
+    return out / np.linalg.norm(out[..., :2], axis=-1, keepdims=True)
+
+
+def line_covariances(
+    midpoints_px: np.ndarray,
+    directions: np.ndarray,
+    lengths_px: np.ndarray,
+    focal_length_px,
+    principal_point,
+    kappa,
+    *,
+    model: CovarianceModel = CovarianceModel.PAPER,
+) -> np.ndarray:
+    """Covariance matrices V[n] of fitted lines' N-vectors (eq. 2).
+
+    Args:
+        midpoints_px (ndarray (..., 2)): segment midpoints G (pixels).
+        directions (ndarray (..., 2)): unit segment directions t.
+        lengths_px (ndarray (...)): segment lengths w (pixels).
+        focal_length_px (float | ndarray): focal length f (pixels).
+        principal_point (array-like (2,)): (cx, cy).
+        kappa (float | ndarray): image resolution kappa = eps^2 / rho (pixels^3...
+            strictly px^2 per (points/px)).
+        model (CovarianceModel): eq. 2 as printed, or its exact first-order form.
+            Defaults to ``PAPER``.
+
+    Returns:
+        ndarray (..., 3, 3): V[n], each of rank 2 and orthogonal to n.
+    """
+    G = np.asarray(midpoints_px, dtype=float)
+    t = np.asarray(directions, dtype=float)
+    w = np.asarray(lengths_px, dtype=float)
+    f = np.asarray(focal_length_px, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)
+    model = CovarianceModel(model)
+    if model is CovarianceModel.PAPER:
+        half = 0.5 * w[..., None] * t
+        ma = point_nvectors(G + half, f, principal_point)
+        mb = point_nvectors(G - half, f, principal_point)
+        u = normalize(ma - mb)
+        mg = point_nvectors(G, f, principal_point)
+        f2 = np.broadcast_to(f, w.shape) ** 2
+        a = (6.0 * kappa / w**3)[..., None, None]
+        b = (kappa / (2.0 * f2 * w))[..., None, None]
+        return a * _outer(u) + b * _outer(mg)
+    g = _homogeneous(G, f, principal_point)
+    tau = _direction3(t)
+    nu = _direction3(np.stack([-t[..., 1], t[..., 0]], axis=-1))
+    raw = np.cross(g, tau)
+    scale = np.linalg.norm(raw, axis=-1)
+    n = raw / scale[..., None]
+    proj = np.eye(3) - _outer(n)
+    e_d = np.einsum("...ij,...j->...i", proj, np.cross(nu, tau)) / scale[..., None]
+    e_p = np.einsum("...ij,...j->...i", proj, np.cross(g, nu)) / scale[..., None]
+    var_d = (kappa / (2.0 * w))[..., None, None]
+    var_p = (6.0 * kappa / w**3)[..., None, None]
+    return var_d * _outer(e_d) + var_p * _outer(e_p)
+
+
+def _homogeneous(points_px, focal_length_px, principal_point) -> np.ndarray:
+    p = np.asarray(points_px, dtype=float) - np.asarray(principal_point, dtype=float)
+    f = np.broadcast_to(np.asarray(focal_length_px, dtype=float), p.shape[:-1])
+    return np.concatenate([p, f[..., None]], axis=-1)
+
+
+def _direction3(d: np.ndarray) -> np.ndarray:
+    d = np.asarray(d, dtype=float)
+    return np.concatenate([d, np.zeros((*d.shape[:-1], 1))], axis=-1)
+
+
+def _outer(v: np.ndarray) -> np.ndarray:
+    return v[..., :, None] * v[..., None, :]
