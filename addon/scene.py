@@ -394,3 +394,47 @@ def rig_design_json(scene: bpy.types.Scene | None = None) -> str | None:
     """The design JSON stored with the current rig, if any."""
     coll = rig_collection(scene)
     return None if coll is None else coll.get(ids.DESIGN_PROP)
+
+
+def design_params_for_scene(
+    scene: bpy.types.Scene,
+    *,
+    alpha_deg: float | None = None,
+    beta_deg: float | None = None,
+    lines_per_family: int | None = None,
+    stroke_width_px: float = 4.0,
+    margin_frac: float = 0.05,
+    distance_mm: float | None = None,
+    plate_width_mm: float | None = None,
+):
+    """Design parameters for the scene camera (its lens, sensor, shift and the
+    render resolution): a :class:`calib.design.DesignParams`.
+
+    Args:
+        scene: the scene whose camera is to be calibrated.
+        alpha_deg (float | None): angle between the families. Defaults to α*.
+        beta_deg (float | None): plate inclination. Defaults to the optimum for α.
+        lines_per_family (int | None): N. Defaults to automatic.
+        stroke_width_px (float): stroke width in the image. Defaults to 4.
+        margin_frac (float): frame margin. Defaults to 0.05.
+        distance_mm (float | None): camera-to-plate distance (or give
+            ``plate_width_mm``).
+        plate_width_mm (float | None): plate width. Defaults to the design's.
+    """
+    from ..calib.design import DesignParams
+    from ..calib.theory import ALPHA_STAR_DEG
+
+    cam = scene_camera(scene)
+    intr = scene_intrinsics(scene, cam)
+    return DesignParams(
+        camera=intr.camera(),
+        alpha_deg=ALPHA_STAR_DEG if alpha_deg is None else float(alpha_deg),
+        beta_deg=beta_deg,
+        lines_per_family=lines_per_family,
+        stroke_width_px=stroke_width_px,
+        margin_frac=margin_frac,
+        distance_mm=distance_mm,
+        plate_width_mm=plate_width_mm,
+        lens_mm=float(cam.data.lens),
+        sensor_width_mm=float(cam.data.sensor_width),
+    )

@@ -1,0 +1,319 @@
+"""Operators: thin wrappers that read ``Scene.focalgrid``, call one public function
+and report through ``self.report`` (never a traceback for an expected failure)."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+from pathlib import Path
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, StringProperty
+
+from ..calib.errors import FocalgridError
+from . import ids
+
+_PKG = __package__.rsplit(".", 1)[0]  # focalgrid, or bl_ext.<repo>.focalgrid
+
+_FORMATS = [
+    ("step", "STEP", "Plate and rig solids (STEP)"),
+    ("stl", "STL", "Plate and rig meshes (STL)"),
+    ("3mf", "3MF", "Plate for multi-colour 3D printing (3MF)"),
+    ("svg", "SVG", "1:1 printable pattern and laser-cut sheets (SVG)"),
+    ("dxf", "DXF", "Laser-cut sheets (DXF)"),
+    ("pdf", "PDF", "1:1 printable pattern tiled on pages (PDF)"),
+]
+
+
+class _Progress:
+    """``context.window_manager`` progress, if there is a window manager."""
+
+    def __init__(self, context):
+        self.wm = getattr(context, "window_manager", None)
+        if self.wm is not None:
+            try:
+                self.wm.progress_begin(0.0, 1.0)
+            except (AttributeError, RuntimeError):
+                self.wm = None
+
+    def __call__(self, fraction: float, message: str = "") -> None:
+        if self.wm is not None:
+            self.wm.progress_update(max(0.0, min(1.0, float(fraction))))
+
+    def end(self) -> None:
+        if self.wm is not None:
+            self.wm.progress_end()
+
+
+def _output_dir(path: str) -> Path:
+    """An absolute output folder: Blender's ``//`` is relative to the .blend file,
+    or to the system temporary folder when the file is not saved."""
+    if path.startswith("//") and not bpy.data.filepath:
+        import tempfile
+
+        return Path(tempfile.gettempdir()) / "focalgrid" / path[2:]
+    return Path(bpy.path.abspath(path or "//focalgrid/"))
+
+
+def _current_design(context):
+    """The design of the current rig, or one computed from the panel's settings."""
+    from ..calib.design import Design, design_pattern
+    from . import props, scene
+
+    text = scene.rig_design_json(context.scene)
+    if text:
+        return Design.from_json(text)
+    p = context.scene.focalgrid
+    return design_pattern(
+        scene.design_params_for_scene(context.scene, **props.design_kwargs(p))
+    )
+
+
+def fabrication_status() -> str:
+    """Why fabrication export is unavailable ("" when it is available)."""
+    try:
+        cad = importlib.import_module(".cad", _PKG)
+    except ImportError as exc:  # pragma: no cover - cad is part of the package
+        return f"the fabrication module cannot be imported: {exc}"
+    if not callable(getattr(cad, "fabricate", None)):
+        return "fabrication export is not part of this build yet"
+    if importlib.util.find_spec("build123d") is None:
+        return "fabrication needs build123d, which is not installed"
+    return ""
+
+
+class FOCALGRID_OT_generate_rig(bpy.types.Operator):
+    """Build the optimal pattern rig (plate, strokes, light box) in front of the
+    scene camera and move the camera to the design's pose"""
+
+    bl_idname = ids.OP_GENERATE_RIG
+    bl_label = "Generate Rig"
+    bl_options = {"REGISTER", "UNDO"}  # noqa: RUF012
+
+    def execute(self, context):
+        from ..calib.design import design_pattern
+        from . import props, scene
+
+        p = context.scene.focalgrid
+        try:
+            scene.ensure_camera(context.scene)
+            props.apply_custom_camera(context.scene, p)
+            design = design_pattern(
+                scene.design_params_for_scene(context.scene, **props.design_kwargs(p))
+            )
+            scene.build_rig(context.scene, design, light_box=p.light_box)
+        except FocalgridError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        pl = design.plate
+        self.report(
+            {"INFO"},
+            f"focalgrid rig: {design.lines_per_family} lines per family, plate "
+            f"{pl.x_max_mm - pl.x_min_mm:.1f} x {pl.y_max_mm - pl.y_min_mm:.1f} mm, "
+            f"distance {design.distance_mm:.1f} mm, β = {design.beta_deg:.2f}°",
+        )
+        return {"FINISHED"}
+
+
+class FOCALGRID_OT_render_verify(bpy.types.Operator):
+    """Render the rig from the scene camera, recover the focal length from the
+    render and compare it with the camera's true focal length"""
+
+    bl_idname = ids.OP_RENDER_VERIFY
+    bl_label = "Render and Verify"
+    bl_options = {"REGISTER"}  # noqa: RUF012
+
+    @classmethod
+    def poll(cls, context):
+        from . import scene
+
+        if context.scene.camera is None:
+            cls.poll_message_set("The scene has no camera")
+            return False
+        if scene.rig_collection(context.scene) is None:
+            cls.poll_message_set("Generate the rig first")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..calib.design import Design
+        from . import props, render, scene, verify
+
+        p = context.scene.focalgrid
+        progress = _Progress(context)
+        try:
+            design = Design.from_json(scene.rig_design_json(context.scene))
+            rp = render.RenderParams(
+                engine=render.Engine(p.engine), samples=p.samples, seed=0
+            )
+            result = verify.render_and_calibrate(
+                context.scene,
+                design,
+                _output_dir(p.output_dir),
+                render_params=rp,
+                progress=progress,
+            )
+        except FocalgridError as exc:
+            p.has_result = False
+            p.result_message = str(exc)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            progress.end()
+        props.store_result(p, result, source=os.path.basename(result["render"]))
+        self.report(
+            {"INFO"} if result["inside"] else {"WARNING"},
+            "focalgrid: " + result["message"],
+        )
+        return {"FINISHED"}
+
+
+class FOCALGRID_OT_export_fabrication(bpy.types.Operator):
+    """Write the fabrication files (plate, printable pattern, light box) of the
+    current design into a folder"""
+
+    bl_idname = ids.OP_EXPORT_FABRICATION
+    bl_label = "Export Fabrication Files"
+    bl_options = {"REGISTER"}  # noqa: RUF012
+
+    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    overwrite: BoolProperty(
+        name="Overwrite", description="Replace files that already exist", default=False
+    )
+    formats: EnumProperty(
+        name="Formats",
+        items=_FORMATS,
+        options={"ENUM_FLAG"},
+        default={f[0] for f in _FORMATS},
+    )
+
+    @classmethod
+    def poll(cls, context):
+        why = fabrication_status()
+        if why:
+            cls.poll_message_set(why)
+            return False
+        if context.scene.camera is None:
+            cls.poll_message_set("The scene has no camera")
+            return False
+        return True
+
+    @classmethod
+    def description(cls, context, properties):
+        why = fabrication_status()
+        doc = cls.__doc__.replace("\n", " ")
+        return f"{doc}. Unavailable: {why}" if why else doc
+
+    def invoke(self, context, event):
+        if not self.directory:
+            self.directory = str(_output_dir(context.scene.focalgrid.output_dir))
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        from ..cad import fabricate
+
+        if not self.directory:
+            self.report({"ERROR"}, "choose a folder for the fabrication files")
+            return {"CANCELLED"}
+        if not self.formats:
+            self.report({"ERROR"}, "choose at least one format")
+            return {"CANCELLED"}
+        out = Path(bpy.path.abspath(self.directory))
+        progress = _Progress(context)
+        try:
+            design = _current_design(context)
+            files = fabricate(
+                design,
+                out,
+                formats=sorted(self.formats),
+                overwrite=self.overwrite,
+                progress=progress,
+            )
+        except FocalgridError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except ImportError as exc:
+            self.report({"ERROR"}, f"fabrication is not available: {exc}")
+            return {"CANCELLED"}
+        finally:
+            progress.end()
+        self.report({"INFO"}, f"focalgrid: wrote {len(files)} files to {out}")
+        return {"FINISHED"}
+
+
+class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
+    """Recover the focal length from a photo of the pattern (principal point at the
+    image centre); optionally set the active camera's lens from it"""
+
+    bl_idname = ids.OP_CALIBRATE_IMAGE
+    bl_label = "Calibrate Photo"
+    bl_options = {"REGISTER", "UNDO"}  # noqa: RUF012
+
+    filepath: StringProperty(name="Photo", subtype="FILE_PATH")
+    filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    set_camera_lens: BoolProperty(
+        name="Set Camera Lens",
+        description=(
+            "Set the active camera's lens from the recovered focal length (with its "
+            "sensor width and the photo's size)"
+        ),
+        default=False,
+    )
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        from ..calib.camera import SensorFit, lens_mm_from_focal_px
+        from . import props, verify
+
+        p = context.scene.focalgrid
+        path = bpy.path.abspath(self.filepath)
+        if not self.filepath or not os.path.isfile(path):
+            self.report({"ERROR"}, f"no such photo: {self.filepath!r}")
+            return {"CANCELLED"}
+        progress = _Progress(context)
+        try:
+            progress(0.1, "calibrating")
+            result = verify.calibrate_photo(path, alpha_deg=p.alpha_deg)
+            cam = context.scene.camera
+            if cam is not None and cam.type == "CAMERA":
+                result["lens_mm_recovered"] = lens_mm_from_focal_px(
+                    result["focal_length_px"],
+                    cam.data.sensor_width,
+                    result["width_px"],
+                    result["height_px"],
+                    sensor_height_mm=cam.data.sensor_height,
+                    sensor_fit=SensorFit(cam.data.sensor_fit),
+                )
+        except FocalgridError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            progress.end()
+        props.store_result(p, result, source=os.path.basename(path))
+        msg = "focalgrid: " + result["message"]
+        if self.set_camera_lens:
+            if "lens_mm_recovered" not in result:
+                self.report({"WARNING"}, msg + " (no active camera to set)")
+                return {"FINISHED"}
+            cam.data.lens_unit = "MILLIMETERS"
+            cam.data.lens = result["lens_mm_recovered"]
+            msg += f"; lens set to {cam.data.lens:.3f} mm"
+        self.report({"INFO"}, msg)
+        return {"FINISHED"}
+
+
+CLASSES = (
+    FOCALGRID_OT_generate_rig,
+    FOCALGRID_OT_render_verify,
+    FOCALGRID_OT_export_fabrication,
+    FOCALGRID_OT_calibrate_image,
+)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,0 +1,133 @@
+"""The sidebar panel: 3D View → N → focalgrid."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import ids
+
+
+class _Base:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ids.PANEL_CATEGORY
+
+
+class FOCALGRID_PT_main(_Base, bpy.types.Panel):
+    """Design inputs and the rig."""
+
+    bl_idname = ids.PANEL_MAIN
+    bl_label = "focalgrid"
+
+    def draw(self, context):
+        from ..calib.errors import FocalgridError
+        from . import scene
+
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        p = context.scene.focalgrid
+
+        box = layout.box()
+        box.label(text="Camera", icon="CAMERA_DATA")
+        box.prop(p, "use_scene_camera")
+        if p.use_scene_camera:
+            try:
+                intr = scene.scene_intrinsics(context.scene)
+                cam = context.scene.camera.data
+                box.label(
+                    text=f"{cam.lens:g} mm, sensor {cam.sensor_width:g} mm, "
+                    f"{intr.width_px}x{intr.height_px} px"
+                )
+                box.label(text=f"f = {intr.fx:.2f} px")
+            except FocalgridError as exc:
+                box.label(text=str(exc), icon="ERROR")
+        else:
+            col = box.column(align=True)
+            col.prop(p, "lens_mm")
+            col.prop(p, "sensor_width_mm")
+            col.prop(p, "resolution_x")
+            col.prop(p, "resolution_y")
+
+        box = layout.box()
+        box.label(text="Pattern", icon="MESH_GRID")
+        box.prop(p, "lines_per_family")
+        box.prop(p, "stroke_width_px")
+        box.prop(p, "margin_frac")
+        box.prop(p, "size_mode")
+        if p.size_mode == "DISTANCE":
+            box.prop(p, "distance_mm")
+        else:
+            box.prop(p, "plate_width_mm")
+        box.prop(p, "alpha_deg")
+        box.prop(p, "beta_optimal")
+        row = box.row()
+        row.enabled = not p.beta_optimal
+        row.prop(p, "beta_deg")
+        box.prop(p, "light_box")
+
+        layout.operator(ids.OP_GENERATE_RIG, icon="MESH_GRID")
+        layout.operator(ids.OP_EXPORT_FABRICATION, icon="EXPORT")
+
+
+class FOCALGRID_PT_render(_Base, bpy.types.Panel):
+    """Render settings and render → calibrate → compare."""
+
+    bl_idname = ids.PANEL_RENDER
+    bl_label = "Render and Verify"
+    bl_parent_id = ids.PANEL_MAIN
+
+    def draw(self, context):
+        from . import verify
+
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        p = context.scene.focalgrid
+        layout.prop(p, "engine")
+        layout.prop(p, "samples")
+        layout.prop(p, "output_dir")
+        _cal, _ov, missing = verify.calibrator_status()
+        if missing:
+            layout.label(text=missing, icon="INFO")
+        layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
+        layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")
+
+
+class FOCALGRID_PT_result(_Base, bpy.types.Panel):
+    """The last result."""
+
+    bl_idname = ids.PANEL_RESULT
+    bl_label = "Last Result"
+    bl_parent_id = ids.PANEL_MAIN
+
+    def draw(self, context):
+        layout = self.layout
+        p = context.scene.focalgrid
+        if not p.has_result:
+            layout.label(text=p.result_message or "No result yet")
+            return
+        col = layout.column(align=True)
+        col.label(text=f"Source: {p.result_source}")
+        if p.result_true_f_px > 0:
+            col.label(text=f"True f: {p.result_true_f_px:.2f} px")
+        col.label(text=f"Recovered f: {p.result_f_px:.2f} px")
+        col.label(text=f"σ: {p.result_std_px:.3f} px")
+        col.label(
+            text=f"95 %: [{p.result_ci_low_px:.2f}, {p.result_ci_high_px:.2f}] px"
+        )
+        if p.result_lens_mm > 0:
+            col.label(text=f"Lens: {p.result_lens_mm:.3f} mm")
+        if p.result_true_f_px > 0:
+            ok = p.result_inside
+            col.label(
+                text="Truth inside the interval"
+                if ok
+                else "Truth OUTSIDE the interval",
+                icon="CHECKMARK" if ok else "ERROR",
+            )
+
+
+CLASSES = (FOCALGRID_PT_main, FOCALGRID_PT_render, FOCALGRID_PT_result)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,0 +1,206 @@
+"""The add-on's settings and last result: one PropertyGroup at ``Scene.focalgrid``."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from ..calib.theory import ALPHA_STAR_DEG, BETA_STAR_DEG
+
+_ENGINES = [
+    ("CYCLES", "Cycles", "Cycles on the CPU (dependable, also headless)"),
+    ("BLENDER_EEVEE", "EEVEE", "EEVEE (needs OpenGL)"),
+    ("BLENDER_WORKBENCH", "Workbench", "Workbench (needs OpenGL)"),
+]
+
+_SIZE_MODES = [
+    ("PLATE_WIDTH", "Plate width", "Choose the plate's width; the distance follows"),
+    ("DISTANCE", "Distance", "Choose the camera-to-plate distance; the size follows"),
+]
+
+
+class FocalgridProperties(bpy.types.PropertyGroup):
+    """Design inputs, render settings and the last result (``Scene.focalgrid``)."""
+
+    # --- camera --------------------------------------------------------------
+    use_scene_camera: BoolProperty(
+        name="Use Scene Camera",
+        description=(
+            "Take lens, sensor and resolution from the scene camera and render "
+            "settings; otherwise apply the values below to them on Generate"
+        ),
+        default=True,
+    )
+    lens_mm: FloatProperty(
+        name="Lens (mm)", description="Focal length in mm", default=35.0, min=1.0
+    )
+    sensor_width_mm: FloatProperty(
+        name="Sensor Width (mm)",
+        description="Sensor width in mm",
+        default=36.0,
+        min=1.0,
+    )
+    resolution_x: IntProperty(name="Width (px)", default=1920, min=16)
+    resolution_y: IntProperty(name="Height (px)", default=1080, min=16)
+
+    # --- design ----------------------------------------------------------------
+    lines_per_family: IntProperty(
+        name="Lines per Family",
+        description="Strokes in each family (0 = automatic)",
+        default=0,
+        min=0,
+        soft_max=41,
+    )
+    stroke_width_px: FloatProperty(
+        name="Stroke Width (px)",
+        description="Width of every stroke in the image, in pixels",
+        default=4.0,
+        min=0.5,
+        soft_max=20.0,
+    )
+    margin_frac: FloatProperty(
+        name="Margin",
+        description="Free margin on every side, as a fraction of the shorter side",
+        default=0.05,
+        min=0.0,
+        max=0.4,
+        subtype="FACTOR",
+    )
+    size_mode: EnumProperty(name="Size", items=_SIZE_MODES, default="PLATE_WIDTH")
+    plate_width_mm: FloatProperty(
+        name="Plate Width (mm)",
+        description="Width of the plate, grid plus border",
+        default=300.0,
+        min=10.0,
+    )
+    distance_mm: FloatProperty(
+        name="Distance (mm)",
+        description="Camera centre to the plate along the optical axis",
+        default=500.0,
+        min=10.0,
+    )
+    alpha_deg: FloatProperty(
+        name="α (deg)",
+        description="Angle between the two line families on the plate",
+        default=ALPHA_STAR_DEG,
+        min=5.0,
+        max=175.0,
+        precision=4,
+    )
+    beta_optimal: BoolProperty(
+        name="Optimal β",
+        description="Incline the plate at the optimum for α (Corollary 1)",
+        default=True,
+    )
+    beta_deg: FloatProperty(
+        name="β (deg)",
+        description="Angle between the plate normal and the optical axis",
+        default=BETA_STAR_DEG,
+        min=1.0,
+        max=89.0,
+        precision=4,
+    )
+    light_box: BoolProperty(
+        name="Light Box",
+        description="Build the light box under the plate",
+        default=True,
+    )
+
+    # --- render ----------------------------------------------------------------
+    engine: EnumProperty(name="Engine", items=_ENGINES, default="CYCLES")
+    samples: IntProperty(name="Samples", default=32, min=1, soft_max=1024)
+    output_dir: StringProperty(
+        name="Output",
+        description="Folder for the render, overlay and result JSON",
+        default="//focalgrid/",
+        subtype="DIR_PATH",
+    )
+
+    # --- last result -------------------------------------------------------------
+    has_result: BoolProperty(default=False, options={"SKIP_SAVE"})
+    result_source: StringProperty(name="Source", default="")
+    result_message: StringProperty(name="Message", default="")
+    result_true_f_px: FloatProperty(name="True f (px)", default=0.0)
+    result_f_px: FloatProperty(name="Recovered f (px)", default=0.0)
+    result_std_px: FloatProperty(name="σ (px)", default=0.0)
+    result_ci_low_px: FloatProperty(name="95 % low (px)", default=0.0)
+    result_ci_high_px: FloatProperty(name="95 % high (px)", default=0.0)
+    result_inside: BoolProperty(name="Truth inside", default=False)
+    result_lens_mm: FloatProperty(name="Recovered lens (mm)", default=0.0)
+    result_json: StringProperty(name="Result JSON", default="")
+
+
+def store_result(props: FocalgridProperties, result: dict, *, source: str) -> None:
+    """Copy a verification or calibration result dict into ``props``.
+
+    Args:
+        props: ``scene.focalgrid``.
+        result (dict): as returned by :func:`.verify.render_and_calibrate` or
+            :func:`.verify.calibrate_photo`.
+        source (str): what was calibrated (file name), shown in the panel.
+    """
+    import json
+
+    props.has_result = True
+    props.result_source = source
+    props.result_message = str(result.get("message", ""))
+    props.result_true_f_px = float(result.get("true_focal_length_px") or 0.0)
+    props.result_f_px = float(result.get("focal_length_px") or 0.0)
+    props.result_std_px = float(result.get("std_px") or 0.0)
+    lo, hi = result.get("ci95_px") or (0.0, 0.0)
+    props.result_ci_low_px, props.result_ci_high_px = float(lo), float(hi)
+    props.result_inside = bool(result.get("inside", False))
+    props.result_lens_mm = float(result.get("lens_mm_recovered") or 0.0)
+    props.result_json = json.dumps(result)
+
+
+def design_kwargs(props: FocalgridProperties) -> dict:
+    """Keyword arguments of :func:`.scene.design_params_for_scene` from ``props``."""
+    by_distance = props.size_mode == "DISTANCE"
+    return {
+        "alpha_deg": props.alpha_deg,
+        "beta_deg": None if props.beta_optimal else props.beta_deg,
+        "lines_per_family": props.lines_per_family or None,
+        "stroke_width_px": props.stroke_width_px,
+        "margin_frac": props.margin_frac,
+        "distance_mm": props.distance_mm if by_distance else None,
+        "plate_width_mm": None if by_distance else props.plate_width_mm,
+    }
+
+
+def apply_custom_camera(scene: bpy.types.Scene, props: FocalgridProperties) -> None:
+    """Unless ``props.use_scene_camera``, write the panel's lens, sensor width and
+    resolution into the scene camera and render settings (100 %)."""
+    if props.use_scene_camera or scene.camera is None:
+        return
+    cam = scene.camera.data
+    cam.lens_unit = "MILLIMETERS"
+    cam.lens = props.lens_mm
+    cam.sensor_width = props.sensor_width_mm
+    cam.sensor_fit = "AUTO"
+    r = scene.render
+    r.resolution_x, r.resolution_y = props.resolution_x, props.resolution_y
+    r.resolution_percentage = 100
+
+
+CLASSES = (FocalgridProperties,)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
+
+
+def register() -> None:
+    """Register the PropertyGroup and attach it as ``Scene.focalgrid``."""
+    _register_classes()
+    bpy.types.Scene.focalgrid = PointerProperty(type=FocalgridProperties)
+
+
+def unregister() -> None:
+    """Remove ``Scene.focalgrid`` and unregister the PropertyGroup."""
+    del bpy.types.Scene.focalgrid
+    _unregister_classes()
