@@ -1,0 +1,332 @@
+#!/usr/bin/env python3
+"""Install a built focalgrid extension zip into a throw-away Blender and drive it.
+
+Does what *Install from Disk* does, in a fresh temporary user resource folder
+(``BLENDER_USER_RESOURCES``, which must be set before ``import bpy`` — hence a
+separate process): install the zip into the ``user_default`` repository with
+``extensions.package_install_files(enable_on_install=True)``, check that the add-on
+``bl_ext.user_default.focalgrid`` is enabled and its operators are registered, drive
+the operators from the installed copy, then disable and uninstall it and check that
+nothing is left behind.
+
+Run it with ``python -S`` so that the development venv's site-packages (which has
+opencv, build123d, the editable ``focalgrid`` ...) is NOT on ``sys.path``: the script
+then puts only what Blender itself ships (bpy, numpy, requests, ...; symlinked from
+the venv into a temporary folder) on the path, like a real Blender. A missing wheel
+or an absolute ``import focalgrid`` in the add-on then fails here instead of being
+hidden by the venv. Without ``-S`` it refuses to run unless ``--allow-site`` is given.
+
+The last line of standard output is a JSON summary (``{"ok": bool, "steps": {...}}``)
+that tests/test_extension_install.py asserts on. Exit status 0 if every step passed.
+
+Usage::
+
+    python -S scripts/check_extension_install.py dist/focalgrid-0.1.0-linux_x64.zip \
+        --work-dir /tmp/fg-check [--frame 480x270 --samples 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import re
+import shutil
+import sys
+import sysconfig
+import time
+import traceback
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+if "build_extension" not in sys.modules:  # run as a script: import its sibling
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+from build_extension import canonical_name
+
+EXT_ID = "focalgrid"
+REPO = "user_default"
+ADDON_MODULE = f"bl_ext.{REPO}.{EXT_ID}"
+#: Modules that must come from the extension's own wheels, not from anywhere else.
+BUNDLED_MODULES = ("cv2", "build123d", "scipy", "OCP")
+
+
+def default_site_packages() -> Path:
+    """Return the site-packages of the venv running this script.
+
+    Under ``python -S`` ``sys.prefix`` is the base interpreter's (``site`` sets the
+    venv prefix), so the venv is found from ``sys.executable``'s ``pyvenv.cfg``.
+    """
+    venv = Path(sys.executable).parent.parent
+    if (venv / "pyvenv.cfg").is_file():
+        v = sys.version_info
+        return venv / "lib" / f"python{v[0]}.{v[1]}" / "site-packages"
+    return Path(sysconfig.get_paths()["purelib"])
+
+
+def _requirement_names(dist: metadata.Distribution) -> list[str]:
+    """Names of ``dist``'s unconditional (non-extra) requirements."""
+    names = []
+    for req in dist.requires or []:
+        if "extra ==" in req.replace("extra==", "extra =="):
+            continue
+        names.append(canonical_name(re.split(r"[<>=!~;\[( ]", req, maxsplit=1)[0]))
+    return names
+
+
+def blender_python_closure(purelib: Path) -> set[str]:
+    """Return bpy and everything it requires, transitively (canonical names).
+
+    This is what Blender ships in its own Python (bpy-as-a-module declares it as
+    requirements); :data:`build_extension.BLENDER_SHIPPED` must be a subset.
+    """
+    dists = {
+        canonical_name(d.metadata["Name"]): d
+        for d in metadata.distributions(path=[str(purelib)])
+    }
+    seen: set[str] = set()
+    todo = ["bpy"]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in dists:
+            continue
+        seen.add(name)
+        todo.extend(_requirement_names(dists[name]))
+    return seen
+
+
+def make_blender_site(dest: Path, purelib: Path) -> list[str]:
+    """Symlink bpy and the distributions it requires into ``dest``.
+
+    Args:
+        dest: Empty folder to fill; it is put on ``sys.path`` afterwards.
+        purelib: The site-packages holding bpy (the development venv's).
+
+    Returns:
+        The top-level names linked.
+    """
+    wanted = blender_python_closure(purelib)
+    dest.mkdir(parents=True, exist_ok=True)
+    linked = []
+    for dist in metadata.distributions(path=[str(purelib)]):
+        if canonical_name(dist.metadata["Name"]) not in wanted:
+            continue
+        tops = {Path(f).parts[0] for f in (dist.files or [])}
+        for top in sorted(tops - {"..", ".", "__pycache__"}):
+            src = purelib / top
+            if src.exists() and not (dest / top).exists():
+                (dest / top).symlink_to(src)
+                linked.append(top)
+    return sorted(linked)
+
+
+class Checker:
+    """Runs named steps, records their results and timings for the JSON summary."""
+
+    def __init__(self) -> None:
+        self.steps: dict[str, dict] = {}
+
+    def step(self, name: str, fn: Callable[[], dict | None]) -> dict | None:
+        """Run ``fn``; record ``{"ok", "seconds", **result}`` or the error."""
+        t0 = time.monotonic()
+        print(f"[check] {name} ...", file=sys.stderr, flush=True)
+        try:
+            result = fn() or {}
+            entry = {"ok": True, **result}
+        except Exception as exc:
+            traceback.print_exc()
+            entry = {"ok": False, "error": f"{type(exc).__name__}: {exc}"}
+            result = None
+        entry["seconds"] = round(time.monotonic() - t0, 2)
+        self.steps[name] = entry
+        status = "ok" if entry["ok"] else f"FAILED: {entry['error']}"
+        print(f"[check] {name}: {status} ({entry['seconds']} s)", file=sys.stderr)
+        return result
+
+    @property
+    def ok(self) -> bool:
+        """Whether every recorded step passed."""
+        return all(s["ok"] for s in self.steps.values())
+
+
+def _under(path: str | None, root: Path) -> bool:
+    if not path:
+        return False
+    try:
+        Path(path).resolve().relative_to(root.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("zip", type=Path, help="extension zip built for this platform")
+    parser.add_argument("--work-dir", type=Path, required=True, help="scratch folder")
+    parser.add_argument("--frame", default="480x270", help="render_verify frame WxH")
+    parser.add_argument("--samples", type=int, default=8, help="Cycles samples")
+    parser.add_argument(
+        "--site-packages",
+        type=Path,
+        default=None,
+        help="site-packages holding bpy (default: this venv's)",
+    )
+    parser.add_argument(
+        "--allow-site",
+        action="store_true",
+        help="run even though site-packages is on sys.path (weaker check)",
+    )
+    args = parser.parse_args(argv)
+
+    if sys.flags.no_site == 0 and not args.allow_site:
+        print("run with `python -S` (see --help)", file=sys.stderr)
+        return 2
+    work = args.work_dir.resolve()
+    if work.exists():
+        shutil.rmtree(work)
+    user_res = work / "user_resources"
+    user_res.mkdir(parents=True)
+    out_dir = work / "out"
+    out_dir.mkdir()
+    if sys.flags.no_site:
+        purelib = args.site_packages or default_site_packages()
+        linked = make_blender_site(work / "blender_site", purelib)
+        sys.path.insert(0, str(work / "blender_site"))
+    else:
+        linked = []
+    # Must be set before `import bpy`.
+    os.environ["BLENDER_USER_RESOURCES"] = str(user_res)
+
+    check = Checker()
+    summary: dict = {"zip": str(args.zip), "blender_site": linked}
+    state: dict = {}
+
+    def import_bpy() -> dict:
+        import bpy
+
+        state["bpy"] = bpy
+        return {"version": bpy.app.version_string}
+
+    if check.step("import_bpy", import_bpy) is None:
+        return finish(check, summary)
+    bpy = state["bpy"]
+    ext_dir = Path(bpy.utils.user_resource("EXTENSIONS"))
+    site_packages = (
+        ext_dir
+        / ".local"
+        / "lib"
+        / (f"python{sys.version_info[0]}.{sys.version_info[1]}")
+        / "site-packages"
+    )
+    summary["extensions_dir"] = str(ext_dir)
+
+    def install() -> dict:
+        if not _under(str(ext_dir), user_res):
+            raise AssertionError(f"extensions dir {ext_dir} is not under {user_res}")
+        t0 = time.monotonic()
+        res = bpy.ops.extensions.package_install_files(
+            filepath=str(args.zip.resolve()), repo=REPO, enable_on_install=True
+        )
+        if res != {"FINISHED"}:
+            raise AssertionError(f"package_install_files returned {res}")
+        pkg_dir = ext_dir / REPO / EXT_ID
+        if not (pkg_dir / "blender_manifest.toml").is_file():
+            raise AssertionError(f"{pkg_dir} has no manifest after install")
+        installed = sorted(p.name for p in pkg_dir.iterdir())
+        n_site = len(list(site_packages.iterdir())) if site_packages.is_dir() else 0
+        size = sum(f.stat().st_size for f in site_packages.rglob("*") if f.is_file())
+        return {
+            "install_seconds": round(time.monotonic() - t0, 2),
+            "package_entries": installed,
+            "site_packages_entries": n_site,
+            "site_packages_mb": round(size / 1e6, 1),
+        }
+
+    if check.step("install", install) is None:
+        return finish(check, summary)
+
+    def enabled() -> dict:
+        import addon_utils
+
+        if ADDON_MODULE not in bpy.context.preferences.addons:
+            raise AssertionError(f"{ADDON_MODULE} not enabled after install")
+        is_enabled, is_loaded = addon_utils.check(ADDON_MODULE)
+        if not (is_enabled and is_loaded):
+            raise AssertionError(f"addon_utils.check: {is_enabled=}, {is_loaded=}")
+        mod = sys.modules[ADDON_MODULE]
+        if not _under(mod.__file__, ext_dir):
+            raise AssertionError(f"{ADDON_MODULE} loaded from {mod.__file__}")
+        ids = importlib.import_module(f"{ADDON_MODULE}.addon.ids")
+        state["ids"] = ids
+        wanted = sorted(getattr(ids, n) for n in dir(ids) if n.startswith("OP_"))
+        have = sorted(f"focalgrid.{n}" for n in dir(bpy.ops.focalgrid))
+        missing = [op for op in wanted if op not in have]
+        if missing:
+            raise AssertionError(f"operators not registered: {missing}; have {have}")
+        return {"module_file": mod.__file__, "operators": have}
+
+    check.step("enabled", enabled)
+
+    def bundled_imports() -> dict:
+        origins = {}
+        for name in BUNDLED_MODULES:
+            mod = importlib.import_module(name)
+            origins[name] = mod.__file__
+            if not _under(mod.__file__, site_packages):
+                raise AssertionError(f"{name} imported from {mod.__file__}")
+        stray = sorted(
+            m for m in sys.modules if m == EXT_ID or m.startswith(EXT_ID + ".")
+        )
+        if stray:
+            raise AssertionError(f"absolute `focalgrid` modules imported: {stray[:5]}")
+        return {"origins": origins}
+
+    check.step("bundled_imports", bundled_imports)
+
+    def disable() -> dict:
+        res = bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
+        if res != {"FINISHED"}:
+            raise AssertionError(f"addon_disable returned {res}")
+        if ADDON_MODULE in bpy.context.preferences.addons:
+            raise AssertionError("still listed in preferences.addons")
+        if left := list(dir(bpy.ops.focalgrid)):
+            raise AssertionError(f"operators still registered: {left}")
+        return {}
+
+    check.step("disable", disable)
+
+    def uninstall() -> dict:
+        repos = bpy.context.preferences.extensions.repos
+        index = next(i for i, r in enumerate(repos) if r.module == REPO)
+        res = bpy.ops.extensions.package_uninstall(repo_index=index, pkg_id=EXT_ID)
+        if res != {"FINISHED"}:
+            raise AssertionError(f"package_uninstall returned {res}")
+        pkg_dir = ext_dir / REPO / EXT_ID
+        if pkg_dir.exists():
+            raise AssertionError(f"{pkg_dir} still exists")
+        left = (
+            sorted(p.name for p in site_packages.iterdir())
+            if (site_packages.is_dir())
+            else []
+        )
+        if left:
+            raise AssertionError(f"wheels left in site-packages: {left[:8]}")
+        return {}
+
+    check.step("uninstall", uninstall)
+    return finish(check, summary)
+
+
+def finish(check: Checker, summary: dict) -> int:
+    """Print the JSON summary as the last line; return the exit status."""
+    summary["ok"] = check.ok
+    summary["steps"] = check.steps
+    sys.stdout.flush()
+    print(json.dumps(summary), flush=True)
+    return 0 if check.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

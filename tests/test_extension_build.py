@@ -1,0 +1,160 @@
+"""The extension manifest and the build script's pure parts (fast, no network).
+
+The full build + install + drive check is tests/test_extension_install.py.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+MANIFEST = ROOT / "blender_manifest.toml"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
+build_extension = _load("build_extension")
+check_install = _load("check_extension_install")
+
+
+def test_manifest_declares_what_the_issue_asks():
+    m = tomllib.loads(MANIFEST.read_text())
+    assert m["schema_version"] == "1.0.0"
+    assert m["id"] == "focalgrid"
+    assert m["type"] == "add-on"
+    assert m["blender_version_min"] == "5.1.0"
+    assert m["license"] == ["SPDX:GPL-3.0-or-later"]
+    assert m["permissions"]["files"].strip()
+    assert set(m["platforms"]) == {str(p) for p in build_extension.Platform}
+    assert "wheels" not in m  # added by the build only
+    assert "paths" not in m["build"]
+    assert m["build"]["paths_exclude_pattern"]
+    # The version is the package's.
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert m["version"] == pyproject["project"]["version"]
+    assert "GNU GENERAL PUBLIC LICENSE" in (ROOT / "LICENSE").read_text()[:200]
+
+
+def test_committed_manifest_validates_with_blender_ext():
+    blender_ext = build_extension.find_blender_ext()
+    proc = subprocess.run(
+        [sys.executable, str(blender_ext), "validate", str(ROOT)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_generated_manifest_sets_platform_and_wheels():
+    text = MANIFEST.read_text()
+    wheels = [
+        "./wheels/a-1.0-py3-none-any.whl",
+        "./wheels/b-2-cp313-cp313-win_amd64.whl",
+    ]
+    out = build_extension.generated_manifest(
+        text, build_extension.Platform.WINDOWS_X64, wheels
+    )
+    original, generated = tomllib.loads(text), tomllib.loads(out)
+    assert generated["platforms"] == ["windows-x64"]
+    assert generated["wheels"] == wheels
+    for key in ("platforms", "wheels"):
+        original.pop(key, None)
+        generated.pop(key)
+    assert generated == original
+    with pytest.raises(build_extension.BuildError):
+        build_extension.generated_manifest(out, build_extension.Platform.LINUX_X64, [])
+
+
+def test_requirements_come_from_pyproject():
+    reqs = build_extension.requirements_from_pyproject(ROOT / "pyproject.toml")
+    names = [
+        build_extension.canonical_name(r.split(">")[0].split("=")[0]) for r in reqs
+    ]
+    assert names == ["opencv-python-headless", "build123d", "scipy"]
+
+
+def test_blender_shipped_is_what_bpy_brings():
+    """Never leave out a wheel that Blender's own Python does not have."""
+    purelib = Path(sysconfig.get_paths()["purelib"])
+    closure = check_install.blender_python_closure(purelib)
+    assert "numpy" in closure and "bpy" in closure
+    assert build_extension.BLENDER_SHIPPED <= closure
+
+
+def test_zip_contains_the_package_and_nothing_else(tmp_path):
+    """Build a wheel-less zip from a copy of the tree with junk in it, and list it."""
+    src = tmp_path / "src"
+    skip = {".git", ".venv", "wheels", "build", "dist", "renders", "out"}
+    shutil.copytree(
+        ROOT,
+        src,
+        ignore=lambda d, names: (
+            [n for n in names if Path(d) == ROOT and n in skip]
+            + [n for n in names if n in {"__pycache__", ".pytest_cache", ".ruff_cache"}]
+        ),
+    )
+    junk = [
+        ".venv/pyvenv.cfg",
+        ".git/HEAD",
+        "wheels/linux-x64/junk-1.0-py3-none-any.whl",
+        "addon/__pycache__/x.cpython-313.pyc",
+        "focalgrid.egg-info/PKG-INFO",
+        "renders/a.png",
+        "dist/old.zip",
+        "build/extension/x.py",
+        "tests/test_x.py",
+        "docs/x.md",
+        "scripts/x.py",
+        "benchmarks/x.py",
+    ]
+    for rel in junk:
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        (src / rel).write_text("junk")
+    out = tmp_path / "out"
+    out.mkdir()
+    blender_ext = build_extension.find_blender_ext()
+    proc = subprocess.run(
+        [
+            *(sys.executable, str(blender_ext), "build"),
+            *("--source-dir", str(src), "--output-filepath", str(out / "fg.zip")),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    names = zipfile.ZipFile(out / "fg.zip").namelist()
+    tops = {n.split("/", 1)[0] for n in names}
+    assert {"__init__.py", "blender_manifest.toml", "LICENSE"} <= tops
+    assert {"addon", "calib", "cad"} <= tops
+    allowed = {
+        "__init__.py",
+        "blender_manifest.toml",
+        "LICENSE",
+        "addon",
+        "calib",
+        "cad",
+    }
+    assert tops <= allowed, tops - allowed
+    assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
+    # Every .py of the package sub-trees is in.
+    for sub in ("addon", "calib", "cad"):
+        for f in (ROOT / sub).rglob("*.py"):
+            if "__pycache__" not in f.parts:
+                assert f.relative_to(ROOT).as_posix() in names
