@@ -1,0 +1,178 @@
+"""Seeded image degradations for the verification study (pure numpy / OpenCV).
+
+A :class:`Degradation` describes one condition of the noise study; :func:`degrade`
+applies it to a clean render with a given random generator. The steps follow the
+physical order of a real camera:
+
+1. **backlight gradient** (illumination): the image is multiplied by a linear ramp
+   falling by ``gradient_frac`` across the frame, in a random direction per trial;
+2. **blur** (optics): a Gaussian of standard deviation ``blur_px`` pixels;
+3. **sensor noise**: additive Gaussian noise of standard deviation
+   ``noise_frac`` × 255 grey levels, then clipping to [0, 255] and rounding to 8 bit;
+4. **JPEG** compression at ``jpeg_quality`` (encoded and decoded in memory).
+
+Every step is skipped when its parameter is 0 / None, so ``Degradation()`` returns
+the image unchanged (as 8-bit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class Degradation:
+    """One degradation condition.
+
+    Args:
+        noise_frac (float): standard deviation of the additive Gaussian sensor
+            noise as a fraction of full scale (0.02 = 2 % = 5.1 grey levels).
+            Defaults to 0.
+        blur_px (float): standard deviation of the Gaussian blur (px). Defaults
+            to 0.
+        jpeg_quality (int | None): JPEG quality 1-100, None for no compression.
+            Defaults to None.
+        gradient_frac (float): relative brightness drop of the backlight across
+            the frame (0.3 = the darkest corner is 30 % darker than the brightest),
+            along a random direction. Defaults to 0.
+    """
+
+    noise_frac: float = 0.0
+    blur_px: float = 0.0
+    jpeg_quality: int | None = None
+    gradient_frac: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_frac", "blur_px", "gradient_frac"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"{name} must be a non-negative number, got {v}")
+        if self.gradient_frac >= 1:
+            raise InputError("gradient_frac must be below 1")
+        if self.jpeg_quality is not None and not 1 <= int(self.jpeg_quality) <= 100:
+            raise InputError(f"JPEG quality must be in 1..100, got {self.jpeg_quality}")
+
+    @property
+    def is_random(self) -> bool:
+        """True when two trials with different seeds give different images."""
+        return self.noise_frac > 0 or self.gradient_frac > 0
+
+    def label(self) -> str:
+        """A short human-readable name, e.g. ``"noise 2 % + JPEG 75"``."""
+        parts = []
+        if self.gradient_frac:
+            parts.append(f"gradient {100 * self.gradient_frac:g} %")
+        if self.blur_px:
+            parts.append(f"blur {self.blur_px:g} px")
+        if self.noise_frac:
+            parts.append(f"noise {100 * self.noise_frac:g} %")
+        if self.jpeg_quality is not None:
+            parts.append(f"JPEG {int(self.jpeg_quality)}")
+        return " + ".join(parts) or "clean"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the dataclass fields)."""
+        return asdict(self)
+
+
+def to_grey_float(image: np.ndarray) -> np.ndarray:
+    """An 8-bit (or float) grey or colour image as float64 grey levels 0-255.
+
+    Args:
+        image (ndarray (H, W) | (H, W, 3|4)): the image (BGR(A) if colour, as
+            OpenCV reads it; float images are taken as 0-255 already).
+
+    Returns:
+        ndarray (H, W): float64 grey levels.
+    """
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = img[..., :3].astype(np.float64) @ np.array([0.114, 0.587, 0.299])
+    elif img.ndim != 2:
+        raise InputError(f"expected a 2-D or 3-D image array, got shape {img.shape}")
+    if img.dtype == np.uint16:
+        return img.astype(np.float64) / 257.0
+    return img.astype(np.float64)
+
+
+def gradient_field(
+    shape: tuple[int, int], gradient_frac: float, angle_rad: float
+) -> np.ndarray:
+    """A linear brightness ramp from 1 down to 1 − ``gradient_frac`` along
+    ``angle_rad`` (image x right, y down), spanning the frame exactly.
+
+    Returns:
+        ndarray (H, W): multiplicative gain in [1 − gradient_frac, 1].
+    """
+    h, w = shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    s = x * math.cos(angle_rad) + y * math.sin(angle_rad)
+    s = (s - s.min()) / max(s.max() - s.min(), 1e-12)
+    return 1.0 - gradient_frac * s
+
+
+def degrade(
+    image: np.ndarray, degradation: Degradation, rng: np.random.Generator
+) -> np.ndarray:
+    """Apply ``degradation`` to a clean render.
+
+    Args:
+        image (ndarray (H, W) | (H, W, 3|4)): the clean render (8-bit or float
+            0-255; colour is converted to grey).
+        degradation (Degradation): what to apply.
+        rng (numpy.random.Generator): the source of randomness (noise and the
+            gradient's direction); seed it for reproducible trials.
+
+    Returns:
+        ndarray (H, W) uint8: the degraded grey image.
+    """
+    import cv2
+
+    d = degradation
+    img = to_grey_float(image)
+    if d.gradient_frac > 0:
+        img = img * gradient_field(
+            img.shape, d.gradient_frac, rng.uniform(0.0, 2.0 * math.pi)
+        )
+    if d.blur_px > 0:
+        img = cv2.GaussianBlur(
+            img,
+            (0, 0),
+            sigmaX=d.blur_px,
+            sigmaY=d.blur_px,
+            borderType=cv2.BORDER_REFLECT,
+        )
+    if d.noise_frac > 0:
+        img = img + rng.normal(0.0, 255.0 * d.noise_frac, size=img.shape)
+    out = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    if d.jpeg_quality is not None:
+        ok, buf = cv2.imencode(
+            ".jpg", out, [int(cv2.IMWRITE_JPEG_QUALITY), int(d.jpeg_quality)]
+        )
+        if not ok:  # pragma: no cover - OpenCV always encodes a uint8 image
+            raise InputError("JPEG encoding failed")
+        out = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+    return out
+
+
+def trial_rng(seed: int, *keys: int | str) -> np.random.Generator:
+    """A generator for one trial, independent of every other (seed, keys) pair.
+
+    Args:
+        seed (int): the study's seed.
+        *keys (int | str): e.g. the condition's index and the trial number.
+
+    Returns:
+        numpy.random.Generator: a PCG64 generator.
+    """
+    import zlib
+
+    words = [int(seed)] + [
+        k if isinstance(k, int) else zlib.crc32(str(k).encode()) for k in keys
+    ]
+    return np.random.default_rng(np.random.SeedSequence(words))
