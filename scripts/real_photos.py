@@ -1,0 +1,484 @@
+"""Single-view focal length on OpenCV's real sample photos, with and without lens
+distortion: the table of issue 7.
+
+Usage::
+
+    .venv/bin/python scripts/real_photos.py [--data ../shared/data/opencv-left]
+        [--out benchmarks/real_photos]
+
+Writes ``<out>.md`` (the table for the README) and ``<out>.json``.
+
+This is a *prototype* of ``focalgrid calibrate PHOTO --target checkerboard --angle 90
+--principal-point 342.05,235.98 [--distortion ... | --estimate-distortion]``: until
+the calibrator's checkerboard path exists it carries its own small chain (corners ->
+rows/columns -> [distortion] -> total-least-squares lines -> two vanishing points ->
+f^2 = -p.q for a right angle). Uncertainty: the corners' noise sigma is estimated from
+the line residuals and propagated to f by a numerical Jacobian (first order); the
+distortion estimate's covariance is propagated with
+:func:`focalgrid.calib.distortion.focal_variance_from_distortion` and added.
+The product path must give the same numbers; see docs/real-photos.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from focalgrid.calib.distortion import (
+    Distortion,
+    DistortionModel,
+    estimate_radial_distortion,
+    focal_variance_from_distortion,
+    grid_point_sets,
+    solve_focal_fixed_point,
+)
+from focalgrid.calib.errors import NotObservableError, PatternNotFoundError
+
+#: The README's reference calibration (12 views, OpenCV calibrateCamera).
+REFERENCE_F = 536.45
+REFERENCE_PP = (342.05, 235.98)
+REFERENCE_DIST = (-0.2659, -0.0414, 0.0020, -0.0003, 0.2419)
+#: Board tilt per view from the README (degrees).
+README_TILT = {
+    "left01": 18.6,
+    "left02": 40.8,
+    "left03": 19.0,
+    "left04": 15.1,
+    "left05": 27.5,
+    "left06": 25.9,
+    "left07": 19.2,
+    "left08": 24.4,
+    "left09": 26.9,
+    "left11": 34.5,
+    "left12": 21.8,
+    "left13": 29.2,
+}
+PATTERN = (9, 6)
+
+
+def find_corners(gray: np.ndarray, pattern: tuple[int, int] = PATTERN) -> np.ndarray:
+    """Inner corners (cols*rows, 2), OpenCV order: ``findChessboardCorners`` +
+    ``cornerSubPix`` (11 x 11 window, as the reference calibration), falling back to
+    ``findChessboardCornersSB``.
+
+    Raises:
+        PatternNotFoundError: if no board is found.
+    """
+    import cv2
+
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, c = cv2.findChessboardCorners(gray, pattern, flags=flags)
+    if ok:
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+        c = cv2.cornerSubPix(gray, c, (11, 11), (-1, -1), crit)
+        return c.reshape(-1, 2).astype(float)
+    ok, c = cv2.findChessboardCornersSB(
+        gray, pattern, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    )
+    if not ok:
+        raise PatternNotFoundError(f"no {pattern[0]}x{pattern[1]} checkerboard found")
+    return c.reshape(-1, 2).astype(float)
+
+
+def _basis(m: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) orthogonal to the unit vector m and to each other."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(m[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(m, a)
+    u /= np.linalg.norm(u)
+    return np.array([u, np.cross(m, u)])
+
+
+def _through_point_residuals(m: np.ndarray, sets: list[np.ndarray]) -> np.ndarray:
+    """Distances (in units of the normaliser) of each set's points from the best line
+    of that set constrained to pass through the point with N-vector m."""
+    E = _basis(m)  # lines through m: l = phi^T E, phi in R^2
+    C = E[:, :2] @ E[:, :2].T  # l1^2 + l2^2 = phi^T C phi
+    out = []
+    for P in sets:  # P (n, 3): (x, y, 1) scaled
+        Q = P @ E.T  # (n, 2)
+        A = Q.T @ Q
+        # smallest generalised eigenvalue of (A, C): det(A - lam C) = 0
+        a2 = C[0, 0] * C[1, 1] - C[0, 1] ** 2
+        a1 = -(A[0, 0] * C[1, 1] + A[1, 1] * C[0, 0] - 2 * A[0, 1] * C[0, 1])
+        a0 = A[0, 0] * A[1, 1] - A[0, 1] ** 2
+        if abs(a2) < 1e-14 * max(abs(a1), 1e-300):
+            lam = -a0 / a1
+        else:
+            disc = math.sqrt(max(a1 * a1 - 4 * a2 * a0, 0.0))
+            lam = (-a1 - disc) / (2 * a2) if a2 > 0 else (-a1 + disc) / (2 * a2)
+        M = A - lam * C
+        phi = (
+            np.array([-M[0, 1], M[0, 0]])
+            if abs(M[0, 0]) + abs(M[0, 1]) > abs(M[1, 1]) + abs(M[1, 0])
+            else np.array([M[1, 1], -M[1, 0]])
+        )
+        nrm = math.sqrt(float(phi @ C @ phi))
+        out.append(Q @ phi / nrm)
+    return np.concatenate(out)
+
+
+def _vanishing_point(
+    sets_px: list[np.ndarray], pp, f0: float
+) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Maximum-likelihood common point of straight point sets (pixels): the lines are
+    constrained through one point and the points' squared distances minimised.
+
+    Returns:
+        tuple: N-vector m (3,) with m3 >= 0 (defined with f0), its covariance (3, 3)
+        up to the factor sigma^2 (pixels^2), the residual sum of squares (px^2) and
+        the number of residuals.
+    """
+    from scipy.optimize import least_squares
+
+    sets = [
+        np.column_stack([(P - np.asarray(pp)) / f0, np.ones(len(P))]) for P in sets_px
+    ]
+    # start: the unweighted N-vector eigen solution of the free line fits
+    n = []
+    for P in sets:
+        _, _, vt = np.linalg.svd(P[:, :2] - P[:, :2].mean(0))
+        nn = vt[-1]
+        v = np.array([nn[0], nn[1], -nn @ P[:, :2].mean(0)])
+        n.append(v / np.linalg.norm(v))
+    n = np.array(n)
+    m0 = np.linalg.eigh(n.T @ n)[1][:, 0]
+    for _ in range(2):
+        B = _basis(m0)
+
+        def fun(ab, B=B, m0=m0):
+            m = m0 + ab @ B
+            return _through_point_residuals(m / np.linalg.norm(m), sets) * f0
+
+        r = least_squares(fun, np.zeros(2), method="lm", x_scale=1e-3)
+        m0 = m0 + r.x @ B
+        m0 /= np.linalg.norm(m0)
+    B = _basis(m0)
+    J = np.empty((sum(len(P) for P in sets), 2))
+    h = 1e-7
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        mp, mm = m0 + e @ B, m0 - e @ B
+        J[:, k] = (
+            (
+                _through_point_residuals(mp / np.linalg.norm(mp), sets)
+                - _through_point_residuals(mm / np.linalg.norm(mm), sets)
+            )
+            * f0
+            / (2 * h)
+        )
+    res = _through_point_residuals(m0, sets) * f0
+    cov = B.T @ np.linalg.pinv(J.T @ J) @ B
+    m = m0 if m0[2] >= 0 else -m0
+    return m, cov, float(res @ res), len(res)
+
+
+def _focal_right_angle(
+    points_u: np.ndarray, pattern: tuple[int, int], pp, f0: float
+) -> tuple[float, np.ndarray, np.ndarray, dict]:
+    """f from undistorted corners (right angle between the two families); also the
+    two vanishing-point N-vectors (defined with f0) and what the variance needs."""
+    rows, cols = grid_point_sets(points_u, pattern)
+    m1, c1, rss1, n1 = _vanishing_point(rows, pp, f0)
+    m2, c2, rss2, n2 = _vanishing_point(cols, pp, f0)
+    t = m1[2] * m2[2]
+    s = -(m1[0] * m2[0] + m1[1] * m2[1]) / t if t != 0 else -math.inf
+    info = {"rss": rss1 + rss2, "n": n1 + n2, "lines": len(rows) + len(cols)}
+    if not (s > 0 and math.isfinite(s)):
+        return math.nan, m1, m2, info
+    f = f0 * math.sqrt(s)
+    k = f0 / (2 * math.sqrt(s))
+    g1 = k * np.array([-m2[0] / t, -m2[1] / t, -s / m1[2]])
+    g2 = k * np.array([-m1[0] / t, -m1[1] / t, -s / m2[2]])
+    info["var_unit"] = float(g1 @ c1 @ g1 + g2 @ c2 @ g2)  # times sigma^2
+    return f, m1, m2, info
+
+
+@dataclass
+class ViewResult:
+    """One view, one distortion mode."""
+
+    name: str
+    mode: str
+    f: float = math.nan
+    std: float = math.nan
+    std_lines: float = math.nan
+    std_distortion: float = 0.0
+    sigma_px: float = math.nan
+    tilt_deg: float = math.nan
+    refused: str | None = None
+    distortion: dict | None = None
+    seconds: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def lo(self) -> float:
+        return self.f - 1.96 * self.std
+
+    @property
+    def hi(self) -> float:
+        return self.f + 1.96 * self.std
+
+    def error_pct(self, truth: float = REFERENCE_F) -> float:
+        return 100.0 * (self.f - truth) / truth
+
+    def covers(self, truth: float = REFERENCE_F) -> bool:
+        return bool(self.lo <= truth <= self.hi)
+
+
+def calibrate_checkerboard(
+    corners: np.ndarray,
+    *,
+    principal_point=REFERENCE_PP,
+    distortion: Distortion | None = None,
+    estimate: DistortionModel | str | None = None,
+    pattern: tuple[int, int] = PATTERN,
+    f_guess: float | None = None,
+    image_size: tuple[int, int] = (640, 480),
+    max_relative_std: float = 0.05,
+    name: str = "",
+    mode: str = "",
+) -> ViewResult:
+    """The prototype chain on one view's corners (see the module docstring).
+
+    Args:
+        corners (ndarray (cols*rows, 2)): detected corners (distorted pixels).
+        principal_point (tuple[float, float]): (cx, cy) pixels; f is conditional
+            on it.
+        distortion (Distortion | None): known distortion (OpenCV's model); if it
+            has no ``reference_focal_px`` it is normalised by the tentative f and
+            the chain iterates. Defaults to None.
+        estimate (DistortionModel | None): estimate radial distortion from the
+            corner rows and columns instead (plumb-line). Defaults to None.
+        pattern (tuple[int, int]): inner corners (cols, rows). Defaults to (9, 6).
+        f_guess (float | None): starting f (and the plumb-line normaliser).
+            Defaults to the larger image dimension.
+        image_size (tuple[int, int]): (W, H). Defaults to (640, 480).
+        max_relative_std (float): refuse the view as weakly observable when
+            std(f)/f exceeds this. Defaults to 0.05.
+
+    Returns:
+        ViewResult: f, its standard deviation (lines + distortion), the corner
+        noise, the recovered tilt, or ``refused`` with the reason.
+    """
+    t0 = time.perf_counter()
+    res = ViewResult(name=name, mode=mode)
+    f = float(f_guess or max(image_size))
+    rows, cols = grid_point_sets(corners, pattern)
+    n_free = 0
+    if estimate is not None:
+        try:
+            distortion = estimate_radial_distortion(
+                rows + cols,
+                principal_point=principal_point,
+                scale_px=f,
+                model=estimate,
+            )
+        except NotObservableError as exc:
+            res.refused = str(exc)
+            res.seconds = time.perf_counter() - t0
+            return res
+        n_free = int(np.count_nonzero(np.diag(distortion.covariance)))
+    dist = distortion or Distortion()
+
+    tentative = dist.reference_focal_px is None and not dist.is_identity
+
+    def once(c: np.ndarray, d: Distortion, fc: float):
+        u = d.undistort_points(c, fc, principal_point)
+        return _focal_right_angle(u, pattern, principal_point, fc)
+
+    def focal_of(d: Distortion) -> float:
+        if d.reference_focal_px is None and not d.is_identity:
+            return solve_focal_fixed_point(lambda fc: once(corners, d, fc)[0], f)[0]
+        return once(corners, d, f)[0]
+
+    slope = 0.0
+    try:
+        if tentative:
+            f, slope = solve_focal_fixed_point(lambda fc: once(corners, dist, fc)[0], f)
+        fn, m1, m2, info = once(corners, dist, f)
+    except NotObservableError as exc:
+        res.refused = str(exc)
+        res.seconds = time.perf_counter() - t0
+        return res
+    if not math.isfinite(fn) or "var_unit" not in info:
+        res.refused = "vanishing points give no real focal length (f^2 <= 0)"
+        res.seconds = time.perf_counter() - t0
+        return res
+    f0, f = f, fn
+    # Tilt from the two scene directions.
+    d1 = np.array([f0 * m1[0], f0 * m1[1], f * m1[2]])
+    d2 = np.array([f0 * m2[0], f0 * m2[1], f * m2[2]])
+    nrm = np.cross(d1, d2)
+    res.tilt_deg = math.degrees(math.acos(min(1.0, abs(nrm[2]) / np.linalg.norm(nrm))))
+    # Point noise from the residuals of the lines through the vanishing points
+    # (each line 1 parameter, each vanishing point 2, the distortion n_free).
+    dof = info["n"] - info["lines"] - 4 - n_free
+    sigma2 = info["rss"] / dof
+    # With the normaliser = f itself, f solves f = F(f): var = var[F] / (1 - F')^2.
+    amp = 1.0 / (1.0 - slope) ** 2 if tentative else 1.0
+    var_lines = sigma2 * info["var_unit"] * amp
+    var_dist = focal_variance_from_distortion(focal_of, dist) if n_free else 0.0
+    res.f = f
+    res.sigma_px = math.sqrt(sigma2)
+    res.std_lines = math.sqrt(var_lines)
+    res.std_distortion = math.sqrt(var_dist)
+    res.std = math.sqrt(var_lines + var_dist)
+    res.extra["fixed_point_slope"] = slope
+    if distortion is not None:
+        res.distortion = distortion.to_dict(f)
+    if not math.isfinite(res.std) or res.std > max_relative_std * f:
+        res.refused = (
+            f"weakly observable: f = {f:.1f} ± {res.std:.1f} px "
+            f"(std > {100 * max_relative_std:.0f} % of f; tilt {res.tilt_deg:.1f}°)"
+        )
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+MODES = {
+    "none": {},
+    "given": {"distortion": Distortion(*REFERENCE_DIST)},
+    "camera-file": {
+        "distortion": Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F)
+    },
+    "estimated k1": {"estimate": DistortionModel.K1},
+    "estimated k1k2": {"estimate": DistortionModel.K1K2},
+}
+
+
+def run_all(data: Path) -> dict[str, list[ViewResult]]:
+    """Every view of ``data`` in every mode."""
+    import cv2
+
+    out: dict[str, list[ViewResult]] = {m: [] for m in MODES}
+    for path in sorted(data.glob("left*.jpg")):
+        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        t0 = time.perf_counter()
+        corners = find_corners(gray)
+        t_corners = time.perf_counter() - t0
+        for mode, kw in MODES.items():
+            r = calibrate_checkerboard(
+                corners,
+                image_size=(gray.shape[1], gray.shape[0]),
+                name=path.stem,
+                mode=mode,
+                **kw,
+            )
+            r.extra["corner_seconds"] = t_corners
+            out[mode].append(r)
+    return out
+
+
+def _cell(r: ViewResult) -> str:
+    if r.refused and not math.isfinite(r.f):
+        return "refused"
+    ok = "✓" if r.covers() else "✗"
+    s = f"{r.f:.1f} ± {1.96 * r.std:.1f} ({r.error_pct():+.1f} %, {ok})"
+    if r.refused:
+        s += " refused"
+    return s
+
+
+def to_markdown(results: dict[str, list[ViewResult]]) -> str:
+    """The README table."""
+    modes = list(results)
+    lines = [
+        f"f in px with its 95 % interval (±1.96σ); error against the 12-view "
+        f"reference f = {REFERENCE_F} px; ✓ = the interval contains it. Principal "
+        f"point fixed at {REFERENCE_PP} (f is conditional on it). 'refused' = "
+        "reported as weakly observable (σ_f > 5 % of f).",
+        "",
+        "| view | tilt (README / ours) | " + " | ".join(modes) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in modes) + " |",
+    ]
+    names = [r.name for r in results[modes[0]]]
+    for i, n in enumerate(names):
+        tilt = README_TILT.get(n, math.nan)
+        ours = results["given"][i].tilt_deg
+        cells = [_cell(results[m][i]) for m in modes]
+        lines.append(f"| {n} | {tilt:.1f}° / {ours:.1f}° | " + " | ".join(cells) + " |")
+    lines.append("")
+    est = results.get("estimated k1")
+    if est:
+        lines.append(
+            "Estimated k1 (normalised by the view's own f; the reference k1 = "
+            f"{REFERENCE_DIST[0]}, with k2 = {REFERENCE_DIST[1]}, k3 = "
+            f"{REFERENCE_DIST[4]} that a single k1 absorbs part of):"
+        )
+        lines.append("")
+        lines.append(
+            "| view | k1 ± std | σ corners (px) | σ_f lines / distortion (px) |"
+        )
+        lines.append("| --- | --- | --- | --- |")
+        for r in est:
+            if r.distortion is None:
+                lines.append(f"| {r.name} | — | — | — |")
+                continue
+            d = r.distortion
+            lines.append(
+                f"| {r.name} | {d['k1']:+.4f} ± {d['std']['k1']:.4f} | "
+                f"{r.sigma_px:.3f} | {r.std_lines:.2f} / {r.std_distortion:.2f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the table and write ``<out>.md`` and ``<out>.json``."""
+    here = Path(__file__).resolve().parent.parent
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--data", type=Path, default=here.parent / "shared/data/opencv-left"
+    )
+    ap.add_argument("--out", type=Path, default=here / "benchmarks/real_photos")
+    args = ap.parse_args(argv)
+    results = run_all(args.data)
+    md = to_markdown(results)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.with_suffix(".md").write_text(md)
+    payload = {
+        "reference": {
+            "f_px": REFERENCE_F,
+            "principal_point_px": REFERENCE_PP,
+            "distortion": REFERENCE_DIST,
+        },
+        "results": {
+            m: [
+                {
+                    "view": r.name,
+                    "f_px": r.f,
+                    "std_px": r.std,
+                    "std_lines_px": r.std_lines,
+                    "std_distortion_px": r.std_distortion,
+                    "interval_95_px": [r.lo, r.hi],
+                    "error_pct": r.error_pct(),
+                    "covers_reference": r.covers(),
+                    "sigma_corners_px": r.sigma_px,
+                    "tilt_deg": r.tilt_deg,
+                    "readme_tilt_deg": README_TILT.get(r.name),
+                    "refused": r.refused,
+                    "distortion": r.distortion,
+                    "seconds": r.seconds,
+                    "corner_seconds": r.extra.get("corner_seconds"),
+                }
+                for r in rs
+            ]
+            for m, rs in results.items()
+        },
+    }
+    args.out.with_suffix(".json").write_text(
+        json.dumps(payload, indent=1, allow_nan=True) + "\n"
+    )
+    sys.stdout.write(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
