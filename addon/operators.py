@@ -76,7 +76,9 @@ def fabrication_status() -> str:
         cad = importlib.import_module(".cad", _PKG)
     except ImportError as exc:  # pragma: no cover - cad is part of the package
         return f"the fabrication module cannot be imported: {exc}"
-    if not callable(getattr(cad, "fabricate", None)):
+    if not callable(getattr(cad, "fabricate", None)) or (
+        importlib.util.find_spec(f"{_PKG}.cad.fabricate_impl") is None
+    ):
         return "fabrication export is not part of this build yet"
     if importlib.util.find_spec("build123d") is None:
         return "fabrication needs build123d, which is not installed"

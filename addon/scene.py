@@ -163,7 +163,8 @@ def remove_rig(scene: bpy.types.Scene | None = None) -> int:
 
 def _material_emission(name: str, strength: float) -> bpy.types.Material:
     mat = _tag(bpy.data.materials.new(name))
-    mat.use_nodes = True
+    if mat.node_tree is None:  # Blender < 5: node trees are opt-in
+        mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -177,7 +178,8 @@ def _material_emission(name: str, strength: float) -> bpy.types.Material:
 
 def _material_diffuse(name: str, grey: float) -> bpy.types.Material:
     mat = _tag(bpy.data.materials.new(name))
-    mat.use_nodes = True
+    if mat.node_tree is None:  # Blender < 5: node trees are opt-in
+        mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -190,7 +192,8 @@ def _material_diffuse(name: str, grey: float) -> bpy.types.Material:
 
 def _world(grey: float) -> bpy.types.World:
     world = _tag(bpy.data.worlds.new(ids.WORLD))
-    world.use_nodes = True
+    if world.node_tree is None:
+        world.use_nodes = True
     nt = world.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputWorld")

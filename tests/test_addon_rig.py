@@ -1,0 +1,282 @@
+"""The add-on in bpy: registration, generate_rig (objects, dimensions, camera pose,
+regeneration without leftovers), error reporting, export and the panel."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+TOL_MM = 0.01
+
+
+def _world_verts_mm(obj) -> np.ndarray:
+    from focalgrid.addon.scene import BU_PER_MM
+
+    M = np.array(obj.matrix_world)
+    v = np.array([tuple(x.co) for x in obj.data.vertices], dtype=float)
+    return (v @ M[:3, :3].T + M[:3, 3]) / BU_PER_MM
+
+
+def _to_world(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    pts = np.asarray(pts, dtype=float)
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+def _match(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest distance from a point of ``a`` to its nearest point of ``b`` and
+    back (a symmetric Hausdorff distance of two point sets)."""
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
+
+
+def _setup_camera(bpy, *, lens=35.0, res=(640, 360), shift=(0.0, 0.0)):
+    sc = bpy.context.scene
+    cam = sc.camera
+    cam.data.lens = lens
+    cam.data.sensor_width = 36.0
+    cam.data.shift_x, cam.data.shift_y = shift
+    sc.render.resolution_x, sc.render.resolution_y = res
+    sc.render.resolution_percentage = 100
+    return sc, cam
+
+
+def _design(bpy):
+    from focalgrid.addon import scene
+    from focalgrid.calib.design import Design
+
+    return Design.from_json(scene.rig_design_json(bpy.context.scene))
+
+
+def test_register_and_unregister():
+    import bpy
+
+    import focalgrid.addon
+
+    focalgrid.addon.register()
+    try:
+        assert hasattr(bpy.context.scene, "focalgrid")
+        for name in ("generate_rig", "render_verify", "export_fabrication"):
+            assert hasattr(bpy.ops.focalgrid, name)
+        assert hasattr(bpy.types, "FOCALGRID_PT_main")
+    finally:
+        focalgrid.addon.unregister()
+    assert not hasattr(bpy.types.Scene, "focalgrid")
+    assert not hasattr(bpy.types, "FOCALGRID_PT_main")
+
+
+def test_generate_rig_geometry_and_camera_pose(focalgrid_addon):
+    import bpy
+
+    from focalgrid.addon import ids, scene
+    from focalgrid.calib.camera import blender_intrinsics
+
+    sc, cam = _setup_camera(bpy, lens=35.0, res=(640, 360), shift=(0.04, -0.03))
+    assert bpy.ops.focalgrid.generate_rig() == {"FINISHED"}
+    design = _design(bpy)
+
+    # The design is for the scene camera, principal point from the lens shift.
+    intr = blender_intrinsics(35.0, 36.0, 640, 360, shift_x=0.04, shift_y=-0.03)
+    assert design.camera.focal_length_px == pytest.approx(intr.fx, rel=1e-12)
+    assert design.camera.principal_point_px == pytest.approx((intr.cx, intr.cy))
+
+    coll = bpy.data.collections[ids.RIG_COLLECTION]
+    assert coll.name in sc.collection.children
+    names = {o.name for o in coll.objects}
+    assert names == {ids.OBJ_PLATE, ids.OBJ_STROKES, ids.OBJ_LIGHT_BOX}
+    T_wp = np.asarray(design.T_world_plate)
+
+    # Plate: the box x_min..x_max, y_min..y_max, -thickness..0 in plate mm.
+    p = design.plate
+    corners = np.array(
+        [
+            [x, y, z]
+            for x in (p.x_min_mm, p.x_max_mm)
+            for y in (p.y_min_mm, p.y_max_mm)
+            for z in (-p.thickness_mm, 0.0)
+        ]
+    )
+    plate = bpy.data.objects[ids.OBJ_PLATE]
+    assert _match(_world_verts_mm(plate), _to_world(T_wp, corners)) < TOL_MM
+    assert len(plate.data.polygons) == 6
+
+    # Strokes: real polygons, one per stroke, at the design's quads.
+    quads = [q for fam in design.stroke_polygons() for q in fam]
+    strokes = bpy.data.objects[ids.OBJ_STROKES]
+    assert len(strokes.data.polygons) == len(quads) == 2 * design.lines_per_family
+    M = np.array(strokes.matrix_world)
+    for poly, q in zip(strokes.data.polygons, quads, strict=True):
+        v = np.array([tuple(strokes.data.vertices[i].co) for i in poly.vertices])
+        got = (v @ M[:3, :3].T + M[:3, 3]) / scene.BU_PER_MM
+        want = _to_world(T_wp, np.c_[q, np.full(4, scene.STROKE_OFFSET_MM)])
+        assert _match(got, want) < TOL_MM
+    # The strokes face the camera: their normals are the plate normal.
+    n_world = T_wp[:3, 2]
+    for poly in strokes.data.polygons:
+        n = M[:3, :3] @ np.array(poly.normal)
+        assert np.dot(n, n_world) == pytest.approx(1.0, abs=1e-5)
+
+    # Light box: a wedge with the design's width, depth and heights.
+    lb = design.light_box
+    box = _world_verts_mm(bpy.data.objects[ids.OBJ_LIGHT_BOX])
+    assert box[:, 0].min() == pytest.approx(-lb.width_mm / 2, abs=TOL_MM)
+    assert box[:, 0].max() == pytest.approx(lb.width_mm / 2, abs=TOL_MM)
+    assert box[:, 1].min() == pytest.approx(0.0, abs=TOL_MM)
+    assert box[:, 1].max() == pytest.approx(lb.depth_mm, abs=TOL_MM)
+    front = box[np.abs(box[:, 1]) < TOL_MM]
+    back = box[np.abs(box[:, 1] - lb.depth_mm) < TOL_MM]
+    assert front[:, 2].max() == pytest.approx(lb.front_height_mm, abs=TOL_MM)
+    assert back[:, 2].max() == pytest.approx(lb.back_height_mm, abs=TOL_MM)
+
+    # Camera at the design pose: T_world_cam, and the plate in the camera frame.
+    T_wc = scene.camera_pose(cam)
+    assert np.allclose(T_wc[:3, 3], design.T_world_cam[:3, 3], atol=TOL_MM)
+    assert np.allclose(T_wc[:3, :3], design.T_world_cam[:3, :3], atol=1e-6)
+    T_cp = np.linalg.inv(T_wc) @ scene.matrix_from_blender(plate.matrix_world)
+    assert np.allclose(T_cp[:3, 3], design.T_cam_plate[:3, 3], atol=TOL_MM)
+    # Blender's camera looks along its local -Z: the plate origin is straight ahead.
+    look = -np.array(cam.matrix_world)[:3, 2]
+    to_plate = T_wp[:3, 3] - T_wc[:3, 3]
+    assert np.dot(look, to_plate / np.linalg.norm(to_plate)) == pytest.approx(1.0)
+
+
+def test_light_box_top_face_is_the_plate_underside(focalgrid_addon):
+    """Design consistency seen through the rig: the light box's sloping top face
+    lies in the plane of the plate's underside (world mm)."""
+    import bpy
+
+    from focalgrid.addon import ids
+
+    _setup_camera(bpy)
+    bpy.ops.focalgrid.generate_rig()
+    design = _design(bpy)
+    T = np.asarray(design.T_world_plate)
+    normal, origin = T[:3, 2], T[:3, 3] - design.plate.thickness_mm * T[:3, 2]
+    box = _world_verts_mm(bpy.data.objects[ids.OBJ_LIGHT_BOX])
+    top = box[box[:, 2] > 1e-6]
+    dist = (top - origin) @ normal
+    assert np.abs(dist).max() < 0.05, dist
+
+
+def test_generate_again_leaves_nothing_behind(focalgrid_addon):
+    import bpy
+
+    from focalgrid.addon import ids
+
+    _setup_camera(bpy)
+    sc = bpy.context.scene
+    bpy.ops.focalgrid.generate_rig()
+
+    def census():
+        return {
+            k: sorted(b.name for b in getattr(bpy.data, k))
+            for k in ("objects", "meshes", "materials", "worlds", "collections")
+        }
+
+    first = census()
+    n_strokes = len(bpy.data.objects[ids.OBJ_STROKES].data.polygons)
+    bpy.ops.focalgrid.generate_rig()
+    assert census() == first
+    # A different design replaces the old one (fewer lines, no light box).
+    sc.focalgrid.lines_per_family = 5
+    sc.focalgrid.light_box = False
+    bpy.ops.focalgrid.generate_rig()
+    after = census()
+    assert ids.OBJ_LIGHT_BOX not in after["objects"]
+    assert ids.MAT_LIGHT_BOX not in after["materials"]
+    assert len(bpy.data.objects[ids.OBJ_STROKES].data.polygons) == 10 != n_strokes
+    assert not any(name.endswith(".001") for names in after.values() for name in names)
+    assert (
+        len([c for c in bpy.data.collections if c.name.startswith(ids.RIG_COLLECTION)])
+        == 1
+    )
+    assert "UNDO" in bpy.types.FOCALGRID_OT_generate_rig.bl_options
+
+
+def test_generate_with_panel_camera_settings(focalgrid_addon):
+    import bpy
+
+    sc = bpy.context.scene
+    p = sc.focalgrid
+    p.use_scene_camera = False
+    p.lens_mm, p.sensor_width_mm = 50.0, 24.0
+    p.resolution_x, p.resolution_y = 800, 600
+    p.size_mode = "DISTANCE"
+    p.distance_mm = 700.0
+    bpy.ops.focalgrid.generate_rig()
+    assert sc.camera.data.lens == pytest.approx(50.0)
+    assert (sc.render.resolution_x, sc.render.resolution_y) == (800, 600)
+    design = _design(bpy)
+    assert design.camera.focal_length_px == pytest.approx(50.0 / 24.0 * 800)
+    assert design.distance_mm == pytest.approx(700.0)
+
+
+def test_generate_reports_errors_without_traceback(focalgrid_addon):
+    import bpy
+
+    from focalgrid.addon import ids
+
+    bpy.context.scene.camera.data.type = "ORTHO"
+    with pytest.raises(RuntimeError, match="perspective camera"):
+        bpy.ops.focalgrid.generate_rig()  # an ERROR report raises in scripts
+    assert ids.RIG_COLLECTION not in bpy.data.collections
+    assert not bpy.ops.focalgrid.render_verify.poll()
+
+
+def test_export_fabrication(focalgrid_addon, tmp_path):
+    import bpy
+
+    from focalgrid.addon import operators
+
+    _setup_camera(bpy)
+    bpy.ops.focalgrid.generate_rig()
+    why = operators.fabrication_status()
+    if why:
+        # Not built yet: greyed out, with the reason.
+        assert not bpy.ops.focalgrid.export_fabrication.poll()
+        return
+    out = tmp_path / "fab"
+    assert bpy.ops.focalgrid.export_fabrication(
+        directory=str(out), formats={"svg"}
+    ) == {"FINISHED"}
+    files = sorted(out.rglob("*.svg"))
+    assert files and all(f.stat().st_size > 0 for f in files)
+    with pytest.raises(RuntimeError):
+        bpy.ops.focalgrid.export_fabrication(directory=str(out), formats={"svg"})
+    assert bpy.ops.focalgrid.export_fabrication(
+        directory=str(out), formats={"svg"}, overwrite=True
+    ) == {"FINISHED"}
+
+
+def test_panel_draws(focalgrid_addon):
+    """The panel classes draw without errors for the default and custom settings
+    (called with a stand-in layout, as there is no UI region headless)."""
+    import bpy
+
+    from focalgrid.addon import panel
+
+    calls = []
+
+    class Layout:
+        use_property_split = use_property_decorate = enabled = False
+
+        def __getattr__(self, name):
+            def f(*args, **kw):
+                calls.append((name, args, kw))
+                return Layout()
+
+            return f
+
+    class Ctx:
+        scene = bpy.context.scene
+
+    for custom in (False, True):
+        bpy.context.scene.focalgrid.use_scene_camera = not custom
+        bpy.context.scene.focalgrid.has_result = custom
+        for cls in panel.CLASSES:
+            cls.draw(SimpleNamespace(layout=Layout()), Ctx())
+    ops = {a[0] for n, a, _ in calls if n == "operator"}
+    assert {"focalgrid.generate_rig", "focalgrid.render_verify"} <= ops

@@ -1,0 +1,246 @@
+"""The headless verification: addon/verify.py as a script (bpy module), its core
+``run_verification`` in process, the render_verify / calibrate_image operators and
+the ``focalgrid verify`` command.
+
+Until the calibrator lands these check that every path says so clearly (exit 2, a
+message naming the calibrator, the render still written) and never prints numbers;
+once it is there they check the recovered focal length against the truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "addon" / "verify.py"
+
+#: Small and quick: the whole file must stay within a minute or so.
+SMALL = ["--resolution", "480x270", "--samples", "8"]
+
+
+def _calibrator_available() -> bool:
+    from focalgrid.addon.verify import calibrator_status
+
+    return calibrator_status()[0] is not None
+
+
+def _check_result(result: dict) -> None:
+    f_true = result["true_focal_length_px"]
+    lo, hi = result["ci95_px"]
+    assert lo < result["focal_length_px"] < hi
+    assert result["inside"] == (lo <= f_true <= hi)
+    assert result["std_px"] > 0
+    assert abs(result["focal_length_px"] - f_true) < 0.05 * f_true
+    assert result["inside"], result["message"]
+
+
+# --- pure: argument handling ------------------------------------------------------
+
+
+def test_script_argv_under_blender_and_python():
+    from focalgrid.addon.verify import _script_argv
+
+    assert _script_argv(["blender", "-b", "-P", "v.py", "--", "--lens", "35"]) == [
+        "--lens",
+        "35",
+    ]
+    assert _script_argv(["blender", "-b", "-P", "v.py"]) == []
+    assert _script_argv(["addon/verify.py", "--lens", "50"]) == ["--lens", "50"]
+
+
+def test_cli_forwards_every_option():
+    from focalgrid.calib.commands import verify as cmd
+
+    parser = argparse.ArgumentParser()
+    cmd.add_arguments(parser)
+    argv = [
+        "--lens", "50", "--sensor-width", "24", "--resolution", "640x480",
+        "--percentage", "50", "--shift-x", "0.1", "--shift-y", "-0.05",
+        "--samples", "4", "--lines", "9", "--out", "x/y", "--engine", "CYCLES",
+        "--seed", "3", "--json", "--no-light-box",
+    ]  # fmt: skip
+    args = parser.parse_args(argv)
+    forwarded = parser.parse_args(cmd.script_argv(args))
+    assert vars(forwarded) == vars(args)
+    line = cmd.command(args)
+    assert line[:2] == [sys.executable, str(cmd.SCRIPT)]
+    assert cmd.SCRIPT == SCRIPT and SCRIPT.is_file()
+    args.blender = "/opt/blender/blender"
+    line = cmd.command(args)
+    assert line[:5] == ["/opt/blender/blender", "-b", "-P", str(SCRIPT), "--"]
+
+
+def test_bad_resolution_is_a_user_error():
+    from focalgrid.calib.cli import main
+
+    assert main(["verify", "--resolution", "big"]) == 2
+
+
+def test_format_result_reads_well():
+    from focalgrid.addon.verify import format_result
+
+    r = {
+        "lens_mm": 35.0, "sensor_width_mm": 36.0, "resolution_px": [640, 360],
+        "principal_point_px": [319.5, 179.5], "alpha_deg": 66.42, "beta_deg": 49.1,
+        "lines_per_family": 9, "engine": "CYCLES", "samples": 8,
+        "render_seconds": 1.0, "render": "r.png", "true_focal_length_px": 622.22,
+        "focal_length_px": 623.0, "std_px": 0.5, "ci95_px": [622.0, 624.0],
+        "error_px": 0.78, "confidence": 0.95, "lens_mm_recovered": 35.04,
+        "inside": True,
+    }  # fmt: skip
+    text = format_result(r)
+    assert "622.220" in text and "623.000" in text and "PASS" in text
+    r["inside"] = False
+    assert "FAIL" in format_result(r)
+
+
+# --- the script under the bpy module, in a subprocess --------------------------------
+
+
+@pytest.mark.blender
+def test_script_runs_headless(tmp_path):
+    out = tmp_path / "verify"
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--lens", "35", *SMALL, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert (out / "render.png").is_file()
+    assert (out / "design.json").is_file()
+    result = json.loads((out / "result.json").read_text())
+    assert result["true_focal_length_px"] == pytest.approx(35 / 36 * 480)
+    if not _calibrator_available():
+        assert proc.returncode == 2, proc.stderr
+        assert "calibrator" in proc.stderr
+        assert "recovered" not in proc.stdout and "focal_length_px" not in result
+        return
+    assert proc.returncode in (0, 1), proc.stderr
+    assert (out / "overlay.png").is_file()
+    assert "true f" in proc.stdout and "recovered f" in proc.stdout
+    assert proc.returncode == (0 if result["inside"] else 1)
+    _check_result(result)
+
+
+@pytest.mark.blender
+def test_focalgrid_verify_command_with_shift(tmp_path):
+    out = tmp_path / "v"
+    proc = subprocess.run(
+        [sys.executable, "-m", "focalgrid.calib.cli", "verify", "--lens", "28",
+         *SMALL, "--shift-x", "0.05", "--shift-y", "-0.04", "--percentage", "100",
+         "--out", str(out), "--json"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    result = json.loads((out / "result.json").read_text())
+    # Lens shift moves the principal point the calibrator is given.
+    assert result["principal_point_px"] == pytest.approx(
+        [239.5 - 0.05 * 480, 134.5 - 0.04 * 480]
+    )
+    if not _calibrator_available():
+        assert proc.returncode == 2 and "calibrator" in proc.stderr
+        return
+    printed = json.loads(proc.stdout[proc.stdout.index("{") :])
+    assert printed["focal_length_px"] == result["focal_length_px"]
+    assert proc.returncode == (0 if result["inside"] else 1)
+    _check_result(result)
+
+
+# --- in process --------------------------------------------------------------------
+
+
+@pytest.mark.blender
+def test_run_verification_twice_in_one_process(tmp_path):
+    import bpy
+
+    from focalgrid.addon.verify import VerifyParams, run_verification
+    from focalgrid.calib.errors import FocalgridError
+
+    results = []
+    for lens in (30.0, 45.0):
+        params = VerifyParams(
+            lens_mm=lens, resolution=(480, 270), samples=8, out_dir=tmp_path / str(lens)
+        )
+        try:
+            results.append(run_verification(params))
+        except FocalgridError as exc:
+            assert not _calibrator_available()
+            assert "calibrator" in str(exc)
+            results.append(json.loads((params.out_dir / "result.json").read_text()))
+        # Each run starts from an empty file: one camera and the rig only.
+        assert sorted(o.type for o in bpy.data.objects) == [
+            "CAMERA",
+            "MESH",
+            "MESH",
+            "MESH",
+        ]
+        assert len(bpy.data.meshes) == 3 and len(bpy.data.materials) == 3
+    assert [r["true_focal_length_px"] for r in results] == pytest.approx(
+        [30 / 36 * 480, 45 / 36 * 480]
+    )
+    if _calibrator_available():
+        for r in results:
+            _check_result(r)
+
+
+@pytest.mark.blender
+def test_render_verify_operator(focalgrid_addon, tmp_path):
+    import bpy
+
+    sc = bpy.context.scene
+    bpy.data.objects.remove(bpy.data.objects["Cube"])  # it would sit on the rig
+    sc.render.resolution_x, sc.render.resolution_y = 480, 270
+    p = sc.focalgrid
+    p.samples = 8
+    p.output_dir = str(tmp_path / "op")
+    assert not bpy.ops.focalgrid.render_verify.poll()  # no rig yet
+    bpy.ops.focalgrid.generate_rig()
+    if not _calibrator_available():
+        with pytest.raises(RuntimeError, match="calibrator"):
+            bpy.ops.focalgrid.render_verify()
+        assert not p.has_result and "calibrator" in p.result_message
+        assert (tmp_path / "op" / "render.png").is_file()
+        return
+    assert bpy.ops.focalgrid.render_verify() == {"FINISHED"}
+    result = json.loads((tmp_path / "op" / "result.json").read_text())
+    assert p.has_result and p.result_f_px == pytest.approx(result["focal_length_px"])
+    assert p.result_true_f_px == pytest.approx(sc.camera.data.lens / 36 * 480)
+    assert (tmp_path / "op" / "overlay.png").is_file()
+    _check_result(result)
+
+
+@pytest.mark.blender
+def test_calibrate_image_operator(focalgrid_addon, tmp_path):
+    import bpy
+
+    from focalgrid.addon.verify import VerifyParams, run_verification
+    from focalgrid.calib.errors import FocalgridError
+
+    params = VerifyParams(
+        lens_mm=40.0, resolution=(480, 270), samples=8, out_dir=tmp_path
+    )
+    try:
+        run_verification(params)
+    except FocalgridError:
+        pass
+    photo = tmp_path / "render.png"
+    sc = bpy.context.scene
+    sc.camera.data.lens = 20.0
+    if not _calibrator_available():
+        with pytest.raises(RuntimeError, match="calibrator"):
+            bpy.ops.focalgrid.calibrate_image(filepath=str(photo), set_camera_lens=True)
+        assert sc.camera.data.lens == 20.0
+        return
+    assert bpy.ops.focalgrid.calibrate_image(
+        filepath=str(photo), set_camera_lens=True
+    ) == {"FINISHED"}
+    assert sc.focalgrid.has_result
+    assert sc.camera.data.lens == pytest.approx(40.0, rel=0.03)
+    with pytest.raises(RuntimeError, match="no such photo"):
+        bpy.ops.focalgrid.calibrate_image(filepath=str(tmp_path / "missing.png"))
