@@ -121,6 +121,197 @@ def make_blender_site(dest: Path, purelib: Path) -> list[str]:
     return sorted(linked)
 
 
+# --- driving the operators of the installed copy ----------------------------------
+
+#: Test camera: a small frame keeps render_verify within seconds.
+LENS_MM = 35.0
+SENSOR_WIDTH_MM = 36.0
+#: Fabrication formats to export (all the operator offers).
+EXPORT_FORMATS = ("step", "stl", "3mf", "svg", "dxf", "pdf")
+_EXT_OF_FORMAT = {"step": ".step", "stl": ".stl", "3mf": ".3mf", "svg": ".svg"}
+_EXT_OF_FORMAT |= {"dxf": ".dxf", "pdf": ".pdf"}
+
+
+def _blender_matrix_from_design(T_mm):
+    """Expected Blender matrix_world of a design transform (mm -> m).
+
+    For the camera, the design's OpenCV camera frame (y down, z forward) is turned
+    into Blender's camera frame (y up, looking along -z) first.
+    """
+    import numpy as np  # Blender's; importable only after the path is set
+
+    M = np.array(T_mm, dtype=float).reshape(4, 4).copy()
+    M[:3, 3] *= 1e-3
+    return M
+
+
+def _rig_inventory(bpy) -> dict[str, list[str]]:
+    """Names of every data-block of the kinds the rig builder creates."""
+    kinds = ("objects", "meshes", "materials", "collections", "worlds", "cameras")
+    return {k: sorted(b.name for b in getattr(bpy.data, k)) for k in kinds}
+
+
+def step_generate(bpy, ids, width: int, height: int) -> dict:
+    """Set up the test camera, run generate_rig, check objects, sizes and pose."""
+    import numpy as np  # Blender's; importable only after the path is set
+
+    scene = bpy.context.scene
+    p = scene.focalgrid
+    p.use_scene_camera = False
+    p.lens_mm, p.sensor_width_mm = LENS_MM, SENSOR_WIDTH_MM
+    p.resolution_x, p.resolution_y = width, height
+    p.light_box = True
+    res = bpy.ops.focalgrid.generate_rig()
+    if res != {"FINISHED"}:
+        raise AssertionError(f"generate_rig returned {res}")
+    coll = bpy.data.collections.get(ids.RIG_COLLECTION)
+    if coll is None:
+        raise AssertionError(f"no collection {ids.RIG_COLLECTION!r}")
+    design = json.loads(coll[ids.DESIGN_PROP])
+    names = sorted(o.name for o in coll.all_objects)
+    for name in (ids.OBJ_PLATE, ids.OBJ_STROKES, ids.OBJ_LIGHT_BOX):
+        if name not in names:
+            raise AssertionError(f"{name!r} not in the rig collection: {names}")
+
+    # The design is for the camera we set up.
+    f_true = LENS_MM / SENSOR_WIDTH_MM * width
+    cam = design["camera"]
+    if (cam["width_px"], cam["height_px"]) != (width, height):
+        raise AssertionError(f"design frame {cam['width_px']}x{cam['height_px']}")
+    if abs(cam["focal_length_px"] - f_true) > 1e-6 * f_true:
+        raise AssertionError(f"design f {cam['focal_length_px']} != {f_true}")
+
+    # Plate size and placement.
+    plate = bpy.data.objects[ids.OBJ_PLATE]
+    pl = design["plate"]
+    want = 1e-3 * np.array(
+        [
+            pl["x_max_mm"] - pl["x_min_mm"],
+            pl["y_max_mm"] - pl["y_min_mm"],
+            pl["thickness_mm"],
+        ]
+    )
+    got = np.array(plate.dimensions)
+    if not np.allclose(got, want, rtol=1e-5, atol=1e-7):
+        raise AssertionError(f"plate dimensions {got} m, design {want} m")
+    M_plate = np.array(plate.matrix_world)
+    if not np.allclose(
+        M_plate, _blender_matrix_from_design(design["T_world_plate"]), atol=1e-6
+    ):
+        raise AssertionError(f"plate matrix_world {M_plate} != design T_world_plate")
+
+    # One quad per stroke.
+    n_strokes = sum(len(f["strokes"]) for f in design["families"])
+    n_polys = len(bpy.data.objects[ids.OBJ_STROKES].data.polygons)
+    if n_polys != n_strokes:
+        raise AssertionError(f"{n_polys} stroke polygons, design has {n_strokes}")
+
+    # Camera pose: T_world_cam in OpenCV's camera frame = Blender's turned 180° about x.
+    M_cam = np.array(scene.camera.matrix_world)
+    want_cam = _blender_matrix_from_design(design["T_world_cam"]) @ np.diag(
+        [1.0, -1.0, -1.0, 1.0]
+    )
+    if not np.allclose(M_cam, want_cam, atol=1e-6):
+        raise AssertionError(f"camera matrix_world {M_cam} != design pose {want_cam}")
+    # The camera looks at the plate origin: it lies on the optical axis, in front.
+    origin_cam = np.linalg.inv(want_cam) @ M_plate[:, 3]  # Blender camera frame, m
+    dist = -origin_cam[2]
+    if not (dist > 0 and np.hypot(origin_cam[0], origin_cam[1]) < 1e-6 * max(dist, 1)):
+        raise AssertionError(f"plate origin in camera frame {origin_cam[:3]}")
+    if abs(dist * 1e3 - design["distance_mm"]) > 1e-3:
+        raise AssertionError(f"distance {dist * 1e3} mm != {design['distance_mm']}")
+    return {
+        "objects": names,
+        "lines_per_family": design["lines_per_family"],
+        "strokes": n_strokes,
+        "plate_m": [round(float(v), 6) for v in got],
+        "distance_mm": round(float(design["distance_mm"]), 3),
+        "inventory": _rig_inventory(bpy),
+    }
+
+
+def step_generate_again(bpy, ids, before: dict) -> dict:
+    """Run generate_rig again; the data-blocks must be exactly the same set."""
+    res = bpy.ops.focalgrid.generate_rig()
+    if res != {"FINISHED"}:
+        raise AssertionError(f"generate_rig returned {res}")
+    after = _rig_inventory(bpy)
+    diff = {
+        k: {
+            "new": sorted(set(after[k]) - set(before[k])),
+            "gone": sorted(set(before[k]) - set(after[k])),
+        }
+        for k in after
+        if after[k] != before[k]
+    }
+    if diff:
+        raise AssertionError(f"second generate changed the data-blocks: {diff}")
+    tagged = [
+        b.name
+        for k in ("objects", "meshes", "materials", "collections")
+        for b in getattr(bpy.data, k)
+        if b.get(ids.TAG)
+    ]
+    return {"tagged": len(tagged)}
+
+
+def step_render_verify(bpy, out_dir: Path, samples: int, width: int) -> dict:
+    """render_verify at a small frame: recovered f vs the truth and the interval."""
+    p = bpy.context.scene.focalgrid
+    p.engine = "CYCLES"
+    p.samples = samples
+    p.output_dir = str(out_dir / "verify") + os.sep
+    res = bpy.ops.focalgrid.render_verify()
+    if res != {"FINISHED"}:
+        raise AssertionError(f"render_verify returned {res}: {p.result_message}")
+    if not p.has_result:
+        raise AssertionError(f"no result: {p.result_message}")
+    f_true = LENS_MM / SENSOR_WIDTH_MM * width
+    result = {
+        "f_true_px": p.result_true_f_px,
+        "f_px": p.result_f_px,
+        "std_px": p.result_std_px,
+        "ci_px": [p.result_ci_low_px, p.result_ci_high_px],
+        "inside": p.result_inside,
+        "message": p.result_message,
+        "files": sorted(f.name for f in (out_dir / "verify").iterdir()),
+    }
+    if abs(p.result_true_f_px - f_true) > 1e-6 * f_true:
+        raise AssertionError(f"true f {p.result_true_f_px} != {f_true}")
+    lo, hi = p.result_ci_low_px, p.result_ci_high_px
+    if not (lo < p.result_f_px < hi):
+        raise AssertionError(
+            f"recovered f {p.result_f_px} outside its interval {lo, hi}"
+        )
+    if not (lo <= f_true <= hi) or not p.result_inside:
+        raise AssertionError(f"true f {f_true} outside the interval {lo, hi}: {result}")
+    if abs(p.result_f_px - f_true) > 0.05 * f_true:
+        raise AssertionError(f"recovered f {p.result_f_px} is > 5 % off {f_true}")
+    if "render.png" not in result["files"]:
+        raise AssertionError(f"no render.png in {result['files']}")
+    return result
+
+
+def step_export(bpy, out_dir: Path) -> dict:
+    """export_fabrication of every format into a fresh folder; files must exist."""
+    target = out_dir / "fabrication"
+    target.mkdir()
+    res = bpy.ops.focalgrid.export_fabrication(
+        directory=str(target) + os.sep, formats=set(EXPORT_FORMATS)
+    )
+    if res != {"FINISHED"}:
+        raise AssertionError(f"export_fabrication returned {res}")
+    files = sorted(f for f in target.rglob("*") if f.is_file())
+    empty = [f.name for f in files if f.stat().st_size == 0]
+    if empty:
+        raise AssertionError(f"empty files: {empty}")
+    suffixes = {f.suffix.lower() for f in files}
+    missing = [fmt for fmt in EXPORT_FORMATS if _EXT_OF_FORMAT[fmt] not in suffixes]
+    if missing:
+        raise AssertionError(f"no file for {missing}; wrote {[f.name for f in files]}")
+    return {"files": [str(f.relative_to(target)) for f in files]}
+
+
 class Checker:
     """Runs named steps, records their results and timings for the JSON summary."""
 
@@ -269,6 +460,36 @@ def main(argv: list[str] | None = None) -> int:
 
     check.step("enabled", enabled)
 
+    width, height = (int(v) for v in args.frame.lower().split("x"))
+    if check.steps["enabled"]["ok"]:
+        inst = sys.modules[ADDON_MODULE]
+        summary["calibrator_missing"] = _installed_status(inst, "calibrator")
+        summary["fabrication_missing"] = _installed_status(inst, "fabrication")
+        ids = state["ids"]
+        gen = check.step("generate", lambda: step_generate(bpy, ids, width, height))
+        if gen is not None:
+            inventory = gen.pop("inventory")
+            check.step(
+                "generate_again", lambda: step_generate_again(bpy, ids, inventory)
+            )
+            if summary["calibrator_missing"]:
+                print(
+                    f"[check] render_verify: skipped ({summary['calibrator_missing']})",
+                    file=sys.stderr,
+                )
+            else:
+                check.step(
+                    "render_verify",
+                    lambda: step_render_verify(bpy, out_dir, args.samples, width),
+                )
+        if summary["fabrication_missing"]:
+            print(
+                f"[check] export: skipped ({summary['fabrication_missing']})",
+                file=sys.stderr,
+            )
+        else:
+            check.step("export", lambda: step_export(bpy, out_dir))
+
     def bundled_imports() -> dict:
         origins = {}
         for name in BUNDLED_MODULES:
@@ -317,6 +538,15 @@ def main(argv: list[str] | None = None) -> int:
 
     check.step("uninstall", uninstall)
     return finish(check, summary)
+
+
+def _installed_status(pkg, what: str) -> str:
+    """What the installed add-on says is missing ("" if nothing): its own checks."""
+    if what == "calibrator":
+        verify = importlib.import_module(".addon.verify", pkg.__name__)
+        return verify.calibrator_status()[2]
+    operators = importlib.import_module(".addon.operators", pkg.__name__)
+    return operators.fabrication_status()
 
 
 def finish(check: Checker, summary: dict) -> int:

@@ -1,0 +1,187 @@
+"""Build the linux-x64 extension zip, install it like *Install from Disk*, drive it.
+
+One module-scoped fixture runs, each in its own process:
+
+1. ``scripts/build_extension.py --platform linux-x64`` (downloads the wheels from
+   PyPI into a temporary cache, or into ``$FOCALGRID_WHEELS_DIR`` when set, builds
+   with ``blender_ext.py build --split-platforms`` and validates the zip);
+2. ``python -S scripts/check_extension_install.py <zip>``: a fresh
+   ``BLENDER_USER_RESOURCES``, only Blender's own packages on ``sys.path`` (so a
+   missing wheel cannot hide behind the dev venv), install + enable, generate (twice),
+   render_verify at 480×270 / 8 samples, export, disable, uninstall.
+
+The tests below assert on the JSON summary the checker prints. render_verify and
+export are skipped only while the *repository* itself still lacks the calibrator or
+the fabrication code (the installed copy must then report the same reason).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parent.parent
+PLATFORM = "linux-x64"
+MAX_ZIP_MB = 350.0
+FRAME = "480x270"
+SAMPLES = 8
+
+
+def _run(cmd: list[str], *, timeout: float) -> subprocess.CompletedProcess:
+    proc = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=timeout, check=False, cwd=ROOT
+    )
+    # Shown by pytest when a test fails.
+    print(f"$ {' '.join(cmd)}\n--- stdout\n{proc.stdout}\n--- stderr\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> dict:
+    """Build the linux-x64 zip; return the build script's JSON entry for it."""
+    tmp = tmp_path_factory.mktemp("extension")
+    wheels = Path(os.environ.get("FOCALGRID_WHEELS_DIR") or tmp / "wheels")
+    proc = _run(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "build_extension.py"),
+            *("--platform", PLATFORM, "--out", str(tmp / "dist")),
+            *("--build-dir", str(tmp / "build"), "--wheels-dir", str(wheels)),
+            "--json",
+        ],
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    info = json.loads(proc.stdout.strip().splitlines()[-1])[PLATFORM]
+    info["log"] = proc.stdout
+    return info
+
+
+@pytest.fixture(scope="module")
+def checked(built, tmp_path_factory) -> dict:
+    """Run the install checker on the zip; return its JSON summary."""
+    work = tmp_path_factory.mktemp("install") / "work"
+    proc = _run(
+        [
+            sys.executable,
+            "-S",
+            str(ROOT / "scripts" / "check_extension_install.py"),
+            built["zip"],
+            *("--work-dir", str(work), "--frame", FRAME, "--samples", str(SAMPLES)),
+            *("--site-packages", sysconfig.get_paths()["purelib"]),
+        ],
+        timeout=600,
+    )
+    lines = proc.stdout.strip().splitlines()
+    assert lines, proc.stderr[-4000:]
+    summary = json.loads(lines[-1])
+    summary["returncode"] = proc.returncode
+    summary["stderr"] = proc.stderr
+    return summary
+
+
+def _step(summary: dict, name: str) -> dict:
+    step = summary["steps"].get(name)
+    assert step is not None, f"step {name} did not run: {summary['stderr'][-3000:]}"
+    assert step["ok"], f"{name}: {step.get('error')}\n{summary['stderr'][-3000:]}"
+    return step
+
+
+def test_zip_is_built_validated_and_small(built):
+    zip_path = Path(built["zip"])
+    assert zip_path.name == "focalgrid-0.1.0-linux_x64.zip"
+    size_mb = zip_path.stat().st_size / 1e6
+    assert size_mb < MAX_ZIP_MB
+    assert "blender_ext validate" in built["log"]
+    with zipfile.ZipFile(zip_path) as zf:
+        manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
+        names = zf.namelist()
+    assert manifest["platforms"] == [PLATFORM]
+    wheels = [Path(w).name for w in manifest["wheels"]]
+    assert all(f"wheels/{w}" in names for w in wheels)
+    dists = {w.split("-")[0].lower() for w in wheels}
+    assert {
+        "opencv_python_headless",
+        "build123d",
+        "cadquery_ocp_novtk",
+        "scipy",
+    } <= dists
+    assert not dists & {"numpy", "requests", "urllib3", "certifi", "bpy"}
+    # Every binary wheel is for linux x86_64 (the platform tag is the last field).
+    for w in wheels:
+        tag = w[: -len(".whl")].split("-")[-1]
+        assert tag == "any" or ("linux" in tag and "x86_64" in tag), w
+
+
+def test_installs_and_enables_like_install_from_disk(checked):
+    _step(checked, "import_bpy")
+    install = _step(checked, "install")
+    assert {"__init__.py", "blender_manifest.toml", "addon", "calib", "cad"} <= set(
+        install["package_entries"]
+    )
+    assert install["site_packages_entries"] > 0
+    enabled = _step(checked, "enabled")
+    assert "/extensions/user_default/focalgrid/" in enabled["module_file"]
+    for op in (
+        "generate_rig",
+        "render_verify",
+        "export_fabrication",
+        "calibrate_image",
+    ):
+        assert f"focalgrid.{op}" in enabled["operators"]
+
+
+def test_bundled_wheels_are_what_gets_imported(checked):
+    origins = _step(checked, "bundled_imports")["origins"]
+    for module in ("cv2", "build123d", "scipy", "OCP"):
+        assert "/extensions/.local/lib/" in origins[module], origins
+
+
+def test_generate_builds_the_rig_and_poses_the_camera(checked):
+    gen = _step(checked, "generate")
+    assert gen["strokes"] >= 2 * 2
+    assert all(v > 0 for v in gen["plate_m"])
+
+
+def test_generate_again_leaves_no_leftovers(checked):
+    _step(checked, "generate_again")
+
+
+def test_render_verify_recovers_the_focal_length(checked):
+    if checked.get("calibrator_missing"):
+        from focalgrid.addon.verify import calibrator_status
+
+        repo_says = calibrator_status()[2]
+        assert repo_says == checked["calibrator_missing"]
+        pytest.skip(f"not in the repository yet: {repo_says}")
+    result = _step(checked, "render_verify")
+    lo, hi = result["ci_px"]
+    assert lo <= result["f_true_px"] <= hi
+    assert result["inside"]
+
+
+def test_export_writes_the_fabrication_files(checked):
+    if checked.get("fabrication_missing"):
+        from focalgrid.addon.operators import fabrication_status
+
+        repo_says = fabrication_status()
+        assert repo_says == checked["fabrication_missing"]
+        pytest.skip(f"not in the repository yet: {repo_says}")
+    files = _step(checked, "export")["files"]
+    assert files
+
+
+def test_disables_and_uninstalls_cleanly(checked):
+    _step(checked, "disable")
+    _step(checked, "uninstall")
+    assert checked["ok"] and checked["returncode"] == 0
