@@ -180,23 +180,40 @@ def _vanishing_point(
     return m, cov, float(res @ res), len(res)
 
 
-def _focal_right_angle(
-    points_u: np.ndarray, pattern: tuple[int, int], pp, f0: float
+def _focal_from_families(
+    families_u: tuple[list[np.ndarray], list[np.ndarray]],
+    angle_rad: float,
+    pp,
+    f0: float,
 ) -> tuple[float, np.ndarray, np.ndarray, dict]:
-    """f from undistorted corners (right angle between the two families); also the
+    """f from two families of undistorted straight point sets at ``angle_rad``
+    (eq. 12 via :func:`focalgrid.calib.focal.focal_from_vanishing_points`); also the
     two vanishing-point N-vectors (defined with f0) and what the variance needs."""
-    rows, cols = grid_point_sets(points_u, pattern)
-    m1, c1, rss1, n1 = _vanishing_point(rows, pp, f0)
-    m2, c2, rss2, n2 = _vanishing_point(cols, pp, f0)
-    t = m1[2] * m2[2]
-    s = -(m1[0] * m2[0] + m1[1] * m2[1]) / t if t != 0 else -math.inf
-    info = {"rss": rss1 + rss2, "n": n1 + n2, "lines": len(rows) + len(cols)}
-    if not (s > 0 and math.isfinite(s)):
+    from focalgrid.calib.focal import focal_from_vanishing_points
+
+    m1, c1, rss1, n1 = _vanishing_point(families_u[0], pp, f0)
+    m2, c2, rss2, n2 = _vanishing_point(families_u[1], pp, f0)
+    info = {
+        "rss": rss1 + rss2,
+        "n": n1 + n2,
+        "lines": len(families_u[0]) + len(families_u[1]),
+    }
+
+    def fv(a: np.ndarray, b: np.ndarray) -> float:
+        return float(focal_from_vanishing_points(a, b, f0, angle_rad))
+
+    f = fv(m1, m2)
+    if not math.isfinite(f):
         return math.nan, m1, m2, info
-    f = f0 * math.sqrt(s)
-    k = f0 / (2 * math.sqrt(s))
-    g1 = k * np.array([-m2[0] / t, -m2[1] / t, -s / m1[2]])
-    g2 = k * np.array([-m1[0] / t, -m1[1] / t, -s / m2[2]])
+    h = 1e-7
+    g1, g2 = np.zeros(3), np.zeros(3)
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = h
+        g1[k] = (fv(m1 + e, m2) - fv(m1 - e, m2)) / (2 * h)
+        g2[k] = (fv(m1, m2 + e) - fv(m1, m2 - e)) / (2 * h)
+    if not (np.all(np.isfinite(g1)) and np.all(np.isfinite(g2))):
+        return math.nan, m1, m2, info
     info["var_unit"] = float(g1 @ c1 @ g1 + g2 @ c2 @ g2)  # times sigma^2
     return f, m1, m2, info
 
@@ -236,47 +253,72 @@ class ViewResult:
 def calibrate_checkerboard(
     corners: np.ndarray,
     *,
-    principal_point=REFERENCE_PP,
+    pattern: tuple[int, int] = PATTERN,
+    angle_deg: float = 90.0,
+    image_size: tuple[int, int] = (640, 480),
+    **kwargs,
+) -> ViewResult:
+    """The prototype chain on one view's checkerboard corners: rows are one
+    family, columns the other (see :func:`calibrate_families`).
+
+    Args:
+        corners (ndarray (cols*rows, 2)): detected corners (distorted pixels).
+        pattern (tuple[int, int]): inner corners (cols, rows). Defaults to (9, 6).
+        angle_deg (float): angle between rows and columns. Defaults to 90.
+        image_size (tuple[int, int]): (W, H). Defaults to (640, 480).
+        **kwargs: passed to :func:`calibrate_families`.
+    """
+    rows, cols = grid_point_sets(corners, pattern)
+    kwargs.setdefault("f_guess", float(max(image_size)))
+    kwargs.setdefault("principal_point", REFERENCE_PP)
+    return calibrate_families((rows, cols), math.radians(angle_deg), **kwargs)
+
+
+def calibrate_families(
+    families: tuple[list[np.ndarray], list[np.ndarray]],
+    angle_rad: float,
+    *,
+    principal_point,
+    f_guess: float,
     distortion: Distortion | None = None,
     estimate: DistortionModel | str | None = None,
-    pattern: tuple[int, int] = PATTERN,
-    f_guess: float | None = None,
-    image_size: tuple[int, int] = (640, 480),
     max_relative_std: float = 0.05,
     name: str = "",
     mode: str = "",
 ) -> ViewResult:
-    """The prototype chain on one view's corners (see the module docstring).
+    """The prototype chain: two families of physically straight point sets ->
+    [distortion] -> lines through two vanishing points -> f (eq. 12) and its
+    standard deviation.
 
     Args:
-        corners (ndarray (cols*rows, 2)): detected corners (distorted pixels).
+        families (tuple of two lists of ndarray (n_i, 2)): observed (distorted)
+            points, one array per straight line, one list per family.
+        angle_rad (float): angle between the two families in the scene.
         principal_point (tuple[float, float]): (cx, cy) pixels; f is conditional
             on it.
+        f_guess (float): starting f (and the plumb-line normaliser), pixels.
         distortion (Distortion | None): known distortion (OpenCV's model); if it
             has no ``reference_focal_px`` it is normalised by the tentative f and
-            the chain iterates. Defaults to None.
-        estimate (DistortionModel | None): estimate radial distortion from the
-            corner rows and columns instead (plumb-line). Defaults to None.
-        pattern (tuple[int, int]): inner corners (cols, rows). Defaults to (9, 6).
-        f_guess (float | None): starting f (and the plumb-line normaliser).
-            Defaults to the larger image dimension.
-        image_size (tuple[int, int]): (W, H). Defaults to (640, 480).
+            f solves f = F(f) (:func:`solve_focal_fixed_point`). Defaults to None.
+        estimate (DistortionModel | None): estimate radial distortion from all the
+            point sets instead (plumb-line). Defaults to None.
         max_relative_std (float): refuse the view as weakly observable when
             std(f)/f exceeds this. Defaults to 0.05.
 
     Returns:
-        ViewResult: f, its standard deviation (lines + distortion), the corner
+        ViewResult: f, its standard deviation (lines + distortion), the point
         noise, the recovered tilt, or ``refused`` with the reason.
     """
     t0 = time.perf_counter()
     res = ViewResult(name=name, mode=mode)
-    f = float(f_guess or max(image_size))
-    rows, cols = grid_point_sets(corners, pattern)
+    f = float(f_guess)
+    fam_a, fam_b = list(families[0]), list(families[1])
+    n_a = len(fam_a)
     n_free = 0
     if estimate is not None:
         try:
             distortion = estimate_radial_distortion(
-                rows + cols,
+                fam_a + fam_b,
                 principal_point=principal_point,
                 scale_px=f,
                 model=estimate,
@@ -287,23 +329,25 @@ def calibrate_checkerboard(
             return res
         n_free = int(np.count_nonzero(np.diag(distortion.covariance)))
     dist = distortion or Distortion()
-
     tentative = dist.reference_focal_px is None and not dist.is_identity
+    sizes = [len(p) for p in fam_a + fam_b]
+    stacked = np.concatenate(fam_a + fam_b)
+    splits = np.cumsum(sizes)[:-1]
 
     def once(c: np.ndarray, d: Distortion, fc: float):
-        u = d.undistort_points(c, fc, principal_point)
-        return _focal_right_angle(u, pattern, principal_point, fc)
+        u = np.split(d.undistort_points(c, fc, principal_point), splits)
+        return _focal_from_families((u[:n_a], u[n_a:]), angle_rad, principal_point, fc)
 
     def focal_of(d: Distortion) -> float:
         if d.reference_focal_px is None and not d.is_identity:
-            return solve_focal_fixed_point(lambda fc: once(corners, d, fc)[0], f)[0]
-        return once(corners, d, f)[0]
+            return solve_focal_fixed_point(lambda fc: once(stacked, d, fc)[0], f)[0]
+        return once(stacked, d, f)[0]
 
     slope = 0.0
     try:
         if tentative:
-            f, slope = solve_focal_fixed_point(lambda fc: once(corners, dist, fc)[0], f)
-        fn, m1, m2, info = once(corners, dist, f)
+            f, slope = solve_focal_fixed_point(lambda fc: once(stacked, dist, fc)[0], f)
+        fn, m1, m2, info = once(stacked, dist, f)
     except NotObservableError as exc:
         res.refused = str(exc)
         res.seconds = time.perf_counter() - t0
