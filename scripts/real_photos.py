@@ -143,7 +143,7 @@ def _vanishing_point(
     # start: the unweighted N-vector eigen solution of the free line fits
     n = []
     for P in sets:
-        _, _, vt = np.linalg.svd(P[:, :2] - P[:, :2].mean(0))
+        _, _, vt = np.linalg.svd(P[:, :2] - P[:, :2].mean(0), full_matrices=False)
         nn = vt[-1]
         v = np.array([nn[0], nn[1], -nn @ P[:, :2].mean(0)])
         n.append(v / np.linalg.norm(v))
