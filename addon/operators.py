@@ -52,7 +52,7 @@ def _output_dir(path: str) -> Path:
     if path.startswith("//") and not bpy.data.filepath:
         import tempfile
 
-        return Path(tempfile.gettempdir()) / "focalgrid" / path[2:]
+        return Path(tempfile.gettempdir()) / (path[2:] or "focalgrid")
     return Path(bpy.path.abspath(path or "//focalgrid/"))
 
 

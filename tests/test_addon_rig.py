@@ -280,3 +280,44 @@ def test_panel_draws(focalgrid_addon):
             cls.draw(SimpleNamespace(layout=Layout()), Ctx())
     ops = {a[0] for n, a, _ in calls if n == "operator"}
     assert {"focalgrid.generate_rig", "focalgrid.render_verify"} <= ops
+
+
+def test_render_shows_the_design(focalgrid_addon, tmp_path):
+    """The rendered rig matches the design's own projection of its strokes: dark
+    inside every projected stroke, bright on the plate away from the strokes (this
+    checks the camera pose, the units and the stroke geometry end to end)."""
+    import bpy
+    import cv2
+
+    from focalgrid.addon import render, scene
+
+    sc, cam = _setup_camera(bpy, lens=30.0, res=(480, 270), shift=(0.03, 0.02))
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    sc.focalgrid.stroke_width_px = 5.0
+    bpy.ops.focalgrid.generate_rig()
+    design = _design(bpy)
+    render.configure_render(sc, render.RenderParams(samples=8))
+    img = cv2.imread(str(render.render_to_file(sc, tmp_path / "rig.png")), 0)
+    assert img.shape == (270, 480)
+
+    scale = 16  # fillPoly's fixed-point sub-pixel bits: 4
+    pred = np.zeros(img.shape, np.uint8)
+    for q in (q for fam in design.stroke_polygons() for q in fam):
+        px = design.to_image(np.asarray(q))
+        cv2.fillPoly(pred, [np.round(px * scale).astype(np.int32)], 1, shift=4)
+    plate = np.zeros(img.shape, np.uint8)
+    corners = design.to_image(design.plate.corners()[:, :2])
+    cv2.fillPoly(plate, [np.round(corners * scale).astype(np.int32)], 1, shift=4)
+    k = np.ones((3, 3), np.uint8)
+    inside = cv2.erode(pred, k).astype(bool)  # > ~0.5 px inside a stroke
+    core = cv2.erode(pred, k, iterations=2).astype(bool)  # > ~1.5 px inside
+    away = cv2.erode(plate, k, iterations=2).astype(bool) & ~cv2.dilate(
+        pred, k, iterations=2
+    ).astype(bool)
+    assert core.sum() > 500 and away.sum() > 20000
+    assert np.mean(img[core] < 40) > 0.999, np.percentile(img[core], [50, 99])
+    assert np.mean(img[inside] < 128) > 0.995, np.percentile(img[inside], [50, 99])
+    assert np.mean(img[away] > 200) > 0.99, np.percentile(img[away], [1, 50])
+    # The plate's near-white level is below saturation (Standard view transform).
+    assert 200 < np.median(img[away]) < 250
+    assert scene.camera_pose(cam) == pytest.approx(design.T_world_cam, abs=1e-3)
