@@ -113,6 +113,7 @@ def test_zip_contains_the_package_and_nothing_else(tmp_path):
         ".venv/pyvenv.cfg",
         ".git/HEAD",
         "wheels/linux-x64/junk-1.0-py3-none-any.whl",
+        "wheels/junk-2.0-py3-none-any.whl",
         "addon/__pycache__/x.cpython-313.pyc",
         "focalgrid.egg-info/PKG-INFO",
         "renders/a.png",
