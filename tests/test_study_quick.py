@@ -1,0 +1,144 @@
+"""The verification study: its command line, the chessboard baseline and the
+``--quick`` smoke test of the whole path (render → degrade → calibrate → report)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from focalgrid.calib.camera import Camera
+from focalgrid.calib.commands import study as study_cmd
+from focalgrid.calib.errors import InputError
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    study_cmd.add_arguments(p)
+    return p.parse_args(list(argv))
+
+
+def test_command_line_forwards_options():
+    args = _args("--quick", "--out", "x/y", "--trials", "7", "--stages", "lens")
+    cmd = study_cmd.command(args)
+    assert cmd[:2] == [sys.executable, str(study_cmd.SCRIPT)]
+    assert cmd[2:] == ["--quick", "--out", "x/y", "--stages", "lens", "--trials", "7"]
+    assert study_cmd.SCRIPT.is_file()
+    blender = study_cmd.command(_args("--blender", "/opt/blender", "--no-opencv"))
+    assert blender[:5] == ["/opt/blender", "-b", "-P", str(study_cmd.SCRIPT), "--"]
+    assert blender[5:] == ["--no-opencv"]
+    with pytest.raises(InputError):
+        study_cmd.command(_args("--trials", "0"))
+
+
+def test_chessboard_fills_the_frame():
+    from focalgrid.addon.chessboard import (
+        ChessboardParams,
+        board_geometry,
+        object_points,
+    )
+
+    cam = Camera(933.33, 960, 540)
+    p = ChessboardParams(width_mm=300.0, tilt_deg=45.0)
+    geo = board_geometry(cam, p)
+    assert geo.square_mm == pytest.approx(300.0 / 12)
+    T = geo.T_cam_board
+    X = geo.outer_mm[:, :1] * T[:3, 0] + geo.outer_mm[:, 1:] * T[:3, 1] + T[:3, 3]
+    px = cam.project(X)
+    m = 0.05 * 540
+    lo = np.array([-0.5 + m, -0.5 + m])
+    hi = np.array([960 - 0.5 - m, 540 - 0.5 - m])
+    assert np.all(px >= lo - 1e-6) and np.all(px <= hi + 1e-6)
+    gap = np.minimum(px - lo, hi - px).min()
+    assert gap < 0.01  # touches the margin: as large as it can be
+    obj = object_points(p, geo.square_mm)
+    assert obj.shape == (54, 3)
+    assert np.allclose(np.diff(obj[:9, 0]), geo.square_mm)
+    assert np.allclose(obj.mean(axis=0), 0.0, atol=1e-5)
+
+
+@pytest.mark.blender
+def test_chessboard_render_opencv_recovers_f(tmp_path):
+    import cv2
+
+    from focalgrid.addon import chessboard as cb
+    from focalgrid.addon import render as rnd
+    from focalgrid.addon import scene as rig
+    from focalgrid.addon.verify import VerifyParams, setup_scene
+
+    sc = setup_scene(VerifyParams(lens_mm=35.0, resolution=(640, 360)))
+    truth = rig.scene_intrinsics(sc).camera()
+    params = cb.ChessboardParams(width_mm=300.0, tilt_deg=45.0)
+    geo = cb.build_chessboard(sc, truth, params)
+    rnd.configure_render(sc, rnd.RenderParams(samples=8))
+    path = rnd.render_to_file(sc, tmp_path / "board.png")
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    res = cb.opencv_calibrate(img, params, geo.square_mm, truth.principal_point_px)
+    assert res["found"]
+    assert res["focal_length_px"] == pytest.approx(truth.focal_length_px, rel=0.01)
+    assert res["rms_px"] < 0.5 and res["seconds"] > 0
+
+
+def _calibrator_available() -> bool:
+    try:
+        import focalgrid.calib.calibrate  # noqa: F401
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.startswith("focalgrid.calib.calibrate"):
+            return False
+        raise
+    return True
+
+
+@pytest.mark.blender
+def test_quick_study_end_to_end_and_resume(tmp_path):
+    """The smoke test of the whole study: ``focalgrid study --quick``."""
+    if not _calibrator_available():
+        pytest.skip("the calibrator (focalgrid.calib.calibrate) is not built yet")
+    out = tmp_path / "verify"
+    cmd = [sys.executable, "-m", "focalgrid.calib.cli", "study", "--quick"]
+    cmd += ["--out", str(out)]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["quick"] and report["errors"] == {}
+    for stage in ("lens", "noise", "claim", "beta"):
+        assert stage in report, stage
+    md = (out / "report.md").read_text()
+    assert "## Lens sweep" in md and "## Against OpenCV" in md
+    for name in ("fig_lens_error", "fig_coverage", "fig_beta", "fig_opencv"):
+        assert (out / f"{name}.png").stat().st_size > 1000
+
+    rows = report["lens"]["rows"]
+    assert len(rows) == 2
+    for r in rows:
+        assert math.isfinite(r["f"]) and r["sigma"] > 0
+        assert abs(r["error_pct"]) < 2.0  # small frames: a loose sanity bound
+        assert r["ci95"][0] < r["f"] < r["ci95"][1]
+    for c in report["noise"]["conditions"]:
+        s = c["focalgrid"]
+        assert s["n"] + s["failures"] == report["noise"]["trials"]
+        assert s["n"] >= report["noise"]["trials"] // 2
+        assert 0.0 <= s["coverage"] <= 1.0 and s["rms_px"] < 0.05 * rows[0]["f_true"]
+        assert c["opencv"]["seconds_per_image"] > 0
+    claim = report["claim"]
+    assert claim["optimal"]["lines_per_family"] == claim["square"]["lines_per_family"]
+    assert claim["optimal"]["distance_mm"] == pytest.approx(
+        claim["square"]["distance_mm"]
+    )
+    assert claim["measured_std_ratio"] > 0
+    assert len(report["beta"]["rows"]) == 3
+
+    # Resume: a second run renders nothing and re-uses every Monte Carlo result.
+    cache = out / "cache"
+    before = {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.is_file()}
+    run2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert run2.returncode == 0, run2.stderr[-3000:]
+    after = {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.is_file()}
+    assert after == before
+    report2 = json.loads((out / "report.json").read_text())
+    assert report2["lens"]["rows"] == rows
