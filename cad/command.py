@@ -1,0 +1,77 @@
+"""``focalgrid fabricate``: the files to build the pattern plate and its light box."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .options import ALL_FORMATS, Page
+
+HELP = "write the plate (STEP/STL/3MF), printable pattern (SVG/PDF) and light box"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the subcommand's options."""
+    parser.add_argument("--design", required=True, help="design JSON file")
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument(
+        "--formats",
+        default=",".join(f.value for f in ALL_FORMATS),
+        help="comma-separated subset of step,stl,3mf,svg,dxf,pdf (default: all)",
+    )
+    parser.add_argument(
+        "--material-mm",
+        type=float,
+        default=3.0,
+        help="laser-cut sheet thickness in mm (default 3)",
+    )
+    parser.add_argument(
+        "--kerf-mm",
+        type=float,
+        default=0.15,
+        help="laser kerf in mm; outlines move by half of it (default 0.15)",
+    )
+    parser.add_argument(
+        "--sheet", default="600x400", help="laser sheet WIDTHxHEIGHT in mm"
+    )
+    parser.add_argument(
+        "--page",
+        default=Page.A4.value,
+        choices=[p.value for p in Page],
+        help="paper for the tiled PDF (default a4)",
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace existing files"
+    )
+    parser.add_argument("--quiet", action="store_true", help="print nothing")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the design, fabricate, list the files."""
+    from ..calib.design import Design
+    from . import fabricate
+    from .options import parse_formats, parse_sheet
+
+    formats = parse_formats(args.formats)
+    sheet = parse_sheet(args.sheet)
+    design = Design.load(args.design)
+
+    def progress(fraction: float, message: str) -> None:
+        if not args.quiet:
+            print(f"[{fraction * 100:3.0f}%] {message}", file=sys.stderr)
+
+    files = fabricate(
+        design,
+        args.out,
+        formats=formats,
+        material_mm=args.material_mm,
+        kerf_mm=args.kerf_mm,
+        sheet_mm=sheet,
+        page=args.page,
+        overwrite=args.overwrite,
+        progress=progress,
+    )
+    if not args.quiet:
+        for f in files:
+            print(f)
+    return 0

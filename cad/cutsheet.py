@@ -1,0 +1,147 @@
+"""Laser-cutter sheets of the light box: SVG and DXF with build123d (mm).
+
+Cut lines are hairlines (0.01 mm, red) on the layer "cut"; part labels are engraved
+text outlines (blue) on the layer "engrave". The SVG document is exactly the sheet
+size in mm. Outlines are kerf-compensated (see :mod:`.lightbox`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from build123d import Location, Text, Unit, Vector, Wire
+from build123d.exporters import ColorIndex, ExportDXF, ExportSVG
+
+from .lightbox import Panel, Placement
+from .poly import point_in_polygon, polygons_meet
+
+CUT_LAYER = "cut"
+ENGRAVE_LAYER = "engrave"
+HAIRLINE_MM = 0.01
+LABEL_MM = 6.0
+
+
+@dataclass(frozen=True)
+class Label:
+    """Engraved text on a panel: text, centre (panel mm) and font size."""
+
+    text: str
+    centre: tuple[float, float]
+    size: float
+
+
+def place_label(panel: Panel, text: str, *, size: float = LABEL_MM) -> Label | None:
+    """Find a spot inside ``panel`` (clear of holes and edges) for ``text``."""
+    w, h = 0.62 * size * len(text) + size, 1.6 * size
+    lo, hi = panel.outline.min(axis=0), panel.outline.max(axis=0)
+    centroid = panel.outline.mean(axis=0)
+    best = None
+    for sz in (size, size * 0.6):
+        w, h = 0.62 * sz * len(text) + sz, 1.6 * sz
+        xs = np.linspace(lo[0] + w / 2, hi[0] - w / 2, 25)
+        ys = np.linspace(lo[1] + h / 2, hi[1] - h / 2, 25)
+        cands = sorted(
+            ((x, y) for x in xs for y in ys),
+            key=lambda p: (p[0] - centroid[0]) ** 2 + (p[1] - centroid[1]) ** 2,
+        )
+        for x, y in cands:
+            box = np.array(
+                [
+                    [x - w / 2, y - h / 2],
+                    [x + w / 2, y - h / 2],
+                    [x + w / 2, y + h / 2],
+                    [x - w / 2, y + h / 2],
+                ]
+            )
+            if not np.all(point_in_polygon(box, panel.outline)):
+                continue
+            if polygons_meet(box, panel.outline):
+                continue
+            clash = False
+            for hole in panel.holes:
+                if polygons_meet(box, hole) or np.any(point_in_polygon(hole, box)):
+                    clash = True
+                    break
+                if np.any(point_in_polygon(box, hole)):
+                    clash = True
+                    break
+            for c in panel.circles:
+                cx, cy = c.centre
+                nx = min(max(cx, x - w / 2), x + w / 2)
+                ny = min(max(cy, y - h / 2), y + h / 2)
+                if (nx - cx) ** 2 + (ny - cy) ** 2 <= (c.radius + 1.0) ** 2:
+                    clash = True
+            if not clash:
+                best = Label(text, (float(x), float(y)), sz)
+                break
+        if best is not None:
+            break
+    return best
+
+
+def _wire(pts: np.ndarray) -> Wire:
+    return Wire.make_polygon([Vector(float(x), float(y), 0) for x, y in pts], True)
+
+
+def sheet_shapes(
+    panels: dict[str, Panel],
+    placements: list[Placement],
+    labels: dict[str, Label | None],
+    sheet: int,
+):
+    """build123d wires (cut) and text faces (engrave) of one sheet, placed."""
+    cut, engrave = [], []
+    for pl in placements:
+        if pl.sheet != sheet:
+            continue
+        p = panels[pl.name]
+        cut.append(_wire(pl.apply(p.outline)))
+        for hole in p.holes:
+            cut.append(_wire(pl.apply(hole)))
+        for c in p.circles:
+            cx, cy = pl.apply(np.array(c.centre))
+            cut.append(Wire.make_circle(c.radius).moved(Location((cx, cy, 0))))
+        lab = labels.get(pl.name)
+        if lab is not None:
+            x, y = pl.apply(np.array(lab.centre))
+            txt = Text(lab.text, font_size=lab.size)
+            engrave.append(
+                txt.moved(Location((x, y, 0), (0, 0, 90 if pl.rotated else 0)))
+            )
+    return cut, engrave
+
+
+def write_svg(cut, engrave, sheet_mm: tuple[float, float], path: Path) -> None:
+    """One sheet as SVG, document exactly the sheet size (mm)."""
+    svg = ExportSVG(unit=Unit.MM, margin=0, line_weight=HAIRLINE_MM)
+    svg.add_layer(CUT_LAYER, line_color=(255, 0, 0), line_weight=HAIRLINE_MM)
+    svg.add_layer(
+        ENGRAVE_LAYER, line_color=(0, 0, 255), fill_color=None, line_weight=HAIRLINE_MM
+    )
+    svg.add_shape(cut, layer=CUT_LAYER)
+    if engrave:
+        svg.add_shape(engrave, layer=ENGRAVE_LAYER)
+    svg.write(str(path))
+    w, h = sheet_mm
+    text = Path(path).read_text(encoding="utf-8")
+    head = f'<svg width="{w:g}mm" height="{h:g}mm" viewBox="0 {-h:g} {w:g} {h:g}"'
+    text, n = re.subn(
+        r'<svg width="[^"]*" height="[^"]*" viewBox="[^"]*"', head, text, count=1
+    )
+    if n != 1:  # pragma: no cover - build123d changed its SVG header
+        raise RuntimeError("unexpected SVG header from build123d's ExportSVG")
+    Path(path).write_text(text, encoding="utf-8")
+
+
+def write_dxf(cut, engrave, path: Path) -> None:
+    """One sheet as DXF (units mm) with layers "cut" and "engrave"."""
+    dxf = ExportDXF(unit=Unit.MM)
+    dxf.add_layer(CUT_LAYER, color=ColorIndex.RED)
+    dxf.add_layer(ENGRAVE_LAYER, color=ColorIndex.BLUE)
+    dxf.add_shape(cut, layer=CUT_LAYER)
+    if engrave:
+        dxf.add_shape(engrave, layer=ENGRAVE_LAYER)
+    dxf.write(str(path))

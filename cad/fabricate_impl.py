@@ -1,0 +1,334 @@
+"""``fabricate``: every fabrication file of a design, written atomically (mm).
+
+Files (by format):
+
+========  ==================================================================
+step      ``plate.step`` (assembly "pattern_plate": bodies "plate", "strokes",
+          plate frame), ``lightbox_printed.step`` (world frame), ``rig.step``
+          (assembly "rig": "light_box", "diffuser", "plate", "strokes" in the
+          assembled pose, world frame)
+stl       ``plate_body.stl``, ``plate_strokes.stl``, ``lightbox_printed.stl``
+3mf       ``plate.3mf`` (both plate bodies, named)
+svg       ``pattern.svg`` (1:1), ``lightbox_sheet<i>.svg`` (laser cut sheets)
+dxf       ``lightbox_sheet<i>.dxf``
+pdf       ``pattern.pdf`` (1:1, one page), ``pattern_<page>.pdf`` (tiled)
+always    ``fabrication.json`` (parameters, dimensions, the files)
+========  ==================================================================
+
+Everything is first written into a temporary directory next to ``out_dir`` and
+moved in only when all of it succeeded, so a failure leaves nothing half-done.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from ..calib.errors import InputError
+from .options import ALL_FORMATS, Format, Page, parse_formats, parse_page, parse_sheet
+
+STL_TOLERANCE_MM = 0.005
+STL_ANGULAR_TOLERANCE = 0.1
+
+
+def _as_design(design):
+    from ..calib.design import Design
+
+    if isinstance(design, Design):
+        return design
+    if isinstance(design, dict):
+        return Design.from_dict(design)
+    if isinstance(design, (str, os.PathLike)):
+        return Design.load(design)
+    raise InputError(f"not a design: {type(design).__name__}")
+
+
+def _check_design(design) -> None:
+    pl = design.plate
+    if not (pl.x_max_mm > pl.x_min_mm and pl.y_max_mm > pl.y_min_mm):
+        raise InputError("the design's plate has no area")
+    if not pl.thickness_mm > 0:
+        raise InputError("the design's plate thickness must be positive")
+    polys = [p for fam in design.stroke_polygons() for p in fam]
+    if not polys:
+        raise InputError("the design has no strokes")
+    for fam in design.families:
+        for s in fam.strokes:
+            if not (s.width0_mm > 0 and s.width1_mm > 0):
+                raise InputError("every stroke needs a positive width")
+    import numpy as np
+
+    pts = np.vstack(polys)
+    if not np.all(np.isfinite(pts)):
+        raise InputError("the design's strokes are not finite numbers")
+    tol = 1e-6
+    if (
+        pts[:, 0].min() < pl.x_min_mm - tol
+        or pts[:, 0].max() > pl.x_max_mm + tol
+        or pts[:, 1].min() < pl.y_min_mm - tol
+        or pts[:, 1].max() > pl.y_max_mm + tol
+    ):
+        raise InputError("the design's strokes run off its plate")
+
+
+def output_names(
+    formats: Iterable[Format], page: Page, n_sheets: int
+) -> dict[Format, list[str]]:
+    """The file names each format produces."""
+    sheets = [f"lightbox_sheet{i + 1}" for i in range(n_sheets)]
+    return {
+        Format.STEP: ["plate.step", "lightbox_printed.step", "rig.step"],
+        Format.STL: ["plate_body.stl", "plate_strokes.stl", "lightbox_printed.stl"],
+        Format.THREE_MF: ["plate.3mf"],
+        Format.SVG: ["pattern.svg", *(s + ".svg" for s in sheets)],
+        Format.DXF: [s + ".dxf" for s in sheets],
+        Format.PDF: ["pattern.pdf", f"pattern_{page.value}.pdf"],
+    }
+
+
+def fabricate(
+    design,
+    out_dir: str | Path,
+    *,
+    formats: Iterable[Format | str] = ALL_FORMATS,
+    material_mm: float = 3.0,
+    kerf_mm: float = 0.15,
+    sheet_mm: tuple[float, float] | str = (600.0, 400.0),
+    page: Page | str = Page.A4,
+    overwrite: bool = False,
+    progress: Callable[[float, str], None] | None = None,
+) -> list[Path]:
+    """Write the fabrication files of ``design`` into ``out_dir``.
+
+    Args:
+        design (Design): the pattern design (a dict in the JSON schema or a path to
+            a design file are accepted too).
+        out_dir (str | Path): output directory (created if missing).
+        formats (Iterable[Format | str]): which formats to write. Defaults to all.
+        material_mm (float): laser-cut sheet thickness. Defaults to 3.
+        kerf_mm (float): laser kerf (width of material the beam removes); outlines
+            are offset by half of it. Defaults to 0.15.
+        sheet_mm (tuple[float, float] | str): laser-cutter sheet (width, height)
+            or "600x400". Defaults to (600, 400).
+        page (Page | str): paper for the tiled PDF. Defaults to A4.
+        overwrite (bool): replace existing files. Defaults to False.
+        progress (Callable[[float, str], None] | None): called with a fraction in
+            [0, 1] and a message as the work goes on. Defaults to None.
+
+    Returns:
+        list[Path]: the files written (in ``out_dir``).
+
+    Raises:
+        InputError: on bad input (no file is written then).
+    """
+    t_start = time.perf_counter()
+    fmts = parse_formats(formats)
+    page = parse_page(page)
+    sheet = parse_sheet(sheet_mm)
+    report = progress or (lambda f, m: None)
+    design = _as_design(design)
+    _check_design(design)
+
+    from . import printable
+    from .lightbox import build_light_box, nest
+
+    report(0.0, "laying out the light box")
+    box = build_light_box(design, material_mm=material_mm, kerf_mm=kerf_mm)
+    drawn = {n: p.compensated(kerf_mm) for n, p in box.panels.items()}
+    placements = nest(list(drawn.values()), sheet)
+    n_sheets = 1 + max(p.sheet for p in placements)
+
+    names = output_names(fmts, page, n_sheets)
+    wanted = [n for f in fmts for n in names[f]] + ["fabrication.json"]
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir} exists and is not a directory")
+    if not overwrite:
+        clash = [n for n in wanted if (out_dir / n).exists()]
+        if clash:
+            raise InputError(
+                f"{out_dir / clash[0]} exists (use --overwrite to replace it)"
+            )
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".focalgrid-fabricate-", dir=out_dir.parent))
+    except OSError as exc:
+        raise InputError(f"cannot write into {out_dir}: {exc}") from exc
+
+    timings: dict[str, float] = {}
+    try:
+
+        def step(fraction: float, message: str, key: str, fn):
+            report(fraction, message)
+            t0 = time.perf_counter()
+            fn()
+            timings[key] = round(time.perf_counter() - t0, 3)
+
+        need_solids = {Format.STEP, Format.STL, Format.THREE_MF} & set(fmts)
+        parts = {}
+        if need_solids:
+            from . import solids
+
+            def make_plate():
+                parts["plate"], parts["strokes"] = solids.plate_parts(design)
+                if Format.STEP in fmts or Format.STL in fmts:
+                    parts["box"] = solids.printable_box(design)
+
+            step(0.05, "building the pattern plate", "solids", make_plate)
+        if Format.STEP in fmts:
+            from build123d import Unit, export_step
+
+            from . import solids
+
+            def write_step():
+                asm = solids.plate_assembly(parts["plate"], parts["strokes"])
+                _ok(
+                    export_step(
+                        asm, tmp / "plate.step", unit=Unit.MM, write_pcurves=False
+                    )
+                )
+                _ok(
+                    export_step(
+                        parts["box"], tmp / "lightbox_printed.step", unit=Unit.MM
+                    )
+                )
+                rig = solids.rig(design, parts["plate"], parts["strokes"], parts["box"])
+                _ok(
+                    export_step(
+                        rig, tmp / "rig.step", unit=Unit.MM, write_pcurves=False
+                    )
+                )
+
+            step(0.3, "writing STEP", "step", write_step)
+        if Format.STL in fmts:
+            from build123d import export_stl
+
+            def write_stl():
+                for name, key in (
+                    ("plate_body.stl", "plate"),
+                    ("plate_strokes.stl", "strokes"),
+                    ("lightbox_printed.stl", "box"),
+                ):
+                    _ok(
+                        export_stl(
+                            parts[key],
+                            tmp / name,
+                            tolerance=STL_TOLERANCE_MM,
+                            angular_tolerance=STL_ANGULAR_TOLERANCE,
+                        )
+                    )
+
+            step(0.55, "writing STL", "stl", write_stl)
+        if Format.THREE_MF in fmts:
+            from build123d import Mesher, Unit
+
+            def write_3mf():
+                m = Mesher(unit=Unit.MM)
+                for key in ("plate", "strokes"):
+                    m.add_shape(
+                        parts[key],
+                        linear_deflection=STL_TOLERANCE_MM,
+                        angular_deflection=STL_ANGULAR_TOLERANCE,
+                        part_number=key,
+                    )
+                m.write(str(tmp / "plate.3mf"))
+
+            step(0.65, "writing 3MF", "3mf", write_3mf)
+        drawing = printable.layout(design)
+        if Format.SVG in fmts:
+            step(
+                0.8,
+                "writing the printable pattern (SVG)",
+                "pattern_svg",
+                lambda: (tmp / "pattern.svg").write_text(
+                    printable.svg_text(drawing), encoding="utf-8"
+                ),
+            )
+        if Format.PDF in fmts:
+
+            def write_pdf():
+                printable.write_pdf_full(drawing, tmp / "pattern.pdf")
+                printable.write_pdf_tiles(
+                    drawing, tmp / f"pattern_{page.value}.pdf", page
+                )
+
+            step(0.85, "writing the printable pattern (PDF)", "pattern_pdf", write_pdf)
+        if Format.SVG in fmts or Format.DXF in fmts:
+            from . import cutsheet
+
+            def write_sheets():
+                labels = {n: cutsheet.place_label(p, n) for n, p in drawn.items()}
+                for i in range(n_sheets):
+                    cut, eng = cutsheet.sheet_shapes(drawn, placements, labels, i)
+                    if Format.SVG in fmts:
+                        cutsheet.write_svg(
+                            cut, eng, sheet, tmp / f"lightbox_sheet{i + 1}.svg"
+                        )
+                    if Format.DXF in fmts:
+                        cutsheet.write_dxf(cut, eng, tmp / f"lightbox_sheet{i + 1}.dxf")
+
+            step(0.92, "writing the laser-cut sheets", "cut_sheets", write_sheets)
+
+        manifest = {
+            "schema": "focalgrid.fabrication/1",
+            "units": "mm",
+            "formats": [f.value for f in fmts],
+            "files": wanted[:-1],
+            "design": {
+                "alpha_deg": design.alpha_deg,
+                "beta_deg": design.beta_deg,
+                "lines_per_family": design.lines_per_family,
+                "plate_mm": [
+                    design.plate.width_mm,
+                    design.plate.length_mm,
+                    design.plate.thickness_mm,
+                ],
+            },
+            "plate": {"stroke_depth_mm": _stroke_depth(design)},
+            "light_box": box.info,
+            "diffuser_sheet_mm": list(box.diffuser_mm),
+            "sheet_mm": list(sheet),
+            "sheets": n_sheets,
+            "placements": [
+                {
+                    "panel": p.name,
+                    "sheet": p.sheet + 1,
+                    "rotated": p.rotated,
+                    "offset_mm": list(p.offset),
+                }
+                for p in placements
+            ],
+            "page": page.value,
+            "seconds": timings,
+        }
+        (tmp / "fabrication.json").write_text(
+            json.dumps(manifest, indent=2, ensure_ascii=False), encoding="utf-8"
+        )
+        missing = [n for n in wanted if not (tmp / n).is_file()]
+        if missing:  # pragma: no cover - an exporter silently wrote nothing
+            raise RuntimeError(f"exporters did not write {missing}")
+        report(0.98, "moving the files into place")
+        written = []
+        for n in wanted:
+            os.replace(tmp / n, out_dir / n)
+            written.append(out_dir / n)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    report(1.0, f"done in {time.perf_counter() - t_start:.1f} s")
+    return written
+
+
+def _stroke_depth(design) -> float:
+    from .solids import stroke_depth
+
+    return stroke_depth(design)
+
+
+def _ok(result) -> None:
+    if result is False:
+        raise RuntimeError("a build123d exporter reported failure")

@@ -1,0 +1,88 @@
+"""Options of :func:`focalgrid.cad.fabricate` (light: no build123d import)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from enum import StrEnum
+
+from ..calib.errors import InputError
+
+
+class Format(StrEnum):
+    """Output formats of ``focalgrid fabricate``."""
+
+    STEP = "step"
+    STL = "stl"
+    THREE_MF = "3mf"
+    SVG = "svg"
+    DXF = "dxf"
+    PDF = "pdf"
+
+
+class Page(StrEnum):
+    """Paper sizes the printable pattern is tiled onto."""
+
+    A4 = "a4"
+    LETTER = "letter"
+
+    @property
+    def size_mm(self) -> tuple[float, float]:
+        """(width, height) in mm, portrait."""
+        return {Page.A4: (210.0, 297.0), Page.LETTER: (215.9, 279.4)}[self]
+
+
+ALL_FORMATS: tuple[Format, ...] = tuple(Format)
+
+
+def parse_formats(formats: Iterable[Format | str] | str) -> tuple[Format, ...]:
+    """Formats from enums or strings ("step,stl" or ["step", "stl"]).
+
+    Raises:
+        InputError: on an unknown format or an empty list.
+    """
+    if isinstance(formats, str):
+        formats = [f for f in formats.split(",") if f.strip()]
+    out: list[Format] = []
+    for f in formats:
+        try:
+            fmt = Format(str(f).strip().lower().lstrip("."))
+        except ValueError:
+            known = ", ".join(x.value for x in Format)
+            raise InputError(f"unknown format {f!r} (known: {known})") from None
+        if fmt not in out:
+            out.append(fmt)
+    if not out:
+        raise InputError("no output format given")
+    return tuple(out)
+
+
+def parse_page(page: Page | str) -> Page:
+    """A :class:`Page` from an enum or a string ("a4", "letter")."""
+    try:
+        return Page(str(page).strip().lower())
+    except ValueError:
+        raise InputError(f"unknown page size {page!r} (use a4 or letter)") from None
+
+
+def parse_sheet(sheet: str | tuple[float, float] | list[float]) -> tuple[float, float]:
+    """A laser-cutter sheet size in mm from "600x400" or (600, 400).
+
+    Raises:
+        InputError: if it is not two positive numbers.
+    """
+    try:
+        if isinstance(sheet, str):
+            parts = sheet.lower().replace("×", "x").split("x")
+            if len(parts) != 2:
+                raise ValueError
+            w, h = (float(p) for p in parts)
+        else:
+            w, h = (float(v) for v in sheet)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"sheet size must look like 600x400 (mm), got {sheet!r}"
+        ) from None
+    if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
+        raise InputError(f"sheet size must be positive, got {w:g}x{h:g}")
+    return (w, h)
