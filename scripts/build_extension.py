@@ -5,8 +5,8 @@ For each platform this script
 
 1. resolves the wheels the extension needs on that platform (``pip install --dry-run
    --report`` with ``--platform``/``--python-version 3.13``: opencv-python-headless,
-   build123d and its whole closure, scipy), leaving out what Blender ships itself
-   (numpy, requests, ...; see :data:`BLENDER_SHIPPED`);
+   build123d and its whole closure, scipy, matplotlib), leaving out what Blender ships
+   itself (numpy, requests, ...; see :data:`BLENDER_SHIPPED`);
 2. downloads the missing ones with ``pip download --no-deps`` into a per-platform
    cache (``wheels/<platform>/``, gitignored) and checks their sha256;
 3. copies the extension sources into a build directory, links the wheels in as
@@ -48,8 +48,9 @@ MANIFEST_NAME = "blender_manifest.toml"
 PYTHON_VERSION = "3.13"
 MAX_ZIP_MB = 350.0
 
-#: Distributions the extension imports at run time (pins taken from pyproject.toml).
-EXTENSION_REQUIREMENTS = ("opencv-python-headless", "build123d", "scipy")
+#: Distributions the extension imports at run time (pins taken from pyproject.toml):
+#: OpenCV and scipy for calib/, build123d for cad/, matplotlib for cad/'s PDF export.
+EXTENSION_REQUIREMENTS = ("opencv-python-headless", "build123d", "scipy", "matplotlib")
 
 #: Distributions Blender ships in its own Python, never bundled: the bpy wheel's
 #: requirements and their dependencies (numpy, requests, zstandard, cython, cattrs).

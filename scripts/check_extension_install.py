@@ -49,7 +49,7 @@ EXT_ID = "focalgrid"
 REPO = "user_default"
 ADDON_MODULE = f"bl_ext.{REPO}.{EXT_ID}"
 #: Modules that must come from the extension's own wheels, not from anywhere else.
-BUNDLED_MODULES = ("cv2", "build123d", "scipy", "OCP")
+BUNDLED_MODULES = ("cv2", "build123d", "scipy", "OCP", "matplotlib")
 
 
 def default_site_packages() -> Path:

@@ -86,7 +86,7 @@ def test_requirements_come_from_pyproject():
     names = [
         build_extension.canonical_name(r.split(">")[0].split("=")[0]) for r in reqs
     ]
-    assert names == ["opencv-python-headless", "build123d", "scipy"]
+    assert names == ["opencv-python-headless", "build123d", "scipy", "matplotlib"]
 
 
 def test_blender_shipped_is_what_bpy_brings():

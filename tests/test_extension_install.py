@@ -143,7 +143,7 @@ def test_installs_and_enables_like_install_from_disk(checked):
 
 def test_bundled_wheels_are_what_gets_imported(checked):
     origins = _step(checked, "bundled_imports")["origins"]
-    for module in ("cv2", "build123d", "scipy", "OCP"):
+    for module in ("cv2", "build123d", "scipy", "OCP", "matplotlib"):
         assert "/extensions/.local/lib/" in origins[module], origins
 
 
