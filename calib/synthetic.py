@@ -173,3 +173,355 @@ def _tls(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     nrm = np.stack([-d[..., 1], d[..., 0]], axis=-1)
     r = np.einsum("...ni,...i->...n", q, nrm)
     return c, d, r * r
+
+
+# ------------------------------------------------------------------------ images
+@dataclass(frozen=True)
+class SyntheticImage:
+    """A rendered test image and the truth behind it.
+
+    Attributes:
+        image (ndarray (H, W) uint8 or uint16): the grey image.
+        camera (Camera): the camera that took it (true f and principal point).
+        segments (list of two ndarray (n, 2, 2)): the true centre lines (pixels).
+        vanishing_points_px (ndarray (2, 2)): the true vanishing points.
+        angle_deg (float): angle between the families on the plate.
+    """
+
+    image: np.ndarray
+    camera: Camera
+    segments: list[np.ndarray]
+    vanishing_points_px: np.ndarray
+    angle_deg: float
+
+
+def _scene_to_image(camera: Camera, T: np.ndarray, roll: np.ndarray, pts_mm):
+    p = np.asarray(pts_mm, dtype=float)
+    Xc = p[..., :1] * T[:3, 0] + p[..., 1:2] * T[:3, 1] + T[:3, 3]
+    return camera.project(Xc @ roll.T)
+
+
+def _clip_near(poly_mm: np.ndarray, T: np.ndarray, z_min: float) -> np.ndarray:
+    """Clip a plate polygon to camera depth z >= z_min (Sutherland-Hodgman)."""
+    z = poly_mm[:, 0] * T[2, 0] + poly_mm[:, 1] * T[2, 1] + T[2, 3]
+    out = []
+    n = len(poly_mm)
+    for i in range(n):
+        a, b = poly_mm[i], poly_mm[(i + 1) % n]
+        za, zb = z[i], z[(i + 1) % n]
+        if za >= z_min:
+            out.append(a)
+        if (za >= z_min) != (zb >= z_min):
+            out.append(a + (z_min - za) / (zb - za) * (b - a))
+    return np.array(out) if out else np.zeros((0, 2))
+
+
+def render_polygons(
+    camera: Camera,
+    T_cam_plate: np.ndarray,
+    layers: list[tuple[float, list[np.ndarray]]],
+    *,
+    background: float = 0.12,
+    roll_rad: float = 0.0,
+    supersample: int = 4,
+    blur_px: float = 0.0,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+    bit_depth: int = 8,
+    analytic: list[tuple[float, list[np.ndarray]]] | None = None,
+    edge_sigma_px: float = 0.6,
+) -> np.ndarray:
+    """Render plate polygons by exact projection, anti-aliased by supersampling.
+
+    Args:
+        camera (Camera): camera (frame size, f, principal point).
+        T_cam_plate (ndarray (4, 4)): plate -> camera.
+        layers (list of (value, polygons)): grey value in [0, 1] and plate-mm
+            polygons (k, 2), painted in order.
+        background (float): grey value behind everything. Defaults to 0.12.
+        roll_rad (float): camera roll about its optical axis. Defaults to 0.
+        supersample (int): samples per pixel side. Defaults to 4.
+        blur_px (float): Gaussian blur sigma (pixels). Defaults to 0.
+        noise (float): Gaussian noise sigma (fraction of full scale). Defaults to 0.
+        rng (numpy.random.Generator | None): for the noise.
+        bit_depth (int): 8 or 16. Defaults to 8.
+        analytic (list of (value, polygons) | None): convex polygons painted last
+            with the analytic edge model (:func:`paint_polygons_analytic`), free
+            of raster quantisation (the strokes). Defaults to none.
+        edge_sigma_px (float): edge blur of the analytic polygons. Defaults to 0.6.
+
+    Returns:
+        ndarray (H, W): uint8 or uint16 grey image.
+    """
+    import cv2
+
+    S = int(supersample)
+    W, H = camera.width_px, camera.height_px
+    roll = roll_matrix(roll_rad)
+    canvas = np.full((H * S, W * S), round(background * 255), np.uint8)
+    shift = 4
+    for value, polys in layers:
+        pts = []
+        for poly in polys:
+            poly = _clip_near(np.asarray(poly, dtype=float), T_cam_plate, 1e-3)
+            if len(poly) < 3:
+                continue
+            px = _scene_to_image(camera, T_cam_plate, roll, poly)
+            hi = (px + 0.5) * S - 0.5
+            hi = np.clip(hi, -4 * W * S, 4 * W * S)
+            pts.append(np.round(hi * (1 << shift)).astype(np.int32))
+        if pts:
+            cv2.fillPoly(canvas, pts, round(value * 255), cv2.LINE_8, shift)
+    img = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA).astype(np.float32)
+    img /= 255.0
+    for value, polys in analytic or []:
+        px_polys = []
+        for poly in polys:
+            poly = _clip_near(np.asarray(poly, dtype=float), T_cam_plate, 1e-3)
+            if len(poly) >= 3:
+                px_polys.append(_scene_to_image(camera, T_cam_plate, roll, poly))
+        paint_polygons_analytic(img, px_polys, value, sigma_px=edge_sigma_px)
+    if blur_px > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur_px)
+    if noise > 0:
+        rng = rng or np.random.default_rng(0)
+        img = img + rng.normal(0.0, noise, img.shape).astype(np.float32)
+    img = np.clip(img, 0.0, 1.0)
+    if bit_depth == 16:
+        return np.round(img * 65535).astype(np.uint16)
+    return np.round(img * 255).astype(np.uint8)
+
+
+def render_design(
+    design,
+    *,
+    roll_deg: float = 0.0,
+    camera: Camera | None = None,
+    plate: float = 0.92,
+    stroke: float = 0.06,
+    background: float = 0.12,
+    clutter: int = 0,
+    **kwargs,
+) -> SyntheticImage:
+    """Render a :class:`~focalgrid.calib.design.Design` (white plate, black strokes).
+
+    Args:
+        design (Design): the pattern (``stroke_polygons()``, ``T_cam_plate``,
+            ``camera``, ``plate``, ``families``, ``alpha_deg``).
+        roll_deg (float): camera roll about the optical axis. Defaults to 0.
+        camera (Camera | None): render with this camera instead (another focal
+            length or principal point); the pose stays. Defaults to the design's.
+        plate (float): plate grey level. Defaults to 0.92.
+        stroke (float): stroke grey level. Defaults to 0.06.
+        background (float): background grey level. Defaults to 0.12.
+        clutter (int): number of random dark background lines on the plate border
+            region (outliers). Defaults to 0.
+        **kwargs: passed to :func:`render_polygons` (supersample, blur_px, noise,
+            rng, bit_depth).
+
+    Returns:
+        SyntheticImage: the image and its truth.
+    """
+    cam = camera or design.camera
+    T = np.asarray(design.T_cam_plate, dtype=float)
+    roll = roll_matrix(math.radians(roll_deg))
+    layers = [(plate, [design.plate.corners()])]
+    if clutter:
+        rng = np.random.default_rng(12345)
+        pc = design.plate.corners()
+        polys = []
+        for _ in range(clutter):
+            # a thin dark bar along the plate's near border strip
+            x0 = rng.uniform(pc[0, 0], pc[1, 0])
+            ang = rng.uniform(0, math.pi)
+            d = np.array([math.cos(ang), math.sin(ang)])
+            nu = np.array([-d[1], d[0]]) * 0.4
+            c = np.array([x0, pc[0, 1] + design.plate.border_mm / 2])
+            a, b = c - 15 * d, c + 15 * d
+            polys.append(np.array([a - nu, b - nu, b + nu, a + nu]))
+        layers.append((stroke, polys))
+    strokes = [(stroke, [p for fam in design.stroke_polygons() for p in fam])]
+    img = render_polygons(
+        cam,
+        T,
+        layers,
+        background=background,
+        roll_rad=math.radians(roll_deg),
+        analytic=strokes,
+        **kwargs,
+    )
+    segs = [
+        _scene_to_image(
+            cam, T, roll, np.array([[s.p0_mm, s.p1_mm] for s in fam.strokes])
+        )
+        for fam in design.families
+    ]
+    vps = []
+    for fam in design.families:
+        d3 = roll @ (T[:3, :2] @ fam.direction)
+        vps.append(cam.project(d3))
+    return SyntheticImage(img, cam, segs, np.array(vps), float(design.alpha_deg))
+
+
+def checkerboard_polygons(
+    rows: int, cols: int, square_mm: float, *, angle_deg: float = 90.0
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Dark cells of a (rhombic) checkerboard centred on the plate origin.
+
+    Args:
+        rows (int): squares along the second direction.
+        cols (int): squares along the first direction (plate x).
+        square_mm (float): side of a cell.
+        angle_deg (float): angle between the two edge directions. Defaults to 90.
+
+    Returns:
+        tuple: (list of (4, 2) cell polygons in plate mm, inner corners
+        (rows - 1, cols - 1, 2) in plate mm).
+    """
+    a = math.radians(angle_deg)
+    e1 = np.array([1.0, 0.0]) * square_mm
+    e2 = np.array([math.cos(a), math.sin(a)]) * square_mm
+    origin = -0.5 * cols * e1 - 0.5 * rows * e2
+    cells = []
+    for i in range(rows):
+        for j in range(cols):
+            if (i + j) % 2 == 0:
+                p = origin + j * e1 + i * e2
+                cells.append(np.array([p, p + e1, p + e1 + e2, p + e2]))
+    ii, jj = np.meshgrid(np.arange(1, rows), np.arange(1, cols), indexing="ij")
+    corners = origin + jj[..., None] * e1 + ii[..., None] * e2
+    return cells, corners
+
+
+def render_checkerboard(
+    camera: Camera,
+    *,
+    rows: int = 8,
+    cols: int = 10,
+    square_mm: float = 20.0,
+    angle_deg: float = 90.0,
+    beta_deg: float = 45.0,
+    distance_mm: float = 400.0,
+    board_yaw_deg: float = 0.0,
+    roll_deg: float = 0.0,
+    **kwargs,
+) -> SyntheticImage:
+    """Render a checkerboard tilted about the camera x axis by ``beta_deg``.
+
+    The board's first edge direction is turned by ``board_yaw_deg`` in its plane
+    (0 puts it along the tilt axis; a yaw keeps both families' vanishing points
+    finite).
+
+    Returns:
+        SyntheticImage: with the corner-line families as ``segments``.
+    """
+    from .design import pose_matrix
+
+    T = pose_matrix(math.radians(beta_deg), distance_mm)
+    yaw = math.radians(board_yaw_deg)
+    Rz = np.eye(4)
+    Rz[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
+    T = T @ Rz
+    cells, corners = checkerboard_polygons(rows, cols, square_mm, angle_deg=angle_deg)
+    margin = square_mm * 0.6
+    e1 = np.array([1.0, 0.0])
+    a = math.radians(angle_deg)
+    e2 = np.array([math.cos(a), math.sin(a)])
+    half = 0.5 * cols * square_mm * e1 + 0.5 * rows * square_mm * e2
+    other = 0.5 * cols * square_mm * e1 - 0.5 * rows * square_mm * e2
+    ext1 = (0.5 * cols * square_mm + margin) * e1
+    ext2 = (0.5 * rows * square_mm + margin) * e2
+    white = np.array([-ext1 - ext2, ext1 - ext2, ext1 + ext2, -ext1 + ext2])
+    del half, other
+    img = render_polygons(
+        camera,
+        T,
+        [(0.9, [white])],
+        roll_rad=math.radians(roll_deg),
+        analytic=[(0.08, cells)],
+        **kwargs,
+    )
+    roll = roll_matrix(math.radians(roll_deg))
+    segs = [
+        _scene_to_image(camera, T, roll, np.stack([corners[i, 0], corners[i, -1]]))
+        for i in range(corners.shape[0])
+    ]
+    segs2 = [
+        _scene_to_image(camera, T, roll, np.stack([corners[0, j], corners[-1, j]]))
+        for j in range(corners.shape[1])
+    ]
+    vps = []
+    for d in (e1, e2):
+        d3 = roll @ (T[:3, :2] @ d)
+        vps.append(camera.project(d3))
+    return SyntheticImage(
+        img, camera, [np.array(segs), np.array(segs2)], np.array(vps), angle_deg
+    )
+
+
+def paint_polygons_analytic(
+    image: np.ndarray,
+    polygons_px: list[np.ndarray],
+    value: float,
+    *,
+    sigma_px: float = 0.6,
+) -> None:
+    """Paint convex polygons onto a float image with an analytic Gaussian-blurred
+    edge model, in place.
+
+    Coverage of a pixel is the product over the polygon's edges of
+    Phi(signed distance / sigma), the exact Gaussian-blurred image of a half-plane
+    for each edge: symmetric about every edge, so the centre lines of strokes come
+    out unbiased (no raster quantisation).
+
+    Args:
+        image (ndarray (H, W) float32): image in [0, 1], modified in place.
+        polygons_px (list of ndarray (k, 2)): convex polygons in pixels.
+        value (float): grey value of the polygons.
+        sigma_px (float): blur of the edges (pixels). Defaults to 0.6.
+    """
+    import cv2
+    from scipy.special import ndtr
+
+    H, W = image.shape
+    reach = 4.0 * sigma_px + 1.0
+    trans = np.ones_like(image)
+    for poly in polygons_px:
+        p = np.asarray(poly, dtype=float)
+        area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+        if abs(area2) < 1e-12:
+            continue
+        e = np.roll(p, -1, axis=0) - p
+        nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-300
+        if area2 > 0:  # counter-clockwise in y-down pixels: inward normals flip
+            nrm = -nrm
+        # make inward: the centroid must have positive distance
+        cen = p.mean(axis=0)
+        sgn = np.sign(np.sum((cen - p) * nrm, axis=1))
+        nrm *= sgn[:, None]
+        x0 = max(int(np.floor(p[:, 0].min() - reach)), 0)
+        x1 = min(int(np.ceil(p[:, 0].max() + reach)), W - 1)
+        y0 = max(int(np.floor(p[:, 1].min() - reach)), 0)
+        y1 = min(int(np.ceil(p[:, 1].max() + reach)), H - 1)
+        if x1 < x0 or y1 < y0:
+            continue
+        # pixels within reach of the polygon: fill the polygon grown by `reach`
+        grown = []
+        for k in range(len(p)):
+            grown.append(p[k] - reach * (nrm[k] + nrm[k - 1]))
+        grown = np.array(grown)
+        canvas = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
+        g = np.round((grown - [x0, y0]) * 16).astype(np.int32)
+        cv2.fillPoly(canvas, [g], 1, cv2.LINE_8, 4)
+        yy, xx = np.nonzero(canvas)
+        if len(xx) == 0:
+            continue
+        px = np.stack([xx + x0, yy + y0], axis=1).astype(float)
+        cov = np.ones(len(px))
+        for k in range(len(p)):
+            sd = (px - p[k]) @ nrm[k]
+            cov *= ndtr(sd / sigma_px)
+        trans[yy + y0, xx + x0] *= (1.0 - cov).astype(np.float32)
+    image *= trans
+    image += (1.0 - trans) * value

@@ -1,0 +1,483 @@
+"""Focal length with a confidence interval from one image of the pattern.
+
+The pipeline (Kanatani & Maruyama's appendix, done with sub-pixel line fits):
+
+1. load the image (:mod:`.imageio`);
+2. find the strokes and fit lines to them (:mod:`.lines`; checkerboards:
+   :mod:`.checkerboard`);
+3. split the lines into the two concurrent families, rejecting the rest
+   (:mod:`.families`);
+4. kappa (:mod:`.kappa`), N-vectors and V[n] (eq. 2), vanishing points by
+   renormalization and V[m] (eq. 8), f by eq. 12 and V[f] by eq. 14, iterated on the
+   tentative f (:mod:`.focal`); lines inconsistent with their family's vanishing
+   point are dropped and the estimate repeated;
+5. the interval f +- z sigma.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from enum import StrEnum
+from statistics import NormalDist
+
+import numpy as np
+
+from .camera import image_centre
+from .errors import InputError, NotObservableError, PatternNotFoundError
+from .focal import FocalEstimate, LineSet, estimate_focal, observability_denominator
+from .imageio import load_image
+from .kappa import KappaEstimate, KappaMethod, estimate_kappa
+from .lines import RidgeLine
+from .nvector import CovarianceModel, segment_nvectors
+from .theory import ALPHA_STAR_DEG
+from .vanishing import vanishing_point_px
+
+#: The largest sigma_f / f for which an answer is still given.
+MAX_RELATIVE_STD = 0.1
+#: Below this value of |2 m3 m3' - (m3^2 + m3'^2) cos a| f is not observable.
+MIN_DENOMINATOR = 1e-3
+
+
+class Target(StrEnum):
+    """What the image shows."""
+
+    GRID = "grid"
+    CHECKERBOARD = "checkerboard"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The result of :func:`calibrate`.
+
+    Attributes:
+        focal_length_px (float): f_hat (pixels).
+        std_px (float): sqrt(V[f]) (pixels).
+        ci_px (tuple[float, float]): f_hat -+ z sigma at ``confidence``.
+        confidence (float): the interval's confidence level.
+        kappa (float): image resolution used in eq. 2.
+        kappa_method (KappaMethod): which rule gave ``kappa``.
+        epsilon_px (float): image accuracy eps of that rule (pixels).
+        kappa_estimates (dict[str, float]): kappa by every rule, for comparison.
+        n_lines (tuple[int, int]): lines used per family.
+        vanishing_points_px (ndarray (2, 2)): the vanishing points (pixels; inf if at
+            infinity).
+        principal_point_px (tuple[float, float]): the principal point used.
+        angle_deg (float): angle between the families in the scene.
+        iterations (int): f <- f_hat iterations.
+        image_size (tuple[int, int]): (W, H).
+        target (Target): grid or checkerboard.
+        segments (list of two ndarray (n, 2, 2)): the used part of each fitted line.
+        rejected_segments (ndarray (k, 2, 2)): lines found but not used.
+        renormalization_c (tuple[float, float]): final renormalization constants
+            (about (N - 2) / N when kappa matches the lines' scatter).
+        sensor_width_mm (float | None): for ``focal_length_mm``.
+    """
+
+    focal_length_px: float
+    std_px: float
+    ci_px: tuple[float, float]
+    confidence: float
+    kappa: float
+    kappa_method: KappaMethod
+    epsilon_px: float
+    kappa_estimates: dict[str, float]
+    n_lines: tuple[int, int]
+    vanishing_points_px: np.ndarray
+    principal_point_px: tuple[float, float]
+    angle_deg: float
+    iterations: int
+    image_size: tuple[int, int]
+    target: Target
+    segments: list[np.ndarray] = field(repr=False)
+    rejected_segments: np.ndarray = field(repr=False)
+    renormalization_c: tuple[float, float] = (float("nan"), float("nan"))
+    sensor_width_mm: float | None = None
+
+    @property
+    def ci95_px(self) -> tuple[float, float]:
+        """The 95 % interval f_hat -+ 1.96 sigma."""
+        z = NormalDist().inv_cdf(0.975)
+        return (
+            self.focal_length_px - z * self.std_px,
+            self.focal_length_px + z * self.std_px,
+        )
+
+    @property
+    def focal_length_mm(self) -> float | None:
+        """f in mm when the sensor width is known (sensor spans the frame width)."""
+        if self.sensor_width_mm is None:
+            return None
+        return self.focal_length_px * self.sensor_width_mm / self.image_size[0]
+
+    def with_sensor_width(self, sensor_width_mm: float | None) -> Calibration:
+        """A copy that also reports the focal length in mm."""
+        from dataclasses import replace
+
+        if sensor_width_mm is not None and not (
+            math.isfinite(sensor_width_mm) and sensor_width_mm > 0
+        ):
+            raise InputError(f"sensor width must be positive, got {sensor_width_mm}")
+        return replace(self, sensor_width_mm=sensor_width_mm)
+
+    def to_dict(self) -> dict:
+        """The ``--json`` object (plain floats and lists)."""
+        vp = [[_num(v) for v in p] for p in np.asarray(self.vanishing_points_px)]
+        out = {
+            "focal_length_px": float(self.focal_length_px),
+            "std_px": float(self.std_px),
+            "ci95_px": [float(v) for v in self.ci95_px],
+            "ci_px": [float(v) for v in self.ci_px],
+            "confidence": float(self.confidence),
+            "kappa": float(self.kappa),
+            "kappa_method": str(self.kappa_method),
+            "kappa_estimates": {k: float(v) for k, v in self.kappa_estimates.items()},
+            "epsilon_px": float(self.epsilon_px),
+            "n_lines": [int(n) for n in self.n_lines],
+            "n_rejected": len(self.rejected_segments),
+            "vanishing_points_px": vp,
+            "principal_point_px": [float(v) for v in self.principal_point_px],
+            "angle_deg": float(self.angle_deg),
+            "iterations": int(self.iterations),
+            "image_size_px": [int(v) for v in self.image_size],
+            "target": str(self.target),
+            "renormalization_c": [float(c) for c in self.renormalization_c],
+        }
+        if self.sensor_width_mm is not None:
+            out["sensor_width_mm"] = float(self.sensor_width_mm)
+            out["focal_length_mm"] = float(self.focal_length_mm)
+        return out
+
+
+def _num(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class _Detection:
+    families: tuple[list[RidgeLine], list[RidgeLine]]
+    rejected: np.ndarray
+
+
+def _check_params(angle_deg, confidence, principal_point, size):
+    try:
+        angle_deg = float(angle_deg)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"the angle must be a number, got {angle_deg!r}") from exc
+    if not (0.0 < angle_deg < 180.0) or not math.isfinite(angle_deg):
+        raise InputError(
+            f"the angle between the families must be in (0, 180) degrees, got "
+            f"{angle_deg:g}"
+        )
+    try:
+        confidence = float(confidence)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"confidence must be a number, got {confidence!r}") from exc
+    if not (0.0 < confidence < 1.0):
+        raise InputError(f"confidence must be in (0, 1), got {confidence:g}")
+    if principal_point is None:
+        pp = image_centre(*size)
+    else:
+        try:
+            pp = tuple(float(v) for v in principal_point)
+        except (TypeError, ValueError) as exc:
+            raise InputError(
+                f"principal point must be two numbers, got {principal_point!r}"
+            ) from exc
+        if len(pp) != 2 or not all(math.isfinite(v) for v in pp):
+            raise InputError(f"principal point must be two numbers, got {pp}")
+    return angle_deg, confidence, pp
+
+
+def detect_grid_lines(
+    grey: np.ndarray,
+    *,
+    max_stroke_width_px: float = 10.0,
+    min_length_px: float | None = None,
+    min_lines: int = 3,
+) -> _Detection:
+    """Steps 2-3 for the stroke grid: fitted lines of both families and rejects."""
+    from . import families as fam_mod
+    from . import lines as ln
+
+    H, W = grey.shape
+    if min_length_px is None:
+        min_length_px = max(30.0, 0.04 * min(W, H))
+    resp = ln.stroke_response(grey, max_stroke_width_px=max_stroke_width_px)
+    _, thr = ln.stroke_mask(resp)
+    coarse = ln.coarse_lines(resp, thr, min_length_px=min_length_px)
+    if len(coarse) == 0:
+        raise PatternNotFoundError("no straight strokes found in the image")
+    split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
+    width0 = _stroke_width_guess(resp, coarse[split.families[0]], thr)
+    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_stroke_width_px))
+    used = np.concatenate(split.families)
+    fitted = ln.refine_lines(
+        resp,
+        coarse[used],
+        half_window_px=half,
+        crossing_lines=coarse,
+        stroke_width_px=width0,
+    )
+    by_index = dict(zip(used.tolist(), fitted, strict=True))
+    fams = []
+    rejected = [coarse[i] for i in split.rejected]
+    for idx in split.families:
+        lines = [by_index[i] for i in idx if by_index[i] is not None]
+        rejected += [coarse[i] for i in idx if by_index[i] is None]
+        if lines:
+            width = float(np.median([x.width_px for x in lines]))
+            keep = ln.drop_duplicates(lines, distance_px=max(2.0, 0.75 * width))
+            lines = [lines[k] for k in keep]
+        fams.append(lines)
+    return _Detection((fams[0], fams[1]), np.array(rejected).reshape(-1, 2, 2))
+
+
+def _stroke_width_guess(resp, segs, thr) -> float:
+    """Median response-equivalent width across a few of the lines (pixels)."""
+    import cv2
+
+    h = 10
+    offs = np.arange(-h, h + 1, dtype=np.float32)
+    xs, ys = [], []
+    for a, b in segs[:8]:
+        t = (b - a) / (np.linalg.norm(b - a) + 1e-12)
+        nu = np.array([-t[1], t[0]])
+        s = np.linspace(0.2, 0.8, 25)
+        base = a + s[:, None] * (b - a)
+        xy = base[:, None, :] + offs[None, :, None] * nu
+        xs.append(xy[..., 0])
+        ys.append(xy[..., 1])
+    prof = cv2.remap(
+        resp,
+        np.concatenate(xs).astype(np.float32),
+        np.concatenate(ys).astype(np.float32),
+        cv2.INTER_LINEAR,
+    )
+    pk = prof.max(axis=1)
+    good = pk > thr
+    if not good.any():
+        return 4.0
+    w = np.sum(np.clip(prof[good], 0, None), axis=1) / pk[good]
+    return float(np.clip(np.median(w), 1.5, 20.0))
+
+
+def calibrate(
+    image: str | os.PathLike | np.ndarray,
+    *,
+    angle_deg: float = ALPHA_STAR_DEG,
+    principal_point: tuple[float, float] | None = None,
+    target: Target | str = Target.GRID,
+    confidence: float = 0.95,
+    kappa_method: KappaMethod | str = KappaMethod.RESIDUAL,
+    distortion=None,
+    covariance_model: CovarianceModel | str = CovarianceModel.PAPER,
+    initial_focal_px: float | None = None,
+    sensor_width_mm: float | None = None,
+    max_stroke_width_px: float = 10.0,
+) -> Calibration:
+    """Focal length and its confidence interval from one image of the pattern.
+
+    Args:
+        image (str | PathLike | ndarray): image file or array (grey, BGR or BGRA;
+            8/16-bit or float).
+        angle_deg (float): angle between the two families on the plate, both
+            directions pointing away from the camera. Defaults to alpha* =
+            66.42182152.
+        principal_point (tuple[float, float] | None): (cx, cy) pixels. Defaults to
+            the image centre ((W - 1) / 2, (H - 1) / 2).
+        target (Target): ``grid`` (the stroke pattern) or ``checkerboard``.
+            Defaults to grid.
+        confidence (float): level of ``ci_px``. Defaults to 0.95.
+        kappa_method (KappaMethod): how kappa is estimated. Defaults to
+            ``RESIDUAL`` (coverage-tested; the paper's half-width rule gives far
+            too wide intervals on clean images).
+        distortion (object | None): lens distortion with
+            ``undistort_points(points_px (N, 2), focal_length_px, principal_point)
+            -> (N, 2)``, applied to the ridge points before line fitting and
+            iterated with the tentative f. Defaults to none.
+        covariance_model (CovarianceModel): V[n] model. Defaults to eq. 2.
+        initial_focal_px (float | None): starting f. Defaults to max(W, H).
+        sensor_width_mm (float | None): report ``focal_length_mm`` too.
+        max_stroke_width_px (float): widest stroke looked for. Defaults to 10.
+
+    Returns:
+        Calibration: f, sigma, the interval and everything behind them.
+
+    Raises:
+        InputError: unreadable image or bad parameters.
+        PatternNotFoundError: no pattern, one family, fewer than 3 lines in one.
+        NotObservableError: vanishing points at infinity (f not observable).
+    """
+    grey = load_image(image)
+    H, W = grey.shape
+    angle_deg, confidence, pp = _check_params(
+        angle_deg, confidence, principal_point, (W, H)
+    )
+    try:
+        target = Target(str(target).lower())
+        kappa_method = KappaMethod(str(kappa_method).lower())
+        covariance_model = CovarianceModel(str(covariance_model).lower())
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+    if target is Target.GRID:
+        det = detect_grid_lines(grey, max_stroke_width_px=max_stroke_width_px)
+    else:
+        from .checkerboard import detect_checkerboard_lines
+
+        det = detect_checkerboard_lines(grey)
+    for k, lines in enumerate(det.families):
+        if len(lines) < 3:
+            raise PatternNotFoundError(
+                f"family {k + 1} has only {len(lines)} usable line(s); at least 3 "
+                "are needed"
+            )
+    alpha = math.radians(angle_deg)
+    f0 = float(initial_focal_px) if initial_focal_px else float(max(W, H))
+    if not (math.isfinite(f0) and f0 > 0):
+        raise InputError(f"initial focal length must be positive, got {f0}")
+    fams = [list(f) for f in det.families]
+    rejected = [det.rejected]
+    kappa = None
+    est = None
+    for _round in range(3):
+        all_lines = fams[0] + fams[1]
+        kest = estimate_kappa(all_lines, kappa_method)
+        kappa = kest
+        est, fitted = _estimate(fams, kest, alpha, pp, f0, distortion, covariance_model)
+        # drop lines inconsistent with their vanishing point, then repeat
+        changed = False
+        for k in range(2):
+            bad = _outliers(fitted[k], est, k, pp)
+            if bad.any() and len(fams[k]) - bad.sum() >= 3:
+                rejected.append(
+                    np.array([fams[k][i].extent for i in np.flatnonzero(bad)])
+                )
+                fams[k] = [ln for ln, b in zip(fams[k], bad, strict=True) if not b]
+                changed = True
+        if not changed:
+            break
+    assert est is not None and kappa is not None
+    f_hat = float(est.focal_length_px)
+    m1, m2 = est.vanishing[0].m, est.vanishing[1].m
+    den = float(observability_denominator(m1, m2, alpha))
+    f_ref = f_hat if math.isfinite(f_hat) else f0
+    theta = [math.degrees(math.acos(min(1.0, abs(float(m[2]))))) for m in (m1, m2)]
+    if abs(den) < MIN_DENOMINATOR or not math.isfinite(f_hat):
+        raise NotObservableError(
+            "f is not observable from this view: the vanishing points are at or "
+            f"near infinity ({theta[0]:.1f} and {theta[1]:.1f} degrees from the "
+            "optical axis) or inconsistent with the angle "
+            f"{angle_deg:g} degrees; the pattern must be inclined to the image "
+            "plane, not parallel to it"
+        )
+    std = float(est.std_px)
+    if not math.isfinite(std) or std > MAX_RELATIVE_STD * f_ref:
+        raise NotObservableError(
+            f"f is not observable from this view (relative uncertainty "
+            f"{std / f_ref:.0%}): the vanishing points are too far away "
+            f"({theta[0]:.1f} and {theta[1]:.1f} degrees from the optical axis); "
+            "incline the pattern more"
+        )
+    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    all_lines = fams[0] + fams[1]
+    kappa_all = {m.value: estimate_kappa(all_lines, m).kappa for m in KappaMethod}
+    vps = np.array([vanishing_point_px(m, f_hat, pp) for m in (m1, m2)])
+    rej = [r for r in rejected if len(r)]
+    return Calibration(
+        focal_length_px=f_hat,
+        std_px=std,
+        ci_px=(f_hat - z * std, f_hat + z * std),
+        confidence=confidence,
+        kappa=kappa.kappa,
+        kappa_method=kappa.method,
+        epsilon_px=kappa.epsilon_px,
+        kappa_estimates=kappa_all,
+        n_lines=(len(fams[0]), len(fams[1])),
+        vanishing_points_px=vps,
+        principal_point_px=tuple(pp),
+        angle_deg=angle_deg,
+        iterations=int(est.iterations),
+        image_size=(W, H),
+        target=target,
+        segments=[np.array([ln.extent for ln in f]) for f in fams],
+        rejected_segments=np.concatenate(rej) if rej else np.zeros((0, 2, 2)),
+        renormalization_c=(float(est.vanishing[0].c), float(est.vanishing[1].c)),
+        sensor_width_mm=None,
+    ).with_sensor_width(sensor_width_mm)
+
+
+def _linesets(fams: list[list[RidgeLine]]) -> tuple[LineSet, LineSet]:
+    out = []
+    for f in fams:
+        out.append(
+            LineSet(
+                np.array([ln.midpoint for ln in f]),
+                np.array([ln.direction for ln in f]),
+                np.array([ln.length for ln in f]),
+            )
+        )
+    return out[0], out[1]
+
+
+def _estimate(
+    fams, kest: KappaEstimate, alpha, pp, f0, distortion, model
+) -> tuple[FocalEstimate, tuple[LineSet, LineSet]]:
+    if distortion is None:
+        sets = _linesets(fams)
+        return (
+            estimate_focal(
+                sets,
+                angle_rad=alpha,
+                principal_point=pp,
+                kappa=kest.kappa,
+                initial_focal_px=f0,
+                covariance_model=model,
+            ),
+            sets,
+        )
+    f = f0
+    est = None
+    total_it = 0
+    for _ in range(20):
+        und = [
+            [ln.refit(distortion.undistort_points(ln.points, f, pp)) for ln in fam]
+            for fam in fams
+        ]
+        sets = _linesets(und)
+        est = estimate_focal(
+            sets,
+            angle_rad=alpha,
+            principal_point=pp,
+            kappa=kest.kappa,
+            initial_focal_px=f,
+            covariance_model=model,
+        )
+        total_it += est.iterations
+        f_new = float(est.focal_length_px)
+        if not math.isfinite(f_new):
+            break
+        done = abs(f_new - f) <= 1e-9 * f
+        f = f_new
+        if done:
+            break
+    from dataclasses import replace
+
+    return replace(est, iterations=total_it), sets
+
+
+def _outliers(sets: LineSet, est: FocalEstimate, k: int, pp) -> np.ndarray:
+    """Lines whose normalised residual from the vanishing point is far beyond the
+    rest (robust chi-square test, 1 dof)."""
+    vp = est.vanishing[k]
+    f = float(est.focal_length_px)
+    if not math.isfinite(f):
+        return np.zeros(len(sets.lengths), dtype=bool)
+    n = segment_nvectors(sets.midpoints, sets.directions, f, pp)
+    r = vp.weights * (n @ vp.m) ** 2
+    med = float(np.median(r))
+    if med <= 0:
+        return np.zeros(len(r), dtype=bool)
+    return r > 25.0 * med / 0.455

@@ -1,0 +1,142 @@
+"""Split detected lines into the pattern's two families of concurrent lines.
+
+Every pair of lines proposes a vanishing point (their intersection, in homogeneous
+coordinates so that points at infinity are fine); a line supports it if its
+direction points at it within a tolerance set by its length. The pair with the
+largest supported length wins (all pairs are tried: the search is deterministic),
+the supporters are refitted and re-collected, removed, and the search repeated for
+the second family. What is left (plate border, light box, clutter) is rejected.
+The split depends on no image direction, so any camera roll works.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import PatternNotFoundError
+
+
+@dataclass(frozen=True)
+class FamilySplit:
+    """Indices of the lines in each family and of the rejected ones.
+
+    Attributes:
+        families (tuple[ndarray, ndarray]): line indices of the two families.
+        rejected (ndarray): indices of the outliers.
+        vanishing_h (ndarray (2, 3)): homogeneous pixel vanishing points.
+    """
+
+    families: tuple[np.ndarray, np.ndarray]
+    rejected: np.ndarray
+    vanishing_h: np.ndarray
+
+
+def _homog_lines(seg: np.ndarray, scale: float) -> np.ndarray:
+    a = np.concatenate([seg[:, 0] / scale, np.ones((len(seg), 1))], axis=1)
+    b = np.concatenate([seg[:, 1] / scale, np.ones((len(seg), 1))], axis=1)
+    n = np.cross(a, b)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _support(vp: np.ndarray, mid, t, tol) -> np.ndarray:
+    """|sin| of the angle between each line and the direction from its midpoint to
+    the homogeneous vanishing point(s) vp (..., 3) (pixel units / scale)."""
+    d = vp[..., None, :2] - vp[..., None, 2:3] * mid
+    nd = np.linalg.norm(d, axis=-1)
+    sin = np.abs(d[..., 0] * t[:, 1] - d[..., 1] * t[:, 0]) / np.maximum(nd, 1e-300)
+    return np.where(nd > 1e-300, sin, 1.0) <= tol
+
+
+def split_families(
+    segments: np.ndarray,
+    *,
+    image_size: tuple[int, int],
+    min_lines: int = 3,
+    angle_tol_px: float = 2.0,
+    min_angle_tol_deg: float = 0.15,
+) -> FamilySplit:
+    """Robustly split lines into two concurrent families.
+
+    Args:
+        segments (ndarray (L, 2, 2)): line end points (pixels).
+        image_size (tuple[int, int]): (W, H), for scaling.
+        min_lines (int): fewest lines a family may have. Defaults to 3.
+        angle_tol_px (float): a line supports a vanishing point if the point is
+            within this many pixels of the line, measured at the line's ends.
+            Defaults to 2.
+        min_angle_tol_deg (float): but never tighter than this angle.
+            Defaults to 0.15.
+
+    Returns:
+        FamilySplit: the two families (larger first) and the rejects.
+
+    Raises:
+        PatternNotFoundError: fewer than ``min_lines`` lines in a family, or only
+            one family.
+    """
+    seg = np.asarray(segments, dtype=float)
+    L = len(seg)
+    if L < 2 * min_lines:
+        raise PatternNotFoundError(
+            f"found {L} line(s) in the image; the pattern needs two families of "
+            f"at least {min_lines} lines"
+        )
+    scale = float(max(image_size))
+    mid = seg.mean(axis=1) / scale
+    d = seg[:, 1] - seg[:, 0]
+    length = np.linalg.norm(d, axis=-1)
+    t = d / length[:, None]
+    tol = np.maximum(
+        angle_tol_px / (0.5 * length), math.sin(math.radians(min_angle_tol_deg))
+    )
+    n = _homog_lines(seg, scale)
+    remaining = np.arange(L)
+    fams, vps = [], []
+    for k in range(2):
+        idx = remaining
+        if len(idx) < min_lines:
+            break
+        ii, jj = np.triu_indices(len(idx), 1)
+        vp = np.cross(n[idx[ii]], n[idx[jj]])
+        vp /= np.maximum(np.linalg.norm(vp, axis=1, keepdims=True), 1e-300)
+        best_score, best = -1.0, None
+        chunk = 4096
+        for s0 in range(0, len(vp), chunk):
+            sup = _support(vp[s0 : s0 + chunk], mid[idx], t[idx], tol[idx])
+            score = sup.astype(float) @ length[idx]
+            j = int(np.argmax(score))
+            if score[j] > best_score:
+                best_score, best = float(score[j]), vp[s0 + j]
+        inl = idx[_support(best[None], mid[idx], t[idx], tol[idx])[0]]
+        # refine: least squares vanishing point of the supporters, re-collect
+        for _ in range(3):
+            if len(inl) < 2:
+                break
+            w = length[inl]
+            M = (n[inl] * w[:, None]).T @ n[inl]
+            _, vec = np.linalg.eigh(M)
+            best = vec[:, 0]
+            new = idx[_support(best[None], mid[idx], t[idx], tol[idx])[0]]
+            if np.array_equal(new, inl):
+                break
+            inl = new
+        if len(inl) < min_lines:
+            if k == 0:
+                raise PatternNotFoundError(
+                    "no set of at least "
+                    f"{min_lines} concurrent lines found: not the grid pattern"
+                )
+            break
+        fams.append(inl)
+        vps.append(best)
+        remaining = np.setdiff1d(remaining, inl)
+    if len(fams) < 2:
+        raise PatternNotFoundError(
+            f"only one family of lines found ({len(fams[0])} lines); the pattern's "
+            f"second family (at least {min_lines} lines) is missing"
+        )
+    vph = np.array(vps) * np.array([scale, scale, 1.0])
+    return FamilySplit(families=(fams[0], fams[1]), rejected=remaining, vanishing_h=vph)

@@ -1,0 +1,98 @@
+"""Image loading for the calibrator: any 8/16-bit or float grey/RGB/RGBA image that
+OpenCV reads, as a float32 grey array in [0, 1]."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+#: Images smaller than this (pixels, either side) are refused.
+MIN_SIZE_PX = 64
+
+
+def to_grey(image: np.ndarray) -> np.ndarray:
+    """Convert an image array to float32 grey in [0, 1].
+
+    Args:
+        image (ndarray (H, W) | (H, W, 3) | (H, W, 4)): uint8, uint16, bool or float
+            (floats are taken as linear values, 1 = white, and clipped). Colour
+            channels are in OpenCV's BGR(A) order; alpha is ignored.
+
+    Returns:
+        ndarray (H, W) float32.
+
+    Raises:
+        InputError: for empty, tiny, non-finite-only or oddly shaped arrays.
+    """
+    import cv2
+
+    img = np.asarray(image)
+    if img.dtype == object or img.size == 0:
+        raise InputError("the image is empty")
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise InputError(f"not an image: array of shape {img.shape}")
+    h, w = img.shape[:2]
+    if min(h, w) < MIN_SIZE_PX:
+        raise InputError(
+            f"the image is {w}x{h} px; at least {MIN_SIZE_PX} px on each side is needed"
+        )
+    if img.dtype == np.bool_:
+        img = img.astype(np.float32)
+    elif img.dtype == np.uint8:
+        img = img.astype(np.float32) / 255.0
+    elif img.dtype == np.uint16:
+        img = img.astype(np.float32) / 65535.0
+    elif np.issubdtype(img.dtype, np.integer):
+        info = np.iinfo(img.dtype)
+        img = (img.astype(np.float64) - info.min) / float(info.max - info.min)
+        img = img.astype(np.float32)
+    elif np.issubdtype(img.dtype, np.floating):
+        img = img.astype(np.float32)
+        if not np.isfinite(img).any():
+            raise InputError("the image has no finite pixel values")
+        img = np.nan_to_num(img, nan=0.0, posinf=1.0, neginf=0.0)
+        img = np.clip(img, 0.0, 1.0)
+    else:
+        raise InputError(f"unsupported pixel type {img.dtype}")
+    if img.ndim == 3:
+        img = cv2.cvtColor(np.ascontiguousarray(img[..., :3]), cv2.COLOR_BGR2GRAY)
+    return np.ascontiguousarray(img, dtype=np.float32)
+
+
+def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
+    """Read a path (PNG, JPEG, TIFF, EXR, ... whatever OpenCV reads) or take an
+    array, and return float32 grey in [0, 1].
+
+    Raises:
+        InputError: if the file is missing, unreadable or not an image.
+    """
+    if isinstance(image, np.ndarray):
+        return to_grey(image)
+    if not isinstance(image, (str, os.PathLike)):
+        raise InputError(f"expected an image path or array, got {type(image).__name__}")
+    import cv2
+
+    path = Path(image)
+    if not path.is_file():
+        raise InputError(f"no such image file: {path}")
+    if path.suffix.lower() == ".exr":
+        os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    if data.size == 0:
+        raise InputError(f"{path} is empty")
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
+    except cv2.error:
+        img = None
+    if img is None:
+        raise InputError(f"{path} is not an image OpenCV can read")
+    return to_grey(img)

@@ -1,0 +1,100 @@
+"""The image resolution kappa = eps^2 / rho of eq. 3, estimated two ways.
+
+- ``HALF_WIDTH`` (the paper's 9.5 and appendix step 1): eps is half the average
+  stroke width, a deliberately pessimistic value (kappa = d^2 / (4 rho)).
+- ``RESIDUAL``: from the normal residuals of the ridge points about their fitted
+  lines, corrected for the correlation of neighbouring points (blur and
+  interpolation make them correlated, which a plain RMS would miss).
+
+In both rho is the density of the ridge points actually fitted (points per pixel of
+line length), so that kappa is on the same footing as eq. 2's w.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from .lines import RidgeLine
+
+
+class KappaMethod(StrEnum):
+    """How kappa is estimated (see the module docstring)."""
+
+    HALF_WIDTH = "half-width"
+    RESIDUAL = "residual"
+
+
+@dataclass(frozen=True)
+class KappaEstimate:
+    """kappa and the quantities behind it.
+
+    Attributes:
+        kappa (float): eps^2 / rho (pixels^2 per point-per-pixel).
+        epsilon_px (float): eps, RMS 2-D displacement of a ridge point (pixels).
+        density (float): rho, ridge points per pixel of length.
+        method (KappaMethod): which rule gave it.
+    """
+
+    kappa: float
+    epsilon_px: float
+    density: float
+    method: KappaMethod
+
+
+def half_width_kappa(lines: list[RidgeLine]) -> KappaEstimate:
+    """kappa = (d / 2)^2 / rho with d the average stroke width (point-weighted
+    mean of the lines' equivalent widths = total area / total length)."""
+    n = np.array([len(ln.points) for ln in lines], dtype=float)
+    w = np.array([ln.width_px for ln in lines])
+    rho = float(np.mean([ln.density for ln in lines]))
+    d = float(np.sum(n * w) / np.sum(n))
+    eps = d / 2.0
+    return KappaEstimate(eps * eps / rho, eps, rho, KappaMethod.HALF_WIDTH)
+
+
+def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate:
+    """kappa from the fit residuals, corrected for correlated neighbours.
+
+    The normal residuals r have long-run variance S = sum_k c_k (autocovariance c_k
+    at lag k samples); a least-squares line through n points then has offset
+    variance S / n, which eq. 2 writes as kappa / (2 w) with w = n / rho, so
+    kappa = 2 S / rho. For independent points S = eps^2 / 2 and kappa = eps^2 / rho.
+
+    Args:
+        lines (list[RidgeLine]): the fitted lines of both families.
+        max_lag (int): autocovariance lags summed. Defaults to 6.
+
+    Returns:
+        KappaEstimate: with eps = sqrt(2 c_0).
+    """
+    num = np.zeros(max_lag + 1)
+    cnt = np.zeros(max_lag + 1)
+    for ln in lines:
+        r, idx = ln.residuals, ln.index
+        pos = idx - idx.min()
+        full = np.full(pos.max() + 1, np.nan)
+        full[pos] = r
+        for k in range(max_lag + 1):
+            prod = full[: len(full) - k] * full[k:]
+            good = np.isfinite(prod)
+            num[k] += prod[good].sum()
+            cnt[k] += good.sum()
+    c = num / np.maximum(cnt, 1)
+    n_tot = sum(len(ln.residuals) for ln in lines)
+    c = c * (n_tot / max(n_tot - 2 * len(lines), 1))  # 2 dof per fitted line
+    long_run = max(c[0] + 2.0 * float(np.sum(c[1:])), c[0])
+    rho = float(np.mean([ln.density for ln in lines]))
+    return KappaEstimate(
+        2.0 * long_run / rho, math.sqrt(2.0 * c[0]), rho, KappaMethod.RESIDUAL
+    )
+
+
+def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:
+    """kappa by the given method."""
+    if KappaMethod(method) is KappaMethod.HALF_WIDTH:
+        return half_width_kappa(lines)
+    return residual_kappa(lines)

@@ -1,0 +1,479 @@
+"""Stroke detection and sub-pixel line fitting.
+
+1. :func:`stroke_response`: dark strokes on a bright plate are enhanced by a grey
+   black-hat (morphological closing minus the image), which ignores large dark
+   areas (background, shadows) and step edges (the plate border).
+2. :func:`coarse_lines`: the thresholded response is searched with the
+   probabilistic Hough transform; its many short pieces are merged into whole
+   lines.
+3. :func:`refine_lines`: for each line, profiles of the response are sampled
+   perpendicular to it every ``step`` pixels (one bilinear ``cv2.remap`` for all
+   lines); the grey-level weighted centroid of each profile is a ridge point. Profiles
+   near crossings with other lines are masked, the stroke's ends trimmed, and a total
+   least-squares line is fitted with robust rejection; the window is re-centred on
+   the fitted line and the whole repeated.
+
+Every fitted line keeps its ridge points, so that a lens distortion model can be
+applied to them and the line refitted (:meth:`RidgeLine.refit`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .errors import PatternNotFoundError
+
+
+@dataclass(frozen=True)
+class RidgeLine:
+    """A line fitted to the ridge points of one stroke.
+
+    Attributes:
+        midpoint (ndarray (2,)): centroid of the used ridge points (pixels).
+        direction (ndarray (2,)): unit direction.
+        length (float): effective length w = (12 sum (s - s_bar)^2 / rho)^(1/3) of
+            the used points, which equals the extent for evenly spread points.
+        extent (ndarray (2, 2)): end points of the used part (pixels).
+        points (ndarray (n, 2)): the used ridge points (pixels, distorted image).
+        index (ndarray (n,) of int): their sample numbers along the line (for
+            residual autocorrelation).
+        residuals (ndarray (n,)): signed normal residuals from the fitted line.
+        width_px (float): median equivalent stroke width of the profiles.
+        density (float): rho, ridge points per pixel of length (1 / step).
+    """
+
+    midpoint: np.ndarray
+    direction: np.ndarray
+    length: float
+    extent: np.ndarray
+    points: np.ndarray
+    index: np.ndarray
+    residuals: np.ndarray
+    width_px: float
+    density: float
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Unit normal (2,)."""
+        return np.array([-self.direction[1], self.direction[0]])
+
+    def refit(self, points: np.ndarray) -> RidgeLine:
+        """The same line refitted to transformed ridge points (e.g. undistorted);
+        the stored points stay the image's."""
+        fit = _fit_points(points, self.index, self.density)
+        if fit is None:
+            return self
+        fit.pop("_pts")
+        keep = fit.pop("_keep")
+        index = fit.pop("_index")
+        return replace(self, **fit, points=self.points[keep], index=index)
+
+
+def stroke_response(
+    grey: np.ndarray, *, max_stroke_width_px: float = 10.0
+) -> np.ndarray:
+    """Black-hat response of dark strokes (float32, >= 0).
+
+    Args:
+        grey (ndarray (H, W) float32): image in [0, 1].
+        max_stroke_width_px (float): strokes up to this wide respond fully.
+            Defaults to 10.
+
+    Returns:
+        ndarray (H, W) float32.
+    """
+    import cv2
+
+    k = 2 * math.ceil(max_stroke_width_px / 2) + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    return cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
+
+
+def stroke_mask(response: np.ndarray) -> tuple[np.ndarray, float]:
+    """Threshold the response (Otsu on its 8-bit version, floored against noise).
+
+    Returns:
+        tuple: (uint8 mask 0/255, threshold in response units).
+    """
+    import cv2
+
+    sub = response[::3, ::3]
+    top = float(np.percentile(sub, 99.5))
+    if not np.isfinite(top) or top <= 1e-4:
+        raise PatternNotFoundError("no dark strokes found in the image")
+    r8 = np.clip(response * (255.0 / top), 0, 255).astype(np.uint8)
+    t, _ = cv2.threshold(r8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    noise = 1.4826 * float(np.median(np.abs(sub - np.median(sub))))
+    thr = max(t * top / 255.0, 4.0 * noise, 0.15 * top)
+    mask = (response > thr).astype(np.uint8) * 255
+    return mask, thr
+
+
+def ridge_mask(response: np.ndarray, threshold: float) -> np.ndarray:
+    """Thin ridge of the response: pixels above ``threshold`` that are maximal
+    across the stroke horizontally or vertically (uint8 0/255)."""
+    import cv2
+
+    dh = cv2.dilate(response, np.ones((1, 3), np.uint8))
+    dv = cv2.dilate(response, np.ones((3, 1), np.uint8))
+    ridge = ((response >= dh) | (response >= dv)) & (response > threshold)
+    return ridge.astype(np.uint8) * 255
+
+
+def coarse_lines(
+    response: np.ndarray,
+    threshold: float,
+    *,
+    min_length_px: float,
+    merge_distance_px: float = 2.0,
+    merge_angle_deg: float = 2.0,
+    work_scale: float | None = None,
+) -> np.ndarray:
+    """Whole lines from the stroke response.
+
+    The response is reduced to ``work_scale`` (0.5 for frames over 1000 px), thinned
+    to its ridge and searched with the probabilistic Hough transform; the pieces are
+    merged into whole lines.
+
+    Args:
+        response (ndarray (H, W) float32): :func:`stroke_response`.
+        threshold (float): response level of a stroke (:func:`stroke_mask`).
+        min_length_px (float): shortest line kept (full-resolution pixels).
+        merge_distance_px (float): pieces whose ends lie this close to a line are
+            merged into it (working pixels). Defaults to 2.
+        merge_angle_deg (float): and whose direction differs by at most this.
+            Defaults to 2.
+        work_scale (float | None): working scale. Defaults to 0.5 above 1000 px.
+
+    Returns:
+        ndarray (L, 2, 2): end points of the merged lines (pixels), longest first.
+    """
+    import cv2
+
+    if work_scale is None:
+        work_scale = 0.5 if max(response.shape) > 1000 else 1.0
+    small = response
+    if work_scale != 1.0:
+        small = cv2.resize(
+            response, None, fx=work_scale, fy=work_scale, interpolation=cv2.INTER_AREA
+        )
+    ridge = ridge_mask(small, threshold * 0.8)
+    ml = min_length_px * work_scale
+    segs = cv2.HoughLinesP(
+        ridge,
+        1,
+        math.pi / 720,
+        threshold=max(8, int(ml / 4)),
+        minLineLength=max(6, int(ml / 4)),
+        maxLineGap=max(3, int(ml / 8)),
+    )
+    if segs is None:
+        return np.zeros((0, 2, 2))
+    segs = segs.reshape(-1, 2, 2).astype(float)
+    d = segs[:, 1] - segs[:, 0]
+    seg_len = np.linalg.norm(d, axis=-1)
+    order = np.argsort(-seg_len)
+    segs, d, seg_len = segs[order], d[order], seg_len[order]
+    t = d / seg_len[:, None]
+    cos_tol = math.cos(math.radians(merge_angle_deg))
+    # clusters: accumulated weighted second moments of end points
+    c_pts: list[list[np.ndarray]] = []
+    c_line = np.zeros((0, 4))  # (px, py, tx, ty)
+    for i in range(len(segs)):
+        a, b = segs[i]
+        if len(c_line):
+            p, tt = c_line[:, :2], c_line[:, 2:]
+            nrm = np.stack([-tt[:, 1], tt[:, 0]], axis=1)
+            da = np.abs(np.sum((a - p) * nrm, axis=1))
+            db = np.abs(np.sum((b - p) * nrm, axis=1))
+            par = np.abs(tt @ t[i])
+            cos_i = min(
+                cos_tol, math.cos(math.atan(2.0 * merge_distance_px / seg_len[i]))
+            )
+            ok = (par >= cos_i) & (da <= merge_distance_px) & (db <= merge_distance_px)
+            if ok.any():
+                j = int(np.argmax(ok))
+                c_pts[j].extend([a, b])
+                pts = np.array(c_pts[j])
+                cen = pts.mean(axis=0)
+                q = pts - cen
+                _, vec = np.linalg.eigh(q.T @ q)
+                c_line[j] = (*cen, *vec[:, 1])
+                continue
+        c_pts.append([a, b])
+        c_line = np.vstack([c_line, [*(0.5 * (a + b)), *t[i]]])
+    out = []
+    for pts, line in zip(c_pts, c_line, strict=True):
+        pts = np.array(pts)
+        p, tt = line[:2], line[2:]
+        s = (pts - p) @ tt
+        if s.max() - s.min() >= ml:
+            out.append([p + s.min() * tt, p + s.max() * tt])
+    if not out:
+        return np.zeros((0, 2, 2))
+    # working pixel centres -> full-resolution pixel centres
+    out = (np.array(out) + 0.5) / work_scale - 0.5
+    lens = np.linalg.norm(out[:, 1] - out[:, 0], axis=-1)
+    return out[np.argsort(-lens)]
+
+
+def refine_lines(
+    response: np.ndarray,
+    lines: np.ndarray,
+    *,
+    half_window_px: int = 5,
+    step_px: float = 1.0,
+    crossing_lines: np.ndarray | None = None,
+    stroke_width_px: float = 4.0,
+    passes: int = 3,
+    extend_px: float = 20.0,
+) -> list[RidgeLine | None]:
+    """Sub-pixel lines from weighted centroids of perpendicular profiles.
+
+    Args:
+        response (ndarray (H, W) float32): stroke response (:func:`stroke_response`).
+        lines (ndarray (L, 2, 2)): coarse end points (pixels).
+        half_window_px (int): profile half-length h (pixels). Defaults to 5.
+        step_px (float): spacing of profiles along the line. Defaults to 1.
+        crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked.
+            Defaults to ``lines`` itself.
+        stroke_width_px (float): stroke width used for the crossing masks and end
+            trimming. Defaults to 4.
+        passes (int): re-centring passes. Defaults to 3.
+        extend_px (float): the coarse line is searched this far beyond its ends.
+            Defaults to 20.
+
+    Returns:
+        list: one :class:`RidgeLine` per input line (None where fitting failed).
+    """
+    import cv2
+
+    H, W = response.shape
+    lines = np.asarray(lines, dtype=float)
+    if crossing_lines is None:
+        crossing_lines = lines
+    h = int(half_window_px)
+    offs = np.arange(-h, h + 1, dtype=np.float32)
+    cur = lines.copy()
+    result: list[RidgeLine | None] = [None] * len(lines)
+    for _ in range(passes):
+        specs = []
+        rows_x, rows_y = [], []
+        for i, (a, b) in enumerate(cur):
+            d = b - a
+            length = float(np.linalg.norm(d))
+            if length < 1e-6:
+                specs.append(None)
+                continue
+            t = d / length
+            nu = np.array([-t[1], t[0]])
+            s = np.arange(-extend_px, length + extend_px + 1e-9, step_px)
+            base = a + s[:, None] * t
+            inside = (
+                (base[:, 0] > h)
+                & (base[:, 0] < W - 1 - h)
+                & (base[:, 1] > h)
+                & (base[:, 1] < H - 1 - h)
+            )
+            s, base = s[inside], base[inside]
+            if len(s) < 5:
+                specs.append(None)
+                continue
+            keep = ~_near_crossings(
+                a,
+                t,
+                s,
+                crossing_lines,
+                i if crossing_lines is lines else -1,
+                h,
+                stroke_width_px,
+            )
+            s, base = s[keep], base[keep]
+            if len(s) < 5:
+                specs.append(None)
+                continue
+            xy = base[:, None, :] + offs[None, :, None] * nu
+            rows_x.append(xy[..., 0])
+            rows_y.append(xy[..., 1])
+            specs.append((a, t, nu, s, base))
+        if not rows_x:
+            return result
+        mx = np.concatenate(rows_x).astype(np.float32)
+        my = np.concatenate(rows_y).astype(np.float32)
+        prof = np.concatenate(
+            [
+                cv2.remap(
+                    response,
+                    mx[k : k + 30000],
+                    my[k : k + 30000],
+                    cv2.INTER_LINEAR,
+                    borderValue=0.0,
+                )
+                for k in range(0, len(mx), 30000)
+            ]
+        )
+        base_lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
+        wts = np.clip(prof - base_lvl[:, None], 0.0, None)
+        tot = wts.sum(axis=1)
+        peak = wts.max(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            centre = (wts * offs).sum(axis=1) / tot
+            eq_width = tot / peak
+        row = 0
+        new = cur.copy()
+        for i, spec in enumerate(specs):
+            if spec is None:
+                continue
+            a, t, nu, s, base = spec
+            n = len(s)
+            c_i, pk, ew = (
+                centre[row : row + n],
+                peak[row : row + n],
+                eq_width[row : row + n],
+            )
+            row += n
+            fin = np.isfinite(c_i)
+            if not fin.any():
+                continue
+            strong = fin & (pk > 0.4 * np.median(pk[fin])) & (np.abs(c_i) < h - 1)
+            if strong.sum() < 5:
+                result[i] = None
+                continue
+            # the stroke is the span of strong samples; trim its ends
+            idx = np.flatnonzero(strong)
+            lo, hi = s[idx[0]], s[idx[-1]]
+            trim = 1.5 * stroke_width_px + 2
+            use = strong & (s >= lo + trim) & (s <= hi - trim)
+            if use.sum() < 5:
+                result[i] = None
+                continue
+            pts = base[use] + c_i[use, None] * nu
+            index = np.round(s[use] / step_px).astype(int)
+            fit = _fit_points(pts, index, 1.0 / step_px)
+            if fit is None:
+                result[i] = None
+                continue
+            result[i] = _make_line(fit, ew[use], step_px)
+            new[i] = result[i].extent
+        cur = new
+    return result
+
+
+def _make_line(fit: dict, widths: np.ndarray, step_px: float) -> RidgeLine:
+    pts = fit.pop("_pts")
+    index = fit.pop("_index")
+    fit.pop("_keep")
+    return RidgeLine(
+        **fit,
+        points=pts,
+        index=index,
+        width_px=float(np.median(widths)),
+        density=1.0 / step_px,
+    )
+
+
+def _fit_points(points: np.ndarray, index: np.ndarray, density: float) -> dict | None:
+    """Robust total least squares; returns the RidgeLine fields (plus the inlier
+    points and indices under private keys) or None."""
+    pts = np.asarray(points, dtype=float)
+    keep = np.ones(len(pts), dtype=bool)
+    for _ in range(4):
+        if keep.sum() < 5:
+            return None
+        q = pts[keep]
+        cen = q.mean(axis=0)
+        _, vec = np.linalg.eigh((q - cen).T @ (q - cen))
+        t = vec[:, 1]
+        nrm = np.array([-t[1], t[0]])
+        r = (pts - cen) @ nrm
+        sig = 1.4826 * np.median(np.abs(r[keep])) + 1e-6
+        new = np.abs(r) <= max(4.0 * sig, 0.02)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    if keep.sum() < 5:
+        return None
+    q = pts[keep]
+    cen = q.mean(axis=0)
+    _, vec = np.linalg.eigh((q - cen).T @ (q - cen))
+    t = vec[:, 1]
+    if abs(t[0]) >= abs(t[1]):
+        t = t if t[0] > 0 else -t
+    else:
+        t = t if t[1] > 0 else -t
+    nrm = np.array([-t[1], t[0]])
+    s = (q - cen) @ t
+    r = (q - cen) @ nrm
+    m2 = float(np.sum((s - s.mean()) ** 2))
+    w = (12.0 * m2 / density) ** (1.0 / 3.0)
+    return {
+        "midpoint": cen,
+        "direction": t,
+        "length": float(w),
+        "extent": np.array([cen + s.min() * t, cen + s.max() * t]),
+        "residuals": r,
+        "_pts": q,
+        "_index": np.asarray(index)[keep],
+        "_keep": keep,
+    }
+
+
+def _near_crossings(a, t, s, others, self_index, h, width) -> np.ndarray:
+    """Samples s along the line a + s t whose profile window meets another line."""
+    if len(others) == 0:
+        return np.zeros(len(s), dtype=bool)
+    p = others[:, 0]
+    d = others[:, 1] - others[:, 0]
+    ln = np.linalg.norm(d, axis=-1)
+    ok = ln > 1e-6
+    u = np.zeros_like(d)
+    u[ok] = d[ok] / ln[ok, None]
+    cross = t[0] * u[:, 1] - t[1] * u[:, 0]  # sin gamma
+    sing = np.abs(cross)
+    valid = ok & (sing > 0.05)
+    if self_index >= 0:
+        valid[self_index] = False
+    # intersection: a + s t = p + v u  ->  s = cross(p - a, u) / cross(t, u)
+    w = p - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_c = (w[:, 0] * u[:, 1] - w[:, 1] * u[:, 0]) / cross
+        v_c = (w[:, 0] * t[1] - w[:, 1] * t[0]) / cross
+    margin = (h * np.sqrt(np.clip(1 - sing**2, 0, 1)) + width / 2 + 1.5) / np.maximum(
+        sing, 0.05
+    )
+    # only crossings within the other line's extent (plus its margin)
+    valid &= (v_c > -margin - 2 * width) & (v_c < ln + margin + 2 * width)
+    if not valid.any():
+        return np.zeros(len(s), dtype=bool)
+    sc, mg = s_c[valid], margin[valid]
+    return np.any(np.abs(s[:, None] - sc[None, :]) < mg[None, :], axis=1)
+
+
+def drop_duplicates(lines: list[RidgeLine], *, distance_px: float) -> list[int]:
+    """Indices of the lines to keep after removing duplicates: a line whose used
+    part lies within ``distance_px`` of a line with more points is dropped.
+
+    Args:
+        lines (list[RidgeLine]): fitted lines (one family).
+        distance_px (float): normal distance that makes two lines one stroke.
+
+    Returns:
+        list[int]: kept indices, most points first.
+    """
+    order = sorted(range(len(lines)), key=lambda i: -len(lines[i].points))
+    kept: list[int] = []
+    for i in order:
+        li = lines[i]
+        dup = False
+        for j in kept:
+            lj = lines[j]
+            d = np.abs((li.extent - lj.midpoint) @ lj.normal)
+            if np.all(d < distance_px):
+                dup = True
+                break
+        if not dup:
+            kept.append(i)
+    return kept
