@@ -100,8 +100,13 @@ def _undistort_normalised(
 ) -> tuple[np.ndarray, ...]:
     """Newton's method on the forward model. Returns x, y, the Jacobian (a, b, d) of
     the forward model at the solution, and a converged mask."""
-    x = xd.copy()
-    y = yd.copy()
+    # Start from one fixed-point step (exact for small radial distortion).
+    k1, k2, _, _, k3 = coef
+    r2 = xd * xd + yd * yd
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    start_ok = radial > 0.2
+    x = np.where(start_ok, xd / np.where(start_ok, radial, 1.0), xd)
+    y = np.where(start_ok, yd / np.where(start_ok, radial, 1.0), yd)
     done = np.zeros(x.shape, dtype=bool)
     for _ in range(max_iter):
         fx, fy, a, b, d = _forward(coef, x, y, jacobian=True)
@@ -205,12 +210,22 @@ class Distortion:
     @classmethod
     def parse(cls, text: str, *, reference_focal_px: float | None = None) -> Distortion:
         """Parse ``"k1,k2,p1,p2,k3"`` (1 to 5 numbers; missing ones are 0; commas
-        or whitespace).
+        or whitespace), optionally ``"...@F"``: the focal length (pixels) the
+        coefficients were calibrated with (sets ``reference_focal_px``).
 
         Raises:
-            InputError: if the text is not 1-5 numbers.
+            InputError: if the text is not 1-5 numbers (and an optional @F > 0).
         """
-        parts = [t for t in str(text).replace(",", " ").split() if t]
+        text = str(text)
+        if "@" in text:
+            text, _, ref = text.partition("@")
+            try:
+                reference_focal_px = float(ref)
+            except ValueError as exc:
+                raise InputError(
+                    f"--distortion: '@F' must be a focal length in px, got {ref!r}"
+                ) from exc
+        parts = [t for t in text.replace(",", " ").split() if t]
         try:
             values = [float(t) for t in parts]
         except ValueError as exc:
@@ -488,7 +503,7 @@ def _residuals(
     s: float,
 ) -> np.ndarray:
     x, y, a, b, d, ok = _undistort_normalised(
-        coef, (pts[:, 0] - c[0]) / s, (pts[:, 1] - c[1]) / s, tol=1e-10, max_iter=30
+        coef, (pts[:, 0] - c[0]) / s, (pts[:, 1] - c[1]) / s, tol=1e-9, max_iter=30
     )
     if not ok.all():
         return np.full(len(pts), 1e6)  # the model folds over inside the data

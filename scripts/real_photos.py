@@ -283,6 +283,7 @@ def calibrate_families(
     distortion: Distortion | None = None,
     estimate: DistortionModel | str | None = None,
     max_relative_std: float = 0.05,
+    min_tilt_deg: float = 20.0,
     name: str = "",
     mode: str = "",
 ) -> ViewResult:
@@ -304,6 +305,12 @@ def calibrate_families(
             point sets instead (plumb-line). Defaults to None.
         max_relative_std (float): refuse the view as weakly observable when
             std(f)/f exceeds this. Defaults to 0.05.
+        min_tilt_deg (float): refuse the view as weakly observable when the
+            recovered angle between the pattern's normal and the optical axis is
+            smaller: near fronto-parallel, f's sensitivity to unmodelled errors
+            (distortion model, principal point, board flatness) outgrows the
+            noise-based interval. Defaults to 20 (chosen on OpenCV's sample views,
+            see docs/real-photos.md).
 
     Returns:
         ViewResult: f, its standard deviation (lines + distortion), the point
@@ -383,18 +390,25 @@ def calibrate_families(
             f"weakly observable: f = {f:.1f} ± {res.std:.1f} px "
             f"(std > {100 * max_relative_std:.0f} % of f; tilt {res.tilt_deg:.1f}°)"
         )
+    elif res.tilt_deg < min_tilt_deg:
+        res.refused = (
+            f"weakly observable: the pattern is {res.tilt_deg:.1f}° from "
+            f"fronto-parallel (< {min_tilt_deg:g}°); f = {f:.1f} ± {res.std:.1f} px "
+            "would understate its error"
+        )
     res.seconds = time.perf_counter() - t0
     return res
 
 
+#: The table's columns: how the distortion is handled.
 MODES = {
-    "none": {},
-    "given": {"distortion": Distortion(*REFERENCE_DIST)},
-    "camera-file": {
+    "no distortion": {},
+    "reference, camera file": {
         "distortion": Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F)
     },
+    "reference, tentative f": {"distortion": Distortion(*REFERENCE_DIST)},
     "estimated k1": {"estimate": DistortionModel.K1},
-    "estimated k1k2": {"estimate": DistortionModel.K1K2},
+    "estimated k1, k2": {"estimate": DistortionModel.K1K2},
 }
 
 
@@ -422,46 +436,178 @@ def run_all(data: Path) -> dict[str, list[ViewResult]]:
 
 
 def _cell(r: ViewResult) -> str:
-    if r.refused and not math.isfinite(r.f):
+    if not math.isfinite(r.f):
         return "refused"
     ok = "✓" if r.covers() else "✗"
     s = f"{r.f:.1f} ± {1.96 * r.std:.1f} ({r.error_pct():+.1f} %, {ok})"
     if r.refused:
-        s += " refused"
+        s = f"*refused* ({s})"
     return s
 
 
-def to_markdown(results: dict[str, list[ViewResult]]) -> str:
-    """The README table."""
+def summarize(results: dict[str, list[ViewResult]]) -> dict[str, dict]:
+    """Per mode: the issue's checks on views with README tilt >= 24° and below."""
+    out = {}
+    for mode, rs in results.items():
+        strong = [r for r in rs if README_TILT.get(r.name, 0) >= 24]
+        weak = [r for r in rs if README_TILT.get(r.name, 0) < 24]
+        out[mode] = {
+            "strong_views": len(strong),
+            "strong_within_2pct": sum(
+                1 for r in strong if not r.refused and abs(r.error_pct()) <= 2
+            ),
+            "strong_within_3pct": sum(
+                1 for r in strong if not r.refused and abs(r.error_pct()) <= 3
+            ),
+            "strong_covered": sum(1 for r in strong if not r.refused and r.covers()),
+            "strong_refused": sum(1 for r in strong if r.refused),
+            "weak_views": len(weak),
+            "weak_ok": sum(1 for r in weak if r.refused or r.covers()),
+            "max_abs_error_pct_strong": max(
+                (abs(r.error_pct()) for r in strong if math.isfinite(r.f)),
+                default=math.nan,
+            ),
+        }
+    return out
+
+
+def benchmark(repeats: int = 3) -> dict:
+    """Seconds per 1920 x 1080 image, distortion estimation off vs on.
+
+    (a) a checkerboard render distorted with k1 = -0.2 (cv2.remap), 30 % backlight
+    gradient: corner detection + chain; (b) the optimal grid's stroke centre points
+    (exact projection, ~15 000 points, k1 = -0.2): the chain alone (the
+    calibrator's image processing comes on top and does not change with the
+    distortion, apart from undistorting its points), and undistorting 100 000
+    edge points once.
+    """
+    import cv2
+
+    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.degrade import gradient_field
+    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.synthetic import render_checkerboard
+
+    cam = Camera(35.0 / 36.0 * 1920, 1920, 1080)
+    pp = cam.principal_point_px
+    truth = Distortion(-0.2, reference_focal_px=cam.focal_length_px)
+
+    def best(fn) -> float:
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    img = render_checkerboard(
+        cam,
+        rows=8,
+        cols=10,
+        square_mm=25.0,
+        beta_deg=50.0,
+        distance_mm=400.0,
+        board_yaw_deg=25.0,
+        supersample=3,
+    ).image.astype(np.float32)
+    mx, my = truth.undistort_map(1920, 1080, principal_point=pp)
+    img = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
+    img *= gradient_field(img.shape, 0.3, 0.7).astype(np.float32)
+    gray = np.clip(img, 0, 255).astype(np.uint8)
+    corners = find_corners(gray, (9, 7))
+    kw = {"pattern": (9, 7), "image_size": (1920, 1080), "principal_point": pp}
+    t_detect = best(lambda: find_corners(gray, (9, 7)))
+    t_off = best(lambda: calibrate_checkerboard(corners, **kw))
+    t_on = best(lambda: calibrate_checkerboard(corners, estimate="k1", **kw))
+
+    design = design_pattern(DesignParams(camera=cam))
+    rng = np.random.default_rng(0)
+    fams = []
+    for fam in design.image_segments_px():
+        sets = []
+        for a, b in fam:
+            t = np.linspace(0, 1, max(int(np.hypot(*(b - a)) / 3), 3))
+            pts = truth.distort_points(a + np.outer(t, b - a), None, pp)
+            sets.append(pts + rng.normal(0, 0.2, pts.shape))
+        fams.append(sets)
+    n_pts = sum(len(p) for f in fams for p in f)
+    alpha = math.radians(design.alpha_deg)
+    g_kw = {"principal_point": pp, "f_guess": 1500.0}
+    t_g_off = best(lambda: calibrate_families(fams, alpha, **g_kw))
+    t_g_on = best(lambda: calibrate_families(fams, alpha, estimate="k1", **g_kw))
+    edge = rng.uniform([0, 0], [1919, 1079], (100_000, 2))
+    t_undist = best(lambda: truth.undistort_points(edge, None, pp))
+    return {
+        "checkerboard": {
+            "detect_s": t_detect,
+            "chain_off_s": t_off,
+            "chain_on_s": t_on,
+            "ratio_total": (t_detect + t_on) / (t_detect + t_off),
+        },
+        "optimal_grid_points": {
+            "points": n_pts,
+            "chain_off_s": t_g_off,
+            "chain_on_s": t_g_on,
+        },
+        "undistort_100k_points_s": t_undist,
+    }
+
+
+def to_markdown(results: dict[str, list[ViewResult]], bench: dict | None = None) -> str:
+    """The README table (and the benchmark lines)."""
     modes = list(results)
     lines = [
-        f"f in px with its 95 % interval (±1.96σ); error against the 12-view "
-        f"reference f = {REFERENCE_F} px; ✓ = the interval contains it. Principal "
-        f"point fixed at {REFERENCE_PP} (f is conditional on it). 'refused' = "
-        "reported as weakly observable (σ_f > 5 % of f).",
+        "Single-view focal length of each of OpenCV's twelve sample photos "
+        "(`../shared/data/opencv-left`, 9×6 corners, rows ⟂ columns: "
+        "`--angle 90`), with the principal point fixed at "
+        f"{REFERENCE_PP} px — **f is conditional on it**. Cells: f ± the 95 % "
+        f"half-interval (1.96σ) in px, error against the 12-view reference "
+        f"f = {REFERENCE_F} px, ✓ if the interval contains it. *refused* = reported "
+        "as weakly observable (tilt < 20° or σ_f > 5 % of f); the numbers are "
+        "shown anyway.",
         "",
-        "| view | tilt (README / ours) | " + " | ".join(modes) + " |",
+        "| view | tilt README / ours | " + " | ".join(modes) + " |",
         "| --- | --- | " + " | ".join("---" for _ in modes) + " |",
     ]
     names = [r.name for r in results[modes[0]]]
+    ref_mode = "reference, camera file"
     for i, n in enumerate(names):
         tilt = README_TILT.get(n, math.nan)
-        ours = results["given"][i].tilt_deg
+        ours = results[ref_mode][i].tilt_deg
         cells = [_cell(results[m][i]) for m in modes]
         lines.append(f"| {n} | {tilt:.1f}° / {ours:.1f}° | " + " | ".join(cells) + " |")
-    lines.append("")
+    lines += [
+        "",
+        "Checks of issue 7 (views with README tilt ≥ 24°: "
+        "left02, 05, 06, 08, 09, 11, 13):",
+        "",
+    ]
+    lines.append(
+        "| mode | within 2 % | within 3 % | interval covers | refused | "
+        "weak views (< 24°) covered or refused | max error (≥ 24°) |"
+    )
+    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    for m, c in summarize(results).items():
+        lines.append(
+            f"| {m} | {c['strong_within_2pct']}/{c['strong_views']} | "
+            f"{c['strong_within_3pct']}/{c['strong_views']} | "
+            f"{c['strong_covered']}/{c['strong_views']} | {c['strong_refused']} | "
+            f"{c['weak_ok']}/{c['weak_views']} | "
+            f"{c['max_abs_error_pct_strong']:.1f} % |"
+        )
     est = results.get("estimated k1")
     if est:
-        lines.append(
-            "Estimated k1 (normalised by the view's own f; the reference k1 = "
-            f"{REFERENCE_DIST[0]}, with k2 = {REFERENCE_DIST[1]}, k3 = "
-            f"{REFERENCE_DIST[4]} that a single k1 absorbs part of):"
-        )
-        lines.append("")
-        lines.append(
-            "| view | k1 ± std | σ corners (px) | σ_f lines / distortion (px) |"
-        )
-        lines.append("| --- | --- | --- | --- |")
+        lines += [
+            "",
+            "Plumb-line k1 from each view's own 15 corner lines (normalised by that "
+            f"view's f; the reference has k1 = {REFERENCE_DIST[0]} with k2 = "
+            f"{REFERENCE_DIST[1]}, k3 = {REFERENCE_DIST[4]}, which one k1 partly "
+            "absorbs), the corner noise σ from the line residuals, and the two parts "
+            "of σ_f:",
+            "",
+            "| view | k1 ± std | σ corners (px) | σ_f from lines / from k1 (px) |",
+            "| --- | --- | --- | --- |",
+        ]
         for r in est:
             if r.distortion is None:
                 lines.append(f"| {r.name} | — | — | — |")
@@ -471,6 +617,24 @@ def to_markdown(results: dict[str, list[ViewResult]]) -> str:
                 f"| {r.name} | {d['k1']:+.4f} ± {d['std']['k1']:.4f} | "
                 f"{r.sigma_px:.3f} | {r.std_lines:.2f} / {r.std_distortion:.2f} |"
             )
+    if bench:
+        cb, og = bench["checkerboard"], bench["optimal_grid_points"]
+        lines += [
+            "",
+            "Time per 1920×1080 image (2-core machine, best of 3), distortion "
+            "estimation off → on:",
+            "",
+            f"- checkerboard (k1 = −0.2, remap, 30 % gradient): corner detection "
+            f"{cb['detect_s']:.2f} s + chain {cb['chain_off_s'] * 1e3:.0f} → "
+            f"{cb['chain_on_s'] * 1e3:.0f} ms; total ×{cb['ratio_total']:.2f} "
+            "(goal ≤ 3×).",
+            f"- optimal grid, {og['points']} stroke centre points: chain "
+            f"{og['chain_off_s'] * 1e3:.0f} → {og['chain_on_s'] * 1e3:.0f} ms "
+            f"(×{og['chain_on_s'] / og['chain_off_s']:.1f} of the chain alone; the "
+            "image processing before it is unchanged).",
+            f"- undistorting 100 000 edge points (exact Newton inverse): "
+            f"{bench['undistort_100k_points_s'] * 1e3:.0f} ms.",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -482,9 +646,11 @@ def main(argv: list[str] | None = None) -> int:
         "--data", type=Path, default=here.parent / "shared/data/opencv-left"
     )
     ap.add_argument("--out", type=Path, default=here / "benchmarks/real_photos")
+    ap.add_argument("--no-benchmark", action="store_true", help="skip the timing")
     args = ap.parse_args(argv)
     results = run_all(args.data)
-    md = to_markdown(results)
+    bench = None if args.no_benchmark else benchmark()
+    md = to_markdown(results, bench)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text(md)
     payload = {
@@ -493,6 +659,8 @@ def main(argv: list[str] | None = None) -> int:
             "principal_point_px": REFERENCE_PP,
             "distortion": REFERENCE_DIST,
         },
+        "summary": summarize(results),
+        "benchmark": bench,
         "results": {
             m: [
                 {

@@ -99,6 +99,11 @@ def test_parse_and_from_coefficients():
     assert d.coefficients == pytest.approx(REF)
     assert Distortion.parse("-0.1").coefficients == pytest.approx([-0.1, 0, 0, 0, 0])
     assert Distortion.parse("-0.1 0.02").k2 == 0.02
+    assert Distortion.parse("-0.1,0.02@536.45").reference_focal_px == 536.45
+    assert Distortion.parse("-0.1").reference_focal_px is None
+    for bad in ("-0.1@x", "-0.1@-5"):
+        with pytest.raises(InputError):
+            Distortion.parse(bad)
     for bad in ("", "a,b", "1,2,3,4,5,6"):
         with pytest.raises(InputError):
             Distortion.parse(bad)

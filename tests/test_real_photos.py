@@ -1,0 +1,127 @@
+"""Issue 7 on real photos: OpenCV's twelve sample views (../shared/data/opencv-left),
+checkerboard rows and columns at 90°, principal point (342.05, 235.98), reference
+f = 536.45 px from a 12-view calibration.
+
+Runs the prototype chain of ``scripts/real_photos.py`` (the table in
+docs/real-photos.md). Known misses are marked ``xfail(strict=True)``: they fail
+today and the mark makes the test fail if they start passing unnoticed.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT.parent / "shared/data/opencv-left"
+
+pytestmark = pytest.mark.skipif(
+    not (DATA / "left01.jpg").is_file(), reason=f"sample photos not found in {DATA}"
+)
+
+STRONG = ["left02", "left05", "left06", "left08", "left09", "left11", "left13"]
+WEAK = ["left01", "left03", "left04", "left07", "left12"]
+
+
+def _script():
+    name = "focalgrid_real_photos_script"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts/real_photos.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def table():
+    rp = _script()
+    results = rp.run_all(DATA)
+    return {m: {r.name: r for r in rs} for m, rs in results.items()}
+
+
+def test_all_twelve_views_found(table):
+    for rs in table.values():
+        assert sorted(rs) == sorted(STRONG + WEAK)
+
+
+def test_ignoring_distortion_is_far_off(table):
+    errs = [
+        abs(r.error_pct())
+        for r in table["no distortion"].values()
+        if math.isfinite(r.f)
+    ]
+    assert np.median(errs) > 5.0 and max(errs) > 20.0
+
+
+_LEFT06 = pytest.mark.xfail(
+    strict=True,
+    reason="left06: -1.8 % (reference) / +4.2 % (estimated k1) at 4-5 sigma; a "
+    "systematic error the noise-based interval does not carry (docs/real-photos.md)",
+)
+
+
+@pytest.mark.parametrize("view", STRONG)
+def test_reference_distortion_within_2pct(table, view):
+    r = table["reference, camera file"][view]
+    assert r.refused is None
+    assert abs(r.error_pct()) <= 2.0
+
+
+@pytest.mark.parametrize(
+    "view", [pytest.param(v, marks=_LEFT06) if v == "left06" else v for v in STRONG]
+)
+def test_reference_distortion_interval_contains_truth(table, view):
+    r = table["reference, camera file"][view]
+    assert r.covers()
+
+
+@pytest.mark.parametrize("view", STRONG)
+def test_reference_distortion_tentative_f_within_3pct(table, view):
+    """--distortion without the calibration's own f: normalised by the tentative f
+    (the fixed point f = F(f) is solved, not iterated by substitution)."""
+    r = table["reference, tentative f"][view]
+    assert r.refused is None
+    assert abs(r.error_pct()) <= 3.0
+
+
+@pytest.mark.parametrize(
+    "view", [pytest.param(v, marks=_LEFT06) if v == "left06" else v for v in STRONG]
+)
+def test_estimated_distortion_within_3pct(table, view):
+    r = table["estimated k1"][view]
+    assert r.refused is None
+    assert abs(r.error_pct()) <= 3.0
+
+
+@pytest.mark.parametrize(
+    "mode",
+    ["reference, camera file", "reference, tentative f", "estimated k1"],
+)
+def test_weak_views_are_refused_or_covered(table, mode):
+    for view in WEAK:
+        r = table[mode][view]
+        assert r.refused or r.covers(), (view, r.f, r.std)
+
+
+def test_estimated_k1_has_standard_errors(table):
+    for r in table["estimated k1"].values():
+        d = r.distortion
+        assert d is not None and d["estimated"]
+        assert -0.35 < d["k1"] < -0.2
+        assert 0 < d["std"]["k1"] < 0.02
+        assert r.std_distortion > 0
+
+
+def test_markdown_table(table, tmp_path):
+    rp = _script()
+    results = {m: list(rs.values()) for m, rs in table.items()}
+    md = rp.to_markdown(results)
+    assert md.count("| left") >= 24  # the main table + the k1 table
+    assert "conditional" in md
