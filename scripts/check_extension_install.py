@@ -292,6 +292,28 @@ def step_render_verify(bpy, out_dir: Path, samples: int, width: int) -> dict:
     return result
 
 
+def step_calibrate_image(bpy, out_dir: Path, width: int) -> dict:
+    """calibrate_image on render_verify's render (no camera change requested)."""
+    p = bpy.context.scene.focalgrid
+    lens_before = bpy.context.scene.camera.data.lens
+    render = out_dir / "verify" / "render.png"
+    res = bpy.ops.focalgrid.calibrate_image(filepath=str(render), set_camera_lens=False)
+    if res != {"FINISHED"}:
+        raise AssertionError(f"calibrate_image returned {res}: {p.result_message}")
+    if not p.has_result:
+        raise AssertionError(f"no result: {p.result_message}")
+    f_true = LENS_MM / SENSOR_WIDTH_MM * width
+    if abs(p.result_f_px - f_true) > 0.05 * f_true:
+        raise AssertionError(f"recovered f {p.result_f_px} is > 5 % off {f_true}")
+    if bpy.context.scene.camera.data.lens != lens_before:
+        raise AssertionError("the camera lens changed although set_camera_lens=False")
+    return {
+        "f_px": p.result_f_px,
+        "std_px": p.result_std_px,
+        "message": p.result_message,
+    }
+
+
 def step_export(bpy, out_dir: Path) -> dict:
     """export_fabrication of every format into a fresh folder; files must exist."""
     target = out_dir / "fabrication"
@@ -478,10 +500,15 @@ def main(argv: list[str] | None = None) -> int:
                     file=sys.stderr,
                 )
             else:
-                check.step(
+                rv = check.step(
                     "render_verify",
                     lambda: step_render_verify(bpy, out_dir, args.samples, width),
                 )
+                if rv is not None:
+                    check.step(
+                        "calibrate_image",
+                        lambda: step_calibrate_image(bpy, out_dir, width),
+                    )
         if summary["fabrication_missing"]:
             print(
                 f"[check] export: skipped ({summary['fabrication_missing']})",

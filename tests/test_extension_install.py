@@ -168,6 +168,9 @@ def test_render_verify_recovers_the_focal_length(checked):
     lo, hi = result["ci_px"]
     assert lo <= result["f_true_px"] <= hi
     assert result["inside"]
+    # The same render through calibrate_image (the photo path of the panel).
+    photo = _step(checked, "calibrate_image")
+    assert abs(photo["f_px"] - result["f_true_px"]) < 0.05 * result["f_true_px"]
 
 
 def test_export_writes_the_fabrication_files(checked):
