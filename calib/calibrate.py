@@ -199,23 +199,35 @@ def detect_grid_lines(
     min_lines: int = 3,
 ) -> _Detection:
     """Steps 2-3 for the stroke grid: fitted lines of both families and rejects."""
+    import cv2
+
     from . import families as fam_mod
     from . import lines as ln
 
     H, W = grey.shape
     if min_length_px is None:
         min_length_px = max(30.0, 0.04 * min(W, H))
-    resp = ln.stroke_response(grey, max_stroke_width_px=max_stroke_width_px)
+    # detection on a reduced copy; sub-pixel fitting on the full image's "ink"
+    scale = 0.5 if max(W, H) > 1000 else 1.0
+    small = grey
+    if scale != 1.0:
+        small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    resp = ln.stroke_response(
+        small, max_stroke_width_px=max(3.0, max_stroke_width_px * scale)
+    )
     _, thr = ln.stroke_mask(resp)
-    coarse = ln.coarse_lines(resp, thr, min_length_px=min_length_px)
+    coarse = ln.coarse_lines(
+        resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
+    )
     if len(coarse) == 0:
         raise PatternNotFoundError("no straight strokes found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
-    width0 = _stroke_width_guess(resp, coarse[split.families[0]], thr)
+    ink = 1.0 - grey
+    width0 = _stroke_width_guess(ink, coarse[split.families[0]])
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_stroke_width_px))
     used = np.concatenate(split.families)
     fitted = ln.refine_lines(
-        resp,
+        ink,
         coarse[used],
         half_window_px=half,
         crossing_lines=coarse,
@@ -235,8 +247,8 @@ def detect_grid_lines(
     return _Detection((fams[0], fams[1]), np.array(rejected).reshape(-1, 2, 2))
 
 
-def _stroke_width_guess(resp, segs, thr) -> float:
-    """Median response-equivalent width across a few of the lines (pixels)."""
+def _stroke_width_guess(ink, segs) -> float:
+    """Median equivalent width (area / peak) of profiles across a few lines."""
     import cv2
 
     h = 10
@@ -251,16 +263,19 @@ def _stroke_width_guess(resp, segs, thr) -> float:
         xs.append(xy[..., 0])
         ys.append(xy[..., 1])
     prof = cv2.remap(
-        resp,
+        ink,
         np.concatenate(xs).astype(np.float32),
         np.concatenate(ys).astype(np.float32),
         cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
     )
+    lvl = np.minimum(prof[:, :3].mean(axis=1), prof[:, -3:].mean(axis=1))
+    prof = np.clip(prof - lvl[:, None], 0, None)
     pk = prof.max(axis=1)
-    good = pk > thr
+    good = pk > 0.5 * np.median(pk) + 1e-6
     if not good.any():
         return 4.0
-    w = np.sum(np.clip(prof[good], 0, None), axis=1) / pk[good]
+    w = np.sum(prof[good], axis=1) / pk[good]
     return float(np.clip(np.median(w), 1.5, 20.0))
 
 

@@ -88,7 +88,7 @@ def stroke_response(
     import cv2
 
     k = 2 * math.ceil(max_stroke_width_px / 2) + 1
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     return cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
 
 
@@ -131,6 +131,7 @@ def coarse_lines(
     merge_distance_px: float = 2.0,
     merge_angle_deg: float = 2.0,
     work_scale: float | None = None,
+    response_scale: float = 1.0,
 ) -> np.ndarray:
     """Whole lines from the stroke response.
 
@@ -147,6 +148,8 @@ def coarse_lines(
         merge_angle_deg (float): and whose direction differs by at most this.
             Defaults to 2.
         work_scale (float | None): working scale. Defaults to 0.5 above 1000 px.
+        response_scale (float): scale of ``response`` relative to the full image
+            (the returned lines are in full-image pixels). Defaults to 1.
 
     Returns:
         ndarray (L, 2, 2): end points of the merged lines (pixels), longest first.
@@ -161,11 +164,12 @@ def coarse_lines(
             response, None, fx=work_scale, fy=work_scale, interpolation=cv2.INTER_AREA
         )
     ridge = ridge_mask(small, threshold * 0.8)
-    ml = min_length_px * work_scale
+    scale = work_scale * response_scale
+    ml = min_length_px * scale
     segs = cv2.HoughLinesP(
         ridge,
         1,
-        math.pi / 720,
+        math.pi / 360,
         threshold=max(8, int(ml / 4)),
         minLineLength=max(6, int(ml / 4)),
         maxLineGap=max(3, int(ml / 8)),
@@ -215,7 +219,7 @@ def coarse_lines(
     if not out:
         return np.zeros((0, 2, 2))
     # working pixel centres -> full-resolution pixel centres
-    out = (np.array(out) + 0.5) / work_scale - 0.5
+    out = (np.array(out) + 0.5) / scale - 0.5
     lens = np.linalg.norm(out[:, 1] - out[:, 0], axis=-1)
     return out[np.argsort(-lens)]
 
@@ -228,7 +232,7 @@ def refine_lines(
     step_px: float = 1.0,
     crossing_lines: np.ndarray | None = None,
     stroke_width_px: float = 4.0,
-    passes: int = 3,
+    passes: int = 2,
     extend_px: float = 20.0,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
@@ -238,11 +242,11 @@ def refine_lines(
         lines (ndarray (L, 2, 2)): coarse end points (pixels).
         half_window_px (int): profile half-length h (pixels). Defaults to 5.
         step_px (float): spacing of profiles along the line. Defaults to 1.
-        crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked.
-            Defaults to ``lines`` itself.
+        crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked
+            (a line is never masked by itself). Defaults to ``lines``.
         stroke_width_px (float): stroke width used for the crossing masks and end
             trimming. Defaults to 4.
-        passes (int): re-centring passes. Defaults to 3.
+        passes (int): re-centring passes. Defaults to 2.
         extend_px (float): the coarse line is searched this far beyond its ends.
             Defaults to 20.
 
@@ -253,23 +257,26 @@ def refine_lines(
 
     H, W = response.shape
     lines = np.asarray(lines, dtype=float)
+    L = len(lines)
     if crossing_lines is None:
         crossing_lines = lines
+    crossing_lines = np.asarray(crossing_lines, dtype=float)
     h = int(half_window_px)
     offs = np.arange(-h, h + 1, dtype=np.float32)
     cur = lines.copy()
-    result: list[RidgeLine | None] = [None] * len(lines)
+    alive = np.ones(L, dtype=bool)
+    trim = 1.5 * stroke_width_px + 2
     for _ in range(passes):
-        specs = []
-        rows_x, rows_y = [], []
+        gid, ss, bx, by, tx, ty = [], [], [], [], [], []
         for i, (a, b) in enumerate(cur):
+            if not alive[i]:
+                continue
             d = b - a
             length = float(np.linalg.norm(d))
             if length < 1e-6:
-                specs.append(None)
+                alive[i] = False
                 continue
             t = d / length
-            nu = np.array([-t[1], t[0]])
             s = np.arange(-extend_px, length + extend_px + 1e-9, step_px)
             base = a + s[:, None] * t
             inside = (
@@ -278,31 +285,26 @@ def refine_lines(
                 & (base[:, 1] > h)
                 & (base[:, 1] < H - 1 - h)
             )
+            inside &= ~_near_crossings(a, t, s, crossing_lines, h, stroke_width_px)
+            if inside.sum() < 5:
+                alive[i] = False
+                continue
             s, base = s[inside], base[inside]
-            if len(s) < 5:
-                specs.append(None)
-                continue
-            keep = ~_near_crossings(
-                a,
-                t,
-                s,
-                crossing_lines,
-                i if crossing_lines is lines else -1,
-                h,
-                stroke_width_px,
-            )
-            s, base = s[keep], base[keep]
-            if len(s) < 5:
-                specs.append(None)
-                continue
-            xy = base[:, None, :] + offs[None, :, None] * nu
-            rows_x.append(xy[..., 0])
-            rows_y.append(xy[..., 1])
-            specs.append((a, t, nu, s, base))
-        if not rows_x:
-            return result
-        mx = np.concatenate(rows_x).astype(np.float32)
-        my = np.concatenate(rows_y).astype(np.float32)
+            gid.append(np.full(len(s), i))
+            ss.append(s)
+            bx.append(base[:, 0])
+            by.append(base[:, 1])
+            tx.append(np.full(len(s), t[0]))
+            ty.append(np.full(len(s), t[1]))
+        if not gid:
+            return [None] * L
+        gid = np.concatenate(gid)
+        s = np.concatenate(ss)
+        base = np.stack([np.concatenate(bx), np.concatenate(by)], axis=1)
+        t = np.stack([np.concatenate(tx), np.concatenate(ty)], axis=1)
+        nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        mx = (base[:, 0:1] + offs[None, :] * nu[:, 0:1]).astype(np.float32)
+        my = (base[:, 1:2] + offs[None, :] * nu[:, 1:2]).astype(np.float32)
         prof = np.concatenate(
             [
                 cv2.remap(
@@ -315,51 +317,90 @@ def refine_lines(
                 for k in range(0, len(mx), 30000)
             ]
         )
-        base_lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
-        wts = np.clip(prof - base_lvl[:, None], 0.0, None)
+        lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
+        wts = np.clip(prof - lvl[:, None], 0.0, None)
         tot = wts.sum(axis=1)
         peak = wts.max(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            centre = (wts * offs).sum(axis=1) / tot
-            eq_width = tot / peak
-        row = 0
-        new = cur.copy()
-        for i, spec in enumerate(specs):
-            if spec is None:
-                continue
-            a, t, nu, s, base = spec
-            n = len(s)
-            c_i, pk, ew = (
-                centre[row : row + n],
-                peak[row : row + n],
-                eq_width[row : row + n],
-            )
-            row += n
-            fin = np.isfinite(c_i)
-            if not fin.any():
-                continue
-            strong = fin & (pk > 0.4 * np.median(pk[fin])) & (np.abs(c_i) < h - 1)
-            if strong.sum() < 5:
-                result[i] = None
-                continue
-            # the stroke is the span of strong samples; trim its ends
-            idx = np.flatnonzero(strong)
-            lo, hi = s[idx[0]], s[idx[-1]]
-            trim = 1.5 * stroke_width_px + 2
-            use = strong & (s >= lo + trim) & (s <= hi - trim)
-            if use.sum() < 5:
-                result[i] = None
-                continue
-            pts = base[use] + c_i[use, None] * nu
-            index = np.round(s[use] / step_px).astype(int)
-            fit = _fit_points(pts, index, 1.0 / step_px)
-            if fit is None:
-                result[i] = None
-                continue
-            result[i] = _make_line(fit, ew[use], step_px)
-            new[i] = result[i].extent
-        cur = new
-    return result
+        ok = tot > 0
+        centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
+        eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
+        # groups are contiguous (gid is non-decreasing): slice per line
+        bounds = np.flatnonzero(np.r_[True, gid[1:] != gid[:-1], True])
+        groups = [
+            (int(gid[bounds[k]]), bounds[k], bounds[k + 1])
+            for k in range(len(bounds) - 1)
+        ]
+        med = np.zeros(L)
+        lo = np.full(L, np.inf)
+        hi = np.full(L, -np.inf)
+        for i, a0, a1 in groups:
+            med[i] = np.median(peak[a0:a1])
+        # strong samples: peak above 40 % of the line's median peak, centred
+        strong = ok & (peak > 0.4 * med[gid]) & (np.abs(centre) < h - 1)
+        for i, a0, a1 in groups:
+            st = s[a0:a1][strong[a0:a1]]
+            if len(st):
+                lo[i], hi[i] = st[0], st[-1]
+        # the stroke is the span of strong samples; trim its ends
+        use = strong & (s >= lo[gid] + trim) & (s <= hi[gid] - trim)
+        pts = base + centre[:, None] * nu
+        keep, cen, tdir = _fit_groups(pts[use], gid[use], L)
+        g_k = gid[use][keep]
+        p_k = pts[use][keep]
+        counts = np.bincount(g_k, minlength=L)
+        alive &= counts >= 5
+        # re-centre on the fitted lines
+        u = np.einsum("ij,ij->i", p_k - cen[g_k], tdir[g_k])
+        b2 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
+        for k in range(len(b2) - 1):
+            i = int(g_k[b2[k]])
+            if alive[i]:
+                uu = u[b2[k] : b2[k + 1]]
+                cur[i] = [cen[i] + uu.min() * tdir[i], cen[i] + uu.max() * tdir[i]]
+    # final RidgeLines
+    out: list[RidgeLine | None] = [None] * L
+    g_use, p_use, s_use, w_use = gid[use], pts[use], s[use], eq_width[use]
+    b3 = np.flatnonzero(np.r_[True, g_use[1:] != g_use[:-1], True])
+    for k in range(len(b3) - 1):
+        i = int(g_use[b3[k]])
+        if not alive[i]:
+            continue
+        sl = slice(b3[k], b3[k + 1])
+        index = np.round(s_use[sl] / step_px).astype(int)
+        fit = _fit_points(p_use[sl], index, 1.0 / step_px)
+        if fit is not None:
+            out[i] = _make_line(fit, w_use[sl], step_px)
+    return out
+
+
+def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 3):
+    """Total least squares per group with 4-sigma clipping (vectorised).
+
+    Returns:
+        tuple: (keep mask, centroids (n, 2), directions (n, 2)).
+    """
+    keep = np.ones(len(pts), dtype=bool)
+    cen = np.zeros((n, 2))
+    tdir = np.tile([1.0, 0.0], (n, 1))
+    for _ in range(rounds + 1):
+        w = keep.astype(float)
+        cnt = np.maximum(np.bincount(gid, w, minlength=n), 1)
+        cx = np.bincount(gid, w * pts[:, 0], minlength=n) / cnt
+        cy = np.bincount(gid, w * pts[:, 1], minlength=n) / cnt
+        qx, qy = pts[:, 0] - cx[gid], pts[:, 1] - cy[gid]
+        sxx = np.bincount(gid, w * qx * qx, minlength=n)
+        syy = np.bincount(gid, w * qy * qy, minlength=n)
+        sxy = np.bincount(gid, w * qx * qy, minlength=n)
+        ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+        tdir = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        cen = np.stack([cx, cy], axis=1)
+        r = -qx * tdir[gid, 1] + qy * tdir[gid, 0]
+        rms = np.sqrt(np.bincount(gid, w * r * r, minlength=n) / cnt)
+        new = np.abs(r) <= np.maximum(4.0 * rms[gid], 0.02)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return keep, cen, tdir
 
 
 def _make_line(fit: dict, widths: np.ndarray, step_px: float) -> RidgeLine:
@@ -421,8 +462,9 @@ def _fit_points(points: np.ndarray, index: np.ndarray, density: float) -> dict |
     }
 
 
-def _near_crossings(a, t, s, others, self_index, h, width) -> np.ndarray:
-    """Samples s along the line a + s t whose profile window meets another line."""
+def _near_crossings(a, t, s, others, h, width) -> np.ndarray:
+    """Samples s along the line a + s t whose profile window meets another line
+    (lines within 5 degrees of parallel, the line itself included, are ignored)."""
     if len(others) == 0:
         return np.zeros(len(s), dtype=bool)
     p = others[:, 0]
@@ -433,18 +475,15 @@ def _near_crossings(a, t, s, others, self_index, h, width) -> np.ndarray:
     u[ok] = d[ok] / ln[ok, None]
     cross = t[0] * u[:, 1] - t[1] * u[:, 0]  # sin gamma
     sing = np.abs(cross)
-    valid = ok & (sing > 0.05)
-    if self_index >= 0:
-        valid[self_index] = False
-    # intersection: a + s t = p + v u  ->  s = cross(p - a, u) / cross(t, u)
+    valid = ok & (sing > 0.087)
     w = p - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s_c = (w[:, 0] * u[:, 1] - w[:, 1] * u[:, 0]) / cross
-        v_c = (w[:, 0] * t[1] - w[:, 1] * t[0]) / cross
+    safe = np.where(valid, cross, 1.0)
+    s_c = (w[:, 0] * u[:, 1] - w[:, 1] * u[:, 0]) / safe
+    v_c = (w[:, 0] * t[1] - w[:, 1] * t[0]) / safe
     margin = (h * np.sqrt(np.clip(1 - sing**2, 0, 1)) + width / 2 + 1.5) / np.maximum(
-        sing, 0.05
+        sing, 0.087
     )
-    # only crossings within the other line's extent (plus its margin)
+    # only crossings within the other line's extent (plus a margin)
     valid &= (v_c > -margin - 2 * width) & (v_c < ln + margin + 2 * width)
     if not valid.any():
         return np.zeros(len(s), dtype=bool)

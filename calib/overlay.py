@@ -1,0 +1,115 @@
+"""Overlay of a calibration on its image (like the paper's fig. 12b): each family's
+fitted lines in its own colour, rejected lines grey, and the directions to both
+vanishing points from the principal point."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .errors import InputError
+from .imageio import load_image
+
+#: BGR colours of the two families, the rejects and the principal point.
+FAMILY_COLOURS = ((40, 40, 230), (230, 120, 20))
+REJECTED_COLOUR = (150, 150, 150)
+CENTRE_COLOUR = (40, 200, 40)
+
+
+def draw_overlay(image, calibration) -> np.ndarray:
+    """Draw a :class:`~focalgrid.calib.calibrate.Calibration` on its image.
+
+    Args:
+        image (str | PathLike | ndarray): the calibrated image.
+        calibration (Calibration): the result of ``calibrate`` on it.
+
+    Returns:
+        ndarray (H, W, 3) uint8: BGR picture.
+    """
+    import cv2
+
+    grey = load_image(image)
+    out = cv2.cvtColor((grey * 255).round().astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    out = (out * 0.6 + 60).astype(np.uint8)  # dim the picture under the lines
+    H, W = grey.shape
+    thick = max(1, round(max(W, H) / 800))
+    shift = 4
+
+    def pt(p):
+        return tuple(round(v * (1 << shift)) for v in p)
+
+    for seg in np.asarray(calibration.rejected_segments).reshape(-1, 2, 2):
+        cv2.line(
+            out, pt(seg[0]), pt(seg[1]), REJECTED_COLOUR, thick, cv2.LINE_AA, shift
+        )
+    for k, segs in enumerate(calibration.segments):
+        for seg in np.asarray(segs).reshape(-1, 2, 2):
+            cv2.line(
+                out,
+                pt(seg[0]),
+                pt(seg[1]),
+                FAMILY_COLOURS[k],
+                thick,
+                cv2.LINE_AA,
+                shift,
+            )
+    pp = np.asarray(calibration.principal_point_px, dtype=float)
+    radius = 0.25 * min(W, H)
+    for k, vp in enumerate(np.asarray(calibration.vanishing_points_px, dtype=float)):
+        d = vp - pp
+        if not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
+            continue
+        d /= np.linalg.norm(d)
+        end = pp + radius * d
+        cv2.arrowedLine(
+            out, pt(pp), pt(end), FAMILY_COLOURS[k], 2 * thick, cv2.LINE_AA, shift, 0.08
+        )
+    cv2.drawMarker(
+        out,
+        (round(pp[0]), round(pp[1])),
+        CENTRE_COLOUR,
+        cv2.MARKER_CROSS,
+        max(12, int(0.03 * min(W, H))),
+        thick,
+    )
+    text = (
+        f"f = {calibration.focal_length_px:.2f} px  "
+        f"+- {1.96 * calibration.std_px:.2f} (95 %)"
+    )
+    scale = max(0.5, min(W, H) / 900)
+    cv2.putText(
+        out,
+        text,
+        (int(10 * scale), int(30 * scale)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        scale,
+        (0, 0, 0),
+        math.ceil(3 * scale),
+        cv2.LINE_AA,
+    )
+    cv2.putText(
+        out,
+        text,
+        (int(10 * scale), int(30 * scale)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        scale,
+        (255, 255, 255),
+        max(1, int(scale)),
+        cv2.LINE_AA,
+    )
+    return out
+
+
+def write_overlay(image, calibration, path: str | os.PathLike) -> None:
+    """Write :func:`draw_overlay` to ``path`` (format from the extension)."""
+    import cv2
+
+    pic = draw_overlay(image, calibration)
+    try:
+        ok = cv2.imwrite(os.fspath(path), pic)
+    except cv2.error as exc:
+        raise InputError(f"cannot write the overlay to {path}: {exc}") from exc
+    if not ok:
+        raise InputError(f"cannot write the overlay to {path}")
