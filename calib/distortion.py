@@ -96,17 +96,26 @@ def _forward(
 
 
 def _undistort_normalised(
-    coef: np.ndarray, xd: np.ndarray, yd: np.ndarray, *, tol: float, max_iter: int
+    coef: np.ndarray,
+    xd: np.ndarray,
+    yd: np.ndarray,
+    *,
+    tol: float,
+    max_iter: int,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Newton's method on the forward model. Returns x, y, the Jacobian (a, b, d) of
     the forward model at the solution, and a converged mask."""
-    # Start from one fixed-point step (exact for small radial distortion).
-    k1, k2, _, _, k3 = coef
-    r2 = xd * xd + yd * yd
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    start_ok = radial > 0.2
-    x = np.where(start_ok, xd / np.where(start_ok, radial, 1.0), xd)
-    y = np.where(start_ok, yd / np.where(start_ok, radial, 1.0), yd)
+    if start is not None:
+        x, y = start[0].copy(), start[1].copy()
+    else:
+        # Start from one fixed-point step (exact for small radial distortion).
+        k1, k2, _, _, k3 = coef
+        r2 = xd * xd + yd * yd
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        start_ok = radial > 0.2
+        x = np.where(start_ok, xd / np.where(start_ok, radial, 1.0), xd)
+        y = np.where(start_ok, yd / np.where(start_ok, radial, 1.0), yd)
     done = np.zeros(x.shape, dtype=bool)
     for _ in range(max_iter):
         fx, fy, a, b, d = _forward(coef, x, y, jacobian=True)
@@ -501,12 +510,23 @@ def _residuals(
     n_sets: int,
     c: np.ndarray,
     s: float,
+    cache: dict | None = None,
 ) -> np.ndarray:
+    start = None if cache is None else cache.get("xy")
     x, y, a, b, d, ok = _undistort_normalised(
-        coef, (pts[:, 0] - c[0]) / s, (pts[:, 1] - c[1]) / s, tol=1e-9, max_iter=30
+        coef,
+        (pts[:, 0] - c[0]) / s,
+        (pts[:, 1] - c[1]) / s,
+        tol=1e-9,
+        max_iter=30,
+        start=start,
     )
     if not ok.all():
+        if start is not None:  # retry from the cold start before giving up
+            return _residuals(coef, pts, idx, n_sets, c, s)
         return np.full(len(pts), 1e6)  # the model folds over inside the data
+    if cache is not None:
+        cache["xy"] = (x, y)
     dist, nrm = _line_distances(np.column_stack([x, y]) * s, idx, n_sets)
     # Undistortion Jacobian J_u = J_f^-1; noise delta in the image moves the distance
     # by n^T J_u delta, so divide by |J_u^T n| = |J_f^-T n| to get image pixels.
@@ -576,10 +596,12 @@ def estimate_radial_distortion(
             f"redundancy for {len(free)} coefficient(s)"
         )
 
+    cache: dict = {}  # warm start of the Newton inverse from the last evaluation
+
     def fun(theta: np.ndarray) -> np.ndarray:
         coef = base.copy()
         coef[free] = theta
-        return _residuals(coef, pts, idx, n_sets, c, s)
+        return _residuals(coef, pts, idx, n_sets, c, s, cache)
 
     # The Jacobian's scale: a unit change of k1 moves a point at radius r by s r^3.
     r = np.hypot(*(pts - c).T) / s
@@ -644,18 +666,25 @@ def grid_point_sets(
 
 
 def focal_variance_from_distortion(
-    focal_of: Callable[[Distortion], float], distortion: Distortion
+    focal_of: Callable[[Distortion], float],
+    distortion: Distortion,
+    *,
+    focal_at_estimate: float | None = None,
 ) -> float:
     """Variance of f caused by the uncertainty of an estimated distortion.
 
-    First-order propagation by central differences: var = g^T Σ g with
-    g_i = df/dk_i, each derivative taken with a step of the coefficient's own
-    standard error (so the step is on the scale the estimate is uncertain on).
+    First-order propagation: var = g^T Σ g with g_i = df/dk_i, each derivative taken
+    by a finite difference with a step of the coefficient's own standard error (the
+    scale the estimate is uncertain on). Central differences by default (2 calls
+    per estimated coefficient); one-sided ones when ``focal_at_estimate`` (f at the
+    estimate itself, already known) is given (1 call per coefficient).
 
     Args:
         focal_of (Callable[[Distortion], float]): re-runs the focal-length
             estimate with the observations fixed and the distortion replaced.
         distortion (Distortion): the estimate, with ``cov``/``std``.
+        focal_at_estimate (float | None): ``focal_of(distortion)`` if known.
+            Defaults to None (central differences).
 
     Returns:
         float: variance of f (px^2); 0 if the distortion is not estimated.
@@ -667,14 +696,14 @@ def focal_variance_from_distortion(
     g = np.zeros(5)
     for i in free:
         h = math.sqrt(cov[i, i])
-        lo, hi = distortion.coefficients, distortion.coefficients
-        lo = lo.copy()
-        hi = hi.copy()
-        lo[i] -= h
-        hi[i] += h
-        f_hi = focal_of(replace(distortion, **{COEFFICIENT_NAMES[i]: hi[i]}))
-        f_lo = focal_of(replace(distortion, **{COEFFICIENT_NAMES[i]: lo[i]}))
-        g[i] = (f_hi - f_lo) / (2 * h)
+        name = COEFFICIENT_NAMES[i]
+        v = float(distortion.coefficients[i])
+        f_hi = focal_of(replace(distortion, **{name: v + h}))
+        if focal_at_estimate is None:
+            f_lo = focal_of(replace(distortion, **{name: v - h}))
+            g[i] = (f_hi - f_lo) / (2 * h)
+        else:
+            g[i] = (f_hi - float(focal_at_estimate)) / h
     return float(g @ cov @ g)
 
 

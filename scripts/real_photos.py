@@ -376,7 +376,11 @@ def calibrate_families(
     # With the normaliser = f itself, f solves f = F(f): var = var[F] / (1 - F')^2.
     amp = 1.0 / (1.0 - slope) ** 2 if tentative else 1.0
     var_lines = sigma2 * info["var_unit"] * amp
-    var_dist = focal_variance_from_distortion(focal_of, dist) if n_free else 0.0
+    var_dist = (
+        focal_variance_from_distortion(focal_of, dist, focal_at_estimate=fn)
+        if n_free
+        else 0.0
+    )
     res.f = f
     res.sigma_px = math.sqrt(sigma2)
     res.std_lines = math.sqrt(var_lines)
@@ -535,6 +539,36 @@ def benchmark(repeats: int = 3) -> dict:
     g_kw = {"principal_point": pp, "f_guess": 1500.0}
     t_g_off = best(lambda: calibrate_families(fams, alpha, **g_kw))
     t_g_on = best(lambda: calibrate_families(fams, alpha, estimate="k1", **g_kw))
+    # (c) the calibrator's own pipeline on a distorted render of the optimal grid
+    from focalgrid.calib.calibrate import calibrate, detect_grid_lines
+    from focalgrid.calib.synthetic import render_design
+
+    grid = render_design(design, supersample=2).image.astype(np.float32)
+    grid = cv2.remap(grid, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
+    grid *= gradient_field(grid.shape, 0.3, 2.2).astype(np.float32)
+    grid = np.clip(grid, 0, 255).astype(np.uint8)
+    det = detect_grid_lines(grid)
+    ridge = [ln.points for fam in det.families for ln in fam]
+    est = estimate_radial_distortion(ridge, principal_point=pp, scale_px=1500.0)
+    t_c_plain = best(lambda: calibrate(grid))
+    t_c_detect = best(lambda: detect_grid_lines(grid))
+    t_c_est = best(
+        lambda: estimate_radial_distortion(ridge, principal_point=pp, scale_px=1500.0)
+    )
+    t_c_given = best(lambda: calibrate(grid, distortion=est))
+    fit_stage = max(t_c_given - t_c_detect, 0.0)
+    calibrator = {
+        "ridge_points": int(sum(len(r) for r in ridge)),
+        "calibrate_plain_s": t_c_plain,
+        "detect_s": t_c_detect,
+        "plumb_line_s": t_c_est,
+        "calibrate_with_distortion_s": t_c_given,
+        # today, from outside: detect + estimate + calibrate x 2 (f, and the
+        # one-sided difference of the variance propagation, each re-detecting)
+        "today_s": t_c_detect + t_c_est + 2 * t_c_given,
+        # wired inside calibrate(): detect once, estimate, fit stage x 2
+        "integrated_s": t_c_detect + t_c_est + 2 * fit_stage,
+    }
     edge = rng.uniform([0, 0], [1919, 1079], (100_000, 2))
     t_undist = best(lambda: truth.undistort_points(edge, None, pp))
     return {
@@ -550,6 +584,7 @@ def benchmark(repeats: int = 3) -> dict:
             "chain_on_s": t_g_on,
         },
         "undistort_100k_points_s": t_undist,
+        "calibrator_grid": calibrator,
     }
 
 
@@ -635,6 +670,22 @@ def to_markdown(results: dict[str, list[ViewResult]], bench: dict | None = None)
             f"- undistorting 100 000 edge points (exact Newton inverse): "
             f"{bench['undistort_100k_points_s'] * 1e3:.0f} ms.",
         ]
+        cg = bench.get("calibrator_grid")
+        if cg:
+            lines += [
+                f"- the calibrator's `calibrate()` on a distorted render of the "
+                f"optimal grid ({cg['ridge_points']} ridge points): "
+                f"{cg['calibrate_plain_s']:.2f} s without distortion; detection "
+                f"{cg['detect_s']:.2f} s, plumb-line k1 "
+                f"{cg['plumb_line_s'] * 1e3:.0f} ms, `calibrate(distortion=…)` "
+                f"{cg['calibrate_with_distortion_s']:.2f} s. Estimation driven from "
+                f"outside (as in the tests: re-detecting for f and for the "
+                f"variance difference) {cg['today_s']:.2f} s = "
+                f"×{cg['today_s'] / cg['calibrate_plain_s']:.1f}; wired inside "
+                f"`calibrate()` (detect once, fit stage ×2) ≈ "
+                f"{cg['integrated_s']:.2f} s = "
+                f"×{cg['integrated_s'] / cg['calibrate_plain_s']:.1f} (goal ≤ 3×).",
+            ]
     return "\n".join(lines) + "\n"
 
 

@@ -248,3 +248,7 @@ def test_focal_variance_from_distortion_is_linear_propagation():
     var = focal_variance_from_distortion(lambda e: 500 + 100 * e.k1 + 40 * e.k2, d)
     assert var == pytest.approx(1.0 + 0.04, rel=1e-9)
     assert focal_variance_from_distortion(lambda e: 1.0, Distortion(-0.1)) == 0.0
+    one_sided = focal_variance_from_distortion(
+        lambda e: 500 + 100 * e.k1 + 40 * e.k2, d, focal_at_estimate=500 - 10 + 0.8
+    )
+    assert one_sided == pytest.approx(1.04, rel=1e-9)

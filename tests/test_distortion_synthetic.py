@@ -166,3 +166,57 @@ def test_distorted_checkerboard_render(k1):
         distortion=Distortion(k1),  # OpenCV's convention: normalised by f itself
     )
     assert abs(given.f - F_TRUE) <= 1.96 * given.std, (given.f, given.std)
+
+
+@pytest.fixture(scope="module")
+def grid_render(design):
+    from focalgrid.calib.synthetic import render_design
+
+    return render_design(design, supersample=2).image.astype(np.float32)
+
+
+def _distorted_grid(grid_render, truth, rng):
+    """The optimal grid's render, distorted by remap, under a 30 % backlight
+    gradient, with a dark 'hand' and a 'clip' over parts of the strokes, blur and
+    noise."""
+    mx, my = truth.undistort_map(1920, 1080, principal_point=PP)
+    img = cv2.remap(grid_render, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
+    img *= gradient_field(img.shape, 0.3, 2.2).astype(np.float32)
+    cv2.ellipse(img, (1500, 300), (260, 140), 30, 0, 360, 25.0, -1)  # a hand
+    cv2.rectangle(img, (300, 520), (420, 600), 40.0, -1)  # a clip
+    img = cv2.GaussianBlur(img, (0, 0), 0.7)
+    img += rng.normal(0, 2.0, img.shape).astype(np.float32)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
+def test_distorted_grid_render_through_the_calibrator(grid_render, k1):
+    """The calibrator's own pipeline (calib.calibrate) on a distorted render of the
+    optimal grid: k1 estimated by plumb-line from its ridge points within 10 %, and
+    f inside its interval both with the true distortion given and with the
+    estimate (interval widened by the estimate's propagated uncertainty)."""
+    from focalgrid.calib.calibrate import calibrate, detect_grid_lines
+    from focalgrid.calib.distortion import (
+        estimate_radial_distortion,
+        focal_variance_from_distortion,
+    )
+
+    rng = np.random.default_rng(int(100 * (k1 + 1)))
+    truth = Distortion(k1, reference_focal_px=F_TRUE)
+    img = _distorted_grid(grid_render, truth, rng)
+    det = detect_grid_lines(img)
+    sets = [ln.points for fam in det.families for ln in fam]
+    est = estimate_radial_distortion(sets, principal_point=PP, scale_px=1500.0)
+    given = calibrate(img, distortion=truth)
+    assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
+    cal = calibrate(img, distortion=est)
+    var_d = focal_variance_from_distortion(
+        lambda d: calibrate(img, distortion=d).focal_length_px,
+        est,
+        focal_at_estimate=cal.focal_length_px,
+    )
+    std = math.sqrt(cal.std_px**2 + var_d)
+    assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * std
+    assert est.with_reference_focal(cal.focal_length_px).k1 == pytest.approx(
+        k1, rel=0.10
+    )
