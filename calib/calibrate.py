@@ -26,7 +26,13 @@ import numpy as np
 
 from .camera import image_centre
 from .errors import InputError, NotObservableError, PatternNotFoundError
-from .focal import FocalEstimate, LineSet, estimate_focal, observability_denominator
+from .focal import (
+    FocalEstimate,
+    LineSet,
+    estimate_focal,
+    focal_variance,
+    observability_denominator,
+)
 from .imageio import load_image
 from .kappa import KappaEstimate, KappaMethod, estimate_kappa
 from .lines import RidgeLine
@@ -72,6 +78,9 @@ class Calibration:
         rejected_segments (ndarray (k, 2, 2)): lines found but not used.
         renormalization_c (tuple[float, float]): final renormalization constants
             (about (N - 2) / N when kappa matches the lines' scatter).
+        variance_inflation (tuple[float, float]): factor applied to each V[m]
+            because its lines scatter about the vanishing point significantly
+            (99 %) more than kappa predicts (1 when they do not).
         sensor_width_mm (float | None): for ``focal_length_mm``.
     """
 
@@ -93,6 +102,7 @@ class Calibration:
     segments: list[np.ndarray] = field(repr=False)
     rejected_segments: np.ndarray = field(repr=False)
     renormalization_c: tuple[float, float] = (float("nan"), float("nan"))
+    variance_inflation: tuple[float, float] = (1.0, 1.0)
     sensor_width_mm: float | None = None
 
     @property
@@ -143,6 +153,7 @@ class Calibration:
             "image_size_px": [int(v) for v in self.image_size],
             "target": str(self.target),
             "renormalization_c": [float(c) for c in self.renormalization_c],
+            "variance_inflation": [float(v) for v in self.variance_inflation],
         }
         if self.sensor_width_mm is not None:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
@@ -357,11 +368,14 @@ def calibrate(
     rejected = [det.rejected]
     kappa = None
     est = None
-    for _round in range(3):
+    max_rounds = 12
+    for _round in range(max_rounds):
         all_lines = fams[0] + fams[1]
         kest = estimate_kappa(all_lines, kappa_method)
         kappa = kest
         est, fitted = _estimate(fams, kest, alpha, pp, f0, distortion, covariance_model)
+        if _round == max_rounds - 1:
+            break
         # drop lines inconsistent with their vanishing point, then repeat
         changed = False
         for k in range(2):
@@ -378,24 +392,46 @@ def calibrate(
     f_hat = float(est.focal_length_px)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
     den = float(observability_denominator(m1, m2, alpha))
+    f_used = float(est.iterations and est.focal_length_px)
     f_ref = f_hat if math.isfinite(f_hat) else f0
-    theta = [math.degrees(math.acos(min(1.0, abs(float(m[2]))))) for m in (m1, m2)]
+    # angles of the vanishing points from the optical axis, at a sane f
+    f_msg = f_ref if f_ref < 20 * max(W, H) else f0
+    theta = []
+    for m in (m1, m2):
+        # pixel offset of the vanishing point (independent of f to first order)
+        r = math.hypot(float(m[0]), float(m[1])) * (
+            f_used if math.isfinite(f_used) else f0
+        )
+        r = r / max(abs(float(m[2])), 1e-300)
+        theta.append(math.degrees(math.atan2(r, f_msg)))
+    why = (
+        "the vanishing points are at or near infinity "
+        f"({theta[0]:.1f} and {theta[1]:.1f} degrees from the optical axis): the "
+        "pattern is (nearly) parallel to the image plane; incline it "
+        "(ideally by beta* = 49.1 degrees)"
+    )
     if abs(den) < MIN_DENOMINATOR or not math.isfinite(f_hat):
         raise NotObservableError(
-            "f is not observable from this view: the vanishing points are at or "
-            f"near infinity ({theta[0]:.1f} and {theta[1]:.1f} degrees from the "
-            "optical axis) or inconsistent with the angle "
-            f"{angle_deg:g} degrees; the pattern must be inclined to the image "
-            "plane, not parallel to it"
+            f"f is not observable from this view: {why}, or the lines are "
+            f"inconsistent with the angle {angle_deg:g} degrees"
         )
     std = float(est.std_px)
     if not math.isfinite(std) or std > MAX_RELATIVE_STD * f_ref:
         raise NotObservableError(
             f"f is not observable from this view (relative uncertainty "
-            f"{std / f_ref:.0%}): the vanishing points are too far away "
-            f"({theta[0]:.1f} and {theta[1]:.1f} degrees from the optical axis); "
-            "incline the pattern more"
+            f"{std / f_ref:.0%}): {why}"
         )
+    inflation = _variance_inflation(est, [len(f) for f in fams])
+    if any(v > 1.0 for v in inflation):
+        var = focal_variance(
+            m1,
+            est.vanishing[0].cov * inflation[0],
+            m2,
+            est.vanishing[1].cov * inflation[1],
+            f_hat,
+            alpha,
+        )
+        std = float(np.sqrt(var))
     z = NormalDist().inv_cdf(0.5 + confidence / 2)
     all_lines = fams[0] + fams[1]
     kappa_all = {m.value: estimate_kappa(all_lines, m).kappa for m in KappaMethod}
@@ -420,6 +456,7 @@ def calibrate(
         segments=[np.array([ln.extent for ln in f]) for f in fams],
         rejected_segments=np.concatenate(rej) if rej else np.zeros((0, 2, 2)),
         renormalization_c=(float(est.vanishing[0].c), float(est.vanishing[1].c)),
+        variance_inflation=(float(inflation[0]), float(inflation[1])),
         sensor_width_mm=None,
     ).with_sensor_width(sensor_width_mm)
 
@@ -484,15 +521,43 @@ def _estimate(
 
 
 def _outliers(sets: LineSet, est: FocalEstimate, k: int, pp) -> np.ndarray:
-    """Lines whose normalised residual from the vanishing point is far beyond the
-    rest (robust chi-square test, 1 dof)."""
+    """The worst line if its deleted residual (from the vanishing point fitted to
+    the other lines) is beyond 4 robust sigmas (chi-square, 1 dof); one line per
+    call, so that several outliers are peeled off one by one."""
     vp = est.vanishing[k]
     f = float(est.focal_length_px)
-    if not math.isfinite(f):
-        return np.zeros(len(sets.lengths), dtype=bool)
+    out = np.zeros(len(sets.lengths), dtype=bool)
+    if not math.isfinite(f) or len(out) < 5:
+        return out
     n = segment_nvectors(sets.midpoints, sets.directions, f, pp)
-    r = vp.weights * (n @ vp.m) ** 2
+    w = vp.weights
+    M = np.einsum("a,ai,aj->ij", w, n, n)
+    loo = M[None] - w[:, None, None] * n[:, :, None] * n[:, None, :]
+    _, vec = np.linalg.eigh(loo)
+    m_del = vec[:, :, 0]
+    r = w * np.einsum("ai,ai->a", m_del, n) ** 2
     med = float(np.median(r))
     if med <= 0:
-        return np.zeros(len(r), dtype=bool)
-    return r > 25.0 * med / 0.455
+        return out
+    worst = int(np.argmax(r))
+    if r[worst] > 16.0 * med / 0.455:
+        out[worst] = True
+    return out
+
+
+def _variance_inflation(est: FocalEstimate, counts: list[int]) -> list[float]:
+    """Per family: c N / (N - 2) (the lines' scatter about their vanishing point
+    relative to what kappa predicts, mean 1) when it exceeds the 99 % point of
+    chi^2_(N-2) / (N - 2), else 1. Keeps the interval honest when lines carry
+    errors their ridge residuals do not show (merged strokes, clutter)."""
+    from scipy.stats import chi2
+
+    out = []
+    for vp, n in zip(est.vanishing, counts, strict=True):
+        if n <= 2:
+            out.append(1.0)
+            continue
+        chat = float(vp.c) * n / (n - 2)
+        q = float(chi2.ppf(0.99, n - 2)) / (n - 2)
+        out.append(chat if chat > q else 1.0)
+    return out
