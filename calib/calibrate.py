@@ -210,6 +210,47 @@ def detect_grid_lines(
     min_lines: int = 3,
 ) -> _Detection:
     """Steps 2-3 for the stroke grid: fitted lines of both families and rejects."""
+    from . import lines as ln
+
+    def coarse_response(small, scale):
+        return ln.stroke_response(
+            small, max_stroke_width_px=max(3.0, max_stroke_width_px * scale)
+        )
+
+    return detect_lines(
+        grey,
+        coarse_response=coarse_response,
+        fine_response=1.0 - grey,
+        max_half_window_px=max_stroke_width_px,
+        min_length_px=min_length_px,
+        min_lines=min_lines,
+    )
+
+
+def detect_lines(
+    grey: np.ndarray,
+    *,
+    coarse_response,
+    fine_response: np.ndarray,
+    max_half_window_px: float = 10.0,
+    min_length_px: float | None = None,
+    min_lines: int = 3,
+    what: str = "straight strokes",
+    crossing_margin_px: float = 0.0,
+) -> _Detection:
+    """Detect, split and refine lines given a ridge-like response.
+
+    Args:
+        grey (ndarray (H, W) float32): the image.
+        coarse_response (callable): (reduced image, scale) -> ridge response.
+        fine_response (ndarray (H, W) float32): full-resolution response whose
+            profile centroids are the ridge points (dark "ink" for strokes).
+        max_half_window_px (float): cap of the profile half-length.
+        min_length_px (float | None): shortest line. Defaults to 4 % of the frame.
+        min_lines (int): fewest lines per family.
+        what (str): what the lines are, for the error message.
+        crossing_margin_px (float): widen the masks around crossings by this.
+    """
     import cv2
 
     from . import families as fam_mod
@@ -218,31 +259,28 @@ def detect_grid_lines(
     H, W = grey.shape
     if min_length_px is None:
         min_length_px = max(30.0, 0.04 * min(W, H))
-    # detection on a reduced copy; sub-pixel fitting on the full image's "ink"
+    # detection on a reduced copy; sub-pixel fitting on the full image
     scale = 0.5 if max(W, H) > 1000 else 1.0
     small = grey
     if scale != 1.0:
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    resp = ln.stroke_response(
-        small, max_stroke_width_px=max(3.0, max_stroke_width_px * scale)
-    )
+    resp = coarse_response(small, scale)
     _, thr = ln.stroke_mask(resp)
     coarse = ln.coarse_lines(
         resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
     )
     if len(coarse) == 0:
-        raise PatternNotFoundError("no straight strokes found in the image")
+        raise PatternNotFoundError(f"no {what} found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
-    ink = 1.0 - grey
-    width0 = _stroke_width_guess(ink, coarse[split.families[0]])
-    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_stroke_width_px))
+    width0 = _stroke_width_guess(fine_response, coarse[split.families[0]])
+    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     fitted = ln.refine_lines(
-        ink,
+        fine_response,
         coarse[used],
         half_window_px=half,
         crossing_lines=coarse,
-        stroke_width_px=width0,
+        stroke_width_px=width0 + crossing_margin_px,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []

@@ -436,9 +436,9 @@ def render_checkerboard(
     img = render_polygons(
         camera,
         T,
-        [(0.9, [white])],
+        [],
         roll_rad=math.radians(roll_deg),
-        analytic=[(0.08, cells)],
+        analytic=[(0.9, [white]), (0.08, cells)],
         **kwargs,
     )
     roll = roll_matrix(math.radians(roll_deg))
