@@ -22,7 +22,7 @@ that tests/test_extension_install.py asserts on. Exit status 0 if every step pas
 Usage::
 
     python -S scripts/check_extension_install.py dist/focalgrid-0.1.0-linux_x64.zip \
-        --work-dir /tmp/fg-check [--frame 480x270 --samples 8]
+        --work-dir /tmp/fg-check [--frame 480x270 --samples 16]
 """
 
 from __future__ import annotations
@@ -379,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("zip", type=Path, help="extension zip built for this platform")
     parser.add_argument("--work-dir", type=Path, required=True, help="scratch folder")
     parser.add_argument("--frame", default="480x270", help="render_verify frame WxH")
-    parser.add_argument("--samples", type=int, default=8, help="Cycles samples")
+    parser.add_argument("--samples", type=int, default=16, help="Cycles samples")
     parser.add_argument(
         "--site-packages",
         type=Path,
@@ -570,8 +570,10 @@ def main(argv: list[str] | None = None) -> int:
 def _installed_status(pkg, what: str) -> str:
     """What the installed add-on says is missing ("" if nothing): its own checks."""
     if what == "calibrator":
+        # render_verify needs calibrate(); the overlay writer is optional.
         verify = importlib.import_module(".addon.verify", pkg.__name__)
-        return verify.calibrator_status()[2]
+        calibrate, _overlay, message = verify.calibrator_status()
+        return message if calibrate is None else ""
     operators = importlib.import_module(".addon.operators", pkg.__name__)
     return operators.fabrication_status()
 

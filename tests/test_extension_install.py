@@ -8,7 +8,7 @@ One module-scoped fixture runs, each in its own process:
 2. ``python -S scripts/check_extension_install.py <zip>``: a fresh
    ``BLENDER_USER_RESOURCES``, only Blender's own packages on ``sys.path`` (so a
    missing wheel cannot hide behind the dev venv), install + enable, generate (twice),
-   render_verify at 480×270 / 8 samples, export, disable, uninstall.
+   render_verify at 480×270 / 16 samples, export, disable, uninstall.
 
 The tests below assert on the JSON summary the checker prints. render_verify and
 export are skipped only while the *repository* itself still lacks the calibrator or
@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PLATFORM = "linux-x64"
 MAX_ZIP_MB = 350.0
 FRAME = "480x270"
-SAMPLES = 8
+SAMPLES = 16  # 8 works too, but seed 0 then lands at 1.95 σ: too near the edge
 
 
 def _run(cmd: list[str], *, timeout: float) -> subprocess.CompletedProcess:
@@ -161,7 +161,8 @@ def test_render_verify_recovers_the_focal_length(checked):
     if checked.get("calibrator_missing"):
         from focalgrid.addon.verify import calibrator_status
 
-        repo_says = calibrator_status()[2]
+        calibrate, _overlay, message = calibrator_status()
+        repo_says = message if calibrate is None else ""
         assert repo_says == checked["calibrator_missing"]
         pytest.skip(f"not in the repository yet: {repo_says}")
     result = _step(checked, "render_verify")
