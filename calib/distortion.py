@@ -545,6 +545,7 @@ def estimate_radial_distortion(
     fixed: Distortion | None = None,
     min_points: int = 3,
     max_relative_std: float = 1.0,
+    max_points: int | None = 10_000,
 ) -> Distortion:
     """Plumb-line estimate of radial distortion (k1, optionally k2).
 
@@ -566,6 +567,11 @@ def estimate_radial_distortion(
         fixed (Distortion | None): values for the coefficients not estimated
             (normalised by ``scale_px``). Defaults to None (zeros).
         min_points (int): sets with fewer points are ignored. Defaults to 3.
+        max_points (int | None): thin every set evenly (keeping its ends) so that
+            at most about this many points are used in all (for speed; the
+            standard errors are those of the points used, and points from
+            neighbouring, overlapping image profiles are correlated anyway).
+            None: use all. Defaults to 10 000.
         max_relative_std (float): refuse if a freed coefficient's standard error
             exceeds this fraction of the image-corner displacement it causes,
             relative to the frame scale (see Raises). Defaults to 1.
@@ -583,7 +589,17 @@ def estimate_radial_distortion(
 
     model = DistortionModel(str(model))
     free = list(_FREE[model])
-    pts, idx, n_sets = _stack_sets(point_sets, min_points)
+    sets = [np.asarray(p, dtype=float).reshape(-1, 2) for p in point_sets]
+    total = sum(len(p) for p in sets)
+    if max_points is not None and total > max_points:
+        keep = max_points / total
+        thinned = []
+        for p in sets:
+            n = max(min_points, math.ceil(len(p) * keep))
+            sel = np.unique(np.round(np.linspace(0, len(p) - 1, n)).astype(int))
+            thinned.append(p[sel] if len(p) > n else p)
+        sets = thinned
+    pts, idx, n_sets = _stack_sets(sets, min_points)
     c = _pp(principal_point)
     s = float(scale_px)
     if not s > 0:
