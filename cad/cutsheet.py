@@ -117,9 +117,9 @@ def sheet_shapes(
 def write_svg(cut, engrave, sheet_mm: tuple[float, float], path: Path) -> None:
     """One sheet as SVG, document exactly the sheet size (mm)."""
     svg = ExportSVG(unit=Unit.MM, margin=0, line_weight=HAIRLINE_MM)
-    svg.add_layer(CUT_LAYER, line_color=(255, 0, 0), line_weight=HAIRLINE_MM)
+    svg.add_layer(CUT_LAYER, line_color="red", line_weight=HAIRLINE_MM)
     svg.add_layer(
-        ENGRAVE_LAYER, line_color=(0, 0, 255), fill_color=None, line_weight=HAIRLINE_MM
+        ENGRAVE_LAYER, line_color="blue", fill_color=None, line_weight=HAIRLINE_MM
     )
     svg.add_shape(cut, layer=CUT_LAYER)
     if engrave:

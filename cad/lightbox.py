@@ -378,7 +378,7 @@ def build_light_box(
     joints = []
     for a, ea, b, eb, origin, direction, (r0, r1), owners, cross in specs:
         origin = np.asarray(origin, dtype=float)
-        what = f"{a.lower()}–{b.lower()}"
+        what = f"{a.lower()}-{b.lower()}"
         n = _finger_count(r1 - r0, t, what)
         if k >= (r1 - r0) / n / 2:
             raise InputError(f"kerf {k:g} mm is too wide for the {what} fingers")
@@ -474,7 +474,7 @@ def build_light_box(
             "along_slope_mm": [s_a, s_b],
         },
         "cable_hole_mm": {"diameter": CABLE_HOLE_MM, "centre_height": zc},
-        "fingers": {f"{j.a}–{j.b}": len(j.segments) for j in joints},
+        "fingers": {f"{j.a}-{j.b}": len(j.segments) for j in joints},
     }
     return LightBoxGeometry(
         panels=panels,

@@ -53,7 +53,7 @@ def parameter_lines(design) -> list[str]:
         lens = f" ({design.lens_mm:g} mm lens, {design.sensor_width_mm:g} mm sensor)"
     pl, lb = design.plate, design.light_box
     return [
-        "focalgrid optimal grid pattern (Kanatani & Maruyama 1995) — print at 100 %",
+        "focalgrid optimal grid pattern (Kanatani & Maruyama 1995) - print at 100 %",
         f"alpha = {design.alpha_deg:.4f} deg, beta = {design.beta_deg:.4f} deg, "
         f"{design.lines_per_family} lines per family, {design.stroke_width_px:g} px",
         f"camera f = {cam.focal_length_px:.2f} px{lens}, {cam.width_px} x "
