@@ -237,6 +237,51 @@ def resolve_wheels(
     return sorted(wheels, key=lambda w: w.name)
 
 
+#: Wheel platform tags accepted per target (prefix match on each dotted tag).
+_PLATFORM_TAG_PREFIXES: dict[Platform, tuple[str, ...]] = {
+    Platform.LINUX_X64: ("manylinux",),
+    Platform.WINDOWS_X64: ("win_amd64",),
+    Platform.MACOS_ARM64: ("macosx_",),
+}
+_PLATFORM_TAG_SUFFIXES: dict[Platform, tuple[str, ...]] = {
+    Platform.LINUX_X64: ("_x86_64",),
+    Platform.WINDOWS_X64: ("win_amd64",),
+    Platform.MACOS_ARM64: ("_arm64", "_universal2"),
+}
+
+
+def wheel_tag_problems(platform: Platform, filenames: list[str]) -> list[str]:
+    """Wheels that Blender 5.1+ (CPython 3.13) on ``platform`` could not load.
+
+    Args:
+        platform: Target platform.
+        filenames: Wheel file names.
+
+    Returns:
+        One message per unusable wheel (empty when all are fine).
+    """
+    problems = []
+    for name in filenames:
+        parts = name[: -len(".whl")].split("-")
+        if len(parts) < 5:
+            problems.append(f"{name}: not a wheel file name")
+            continue
+        pys, abis, plats = (t.split(".") for t in parts[-3:])
+        py_ok = any(
+            t in {"py3", "cp313"} or (t.startswith("cp3") and "abi3" in abis)
+            for t in pys
+        )
+        abi_ok = any(t in {"none", "abi3", "cp313"} for t in abis)
+        plat_ok = plats == ["any"] or any(
+            t.startswith(_PLATFORM_TAG_PREFIXES[platform])
+            and t.endswith(_PLATFORM_TAG_SUFFIXES[platform])
+            for t in plats
+        )
+        if not (py_ok and abi_ok and plat_ok):
+            problems.append(f"{name}: not for CPython 3.13 on {platform}")
+    return problems
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     with path.open("rb") as fh:
@@ -435,6 +480,8 @@ def build_platform(
     requirements = requirements_from_pyproject(REPO_ROOT / "pyproject.toml")
     build_dir.mkdir(parents=True, exist_ok=True)
     wheels = resolve_wheels(platform, requirements, work_dir=build_dir)
+    if problems := wheel_tag_problems(platform, [w.filename for w in wheels]):
+        raise BuildError("unusable wheels resolved:\n" + "\n".join(problems))
     for w in wheels:
         log(f"  {w.name} {w.version}: {w.filename}")
     cache = wheels_dir / str(platform)

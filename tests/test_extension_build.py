@@ -159,3 +159,60 @@ def test_zip_contains_the_package_and_nothing_else(tmp_path):
         for f in (ROOT / sub).rglob("*.py"):
             if "__pycache__" not in f.parts:
                 assert f.relative_to(ROOT).as_posix() in names
+
+
+@pytest.mark.parametrize(
+    ("platform", "good", "bad"),
+    [
+        (
+            "linux-x64",
+            [
+                "numpy-2.5.5-cp313-cp313-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl",
+                "opencv_python_headless-5.1.0.95-cp37-abi3-manylinux_2_28_x86_64.whl",
+                "lib3mf-2.5.0-py3-none-manylinux2014_x86_64.whl",
+                "ptyprocess-0.7.0-py2.py3-none-any.whl",
+            ],
+            [
+                "x-1-cp312-cp312-manylinux_2_28_x86_64.whl",
+                "x-1-cp313-cp313-manylinux_2_28_aarch64.whl",
+                "x-1-cp313-cp313-win_amd64.whl",
+                "x-1-py2-none-any.whl",
+            ],
+        ),
+        (
+            "windows-x64",
+            ["x-1-cp313-cp313-win_amd64.whl", "x-1-py3-none-any.whl"],
+            ["x-1-cp313-cp313-win32.whl", "x-1-cp313-cp313-macosx_11_0_arm64.whl"],
+        ),
+        (
+            "macos-arm64",
+            [
+                "x-1-cp313-cp313-macosx_11_0_arm64.whl",
+                "fonttools-4.69.1-cp313-cp313-macosx_10_13_universal2.whl",
+            ],
+            ["x-1-cp313-cp313-macosx_10_13_x86_64.whl"],
+        ),
+    ],
+)
+def test_wheel_tag_check(platform, good, bad):
+    p = build_extension.Platform(platform)
+    assert build_extension.wheel_tag_problems(p, good) == []
+    assert len(build_extension.wheel_tag_problems(p, bad)) == len(bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("platform", ["windows-x64", "macos-arm64"])
+def test_other_platforms_resolve_to_usable_wheels(platform, tmp_path):
+    """The zips not built in CI: pip resolves a complete, loadable set (network)."""
+    p = build_extension.Platform(platform)
+    reqs = build_extension.requirements_from_pyproject(ROOT / "pyproject.toml")
+    wheels = build_extension.resolve_wheels(p, reqs, work_dir=tmp_path)
+    names = {w.name for w in wheels}
+    assert {"opencv-python-headless", "build123d", "cadquery-ocp-novtk"} <= names
+    assert {"scipy", "matplotlib", "threejs-materials"} <= names
+    assert not names & build_extension.BLENDER_SHIPPED
+    assert build_extension.wheel_tag_problems(p, [w.filename for w in wheels]) == []
+    if p is build_extension.Platform.WINDOWS_X64:
+        assert "colorama" in names and "pexpect" not in names
+    else:
+        assert "pexpect" in names and "colorama" not in names
