@@ -133,10 +133,10 @@ _EXT_OF_FORMAT |= {"dxf": ".dxf", "pdf": ".pdf"}
 
 
 def _blender_matrix_from_design(T_mm):
-    """Expected Blender matrix_world of a design transform (mm -> m).
+    """A design transform (4x4, mm) as Blender expects it: translation in metres.
 
-    For the camera, the design's OpenCV camera frame (y down, z forward) is turned
-    into Blender's camera frame (y up, looking along -z) first.
+    (For the camera the caller also turns the design's OpenCV camera frame into
+    Blender's, y up and looking along -z.)
     """
     import numpy as np  # Blender's; importable only after the path is set
 
