@@ -100,7 +100,7 @@ def test_blender_shipped_is_what_bpy_brings():
 def test_zip_contains_the_package_and_nothing_else(tmp_path):
     """Build a wheel-less zip from a copy of the tree with junk in it, and list it."""
     src = tmp_path / "src"
-    skip = {".git", ".venv", "wheels", "build", "dist", "renders", "out"}
+    skip = {".git", ".venv", "wheels", "build", "dist", "renders", "out", "benchmarks"}
     shutil.copytree(
         ROOT,
         src,
@@ -123,6 +123,10 @@ def test_zip_contains_the_package_and_nothing_else(tmp_path):
         "docs/x.md",
         "scripts/x.py",
         "benchmarks/x.py",
+        "README.md",
+        "NOTES.md",
+        "focalgrid-0.0.1-linux_x64.zip",
+        "addon/scene.blend1",
     ]
     for rel in junk:
         (src / rel).parent.mkdir(parents=True, exist_ok=True)
