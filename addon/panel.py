@@ -78,7 +78,7 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
     bl_parent_id = ids.PANEL_MAIN
 
     def draw(self, context):
-        from . import verify
+        import importlib.util
 
         layout = self.layout
         layout.use_property_split = True
@@ -87,9 +87,9 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         layout.prop(p, "engine")
         layout.prop(p, "samples")
         layout.prop(p, "output_dir")
-        _cal, _ov, missing = verify.calibrator_status()
-        if missing:
-            layout.label(text=missing, icon="INFO")
+        pkg = __package__.rsplit(".", 1)[0]
+        if importlib.util.find_spec(f"{pkg}.calib.calibrate") is None:
+            layout.label(text="The calibrator is not available yet", icon="INFO")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")
 

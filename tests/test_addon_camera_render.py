@@ -115,6 +115,7 @@ def test_render_matches_blender_intrinsics(case, tmp_path):
         shift_x=cam.data.shift_x,
         shift_y=cam.data.shift_y,
     )
+    assert scene.scene_intrinsics(sc) == intr  # the add-on reads the same settings
     W, H = intr.width_px, intr.height_px
 
     # Disc centres spread over the frame, at different depths (camera frame, mm).
