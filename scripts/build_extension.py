@@ -440,6 +440,7 @@ def run_checked(cmd: list[str], *, what: str, cwd: Path | None = None) -> str:
     Raises:
         BuildError: If the command exits non-zero.
     """
+    log(f"{what} ...")
     t0 = time.monotonic()
     proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
     dt = time.monotonic() - t0
