@@ -782,3 +782,110 @@ def solve_focal_fixed_point(
     raise NotObservableError(
         "the focal length does not settle with the distortion normalised by it"
     )
+
+
+# ------------------------------------------------------------------ CLI helpers
+@dataclass(frozen=True)
+class DistortionOptions:
+    """What the command line asked for (see :func:`add_distortion_arguments`).
+
+    Attributes:
+        distortion (Distortion | None): known distortion (``--distortion`` or
+            ``--camera-file``), None if none.
+        estimate (DistortionModel | None): estimate from the image
+            (``--estimate-distortion``), None if not.
+        principal_point (tuple[float, float] | None): from ``--camera-file`` (the
+            file's cx, cy), None if not given there.
+        source (str): one line for the report, e.g. "given (--distortion)".
+    """
+
+    distortion: Distortion | None
+    estimate: DistortionModel | None
+    principal_point: tuple[float, float] | None
+    source: str
+
+
+def add_distortion_arguments(parser) -> None:
+    """Add ``--distortion``, ``--camera-file`` and ``--estimate-distortion`` /
+    ``--no-estimate-distortion`` to an ``argparse`` parser (``focalgrid
+    calibrate``)."""
+    parser.add_argument(
+        "--distortion",
+        metavar="K1,K2,P1,P2,K3[@F]",
+        default=None,
+        help="known lens distortion, OpenCV's model about the principal point "
+        "(1-5 coefficients); @F: the focal length in px they were calibrated with "
+        "(default: normalise by the focal length being estimated); write "
+        "--distortion=-0.27,... when the first value is negative",
+    )
+    parser.add_argument(
+        "--camera-file",
+        metavar="FILE",
+        default=None,
+        help="a previous calibration (OpenCV YAML/XML/JSON, ROS camera_info, or "
+        "JSON camera_matrix/dist_coeffs): its distortion and principal point",
+    )
+    parser.add_argument(
+        "--estimate-distortion",
+        nargs="?",
+        const="k1",
+        default=None,
+        choices=[m.value for m in DistortionModel],
+        help="estimate radial distortion (k1, or k1k2) from the straightness of "
+        "the pattern's lines in this image (plumb-line)",
+    )
+    parser.add_argument(
+        "--no-estimate-distortion",
+        action="store_true",
+        help="treat the camera as a pinhole (no distortion)",
+    )
+
+
+def distortion_options(args, *, estimate_by_default: bool = False) -> DistortionOptions:
+    """Resolve the arguments of :func:`add_distortion_arguments`.
+
+    Args:
+        args (argparse.Namespace): parsed arguments.
+        estimate_by_default (bool): estimate k1 when nothing else is asked for
+            (recommended for photos; off for renders). Defaults to False.
+
+    Returns:
+        DistortionOptions: the distortion or the estimate to use.
+
+    Raises:
+        InputError: conflicting options, or an unreadable file / value.
+    """
+    text = getattr(args, "distortion", None)
+    cam_file = getattr(args, "camera_file", None)
+    est = getattr(args, "estimate_distortion", None)
+    off = bool(getattr(args, "no_estimate_distortion", False))
+    given = [n for n, v in (("--distortion", text), ("--camera-file", cam_file)) if v]
+    if len(given) > 1:
+        raise InputError("give --distortion or --camera-file, not both")
+    if given and est:
+        raise InputError(f"{given[0]} and --estimate-distortion exclude each other")
+    if off and (given or est):
+        raise InputError(
+            "--no-estimate-distortion excludes the other distortion options"
+        )
+    pp = None
+    if cam_file:
+        from .intrinsics_io import load_camera_file
+
+        K, dist, _ = load_camera_file(cam_file)
+        pp = (float(K[0, 2]), float(K[1, 2]))
+        if dist is None:
+            return DistortionOptions(None, None, pp, f"none in {cam_file}")
+        d = Distortion.from_coefficients(dist, reference_focal_px=float(K[0, 0]))
+        return DistortionOptions(d, None, pp, f"given ({cam_file})")
+    if text:
+        return DistortionOptions(
+            Distortion.parse(text), None, None, "given (--distortion)"
+        )
+    if est:
+        return DistortionOptions(None, DistortionModel(est), None, f"estimated ({est})")
+    if estimate_by_default and not off:
+        return DistortionOptions(
+            None, DistortionModel.K1, None, "estimated (k1, default)"
+        )
+    return DistortionOptions(None, None, None, "none (pinhole)")

@@ -109,3 +109,48 @@ def test_bad_files(tmp_path):
     junk.write_text("this is : not [ a calibration")
     with pytest.raises(InputError):
         load_camera_file(junk)
+
+
+def test_cli_distortion_options(tmp_path):
+    import argparse
+
+    from focalgrid.calib.distortion import (
+        DistortionModel,
+        add_distortion_arguments,
+        distortion_options,
+    )
+
+    p = argparse.ArgumentParser()
+    add_distortion_arguments(p)
+    # a value starting with "-" needs the "=" form (argparse)
+    o = distortion_options(p.parse_args(["--distortion=-0.2659,-0.0414@536.45"]))
+    assert o.distortion.k2 == -0.0414 and o.distortion.reference_focal_px == 536.45
+    assert o.estimate is None and o.principal_point is None
+    o = distortion_options(p.parse_args(["--estimate-distortion"]))
+    assert o.estimate is DistortionModel.K1 and o.distortion is None
+    assert (
+        distortion_options(p.parse_args(["--estimate-distortion", "k1k2"])).estimate
+        == "k1k2"
+    )
+    assert distortion_options(p.parse_args([])).estimate is None
+    assert (
+        distortion_options(p.parse_args([]), estimate_by_default=True).estimate == "k1"
+    )
+    off = p.parse_args(["--no-estimate-distortion"])
+    assert distortion_options(off, estimate_by_default=True).estimate is None
+    path = tmp_path / "cam.yml"
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", K)
+    fs.write("distortion_coefficients", D)
+    fs.release()
+    o = distortion_options(p.parse_args(["--camera-file", str(path)]))
+    assert o.principal_point == pytest.approx((342.05, 235.98))
+    assert o.distortion.reference_focal_px == pytest.approx(536.45)
+    for bad in (
+        ["--distortion", "0.1", "--camera-file", str(path)],
+        ["--distortion", "0.1", "--estimate-distortion"],
+        ["--no-estimate-distortion", "--estimate-distortion"],
+        ["--distortion", "x"],
+    ):
+        with pytest.raises(InputError):
+            distortion_options(p.parse_args(bad))
