@@ -281,7 +281,8 @@ def render_and_calibrate(
     )
     t_cal = time.perf_counter() - t0
     f = float(cal.focal_length_px)
-    lo, hi = (float(v) for v in cal.ci95_px)
+    # The interval at the requested confidence (``ci95_px`` is always 95 %).
+    lo, hi = (float(v) for v in getattr(cal, "ci_px", cal.ci95_px))
     f_true = truth.focal_length_px
     inside = lo <= f_true <= hi
     r = scene.render
@@ -289,7 +290,8 @@ def render_and_calibrate(
         {
             "focal_length_px": f,
             "std_px": float(cal.std_px),
-            "ci95_px": [lo, hi],
+            "ci_px": [lo, hi],
+            "ci95_px": [float(v) for v in cal.ci95_px],
             "inside": bool(inside),
             "error_px": f - f_true,
             "error_sigmas": (f - f_true) / float(cal.std_px) if cal.std_px else None,
@@ -312,8 +314,8 @@ def render_and_calibrate(
         write_overlay(str(render_path), cal, str(overlay_path))
         result["overlay"] = str(overlay_path)
     result["message"] = (
-        f"f = {f:.2f} px (true {f_true:.2f}), 95 % [{lo:.2f}, {hi:.2f}]: "
-        + ("truth inside" if inside else "truth OUTSIDE")
+        f"f = {f:.2f} px (true {f_true:.2f}), {100 * confidence:g} % "
+        f"[{lo:.2f}, {hi:.2f}]: " + ("truth inside" if inside else "truth OUTSIDE")
     )
     result_path = out / "result.json"
     result["result"] = str(result_path)
@@ -420,7 +422,7 @@ def calibrate_photo(
         target="grid",
         confidence=confidence,
     )
-    lo, hi = (float(v) for v in cal.ci95_px)
+    lo, hi = (float(v) for v in getattr(cal, "ci_px", cal.ci95_px))
     f = float(cal.focal_length_px)
     return {
         "image": str(path),
@@ -430,10 +432,13 @@ def calibrate_photo(
         "alpha_deg": float(alpha_deg),
         "focal_length_px": f,
         "std_px": float(cal.std_px),
-        "ci95_px": [lo, hi],
+        "confidence": float(confidence),
+        "ci_px": [lo, hi],
+        "ci95_px": [float(v) for v in cal.ci95_px],
         "calibration": cal.to_dict(),
         "message": (
-            f"f = {f:.2f} px ± {float(cal.std_px):.2f}, 95 % [{lo:.2f}, {hi:.2f}]"
+            f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
+            f"[{lo:.2f}, {hi:.2f}]"
         ),
     }
 
@@ -480,7 +485,7 @@ def format_result(result: dict) -> str:
         f"true f      {result['true_focal_length_px']:.3f} px",
     ]
     if "focal_length_px" in result:
-        lo, hi = result["ci95_px"]
+        lo, hi = result["ci_px"]
         conf = 100 * result["confidence"]
         lines += [
             f"recovered f {result['focal_length_px']:.3f} px"

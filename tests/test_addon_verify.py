@@ -31,13 +31,21 @@ def _calibrator_available() -> bool:
 
 
 def _check_result(result: dict) -> None:
+    """The recovered f is close to the truth and consistent with its interval.
+
+    One render is one draw: a correct 95 % interval misses the truth 1 time in 20,
+    so a single run is held to 3 σ (and the reported ``inside`` must agree with
+    the interval); coverage itself is the verification study's business.
+    """
     f_true = result["true_focal_length_px"]
-    lo, hi = result["ci95_px"]
-    assert lo < result["focal_length_px"] < hi
+    f, sd = result["focal_length_px"], result["std_px"]
+    lo, hi = result["ci_px"]
+    assert lo < f < hi and sd > 0
+    assert result["ci_px"] == pytest.approx(result["ci95_px"])  # confidence 0.95
+    assert hi - lo == pytest.approx(2 * 1.959964 * sd, rel=1e-3)
     assert result["inside"] == (lo <= f_true <= hi)
-    assert result["std_px"] > 0
-    assert abs(result["focal_length_px"] - f_true) < 0.05 * f_true
-    assert result["inside"], result["message"]
+    assert abs(f - f_true) < 3 * sd, result["message"]
+    assert abs(f - f_true) < 0.01 * f_true
 
 
 # --- pure: argument handling ------------------------------------------------------
@@ -90,7 +98,7 @@ def test_format_result_reads_well():
         "principal_point_px": [319.5, 179.5], "alpha_deg": 66.42, "beta_deg": 49.1,
         "lines_per_family": 9, "engine": "CYCLES", "samples": 8,
         "render_seconds": 1.0, "render": "r.png", "true_focal_length_px": 622.22,
-        "focal_length_px": 623.0, "std_px": 0.5, "ci95_px": [622.0, 624.0],
+        "focal_length_px": 623.0, "std_px": 0.5, "ci_px": [622.0, 624.0],
         "error_px": 0.78, "confidence": 0.95, "lens_mm_recovered": 35.04,
         "inside": True,
     }  # fmt: skip
