@@ -183,43 +183,59 @@ def coarse_lines(
     segs, d, seg_len = segs[order], d[order], seg_len[order]
     t = d / seg_len[:, None]
     cos_tol = math.cos(math.radians(merge_angle_deg))
-    # clusters: accumulated weighted second moments of end points
-    c_pts: list[list[np.ndarray]] = []
-    c_line = np.zeros((0, 4))  # (px, py, tx, ty)
-    for i in range(len(segs)):
+    n_seg = len(segs)
+    # clusters: running moments of their end points, and the line they define
+    mom = np.zeros((n_seg, 6))  # n, sx, sy, sxx, sxy, syy
+    cp = np.zeros((n_seg, 2))
+    ct = np.zeros((n_seg, 2))
+    member = np.zeros(n_seg, dtype=int)
+    nc = 0
+    cos_len = np.cos(np.arctan(2.0 * merge_distance_px / seg_len))
+    for i in range(n_seg):
         a, b = segs[i]
-        if len(c_line):
-            p, tt = c_line[:, :2], c_line[:, 2:]
-            nrm = np.stack([-tt[:, 1], tt[:, 0]], axis=1)
-            da = np.abs(np.sum((a - p) * nrm, axis=1))
-            db = np.abs(np.sum((b - p) * nrm, axis=1))
+        j = -1
+        if nc:
+            p, tt = cp[:nc], ct[:nc]
+            da = np.abs((a[0] - p[:, 0]) * tt[:, 1] - (a[1] - p[:, 1]) * tt[:, 0])
+            db = np.abs((b[0] - p[:, 0]) * tt[:, 1] - (b[1] - p[:, 1]) * tt[:, 0])
             par = np.abs(tt @ t[i])
-            cos_i = min(
-                cos_tol, math.cos(math.atan(2.0 * merge_distance_px / seg_len[i]))
+            ok = (
+                (par >= min(cos_tol, cos_len[i]))
+                & (da <= merge_distance_px)
+                & (db <= merge_distance_px)
             )
-            ok = (par >= cos_i) & (da <= merge_distance_px) & (db <= merge_distance_px)
             if ok.any():
                 j = int(np.argmax(ok))
-                c_pts[j].extend([a, b])
-                pts = np.array(c_pts[j])
-                cen = pts.mean(axis=0)
-                q = pts - cen
-                _, vec = np.linalg.eigh(q.T @ q)
-                c_line[j] = (*cen, *vec[:, 1])
-                continue
-        c_pts.append([a, b])
-        c_line = np.vstack([c_line, [*(0.5 * (a + b)), *t[i]]])
-    out = []
-    for pts, line in zip(c_pts, c_line, strict=True):
-        pts = np.array(pts)
-        p, tt = line[:2], line[2:]
-        s = (pts - p) @ tt
-        if s.max() - s.min() >= ml:
-            out.append([p + s.min() * tt, p + s.max() * tt])
-    if not out:
+        if j < 0:
+            j = nc
+            nc += 1
+        m = mom[j]
+        for q in (a, b):
+            m += (1.0, q[0], q[1], q[0] * q[0], q[0] * q[1], q[1] * q[1])
+        cx, cy = m[1] / m[0], m[2] / m[0]
+        sxx = m[3] / m[0] - cx * cx
+        sxy = m[4] / m[0] - cx * cy
+        syy = m[5] / m[0] - cy * cy
+        ang = 0.5 * math.atan2(2 * sxy, sxx - syy)
+        cp[j] = (cx, cy)
+        ct[j] = (math.cos(ang), math.sin(ang))
+        member[i] = j
+    # extents of each cluster along its line
+    ends = segs.reshape(-1, 2)
+    mem2 = np.repeat(member, 2)
+    u = np.einsum("ij,ij->i", ends - cp[mem2], ct[mem2])
+    lo = np.full(nc, np.inf)
+    hi = np.full(nc, -np.inf)
+    np.minimum.at(lo, mem2, u)
+    np.maximum.at(hi, mem2, u)
+    good = (hi - lo) >= ml
+    out = np.stack(
+        [cp[:nc] + lo[:, None] * ct[:nc], cp[:nc] + hi[:, None] * ct[:nc]], axis=1
+    )[good]
+    if not len(out):
         return np.zeros((0, 2, 2))
     # working pixel centres -> full-resolution pixel centres
-    out = (np.array(out) + 0.5) / scale - 0.5
+    out = (out + 0.5) / scale - 0.5
     lens = np.linalg.norm(out[:, 1] - out[:, 0], axis=-1)
     return out[np.argsort(-lens)]
 
@@ -229,7 +245,7 @@ def refine_lines(
     lines: np.ndarray,
     *,
     half_window_px: int = 5,
-    step_px: float = 1.0,
+    step_px: float = 2.0,
     crossing_lines: np.ndarray | None = None,
     stroke_width_px: float = 4.0,
     passes: int = 2,
@@ -241,7 +257,7 @@ def refine_lines(
         response (ndarray (H, W) float32): stroke response (:func:`stroke_response`).
         lines (ndarray (L, 2, 2)): coarse end points (pixels).
         half_window_px (int): profile half-length h (pixels). Defaults to 5.
-        step_px (float): spacing of profiles along the line. Defaults to 1.
+        step_px (float): spacing of profiles along the line. Defaults to 2.
         crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked
             (a line is never masked by itself). Defaults to ``lines``.
         stroke_width_px (float): stroke width used for the crossing masks and end
@@ -267,41 +283,35 @@ def refine_lines(
     alive = np.ones(L, dtype=bool)
     trim = 1.5 * stroke_width_px + 2
     for _ in range(passes):
-        gid, ss, bx, by, tx, ty = [], [], [], [], [], []
-        for i, (a, b) in enumerate(cur):
-            if not alive[i]:
-                continue
-            d = b - a
-            length = float(np.linalg.norm(d))
-            if length < 1e-6:
-                alive[i] = False
-                continue
-            t = d / length
-            s = np.arange(-extend_px, length + extend_px + 1e-9, step_px)
-            base = a + s[:, None] * t
-            inside = (
-                (base[:, 0] > h)
-                & (base[:, 0] < W - 1 - h)
-                & (base[:, 1] > h)
-                & (base[:, 1] < H - 1 - h)
-            )
-            inside &= ~_near_crossings(a, t, s, crossing_lines, h, stroke_width_px)
-            if inside.sum() < 5:
-                alive[i] = False
-                continue
-            s, base = s[inside], base[inside]
-            gid.append(np.full(len(s), i))
-            ss.append(s)
-            bx.append(base[:, 0])
-            by.append(base[:, 1])
-            tx.append(np.full(len(s), t[0]))
-            ty.append(np.full(len(s), t[1]))
-        if not gid:
+        d = cur[:, 1] - cur[:, 0]
+        length = np.linalg.norm(d, axis=1)
+        alive &= length > 1e-6
+        t_l = d / np.maximum(length, 1e-12)[:, None]
+        n_i = np.where(alive, np.floor((length + 2 * extend_px) / step_px) + 1, 0)
+        n_i = n_i.astype(int)
+        gid = np.repeat(np.arange(L), n_i)
+        if len(gid) == 0:
             return [None] * L
-        gid = np.concatenate(gid)
-        s = np.concatenate(ss)
-        base = np.stack([np.concatenate(bx), np.concatenate(by)], axis=1)
-        t = np.stack([np.concatenate(tx), np.concatenate(ty)], axis=1)
+        start = np.cumsum(n_i) - n_i
+        s = (np.arange(len(gid)) - start[gid]) * step_px - extend_px
+        t = t_l[gid]
+        base = cur[gid, 0] + s[:, None] * t
+        inside = (
+            (base[:, 0] > h)
+            & (base[:, 0] < W - 1 - h)
+            & (base[:, 1] > h)
+            & (base[:, 1] < H - 1 - h)
+        )
+        s_c, margin, valid = _crossings(cur, t_l, crossing_lines, h, stroke_width_px)
+        if valid.any():
+            vg = valid[gid]
+            near = np.any(vg & (np.abs(s[:, None] - s_c[gid]) < margin[gid]), axis=1)
+            inside &= ~near
+        alive &= np.bincount(gid[inside], minlength=L) >= 5
+        inside &= alive[gid]
+        gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
+        if len(gid) == 0:
+            return [None] * L
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
         mx = (base[:, 0:1] + offs[None, :] * nu[:, 0:1]).astype(np.float32)
         my = (base[:, 1:2] + offs[None, :] * nu[:, 1:2]).astype(np.float32)
@@ -357,23 +367,45 @@ def refine_lines(
             if alive[i]:
                 uu = u[b2[k] : b2[k + 1]]
                 cur[i] = [cen[i] + uu.min() * tdir[i], cen[i] + uu.max() * tdir[i]]
-    # final RidgeLines
+    # final RidgeLines from the last pass's robust fits
     out: list[RidgeLine | None] = [None] * L
-    g_use, p_use, s_use, w_use = gid[use], pts[use], s[use], eq_width[use]
-    b3 = np.flatnonzero(np.r_[True, g_use[1:] != g_use[:-1], True])
+    g_k = gid[use][keep]
+    p_k = pts[use][keep]
+    s_k = s[use][keep]
+    w_k = eq_width[use][keep]
+    density = 1.0 / step_px
+    b3 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
     for k in range(len(b3) - 1):
-        i = int(g_use[b3[k]])
+        i = int(g_k[b3[k]])
         if not alive[i]:
             continue
         sl = slice(b3[k], b3[k + 1])
-        index = np.round(s_use[sl] / step_px).astype(int)
-        fit = _fit_points(p_use[sl], index, 1.0 / step_px)
-        if fit is not None:
-            out[i] = _make_line(fit, w_use[sl], step_px)
+        q = p_k[sl]
+        c = cen[i]
+        t = tdir[i]
+        if (abs(t[0]) >= abs(t[1]) and t[0] < 0) or (
+            abs(t[0]) < abs(t[1]) and t[1] < 0
+        ):
+            t = -t
+        d = q - c
+        u = d @ t
+        r = d[:, 1] * t[0] - d[:, 0] * t[1]
+        m2 = float(np.sum((u - u.mean()) ** 2))
+        out[i] = RidgeLine(
+            midpoint=c.copy(),
+            direction=t.copy(),
+            length=float((12.0 * m2 / density) ** (1.0 / 3.0)),
+            extent=np.array([c + u.min() * t, c + u.max() * t]),
+            points=q,
+            index=np.round(s_k[sl] / step_px).astype(int),
+            residuals=r,
+            width_px=float(np.median(w_k[sl])),
+            density=density,
+        )
     return out
 
 
-def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 3):
+def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 4):
     """Total least squares per group with 4-sigma clipping (vectorised).
 
     Returns:
@@ -396,7 +428,7 @@ def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 3):
         cen = np.stack([cx, cy], axis=1)
         r = -qx * tdir[gid, 1] + qy * tdir[gid, 0]
         rms = np.sqrt(np.bincount(gid, w * r * r, minlength=n) / cnt)
-        new = np.abs(r) <= np.maximum(4.0 * rms[gid], 0.02)
+        new = np.abs(r) <= np.maximum(3.5 * rms[gid], 0.02)
         if np.array_equal(new, keep):
             break
         keep = new
@@ -462,33 +494,28 @@ def _fit_points(points: np.ndarray, index: np.ndarray, density: float) -> dict |
     }
 
 
-def _near_crossings(a, t, s, others, h, width) -> np.ndarray:
-    """Samples s along the line a + s t whose profile window meets another line
-    (lines within 5 degrees of parallel, the line itself included, are ignored)."""
-    if len(others) == 0:
-        return np.zeros(len(s), dtype=bool)
+def _crossings(lines, t_l, others, h, width):
+    """Crossings of every line a + s t with the ``others``: positions s_c (L, K)
+    along the line, mask half-widths (L, K) and which are real (L, K). Lines
+    within 5 degrees of parallel (the line itself included) are ignored."""
+    a = lines[:, 0]
     p = others[:, 0]
     d = others[:, 1] - others[:, 0]
     ln = np.linalg.norm(d, axis=-1)
-    ok = ln > 1e-6
-    u = np.zeros_like(d)
-    u[ok] = d[ok] / ln[ok, None]
-    cross = t[0] * u[:, 1] - t[1] * u[:, 0]  # sin gamma
+    u = d / np.maximum(ln, 1e-12)[:, None]
+    cross = t_l[:, None, 0] * u[None, :, 1] - t_l[:, None, 1] * u[None, :, 0]
     sing = np.abs(cross)
-    valid = ok & (sing > 0.087)
-    w = p - a
+    valid = (ln[None, :] > 1e-6) & (sing > 0.087)
+    w = p[None, :, :] - a[:, None, :]
     safe = np.where(valid, cross, 1.0)
-    s_c = (w[:, 0] * u[:, 1] - w[:, 1] * u[:, 0]) / safe
-    v_c = (w[:, 0] * t[1] - w[:, 1] * t[0]) / safe
+    s_c = (w[..., 0] * u[None, :, 1] - w[..., 1] * u[None, :, 0]) / safe
+    v_c = (w[..., 0] * t_l[:, None, 1] - w[..., 1] * t_l[:, None, 0]) / safe
     margin = (h * np.sqrt(np.clip(1 - sing**2, 0, 1)) + width / 2 + 1.5) / np.maximum(
         sing, 0.087
     )
     # only crossings within the other line's extent (plus a margin)
-    valid &= (v_c > -margin - 2 * width) & (v_c < ln + margin + 2 * width)
-    if not valid.any():
-        return np.zeros(len(s), dtype=bool)
-    sc, mg = s_c[valid], margin[valid]
-    return np.any(np.abs(s[:, None] - sc[None, :]) < mg[None, :], axis=1)
+    valid &= (v_c > -margin - 2 * width) & (v_c < ln[None, :] + margin + 2 * width)
+    return s_c, margin, valid
 
 
 def drop_duplicates(lines: list[RidgeLine], *, distance_px: float) -> list[int]:

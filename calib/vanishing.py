@@ -40,7 +40,7 @@ def renormalize(
     *,
     mask: np.ndarray | None = None,
     max_iterations: int = 50,
-    tolerance: float = 1e-10,
+    tolerance: float = 1e-7,
 ) -> VanishingPoint:
     """Optimal vanishing point of concurrent lines (appendix 4.1-4.6).
 
@@ -51,7 +51,7 @@ def renormalize(
             batches). Defaults to all.
         max_iterations (int): renormalization iterations at most. Defaults to 50.
         tolerance (float): stop when the change of c relative to max(c, 1e-3)
-            drops below this. Defaults to 1e-10.
+            drops below this. Defaults to 1e-7.
 
     Returns:
         VanishingPoint: m, V[m] and the renormalization state.
