@@ -37,7 +37,7 @@ FINGER_WIDTH_RATIO = 3.0
 #: Smallest finger width, as a multiple of the material thickness.
 MIN_FINGER_RATIO = 1.5
 #: Gap between the top panel's underside and the diffuser sheet (mm).
-DIFFUSER_GAP_MM = 6.0
+DIFFUSER_GAP_MM = 8.0
 #: Nominal diffuser sheet thickness (mm) and the slot's clearance over it.
 DIFFUSER_MM = 2.0
 DIFFUSER_CLEARANCE_MM = 0.2

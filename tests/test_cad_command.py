@@ -44,6 +44,14 @@ def test_cad_package_import_stays_light():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )
     assert out.stdout.split() == ["False", "False"]
+    # and no cad module needs bpy (pure core, thin Blender shell)
+    code = (
+        "import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
+        "import focalgrid.cad.fabricate_impl, focalgrid.cad.solids, "
+        "focalgrid.cad.cutsheet, focalgrid.cad.printable, focalgrid.cad.lightbox, "
+        "focalgrid.cad.command"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
 
 
 def test_cli_writes_the_requested_formats(design_file, tmp_path, capsys):
