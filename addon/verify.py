@@ -56,6 +56,7 @@ class VerifyParams:
         lines_per_family (int | None): N. Defaults to the design's automatic N.
         stroke_width_px (float): stroke width in the image. Defaults to 4.
         alpha_deg (float | None): angle between the families. Defaults to α*.
+        beta_deg (float | None): plate inclination. Defaults to the optimum for α.
         out_dir (Path): where render, overlay, design and result JSON go.
             Defaults to ``renders/verify``.
         engine (str): render engine (``CYCLES``, ``BLENDER_EEVEE``,
@@ -75,6 +76,7 @@ class VerifyParams:
     lines_per_family: int | None = None
     stroke_width_px: float = 4.0
     alpha_deg: float | None = None
+    beta_deg: float | None = None
     out_dir: Path = field(default_factory=lambda: Path("renders/verify"))
     engine: str = "CYCLES"
     seed: int = 0
@@ -362,6 +364,7 @@ def run_verification(
         rig.design_params_for_scene(
             sc,
             alpha_deg=params.alpha_deg,
+            beta_deg=params.beta_deg,
             lines_per_family=params.lines_per_family,
             stroke_width_px=params.stroke_width_px,
         )
@@ -462,6 +465,7 @@ def params_from_args(args) -> VerifyParams:
         lines_per_family=args.lines,
         stroke_width_px=args.stroke_width,
         alpha_deg=args.alpha,
+        beta_deg=getattr(args, "beta", None),
         out_dir=Path(args.out),
         engine=args.engine,
         seed=args.seed,

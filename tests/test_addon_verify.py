@@ -71,7 +71,7 @@ def test_cli_forwards_every_option():
         "--lens", "50", "--sensor-width", "24", "--resolution", "640x480",
         "--percentage", "50", "--shift-x", "0.1", "--shift-y", "-0.05",
         "--samples", "4", "--lines", "9", "--out", "x/y", "--engine", "CYCLES",
-        "--seed", "3", "--json", "--no-light-box",
+        "--seed", "3", "--json", "--no-light-box", "--alpha", "70", "--beta", "45",
     ]  # fmt: skip
     args = parser.parse_args(argv)
     forwarded = parser.parse_args(cmd.script_argv(args))

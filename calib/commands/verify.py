@@ -51,6 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--lines", type=int, default=None, help="lines per family (default: automatic)")
     a("--stroke-width", type=float, default=4.0, help="stroke width in px (default 4)")
     a("--alpha", type=float, default=None, help="angle between families, deg (α*)")
+    a("--beta", type=float, default=None, help="plate inclination, deg (optimal)")
     a("--confidence", type=float, default=0.95, help="interval confidence (0.95)")
     a("--out", default="renders/verify", help="output folder (default renders/verify)")
     a(
@@ -87,6 +88,7 @@ _FORWARD = [
     ("--lines", "lines", "value"),
     ("--stroke-width", "stroke_width", "value"),
     ("--alpha", "alpha", "value"),
+    ("--beta", "beta", "value"),
     ("--confidence", "confidence", "value"),
     ("--out", "out", "value"),
     ("--engine", "engine", "value"),
