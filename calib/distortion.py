@@ -546,6 +546,7 @@ def estimate_radial_distortion(
     min_points: int = 3,
     max_relative_std: float = 1.0,
     max_points: int | None = 10_000,
+    reject_outliers: bool = True,
 ) -> Distortion:
     """Plumb-line estimate of radial distortion (k1, optionally k2).
 
@@ -572,6 +573,9 @@ def estimate_radial_distortion(
             standard errors are those of the points used, and points from
             neighbouring, overlapping image profiles are correlated anyway).
             None: use all. Defaults to 10 000.
+        reject_outliers (bool): after a first fit, drop points more than 5 robust
+            sigmas off their line and whole sets whose RMS is more than 4x the
+            median set's, then refit (up to 3 times). Defaults to True.
         max_relative_std (float): refuse if a freed coefficient's standard error
             exceeds this fraction of the image-corner displacement it causes,
             relative to the frame scale (see Raises). Defaults to 1.
@@ -590,6 +594,7 @@ def estimate_radial_distortion(
     model = DistortionModel(str(model))
     free = list(_FREE[model])
     sets = [np.asarray(p, dtype=float).reshape(-1, 2) for p in point_sets]
+    sets = [p[np.all(np.isfinite(p), axis=1)] for p in sets]
     total = sum(len(p) for p in sets)
     if max_points is not None and total > max_points:
         keep = max_points / total
@@ -599,36 +604,57 @@ def estimate_radial_distortion(
             sel = np.unique(np.round(np.linspace(0, len(p) - 1, n)).astype(int))
             thinned.append(p[sel] if len(p) > n else p)
         sets = thinned
-    pts, idx, n_sets = _stack_sets(sets, min_points)
     c = _pp(principal_point)
     s = float(scale_px)
     if not s > 0:
         raise InputError("scale_px must be positive")
     base = np.zeros(5) if fixed is None else fixed.coefficients.copy()
-    dof = len(pts) - 2 * n_sets - len(free)
-    if dof < 1:
-        raise NotObservableError(
-            f"plumb-line distortion: {len(pts)} points on {n_sets} lines leave no "
-            f"redundancy for {len(free)} coefficient(s)"
-        )
-
-    cache: dict = {}  # warm start of the Newton inverse from the last evaluation
-
-    def fun(theta: np.ndarray) -> np.ndarray:
-        coef = base.copy()
-        coef[free] = theta
-        return _residuals(coef, pts, idx, n_sets, c, s, cache)
-
-    # The Jacobian's scale: a unit change of k1 moves a point at radius r by s r^3.
-    r = np.hypot(*(pts - c).T) / s
-    rmax = float(r.max())
     x0 = base[free]
-    res = least_squares(
-        fun,
-        x0,
-        method="lm",
-        x_scale=np.array([rmax ** (-2 * (i + 1)) for i in range(len(free))]),
-    )
+    for _round in range(4 if reject_outliers else 1):
+        pts, idx, n_sets = _stack_sets(sets, min_points)
+        dof = len(pts) - 2 * n_sets - len(free)
+        if dof < 1:
+            raise NotObservableError(
+                f"plumb-line distortion: {len(pts)} points on {n_sets} lines leave "
+                f"no redundancy for {len(free)} coefficient(s)"
+            )
+        cache: dict = {}  # warm start of the Newton inverse from the last call
+
+        def fun(theta: np.ndarray, pts=pts, idx=idx, n_sets=n_sets, cache=cache):
+            coef = base.copy()
+            coef[free] = theta
+            return _residuals(coef, pts, idx, n_sets, c, s, cache)
+
+        # Jacobian scale: a unit change of k1 moves a point at radius r by s r^3.
+        r = np.hypot(*(pts - c).T) / s
+        rmax = float(r.max())
+        res = least_squares(
+            fun,
+            x0,
+            method="lm",
+            x_scale=np.array([rmax ** (-2 * (i + 1)) for i in range(len(free))]),
+        )
+        x0 = res.x
+        if not reject_outliers:
+            break
+        # Robust clean-up: points far off their line (a hand's edge, a clip), and
+        # whole sets that are not straight at all (not a physical line).
+        used = [a for a in sets if len(a) >= min_points]
+        per_set = np.split(res.fun, np.cumsum([len(a) for a in used])[:-1])
+        sig = 1.4826 * float(np.median(np.abs(res.fun))) + 1e-12
+        rms = np.array([math.sqrt(float(np.mean(q**2))) for q in per_set])
+        bad_set = rms > max(4.0 * float(np.median(rms)), 3.0 * sig)
+        new_sets = []
+        dropped_pts = 0
+        for a, q, bad in zip(used, per_set, bad_set, strict=True):
+            if bad:
+                continue
+            keep = np.abs(q) <= 5.0 * sig
+            dropped_pts += int((~keep).sum())
+            new_sets.append(a[keep])
+        if not bad_set.any() and dropped_pts == 0:
+            break
+        sets = new_sets
     theta = res.x
     J = res.jac
     rss = float(np.sum(res.fun**2))

@@ -698,12 +698,26 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path, default=here / "benchmarks/real_photos")
     ap.add_argument("--no-benchmark", action="store_true", help="skip the timing")
+    ap.add_argument(
+        "--no-update-docs",
+        dest="update_docs",
+        action="store_false",
+        help="do not rewrite the table in docs/real-photos.md",
+    )
     args = ap.parse_args(argv)
     results = run_all(args.data)
     bench = None if args.no_benchmark else benchmark()
     md = to_markdown(results, bench)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text(md)
+    doc = here / "docs/real-photos.md"
+    if args.update_docs and doc.is_file():
+        text = doc.read_text()
+        a = text.find("<!-- table:begin")
+        b = text.find("<!-- table:end -->")
+        if a >= 0 and b > a:
+            head = text[: text.index("\n", a) + 1]
+            doc.write_text(head + md + text[b:])
     payload = {
         "reference": {
             "f_px": REFERENCE_F,

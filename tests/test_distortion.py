@@ -205,6 +205,28 @@ def test_plumb_line_standard_errors_monte_carlo():
     assert k.std(axis=0, ddof=1) == pytest.approx(np.sqrt((s**2).mean(axis=0)), rel=0.2)
 
 
+def test_plumb_line_rejects_curved_sets_and_wild_points():
+    """A set that is not a physical straight line (a hand's curved edge) and a few
+    wild points (a clip) are dropped; k1 is unaffected."""
+    rng = np.random.default_rng(5)
+    true = Distortion(-0.2, reference_focal_px=HD_F)
+    sets, _, pp = _random_lines(rng, true, n_lines=14, noise=0.2)
+    clean = estimate_radial_distortion(sets, principal_point=pp, scale_px=HD_F)
+    t = np.linspace(0, math.pi / 2, 80)
+    arc = np.column_stack([600 + 250 * np.cos(t), 300 + 250 * np.sin(t)])
+    wild = [p.copy() for p in sets]
+    wild[3][5:9] += 15.0
+    dirty = [*wild, arc]
+    plain = estimate_radial_distortion(
+        dirty, principal_point=pp, scale_px=HD_F, reject_outliers=False
+    )
+    robust = estimate_radial_distortion(dirty, principal_point=pp, scale_px=HD_F)
+    assert abs(plain.k1 - clean.k1) > 10 * clean.std[0]  # the clutter would bias it
+    assert robust.k1 == pytest.approx(clean.k1, abs=2 * clean.std[0])
+    # (the line with the wild points may go as a whole: 13 of 14 lines left)
+    assert robust.std[0] == pytest.approx(clean.std[0], rel=0.25)
+
+
 def test_radial_lines_do_not_observe_distortion():
     pp = (959.5, 539.5)
     sets = []
