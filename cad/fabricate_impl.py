@@ -155,8 +155,9 @@ def fabricate(
                 f"{out_dir / clash[0]} exists (use --overwrite to replace it)"
             )
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".focalgrid-fabricate-", dir=out_dir.parent))
+        parent = out_dir.absolute().parent
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".focalgrid-fabricate-", dir=parent))
     except OSError as exc:
         raise InputError(f"cannot write into {out_dir}: {exc}") from exc
 
@@ -313,6 +314,7 @@ def fabricate(
         if missing:  # pragma: no cover - an exporter silently wrote nothing
             raise RuntimeError(f"exporters did not write {missing}")
         report(0.98, "moving the files into place")
+        out_dir.mkdir(exist_ok=True)
         written = []
         for n in wanted:
             os.replace(tmp / n, out_dir / n)

@@ -25,7 +25,7 @@ def design_file(design, tmp_path):
 
 
 def _nothing_in(path) -> bool:
-    return not path.exists() or not any(path.iterdir())
+    return not path.exists()
 
 
 def _no_temp_left(parent) -> bool:
