@@ -40,6 +40,7 @@ script; :func:`_script_main` loads the ``focalgrid`` package first.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
@@ -111,8 +112,8 @@ class StudyConfig:
     trials: int = 100
     claim_trials: int = 200
     beta_trials: int = 100
-    betas_deg: tuple[float, ...] = (35.0, 40.0, 45.0, 49.1066053, 53.0, 57.0, 61.0)
-    tilts_deg: tuple[float, ...] = (30.0, 40.0, 50.0, 60.0)
+    betas_deg: tuple[float, ...] = (37.0, 43.0, 49.1066053, 55.0, 61.0)
+    tilts_deg: tuple[float, ...] = (35.0, 45.0, 55.0)
     tilt_trials: int = 30
     claim_noise: float = 0.02
     seed: int = 2026
@@ -139,8 +140,8 @@ def full_cameras() -> tuple[CameraSpec, ...]:
 def quick_cameras() -> tuple[CameraSpec, ...]:
     """The smoke test's two lenses on a small frame."""
     return (
-        CameraSpec("35 mm", 35.0, (480, 270)),
-        CameraSpec("85 mm", 85.0, (480, 270)),
+        CameraSpec("35 mm", 35.0, (640, 360)),
+        CameraSpec("85 mm", 85.0, (640, 360)),
     )
 
 
@@ -204,6 +205,23 @@ def config_key(spec: dict) -> str:
     """A short hash of a JSON-able configuration."""
     text = json.dumps({"v": CACHE_VERSION, **spec}, sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+@functools.cache
+def calibrator_fingerprint() -> str:
+    """A hash of the calibrator's source (every module of ``calib/``), part of the
+    key of cached calibrations: a changed calibrator recalibrates, a changed
+    renderer does not re-render (bump :data:`CACHE_VERSION` for that).
+
+    Computed once per process (first called when the calibrator is imported), so
+    that it describes the code this process runs even if the files change later.
+    """
+    root = Path(__file__).resolve().parents[1] / "calib"
+    h = hashlib.sha1()
+    for p in sorted(root.glob("*.py")):
+        if p.name not in ("degrade.py", "plots.py", "cli.py"):
+            h.update(p.name.encode() + p.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def _json_default(obj):
@@ -283,8 +301,30 @@ def machine_info() -> dict:
         n_cpu = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover
         n_cpu = os.cpu_count()
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "calib"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "", ""
+    if commit and dirty:
+        commit += " (calib/ with uncommitted changes)"
     return {
         "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+        "git_commit": commit or None,
+        "calibrator_fingerprint": calibrator_fingerprint(),
         "host": platform.node(),
         "cpu": cpu,
         "cpus_available": n_cpu,
@@ -335,6 +375,7 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def _calibrate_fn():
     from . import verify
 
+    calibrator_fingerprint()  # of the code about to be imported
     calibrate, _overlay, missing = verify.calibrator_status()
     if calibrate is None:
         raise verify._calibrator_error()(missing)
@@ -372,8 +413,8 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
         "seconds": dt,
     }
     d = cal.to_dict() if hasattr(cal, "to_dict") else {}
-    for key in ("kappa_method", "kappa", "kappa_px2", "method"):
-        if key in d and isinstance(d[key], (str, int, float)):
+    for key in ("kappa_method", "kappa", "epsilon_px", "n_lines"):
+        if key in d:
             rec[key] = d[key]
     return rec
 
@@ -577,6 +618,7 @@ def run_trials(
         "seed": cfg.seed,
         "grid": grid and grid["key"],
         "board": board and board["key"],
+        "calibrator": calibrator_fingerprint() if grid is not None else None,
     }
     path = cfg.cache_dir / f"mc-{config_key(spec)}.json"
     done = _read_json(path)
@@ -654,18 +696,52 @@ def summarise(records: list[dict], *, with_sigma: bool = True) -> dict:
 def stage_lens(cfg: StudyConfig) -> dict:
     """The lens sweep, through :func:`addon.verify.run_verification` (one call per
     camera, resumable), and the render-noise check (two Cycles seeds)."""
+    from ..calib.errors import FocalgridError
     from . import verify
 
     rows = []
+    missing = None
     bar = _bar(len(cfg.cameras) + 1, "lens sweep")
     for cam in cfg.cameras:
         bar.set_postfix_str(cam.label)
         spec = {"kind": "verify", "camera": asdict(cam), "samples": cfg.samples}
         folder = cfg.cache_dir / config_key(spec)
         res = _read_json(folder / "result.json")
-        if not (res and "focal_length_px" in res and Path(res["render"]).is_file()):
-            with _quiet_stdout():
-                res = verify.run_verification(_camera_verify_params(cam, cfg, folder))
+        rendered = bool(res and Path(res.get("render", "")).is_file())
+        fp = calibrator_fingerprint()
+        if rendered and (
+            "focal_length_px" not in res or res.get("study_calibrator") != fp
+        ):
+            # Rendered by an earlier run, not (or differently) calibrated.
+            try:
+                res = _calibrate_cached(res, folder)
+            except FocalgridError as exc:
+                res = {**res, "study_error": f"{type(exc).__name__}: {exc}"}
+        elif not rendered:
+            try:
+                with _quiet_stdout():
+                    res = verify.run_verification(
+                        _camera_verify_params(cam, cfg, folder)
+                    )
+                res["study_calibrator"] = fp
+                _write_json(folder / "result.json", res)
+            except FocalgridError as exc:
+                if "not available" in str(exc):
+                    missing = exc  # render the others; report it at the end
+                res = _read_json(folder / "result.json") or {}
+                res["study_error"] = f"{type(exc).__name__}: {exc}"
+        if "focal_length_px" not in res:
+            rows.append(
+                {
+                    "label": cam.label,
+                    "lens_mm": cam.lens_mm,
+                    "resolution": list(cam.resolution),
+                    "error": res.get("study_error", "no result"),
+                    "pass": False,
+                }
+            )
+            bar.update(1)
+            continue
         f_true = res["true_focal_length_px"]
         err = res["focal_length_px"] - f_true
         rows.append(
@@ -690,6 +766,10 @@ def stage_lens(cfg: StudyConfig) -> dict:
             }
         )
         bar.update(1)
+
+    if missing is not None:
+        bar.close()
+        raise missing
 
     # Render noise: the first camera rendered with a second Cycles seed.
     import numpy as np
@@ -735,6 +815,37 @@ def stage_lens(cfg: StudyConfig) -> dict:
         "render_noise": render_noise,
         "all_pass": all(r["pass"] for r in rows),
     }
+
+
+def _calibrate_cached(res: dict, folder: Path) -> dict:
+    """Complete a ``run_verification`` result whose render exists but whose
+    calibration does not (the same call as ``render_and_calibrate`` makes)."""
+    calibrate = _calibrate_fn()
+    rec = focalgrid_trial(
+        calibrate,
+        res["render"],
+        alpha_deg=res["alpha_deg"],
+        principal_point=res["principal_point_px"],
+    )
+    if not rec["ok"]:
+        from ..calib.errors import PatternNotFoundError
+
+        raise PatternNotFoundError(f"{res['render']}: {rec['error']}")
+    f_true = res["true_focal_length_px"]
+    res = dict(res)
+    res.update(
+        {
+            "focal_length_px": rec["f"],
+            "std_px": rec["std"],
+            "ci95_px": [rec["lo"], rec["hi"]],
+            "inside": rec["lo"] <= f_true <= rec["hi"],
+            "error_px": rec["f"] - f_true,
+            "calibrate_seconds": round(rec["seconds"], 3),
+            "study_calibrator": calibrator_fingerprint(),
+        }
+    )
+    _write_json(folder / "result.json", res)
+    return res
 
 
 def _chessboard_width(grid: dict) -> float:
@@ -891,16 +1002,21 @@ def stage_beta(cfg: StudyConfig) -> dict:
     n, dist = base["lines_per_family"], base["distance_mm"]
     d = Degradation(noise_frac=cfg.claim_noise)
     bar = _bar(len(cfg.betas_deg) * (cfg.beta_trials + 1), "β sweep")
-    rows = []
-    for beta in cfg.betas_deg:
-        bar.set_postfix_str(f"β {beta:g}°")
+    grids = []
+    for beta in cfg.betas_deg:  # all renders first, then the trials
+        bar.set_postfix_str(f"render β {beta:g}°")
         if abs(beta - BETA_STAR_DEG) < 1e-4:
-            g = base  # the same design
+            grids.append(base)  # the same design
         else:
-            g = render_grid(
-                cfg, cam, beta_deg=beta, lines_per_family=n, distance_mm=dist
+            grids.append(
+                render_grid(
+                    cfg, cam, beta_deg=beta, lines_per_family=n, distance_mm=dist
+                )
             )
         bar.update(1)
+    rows = []
+    for beta, g in zip(cfg.betas_deg, grids, strict=True):
+        bar.set_postfix_str(f"β {beta:g}°")
         t = run_trials(cfg, f"beta-{d.label()}", d, cfg.beta_trials, grid=g, bar=bar)
         th = theta_for_beta(ALPHA_STAR, math.radians(beta))
         rows.append(
@@ -953,8 +1069,8 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     kw = dict(dpi=90, bbox_inches="tight")
 
     lens = report.get("lens")
-    if lens and lens.get("rows"):
-        rows = lens["rows"]
+    rows = [r for r in (lens or {}).get("rows", []) if "f" in r]
+    if rows:
         fig, ax = plt.subplots(figsize=(7, 3.6))
         x = np.arange(len(rows))
         err = [r["error_pct"] for r in rows]
@@ -1083,6 +1199,91 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     return names
 
 
+def headline(report: dict) -> list[tuple[str, str, str, str]]:
+    """The summary table: (claim, goal, measured, met?) per goal of the issue."""
+    rows = []
+    lens = report.get("lens")
+    if lens and lens.get("rows"):
+        r = lens["rows"]
+        ok = [x for x in r if "f" in x]
+        worst = max((abs(x["error_pct"]) for x in ok), default=float("nan"))
+        n_in = sum(x["inside"] for x in ok)
+        rows.append(
+            (
+                "lens sweep: f error, truth inside the 95 % interval",
+                f"< {GOAL_LENS_ERROR_PCT} % and inside, every row",
+                f"largest error {worst:.4f} %; inside {n_in}/{len(r)}",
+                "yes" if lens["all_pass"] else "no",
+            )
+        )
+    noise = report.get("noise")
+    conds = [c for c in (noise or {}).get("conditions", []) if c["focalgrid"].get("n")]
+    if conds:
+        cov = [c["focalgrid"]["coverage"] for c in conds]
+        ros = [c["focalgrid"]["rms_over_sigma"] for c in conds]
+        rows.append(
+            (
+                f"noise study: coverage of the 95 % interval ({noise['trials']} "
+                "trials per condition)",
+                "90-98 % in every condition",
+                f"{100 * min(cov):.0f}-{100 * max(cov):.0f} %",
+                "yes" if all(c["coverage_pass"] for c in conds) else "no",
+            )
+        )
+        rows.append(
+            (
+                "noise study: RMS error / mean predicted σ",
+                "within 25 % (0.75-1.25)",
+                f"{min(ros):.2f}-{max(ros):.2f}",
+                "yes" if all(c["rms_pass"] for c in conds) else "no",
+            )
+        )
+        oc = [c for c in conds if c.get("rms_ratio") is not None]
+        if oc:
+            rr = [c["rms_ratio"] for c in oc]
+            tr = [c["time_ratio"] for c in oc]
+            rows.append(
+                (
+                    "vs OpenCV chessboard: RMS error ratio",
+                    f"≤ {GOAL_OPENCV_RMS_RATIO} at every level",
+                    f"{min(rr):.2f}-{max(rr):.2f}",
+                    "yes" if max(rr) <= GOAL_OPENCV_RMS_RATIO else "no",
+                )
+            )
+            rows.append(
+                (
+                    "vs OpenCV chessboard: time per image ratio",
+                    f"≤ {GOAL_OPENCV_TIME_RATIO} at every level",
+                    f"{min(tr):.2f}-{max(tr):.2f}",
+                    "yes" if max(tr) <= GOAL_OPENCV_TIME_RATIO else "no",
+                )
+            )
+    claim = report.get("claim")
+    if claim and "measured_std_ratio" in claim:
+        lo, hi = claim["std_ratio_ci95"]
+        rows.append(
+            (
+                "optimal vs square grid: std ratio of f",
+                f"the paper's {claim['predicted_std_ratio']:.3f}",
+                f"{claim['measured_std_ratio']:.3f} [95 % CI {lo:.3f}-{hi:.3f}]",
+                "yes" if lo <= claim["predicted_std_ratio"] <= hi else "no",
+            )
+        )
+    beta = report.get("beta")
+    if beta and beta.get("parabola_min_beta_deg") is not None:
+        bmin = beta["parabola_min_beta_deg"]
+        rows.append(
+            (
+                "β sweep: minimum of the measured error curve",
+                f"near β* = {beta['beta_star_deg']:.1f}°",
+                f"{bmin:.1f}° (parabola fit); smallest measured at "
+                f"{beta['argmin_measured_std_beta_deg']:.1f}°",
+                "yes" if abs(bmin - beta["beta_star_deg"]) <= 5.0 else "no",
+            )
+        )
+    return rows
+
+
 def format_report(report: dict) -> str:
     """The Markdown report."""
     m = report["machine"]
@@ -1092,13 +1293,30 @@ def format_report(report: dict) -> str:
         f"Mode: **{'quick (smoke test)' if report['quick'] else 'full'}**; "
         f"made {m['date_utc']} UTC on `{m['host']}` ({m['cpu']}, "
         f"{m['cpus_available']} CPUs available, shared), Blender {m['blender']}, "
-        f"OpenCV {m['opencv']}, Python {m['python']}; wall time "
+        f"OpenCV {m['opencv']}, Python {m['python']}; code at commit "
+        f"`{m.get('git_commit')}` (calibrator sources "
+        f"`{m.get('calibrator_fingerprint')}`); wall time "
         f"{report['seconds'] / 60:.1f} min; Cycles {report['samples']} samples; "
-        f"seed {report['seed']}.",
+        f"seed {report['seed']}."
+        + (
+            ""
+            if report.get("complete", True)
+            else " **Partial report: the study did not finish.**"
+        ),
         "",
         "Rerun: `focalgrid study" + (" --quick" if report["quick"] else "") + "`.",
         "",
     ]
+    head = headline(report)
+    if head:
+        L += [
+            "## Summary",
+            "",
+            "| claim | goal | measured | met? |",
+            "| --- | --- | --- | --- |",
+        ]
+        L += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in head]
+        L.append("")
     lens = report.get("lens")
     if lens:
         L += [
@@ -1109,6 +1327,12 @@ def format_report(report: dict) -> str:
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for r in lens["rows"]:
+            if "f" not in r:
+                L.append(
+                    f"| {r['label']} ({r['resolution'][0]}×{r['resolution'][1]}) "
+                    f"| – | – | failed: {r['error']} | | | | | **no** |"
+                )
+                continue
             L.append(
                 f"| {r['label']} ({r['resolution'][0]}×{r['resolution'][1]}) "
                 f"| {r['lines_per_family']} | {r['f_true']:.2f} | {r['f']:.2f} "
@@ -1327,11 +1551,21 @@ def run_study(cfg: StudyConfig) -> dict:
         report.setdefault("stage_seconds", {})[name] = round(
             time.perf_counter() - ts, 1
         )
+        # A partial report after every stage: an interrupted study still shows
+        # what it measured.
+        report["seconds"] = round(time.perf_counter() - t0, 1)
+        report["complete"] = False
+        _write_report(report, cfg.out_dir)
     report["seconds"] = round(time.perf_counter() - t0, 1)
-    report["figures"] = write_figures(report, cfg.out_dir)
-    _write_json(cfg.out_dir / "report.json", report)
-    (cfg.out_dir / "report.md").write_text(format_report(report))
+    report["complete"] = True
+    _write_report(report, cfg.out_dir)
     return report
+
+
+def _write_report(report: dict, out_dir: Path) -> None:
+    report["figures"] = write_figures(report, out_dir)
+    _write_json(out_dir / "report.json", report)
+    (out_dir / "report.md").write_text(format_report(report))
 
 
 def config_from_args(args) -> StudyConfig:

@@ -133,12 +133,19 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     assert claim["measured_std_ratio"] > 0
     assert len(report["beta"]["rows"]) == 3
 
-    # Resume: a second run renders nothing and re-uses every Monte Carlo result.
+    # Resume: a second run renders nothing and, unless the calibrator's sources
+    # changed in between (a shared working tree), re-uses every Monte Carlo result.
     cache = out / "cache"
     before = {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.is_file()}
     run2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run2.returncode == 0, run2.stderr[-3000:]
     after = {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.is_file()}
-    assert after == before
+    renders = [p for p in before if p.name in ("render.png", "meta.json")]
+    assert len(renders) >= 2 * 7
+    assert {p: after[p] for p in renders} == {p: before[p] for p in renders}
+    assert not [p for p in after if p.name == "render.png" and p not in before]
     report2 = json.loads((out / "report.json").read_text())
-    assert report2["lens"]["rows"] == rows
+    fp = report["machine"]["calibrator_fingerprint"]
+    if report2["machine"]["calibrator_fingerprint"] == fp:
+        assert after == before
+        assert report2["lens"]["rows"] == rows
