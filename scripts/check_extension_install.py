@@ -334,6 +334,40 @@ def step_export(bpy, out_dir: Path) -> dict:
     return {"files": [str(f.relative_to(target)) for f in files]}
 
 
+def block_network(attempts: list[str]) -> None:
+    """Make every outgoing network connection fail (and record it in ``attempts``).
+
+    The extension must work offline right after installation; anything that tries
+    to download at run time shows up in the summary and fails the check. Local
+    (AF_UNIX) sockets still work.
+    """
+    import socket
+
+    def refuse(what: str, address) -> None:
+        attempts.append(f"{what} {address!r}")
+        raise OSError(f"network access is blocked in this check ({what} {address!r})")
+
+    real_connect = socket.socket.connect
+    real_connect_ex = socket.socket.connect_ex
+
+    def connect(self, address):
+        if self.family == getattr(socket, "AF_UNIX", None):
+            return real_connect(self, address)
+        return refuse("connect", address)
+
+    def connect_ex(self, address):
+        if self.family == getattr(socket, "AF_UNIX", None):
+            return real_connect_ex(self, address)
+        return refuse("connect_ex", address)
+
+    def getaddrinfo(host, *args, **kwargs):
+        return refuse("getaddrinfo", host)
+
+    socket.socket.connect = connect
+    socket.socket.connect_ex = connect_ex
+    socket.getaddrinfo = getaddrinfo
+
+
 class Checker:
     """Runs named steps, records their results and timings for the JSON summary."""
 
@@ -387,6 +421,11 @@ def main(argv: list[str] | None = None) -> int:
         help="site-packages holding bpy (default: this venv's)",
     )
     parser.add_argument(
+        "--allow-network",
+        action="store_true",
+        help="do not block network connections (by default any attempt fails)",
+    )
+    parser.add_argument(
         "--allow-site",
         action="store_true",
         help="run even though site-packages is on sys.path (weaker check)",
@@ -411,9 +450,16 @@ def main(argv: list[str] | None = None) -> int:
         linked = []
     # Must be set before `import bpy`.
     os.environ["BLENDER_USER_RESOURCES"] = str(user_res)
+    network_attempts: list[str] = []
+    if not args.allow_network:
+        block_network(network_attempts)
 
     check = Checker()
-    summary: dict = {"zip": str(args.zip), "blender_site": linked}
+    summary: dict = {
+        "zip": str(args.zip),
+        "blender_site": linked,
+        "network_attempts": network_attempts,
+    }
     state: dict = {}
 
     def import_bpy() -> dict:
@@ -580,7 +626,7 @@ def _installed_status(pkg, what: str) -> str:
 
 def finish(check: Checker, summary: dict) -> int:
     """Print the JSON summary as the last line; return the exit status."""
-    summary["ok"] = check.ok
+    summary["ok"] = check.ok and not summary.get("network_attempts")
     summary["steps"] = check.steps
     sys.stdout.flush()
     print(json.dumps(summary), flush=True)

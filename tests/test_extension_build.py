@@ -220,3 +220,25 @@ def test_other_platforms_resolve_to_usable_wheels(platform, tmp_path):
         assert "colorama" in names and "pexpect" not in names
     else:
         assert "pexpect" in names and "colorama" not in names
+
+
+def test_network_block_catches_downloads():
+    """The install check's offline guard really stops (and records) a download."""
+    code = (
+        "import sys, urllib.request\n"
+        f"sys.path.insert(0, {str(ROOT / 'scripts')!r})\n"
+        "import check_extension_install as c\n"
+        "attempts = []\n"
+        "c.block_network(attempts)\n"
+        "try:\n"
+        "    urllib.request.urlopen('http://pypi.org/simple/', timeout=5)\n"
+        "except OSError as exc:\n"
+        "    print('blocked:', exc)\n"
+        "print(len(attempts))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "blocked:" in proc.stdout
+    assert int(proc.stdout.strip().splitlines()[-1]) >= 1

@@ -7,8 +7,9 @@ One module-scoped fixture runs, each in its own process:
    with ``blender_ext.py build --split-platforms`` and validates the zip);
 2. ``python -S scripts/check_extension_install.py <zip>``: a fresh
    ``BLENDER_USER_RESOURCES``, only Blender's own packages on ``sys.path`` (so a
-   missing wheel cannot hide behind the dev venv), install + enable, generate (twice),
-   render_verify at 480×270 / 16 samples, export, disable, uninstall.
+   missing wheel cannot hide behind the dev venv), network connections blocked, install
+   + enable, generate (twice), render_verify at 480×270 / 16 samples, calibrate_image,
+   export, disable, uninstall.
 
 The tests below assert on the JSON summary the checker prints. render_verify and
 export are skipped only while the *repository* itself still lacks the calibrator or
@@ -183,6 +184,11 @@ def test_export_writes_the_fabrication_files(checked):
         pytest.skip(f"not in the repository yet: {repo_says}")
     files = _step(checked, "export")["files"]
     assert files
+
+
+def test_nothing_goes_online(checked):
+    """The checker fails every network connection; none may have been tried."""
+    assert checked["network_attempts"] == []
 
 
 def test_disables_and_uninstalls_cleanly(checked):
