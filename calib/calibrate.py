@@ -221,6 +221,7 @@ def detect_grid_lines(
         grey,
         coarse_response=coarse_response,
         fine_response=1.0 - grey,
+        fine_response_small=lambda small: 1.0 - small,
         max_half_window_px=max_stroke_width_px,
         min_length_px=min_length_px,
         min_lines=min_lines,
@@ -232,6 +233,7 @@ def detect_lines(
     *,
     coarse_response,
     fine_response: np.ndarray,
+    fine_response_small=None,
     max_half_window_px: float = 10.0,
     min_length_px: float | None = None,
     min_lines: int = 3,
@@ -245,6 +247,8 @@ def detect_lines(
         coarse_response (callable): (reduced image, scale) -> ridge response.
         fine_response (ndarray (H, W) float32): full-resolution response whose
             profile centroids are the ridge points (dark "ink" for strokes).
+        fine_response_small (callable | None): reduced image -> the same response,
+            for a first, cheap centring pass on large frames.
         max_half_window_px (float): cap of the profile half-length.
         min_length_px (float | None): shortest line. Defaults to 4 % of the frame.
         min_lines (int): fewest lines per family.
@@ -275,12 +279,32 @@ def detect_lines(
     width0 = _stroke_width_guess(fine_response, coarse[split.families[0]])
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
+    start = coarse[used]
+    passes = 2
+    if scale != 1.0 and fine_response_small is not None:
+        # centre the lines on the reduced image first (cheap), then one full pass
+        pre = ln.refine_lines(
+            fine_response_small(small),
+            (start + 0.5) * scale - 0.5,
+            half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
+            crossing_lines=(coarse + 0.5) * scale - 0.5,
+            stroke_width_px=(width0 + crossing_margin_px) * scale,
+            passes=1,
+        )
+        start = np.array(
+            [
+                start[k] if p is None else (p.extent + 0.5) / scale - 0.5
+                for k, p in enumerate(pre)
+            ]
+        )
+        passes = 1
     fitted = ln.refine_lines(
         fine_response,
-        coarse[used],
+        start,
         half_window_px=half,
         crossing_lines=coarse,
         stroke_width_px=width0 + crossing_margin_px,
+        passes=passes,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
@@ -411,7 +435,12 @@ def calibrate(
         all_lines = fams[0] + fams[1]
         kest = estimate_kappa(all_lines, kappa_method)
         kappa = kest
-        est, fitted = _estimate(fams, kest, alpha, pp, f0, distortion, covariance_model)
+        f_start = f0
+        if est is not None and math.isfinite(float(est.focal_length_px)):
+            f_start = float(est.focal_length_px)  # warm start after peeling a line
+        est, fitted = _estimate(
+            fams, kest, alpha, pp, f_start, distortion, covariance_model
+        )
         if _round == max_rounds - 1:
             break
         # drop lines inconsistent with their vanishing point, then repeat

@@ -50,6 +50,7 @@ def detect_checkerboard_lines(grey: np.ndarray, *, min_lines: int = 3):
         grey,
         coarse_response=coarse,
         fine_response=edge_response(grey, sigma_px=1.0),
+        fine_response_small=lambda small: edge_response(small, sigma_px=1.0),
         max_half_window_px=6.0,
         min_lines=min_lines,
         what="checkerboard edges",

@@ -201,8 +201,10 @@ def estimate_focal(
     vps = None
     for it in range(1, max_iterations + 1):  # noqa: B007
         vps = tuple(
-            _fit_family(fam, f, principal_point, kappa, covariance_model)
-            for fam in families
+            _fit_family(
+                fam, f, principal_point, kappa, covariance_model, vps and vps[k]
+            )
+            for k, fam in enumerate(families)
         )
         f_new = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
         bad = ~np.isfinite(f_new)
@@ -214,8 +216,8 @@ def estimate_focal(
             break
     # the covariances and V[f] at the settled f
     vps = tuple(
-        _fit_family(fam, f, principal_point, kappa, covariance_model)
-        for fam in families
+        _fit_family(fam, f, principal_point, kappa, covariance_model, vps and vps[k])
+        for k, fam in enumerate(families)
     )
     f_final = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
     var = focal_variance(vps[0].m, vps[0].cov, vps[1].m, vps[1].cov, f, angle_rad)
@@ -228,14 +230,16 @@ def estimate_focal(
     )
 
 
-def _fit_family(fam: LineSet, f, principal_point, kappa, model) -> VanishingPoint:
+def _fit_family(
+    fam: LineSet, f, principal_point, kappa, model, start=None
+) -> VanishingPoint:
     fb = np.asarray(f, dtype=float)[..., None]
     kb = np.asarray(kappa, dtype=float)[..., None]
     n = segment_nvectors(fam.midpoints, fam.directions, fb, principal_point)
     cov = line_covariances(
         fam.midpoints, fam.directions, fam.lengths, fb, principal_point, kb, model=model
     )
-    return renormalize(n, cov, mask=fam.mask)
+    return renormalize(n, cov, mask=fam.mask, start=start or None)
 
 
 def predict_focal_std(

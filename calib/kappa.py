@@ -71,18 +71,18 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     Returns:
         KappaEstimate: with eps = sqrt(2 c_0).
     """
+    pos = [ln.index - ln.index.min() for ln in lines]
+    width = max(int(p.max()) + 1 for p in pos) + max_lag
+    full = np.full((len(lines), width), np.nan)
+    for k, (p, ln) in enumerate(zip(pos, lines, strict=True)):
+        full[k, p] = ln.residuals
     num = np.zeros(max_lag + 1)
     cnt = np.zeros(max_lag + 1)
-    for ln in lines:
-        r, idx = ln.residuals, ln.index
-        pos = idx - idx.min()
-        full = np.full(pos.max() + 1, np.nan)
-        full[pos] = r
-        for k in range(max_lag + 1):
-            prod = full[: len(full) - k] * full[k:]
-            good = np.isfinite(prod)
-            num[k] += prod[good].sum()
-            cnt[k] += good.sum()
+    for k in range(max_lag + 1):
+        prod = full[:, : width - k] * full[:, k:]
+        good = np.isfinite(prod)
+        num[k] = prod[good].sum()
+        cnt[k] = good.sum()
     c = num / np.maximum(cnt, 1)
     n_tot = sum(len(ln.residuals) for ln in lines)
     c = c * (n_tot / max(n_tot - 2 * len(lines), 1))  # 2 dof per fitted line

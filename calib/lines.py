@@ -334,23 +334,13 @@ def refine_lines(
         ok = tot > 0
         centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
-        # groups are contiguous (gid is non-decreasing): slice per line
-        bounds = np.flatnonzero(np.r_[True, gid[1:] != gid[:-1], True])
-        groups = [
-            (int(gid[bounds[k]]), bounds[k], bounds[k + 1])
-            for k in range(len(bounds) - 1)
-        ]
-        med = np.zeros(L)
-        lo = np.full(L, np.inf)
-        hi = np.full(L, -np.inf)
-        for i, a0, a1 in groups:
-            med[i] = np.median(peak[a0:a1])
+        med = _group_median(peak, gid, L)
         # strong samples: peak above 40 % of the line's median peak, centred
         strong = ok & (peak > 0.4 * med[gid]) & (np.abs(centre) < h - 1)
-        for i, a0, a1 in groups:
-            st = s[a0:a1][strong[a0:a1]]
-            if len(st):
-                lo[i], hi[i] = st[0], st[-1]
+        lo = np.full(L, np.inf)
+        hi = np.full(L, -np.inf)
+        np.minimum.at(lo, gid[strong], s[strong])
+        np.maximum.at(hi, gid[strong], s[strong])
         # the stroke is the span of strong samples; trim its ends
         use = strong & (s >= lo[gid] + trim) & (s <= hi[gid] - trim)
         pts = base + centre[:, None] * nu
@@ -374,6 +364,7 @@ def refine_lines(
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
+    wmed = _group_median(w_k, g_k, L)
     b3 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
     for k in range(len(b3) - 1):
         i = int(g_k[b3[k]])
@@ -399,9 +390,22 @@ def refine_lines(
             points=q,
             index=np.round(s_k[sl] / step_px).astype(int),
             residuals=r,
-            width_px=float(np.median(w_k[sl])),
+            width_px=float(wmed[i]),
             density=density,
         )
+    return out
+
+
+def _group_median(v: np.ndarray, gid: np.ndarray, n: int) -> np.ndarray:
+    """Median of v within each group id (lower median; 0 for empty groups)."""
+    order = np.lexsort((v, gid))
+    g, vs = gid[order], v[order]
+    ids = np.arange(n)
+    start = np.searchsorted(g, ids, side="left")
+    stop = np.searchsorted(g, ids, side="right")
+    out = np.zeros(n)
+    has = stop > start
+    out[has] = vs[((start + stop - 1) // 2)[has]]
     return out
 
 

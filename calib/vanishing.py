@@ -41,6 +41,7 @@ def renormalize(
     mask: np.ndarray | None = None,
     max_iterations: int = 50,
     tolerance: float = 1e-7,
+    start: VanishingPoint | None = None,
 ) -> VanishingPoint:
     """Optimal vanishing point of concurrent lines (appendix 4.1-4.6).
 
@@ -52,6 +53,8 @@ def renormalize(
         max_iterations (int): renormalization iterations at most. Defaults to 50.
         tolerance (float): stop when the change of c relative to max(c, 1e-3)
             drops below this. Defaults to 1e-7.
+        start (VanishingPoint | None): warm start from a previous solution's c and
+            weights (same lines, slightly different V[n]). Defaults to c = 0, W = 1.
 
     Returns:
         VanishingPoint: m, V[m] and the renormalization state.
@@ -60,8 +63,12 @@ def renormalize(
     cov_n = np.asarray(cov_n, dtype=float)
     use = np.ones(n.shape[:-1]) if mask is None else np.asarray(mask, dtype=float)
     nn = n[..., :, None] * n[..., None, :]
-    c = np.zeros(n.shape[:-2])
-    w = use.copy()
+    if start is not None and np.shape(start.weights) == use.shape:
+        c = np.array(start.c, dtype=float)
+        w = np.asarray(start.weights, dtype=float) * use
+    else:
+        c = np.zeros(n.shape[:-2])
+        w = use.copy()
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007
         big_n = np.einsum(
