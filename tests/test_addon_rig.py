@@ -321,3 +321,22 @@ def test_render_shows_the_design(focalgrid_addon, tmp_path):
     # The plate's near-white level is below saturation (Standard view transform).
     assert 200 < np.median(img[away]) < 250
     assert scene.camera_pose(cam) == pytest.approx(design.T_world_cam, abs=1e-3)
+
+
+def test_non_square_pixels_and_blank_photo_are_reported(focalgrid_addon, tmp_path):
+    import bpy
+    import cv2
+
+    from focalgrid.addon.verify import calibrator_status
+
+    sc = bpy.context.scene
+    sc.render.pixel_aspect_y = 2.0
+    with pytest.raises(RuntimeError, match="square pixels"):
+        bpy.ops.focalgrid.generate_rig()
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((240, 320), 200, np.uint8))
+    lens = sc.camera.data.lens
+    match = "calibrator" if calibrator_status()[0] is None else "."
+    with pytest.raises(RuntimeError, match=match):
+        bpy.ops.focalgrid.calibrate_image(filepath=str(blank), set_camera_lens=True)
+    assert sc.camera.data.lens == lens and not sc.focalgrid.has_result
