@@ -249,6 +249,7 @@ def render_and_calibrate(
 
     result: dict[str, Any] = {
         "schema": "focalgrid.verify/1",
+        "package": __package__.rsplit(".", 1)[0],
         "lens_mm": float(cam.data.lens),
         "sensor_width_mm": float(cam.data.sensor_width),
         "sensor_fit": intr.sensor_fit.value,
@@ -561,8 +562,9 @@ def _load_package(use_installed: bool):
     import importlib.util
 
     if use_installed:
-        import addon_utils
-        import bpy
+        import bpy  # first: it puts Blender's script modules on the path
+
+        addon_utils = importlib.import_module("addon_utils")
 
         names = [
             m.__name__
