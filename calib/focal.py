@@ -105,7 +105,7 @@ def focal_variance(
     den = 2 * m1[..., 2] * m2[..., 2] - (m1[..., 2] ** 2 + m2[..., 2] ** 2) * math.cos(
         angle_rad
     )
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         return f * f * num / (den * den)
 
 

@@ -4,7 +4,6 @@ vanishing points from the principal point."""
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
@@ -76,27 +75,27 @@ def draw_overlay(image, calibration) -> np.ndarray:
     )
     text = (
         f"f = {calibration.focal_length_px:.2f} px  "
-        f"+- {1.96 * calibration.std_px:.2f} (95 %)"
+        f"+/- {1.96 * calibration.std_px:.2f} px (95 %)"
     )
-    scale = max(0.5, min(W, H) / 900)
-    cv2.putText(
+    scale = max(0.45, min(W, H) / 1000)
+    thick_txt = max(1, round(2 * scale))
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick_txt)
+    org = (int(10 * scale), int(10 * scale) + th)
+    cv2.rectangle(
         out,
-        text,
-        (int(10 * scale), int(30 * scale)),
-        cv2.FONT_HERSHEY_SIMPLEX,
-        scale,
+        (org[0] - 6, org[1] - th - 6),
+        (org[0] + tw + 6, org[1] + base + 6),
         (0, 0, 0),
-        math.ceil(3 * scale),
-        cv2.LINE_AA,
+        -1,
     )
     cv2.putText(
         out,
         text,
-        (int(10 * scale), int(30 * scale)),
+        org,
         cv2.FONT_HERSHEY_SIMPLEX,
         scale,
         (255, 255, 255),
-        max(1, int(scale)),
+        thick_txt,
         cv2.LINE_AA,
     )
     return out
