@@ -19,7 +19,9 @@ offsets every outline by half the kerf away from the material, so a tab is drawn
 
 The side panels carry a slot, parallel to the top, through which a diffuser sheet
 slides in; the back panel a hole for the LED strip's cable; the top a window the
-shape of the grid region.
+shape of the grid region. A plain strip, the lip, is glued on the outside of the
+front panel and rises to the plate's front top edge so the plate cannot slide down
+the slope.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ DIFFUSER_GAP_MM = 8.0
 #: Nominal diffuser sheet thickness (mm) and the slot's clearance over it.
 DIFFUSER_MM = 2.0
 DIFFUSER_CLEARANCE_MM = 0.2
+#: Height of the lip glued on the front face to stop the plate sliding (mm).
+LIP_HEIGHT_MM = 20.0
 #: LED cable hole diameter (mm) and its centre's height above the bottom panel.
 CABLE_HOLE_MM = 8.0
 CABLE_HOLE_HEIGHT_MM = 12.0
@@ -461,6 +465,17 @@ def build_light_box(
         raise InputError("the back panel is too low for the cable hole")
     panels["BACK"].circles.append(Circle((0.0, zc), r))
 
+    # A lip glued on the front face holds the plate's near edge on the slope.
+    lip_top = Hf + thk * sb
+    panels["LIP"] = Panel(
+        "LIP",
+        rect(-half, half, 0.0, LIP_HEIGHT_MM),
+        [],
+        [],
+        _frame([1, 0, 0], [0, 0, 1], [0.0, 0.0, lip_top - LIP_HEIGHT_MM]),
+        rect(-half, half, 0.0, LIP_HEIGHT_MM),
+    )
+
     info = {
         "outer_mm": {"width": W, "depth": D, "front_height": Hf, "back_height": Hb},
         "material_mm": t,
@@ -474,6 +489,7 @@ def build_light_box(
             "along_slope_mm": [s_a, s_b],
         },
         "cable_hole_mm": {"diameter": CABLE_HOLE_MM, "centre_height": zc},
+        "lip_top_mm": lip_top,
         "fingers": {f"{j.a}-{j.b}": len(j.segments) for j in joints},
     }
     return LightBoxGeometry(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -434,8 +433,8 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
         assert _svg_mm(svg.get("height")) == pytest.approx(sh)
         cut_g = svg.find(".//{http://www.w3.org/2000/svg}g[@id='cut']")
         assert float(cut_g.get("stroke-width")) <= 0.01
-    # 6 outlines + top window + 2 diffuser slots + cable hole
-    assert loops == 10
+    # 7 outlines + top window + 2 diffuser slots + cable hole
+    assert loops == 11
 
 
 def test_only_the_requested_formats(design, tmp_path):

@@ -27,7 +27,15 @@ def box(design):
 
 
 def test_outlines_are_closed_simple_and_hold_their_holes(box):
-    assert set(box.panels) == {"BOTTOM", "FRONT", "BACK", "SIDE L", "SIDE R", "TOP"}
+    assert set(box.panels) == {
+        "BOTTOM",
+        "FRONT",
+        "BACK",
+        "SIDE L",
+        "SIDE R",
+        "TOP",
+        "LIP",
+    }
     for name, p in box.panels.items():
         for poly in [p.outline, p.compensated(KERF).outline]:
             assert signed_area(poly) > 0, name
@@ -73,7 +81,7 @@ def test_panels_do_not_overlap(box, design):
     t = box.material_mm
     lb = design.light_box
     rng = np.random.default_rng(1)
-    lo = np.array([-lb.width_mm / 2, 0.0, 0.0])
+    lo = np.array([-lb.width_mm / 2, -2 * t, 0.0])
     hi = np.array([lb.width_mm / 2, lb.depth_mm, lb.back_height_mm])
     pts = lo + rng.random((150_000, 3)) * (hi - lo)
     cover = sum(p.contains(pts, t).astype(int) for p in box.panels.values())
@@ -82,6 +90,14 @@ def test_panels_do_not_overlap(box, design):
     # away from the joints, is in the front panel
     mid = np.array([[0.0, t / 2, lb.front_height_mm / 2]])
     assert box.panels["FRONT"].contains(mid, t)[0]
+    # the lip sits on the front face and stops the plate: its top is at the
+    # plate's near top edge
+    lip = box.panels["LIP"]
+    T = np.asarray(design.T_world_plate)
+    near_top = T[:3, :3] @ [0.0, design.plate.y_min_mm, 0.0] + T[:3, 3]
+    top = lip.T_world_panel[:3, :3] @ [0.0, lip.outline[:, 1].max(), 0.0]
+    assert (top + lip.T_world_panel[:3, 3])[2] == pytest.approx(near_top[2])
+    assert box.panels["LIP"].contains(np.array([[0.0, -t / 2, near_top[2] - 1]]), t)[0]
 
 
 def test_top_is_inclined_at_beta_to_the_front(box, design):
