@@ -297,7 +297,7 @@ def detect_lines(
                 for k, p in enumerate(pre)
             ]
         )
-        passes = 1
+        passes = 2
     fitted = ln.refine_lines(
         fine_response,
         start,
@@ -536,6 +536,7 @@ def _linesets(fams: list[list[RidgeLine]]) -> tuple[LineSet, LineSet]:
                 np.array([ln.midpoint for ln in f]),
                 np.array([ln.direction for ln in f]),
                 np.array([ln.length for ln in f]),
+                offset_lengths=np.array([len(ln.points) / ln.density for ln in f]),
             )
         )
     return out[0], out[1]

@@ -126,12 +126,15 @@ class LineSet:
         directions (ndarray (..., N, 2)): unit directions.
         lengths (ndarray (..., N)): segment lengths w (pixels).
         mask (ndarray (..., N) of bool | None): which entries are real lines.
+        offset_lengths (ndarray (..., N) | None): n / rho of each line, for the
+            offset term of eq. 2 when its points have gaps. Defaults to lengths.
     """
 
     midpoints: np.ndarray
     directions: np.ndarray
     lengths: np.ndarray
     mask: np.ndarray | None = None
+    offset_lengths: np.ndarray | None = None
 
     @classmethod
     def from_segments(cls, segments: np.ndarray) -> LineSet:
@@ -237,7 +240,14 @@ def _fit_family(
     kb = np.asarray(kappa, dtype=float)[..., None]
     n = segment_nvectors(fam.midpoints, fam.directions, fb, principal_point)
     cov = line_covariances(
-        fam.midpoints, fam.directions, fam.lengths, fb, principal_point, kb, model=model
+        fam.midpoints,
+        fam.directions,
+        fam.lengths,
+        fb,
+        principal_point,
+        kb,
+        model=model,
+        offset_lengths_px=fam.offset_lengths,
     )
     return renormalize(n, cov, mask=fam.mask, start=start or None)
 

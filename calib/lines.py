@@ -63,13 +63,15 @@ class RidgeLine:
     def refit(self, points: np.ndarray) -> RidgeLine:
         """The same line refitted to transformed ridge points (e.g. undistorted);
         the stored points stay the image's."""
-        fit = _fit_points(points, self.index, self.density)
+        points = np.asarray(points, dtype=float)
+        finite = np.all(np.isfinite(points), axis=1)
+        fit = _fit_points(points[finite], self.index[finite], self.density)
         if fit is None:
             return self
         fit.pop("_pts")
         keep = fit.pop("_keep")
         index = fit.pop("_index")
-        return replace(self, **fit, points=self.points[keep], index=index)
+        return replace(self, **fit, points=self.points[finite][keep], index=index)
 
 
 def stroke_response(

@@ -105,6 +105,7 @@ def line_covariances(
     kappa,
     *,
     model: CovarianceModel = CovarianceModel.PAPER,
+    offset_lengths_px: np.ndarray | None = None,
 ) -> np.ndarray:
     """Covariance matrices V[n] of fitted lines' N-vectors (eq. 2).
 
@@ -118,6 +119,10 @@ def line_covariances(
             strictly px^2 per (points/px)).
         model (CovarianceModel): eq. 2 as printed, or its exact first-order form.
             Defaults to ``PAPER``.
+        offset_lengths_px (ndarray (...) | None): length n / rho used in the offset
+            term kappa / (2 f^2 w) when the points are not spread evenly (gaps at
+            crossings: n / rho is then shorter than the w that gives the angular
+            term). Defaults to ``lengths_px``.
 
     Returns:
         ndarray (..., 3, 3): V[n], each of rank 2 and orthogonal to n.
@@ -127,6 +132,7 @@ def line_covariances(
     w = np.asarray(lengths_px, dtype=float)
     f = np.asarray(focal_length_px, dtype=float)
     kappa = np.asarray(kappa, dtype=float)
+    wo = w if offset_lengths_px is None else np.asarray(offset_lengths_px, dtype=float)
     model = CovarianceModel(model)
     if model is CovarianceModel.PAPER:
         half = 0.5 * w[..., None] * t
@@ -136,7 +142,7 @@ def line_covariances(
         mg = point_nvectors(G, f, principal_point)
         f2 = np.broadcast_to(f, w.shape) ** 2
         a = (6.0 * kappa / w**3)[..., None, None]
-        b = (kappa / (2.0 * f2 * w))[..., None, None]
+        b = (kappa / (2.0 * f2 * wo))[..., None, None]
         return a * _outer(u) + b * _outer(mg)
     g = _homogeneous(G, f, principal_point)
     tau = _direction3(t)
@@ -147,7 +153,7 @@ def line_covariances(
     proj = np.eye(3) - _outer(n)
     e_d = np.einsum("...ij,...j->...i", proj, np.cross(nu, tau)) / scale[..., None]
     e_p = np.einsum("...ij,...j->...i", proj, np.cross(g, nu)) / scale[..., None]
-    var_d = (kappa / (2.0 * w))[..., None, None]
+    var_d = (kappa / (2.0 * wo))[..., None, None]
     var_p = (6.0 * kappa / w**3)[..., None, None]
     return var_d * _outer(e_d) + var_p * _outer(e_p)
 
