@@ -505,8 +505,14 @@ def build_light_box(
 # ------------------------------------------------------------------ nesting
 @dataclass(frozen=True)
 class Placement:
-    """Where a panel goes: sheet index, rotation (0 or 90°) and the offset that
-    moves its rotated bounding box's lower-left corner to ``origin``."""
+    """Where a panel goes on the sheets.
+
+    Attributes:
+        sheet (int): sheet index (0-based).
+        name (str): the panel.
+        rotated (bool): turned 90° counter-clockwise, (a, b) → (−b, a).
+        offset (tuple[float, float]): then shifted by this (sheet mm).
+    """
 
     sheet: int
     name: str
@@ -560,21 +566,51 @@ def nest(
                 f"{sw:g} × {sh:g} mm sheet (margins {margin_mm:g} mm): use a larger "
                 "--sheet"
             )
-        # prefer the orientation that is lower (wide shelves), if it fits
-        rot = min(fits, key=lambda r: h if not r else w)
-        items.append((p, lo, hi, rot))
-    items.sort(key=lambda it: -((it[2] - it[1])[0] if it[3] else (it[2] - it[1])[1]))
+        items.append((p, lo, hi, fits))
+
+    # first fit, decreasing height: try every open shelf (either orientation),
+    # then a new shelf on the last sheet, then a new sheet
+    def low(it):  # height of the lowest orientation that fits
+        ext = it[2] - it[1]
+        return min(ext[0] if r else ext[1] for r in it[3])
+
+    items.sort(key=lambda it: -low(it))
+    top = sh - margin_mm + 1e-9
+    right = sw - margin_mm + 1e-9
+    shelves: list[list[float]] = []  # [sheet, y, height, x cursor]
     out = []
-    sheet, x, y, shelf_h = 0, margin_mm, margin_mm, 0.0
-    for p, lo, hi, rot in items:
-        w, h = (hi - lo)[::-1] if rot else (hi - lo)
-        if x + w > sw - margin_mm + 1e-9:  # new shelf
-            x, y, shelf_h = margin_mm, y + shelf_h + gap_mm, 0.0
-        if y + h > sh - margin_mm + 1e-9:  # new sheet
-            sheet, x, y, shelf_h = sheet + 1, margin_mm, margin_mm, 0.0
-        # rotated lower-left of the bbox is (-hi_b, lo_a)
+    for p, lo, hi, fits in items:
+        ext = hi - lo
+
+        def size(rot, ext=ext):
+            return (ext[1], ext[0]) if rot else (ext[0], ext[1])
+
+        spot = None
+        for shelf in shelves:
+            for rot in sorted(fits, key=lambda r: -size(r)[1]):  # tallest that fits
+                w, h = size(rot)
+                if h <= shelf[2] + 1e-9 and shelf[3] + w <= right:
+                    spot = (shelf, rot)
+                    break
+            if spot:
+                break
+        if spot is None:
+            rot = min(fits, key=lambda r: size(r)[1])  # new shelf: lowest
+            w, h = size(rot)
+            last = shelves[-1] if shelves else None
+            y = last[1] + last[2] + gap_mm if last else margin_mm
+            sheet = last[0] if last else 0
+            if y + h > top:
+                sheet, y = (sheet + 1 if last else 0), margin_mm
+            shelves.append([sheet, y, h, margin_mm])
+            spot = (shelves[-1], rot)
+        shelf, rot = spot
+        w, h = size(rot)
+        # the rotated bounding box's lower left is (−hi_b, lo_a)
         ll = np.array([-hi[1], lo[0]]) if rot else lo
-        out.append(Placement(sheet, p.name, rot, (float(x - ll[0]), float(y - ll[1]))))
-        x += w + gap_mm
-        shelf_h = max(shelf_h, h)
+        x, y = shelf[3], shelf[1]
+        out.append(
+            Placement(int(shelf[0]), p.name, rot, (float(x - ll[0]), float(y - ll[1])))
+        )
+        shelf[3] += w + gap_mm
     return out

@@ -18,7 +18,6 @@ import math
 
 import numpy as np
 from build123d import (
-    Axis,
     Box,
     Compound,
     Cylinder,
@@ -26,7 +25,6 @@ from build123d import (
     Location,
     Part,
     Plane,
-    Solid,
     Vector,
     Wire,
     extrude,
@@ -231,8 +229,6 @@ def plate_assembly(plate: Part, strokes: Part) -> Compound:
 
 
 __all__ = [
-    "Axis",
-    "Solid",
     "diffuser_sheet",
     "plate_assembly",
     "plate_parts",

@@ -263,6 +263,11 @@ def test_printable_box_and_rig(run, design):
     assert all(a == pytest.approx(beta, abs=0.01) for a in angles)
     bb = box.bounding_box()
     assert bb.min.Z == pytest.approx(0.0, abs=1e-6)  # stands on the table
+    from focalgrid.cad.solids import POCKET_CLEARANCE_MM, WALL_MM
+
+    grow = WALL_MM + POCKET_CLEARANCE_MM  # walls around the plate pocket
+    assert bb.max.X - bb.min.X == pytest.approx(design.plate.width_mm + 2 * grow)
+    assert (bb.min.X + bb.max.X) / 2 == pytest.approx(0.0, abs=1e-6)
     rig = build123d.import_step(run[0] / "rig.step")
     kids = {c.label: c for c in rig.children}
     assert set(kids) == {"light_box", "diffuser", "plate", "strokes"}
