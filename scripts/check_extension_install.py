@@ -154,6 +154,7 @@ def _rig_inventory(bpy) -> dict[str, list[str]]:
 def step_generate(bpy, ids, width: int, height: int) -> dict:
     """Set up the test camera, run generate_rig, check objects, sizes and pose."""
     import numpy as np  # Blender's; importable only after the path is set
+    from mathutils import Vector
 
     scene = bpy.context.scene
     p = scene.focalgrid
@@ -200,6 +201,21 @@ def step_generate(bpy, ids, width: int, height: int) -> dict:
     ):
         raise AssertionError(f"plate matrix_world {M_plate} != design T_world_plate")
 
+    # Light box: a wedge on the table, front face at world y = 0, centred in x.
+    box = bpy.data.objects[ids.OBJ_LIGHT_BOX]
+    lb = design["light_box"]
+    corners = np.array([box.matrix_world @ Vector(c) for c in box.bound_box])
+    lo, hi = corners.min(axis=0) * 1e3, corners.max(axis=0) * 1e3  # mm
+    want_lo = np.array([-lb["width_mm"] / 2, 0.0, 0.0])
+    top = max(lb["front_height_mm"], lb["back_height_mm"])
+    want_hi = np.array([lb["width_mm"] / 2, lb["depth_mm"], top])
+    if not (
+        np.allclose(lo, want_lo, atol=1e-3) and np.allclose(hi, want_hi, atol=1e-3)
+    ):
+        raise AssertionError(
+            f"light box spans {lo}..{hi} mm, design {want_lo}..{want_hi} mm"
+        )
+
     # One quad per stroke.
     n_strokes = sum(len(f["strokes"]) for f in design["families"])
     n_polys = len(bpy.data.objects[ids.OBJ_STROKES].data.polygons)
@@ -225,6 +241,7 @@ def step_generate(bpy, ids, width: int, height: int) -> dict:
         "lines_per_family": design["lines_per_family"],
         "strokes": n_strokes,
         "plate_m": [round(float(v), 6) for v in got],
+        "light_box_mm": [round(float(v), 3) for v in hi - lo],
         "distance_mm": round(float(design["distance_mm"]), 3),
         "inventory": _rig_inventory(bpy),
     }
