@@ -297,7 +297,7 @@ def detect_lines(
                 for k, p in enumerate(pre)
             ]
         )
-        passes = 2
+        passes = 1
     fitted = ln.refine_lines(
         fine_response,
         start,
@@ -438,9 +438,10 @@ def calibrate(
         f_start = f0
         if est is not None and math.isfinite(float(est.focal_length_px)):
             f_start = float(est.focal_length_px)  # warm start after peeling a line
-        est, fitted = _estimate(
-            fams, kest, alpha, pp, f_start, distortion, covariance_model
-        )
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            est, fitted = _estimate(
+                fams, kest, alpha, pp, f_start, distortion, covariance_model
+            )
         if _round == max_rounds - 1:
             break
         # drop lines inconsistent with their vanishing point, then repeat

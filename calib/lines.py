@@ -171,7 +171,7 @@ def coarse_lines(
     segs = cv2.HoughLinesP(
         ridge,
         1,
-        math.pi / 360,
+        math.pi / 180,
         threshold=max(8, int(ml / 4)),
         minLineLength=max(6, int(ml / 4)),
         maxLineGap=max(3, int(ml / 8)),
@@ -336,8 +336,9 @@ def refine_lines(
         ok = tot > 0
         centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
-        med = _group_median(peak, gid, L)
-        # strong samples: peak above 40 % of the line's median peak, centred
+        cnt = np.maximum(np.bincount(gid, minlength=L), 1)
+        med = np.bincount(gid, peak, minlength=L) / cnt
+        # strong samples: peak above 40 % of the line's mean peak, centred
         strong = ok & (peak > 0.4 * med[gid]) & (np.abs(centre) < h - 1)
         lo = np.full(L, np.inf)
         hi = np.full(L, -np.inf)
@@ -366,7 +367,9 @@ def refine_lines(
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
-    wmed = _group_median(w_k, g_k, L)
+    wmed = np.bincount(g_k, w_k, minlength=L) / np.maximum(
+        np.bincount(g_k, minlength=L), 1
+    )
     b3 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
     for k in range(len(b3) - 1):
         i = int(g_k[b3[k]])
@@ -395,19 +398,6 @@ def refine_lines(
             width_px=float(wmed[i]),
             density=density,
         )
-    return out
-
-
-def _group_median(v: np.ndarray, gid: np.ndarray, n: int) -> np.ndarray:
-    """Median of v within each group id (lower median; 0 for empty groups)."""
-    order = np.lexsort((v, gid))
-    g, vs = gid[order], v[order]
-    ids = np.arange(n)
-    start = np.searchsorted(g, ids, side="left")
-    stop = np.searchsorted(g, ids, side="right")
-    out = np.zeros(n)
-    has = stop > start
-    out[has] = vs[((start + stop - 1) // 2)[has]]
     return out
 
 
@@ -535,17 +525,19 @@ def drop_duplicates(lines: list[RidgeLine], *, distance_px: float) -> list[int]:
     Returns:
         list[int]: kept indices, most points first.
     """
-    order = sorted(range(len(lines)), key=lambda i: -len(lines[i].points))
+    if not lines:
+        return []
+    order = np.argsort([-len(ln.points) for ln in lines], kind="stable")
+    ext = np.array([lines[i].extent for i in order])  # (L, 2, 2)
+    mid = np.array([lines[i].midpoint for i in order])
+    nrm = np.array([lines[i].normal for i in order])
+    # d[i, j]: distances of line i's ends from line j
+    d = np.abs(
+        np.einsum("iejx,jx->ije", ext[:, :, None, :] - mid[None, None, :, :], nrm)
+    )
+    close = np.all(d < distance_px, axis=2)
     kept: list[int] = []
-    for i in order:
-        li = lines[i]
-        dup = False
-        for j in kept:
-            lj = lines[j]
-            d = np.abs((li.extent - lj.midpoint) @ lj.normal)
-            if np.all(d < distance_px):
-                dup = True
-                break
-        if not dup:
-            kept.append(i)
-    return kept
+    for a in range(len(order)):
+        if not any(close[a, b] for b in kept):
+            kept.append(a)
+    return [int(order[a]) for a in kept]
