@@ -350,6 +350,8 @@ def refine_lines(
         keep, cen, tdir = _fit_groups(pts[use], gid[use], L)
         g_k = gid[use][keep]
         p_k = pts[use][keep]
+        if len(g_k) == 0:
+            return [None] * L
         counts = np.bincount(g_k, minlength=L)
         alive &= counts >= 5
         # re-centre on the fitted lines

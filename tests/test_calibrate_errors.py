@@ -131,6 +131,8 @@ _dtypes = st.sampled_from(
 @settings(
     max_examples=40,
     deadline=None,
+    database=None,
+    derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 @given(
@@ -168,7 +170,7 @@ def test_fuzz_arrays_only_raise_focalgrid_errors(h, w, channels, dtype, seed, ki
         pass
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, database=None, derandomize=True)
 @given(
     data=st.binary(min_size=0, max_size=2000),
     suffix=st.sampled_from([".png", ".jpg", ".tif", ".exr", ".bmp", ""]),
