@@ -19,6 +19,7 @@ import math
 import numpy as np
 from build123d import (
     Box,
+    Color,
     Compound,
     Cylinder,
     Face,
@@ -33,6 +34,11 @@ from build123d import (
 from ..calib.errors import InputError
 from .poly import ccw, offset_right
 
+#: Colours written to STEP and 3MF: white plate, black strokes, grey box.
+PLATE_RGB = (0.95, 0.95, 0.92)
+STROKES_RGB = (0.0, 0.0, 0.0)
+BOX_RGB = (0.55, 0.6, 0.68)
+DIFFUSER_RGBA = (1.0, 1.0, 1.0, 0.5)
 #: Depth of the inlaid strokes (mm), at most half the plate thickness.
 STROKE_DEPTH_MM = 1.0
 #: Wall thickness of the printable light box (mm).
@@ -93,6 +99,7 @@ def plate_parts(design) -> tuple[Part, Part]:
     body = rect - strokes
     body = Part(body.wrapped) if not isinstance(body, Part) else body
     body.label, strokes.label = "plate", "strokes"
+    body.color, strokes.color = Color(*PLATE_RGB), Color(*STROKES_RGB)
     return body, strokes
 
 
@@ -189,6 +196,7 @@ def printable_box(design) -> Part:
     box = outer - cavity - pocket - window - cable
     box = Part(box.wrapped) if not isinstance(box, Part) else box
     box.label = "light_box"
+    box.color = Color(*BOX_RGB)
     return box
 
 
@@ -210,6 +218,7 @@ def diffuser_sheet(design) -> Part:
     part = _location(design.T_world_plate) * sheet
     part = Part(part.wrapped) if not isinstance(part, Part) else part
     part.label = "diffuser"
+    part.color = Color(*DIFFUSER_RGBA)
     return part
 
 
@@ -220,6 +229,7 @@ def rig(design, plate: Part, strokes: Part, box: Part) -> Compound:
     s = loc * strokes
     b = box.moved(Location())  # a copy: a child gets a parent, which export_step
     p.label, s.label, b.label = "plate", "strokes", "light_box"  # dislikes
+    p.color, s.color, b.color = plate.color, strokes.color, box.color
     return Compound(children=[b, diffuser_sheet(design), p, s], label="rig")
 
 

@@ -79,6 +79,9 @@ def _union_contains(polys, pts):
 def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
     kids = {c.label: c for c in plate_step.children}
     assert set(kids) == {"plate", "strokes"}
+    # black strokes in a white plate
+    assert tuple(kids["strokes"].color)[:3] == pytest.approx((0, 0, 0))
+    assert min(tuple(kids["plate"].color)[:3]) > 0.9
     pl = design.plate
     bb = kids["plate"].bounding_box()
     assert bb.min.X == pytest.approx(pl.x_min_mm, abs=1e-3)
@@ -205,6 +208,8 @@ def test_3mf_holds_both_bodies(run, plate_step):
         root = ET.fromstring(z.read("3D/3dmodel.model"))
     ns = {"m": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
     assert root.get("unit") == "millimeter"
+    colours = [b.get("displaycolor") for b in root.iter(f"{{{ns['m']}}}base")]
+    assert "#000000FF" in colours and len(colours) == 2  # black strokes, white plate
     meshes = {}
     for obj in root.iter(f"{{{ns['m']}}}object"):
         mesh = obj.find("m:mesh", ns)
