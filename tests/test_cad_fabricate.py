@@ -12,7 +12,7 @@ import pytest
 
 from focalgrid.cad import Format, fabricate
 from focalgrid.cad.options import Page
-from focalgrid.cad.poly import point_in_polygon
+from focalgrid.cad.poly import point_in_polygon, polygons_meet
 from focalgrid.cad.printable import layout, tiling
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.design import DesignParams, design_pattern
@@ -397,13 +397,40 @@ def test_tiled_pdf_pages_are_a4_with_a_scale_bar(run, design):
 
 
 # ---------------------------------------------------------------- cut sheets
+def _chain(lines) -> list[np.ndarray]:
+    """Closed polygons from unordered LINE entities (each vertex in one loop)."""
+    nxt: dict[tuple, list[tuple]] = {}
+    for e in lines:
+        a = (round(e.dxf.start.x, 6), round(e.dxf.start.y, 6))
+        b = (round(e.dxf.end.x, 6), round(e.dxf.end.y, 6))
+        nxt.setdefault(a, []).append(b)
+        nxt.setdefault(b, []).append(a)
+    assert all(len(v) == 2 for v in nxt.values()), "loops touch or are open"
+    seen, polys = set(), []
+    for start in nxt:
+        if start in seen:
+            continue
+        loop, prev, cur = [start], None, start
+        seen.add(start)
+        while True:
+            a, b = nxt[cur]
+            step = b if a == prev else a
+            if step == start:
+                break
+            loop.append(step)
+            seen.add(step)
+            prev, cur = cur, step
+        polys.append(np.array(loop))
+    return polys
+
+
 def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
     ezdxf = pytest.importorskip("ezdxf")
     manifest = json.loads((run[0] / "fabrication.json").read_text())
     n_sheets = manifest["sheets"]
     assert n_sheets == len(list(run[0].glob("lightbox_sheet*.dxf")))
     sw, sh = manifest["sheet_mm"]
-    loops = 0
+    loops = outlines = 0
     for i in range(1, n_sheets + 1):
         doc = ezdxf.readfile(run[0] / f"lightbox_sheet{i}.dxf")
         assert doc.header.get("$INSUNITS") == 4  # millimetres
@@ -438,6 +465,33 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
                 b = (round(e.dxf.end.x, 6), round(e.dxf.end.y, 6))
                 parent[find(a)] = find(b)
         loops += len({find(k) for k in degree})
+        # the outlines as drawn in the file: chain the lines into polygons
+        polys = _chain([e for e in cut if e.dxftype() == "LINE"])
+        boxes = [(p.min(axis=0), p.max(axis=0)) for p in polys]
+
+        def inside(i, j, boxes=boxes):  # bbox of i within bbox of j
+            return np.all(boxes[i][0] >= boxes[j][0]) and np.all(
+                boxes[i][1] <= boxes[j][1]
+            )
+
+        outer = [
+            i
+            for i in range(len(polys))
+            if not any(inside(i, j) for j in range(len(polys)) if j != i)
+        ]
+        for a in outer:  # parts do not overlap: their boxes are apart
+            for b in outer:
+                if a < b:
+                    apart = np.any(boxes[a][1] < boxes[b][0]) or np.any(
+                        boxes[b][1] < boxes[a][0]
+                    )
+                    assert apart, "two parts overlap on the sheet"
+        for h in set(range(len(polys))) - set(outer):  # holes sit in their part
+            host = [j for j in outer if inside(h, j)]
+            assert len(host) == 1
+            assert np.all(point_in_polygon(polys[h], polys[host[0]]))
+            assert not polygons_meet(polys[h], polys[host[0]])
+        outlines += len(outer)
         svg = ET.parse(run[0] / f"lightbox_sheet{i}.svg").getroot()
         assert _svg_mm(svg.get("width")) == pytest.approx(sw)
         assert _svg_mm(svg.get("height")) == pytest.approx(sh)
@@ -445,6 +499,7 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
         assert float(cut_g.get("stroke-width")) <= 0.01
     # 7 outlines + top window + 2 diffuser slots + cable hole
     assert loops == 11
+    assert outlines == 7
 
 
 def test_only_the_requested_formats(design, tmp_path):
