@@ -20,8 +20,8 @@ offsets every outline by half the kerf away from the material, so a tab is drawn
 The side panels carry a slot, parallel to the top, through which a diffuser sheet
 slides in; the back panel a hole for the LED strip's cable; the top a window the
 shape of the grid region. A plain strip, the lip, is glued on the outside of the
-front panel and rises to the plate's front top edge so the plate cannot slide down
-the slope.
+front panel, flush with the top face's front edge, where it catches the plate's near
+bottom edge so the plate cannot slide down the slope.
 """
 
 from __future__ import annotations
@@ -465,8 +465,10 @@ def build_light_box(
         raise InputError("the back panel is too low for the cable hole")
     panels["BACK"].circles.append(Circle((0.0, zc), r))
 
-    # A lip glued on the front face holds the plate's near edge on the slope.
-    lip_top = Hf + thk * sb
+    # A lip glued on the front face, flush with the top face's front edge, stops
+    # the plate's near bottom edge from sliding down the slope. (Any higher and it
+    # would cut into the plate: the plate's end face leans over the front face.)
+    lip_top = Hf
     panels["LIP"] = Panel(
         "LIP",
         rect(-half, half, 0.0, LIP_HEIGHT_MM),

@@ -90,14 +90,62 @@ def test_panels_do_not_overlap(box, design):
     # away from the joints, is in the front panel
     mid = np.array([[0.0, t / 2, lb.front_height_mm / 2]])
     assert box.panels["FRONT"].contains(mid, t)[0]
-    # the lip sits on the front face and stops the plate: its top is at the
-    # plate's near top edge
+    # the lip sits on the front face, its top at the plate's near bottom edge
     lip = box.panels["LIP"]
     T = np.asarray(design.T_world_plate)
-    near_top = T[:3, :3] @ [0.0, design.plate.y_min_mm, 0.0] + T[:3, 3]
+    near = T[:3, :3] @ [0.0, design.plate.y_min_mm, -design.plate.thickness_mm]
+    near = near + T[:3, 3]
     top = lip.T_world_panel[:3, :3] @ [0.0, lip.outline[:, 1].max(), 0.0]
-    assert (top + lip.T_world_panel[:3, 3])[2] == pytest.approx(near_top[2])
-    assert box.panels["LIP"].contains(np.array([[0.0, -t / 2, near_top[2] - 1]]), t)[0]
+    assert (top + lip.T_world_panel[:3, 3])[2] == pytest.approx(near[2])
+    assert near[1] == pytest.approx(0.0, abs=1e-9)  # on the front face's plane
+    assert lip.contains(np.array([[0.0, -t / 2, near[2] - 1]]), t)[0]
+
+
+def test_panels_and_plate_do_not_intersect_exactly(box, design):
+    """Exact solids (build123d booleans): no two panels, and no panel and the
+    plate lying on the box, share any volume."""
+    bd = pytest.importorskip("build123d")
+    from focalgrid.cad.solids import _face, _location
+
+    t = box.material_mm
+    solids = {}
+    for name, p in box.panels.items():
+        face = _face(p.outline)
+        for hole in p.holes:
+            face = face - _face(hole)
+        solid = bd.extrude(face, amount=t)
+        for c in p.circles:
+            solid = solid - bd.Cylinder(c.radius, 3 * t).moved(
+                bd.Location((c.centre[0], c.centre[1], 0))
+            )
+        solids[name] = _location(p.T_world_panel) * solid
+        assert solids[name].volume == pytest.approx(
+            (signed_area(p.outline) + sum(signed_area(h) for h in p.holes)) * t
+            - sum(math.pi * c.radius**2 * t for c in p.circles),
+            rel=1e-6,
+        )
+    pl = design.plate
+    plate = _location(design.T_world_plate) * bd.Box(
+        pl.width_mm, pl.length_mm, pl.thickness_mm
+    ).moved(
+        bd.Location(
+            (
+                (pl.x_min_mm + pl.x_max_mm) / 2,
+                (pl.y_min_mm + pl.y_max_mm) / 2,
+                -pl.thickness_mm / 2,
+            )
+        )
+    )
+    names = list(solids)
+    for i, a in enumerate(names):
+        for b in [*names[i + 1 :], "plate"]:
+            other = plate if b == "plate" else solids[b]
+            inter = solids[a] & other
+            vol = 0.0 if inter is None else inter.volume
+            assert vol < 1e-6, (a, b, vol)
+    # and the plate rests on the top panel: they touch along the top face
+    gap = plate.distance_to(solids["TOP"])
+    assert gap == pytest.approx(0.0, abs=1e-6)
 
 
 def test_top_is_inclined_at_beta_to_the_front(box, design):
