@@ -76,21 +76,25 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     full = np.full((len(lines), width), np.nan)
     for k, (p, ln) in enumerate(zip(pos, lines, strict=True)):
         full[k, p] = ln.residuals
-    num = np.zeros(max_lag + 1)
-    cnt = np.zeros(max_lag + 1)
+    cov = np.zeros((len(lines), max_lag + 1))
     for k in range(max_lag + 1):
         prod = full[:, : width - k] * full[:, k:]
         good = np.isfinite(prod)
-        num[k] = prod[good].sum()
-        cnt[k] = good.sum()
-    c = num / np.maximum(cnt, 1)
-    n_tot = sum(len(ln.residuals) for ln in lines)
-    c = c * (n_tot / max(n_tot - 2 * len(lines), 1))  # 2 dof per fitted line
-    long_run = max(c[0] + 2.0 * float(np.sum(c[1:])), c[0])
-    rho = float(np.mean([ln.density for ln in lines]))
-    return KappaEstimate(
-        2.0 * long_run / rho, math.sqrt(2.0 * c[0]), rho, KappaMethod.RESIDUAL
-    )
+        cov[:, k] = np.where(good, prod, 0.0).sum(axis=1) / np.maximum(
+            good.sum(axis=1), 1
+        )
+    n = np.array([len(ln.residuals) for ln in lines], dtype=float)
+    cov *= (n / np.maximum(n - 2, 1))[:, None]  # 2 dof per fitted line
+    long_run = np.maximum(cov[:, 0] + 2.0 * cov[:, 1:].sum(axis=1), cov[:, 0])
+    rho = np.array([ln.density for ln in lines])
+    # per-line estimates, pooled by their mean without the lines beyond 4x the
+    # median: one bad line (a merged or curved stroke) must not set the noise
+    # level of all the others
+    k_line = 2.0 * long_run / rho
+    ok = k_line <= 4.0 * np.median(k_line)
+    kappa = float(np.mean(k_line[ok]))
+    eps = math.sqrt(2.0 * float(np.mean(cov[ok, 0])))
+    return KappaEstimate(kappa, eps, float(np.mean(rho)), KappaMethod.RESIDUAL)
 
 
 def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:

@@ -39,8 +39,8 @@ def renormalize(
     cov_n: np.ndarray,
     *,
     mask: np.ndarray | None = None,
-    max_iterations: int = 50,
-    tolerance: float = 1e-7,
+    max_iterations: int = 30,
+    tolerance: float = 1e-5,
     start: VanishingPoint | None = None,
 ) -> VanishingPoint:
     """Optimal vanishing point of concurrent lines (appendix 4.1-4.6).
@@ -50,9 +50,10 @@ def renormalize(
         cov_n (ndarray (..., N, 3, 3)): their covariances V[n_a].
         mask (ndarray (..., N) of bool | None): lines to use (padding for ragged
             batches). Defaults to all.
-        max_iterations (int): renormalization iterations at most. Defaults to 50.
+        max_iterations (int): renormalization iterations at most. Defaults to 30.
         tolerance (float): stop when the change of c relative to max(c, 1e-3)
-            drops below this. Defaults to 1e-7.
+            drops below this (c carries ~1e-6 of eigenvalue round-off, so a
+            tighter tolerance only spends iterations). Defaults to 1e-5.
         start (VanishingPoint | None): warm start from a previous solution's c and
             weights (same lines, slightly different V[n]). Defaults to c = 0, W = 1.
 
