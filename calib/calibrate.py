@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import types
 from dataclasses import dataclass, field
 from enum import StrEnum
 from statistics import NormalDist
@@ -630,3 +632,15 @@ def _variance_inflation(est: FocalEstimate, counts: list[int]) -> list[float]:
         q = float(chi2.ppf(0.99, n - 2)) / (n - 2)
         out.append(chat if chat > q else 1.0)
     return out
+
+
+class _CallableModule(types.ModuleType):
+    """This module is also ``focalgrid.calib.calibrate`` once imported, which hides
+    the package's lazy export of the function of the same name; calling the module
+    calls the function, so ``focalgrid.calib.calibrate(image)`` works either way."""
+
+    def __call__(self, *args, **kwargs) -> Calibration:
+        return calibrate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -133,3 +133,13 @@ def test_calibration_to_dict_is_plain_json():
     text = json.dumps(cal.to_dict())
     assert json.loads(text)["n_lines"] == list(cal.n_lines)
     assert math.isfinite(cal.std_px) and cal.std_px > 0
+
+
+def test_package_level_calibrate_is_callable_even_after_importing_the_module():
+    import focalgrid.calib as calib
+    import focalgrid.calib.calibrate  # noqa: F401  (shadows the lazy export)
+
+    si = _image(seed=7)
+    cal = calib.calibrate(si.image)
+    assert isinstance(cal, calib.Calibration)
+    assert abs(cal.focal_length_px / si.camera.focal_length_px - 1) < 1e-3
