@@ -430,8 +430,8 @@ def build_light_box(
     world = (under @ T_wp.T)[:, :3]
     T_top = frames["TOP"][0]
     loc = (world - T_top[:3, 3]) @ T_top[:3, :3]  # rows: (a, b, w)
-    margin = 3 * t
-    safe = rect(-half + margin, half - margin, margin, L_top - margin)
+    # keep clear of the side fingers (depth t) and leave a rim at either end
+    safe = rect(-half + 2 * t, half - 2 * t, t + 1.0, L_top - t - 1.0)
     window = clip_convex(ccw(loc[:, :2]), safe)
     if len(window) < 3 or signed_area(window) < 0.25 * signed_area(ccw(loc[:, :2])):
         raise InputError(

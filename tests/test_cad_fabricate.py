@@ -268,6 +268,17 @@ def test_printable_box_and_rig(run, design):
     assert all(a == pytest.approx(beta, abs=0.01) for a in angles)
     bb = box.bounding_box()
     assert bb.min.Z == pytest.approx(0.0, abs=1e-6)  # stands on the table
+    # light gets through: along the plate normal under the grid region's centre,
+    # from the pocket floor down into the cavity, there is no material; but the
+    # wall beside the plate is solid
+    T = np.asarray(design.T_world_plate)
+    c = np.mean(design.region_mm, axis=0)
+    thk = design.plate.thickness_mm
+    for z in np.linspace(-thk - 2.5, -thk - 15.0, 12):
+        p = T[:3, :3] @ [c[0], c[1], z] + T[:3, 3]
+        assert not box.is_inside(build123d.Vector(*p)), z
+    p = T[:3, :3] @ [design.plate.x_max_mm + 1.6, c[1], -thk / 2] + T[:3, 3]
+    assert box.is_inside(build123d.Vector(*p))
     from focalgrid.cad.solids import POCKET_CLEARANCE_MM, WALL_MM
 
     grow = WALL_MM + POCKET_CLEARANCE_MM  # walls around the plate pocket

@@ -54,6 +54,24 @@ def test_outlines_are_closed_simple_and_hold_their_holes(box):
     assert box.panels["BACK"].circles, "cable hole"
 
 
+def test_top_window_is_the_grid_region(box, design):
+    """Light reaches all of the pattern: the window is the grid region itself."""
+    top = box.panels["TOP"]
+    T = np.linalg.inv(top.T_world_panel) @ np.asarray(design.T_world_plate)
+    region = np.column_stack(
+        [design.region_mm, np.full(4, -design.plate.thickness_mm), np.ones(4)]
+    )
+    loc = (region @ T.T)[:, :3]
+    assert np.allclose(loc[:, 2], box.material_mm)  # on the panel's top face
+    window = top.holes[0]
+    assert len(window) == 4
+    assert abs(signed_area(window)) == pytest.approx(
+        abs(signed_area(loc[:, :2])), rel=1e-9
+    )
+    for corner in loc[:, :2]:
+        assert np.min(np.linalg.norm(window - corner, axis=1)) < 1e-9
+
+
 def test_every_tab_has_its_slot(box):
     """Inside each joint's t × t cross-section, every point belongs to exactly one
     of the two panels, and to the one whose finger it is."""
