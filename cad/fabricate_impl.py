@@ -310,7 +310,7 @@ def fabricate(
             "seconds": timings,
         }
         (tmp / "fabrication.json").write_text(
-            json.dumps(manifest, indent=2, ensure_ascii=False), encoding="utf-8"
+            json.dumps(manifest, indent=2), encoding="utf-8"
         )
         missing = [n for n in wanted if not (tmp / n).is_file()]
         if missing:  # pragma: no cover - an exporter silently wrote nothing
