@@ -77,6 +77,15 @@ def test_cli_writes_the_requested_formats(design_file, tmp_path, capsys):
     assert not any(n.endswith((".step", ".stl", ".3mf", ".dxf")) for n in names)
     manifest = json.loads((out / "fabrication.json").read_text())
     assert manifest["sheet_mm"] == [700.0, 500.0]
+    assert manifest["page"] == "letter"
+    try:
+        import pypdfium2
+    except ImportError:  # the A4 pages are measured in test_cad_fabricate
+        pypdfium2 = None
+    if pypdfium2 is not None:
+        doc = pypdfium2.PdfDocument(out / "pattern_letter.pdf")
+        for i in range(len(doc)):
+            assert sorted(doc[i].get_size()) == pytest.approx([612.0, 792.0], abs=0.01)
     printed = capsys.readouterr().out.split()
     assert sorted(p.rsplit("/", 1)[-1] for p in printed) == names
     # running again without --overwrite refuses and changes nothing
