@@ -292,6 +292,7 @@ def detect_lines(
             crossing_lines=(coarse + 0.5) * scale - 0.5,
             stroke_width_px=(width0 + crossing_margin_px) * scale,
             passes=1,
+            step_px=4.0,
         )
         start = np.array(
             [
