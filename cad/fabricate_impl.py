@@ -9,8 +9,9 @@ step      ``plate.step`` (assembly "pattern_plate": bodies "plate", "strokes",
           assembled pose, world frame)
 stl       ``plate_body.stl``, ``plate_strokes.stl``, ``lightbox_printed.stl``
 3mf       ``plate.3mf`` (both plate bodies, named)
-svg       ``pattern.svg`` (1:1), ``lightbox_sheet<i>.svg`` (laser cut sheets)
-dxf       ``lightbox_sheet<i>.dxf``
+svg       ``pattern.svg`` (1:1), ``lightbox_sheet<i>.svg`` (laser cut sheets),
+          ``lightbox_diffuser.svg`` (the diffuser, from its own material)
+dxf       ``lightbox_sheet<i>.dxf``, ``lightbox_diffuser.dxf``
 pdf       ``pattern.pdf`` (1:1, one page), ``pattern_<page>.pdf`` (tiled)
 always    ``fabrication.json`` (parameters, dimensions, the files)
 ========  ==================================================================
@@ -87,8 +88,12 @@ def output_names(
         Format.STEP: ["plate.step", "lightbox_printed.step", "rig.step"],
         Format.STL: ["plate_body.stl", "plate_strokes.stl", "lightbox_printed.stl"],
         Format.THREE_MF: ["plate.3mf"],
-        Format.SVG: ["pattern.svg", *(s + ".svg" for s in sheets)],
-        Format.DXF: [s + ".dxf" for s in sheets],
+        Format.SVG: [
+            "pattern.svg",
+            *(s + ".svg" for s in sheets),
+            "lightbox_diffuser.svg",
+        ],
+        Format.DXF: [*(s + ".dxf" for s in sheets), "lightbox_diffuser.dxf"],
         Format.PDF: ["pattern.pdf", f"pattern_{page.value}.pdf"],
     }
 
@@ -137,12 +142,14 @@ def fabricate(
     _check_design(design)
 
     from . import printable
-    from .lightbox import build_light_box, nest
+    from .lightbox import build_light_box, diffuser_panel, nest
 
     report(0.0, "laying out the light box")
     box = build_light_box(design, material_mm=material_mm, kerf_mm=kerf_mm)
     drawn = {n: p.compensated(kerf_mm) for n, p in box.panels.items()}
     placements = nest(list(drawn.values()), sheet)
+    diffuser = diffuser_panel(box).compensated(kerf_mm)
+    diffuser_place = nest([diffuser], sheet)
     n_sheets = 1 + max(p.sheet for p in placements)
 
     names = output_names(fmts, page, n_sheets)
@@ -274,6 +281,13 @@ def fabricate(
                         )
                     if Format.DXF in fmts:
                         cutsheet.write_dxf(cut, eng, tmp / f"lightbox_sheet{i + 1}.dxf")
+                parts = {"DIFFUSER": diffuser}
+                lab = {"DIFFUSER": cutsheet.place_label(diffuser, "DIFFUSER")}
+                cut, eng = cutsheet.sheet_shapes(parts, diffuser_place, lab, 0)
+                if Format.SVG in fmts:
+                    cutsheet.write_svg(cut, eng, sheet, tmp / "lightbox_diffuser.svg")
+                if Format.DXF in fmts:
+                    cutsheet.write_dxf(cut, eng, tmp / "lightbox_diffuser.dxf")
 
             step(0.92, "writing the laser-cut sheets", "cut_sheets", write_sheets)
 

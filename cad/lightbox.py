@@ -504,6 +504,14 @@ def build_light_box(
     )
 
 
+def diffuser_panel(geom: LightBoxGeometry) -> Panel:
+    """The diffuser sheet as a part to cut (from its own material, e.g. 2 mm opal
+    acrylic): a rectangle that slides through the side slots, flush outside."""
+    w, length = geom.diffuser_mm
+    r = np.array([[0.0, 0.0], [w, 0.0], [w, length], [0.0, length]])
+    return Panel("DIFFUSER", r, [], [], np.eye(4), r.copy())
+
+
 # ------------------------------------------------------------------ nesting
 @dataclass(frozen=True)
 class Placement:

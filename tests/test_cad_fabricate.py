@@ -50,6 +50,8 @@ def test_every_format_is_written_with_progress(run):
         "pattern_a4.pdf",
         "lightbox_sheet1.svg",
         "lightbox_sheet1.dxf",
+        "lightbox_diffuser.svg",
+        "lightbox_diffuser.dxf",
         "lightbox_printed.step",
         "lightbox_printed.stl",
         "rig.step",
@@ -440,6 +442,14 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
     manifest = json.loads((run[0] / "fabrication.json").read_text())
     n_sheets = manifest["sheets"]
     assert n_sheets == len(list(run[0].glob("lightbox_sheet*.dxf")))
+    # the diffuser, cut from its own sheet: one rectangle of the manifest's size
+    # (drawn kerf/2 larger all round)
+    doc = ezdxf.readfile(run[0] / "lightbox_diffuser.dxf")
+    polys = _chain([e for e in doc.modelspace() if e.dxf.layer == "cut"])
+    assert len(polys) == 1 and len(polys[0]) == 4
+    size = np.ptp(polys[0], axis=0)
+    kerf = manifest["light_box"]["kerf_mm"]
+    assert size == pytest.approx(np.array(manifest["diffuser_sheet_mm"]) + kerf)
     sw, sh = manifest["sheet_mm"]
     loops = outlines = 0
     for i in range(1, n_sheets + 1):
@@ -517,7 +527,7 @@ def test_only_the_requested_formats(design, tmp_path):
     files = fabricate(design, tmp_path / "o", formats=["svg"], sheet_mm="800x600")
     names = sorted(f.name for f in files)
     assert names == sorted(
-        ["pattern.svg", "fabrication.json"]
-        + [f"lightbox_sheet{i}.svg" for i in range(1, len(names) - 1)]
+        ["pattern.svg", "fabrication.json", "lightbox_diffuser.svg"]
+        + [f"lightbox_sheet{i}.svg" for i in range(1, len(names) - 2)]
     )
     assert Format("3mf") is Format.THREE_MF
