@@ -137,7 +137,11 @@ def write_svg(cut, engrave, sheet_mm: tuple[float, float], path: Path) -> None:
 
 
 def write_dxf(cut, engrave, path: Path) -> None:
-    """One sheet as DXF (units mm) with layers "cut" and "engrave"."""
+    """One sheet as DXF (units mm) with layers "cut" and "engrave".
+
+    build123d writes each straight edge as a LINE; the cut outlines are then
+    joined into closed LWPOLYLINEs, which laser software treats as one shape.
+    """
     dxf = ExportDXF(unit=Unit.MM)
     dxf.add_layer(CUT_LAYER, color=ColorIndex.RED)
     dxf.add_layer(ENGRAVE_LAYER, color=ColorIndex.BLUE)
@@ -145,3 +149,41 @@ def write_dxf(cut, engrave, path: Path) -> None:
     if engrave:
         dxf.add_shape(engrave, layer=ENGRAVE_LAYER)
     dxf.write(str(path))
+    _join_cut_lines(Path(path))
+
+
+def _join_cut_lines(path: Path) -> None:
+    import ezdxf
+
+    doc = ezdxf.readfile(path)
+    msp = doc.modelspace()
+    lines = [e for e in msp if e.dxf.layer == CUT_LAYER and e.dxftype() == "LINE"]
+    nxt: dict[tuple[float, float], list[tuple[float, float]]] = {}
+    for e in lines:
+        a = (round(e.dxf.start.x, 9), round(e.dxf.start.y, 9))
+        b = (round(e.dxf.end.x, 9), round(e.dxf.end.y, 9))
+        nxt.setdefault(a, []).append(b)
+        nxt.setdefault(b, []).append(a)
+    if any(len(v) != 2 for v in nxt.values()):  # pragma: no cover - a bug upstream
+        raise RuntimeError("cut outlines are not simple closed loops")
+    seen: set[tuple[float, float]] = set()
+    loops = []
+    for start in nxt:
+        if start in seen:
+            continue
+        loop, prev, cur = [start], None, start
+        seen.add(start)
+        while True:
+            a, b = nxt[cur]
+            step = b if a == prev else a
+            if step == start:
+                break
+            loop.append(step)
+            seen.add(step)
+            prev, cur = cur, step
+        loops.append(loop)
+    for e in lines:
+        msp.delete_entity(e)
+    for loop in loops:
+        msp.add_lwpolyline(loop, close=True, dxfattribs={"layer": CUT_LAYER})
+    doc.saveas(path)

@@ -159,6 +159,10 @@ def previews(out_dir: Path) -> None:
                 if e.dxftype() == "LINE":
                     s, t = e.dxf.start, e.dxf.end
                     ax.plot([s.x, t.x], [s.y, t.y], color=col, lw=0.5)
+                elif e.dxftype() == "LWPOLYLINE":
+                    pts = np.array([(q[0], q[1]) for q in e.get_points()])
+                    pts = np.vstack([pts, pts[:1]]) if e.closed else pts
+                    ax.plot(pts[:, 0], pts[:, 1], color=col, lw=0.5)
                 elif e.dxftype() == "CIRCLE":
                     c = e.dxf.center
                     a = np.linspace(0, 2 * np.pi, 60)

@@ -410,31 +410,14 @@ def test_tiled_pdf_pages_are_a4_with_a_scale_bar(run, design):
 
 
 # ---------------------------------------------------------------- cut sheets
-def _chain(lines) -> list[np.ndarray]:
-    """Closed polygons from unordered LINE entities (each vertex in one loop)."""
-    nxt: dict[tuple, list[tuple]] = {}
-    for e in lines:
-        a = (round(e.dxf.start.x, 6), round(e.dxf.start.y, 6))
-        b = (round(e.dxf.end.x, 6), round(e.dxf.end.y, 6))
-        nxt.setdefault(a, []).append(b)
-        nxt.setdefault(b, []).append(a)
-    assert all(len(v) == 2 for v in nxt.values()), "loops touch or are open"
-    seen, polys = set(), []
-    for start in nxt:
-        if start in seen:
-            continue
-        loop, prev, cur = [start], None, start
-        seen.add(start)
-        while True:
-            a, b = nxt[cur]
-            step = b if a == prev else a
-            if step == start:
-                break
-            loop.append(step)
-            seen.add(step)
-            prev, cur = cur, step
-        polys.append(np.array(loop))
-    return polys
+def _loops(msp) -> list[np.ndarray]:
+    """The cut layer's closed polylines, as (N, 2) arrays."""
+    out = []
+    for e in msp:
+        if e.dxf.layer == "cut" and e.dxftype() == "LWPOLYLINE":
+            assert e.closed, "an open cut outline"
+            out.append(np.array([(p[0], p[1]) for p in e.get_points()]))
+    return out
 
 
 def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
@@ -445,7 +428,7 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
     # the diffuser, cut from its own sheet: one rectangle of the manifest's size
     # (drawn kerf/2 larger all round)
     doc = ezdxf.readfile(run[0] / "lightbox_diffuser.dxf")
-    polys = _chain([e for e in doc.modelspace() if e.dxf.layer == "cut"])
+    polys = _loops(doc.modelspace())
     assert len(polys) == 1 and len(polys[0]) == 4
     size = np.ptp(polys[0], axis=0)
     kerf = manifest["light_box"]["kerf_mm"]
@@ -459,35 +442,13 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
         assert {"cut", "engrave"} <= layers
         msp = doc.modelspace()
         cut = [e for e in msp if e.dxf.layer == "cut"]
-        assert cut and {e.dxftype() for e in cut} <= {"LINE", "CIRCLE"}
+        assert cut and {e.dxftype() for e in cut} <= {"LWPOLYLINE", "CIRCLE"}
         assert any(e.dxf.layer == "engrave" for e in msp)  # the labels
-        degree: dict[tuple, int] = {}
-        for e in cut:
-            if e.dxftype() == "LINE":
-                for p in (e.dxf.start, e.dxf.end):
-                    key = (round(p.x, 6), round(p.y, 6))
-                    degree[key] = degree.get(key, 0) + 1
-                    assert -1e-6 <= p.x <= sw + 1e-6 and -1e-6 <= p.y <= sh + 1e-6
-            else:
-                loops += 1
-        assert all(v % 2 == 0 for v in degree.values()), "an open cut outline"
-        # count loops: connected components of the line graph
-        parent = {k: k for k in degree}
-
-        def find(k, parent=parent):
-            while parent[k] != k:
-                parent[k] = parent[parent[k]]
-                k = parent[k]
-            return k
-
-        for e in cut:
-            if e.dxftype() == "LINE":
-                a = (round(e.dxf.start.x, 6), round(e.dxf.start.y, 6))
-                b = (round(e.dxf.end.x, 6), round(e.dxf.end.y, 6))
-                parent[find(a)] = find(b)
-        loops += len({find(k) for k in degree})
-        # the outlines as drawn in the file: chain the lines into polygons
-        polys = _chain([e for e in cut if e.dxftype() == "LINE"])
+        polys = _loops(msp)
+        loops += len(polys) + sum(e.dxftype() == "CIRCLE" for e in cut)
+        for p in polys:
+            assert p.min() >= -1e-6
+            assert p[:, 0].max() <= sw + 1e-6 and p[:, 1].max() <= sh + 1e-6
         boxes = [(p.min(axis=0), p.max(axis=0)) for p in polys]
 
         def inside(i, j, boxes=boxes):  # bbox of i within bbox of j
