@@ -306,7 +306,19 @@ def fabricate(
                     design.plate.thickness_mm,
                 ],
             },
-            "plate": {"stroke_depth_mm": _stroke_depth(design)},
+            "plate": {
+                "stroke_depth_mm": _stroke_depth(design),
+                "narrowest_stroke_mm": min(
+                    min(st.width0_mm, st.width1_mm)
+                    for fam in design.families
+                    for st in fam.strokes
+                ),
+                "widest_stroke_mm": max(
+                    max(st.width0_mm, st.width1_mm)
+                    for fam in design.families
+                    for st in fam.strokes
+                ),
+            },
             "light_box": box.info,
             "diffuser_sheet_mm": list(box.diffuser_mm),
             "sheet_mm": list(sheet),

@@ -94,6 +94,13 @@ def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
     assert bb.max.Z == pytest.approx(0.0, abs=1e-3)
     manifest = json.loads((run[0] / "fabrication.json").read_text())
     depth = manifest["plate"]["stroke_depth_mm"]
+    widths = [
+        w
+        for f in design.families
+        for s in f.strokes
+        for w in (s.width0_mm, s.width1_mm)
+    ]
+    assert manifest["plate"]["narrowest_stroke_mm"] == min(widths)
     assert 0 < depth < pl.thickness_mm
     sb = kids["strokes"].bounding_box()
     assert sb.min.Z == pytest.approx(-depth, abs=1e-3)
