@@ -84,6 +84,17 @@ class Calibration:
             because its lines scatter about the vanishing point significantly
             (99 %) more than kappa predicts (1 when they do not).
         sensor_width_mm (float | None): for ``focal_length_mm``.
+        distortion (Distortion | None): the lens distortion removed from the points
+            (given, or estimated with standard errors), None for a pinhole.
+        distortion_source (str): where it came from ("none", "given",
+            "estimated (k1)", or why an estimate was not possible).
+        std_lines_px (float): the part of ``std_px`` from the lines' noise.
+        std_distortion_px (float): the part from the distortion estimate's
+            uncertainty (0 if given or none); std_px^2 = the sum of both squares.
+        tilt_deg (float): angle between the plate's normal and the optical axis,
+            from the vanishing points and f.
+        board (tuple[int, int] | None): inner corners (cols, rows) when the
+            checkerboard's corners were used.
     """
 
     focal_length_px: float
@@ -106,6 +117,12 @@ class Calibration:
     renormalization_c: tuple[float, float] = (float("nan"), float("nan"))
     variance_inflation: tuple[float, float] = (1.0, 1.0)
     sensor_width_mm: float | None = None
+    distortion: object | None = field(default=None, repr=False)
+    distortion_source: str = "none"
+    std_lines_px: float = float("nan")
+    std_distortion_px: float = 0.0
+    tilt_deg: float = float("nan")
+    board: tuple[int, int] | None = None
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -157,6 +174,16 @@ class Calibration:
             "renormalization_c": [float(c) for c in self.renormalization_c],
             "variance_inflation": [float(v) for v in self.variance_inflation],
         }
+        out["distortion_source"] = self.distortion_source
+        d = self.distortion
+        out["distortion"] = (
+            d.to_dict(float(self.focal_length_px)) if hasattr(d, "to_dict") else None
+        )
+        out["std_lines_px"] = _num(self.std_lines_px)
+        out["std_distortion_px"] = float(self.std_distortion_px)
+        out["tilt_deg"] = _num(self.tilt_deg)
+        out["board"] = None if self.board is None else [int(v) for v in self.board]
+        out["conditional_on_principal_point"] = True
         if self.sensor_width_mm is not None:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
             out["focal_length_mm"] = float(self.focal_length_mm)
@@ -364,12 +391,18 @@ def calibrate(
     confidence: float = 0.95,
     kappa_method: KappaMethod | str = KappaMethod.RESIDUAL,
     distortion=None,
+    estimate_distortion: str | None = None,
+    board: tuple[int, int] | None = None,
+    min_tilt_deg: float = 0.0,
+    distortion_required: bool = True,
     covariance_model: CovarianceModel | str = CovarianceModel.PAPER,
     initial_focal_px: float | None = None,
     sensor_width_mm: float | None = None,
     max_stroke_width_px: float = 10.0,
 ) -> Calibration:
     """Focal length and its confidence interval from one image of the pattern.
+
+    f is always conditional on the principal point (given, or the image centre).
 
     Args:
         image (str | PathLike | ndarray): image file or array (grey, BGR or BGRA;
@@ -385,10 +418,28 @@ def calibrate(
         kappa_method (KappaMethod): how kappa is estimated. Defaults to
             ``RESIDUAL`` (coverage-tested; the paper's half-width rule gives far
             too wide intervals on clean images).
-        distortion (object | None): lens distortion with
+        distortion (object | None): known lens distortion with
             ``undistort_points(points_px (N, 2), focal_length_px, principal_point)
-            -> (N, 2)``, applied to the ridge points before line fitting and
-            iterated with the tentative f. Defaults to none.
+            -> (N, 2)`` (e.g. :class:`~.distortion.Distortion`), applied to the
+            ridge points before line fitting. If it has no ``reference_focal_px``
+            it is normalised by the tentative f and f solves f = F(f) (the
+            variance scaled by 1 / (1 - F')^2). Defaults to none.
+        estimate_distortion (DistortionModel | str | None): ``"k1"`` or
+            ``"k1k2"``: estimate radial distortion from the straightness of the
+            detected lines (plumb-line, re-estimated after outlier lines are
+            dropped); its uncertainty is propagated into the interval. Excludes
+            ``distortion``. Defaults to None.
+        board (tuple[int, int] | None): a checkerboard's inner corners (cols,
+            rows), e.g. (9, 6): the corners are found with OpenCV and their rows and
+            columns are the two families. Implies ``target="checkerboard"``.
+            Defaults to None (the board-size-free edge method).
+        min_tilt_deg (float): refuse (NotObservableError) views whose plate is
+            closer than this to fronto-parallel. Defaults to 0 (only the
+            observability and sigma checks).
+        distortion_required (bool): with ``estimate_distortion``, whether a
+            plumb-line estimate the lines do not determine is an error (True) or
+            the calibration goes on as a pinhole and says so in
+            ``distortion_source`` (False). Defaults to True.
         covariance_model (CovarianceModel): V[n] model. Defaults to eq. 2.
         initial_focal_px (float | None): starting f. Defaults to max(W, H).
         sensor_width_mm (float | None): report ``focal_length_mm`` too.
@@ -400,8 +451,15 @@ def calibrate(
     Raises:
         InputError: unreadable image or bad parameters.
         PatternNotFoundError: no pattern, one family, fewer than 3 lines in one.
-        NotObservableError: vanishing points at infinity (f not observable).
+        NotObservableError: vanishing points at infinity (f not observable), or
+            the distortion estimate is not determined by the lines.
     """
+    from .distortion import (
+        DistortionModel,
+        estimate_radial_distortion,
+        focal_variance_from_distortion,
+    )
+
     grey = load_image(image)
     H, W = grey.shape
     angle_deg, confidence, pp = _check_params(
@@ -411,9 +469,22 @@ def calibrate(
         target = Target(str(target).lower())
         kappa_method = KappaMethod(str(kappa_method).lower())
         covariance_model = CovarianceModel(str(covariance_model).lower())
+        dmodel = (
+            None
+            if estimate_distortion is None
+            else DistortionModel(str(estimate_distortion).lower())
+        )
     except ValueError as exc:
         raise InputError(str(exc)) from exc
-    if target is Target.GRID:
+    if dmodel is not None and distortion is not None:
+        raise InputError("give a distortion or estimate it, not both")
+    if board is not None:
+        from .checkerboard import detect_board_lines, parse_board
+
+        board = parse_board(board)
+        target = Target.CHECKERBOARD
+        det = detect_board_lines(grey, board)
+    elif target is Target.GRID:
         det = detect_grid_lines(grey, max_stroke_width_px=max_stroke_width_px)
     else:
         from .checkerboard import detect_checkerboard_lines
@@ -431,19 +502,37 @@ def calibrate(
         raise InputError(f"initial focal length must be positive, got {f0}")
     fams = [list(f) for f in det.families]
     rejected = [det.rejected]
+
+    def plumb_line(fams):
+        return estimate_radial_distortion(
+            [ln.points for fam in fams for ln in fam],
+            principal_point=pp,
+            scale_px=f0,
+            model=dmodel,
+        )
+
+    source = "none"
+    if dmodel is not None:
+        try:
+            distortion = plumb_line(fams)
+        except NotObservableError as exc:
+            if distortion_required:
+                raise
+            source = f"none: not estimated ({exc})"
+            dmodel = None
+    if distortion is not None:
+        source = f"estimated ({dmodel})" if dmodel is not None else "given"
     kappa = None
     est = None
+    amp = 1.0
     max_rounds = 12
     for _round in range(max_rounds):
-        all_lines = fams[0] + fams[1]
-        kest = estimate_kappa(all_lines, kappa_method)
-        kappa = kest
         f_start = f0
         if est is not None and math.isfinite(float(est.focal_length_px)):
             f_start = float(est.focal_length_px)  # warm start after peeling a line
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            est, fitted = _estimate(
-                fams, kest, alpha, pp, f_start, distortion, covariance_model
+            est, fitted, kappa, amp = _estimate(
+                fams, kappa_method, alpha, pp, f_start, distortion, covariance_model
             )
         if _round == max_rounds - 1:
             break
@@ -459,6 +548,8 @@ def calibrate(
                 changed = True
         if not changed:
             break
+        if dmodel is not None:
+            distortion = plumb_line(fams)
     assert est is not None and kappa is not None
     f_hat = float(est.focal_length_px)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
@@ -486,13 +577,16 @@ def calibrate(
             f"f is not observable from this view: {why}, or the lines are "
             f"inconsistent with the angle {angle_deg:g} degrees"
         )
+    tilt = _tilt_deg(m1, m2)
     std = float(est.std_px)
     if not math.isfinite(std) or std > MAX_RELATIVE_STD * f_ref:
         raise NotObservableError(
             f"f is not observable from this view (relative uncertainty "
             f"{std / f_ref:.0%}): {why}"
         )
-    inflation = _variance_inflation(est, [len(f) for f in fams])
+    inflation = _variance_inflation(
+        est, [len(f) for f in fams], always=board is not None
+    )
     if any(v > 1.0 for v in inflation):
         var = focal_variance(
             m1,
@@ -502,7 +596,33 @@ def calibrate(
             f_hat,
             alpha,
         )
-        std = float(np.sqrt(var))
+        std = float(np.sqrt(var * amp))
+    std_lines = std
+    std_dist = 0.0
+    if dmodel is not None:
+
+        def focal_of(d) -> float:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                e = _estimate(fams, kappa_method, alpha, pp, f_hat, d, covariance_model)
+            return float(e[0].focal_length_px)
+
+        var_d = focal_variance_from_distortion(
+            focal_of, distortion, focal_at_estimate=f_hat
+        )
+        std_dist = math.sqrt(var_d) if math.isfinite(var_d) else math.inf
+        std = math.sqrt(std_lines**2 + std_dist**2)
+        if not std < MAX_RELATIVE_STD * f_ref:
+            raise NotObservableError(
+                f"f is not observable from this view with the distortion estimated "
+                f"from it (relative uncertainty {std / f_ref:.0%})"
+            )
+    if tilt < float(min_tilt_deg):
+        raise NotObservableError(
+            f"weakly observable: the pattern is {tilt:.1f} degrees from "
+            f"fronto-parallel (< {float(min_tilt_deg):g}); f = {f_hat:.1f} +- "
+            f"{std:.1f} px would understate its error; incline it (ideally by "
+            "beta* = 49.1 degrees)"
+        )
     z = NormalDist().inv_cdf(0.5 + confidence / 2)
     all_lines = fams[0] + fams[1]
     kappa_all = {m.value: estimate_kappa(all_lines, m).kappa for m in KappaMethod}
@@ -529,7 +649,23 @@ def calibrate(
         renormalization_c=(float(est.vanishing[0].c), float(est.vanishing[1].c)),
         variance_inflation=(float(inflation[0]), float(inflation[1])),
         sensor_width_mm=None,
+        distortion=distortion,
+        distortion_source=source,
+        std_lines_px=std_lines,
+        std_distortion_px=std_dist,
+        tilt_deg=tilt,
+        board=board,
     ).with_sensor_width(sensor_width_mm)
+
+
+def _tilt_deg(m1: np.ndarray, m2: np.ndarray) -> float:
+    """Angle (degrees) between the plate's normal (m1 x m2, the N-vectors of the
+    two vanishing points defined with the final f) and the optical axis."""
+    n = np.cross(np.asarray(m1, dtype=float), np.asarray(m2, dtype=float))
+    nn = float(np.linalg.norm(n))
+    if not nn > 0:
+        return 0.0
+    return math.degrees(math.acos(min(1.0, abs(float(n[2])) / nn)))
 
 
 def _linesets(fams: list[list[RidgeLine]]) -> tuple[LineSet, LineSet]:
@@ -547,49 +683,71 @@ def _linesets(fams: list[list[RidgeLine]]) -> tuple[LineSet, LineSet]:
 
 
 def _estimate(
-    fams, kest: KappaEstimate, alpha, pp, f0, distortion, model
-) -> tuple[FocalEstimate, tuple[LineSet, LineSet]]:
-    if distortion is None:
-        sets = _linesets(fams)
-        return (
-            estimate_focal(
-                sets,
-                angle_rad=alpha,
-                principal_point=pp,
-                kappa=kest.kappa,
-                initial_focal_px=f0,
-                covariance_model=model,
-            ),
-            sets,
-        )
-    f = f0
-    est = None
-    total_it = 0
-    for _ in range(20):
-        und = [
-            [ln.refit(distortion.undistort_points(ln.points, f, pp)) for ln in fam]
-            for fam in fams
-        ]
-        sets = _linesets(und)
+    fams, kappa_method, alpha, pp, f0, distortion, model
+) -> tuple[FocalEstimate, tuple[LineSet, LineSet], KappaEstimate, float]:
+    """Lines -> [undistort and refit] -> kappa -> f and V[f].
+
+    Returns the estimate, the fitted line sets, kappa (from the lines actually
+    fitted, i.e. the undistorted ones) and the factor V[f] must be multiplied by
+    (1 / (1 - F')^2 when the distortion is normalised by the tentative f; 1 else;
+    ``est.variance_px2`` already includes it).
+    """
+    from dataclasses import replace
+
+    from .distortion import solve_focal_fixed_point
+
+    def fit(lines, f_init):
+        kest = estimate_kappa(lines[0] + lines[1], kappa_method)
+        sets = _linesets(lines)
         est = estimate_focal(
             sets,
             angle_rad=alpha,
             principal_point=pp,
             kappa=kest.kappa,
-            initial_focal_px=f,
+            initial_focal_px=f_init,
             covariance_model=model,
         )
-        total_it += est.iterations
-        f_new = float(est.focal_length_px)
-        if not math.isfinite(f_new):
-            break
-        done = abs(f_new - f) <= 1e-9 * f
-        f = f_new
-        if done:
-            break
-    from dataclasses import replace
+        return est, sets, kest
 
-    return replace(est, iterations=total_it), sets
+    if distortion is None:
+        return (*fit(fams, f0), 1.0)
+
+    def undistorted(f):
+        out = []
+        for fam in fams:
+            lines = [
+                ln.refit(distortion.undistort_points(ln.points, f, pp)) for ln in fam
+            ]
+            out.append([ln for ln in lines if len(ln.points) >= 2])
+        return out
+
+    if getattr(distortion, "reference_focal_px", None) is not None:
+        # a fixed map in pixels: undistort once
+        return (*fit(undistorted(f0), f0), 1.0)
+    # normalised by the tentative f: solve f = F(f)
+    calls = [0]
+
+    def F(f):
+        if not (math.isfinite(f) and f > 0):
+            return math.nan
+        e = fit(undistorted(f), f)[0]
+        calls[0] += e.iterations
+        return float(e.focal_length_px)
+
+    try:
+        f, slope = solve_focal_fixed_point(F, f0)
+    except NotObservableError:
+        f, slope = f0, math.nan
+    est, sets, kest = fit(undistorted(f), f)
+    amp = 1.0 / (1.0 - slope) ** 2 if math.isfinite(slope) else math.inf
+    est = replace(
+        est,
+        iterations=est.iterations + calls[0],
+        variance_px2=np.asarray(est.variance_px2) * amp,
+    )
+    if not math.isfinite(slope):
+        est = replace(est, focal_length_px=np.asarray(math.nan))
+    return est, sets, kest, amp
 
 
 def _outliers(sets: LineSet, est: FocalEstimate, k: int, pp) -> np.ndarray:
@@ -617,11 +775,17 @@ def _outliers(sets: LineSet, est: FocalEstimate, k: int, pp) -> np.ndarray:
     return out
 
 
-def _variance_inflation(est: FocalEstimate, counts: list[int]) -> list[float]:
+def _variance_inflation(
+    est: FocalEstimate, counts: list[int], *, always: bool = False
+) -> list[float]:
     """Per family: c N / (N - 2) (the lines' scatter about their vanishing point
     relative to what kappa predicts, mean 1) when it exceeds the 99 % point of
     chi^2_(N-2) / (N - 2), else 1. Keeps the interval honest when lines carry
-    errors their ridge residuals do not show (merged strokes, clutter)."""
+    errors their ridge residuals do not show (merged strokes, clutter).
+
+    ``always``: whenever it exceeds 1 (a checkerboard's corner rows: 6-9 corners a
+    line say little about kappa, and what the lens model leaves over shows only
+    in the scatter about the vanishing point)."""
     from scipy.stats import chi2
 
     out = []
@@ -630,7 +794,7 @@ def _variance_inflation(est: FocalEstimate, counts: list[int]) -> list[float]:
             out.append(1.0)
             continue
         chat = float(vp.c) * n / (n - 2)
-        q = float(chi2.ppf(0.99, n - 2)) / (n - 2)
+        q = 1.0 if always else float(chi2.ppf(0.99, n - 2)) / (n - 2)
         out.append(chat if chat > q else 1.0)
     return out
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .lines import RidgeLine
+
 
 def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
     """Gradient magnitude after Gaussian smoothing (float32).
@@ -56,3 +58,111 @@ def detect_checkerboard_lines(grey: np.ndarray, *, min_lines: int = 3):
         what="checkerboard edges",
         crossing_margin_px=4.0,
     )
+
+
+def parse_board(board) -> tuple[int, int]:
+    """``(cols, rows)`` of inner corners from ``"9x6"`` or a pair of integers.
+
+    Raises:
+        InputError: if it is not two integers >= 3.
+    """
+    from .errors import InputError
+
+    if isinstance(board, str):
+        parts = board.lower().replace("*", "x").replace(",", "x").split("x")
+    else:
+        parts = list(board)
+    try:
+        cols, rows = (int(p) for p in parts)
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"board size must be COLSxROWS inner corners (e.g. 9x6), got {board!r}"
+        ) from exc
+    if cols < 3 or rows < 3:
+        raise InputError(f"a board needs >= 3x3 inner corners, got {cols}x{rows}")
+    return (cols, rows)
+
+
+def find_board_corners(grey: np.ndarray, board: tuple[int, int]) -> np.ndarray:
+    """Inner corners of a ``board = (cols, rows)`` checkerboard, OpenCV's order.
+
+    ``cv2.findChessboardCorners`` (adaptive threshold) refined by ``cornerSubPix``
+    (11 x 11 window), falling back to ``cv2.findChessboardCornersSB``.
+
+    Args:
+        grey (ndarray (H, W) float32): image in [0, 1].
+        board (tuple[int, int]): inner corners (cols, rows).
+
+    Returns:
+        ndarray (cols * rows, 2): corners (pixels), row by row.
+
+    Raises:
+        PatternNotFoundError: if the board is not found.
+    """
+    import cv2
+
+    from .errors import PatternNotFoundError
+
+    g8 = np.clip(np.round(grey * 255.0), 0, 255).astype(np.uint8)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    ok, c = cv2.findChessboardCorners(g8, tuple(board), flags=flags)
+    if ok:
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+        c = cv2.cornerSubPix(g8, c, (11, 11), (-1, -1), crit)
+        return c.reshape(-1, 2).astype(float)
+    ok, c = cv2.findChessboardCornersSB(
+        g8, tuple(board), flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    )
+    if not ok:
+        raise PatternNotFoundError(
+            f"no checkerboard with {board[0]}x{board[1]} inner corners found"
+        )
+    return c.reshape(-1, 2).astype(float)
+
+
+def corner_line(points: np.ndarray) -> RidgeLine:
+    """A :class:`~.lines.RidgeLine` through one row or column of corners (no
+    outlier rejection: every corner is a point of the line; ``density`` is one
+    over the mean corner spacing, ``index`` the corner number)."""
+    p = np.asarray(points, dtype=float)
+    n = len(p)
+    step = float(np.mean(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    density = 1.0 / max(step, 1e-9)
+    cen = p.mean(axis=0)
+    _, vec = np.linalg.eigh((p - cen).T @ (p - cen))
+    t = vec[:, 1]
+    if abs(t[0]) >= abs(t[1]):
+        t = t if t[0] > 0 else -t
+    else:
+        t = t if t[1] > 0 else -t
+    nrm = np.array([-t[1], t[0]])
+    s = (p - cen) @ t
+    m2 = float(np.sum((s - s.mean()) ** 2))
+    return RidgeLine(
+        midpoint=cen,
+        direction=t,
+        length=float((12.0 * m2 / density) ** (1.0 / 3.0)),
+        extent=np.array([cen + s.min() * t, cen + s.max() * t]),
+        points=p,
+        index=np.arange(n),
+        residuals=(p - cen) @ nrm,
+        width_px=1.0,
+        density=density,
+        robust=False,
+    )
+
+
+def detect_board_lines(grey: np.ndarray, board: tuple[int, int]):
+    """Steps 2-3 from the corners of a checkerboard of known size: its ``rows`` rows
+    are one family and its ``cols`` columns the other.
+
+    Returns:
+        _Detection: one line per row (family 1) and per column (family 2).
+    """
+    from .calibrate import _Detection
+
+    cols, rows = board
+    g = find_board_corners(grey, board).reshape(rows, cols, 2)
+    fam_rows = [corner_line(g[i]) for i in range(rows)]
+    fam_cols = [corner_line(g[:, j]) for j in range(cols)]
+    return _Detection((fam_rows, fam_cols), np.zeros((0, 2, 2)))

@@ -71,6 +71,11 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     Returns:
         KappaEstimate: with eps = sqrt(2 c_0).
     """
+    lines = [ln for ln in lines if len(ln.residuals) >= 3]
+    if not lines:
+        from .errors import PatternNotFoundError
+
+        raise PatternNotFoundError("no line has enough points to estimate kappa")
     pos = [ln.index - ln.index.min() for ln in lines]
     width = max(int(p.max()) + 1 for p in pos) + max_lag
     full = np.full((len(lines), width), np.nan)

@@ -43,6 +43,8 @@ class RidgeLine:
         residuals (ndarray (n,)): signed normal residuals from the fitted line.
         width_px (float): median equivalent stroke width of the profiles.
         density (float): rho, ridge points per pixel of length (1 / step).
+        robust (bool): whether :meth:`refit` may reject points as outliers (False
+            for a checkerboard's corner rows, where every point is a corner).
     """
 
     midpoint: np.ndarray
@@ -54,6 +56,7 @@ class RidgeLine:
     residuals: np.ndarray
     width_px: float
     density: float
+    robust: bool = True
 
     @property
     def normal(self) -> np.ndarray:
@@ -65,7 +68,13 @@ class RidgeLine:
         the stored points stay the image's."""
         points = np.asarray(points, dtype=float)
         finite = np.all(np.isfinite(points), axis=1)
-        fit = _fit_points(points[finite], self.index[finite], self.density)
+        fit = _fit_points(
+            points[finite],
+            self.index[finite],
+            self.density,
+            robust=self.robust,
+            min_points=5 if self.robust else 2,
+        )
         if fit is None:
             return self
         fit.pop("_pts")
@@ -446,13 +455,20 @@ def _make_line(fit: dict, widths: np.ndarray, step_px: float) -> RidgeLine:
     )
 
 
-def _fit_points(points: np.ndarray, index: np.ndarray, density: float) -> dict | None:
+def _fit_points(
+    points: np.ndarray,
+    index: np.ndarray,
+    density: float,
+    *,
+    robust: bool = True,
+    min_points: int = 5,
+) -> dict | None:
     """Robust total least squares; returns the RidgeLine fields (plus the inlier
-    points and indices under private keys) or None."""
+    points and indices under private keys) or None (fewer than ``min_points``)."""
     pts = np.asarray(points, dtype=float)
     keep = np.ones(len(pts), dtype=bool)
-    for _ in range(4):
-        if keep.sum() < 5:
+    for _ in range(4 if robust else 0):
+        if keep.sum() < min_points:
             return None
         q = pts[keep]
         cen = q.mean(axis=0)
@@ -465,7 +481,7 @@ def _fit_points(points: np.ndarray, index: np.ndarray, density: float) -> dict |
         if np.array_equal(new, keep):
             break
         keep = new
-    if keep.sum() < 5:
+    if keep.sum() < min_points:
         return None
     q = pts[keep]
     cen = q.mean(axis=0)

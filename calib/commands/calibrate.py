@@ -5,25 +5,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+
+#: --min-tilt's default when a lens distortion is removed (degrees).
+MIN_TILT_WITH_DISTORTION_DEG = 20.0
 
 HELP = "recover the focal length (with a confidence interval) from one image"
 
 
-def _principal_point(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(
-            f"expected X,Y in pixels, got {text!r}"
-        ) from exc
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"expected finite X,Y, got {text!r}")
-    return (x, y)
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
+    from ..distortion import add_distortion_arguments
     from ..theory import ALPHA_STAR_DEG
 
     parser.add_argument("image", help="image file (PNG, JPEG, TIFF, EXR, ...)")
@@ -37,10 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--principal-point",
-        type=_principal_point,
         default=None,
-        metavar="X,Y",
-        help="principal point in pixels (default: the image centre)",
+        metavar="X,Y|FILE",
+        help="principal point in pixels, or a previous calibration's file (OpenCV "
+        "YAML/XML/JSON camera matrix) to take it from (default: the image centre, "
+        "or --camera-file's); f is conditional on it",
     )
     parser.add_argument(
         "--target",
@@ -48,6 +40,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="grid",
         help="the stroke grid pattern (default) or a checkerboard",
     )
+    parser.add_argument(
+        "--board",
+        default=None,
+        metavar="COLSxROWS",
+        help="checkerboard inner corners (e.g. 9x6): use OpenCV's corner detector "
+        "and the corner rows/columns as the two families (implies --target "
+        "checkerboard)",
+    )
+    parser.add_argument(
+        "--min-tilt",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="refuse views whose plate is closer than DEG to fronto-parallel "
+        "(default: 20 when a lens distortion is removed, whose model and principal "
+        "point errors the interval does not carry; 0 for a pinhole)",
+    )
+    add_distortion_arguments(parser)
     parser.add_argument(
         "--sensor-width",
         type=float,
@@ -82,22 +92,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
     from ..calibrate import calibrate
+    from ..distortion import distortion_options
+    from ..intrinsics_io import parse_principal_point
 
+    opts = distortion_options(args, estimate_by_default=True)
+    pp, pp_source = None, "the image centre (default)"
+    if opts.principal_point is not None:
+        pp, pp_source = opts.principal_point, f"--camera-file {args.camera_file}"
+    if args.principal_point is not None:
+        pp = parse_principal_point(args.principal_point)
+        pp_source = f"--principal-point {args.principal_point}"
+    removed = opts.distortion is not None or opts.estimate is not None
+    min_tilt = args.min_tilt
+    if min_tilt is None:
+        min_tilt = MIN_TILT_WITH_DISTORTION_DEG if removed else 0.0
+    explicit = getattr(args, "estimate_distortion", None) is not None
     cal = calibrate(
         args.image,
         angle_deg=args.angle,
-        principal_point=args.principal_point,
+        principal_point=pp,
         target=args.target,
         confidence=args.confidence,
         kappa_method=args.kappa,
         sensor_width_mm=args.sensor_width,
+        distortion=opts.distortion,
+        estimate_distortion=opts.estimate,
+        distortion_required=explicit,
+        board=args.board,
+        min_tilt_deg=min_tilt,
     )
     if args.overlay:
         from ..overlay import write_overlay
 
         write_overlay(args.image, cal, args.overlay)
     if args.json:
-        print(json.dumps(cal.to_dict()))
+        out = cal.to_dict()
+        out["principal_point_source"] = pp_source
+        out["distortion_option"] = opts.source
+        print(json.dumps(out))
         return 0
     lo, hi = cal.ci_px
     print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
@@ -109,13 +141,30 @@ def run(args: argparse.Namespace) -> int:
             f"[{lo * scale:.4f}, {hi * scale:.4f}] mm"
         )
     print(
-        f"lines          {cal.n_lines[0]} + {cal.n_lines[1]} used, "
+        "               f is conditional on the principal point "
+        "({:.2f}, {:.2f}) px from {}".format(*cal.principal_point_px, pp_source)
+    )
+    if cal.distortion is not None:
+        print(f"distortion     {cal.distortion_source}: ", end="")
+        d = cal.distortion
+        given_ref = getattr(d, "reference_focal_px", None) and not d.estimated
+        print(d.describe(None if given_ref else cal.focal_length_px))
+        print(
+            f"sigma parts    lines {cal.std_lines_px:.3f} px, distortion "
+            f"{cal.std_distortion_px:.3f} px"
+        )
+    else:
+        print(f"distortion     {cal.distortion_source} (pinhole)")
+    src = "corners" if cal.board else "lines"
+    print(
+        f"{src:<15}{cal.n_lines[0]} + {cal.n_lines[1]} used, "
         f"{len(cal.rejected_segments)} rejected"
     )
     print(
         f"kappa          {cal.kappa:.4g} ({cal.kappa_method}), "
         f"epsilon {cal.epsilon_px:.4f} px"
     )
+    print(f"tilt           {cal.tilt_deg:.1f} deg from fronto-parallel")
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
