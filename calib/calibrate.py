@@ -237,8 +237,12 @@ def detect_grid_lines(
     max_stroke_width_px: float = 10.0,
     min_length_px: float | None = None,
     min_lines: int = 3,
+    recentre: bool = False,
 ) -> _Detection:
-    """Steps 2-3 for the stroke grid: fitted lines of both families and rejects."""
+    """Steps 2-3 for the stroke grid: fitted lines of both families and rejects.
+
+    ``recentre``: see :func:`.lines.refine_lines` (for distorted, curved strokes).
+    """
     from . import lines as ln
 
     def coarse_response(small, scale):
@@ -254,6 +258,7 @@ def detect_grid_lines(
         max_half_window_px=max_stroke_width_px,
         min_length_px=min_length_px,
         min_lines=min_lines,
+        recentre=recentre,
     )
 
 
@@ -268,6 +273,7 @@ def detect_lines(
     min_lines: int = 3,
     what: str = "straight strokes",
     crossing_margin_px: float = 0.0,
+    recentre: bool = False,
 ) -> _Detection:
     """Detect, split and refine lines given a ridge-like response.
 
@@ -283,6 +289,8 @@ def detect_lines(
         min_lines (int): fewest lines per family.
         what (str): what the lines are, for the error message.
         crossing_margin_px (float): widen the masks around crossings by this.
+        recentre (bool): re-sample each profile centred on its first centroid in
+            the last pass (:func:`.lines.refine_lines`; for curved strokes).
     """
     import cv2
 
@@ -335,6 +343,7 @@ def detect_lines(
         crossing_lines=coarse,
         stroke_width_px=width0 + crossing_margin_px,
         passes=passes,
+        recentre=recentre,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
@@ -478,6 +487,8 @@ def calibrate(
         raise InputError(str(exc)) from exc
     if dmodel is not None and distortion is not None:
         raise InputError("give a distortion or estimate it, not both")
+    # distorted strokes are curved: centre every profile on the stroke itself
+    curved = distortion is not None or dmodel is not None
     if board is not None:
         from .checkerboard import detect_board_lines, parse_board
 
@@ -485,11 +496,13 @@ def calibrate(
         target = Target.CHECKERBOARD
         det = detect_board_lines(grey, board)
     elif target is Target.GRID:
-        det = detect_grid_lines(grey, max_stroke_width_px=max_stroke_width_px)
+        det = detect_grid_lines(
+            grey, max_stroke_width_px=max_stroke_width_px, recentre=curved
+        )
     else:
         from .checkerboard import detect_checkerboard_lines
 
-        det = detect_checkerboard_lines(grey)
+        det = detect_checkerboard_lines(grey, recentre=curved)
     for k, lines in enumerate(det.families):
         if len(lines) < 3:
             raise PatternNotFoundError(
@@ -531,7 +544,7 @@ def calibrate(
         if est is not None and math.isfinite(float(est.focal_length_px)):
             f_start = float(est.focal_length_px)  # warm start after peeling a line
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            est, fitted, kappa, amp = _estimate(
+            est, fitted, kappa, amp, used_lines = _estimate(
                 fams, kappa_method, alpha, pp, f_start, distortion, covariance_model
             )
         if _round == max_rounds - 1:
@@ -624,7 +637,7 @@ def calibrate(
             "beta* = 49.1 degrees)"
         )
     z = NormalDist().inv_cdf(0.5 + confidence / 2)
-    all_lines = fams[0] + fams[1]
+    all_lines = used_lines[0] + used_lines[1]  # the undistorted fits, if any
     kappa_all = {m.value: estimate_kappa(all_lines, m).kappa for m in KappaMethod}
     vps = np.array([vanishing_point_px(m, f_hat, pp) for m in (m1, m2)])
     rej = [r for r in rejected if len(r)]
@@ -684,19 +697,20 @@ def _linesets(fams: list[list[RidgeLine]]) -> tuple[LineSet, LineSet]:
 
 def _estimate(
     fams, kappa_method, alpha, pp, f0, distortion, model
-) -> tuple[FocalEstimate, tuple[LineSet, LineSet], KappaEstimate, float]:
+) -> tuple[FocalEstimate, tuple[LineSet, LineSet], KappaEstimate, float, list]:
     """Lines -> [undistort and refit] -> kappa -> f and V[f].
 
     Returns the estimate, the fitted line sets, kappa (from the lines actually
-    fitted, i.e. the undistorted ones) and the factor V[f] must be multiplied by
+    fitted, i.e. the undistorted ones), the factor V[f] must be multiplied by
     (1 / (1 - F')^2 when the distortion is normalised by the tentative f; 1 else;
-    ``est.variance_px2`` already includes it).
+    ``est.variance_px2`` already includes it) and the fitted lines per family.
     """
     from dataclasses import replace
 
     from .distortion import solve_focal_fixed_point
 
     def fit(lines, f_init):
+        lines = [list(lines[0]), list(lines[1])]
         kest = estimate_kappa(lines[0] + lines[1], kappa_method)
         sets = _linesets(lines)
         est = estimate_focal(
@@ -707,10 +721,11 @@ def _estimate(
             initial_focal_px=f_init,
             covariance_model=model,
         )
-        return est, sets, kest
+        return est, sets, kest, lines
 
     if distortion is None:
-        return (*fit(fams, f0), 1.0)
+        est, sets, kest, lines = fit(fams, f0)
+        return est, sets, kest, 1.0, lines
 
     def undistorted(f):
         out = []
@@ -723,7 +738,8 @@ def _estimate(
 
     if getattr(distortion, "reference_focal_px", None) is not None:
         # a fixed map in pixels: undistort once
-        return (*fit(undistorted(f0), f0), 1.0)
+        est, sets, kest, lines = fit(undistorted(f0), f0)
+        return est, sets, kest, 1.0, lines
     # normalised by the tentative f: solve f = F(f)
     calls = [0]
 
@@ -738,7 +754,7 @@ def _estimate(
         f, slope = solve_focal_fixed_point(F, f0)
     except NotObservableError:
         f, slope = f0, math.nan
-    est, sets, kest = fit(undistorted(f), f)
+    est, sets, kest, lines = fit(undistorted(f), f)
     amp = 1.0 / (1.0 - slope) ** 2 if math.isfinite(slope) else math.inf
     est = replace(
         est,
@@ -747,7 +763,7 @@ def _estimate(
     )
     if not math.isfinite(slope):
         est = replace(est, focal_length_px=np.asarray(math.nan))
-    return est, sets, kest, amp
+    return est, sets, kest, amp, lines
 
 
 def _outliers(sets: LineSet, est: FocalEstimate, k: int, pp) -> np.ndarray:

@@ -37,8 +37,12 @@ def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
     return cv2.magnitude(gx, gy)
 
 
-def detect_checkerboard_lines(grey: np.ndarray, *, min_lines: int = 3):
+def detect_checkerboard_lines(
+    grey: np.ndarray, *, min_lines: int = 3, recentre: bool = False
+):
     """Steps 2-3 for a checkerboard: both families of lines through the corners.
+
+    ``recentre``: see :func:`.lines.refine_lines` (for distorted, curved edges).
 
     Returns:
         _Detection: fitted lines per family and the rejects.
@@ -57,6 +61,7 @@ def detect_checkerboard_lines(grey: np.ndarray, *, min_lines: int = 3):
         min_lines=min_lines,
         what="checkerboard edges",
         crossing_margin_px=4.0,
+        recentre=recentre,
     )
 
 

@@ -261,6 +261,7 @@ def refine_lines(
     stroke_width_px: float = 4.0,
     passes: int = 2,
     extend_px: float = 20.0,
+    recentre: bool = False,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -276,11 +277,17 @@ def refine_lines(
         passes (int): re-centring passes. Defaults to 2.
         extend_px (float): the coarse line is searched this far beyond its ends.
             Defaults to 20.
+        recentre (bool): in the last pass, sample every profile a second time
+            centred on its first centroid. The centroid of a window that is not
+            centred on the stroke is pulled towards the window's centre by the
+            noise in it; on curved (distorted) strokes the windows sit on the
+            straight chord, so without this the points come out too straight and a
+            plumb-line estimate of the distortion is biased towards zero. Defaults
+            to False (straight strokes: one sampling is enough).
 
     Returns:
         list: one :class:`RidgeLine` per input line (None where fitting failed).
     """
-    import cv2
 
     H, W = response.shape
     lines = np.asarray(lines, dtype=float)
@@ -326,24 +333,17 @@ def refine_lines(
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
         mx = (base[:, 0:1] + offs[None, :] * nu[:, 0:1]).astype(np.float32)
         my = (base[:, 1:2] + offs[None, :] * nu[:, 1:2]).astype(np.float32)
-        prof = np.concatenate(
-            [
-                cv2.remap(
-                    response,
-                    mx[k : k + 30000],
-                    my[k : k + 30000],
-                    cv2.INTER_LINEAR,
-                    borderValue=0.0,
-                )
-                for k in range(0, len(mx), 30000)
-            ]
-        )
-        lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
-        wts = np.clip(prof - lvl[:, None], 0.0, None)
-        tot = wts.sum(axis=1)
+        wts, tot, ok, centre = _profile_centroids(response, mx, my, offs)
         peak = wts.max(axis=1)
-        ok = tot > 0
-        centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
+        if recentre and _ == passes - 1:
+            shift = np.clip(centre, -(h - 1), h - 1).astype(np.float32)
+            _, _, ok2, c2 = _profile_centroids(
+                response,
+                mx + shift[:, None] * nu[:, 0:1].astype(np.float32),
+                my + shift[:, None] * nu[:, 1:2].astype(np.float32),
+                offs,
+            )
+            centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
         cnt = np.maximum(np.bincount(gid, minlength=L), 1)
         med = np.bincount(gid, peak, minlength=L) / cnt
@@ -410,6 +410,31 @@ def refine_lines(
             density=density,
         )
     return out
+
+
+def _profile_centroids(response, mx, my, offs):
+    """Profiles sampled at (mx, my) (P, 2h + 1): baseline-subtracted weights, their
+    sums, which are positive, and the weighted centroid offsets."""
+    import cv2
+
+    prof = np.concatenate(
+        [
+            cv2.remap(
+                response,
+                mx[k : k + 30000],
+                my[k : k + 30000],
+                cv2.INTER_LINEAR,
+                borderValue=0.0,
+            )
+            for k in range(0, len(mx), 30000)
+        ]
+    )
+    lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
+    wts = np.clip(prof - lvl[:, None], 0.0, None)
+    tot = wts.sum(axis=1)
+    ok = tot > 0
+    centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
+    return wts, tot, ok, centre
 
 
 def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 4):

@@ -42,8 +42,12 @@ def test_identity_hook_is_called_with_the_settling_focal_length():
     img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(0)).image
     rec = _Recorder()
     a = calibrate(img, distortion=rec)
-    b = calibrate(img)
+    b = calibrate(img, distortion=distortion.Distortion())  # identity, same path
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-9)
+    # with a distortion the profiles are re-centred on the (possibly curved)
+    # strokes; on straight strokes that agrees with the plain path within sigma
+    c = calibrate(img)
+    assert abs(a.focal_length_px - c.focal_length_px) < c.std_px
     assert rec.focals and rec.focals[-1] == pytest.approx(a.focal_length_px, rel=1e-6)
 
 

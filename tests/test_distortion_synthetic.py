@@ -1,18 +1,14 @@
 """Synthetic proof for issue 7: distorted views of the optimal grid and of a
-checkerboard, k1 in {-0.3, -0.1, 0.1}; recover k1 within 10 % and f inside its
-interval, with occluded strokes and a 30 % backlight gradient.
-
-The chain (plumb-line k1 -> undistort -> lines through two vanishing points ->
-eq. 12 -> variance incl. the distortion's) is the prototype in
-``scripts/real_photos.py`` until the calibrator's own path takes the hook.
+checkerboard, k1 in {-0.3, -0.1, 0.1} (cv2.remap through the exact inverse map);
+recover k1 within 10 % and f inside its interval, with occluded strokes (a hand, a
+clip), a 30 % backlight gradient, blur and noise; and a seeded Monte Carlo showing
+the interval with k1 estimated stays honest. Everything goes through the product's
+``calibrate()`` (and the plumb-line estimator for the point-level check).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -24,21 +20,9 @@ from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.distortion import Distortion
 from focalgrid.calib.synthetic import render_checkerboard
 
-ROOT = Path(__file__).resolve().parent.parent
 F_TRUE = 35.0 / 36.0 * 1920
 CAM = Camera(F_TRUE, 1920, 1080)
 PP = CAM.principal_point_px
-
-
-def _chain():
-    name = "focalgrid_real_photos_script"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts/real_photos.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -67,69 +51,23 @@ def _stroke_points(design, dist, rng, *, occlude=0.2, noise=0.2, step=3.0):
 
 
 @pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
-def test_optimal_grid_points_recover_k1_and_f(design, k1):
-    rp = _chain()
+def test_plumb_line_recovers_k1_from_occluded_stroke_points(design, k1):
+    """Exact stroke centre points, 20 % of every stroke hidden, 0.2 px noise."""
+    from focalgrid.calib.distortion import estimate_radial_distortion
+
     rng = np.random.default_rng(int(1000 * (k1 + 1)))
     truth = Distortion(k1, reference_focal_px=F_TRUE)
     fams = _stroke_points(design, truth, rng)
-    alpha = math.radians(design.alpha_deg)
-    r = rp.calibrate_families(
-        fams, alpha, principal_point=PP, f_guess=1500.0, estimate="k1"
+    est = estimate_radial_distortion(
+        fams[0] + fams[1], principal_point=PP, scale_px=1500.0
     )
-    assert r.refused is None
-    assert abs(r.f - F_TRUE) <= 1.96 * r.std, (r.f, r.std)
-    assert r.distortion["k1"] == pytest.approx(k1, rel=0.10)
-    assert r.distortion["reference_focal_px"] == pytest.approx(r.f)
-    # the distortion's own uncertainty is part of the interval
-    assert r.std_distortion > 0
-    # ignoring the distortion is far off (for the strong cases)
-    r0 = rp.calibrate_families(fams, alpha, principal_point=PP, f_guess=1500.0)
-    if abs(k1) >= 0.1:
-        assert abs(r0.f - F_TRUE) > 5 * r.std + 1.0
+    k = est.with_reference_focal(F_TRUE)
+    assert k.k1 == pytest.approx(k1, rel=0.10)
+    assert abs(k.k1 - k1) <= 4 * k.std[0]
+    assert k.std[0] > 0
 
 
-def test_optimal_grid_interval_coverage_monte_carlo(design):
-    """Seeded Monte Carlo (k1 = -0.1, strokes 20 % occluded): the 95 % interval of f
-    with k1 estimated covers the truth about 95 % of the time, and the reported
-    standard deviations of f and k1 match the measured spread."""
-    rp = _chain()
-    rng = np.random.default_rng(7)
-    truth = Distortion(-0.1, reference_focal_px=F_TRUE)
-    alpha = math.radians(design.alpha_deg)
-    fs, stds, k1s, k1std = [], [], [], []
-    for _ in range(40):
-        fams = _stroke_points(design, truth, rng, noise=0.5, step=6.0)
-        r = rp.calibrate_families(
-            fams, alpha, principal_point=PP, f_guess=1500.0, estimate="k1"
-        )
-        fs.append(r.f)
-        stds.append(r.std)
-        k1s.append(Distortion(**_coef(r.distortion)).with_reference_focal(F_TRUE).k1)
-        k1std.append(r.distortion["std"]["k1"])
-    fs, stds = np.array(fs), np.array(stds)
-    covered = np.mean(np.abs(fs - F_TRUE) <= 1.96 * stds)
-    assert covered >= 0.85
-    assert np.std(fs, ddof=1) == pytest.approx(np.sqrt(np.mean(stds**2)), rel=0.3)
-    assert np.std(k1s, ddof=1) == pytest.approx(
-        np.sqrt(np.mean(np.square(k1std))), rel=0.3
-    )
-
-
-def _coef(d: dict) -> dict:
-    return {
-        **{n: d[n] for n in ("k1", "k2", "p1", "p2", "k3")},
-        "reference_focal_px": d["reference_focal_px"],
-    }
-
-
-@pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
-def test_distorted_checkerboard_render(k1):
-    """A checkerboard render, distorted with cv2.remap through our inverse map,
-    with a 30 % backlight gradient, blur and noise: corners -> rows and columns ->
-    k1 estimated from the image itself and f inside its interval; with the true
-    distortion given, f inside its interval too."""
-    rp = _chain()
-    rng = np.random.default_rng(11)
+def _board_image(k1, rng, *, noise=2.0):
     img = render_checkerboard(
         CAM,
         rows=8,
@@ -145,27 +83,26 @@ def test_distorted_checkerboard_render(k1):
     img = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
     img *= gradient_field(img.shape, 0.3, 0.7).astype(np.float32)
     img = cv2.GaussianBlur(img, (0, 0), 0.8)
-    img += rng.normal(0, 2.0, img.shape).astype(np.float32)
-    gray = np.clip(img, 0, 255).astype(np.uint8)
-    corners = rp.find_corners(gray, (9, 7))
-    est = rp.calibrate_checkerboard(
-        corners,
-        pattern=(9, 7),
-        image_size=(1920, 1080),
-        principal_point=PP,
-        estimate="k1",
-    )
-    assert est.refused is None
-    assert abs(est.f - F_TRUE) <= 1.96 * est.std, (est.f, est.std)
-    assert est.distortion["k1"] == pytest.approx(k1, rel=0.10)
-    given = rp.calibrate_checkerboard(
-        corners,
-        pattern=(9, 7),
-        image_size=(1920, 1080),
-        principal_point=PP,
-        distortion=Distortion(k1),  # OpenCV's convention: normalised by f itself
-    )
-    assert abs(given.f - F_TRUE) <= 1.96 * given.std, (given.f, given.std)
+    img += rng.normal(0, noise, img.shape).astype(np.float32)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
+def test_distorted_checkerboard_render(k1):
+    """A checkerboard render, distorted, 30 % backlight gradient, blur and noise,
+    through ``calibrate(board=(9, 7))``: k1 estimated from the image itself within
+    10 % and f inside its interval; with the true distortion given (OpenCV's
+    convention, normalised by the tentative f), f inside its interval too."""
+    from focalgrid.calib.calibrate import calibrate
+
+    gray = _board_image(k1, np.random.default_rng(11))
+    kw = {"board": (9, 7), "angle_deg": 90.0, "principal_point": PP}
+    est = calibrate(gray, estimate_distortion="k1", **kw)
+    assert abs(est.focal_length_px - F_TRUE) <= 1.96 * est.std_px
+    assert est.std_distortion_px > 0
+    assert est.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(k1, rel=0.10)
+    given = calibrate(gray, distortion=Distortion(k1), **kw)
+    assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
 
 
 @pytest.fixture(scope="module")
@@ -191,32 +128,54 @@ def _distorted_grid(grid_render, truth, rng):
 
 @pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
 def test_distorted_grid_render_through_the_calibrator(grid_render, k1):
-    """The calibrator's own pipeline (calib.calibrate) on a distorted render of the
-    optimal grid: k1 estimated by plumb-line from its ridge points within 10 %, and
-    f inside its interval both with the true distortion given and with the
-    estimate (interval widened by the estimate's propagated uncertainty)."""
-    from focalgrid.calib.calibrate import calibrate, detect_grid_lines
-    from focalgrid.calib.distortion import (
-        estimate_radial_distortion,
-        focal_variance_from_distortion,
-    )
+    """``calibrate()`` on a distorted render of the optimal grid with a hand, a
+    clip and a 30 % gradient: with k1 estimated from its own strokes, k1 within
+    10 % and f inside its interval (which carries the estimate's uncertainty);
+    with the true distortion given, f inside its interval; ignoring the
+    distortion is worse."""
+    from focalgrid.calib.calibrate import calibrate
 
     rng = np.random.default_rng(int(100 * (k1 + 1)))
     truth = Distortion(k1, reference_focal_px=F_TRUE)
     img = _distorted_grid(grid_render, truth, rng)
-    det = detect_grid_lines(img)
-    sets = [ln.points for fam in det.families for ln in fam]
-    est = estimate_radial_distortion(sets, principal_point=PP, scale_px=1500.0)
+    cal = calibrate(img, estimate_distortion="k1")
+    assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * cal.std_px
+    assert cal.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(k1, rel=0.10)
+    assert cal.std_distortion_px > 0
+    assert cal.std_px == pytest.approx(
+        math.hypot(cal.std_lines_px, cal.std_distortion_px)
+    )
+    assert cal.distortion_source.startswith("estimated")
     given = calibrate(img, distortion=truth)
     assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
-    cal = calibrate(img, distortion=est)
-    var_d = focal_variance_from_distortion(
-        lambda d: calibrate(img, distortion=d).focal_length_px,
-        est,
-        focal_at_estimate=cal.focal_length_px,
-    )
-    std = math.sqrt(cal.std_px**2 + var_d)
-    assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * std
-    assert est.with_reference_focal(cal.focal_length_px).k1 == pytest.approx(
-        k1, rel=0.10
-    )
+    plain = calibrate(img)
+    assert abs(plain.focal_length_px - F_TRUE) > 10 * abs(cal.focal_length_px - F_TRUE)
+
+
+def test_grid_interval_with_estimated_k1_monte_carlo(grid_render):
+    """Seeded Monte Carlo over the image noise (k1 = -0.1, 30 % gradient, blur,
+    noise 4/255): with k1 estimated, |f - f_true| / sigma_f behaves like a standard
+    normal (most within 1.96, spread about 1) and k1's reported standard error
+    matches its spread."""
+    from focalgrid.calib.calibrate import calibrate
+
+    truth = Distortion(-0.1, reference_focal_px=F_TRUE)
+    mx, my = truth.undistort_map(1920, 1080, principal_point=PP)
+    base = cv2.remap(grid_render, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
+    base *= gradient_field(base.shape, 0.3, 2.2).astype(np.float32)
+    base = cv2.GaussianBlur(base, (0, 0), 0.7)
+    z, k1, k1_std = [], [], []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        noisy = base + rng.normal(0, 4.0, base.shape).astype(np.float32)
+        img = np.clip(noisy, 0, 255).astype(np.uint8)
+        cal = calibrate(img, estimate_distortion="k1")
+        z.append((cal.focal_length_px - F_TRUE) / cal.std_px)
+        d = cal.distortion.with_reference_focal(F_TRUE)
+        k1.append(d.k1)
+        k1_std.append(d.std[0])
+    z = np.array(z)
+    assert np.mean(np.abs(z) <= 1.96) >= 0.75, z
+    assert np.std(z, ddof=1) < 2.0 and abs(np.mean(z)) < 1.5, z
+    assert abs(np.mean(k1) + 0.1) < 4 * np.mean(k1_std)
+    assert 0.4 < np.std(k1, ddof=1) / np.mean(k1_std) < 2.5

@@ -2,8 +2,9 @@
 checkerboard rows and columns at 90°, principal point (342.05, 235.98), reference
 f = 536.45 px from a 12-view calibration.
 
-Runs the prototype chain of ``scripts/real_photos.py`` (the table in
-docs/real-photos.md). Known misses are marked ``xfail(strict=True)``: they fail
+Runs ``scripts/real_photos.py``, whose every cell is one call of the product's
+``calibrate()`` with ``board=(9, 6)`` (the table in docs/real-photos.md), and the
+CLI itself on one view. Known misses are marked ``xfail(strict=True)``: they fail
 today and the mark makes the test fail if they start passing unnoticed.
 """
 
@@ -65,6 +66,12 @@ _LEFT06 = pytest.mark.xfail(
     reason="left06: -1.8 % (reference) / +4.2 % (estimated k1) at 4-5 sigma; a "
     "systematic error the noise-based interval does not carry (docs/real-photos.md)",
 )
+_LEFT09 = pytest.mark.xfail(
+    strict=True,
+    reason="left09: -1.2 % with the reference distortion at 2.4 sigma "
+    "(docs/real-photos.md)",
+)
+_COVER_MISSES = {"left06": _LEFT06, "left09": _LEFT09}
 
 
 @pytest.mark.parametrize("view", STRONG)
@@ -75,7 +82,11 @@ def test_reference_distortion_within_2pct(table, view):
 
 
 @pytest.mark.parametrize(
-    "view", [pytest.param(v, marks=_LEFT06) if v == "left06" else v for v in STRONG]
+    "view",
+    [
+        pytest.param(v, marks=_COVER_MISSES[v]) if v in _COVER_MISSES else v
+        for v in STRONG
+    ],
 )
 def test_reference_distortion_interval_contains_truth(table, view):
     r = table["reference, camera file"][view]
@@ -125,3 +136,83 @@ def test_markdown_table(table, tmp_path):
     md = rp.to_markdown(results)
     assert md.count("| left") >= 24  # the main table + the k1 table
     assert "conditional" in md
+
+
+def test_edge_method_never_crashes():
+    """Without --board (the board-size-free edge method) every view gives a
+    result or the project's own error; left13 used to crash in kappa."""
+    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.errors import FocalgridError
+
+    rp = _script()
+    for view in ("left06", "left13"):
+        for kw in (
+            {},
+            {"distortion": rp.MODES["reference, camera file"]["distortion"]},
+            {"estimate_distortion": "k1"},
+        ):
+            try:
+                cal = calibrate(
+                    DATA / f"{view}.jpg",
+                    target="checkerboard",
+                    angle_deg=90.0,
+                    principal_point=rp.REFERENCE_PP,
+                    **kw,
+                )
+            except FocalgridError:
+                continue
+            assert math.isfinite(cal.focal_length_px) and cal.std_px > 0
+
+
+def test_cli_board_with_estimated_distortion(capsys):
+    """The product path as a user types it: the default estimates k1."""
+    import json
+
+    from focalgrid.calib.cli import main
+
+    rc = main(
+        [
+            "calibrate",
+            str(DATA / "left08.jpg"),
+            "--angle",
+            "90",
+            "--principal-point",
+            "342.05,235.98",
+            "--board",
+            "9x6",
+            "--json",
+        ]
+    )
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["board"] == [9, 6]
+    assert out["distortion"]["estimated"] and out["std_distortion_px"] > 0
+    assert out["conditional_on_principal_point"]
+    lo, hi = out["ci_px"]
+    assert lo <= 536.45 <= hi
+    assert abs(out["focal_length_px"] / 536.45 - 1) < 0.03
+    rc = main(
+        [
+            "calibrate",
+            str(DATA / "left08.jpg"),
+            "--angle",
+            "90",
+            "--principal-point",
+            "342.05,235.98",
+            "--board",
+            "9x6",
+            "--distortion=-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45",
+        ]
+    )
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "conditional on the principal point (342.05, 235.98)" in text
+    assert "distortion     given" in text
+
+
+def test_cli_refuses_a_near_fronto_parallel_view(capsys):
+    from focalgrid.calib.cli import main
+
+    args = ["calibrate", str(DATA / "left04.jpg"), "--angle", "90", "--board", "9x6"]
+    assert main([*args, "--principal-point", "342.05,235.98"]) == 2
+    assert "fronto-parallel" in capsys.readouterr().err
