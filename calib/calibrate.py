@@ -708,6 +708,7 @@ def _estimate(
     from dataclasses import replace
 
     from .distortion import solve_focal_fixed_point
+    from .lines import refit_lines
 
     def fit(lines, f_init):
         lines = [list(lines[0]), list(lines[1])]
@@ -727,14 +728,22 @@ def _estimate(
         est, sets, kest, lines = fit(fams, f0)
         return est, sets, kest, 1.0, lines
 
+    flat = [ln for fam in fams for ln in fam]
+    stacked = np.concatenate([ln.points for ln in flat])
+    splits = np.cumsum([len(ln.points) for ln in flat])[:-1]
+
     def undistorted(f):
-        out = []
-        for fam in fams:
-            lines = [
-                ln.refit(distortion.undistort_points(ln.points, f, pp)) for ln in fam
-            ]
-            out.append([ln for ln in lines if len(ln.points) >= 2])
-        return out
+        # one vectorised call for all the points, then a refit per line
+        und = np.split(distortion.undistort_points(stacked, f, pp), splits)
+        lines = refit_lines(flat, und)
+        # (a line left with < 5 points keeps its fit; the families stay aligned
+        # with ``fams`` for the outlier test)
+        lines = [
+            ln if ln is not None else old.refit(u)
+            for ln, old, u in zip(lines, flat, und, strict=True)
+        ]
+        n0 = len(fams[0])
+        return [lines[:n0], lines[n0:]]
 
     if getattr(distortion, "reference_focal_px", None) is not None:
         # a fixed map in pixels: undistort once

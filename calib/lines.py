@@ -584,3 +584,70 @@ def drop_duplicates(lines: list[RidgeLine], *, distance_px: float) -> list[int]:
         if not any(close[a, b] for b in kept):
             kept.append(a)
     return [int(order[a]) for a in kept]
+
+
+def refit_lines(
+    lines: list[RidgeLine], points: list[np.ndarray]
+) -> list[RidgeLine | None]:
+    """:meth:`RidgeLine.refit` for many lines at once (vectorised total least
+    squares with 3.5-sigma clipping for robust lines; non-robust ones, such as a
+    checkerboard's corner rows, one by one without clipping).
+
+    Args:
+        lines (list[RidgeLine]): the lines.
+        points (list[ndarray (n_i, 2)]): their transformed (e.g. undistorted)
+            points, row for row; NaN rows are dropped.
+
+    Returns:
+        list: the refitted lines (the stored points stay the image's); None where
+        fewer than 5 points are left.
+    """
+    out: list[RidgeLine | None] = [None] * len(lines)
+    robust = [i for i, ln in enumerate(lines) if ln.robust]
+    for i, ln in enumerate(lines):
+        if not ln.robust:
+            out[i] = ln.refit(points[i])
+    if not robust:
+        return out
+    pts_l, img_l, idx_l, gid_l = [], [], [], []
+    for k, i in enumerate(robust):
+        p = np.asarray(points[i], dtype=float)
+        fin = np.all(np.isfinite(p), axis=1)
+        pts_l.append(p[fin])
+        img_l.append(lines[i].points[fin])
+        idx_l.append(lines[i].index[fin])
+        gid_l.append(np.full(int(fin.sum()), k))
+    pts = np.concatenate(pts_l)
+    img = np.concatenate(img_l)
+    idx = np.concatenate(idx_l)
+    gid = np.concatenate(gid_l)
+    n = len(robust)
+    keep, cen, tdir = _fit_groups(pts, gid, n)
+    g_k, p_k, i_k, x_k = gid[keep], pts[keep], img[keep], idx[keep]
+    bounds = np.searchsorted(g_k, np.arange(n + 1))
+    for k, i in enumerate(robust):
+        sl = slice(bounds[k], bounds[k + 1])
+        q = p_k[sl]
+        if len(q) < 5:
+            continue
+        c, t = cen[k], tdir[k]
+        if (abs(t[0]) >= abs(t[1]) and t[0] < 0) or (
+            abs(t[0]) < abs(t[1]) and t[1] < 0
+        ):
+            t = -t
+        d = q - c
+        u = d @ t
+        r = d[:, 1] * t[0] - d[:, 0] * t[1]
+        m2 = float(np.sum((u - u.mean()) ** 2))
+        rho = lines[i].density
+        out[i] = replace(
+            lines[i],
+            midpoint=c.copy(),
+            direction=t.copy(),
+            length=float((12.0 * m2 / rho) ** (1.0 / 3.0)),
+            extent=np.array([c + u.min() * t, c + u.max() * t]),
+            points=i_k[sl],
+            index=x_k[sl],
+            residuals=r,
+        )
+    return out

@@ -2,7 +2,11 @@
 side by side with OpenCV's findChessboardCornersSB + calibrateCamera on a same-size
 chessboard image, and write the numbers to benchmarks/calibrate.{json,md}.
 
+Also (issue 7) the time with lens-distortion estimation off and on, side by side
+in the same run, written to benchmarks/calibrate_distortion.{json,md}.
+
 Usage: .venv/bin/python scripts/bench_calibrate.py [--repeats N] [--out DIR]
+    [--distortion-only]
 """
 
 from __future__ import annotations
@@ -41,7 +45,15 @@ def main() -> None:
     ap.add_argument(
         "--out", default=str(Path(__file__).resolve().parent.parent / "benchmarks")
     )
+    ap.add_argument(
+        "--distortion-only",
+        action="store_true",
+        help="only the distortion on/off comparison",
+    )
     args = ap.parse_args()
+    distortion_benchmark(args.repeats, Path(args.out))
+    if args.distortion_only:
+        return
 
     cam, _, _ = default_camera()  # 35 mm on 36 mm, 1920 x 1080
     design = design_pattern(DesignParams(camera=cam))
@@ -145,6 +157,114 @@ def main() -> None:
     ]
     (out / "calibrate.md").write_text("\n".join(md))
     print("\n".join(md))
+
+
+def distortion_benchmark(repeats: int, out: Path) -> dict:
+    """Seconds per 1920x1080 image, distortion estimation off vs on, same run."""
+    import cv2
+
+    from focalgrid.calib import synthetic as sy
+    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.degrade import gradient_field
+    from focalgrid.calib.design import DesignParams, default_camera, design_pattern
+    from focalgrid.calib.distortion import Distortion
+
+    cam, _, _ = default_camera()
+    pp = cam.principal_point_px
+    design = design_pattern(DesignParams(camera=cam))
+    clean = sy.render_design(
+        design, noise=0.02, blur_px=0.7, rng=np.random.default_rng(0), clutter=6
+    ).image
+    truth = Distortion(-0.2, reference_focal_px=cam.focal_length_px)
+    mx, my = truth.undistort_map(cam.width_px, cam.height_px, principal_point=pp)
+    rng = np.random.default_rng(1)
+
+    def distort(img):
+        img = cv2.remap(
+            img.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderValue=30.0
+        )
+        img *= gradient_field(img.shape, 0.3, 2.2).astype(np.float32)
+        img = cv2.GaussianBlur(img, (0, 0), 0.7)
+        img += rng.normal(0, 2.0, img.shape).astype(np.float32)
+        return np.clip(img, 0, 255).astype(np.uint8)
+
+    grid_d = distort(sy.render_design(design, supersample=2).image)
+    board_d = distort(
+        sy.render_checkerboard(
+            cam,
+            rows=8,
+            cols=10,
+            square_mm=25.0,
+            beta_deg=50.0,
+            distance_mm=400.0,
+            board_yaw_deg=25.0,
+            supersample=3,
+        ).image
+    )
+    board_kw = {"board": (9, 7), "angle_deg": 90.0}
+    cases = [
+        ("optimal grid, undistorted render", clean, {}),
+        ("optimal grid, k1 = -0.2, 30 % gradient", grid_d, {}),
+        ("checkerboard 9x7 --board, k1 = -0.2, 30 % gradient", board_d, board_kw),
+    ]
+    rows = []
+    for name, img, kw in cases:
+        off_w, off_c, off = _time(lambda img=img, kw=kw: calibrate(img, **kw), repeats)
+        on_w, on_c, on = _time(
+            lambda img=img, kw=kw: calibrate(img, estimate_distortion="k1", **kw),
+            repeats,
+        )
+        rows.append(
+            {
+                "case": name,
+                "off_wall_s": off_w,
+                "off_cpu_s": off_c,
+                "on_wall_s": on_w,
+                "on_cpu_s": on_c,
+                "ratio_wall": on_w / off_w,
+                "ratio_cpu": on_c / off_c,
+                "f_off_px": off.focal_length_px,
+                "std_off_px": off.std_px,
+                "f_on_px": on.focal_length_px,
+                "std_on_px": on.std_px,
+                "k1_on": on.distortion.with_reference_focal(cam.focal_length_px).k1,
+            }
+        )
+    res = {
+        "image_size_px": [cam.width_px, cam.height_px],
+        "true_focal_length_px": cam.focal_length_px,
+        "goal": "estimation on <= 3x the time without",
+        "cases": rows,
+        "cpus": os.cpu_count(),
+        "load_average": list(os.getloadavg()),
+        "repeats": repeats,
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "calibrate_distortion.json").write_text(json.dumps(res, indent=2) + "\n")
+    md = [
+        "Time per 1920×1080 image, `calibrate()` with lens-distortion estimation "
+        'off and on (`estimate_distortion="k1"`: plumb-line k1, refit of the '
+        "undistorted lines, the estimate's uncertainty propagated into σ_f), same "
+        f"run, median of {repeats} (scripts/bench_calibrate.py; {os.cpu_count()} "
+        f"CPUs, load average {os.getloadavg()[0]:.1f}); true f = "
+        f"{cam.focal_length_px:.3f} px, true k1 = -0.2 where distorted. "
+        "Goal: on ≤ 3× off.",
+        "",
+        "| image | off: wall / CPU (s) | on: wall / CPU (s) | on / off (wall, CPU) "
+        "| f off (px) | f on (px), k1 |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        md.append(
+            f"| {r['case']} | {r['off_wall_s']:.3f} / {r['off_cpu_s']:.3f} | "
+            f"{r['on_wall_s']:.3f} / {r['on_cpu_s']:.3f} | "
+            f"{r['ratio_wall']:.2f}×, {r['ratio_cpu']:.2f}× | "
+            f"{r['f_off_px']:.2f} ± {1.96 * r['std_off_px']:.2f} | "
+            f"{r['f_on_px']:.2f} ± {1.96 * r['std_on_px']:.2f}, {r['k1_on']:+.4f} |"
+        )
+    (out / "calibrate_distortion.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return res
 
 
 if __name__ == "__main__":
