@@ -68,7 +68,7 @@ _LEFT06 = pytest.mark.xfail(
 )
 _LEFT09 = pytest.mark.xfail(
     strict=True,
-    reason="left09: -1.2 % with the reference distortion at 2.4 sigma "
+    reason="left09: -1.2 % with the reference distortion at 4 sigma "
     "(docs/real-photos.md)",
 )
 _COVER_MISSES = {"left06": _LEFT06, "left09": _LEFT09}
