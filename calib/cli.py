@@ -60,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 ok, 1 check failed, 2 user error)."""
+    for stream in (sys.stdout, sys.stderr):
+        # Output has Greek letters and ±; never crash on an ASCII-only terminal.
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
