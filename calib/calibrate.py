@@ -95,6 +95,9 @@ class Calibration:
             from the vanishing points and f.
         board (tuple[int, int] | None): inner corners (cols, rows) when the
             checkerboard's corners were used.
+        tracks (list of two lists of ndarray (k, 2)): per used line, its image
+            points thinned to <= 40 (pixels; curved where the lens distorts), for
+            the overlay.
     """
 
     focal_length_px: float
@@ -123,6 +126,7 @@ class Calibration:
     std_distortion_px: float = 0.0
     tilt_deg: float = float("nan")
     board: tuple[int, int] | None = None
+    tracks: list = field(default_factory=list, repr=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -668,7 +672,19 @@ def calibrate(
         std_distortion_px=std_dist,
         tilt_deg=tilt,
         board=board,
+        tracks=[[_track(ln) for ln in f] for f in fams],
     ).with_sensor_width(sensor_width_mm)
+
+
+def _track(line: RidgeLine, n: int = 40) -> np.ndarray:
+    """A line's image points ordered along it, thinned to at most ``n``."""
+    p = np.asarray(line.points, dtype=float)
+    if len(p) == 0:
+        return np.asarray(line.extent, dtype=float)
+    p = p[np.argsort((p - line.midpoint) @ line.direction)]
+    if len(p) > n:
+        p = p[np.round(np.linspace(0, len(p) - 1, n)).astype(int)]
+    return p
 
 
 def _tilt_deg(m1: np.ndarray, m2: np.ndarray) -> float:

@@ -43,17 +43,27 @@ def draw_overlay(image, calibration) -> np.ndarray:
         cv2.line(
             out, pt(seg[0]), pt(seg[1]), REJECTED_COLOUR, thick, cv2.LINE_AA, shift
         )
-    for k, segs in enumerate(calibration.segments):
-        for seg in np.asarray(segs).reshape(-1, 2, 2):
-            cv2.line(
-                out,
-                pt(seg[0]),
-                pt(seg[1]),
-                FAMILY_COLOURS[k],
-                thick,
-                cv2.LINE_AA,
-                shift,
-            )
+    tracks = getattr(calibration, "tracks", None)
+    if getattr(calibration, "distortion", None) is not None and tracks:
+        # the lens bends the lines: draw each through its own image points
+        for k, fam in enumerate(tracks):
+            for tr in fam:
+                poly = np.round(np.asarray(tr) * (1 << shift)).astype(np.int32)
+                cv2.polylines(
+                    out, [poly], False, FAMILY_COLOURS[k], thick, cv2.LINE_AA, shift
+                )
+    else:
+        for k, segs in enumerate(calibration.segments):
+            for seg in np.asarray(segs).reshape(-1, 2, 2):
+                cv2.line(
+                    out,
+                    pt(seg[0]),
+                    pt(seg[1]),
+                    FAMILY_COLOURS[k],
+                    thick,
+                    cv2.LINE_AA,
+                    shift,
+                )
     pp = np.asarray(calibration.principal_point_px, dtype=float)
     radius = 0.25 * min(W, H)
     for k, vp in enumerate(np.asarray(calibration.vanishing_points_px, dtype=float)):
@@ -77,6 +87,12 @@ def draw_overlay(image, calibration) -> np.ndarray:
         f"f = {calibration.focal_length_px:.2f} px  "
         f"+/- {1.96 * calibration.std_px:.2f} px (95 %)"
     )
+    n_rej = len(np.asarray(calibration.rejected_segments).reshape(-1, 2, 2))
+    text += f"  rejected (grey): {n_rej}"
+    dist = getattr(calibration, "distortion", None)
+    if dist is not None and hasattr(dist, "with_reference_focal"):
+        k1 = dist.with_reference_focal(calibration.focal_length_px).k1
+        text += f"  k1 = {k1:+.4f}"
     scale = max(0.45, min(W, H) / 1000)
     thick_txt = max(1, round(2 * scale))
     (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick_txt)

@@ -70,3 +70,100 @@ def test_known_barrel_distortion_is_removed():
     assert lo <= f <= hi, (fixed.focal_length_px, fixed.std_px)
     # ignoring the distortion is clearly worse
     assert abs(plain.focal_length_px - f) > 3 * abs(fixed.focal_length_px - f)
+
+
+@pytest.fixture(scope="module")
+def barrel_png(tmp_path_factory):
+    """A 960x540 render of the design with k1 = -0.15 (f = 700 px), saved as PNG."""
+    import cv2
+
+    cam = Camera(700.0, 960, 540)
+    d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    ideal = sy.render_design(d, noise=0.0, edge_sigma_px=0.7).image
+    dist = distortion.Distortion(k1=-0.15, reference_focal_px=700.0)
+    warped = _warp(ideal.astype(np.float32), dist, 700.0, cam.principal_point_px)
+    rng = np.random.default_rng(3)
+    noisy = np.clip(warped + rng.normal(0, 0.02 * 255, warped.shape), 0, 255)
+    path = tmp_path_factory.mktemp("barrel") / "barrel.png"
+    cv2.imwrite(str(path), noisy.round().astype(np.uint8))
+    return path, cam, dist
+
+
+def _cli_json(capsys, *args):
+    import json
+
+    from focalgrid.calib.cli import main
+
+    rc = main(["calibrate", *map(str, args), "--json"])
+    captured = capsys.readouterr()
+    return rc, (json.loads(captured.out) if rc == 0 else captured.err)
+
+
+def test_cli_estimates_distortion_by_default(barrel_png, capsys, tmp_path):
+    import cv2
+
+    path, cam, _ = barrel_png
+    overlay = tmp_path / "o.png"
+    rc, out = _cli_json(capsys, path, "--overlay", overlay)
+    assert rc == 0, out
+    assert out["distortion_option"].startswith("estimated")
+    assert out["distortion"]["estimated"]
+    assert out["std_distortion_px"] > 0
+    lo, hi = out["ci_px"]
+    assert lo <= cam.focal_length_px <= hi
+    assert out["distortion"]["k1"] == pytest.approx(-0.15, rel=0.1)  # s = f
+    assert out["principal_point_source"].startswith("the image centre")
+    pic = cv2.imread(str(overlay))
+    assert pic is not None and pic.shape == (540, 960, 3)
+    # pinhole on request: clearly off, and its interval says nothing else
+    rc, plain = _cli_json(capsys, path, "--no-estimate-distortion")
+    assert rc == 0 and plain["distortion"] is None
+    assert abs(plain["focal_length_px"] - cam.focal_length_px) > 5 * abs(
+        out["focal_length_px"] - cam.focal_length_px
+    )
+
+
+def test_cli_given_distortion_and_camera_file(barrel_png, capsys, tmp_path):
+    import json
+
+    path, cam, _ = barrel_png
+    cx, cy = cam.principal_point_px
+    rc, given = _cli_json(capsys, path, "--distortion=-0.15@700")
+    assert rc == 0, given
+    assert given["distortion_option"] == "given (--distortion)"
+    assert given["std_distortion_px"] == 0
+    assert abs(given["focal_length_px"] - 700.0) <= 1.96 * given["std_px"]
+    cam_file = tmp_path / "cam.json"
+    cam_file.write_text(
+        json.dumps(
+            {
+                "camera_matrix": [[700.0, 0, cx], [0, 700.0, cy], [0, 0, 1]],
+                "dist_coeffs": [-0.15, 0, 0, 0, 0],
+            }
+        )
+    )
+    rc, from_file = _cli_json(capsys, path, "--camera-file", cam_file)
+    assert rc == 0, from_file
+    assert from_file["focal_length_px"] == pytest.approx(given["focal_length_px"])
+    assert from_file["principal_point_source"].startswith("--camera-file")
+    rc, pp_file = _cli_json(
+        capsys, path, "--principal-point", cam_file, "--distortion=-0.15@700"
+    )
+    assert rc == 0 and pp_file["principal_point_px"] == [cx, cy]
+    rc, err = _cli_json(capsys, path, "--distortion=-0.15", "--estimate-distortion")
+    assert rc == 2 and "exclude" in err
+    rc, err = _cli_json(capsys, path, "--principal-point", "nope")
+    assert rc == 2 and "principal-point" in err
+
+
+def test_estimated_distortion_on_an_undistorted_image_is_harmless():
+    """On a render without distortion k1 comes out ~0 and sigma_f barely grows."""
+    cam = Camera(700.0, 800, 450)
+    d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(5)).image
+    plain = calibrate(img)
+    est = calibrate(img, estimate_distortion="k1")
+    k1 = est.distortion.with_reference_focal(700.0)
+    assert abs(k1.k1) < 4 * k1.std[0] + 1e-3
+    assert est.std_px < 2.0 * plain.std_px
+    assert abs(est.focal_length_px - 700.0) <= 1.96 * est.std_px
