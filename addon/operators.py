@@ -265,10 +265,49 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         ),
         default=False,
     )
+    lens_distortion: EnumProperty(
+        name="Lens Distortion",
+        items=[
+            (
+                "ESTIMATE",
+                "Estimate k1",
+                "Estimate radial distortion from the straightness of the strokes "
+                "(plumb-line); its uncertainty widens the interval",
+            ),
+            ("ESTIMATE_K1K2", "Estimate k1, k2", "Estimate k1 and k2 from the strokes"),
+            ("GIVEN", "Given", "Known OpenCV coefficients (below)"),
+            ("NONE", "None (pinhole)", "Treat the camera as a pinhole"),
+        ],
+        default="ESTIMATE",
+    )
+    distortion_coefficients: StringProperty(
+        name="Coefficients",
+        description=(
+            "OpenCV's k1,k2,p1,p2,k3 about the principal point; append @F for the "
+            "focal length (px) they were calibrated with"
+        ),
+        default="",
+    )
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
+
+    def _lens_options(self) -> dict:
+        """calibrate_photo's distortion arguments (same defaults as the CLI)."""
+        from ..calib.commands.calibrate import MIN_TILT_WITH_DISTORTION_DEG
+        from ..calib.distortion import Distortion
+
+        if self.lens_distortion == "NONE":
+            return {}
+        opts = {"min_tilt_deg": MIN_TILT_WITH_DISTORTION_DEG}
+        if self.lens_distortion == "GIVEN":
+            opts["distortion"] = Distortion.parse(self.distortion_coefficients)
+        elif self.lens_distortion == "ESTIMATE_K1K2":
+            opts["estimate_distortion"] = "k1k2"
+        else:
+            opts["estimate_distortion"] = "k1"
+        return opts
 
     def execute(self, context):
         from ..calib.camera import SensorFit, lens_mm_from_focal_px
@@ -282,7 +321,9 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         progress = _Progress(context)
         try:
             progress(0.1, "calibrating")
-            result = verify.calibrate_photo(path, alpha_deg=p.alpha_deg)
+            result = verify.calibrate_photo(
+                path, alpha_deg=p.alpha_deg, **self._lens_options()
+            )
             cam = context.scene.camera
             if cam is not None and cam.type == "CAMERA":
                 result["lens_mm_recovered"] = lens_mm_from_focal_px(

@@ -398,9 +398,25 @@ def run_verification(
 
 
 def calibrate_photo(
-    path: str | Path, *, alpha_deg: float, confidence: float = 0.95
+    path: str | Path,
+    *,
+    alpha_deg: float,
+    confidence: float = 0.95,
+    distortion=None,
+    estimate_distortion: str | None = None,
+    min_tilt_deg: float = 0.0,
 ) -> dict:
     """Calibrate a photo of the pattern (principal point at the image centre).
+
+    Args:
+        path (str | Path): the photo.
+        alpha_deg (float): angle between the families (degrees).
+        confidence (float): interval level. Defaults to 0.95.
+        distortion (Distortion | None): known lens distortion. Defaults to None.
+        estimate_distortion (str | None): ``"k1"`` / ``"k1k2"``: estimate it from the
+            photo (plumb-line; a pinhole if the lines do not determine it).
+            Defaults to None.
+        min_tilt_deg (float): refuse views closer to fronto-parallel. Defaults to 0.
 
     Returns:
         dict: ``focal_length_px``, ``std_px``, ``ci95_px``, ``width_px``,
@@ -419,15 +435,31 @@ def calibrate_photo(
         raise InputError(f"cannot read an image from {path}")
     h, w = img.shape[:2]
     pp = image_centre(w, h)
+    lens = {}
+    if distortion is not None:
+        lens["distortion"] = distortion
+    if estimate_distortion is not None:
+        lens["estimate_distortion"] = estimate_distortion
+        lens["distortion_required"] = False
+    if min_tilt_deg:
+        lens["min_tilt_deg"] = float(min_tilt_deg)
     cal = calibrate(
         str(path),
         angle_deg=float(alpha_deg),
         principal_point=pp,
         target="grid",
         confidence=confidence,
+        **lens,
     )
     lo, hi = (float(v) for v in getattr(cal, "ci_px", cal.ci95_px))
     f = float(cal.focal_length_px)
+    lens_note = ""
+    d = getattr(cal, "distortion", None)
+    if d is not None and hasattr(d, "with_reference_focal"):
+        k1 = d.with_reference_focal(f)
+        lens_note = f"; k1 {k1.k1:+.4f} ({getattr(cal, 'distortion_source', '')})"
+    elif estimate_distortion is not None:
+        lens_note = f"; distortion {getattr(cal, 'distortion_source', 'none')}"
     return {
         "image": str(path),
         "width_px": w,
@@ -442,7 +474,8 @@ def calibrate_photo(
         "calibration": cal.to_dict(),
         "message": (
             f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
-            f"[{lo:.2f}, {hi:.2f}]"
+            f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
+            f"({pp[0]:.1f}, {pp[1]:.1f})"
         ),
     }
 

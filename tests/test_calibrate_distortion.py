@@ -167,3 +167,31 @@ def test_estimated_distortion_on_an_undistorted_image_is_harmless():
     assert abs(k1.k1) < 4 * k1.std[0] + 1e-3
     assert est.std_px < 2.0 * plain.std_px
     assert abs(est.focal_length_px - 700.0) <= 1.96 * est.std_px
+
+
+@pytest.mark.blender
+def test_blender_photo_calibration_distortion_option(focalgrid_addon, barrel_png):
+    """The panel's photo calibration (focalgrid.calibrate_image): by default k1 is
+    estimated; given coefficients are used; 'None' is a pinhole."""
+    import json
+
+    import bpy
+
+    path, cam, _ = barrel_png
+    sc = bpy.context.scene
+    sc.focalgrid.alpha_deg = 66.42182152
+    out = {}
+    for mode, coef in (("ESTIMATE", ""), ("GIVEN", "-0.15@700"), ("NONE", "")):
+        assert bpy.ops.focalgrid.calibrate_image(
+            filepath=str(path), lens_distortion=mode, distortion_coefficients=coef
+        ) == {"FINISHED"}
+        out[mode] = json.loads(sc.focalgrid.result_json)
+    est = out["ESTIMATE"]["calibration"]
+    assert est["distortion"]["estimated"] and "k1" in out["ESTIMATE"]["message"]
+    assert "conditional on the principal point" in out["ESTIMATE"]["message"]
+    for mode in ("ESTIMATE", "GIVEN"):
+        lo, hi = out[mode]["ci_px"]
+        assert lo <= cam.focal_length_px <= hi, (mode, out[mode]["message"])
+    assert out["NONE"]["calibration"]["distortion"] is None
+    with pytest.raises(RuntimeError, match="distortion"):
+        bpy.ops.focalgrid.calibrate_image(filepath=str(path), lens_distortion="GIVEN")
