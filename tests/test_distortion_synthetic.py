@@ -179,3 +179,49 @@ def test_grid_interval_with_estimated_k1_monte_carlo(grid_render):
     assert np.std(z, ddof=1) < 2.0 and abs(np.mean(z)) < 1.5, z
     assert abs(np.mean(k1) + 0.1) < 4 * np.mean(k1_std)
     assert 0.4 < np.std(k1, ddof=1) / np.mean(k1_std) < 2.5
+
+
+def test_cluttered_distorted_grid_photo_like():
+    """Photo-like clutter at 1280x720, k1 = -0.3: background lines on the plate's
+    border, a busy room where the plate is not, the light box's own dark edge, a
+    30 % gradient, a hand and a clip, 5 px motion blur, noise and JPEG. k1 within
+    10 % and f inside its interval; the rejects are reported."""
+    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.synthetic import render_design
+
+    w, h = 1280, 720
+    f_true = 35.0 / 36.0 * w
+    cam = Camera(f_true, w, h)
+    pp = cam.principal_point_px
+    d = design_pattern(DesignParams(camera=cam))
+    rng = np.random.default_rng(7)
+    grid = render_design(d, supersample=2, clutter=8, rng=rng).image.astype(np.float32)
+    truth = Distortion(-0.3, reference_focal_px=f_true)
+    mx, my = truth.undistort_map(w, h, principal_point=pp)
+    img = cv2.remap(grid, mx, my, cv2.INTER_LINEAR, borderValue=30.0)
+    room = np.full_like(img, 60.0)
+    for _ in range(60):
+        a, b = rng.uniform([0, 0], [w, h], (2, 2)).astype(int)
+        cv2.line(
+            room,
+            (int(a[0]), int(a[1])),
+            (int(b[0]), int(b[1])),
+            float(rng.uniform(0, 255)),
+            int(rng.integers(2, 12)),
+        )
+    on_plate = cv2.remap(np.ones_like(grid), mx, my, cv2.INTER_NEAREST, borderValue=0.0)
+    img = np.where(on_plate > 0.5, img, room)
+    cv2.rectangle(img, (25, 20), (w - 25, h - 20), 15.0, 6)  # the box's edge
+    img *= gradient_field(img.shape, 0.3, 0.9).astype(np.float32)
+    cv2.ellipse(img, (int(0.78 * w), int(0.28 * h)), (140, 80), 30, 0, 360, 25.0, -1)
+    cv2.rectangle(img, (200, 350), (280, 400), 40.0, -1)
+    img = cv2.filter2D(img, -1, np.full((1, 5), 0.2, np.float32))  # motion blur
+    img += rng.normal(0, 3.0, img.shape).astype(np.float32)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    _, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+    cal = calibrate(img, estimate_distortion="k1")
+    assert abs(cal.focal_length_px - f_true) <= 1.96 * cal.std_px
+    k = cal.distortion.with_reference_focal(f_true)
+    assert k.k1 == pytest.approx(-0.3, rel=0.10)
+    assert min(cal.n_lines) >= 8 and len(cal.rejected_segments) > 0
