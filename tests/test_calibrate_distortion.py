@@ -195,3 +195,19 @@ def test_blender_photo_calibration_distortion_option(focalgrid_addon, barrel_png
     assert out["NONE"]["calibration"]["distortion"] is None
     with pytest.raises(RuntimeError, match="distortion"):
         bpy.ops.focalgrid.calibrate_image(filepath=str(path), lens_distortion="GIVEN")
+
+
+def test_distortion_option_errors(barrel_png):
+    from focalgrid.calib.errors import InputError, PatternNotFoundError
+
+    path, _, dist = barrel_png
+    with pytest.raises(InputError, match="not both"):
+        calibrate(path, distortion=dist, estimate_distortion="k1")
+    with pytest.raises(InputError):
+        calibrate(path, estimate_distortion="k9")
+    with pytest.raises(InputError, match="3x3"):
+        calibrate(path, board="2x2")
+    with pytest.raises(InputError, match="COLSxROWS"):
+        calibrate(path, board="nine by six")
+    with pytest.raises(PatternNotFoundError, match="9x6"):
+        calibrate(path, board=(9, 6))  # a stroke grid, not a checkerboard
