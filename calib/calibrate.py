@@ -20,7 +20,7 @@ import math
 import os
 import sys
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from statistics import NormalDist
 
@@ -203,6 +203,10 @@ def _num(v: float) -> float | None:
 class _Detection:
     families: tuple[list[RidgeLine], list[RidgeLine]]
     rejected: np.ndarray
+    # what a second split on undistorted coarse lines needs (edge methods only)
+    coarse: np.ndarray | None = None
+    split: object | None = None
+    refine: dict | None = None
 
 
 def _check_params(angle_deg, confidence, principal_point, size):
@@ -360,7 +364,87 @@ def detect_lines(
             keep = ln.drop_duplicates(lines, distance_px=max(2.0, 0.75 * width))
             lines = [lines[k] for k in keep]
         fams.append(lines)
-    return _Detection((fams[0], fams[1]), np.array(rejected).reshape(-1, 2, 2))
+    refine_kw = {
+        "response": fine_response,
+        "half_window_px": half,
+        "stroke_width_px": width0 + crossing_margin_px,
+        "min_lines": min_lines,
+        "image_size": (W, H),
+    }
+    return _Detection(
+        (fams[0], fams[1]),
+        np.array(rejected).reshape(-1, 2, 2),
+        coarse=coarse,
+        split=split,
+        refine=refine_kw,
+    )
+
+
+def _resplit_undistorted(det: _Detection, undistort) -> _Detection | None:
+    """Coarse lines the first split rejected because the lens bends them: split the
+    *undistorted* coarse segments again and refine the newly accepted ones (in the
+    image, profiles re-centred on the curved strokes). None if nothing is gained.
+
+    Args:
+        det (_Detection): the first detection (with its coarse lines).
+        undistort (callable): (N, 2) image points -> (N, 2) undistorted points.
+    """
+    from . import families as fam_mod
+    from . import lines as ln
+
+    if det.coarse is None or det.split is None or len(det.split.rejected) == 0:
+        return None
+    coarse = det.coarse
+    und = undistort(coarse.reshape(-1, 2)).reshape(-1, 2, 2)
+    ok = np.all(np.isfinite(und), axis=(1, 2))
+    idx = np.flatnonzero(ok)
+    try:
+        split2 = fam_mod.split_families(
+            und[idx],
+            image_size=det.refine["image_size"],
+            min_lines=det.refine["min_lines"],
+        )
+    except PatternNotFoundError:
+        return None
+    old = [set(np.asarray(f).tolist()) for f in det.split.families]
+    new_fams = [set(idx[np.asarray(f)].tolist()) for f in split2.families]
+    # match the new families to the old ones by overlap
+    same = len(old[0] & new_fams[0]) + len(old[1] & new_fams[1])
+    swap = len(old[0] & new_fams[1]) + len(old[1] & new_fams[0])
+    if swap > same:
+        new_fams = new_fams[::-1]
+    used = old[0] | old[1]
+    added = [sorted(nf - used) for nf in new_fams]
+    if not any(added):
+        return None
+    todo = np.array(added[0] + added[1], dtype=int)
+    fitted = ln.refine_lines(
+        det.refine["response"],
+        coarse[todo],
+        half_window_px=det.refine["half_window_px"],
+        crossing_lines=coarse,
+        stroke_width_px=det.refine["stroke_width_px"],
+        passes=2,
+        recentre=True,
+    )
+    fams = [list(det.families[0]), list(det.families[1])]
+    gained = False
+    for k, line in enumerate(fitted):
+        fam = 0 if k < len(added[0]) else 1
+        if line is not None:
+            fams[fam].append(line)
+            gained = True
+    if not gained:
+        return None
+    for k in range(2):
+        width = float(np.median([x.width_px for x in fams[k]]))
+        keep = ln.drop_duplicates(fams[k], distance_px=max(2.0, 0.75 * width))
+        fams[k] = [fams[k][j] for j in keep]
+    accepted = set(todo.tolist()) | used
+    rejected = np.array(
+        [coarse[i] for i in range(len(coarse)) if i not in accepted]
+    ).reshape(-1, 2, 2)
+    return replace(det, families=(fams[0], fams[1]), rejected=rejected)
 
 
 def _stroke_width_guess(ink, segs) -> float:
@@ -520,18 +604,22 @@ def calibrate(
     fams = [list(f) for f in det.families]
     rejected = [det.rejected]
 
-    def plumb_line(fams):
+    def plumb_line(fams, start=None, *, quick=False):
+        # ``start``: warm start (the previous estimate, same normaliser f0);
+        # ``quick``: a coarse estimate (2000 points), enough to re-split the lines
         return estimate_radial_distortion(
             [ln.points for fam in fams for ln in fam],
             principal_point=pp,
             scale_px=f0,
             model=dmodel,
+            fixed=start,
+            max_points=2000 if quick else 5000,
         )
 
     source = "none"
     if dmodel is not None:
         try:
-            distortion = plumb_line(fams)
+            distortion = plumb_line(fams, quick=True)
         except NotObservableError as exc:
             if distortion_required:
                 raise
@@ -539,6 +627,22 @@ def calibrate(
             dmodel = None
     if distortion is not None:
         source = f"estimated ({dmodel})" if dmodel is not None else "given"
+        # lines the straight-line split rejected because the lens bends them
+        det2 = _resplit_undistorted(
+            det, lambda p: distortion.undistort_points(p, f0, pp)
+        )
+        if det2 is not None and all(len(f) >= 3 for f in det2.families):
+            det = det2
+            fams = [list(f) for f in det.families]
+            rejected = [det.rejected]
+        if dmodel is not None:
+            try:
+                distortion = plumb_line(fams, distortion)
+            except NotObservableError as exc:
+                if distortion_required:
+                    raise
+                source = f"none: not estimated ({exc})"
+                dmodel, distortion = None, None
     kappa = None
     est = None
     amp = 1.0
@@ -566,7 +670,7 @@ def calibrate(
         if not changed:
             break
         if dmodel is not None:
-            distortion = plumb_line(fams)
+            distortion = plumb_line(fams, distortion)
     assert est is not None and kappa is not None
     f_hat = float(est.focal_length_px)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
