@@ -486,7 +486,7 @@ def calibrate_photo(
 def params_from_args(args) -> VerifyParams:
     """:class:`VerifyParams` from the parsed options of
     :func:`calib.commands.verify.add_arguments`."""
-    from ..calib.commands.verify import parse_resolution
+    from ..calib.commands.common import parse_resolution
 
     return VerifyParams(
         lens_mm=args.lens,

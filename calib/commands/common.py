@@ -8,16 +8,22 @@ from ..errors import InputError
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
-    """'1920x1080' -> (1920, 1080)."""
+    """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"resolution must look like 1920x1080, got {text!r}"
-        ) from None
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError("resolution must be positive")
+        w, h = (int(v) for v in str(text).lower().replace("×", "x").split("x"))
+    except ValueError as exc:
+        raise InputError(f"resolution must look like 1920x1080, got {text!r}") from exc
+    if w < 16 or h < 16:
+        raise InputError(f"resolution must be at least 16x16, got {text!r}")
     return w, h
+
+
+def resolution_arg(text: str) -> tuple[int, int]:
+    """:func:`parse_resolution` for argparse's ``type=`` (its message, exit 2)."""
+    try:
+        return parse_resolution(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_point(text: str) -> tuple[float, float]:
@@ -67,7 +73,7 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--resolution",
-        type=parse_resolution,
+        type=resolution_arg,
         default=(1920, 1080),
         metavar="WxH",
         help="frame size in pixels. Default 1920x1080",

@@ -15,22 +15,12 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from .common import parse_resolution
 
 HELP = "render the optimal rig in Blender, calibrate the render, compare with the truth"
 
 #: The headless script, relative to the package root.
 SCRIPT = Path(__file__).resolve().parents[2] / "addon" / "verify.py"
-
-
-def parse_resolution(text: str) -> tuple[int, int]:
-    """``"1920x1080"`` -> (1920, 1080); raises InputError."""
-    try:
-        w, h = (int(v) for v in str(text).lower().replace("×", "x").split("x"))
-    except ValueError as exc:
-        raise InputError(f"resolution must look like 1920x1080, got {text!r}") from exc
-    if w < 16 or h < 16:
-        raise InputError(f"resolution must be at least 16x16, got {text!r}")
-    return w, h
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
