@@ -322,8 +322,7 @@ def refine_lines(
         )
         s_c, margin, valid = _crossings(cur, t_l, crossing_lines, h, stroke_width_px)
         if valid.any():
-            vg = valid[gid]
-            near = np.any(vg & (np.abs(s[:, None] - s_c[gid]) < margin[gid]), axis=1)
+            near = _near_crossings(s_c, margin, valid, n_i, start, step_px, extend_px)
             inside &= ~near
         alive &= np.bincount(gid[inside], minlength=L) >= 5
         inside &= alive[gid]
@@ -531,6 +530,36 @@ def _fit_points(
         "_index": np.asarray(index)[keep],
         "_keep": keep,
     }
+
+
+def _near_crossings(s_c, margin, valid, n_i, start, step, extend):
+    """Which samples (flat, line after line) lie within a crossing's mask.
+
+    Sample j of line l sits at s = j step - extend; it is masked by crossing k when
+    valid[l, k] and |s - s_c[l, k]| < margin[l, k]. Each crossing masks a run of
+    consecutive samples, so the runs are marked in a difference array (cost per
+    crossing, not per sample and crossing).
+
+    Returns:
+        ndarray (sum(n_i),) of bool.
+    """
+    ll, kk = np.nonzero(valid & (n_i > 0)[:, None])
+    total = int(n_i.sum())
+    if len(ll) == 0:
+        return np.zeros(total, dtype=bool)
+    c, m = s_c[ll, kk], margin[ll, kk]
+    with np.errstate(invalid="ignore"):
+        # the integers j with (c - m + extend) / step < j < (c + m + extend) / step
+        lo = np.floor((c - m + extend) / step) + 1
+        hi = np.ceil((c + m + extend) / step) - 1
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, n_i[ll] - 1)
+        ok = np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)
+    ll, lo, hi = ll[ok], lo[ok].astype(np.int64), hi[ok].astype(np.int64)
+    diff = np.zeros(total + 1, dtype=np.int64)
+    np.add.at(diff, start[ll] + lo, 1)
+    np.add.at(diff, start[ll] + hi + 1, -1)
+    return np.cumsum(diff[:-1]) > 0
 
 
 def _crossings(lines, t_l, others, h, width):
