@@ -326,22 +326,21 @@ def refine_lines(
             inside &= ~near
         alive &= np.bincount(gid[inside], minlength=L) >= 5
         inside &= alive[gid]
-        gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
-        if len(gid) == 0:
+        if not inside.any():
             return [None] * L
+        # profiles as columns (2h + 1, P): one affine warp per line
+        prof = _line_strips(response, cur, t_l, n_i, h, step_px, extend_px)
+        prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
+        gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        mx = (base[:, 0:1] + offs[None, :] * nu[:, 0:1]).astype(np.float32)
-        my = (base[:, 1:2] + offs[None, :] * nu[:, 1:2]).astype(np.float32)
-        wts, tot, ok, centre = _profile_centroids(response, mx, my, offs)
-        peak = wts.max(axis=1)
+        wts, tot, ok, centre = _profile_centroids(prof, offs)
+        peak = wts.max(axis=0)
         if recentre and _ == passes - 1:
-            shift = np.clip(centre, -(h - 1), h - 1).astype(np.float32)
-            _, _, ok2, c2 = _profile_centroids(
-                response,
-                mx + shift[:, None] * nu[:, 0:1].astype(np.float32),
-                my + shift[:, None] * nu[:, 1:2].astype(np.float32),
-                offs,
-            )
+            shift = np.clip(centre, -(h - 1), h - 1)
+            o = offs[:, None] + shift[None, :]
+            mx = (base[None, :, 0] + o * nu[None, :, 0]).astype(np.float32)
+            my = (base[None, :, 1] + o * nu[None, :, 1]).astype(np.float32)
+            _, _, ok2, c2 = _profile_centroids(_remap(response, mx, my), offs)
             centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
         cnt = np.maximum(np.bincount(gid, minlength=L), 1)
@@ -354,85 +353,136 @@ def refine_lines(
         np.maximum.at(hi, gid[strong], s[strong])
         # the stroke is the span of strong samples; trim its ends
         use = strong & (s >= lo[gid] + trim) & (s <= hi[gid] - trim)
-        pts = base + centre[:, None] * nu
-        keep, cen, tdir = _fit_groups(pts[use], gid[use], L)
-        g_k = gid[use][keep]
-        p_k = pts[use][keep]
+        pts = base[use] + centre[use, None] * nu[use]
+        g_u = gid[use]
+        keep, cen, tdir = _fit_groups(pts, g_u, L)
+        g_k = g_u[keep]
+        p_k = pts[keep]
         if len(g_k) == 0:
             return [None] * L
         counts = np.bincount(g_k, minlength=L)
         alive &= counts >= 5
-        # re-centre on the fitted lines
+        # re-centre on the fitted lines (g_k is sorted: one run per line)
         u = np.einsum("ij,ij->i", p_k - cen[g_k], tdir[g_k])
-        b2 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
-        for k in range(len(b2) - 1):
-            i = int(g_k[b2[k]])
-            if alive[i]:
-                uu = u[b2[k] : b2[k + 1]]
-                cur[i] = [cen[i] + uu.min() * tdir[i], cen[i] + uu.max() * tdir[i]]
+        first = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1]])
+        ids = g_k[first]
+        umin = np.minimum.reduceat(u, first)
+        umax = np.maximum.reduceat(u, first)
+        upd = alive[ids]
+        ids, umin, umax = ids[upd], umin[upd], umax[upd]
+        cur[ids, 0] = cen[ids] + umin[:, None] * tdir[ids]
+        cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
     # final RidgeLines from the last pass's robust fits
     out: list[RidgeLine | None] = [None] * L
-    g_k = gid[use][keep]
-    p_k = pts[use][keep]
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
-    wmed = np.bincount(g_k, w_k, minlength=L) / np.maximum(
-        np.bincount(g_k, minlength=L), 1
+    wmed = np.bincount(g_k, w_k, minlength=L) / np.maximum(counts, 1)
+    # directions pointing right (mostly horizontal lines) or down
+    tx, ty = tdir[:, 0], tdir[:, 1]
+    flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
+        (np.abs(tx) < np.abs(ty)) & (ty < 0)
     )
-    b3 = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1], True])
-    for k in range(len(b3) - 1):
-        i = int(g_k[b3[k]])
+    tdir = np.where(flip[:, None], -tdir, tdir)
+    dq = p_k - cen[g_k]
+    tg = tdir[g_k]
+    u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
+    r = dq[:, 1] * tg[:, 0] - dq[:, 0] * tg[:, 1]
+    ubar = np.bincount(g_k, u, minlength=L) / np.maximum(counts, 1)
+    m2 = np.bincount(g_k, (u - ubar[g_k]) ** 2, minlength=L)
+    first = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1]])
+    umin = np.full(L, np.nan)
+    umax = np.full(L, np.nan)
+    umin[g_k[first]] = np.minimum.reduceat(u, first)
+    umax[g_k[first]] = np.maximum.reduceat(u, first)
+    length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
+    index = np.round(s_k / step_px).astype(int)
+    bounds = np.r_[first, len(g_k)]
+    for k in range(len(first)):
+        i = int(g_k[first[k]])
         if not alive[i]:
             continue
-        sl = slice(b3[k], b3[k + 1])
-        q = p_k[sl]
-        c = cen[i]
-        t = tdir[i]
-        if (abs(t[0]) >= abs(t[1]) and t[0] < 0) or (
-            abs(t[0]) < abs(t[1]) and t[1] < 0
-        ):
-            t = -t
-        d = q - c
-        u = d @ t
-        r = d[:, 1] * t[0] - d[:, 0] * t[1]
-        m2 = float(np.sum((u - u.mean()) ** 2))
+        sl = slice(bounds[k], bounds[k + 1])
+        c = cen[i].copy()
+        ti = tdir[i].copy()
         out[i] = RidgeLine(
-            midpoint=c.copy(),
-            direction=t.copy(),
-            length=float((12.0 * m2 / density) ** (1.0 / 3.0)),
-            extent=np.array([c + u.min() * t, c + u.max() * t]),
-            points=q,
-            index=np.round(s_k[sl] / step_px).astype(int),
-            residuals=r,
+            midpoint=c,
+            direction=ti,
+            length=float(length_w[i]),
+            extent=np.array([c + umin[i] * ti, c + umax[i] * ti]),
+            points=p_k[sl],
+            index=index[sl],
+            residuals=r[sl],
             width_px=float(wmed[i]),
             density=density,
         )
     return out
 
 
-def _profile_centroids(response, mx, my, offs):
-    """Profiles sampled at (mx, my) (P, 2h + 1): baseline-subtracted weights, their
-    sums, which are positive, and the weighted centroid offsets."""
+def _line_strips(response, cur, t_l, n_i, h, step, extend):
+    """Every line's profiles, sampled bilinearly by one affine warp per line.
+
+    Column j of line i is the profile at a + s t (s = j step - extend, a the line's
+    first end, t its direction), pixel o (0..2h) at offset o - h along the normal
+    nu = (-t_y, t_x), exactly the points a + s t + (o - h) nu; outside the image
+    the response is 0.
+
+    Returns:
+        ndarray (2h + 1, sum(n_i)) float32: the lines' columns one after another.
+    """
     import cv2
 
-    prof = np.concatenate(
+    strips = []
+    for i in np.flatnonzero(n_i):
+        t0, t1 = float(t_l[i, 0]), float(t_l[i, 1])
+        a0, a1 = float(cur[i, 0, 0]), float(cur[i, 0, 1])
+        M = np.array(
+            [
+                [step * t0, -t1, a0 - extend * t0 + h * t1],
+                [step * t1, t0, a1 - extend * t1 - h * t0],
+            ]
+        )
+        strips.append(
+            cv2.warpAffine(
+                response,
+                M,
+                (int(n_i[i]), 2 * h + 1),
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0.0,
+            )
+        )
+    return np.concatenate(strips, axis=1)
+
+
+def _remap(response, mx, my):
+    """Bilinear samples of the response at (mx, my) (float32 (K, P)), 0 outside;
+    in blocks of columns (OpenCV maps must be under 32767 wide)."""
+    import cv2
+
+    return np.concatenate(
         [
             cv2.remap(
                 response,
-                mx[k : k + 30000],
-                my[k : k + 30000],
+                np.ascontiguousarray(mx[:, k : k + 30000]),
+                np.ascontiguousarray(my[:, k : k + 30000]),
                 cv2.INTER_LINEAR,
                 borderValue=0.0,
             )
-            for k in range(0, len(mx), 30000)
-        ]
+            for k in range(0, mx.shape[1], 30000)
+        ],
+        axis=1,
     )
-    lvl = np.minimum(prof[:, :2].mean(axis=1), prof[:, -2:].mean(axis=1))
-    wts = np.clip(prof - lvl[:, None], 0.0, None)
-    tot = wts.sum(axis=1)
+
+
+def _profile_centroids(prof, offs):
+    """Profiles as columns (2h + 1, P): baseline-subtracted weights, their sums,
+    which are positive, and the weighted centroid offsets (P,)."""
+    lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+    wts = np.maximum(prof - lvl[None, :], 0.0)
+    tot = wts.sum(axis=0)
     ok = tot > 0
-    centre = np.where(ok, (wts * offs).sum(axis=1) / np.where(ok, tot, 1), 0.0)
+    centre = np.where(ok, (offs @ wts) / np.where(ok, tot, 1), 0.0)
     return wts, tot, ok, centre
 
 
