@@ -102,6 +102,7 @@ class StudyConfig:
         claim_noise (float): the sensor noise of the claim and β stages.
         seed (int): the Monte Carlo seed.
         opencv (bool): run the OpenCV baseline in the noise stage.
+        cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
     """
 
     out_dir: Path
@@ -118,11 +119,13 @@ class StudyConfig:
     claim_noise: float = 0.02
     seed: int = 2026
     opencv: bool = True
+    cache: Path | None = None
 
     @property
     def cache_dir(self) -> Path:
-        """Where renders and Monte Carlo trials are cached."""
-        return self.out_dir / "cache"
+        """Where renders and Monte Carlo trials are cached (``<out>/cache`` unless
+        ``cache`` is given)."""
+        return Path(self.cache) if self.cache is not None else self.out_dir / "cache"
 
 
 def full_cameras() -> tuple[CameraSpec, ...]:
@@ -446,8 +449,15 @@ def render_grid(
     lines_per_family: int | None = None,
     distance_mm: float | None = None,
     seed: int = 0,
+    tilt_deg: float | None = None,
 ) -> dict:
     """Render (or find in the cache) the focalgrid rig for one camera and pattern.
+
+    With ``tilt_deg`` the pattern designed for (α, β, N, distance) is kept as it
+    is (the same plate, strokes and distance) and only turned about its tilt axis
+    to ``tilt_deg``: the paper's setting of a fixed pattern (fixed r, d, l) seen at
+    another inclination. It may then underfill the frame or run out of it; the
+    light box is left out.
 
     Built from the add-on's own pieces: :func:`addon.verify.setup_scene`,
     :func:`addon.scene.design_params_for_scene`, :func:`calib.design.design_pattern`,
@@ -470,6 +480,8 @@ def render_grid(
         "distance_mm": distance_mm,
         "seed": seed,
     }
+    if tilt_deg is not None:
+        spec["tilt_deg"] = tilt_deg
     key = config_key(spec)
     folder = cfg.cache_dir / key
     meta = _read_json(folder / "meta.json")
@@ -491,7 +503,15 @@ def render_grid(
             distance_mm=distance_mm,
         )
     )
-    rig.build_rig(sc, design, light_box=True)
+    if tilt_deg is not None:
+        from ..calib.design import pose_matrix
+
+        design = replace(
+            design,
+            beta_deg=float(tilt_deg),
+            T_cam_plate=pose_matrix(math.radians(tilt_deg), design.distance_mm),
+        )  # T_world_plate kept: the camera moves around the plate
+    rig.build_rig(sc, design, light_box=tilt_deg is None)
     truth = rig.scene_intrinsics(sc).camera()
     rnd.configure_render(sc, rnd.RenderParams(samples=cfg.samples, seed=seed))
     t0 = time.perf_counter()
@@ -1001,7 +1021,7 @@ def stage_beta(cfg: StudyConfig) -> dict:
     base = render_grid(cfg, cam)
     n, dist = base["lines_per_family"], base["distance_mm"]
     d = Degradation(noise_frac=cfg.claim_noise)
-    bar = _bar(len(cfg.betas_deg) * (cfg.beta_trials + 1), "β sweep")
+    bar = _bar(len(cfg.betas_deg) * (2 * cfg.beta_trials + 1), "β sweep")
     grids = []
     for beta in cfg.betas_deg:  # all renders first, then the trials
         bar.set_postfix_str(f"render β {beta:g}°")
@@ -1026,13 +1046,40 @@ def stage_beta(cfg: StudyConfig) -> dict:
                 **summarise(t["focalgrid"]),
             }
         )
+    # The same physical pattern (designed for β*) turned to each β.
+    fixed = []
+    for beta in cfg.betas_deg:
+        bar.set_postfix_str(f"fixed pattern, β {beta:g}°")
+        if abs(beta - BETA_STAR_DEG) < 1e-4:
+            g = base
+        else:
+            g = render_grid(cfg, cam, tilt_deg=beta)
+        t = run_trials(cfg, f"beta-{d.label()}", d, cfg.beta_trials, grid=g, bar=bar)
+        th = theta_for_beta(ALPHA_STAR, math.radians(beta))
+        fixed.append(
+            {
+                "beta_deg": beta,
+                "theory_var_eq31": variance_eq31(th, th, ALPHA_STAR),
+                **summarise(t["focalgrid"]),
+            }
+        )
     bar.close()
     out = {
         "noise": d.label(),
         "trials": cfg.beta_trials,
         "rows": rows,
+        "fixed_pattern_rows": fixed,
         "beta_star_deg": BETA_STAR_DEG,
     }
+    ok = [r for r in fixed if r.get("n", 0) > 2]
+    if len(ok) >= 3:
+        bb = np.array([r["beta_deg"] for r in ok])
+        yy = np.array([r["std_px"] for r in ok])
+        cc = np.polyfit(bb, yy, 2)
+        out["fixed_parabola_min_beta_deg"] = (
+            float(-cc[1] / (2 * cc[0])) if cc[0] > 0 else None
+        )
+        out["fixed_argmin_measured_std_beta_deg"] = float(bb[np.argmin(yy)])
     good = [r for r in rows if r.get("n", 0) > 2]
     if len(good) >= 3:
         b = np.array([r["beta_deg"] for r in good])
@@ -1181,11 +1228,43 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
         if rows:
             fig, ax = plt.subplots(figsize=(6, 3.8))
             b = np.array([r["beta_deg"] for r in rows])
-            ax.plot(b, [r["std_px"] for r in rows], "o-", label="measured std of f")
+            ax.plot(
+                b, [r["std_px"] for r in rows], "o-", label="redesigned: measured std"
+            )
             ax.plot(b, [r["rms_px"] for r in rows], "^:", label="measured RMS error")
             ax.plot(
                 b, [r["mean_sigma_px"] for r in rows], "s--", label="mean predicted σ"
             )
+            fx = [r for r in beta.get("fixed_pattern_rows", []) if r.get("n")]
+            if fx:
+                ax.plot(
+                    [r["beta_deg"] for r in fx],
+                    [r["std_px"] for r in fx],
+                    "D-",
+                    color="k",
+                    label="one pattern turned to β: measured std",
+                )
+                ref = [
+                    r for r in fx if abs(r["beta_deg"] - beta["beta_star_deg"]) < 1e-3
+                ]
+                if ref:
+                    from ..calib.theory import ALPHA_STAR, theta_for_beta, variance_eq31
+
+                    bb = np.linspace(min(b), max(b), 100)
+                    v = [
+                        variance_eq31(t, t, ALPHA_STAR)
+                        for t in (
+                            theta_for_beta(ALPHA_STAR, math.radians(x)) for x in bb
+                        )
+                    ]
+                    ax.plot(
+                        bb,
+                        ref[0]["std_px"]
+                        * np.sqrt(np.array(v) / ref[0]["theory_var_eq31"]),
+                        ":",
+                        color="k",
+                        label="eq. 31 (fixed r, d, l), scaled at β*",
+                    )
             ax.axvline(beta["beta_star_deg"], color="r", lw=0.8, label="β* = 49.1°")
             ax.set_xlabel("plate inclination β (deg)")
             ax.set_ylabel("px")
@@ -1270,18 +1349,33 @@ def headline(report: dict) -> list[tuple[str, str, str, str]]:
             )
         )
     beta = report.get("beta")
-    if beta and beta.get("parabola_min_beta_deg") is not None:
-        bmin = beta["parabola_min_beta_deg"]
+    if beta and beta.get("fixed_parabola_min_beta_deg") is not None:
+        bmin = beta["fixed_parabola_min_beta_deg"]
         rows.append(
             (
-                "β sweep: minimum of the measured error curve",
+                "β sweep (one pattern turned to each β): minimum of the error curve",
                 f"near β* = {beta['beta_star_deg']:.1f}°",
                 f"{bmin:.1f}° (parabola fit); smallest measured at "
-                f"{beta['argmin_measured_std_beta_deg']:.1f}°",
+                f"{beta['fixed_argmin_measured_std_beta_deg']:.1f}°",
                 "yes" if abs(bmin - beta["beta_star_deg"]) <= 5.0 else "no",
             )
         )
+    if beta and beta.get("argmin_measured_std_beta_deg") is not None:
+        rows.append(
+            (
+                "β sweep (pattern redesigned to fill the frame at each β)",
+                "(no goal: the plate grows with β)",
+                "smallest measured error at "
+                f"{beta['argmin_measured_std_beta_deg']:.1f}°",
+                "–",
+            )
+        )
     return rows
+
+
+def _cam_label(row: dict) -> str:
+    w, h = row["resolution"]
+    return row["label"] if "×" in row["label"] else f"{row['label']} ({w}×{h})"
 
 
 def format_report(report: dict) -> str:
@@ -1329,12 +1423,12 @@ def format_report(report: dict) -> str:
         for r in lens["rows"]:
             if "f" not in r:
                 L.append(
-                    f"| {r['label']} ({r['resolution'][0]}×{r['resolution'][1]}) "
+                    f"| {_cam_label(r)} "
                     f"| – | – | failed: {r['error']} | | | | | **no** |"
                 )
                 continue
             L.append(
-                f"| {r['label']} ({r['resolution'][0]}×{r['resolution'][1]}) "
+                f"| {_cam_label(r)} "
                 f"| {r['lines_per_family']} | {r['f_true']:.2f} | {r['f']:.2f} "
                 f"| {r['sigma']:.3f} | [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}] "
                 f"| {r['error_px']:+.3f} | {r['error_pct']:+.4f} "
@@ -1489,12 +1583,70 @@ def format_report(report: dict) -> str:
         if "parabola_min_beta_deg" in beta:
             L += [
                 "",
-                "Minimum of a parabola fitted to the measured std: "
+                "(a) Above, the pattern is **redesigned at each β** to fill the frame "
+                "(as `focalgrid design --beta` would): at a fixed distance the plate, "
+                "its line spacing and length grow with β, so this is not the paper's "
+                "setting. Minimum of a parabola fitted to the measured std: "
                 f"{_fmt(beta['parabola_min_beta_deg'], '.1f')}°; smallest measured std "
                 f"at {beta['argmin_measured_std_beta_deg']:.1f}°; smallest predicted σ "
-                f"at {beta['argmin_predicted_sigma_beta_deg']:.1f}°; β* = "
-                f"{beta['beta_star_deg']:.2f}°.",
+                f"at {beta['argmin_predicted_sigma_beta_deg']:.1f}°.",
             ]
+        fixed = beta.get("fixed_pattern_rows")
+        if fixed:
+            L += [
+                "",
+                "(b) **One pattern** (the one designed for β*: same plate, strokes and "
+                "distance) turned about its tilt axis to each β — the paper's setting "
+                "of fixed r, d and l; away from β* it underfills the frame or runs out "
+                "of it. The eq. 31 column is the paper's V[f] for θ = θ' at that β, "
+                "relative to β*.",
+                "",
+                "| β | std of f (px) | RMS (px) | mean σ (px) | coverage "
+                "| eq. 31 σ/σ(β*) | measured std/std(β*) | failures |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            ]
+            ref = [
+                r for r in fixed if abs(r["beta_deg"] - beta["beta_star_deg"]) < 1e-3
+            ]
+            v0 = ref[0]["theory_var_eq31"] if ref else None
+            s0 = ref[0].get("std_px") if ref else None
+            for r in fixed:
+                th = math.sqrt(r["theory_var_eq31"] / v0) if v0 else None
+                if not r.get("n"):
+                    L.append(
+                        f"| {r['beta_deg']:.2f}° | – | – | – | – | {_fmt(th, '.3f')} "
+                        f"| – | {r['failures']} |"
+                    )
+                    continue
+                L.append(
+                    f"| {r['beta_deg']:.2f}° | {r['std_px']:.3f} | {r['rms_px']:.3f} "
+                    f"| {r['mean_sigma_px']:.3f} | {100 * r['coverage']:.0f} % "
+                    f"| {_fmt(th, '.3f')} "
+                    f"| {_fmt(r['std_px'] / s0 if s0 else None, '.3f')} "
+                    f"| {r['failures']} |"
+                )
+            if beta.get("fixed_parabola_min_beta_deg") is not None:
+                L += [
+                    "",
+                    "Minimum of a parabola fitted to the measured std: "
+                    f"{beta['fixed_parabola_min_beta_deg']:.1f}°; smallest measured "
+                    f"std at {beta['fixed_argmin_measured_std_beta_deg']:.1f}°; β* = "
+                    f"{beta['beta_star_deg']:.2f}°.",
+                ]
+        L.append("")
+    runs = report.get("stage_runs", {})
+    if runs:
+        L += [
+            "## Provenance of each stage",
+            "",
+            "| stage | run at (UTC) | commit | calibrator sources | seconds |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        L += [
+            f"| {k} | {v.get('date_utc')} | `{v.get('git_commit')}` "
+            f"| `{v.get('calibrator_fingerprint')}` | {_fmt(v.get('seconds'), '.0f')} |"
+            for k, v in runs.items()
+        ]
         L.append("")
     if report.get("figures"):
         L += ["## Figures", ""] + [f"![{n}]({n})" for n in report["figures"]] + [""]
@@ -1521,6 +1673,7 @@ def run_study(cfg: StudyConfig) -> dict:
 
     t0 = time.perf_counter()
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
+    previous = _read_json(cfg.out_dir / "report.json") or {}
     report: dict[str, Any] = {
         "schema": "focalgrid.study/1",
         "quick": cfg.quick,
@@ -1539,6 +1692,19 @@ def run_study(cfg: StudyConfig) -> dict:
         "claim": stage_claim,
         "beta": stage_beta,
     }
+    # Stages not run this time are kept from the previous report of the same mode,
+    # with their own provenance (``stage_runs``).
+    if previous.get("quick") == cfg.quick and set(cfg.stages) != set(STAGES):
+        for name in STAGES:
+            if name not in cfg.stages and name in previous:
+                report[name] = previous[name]
+                run = previous.get("stage_runs", {}).get(name)
+                report.setdefault("stage_runs", {})[name] = run or _stage_run(
+                    previous.get("machine", {}),
+                    previous.get("stage_seconds", {}).get(name),
+                )
+                if name in previous.get("errors", {}):
+                    report["errors"][name] = previous["errors"][name]
     for name in STAGES:
         if name not in cfg.stages:
             continue
@@ -1551,6 +1717,10 @@ def run_study(cfg: StudyConfig) -> dict:
         report.setdefault("stage_seconds", {})[name] = round(
             time.perf_counter() - ts, 1
         )
+        report.setdefault("stage_runs", {})[name] = _stage_run(
+            {**report["machine"], "calibrator_fingerprint": calibrator_fingerprint()},
+            report["stage_seconds"][name],
+        )
         # A partial report after every stage: an interrupted study still shows
         # what it measured.
         report["seconds"] = round(time.perf_counter() - t0, 1)
@@ -1560,6 +1730,15 @@ def run_study(cfg: StudyConfig) -> dict:
     report["complete"] = True
     _write_report(report, cfg.out_dir)
     return report
+
+
+def _stage_run(machine: dict, seconds) -> dict:
+    return {
+        "date_utc": machine.get("date_utc"),
+        "git_commit": machine.get("git_commit"),
+        "calibrator_fingerprint": machine.get("calibrator_fingerprint"),
+        "seconds": seconds,
+    }
 
 
 def _write_report(report: dict, out_dir: Path) -> None:
@@ -1585,6 +1764,7 @@ def config_from_args(args) -> StudyConfig:
         samples=args.samples,
         seed=args.seed,
         opencv=False if args.no_opencv else None,
+        cache=Path(args.cache) if args.cache else None,
     )
 
 

@@ -29,9 +29,11 @@ def test_command_line_forwards_options():
     assert cmd[:2] == [sys.executable, str(study_cmd.SCRIPT)]
     assert cmd[2:] == ["--quick", "--out", "x/y", "--stages", "lens", "--trials", "7"]
     assert study_cmd.SCRIPT.is_file()
-    blender = study_cmd.command(_args("--blender", "/opt/blender", "--no-opencv"))
+    blender = study_cmd.command(
+        _args("--blender", "/opt/blender", "--no-opencv", "--cache", "c")
+    )
     assert blender[:5] == ["/opt/blender", "-b", "-P", str(study_cmd.SCRIPT), "--"]
-    assert blender[5:] == ["--no-opencv"]
+    assert blender[5:] == ["--no-opencv", "--cache", "c"]
     with pytest.raises(InputError):
         study_cmd.command(_args("--trials", "0"))
 
@@ -149,3 +151,13 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     if report2["machine"]["calibrator_fingerprint"] == fp:
         assert after == before
         assert report2["lens"]["rows"] == rows
+
+    # A subset of stages updates only those and keeps the others.
+    run3 = subprocess.run(
+        [*cmd, "--stages", "lens"], capture_output=True, text=True, timeout=600
+    )
+    assert run3.returncode == 0, run3.stderr[-3000:]
+    report3 = json.loads((out / "report.json").read_text())
+    for stage in ("noise", "claim", "beta"):
+        assert report3[stage] == report2[stage]
+    assert set(report3["stage_runs"]) == {"lens", "noise", "claim", "beta"}

@@ -42,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--samples", type=int, default=None, help="Cycles samples per render")
     a("--seed", type=int, default=None, help="Monte Carlo seed (default 2026)")
     a("--no-opencv", action="store_true", help="leave out the OpenCV baseline")
+    a("--cache", default=None, help="cache folder (default OUT/cache)")
     a(
         "--blender",
         default=None,
@@ -59,6 +60,7 @@ _FORWARD = [
     ("--samples", "samples", "value"),
     ("--seed", "seed", "value"),
     ("--no-opencv", "no_opencv", "flag"),
+    ("--cache", "cache", "value"),
 ]
 
 
