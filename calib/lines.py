@@ -195,42 +195,75 @@ def coarse_lines(
     t = d / seg_len[:, None]
     cos_tol = math.cos(math.radians(merge_angle_deg))
     n_seg = len(segs)
-    # clusters: running moments of their end points, and the line they define
-    mom = np.zeros((n_seg, 6))  # n, sx, sy, sxx, sxy, syy
-    cp = np.zeros((n_seg, 2))
-    ct = np.zeros((n_seg, 2))
+    # clusters: running moments of their end points (n, sx, sy, sxx, sxy, syy), and
+    # the line they define (centroid, direction; and the rows (t_y, -t_x, p x t)
+    # with which one product tests all clusters)
+    mom: list[list[float]] = []
+    cp: list[tuple[float, float]] = []
+    ct: list[tuple[float, float]] = []
+    ctest = np.zeros((n_seg, 3))
     member = np.zeros(n_seg, dtype=int)
     nc = 0
-    cos_len = np.cos(np.arctan(2.0 * merge_distance_px / seg_len))
+    min_par = np.minimum(cos_tol, np.cos(np.arctan(2.0 * merge_distance_px / seg_len)))
+    # per segment the columns a, b, (t_y, -t_x) over (-1, -1, 0): ctest @ q gives
+    # a x t - p x t, b x t - p x t (the ends' normal distances from a cluster's
+    # line) and t_cluster . t_segment
+    q = np.zeros((n_seg, 3, 3))
+    q[:, :2, 0] = segs[:, 0]
+    q[:, :2, 1] = segs[:, 1]
+    q[:, 0, 2] = t[:, 1]
+    q[:, 1, 2] = -t[:, 0]
+    q[:, 2, :2] = -1.0
+    seg_l = segs.tolist()
+    t_l = t.tolist()
+    min_par_l = min_par.tolist()
+    slack = 1e-9
     for i in range(n_seg):
-        a, b = segs[i]
         j = -1
+        (ax, ay), (bx, by) = seg_l[i]
         if nc:
-            p, tt = cp[:nc], ct[:nc]
-            da = np.abs((a[0] - p[:, 0]) * tt[:, 1] - (a[1] - p[:, 1]) * tt[:, 0])
-            db = np.abs((b[0] - p[:, 0]) * tt[:, 1] - (b[1] - p[:, 1]) * tt[:, 0])
-            par = np.abs(tt @ t[i])
-            ok = (
-                (par >= min(cos_tol, cos_len[i]))
-                & (da <= merge_distance_px)
-                & (db <= merge_distance_px)
+            r = np.abs(ctest[:nc] @ q[i])
+            loose = (r[:, 2] >= min_par_l[i] - slack) & (
+                np.maximum(r[:, 0], r[:, 1]) <= merge_distance_px + slack
             )
-            if ok.any():
-                j = int(np.argmax(ok))
+            # the first cluster that passes the test written out (integer end
+            # points often sit exactly at the distance limit)
+            ti0, ti1 = t_l[i]
+            for c in np.flatnonzero(loose).tolist():
+                (px, py), (tx, ty) = cp[c], ct[c]
+                if (
+                    abs(tx * ti0 + ty * ti1) >= min_par_l[i]
+                    and abs((ax - px) * ty - (ay - py) * tx) <= merge_distance_px
+                    and abs((bx - px) * ty - (by - py) * tx) <= merge_distance_px
+                ):
+                    j = c
+                    break
         if j < 0:
             j = nc
             nc += 1
+            mom.append([0.0] * 6)
+            cp.append((0.0, 0.0))
+            ct.append((1.0, 0.0))
         m = mom[j]
-        for q in (a, b):
-            m += (1.0, q[0], q[1], q[0] * q[0], q[0] * q[1], q[1] * q[1])
+        for x, y in ((ax, ay), (bx, by)):
+            m[0] += 1.0
+            m[1] += x
+            m[2] += y
+            m[3] += x * x
+            m[4] += x * y
+            m[5] += y * y
         cx, cy = m[1] / m[0], m[2] / m[0]
         sxx = m[3] / m[0] - cx * cx
         sxy = m[4] / m[0] - cx * cy
         syy = m[5] / m[0] - cy * cy
         ang = 0.5 * math.atan2(2 * sxy, sxx - syy)
+        tx, ty = math.cos(ang), math.sin(ang)
         cp[j] = (cx, cy)
-        ct[j] = (math.cos(ang), math.sin(ang))
+        ct[j] = (tx, ty)
+        ctest[j] = (ty, -tx, cx * ty - cy * tx)
         member[i] = j
+    cp = np.array(cp).reshape(-1, 2)
+    ct = np.array(ct).reshape(-1, 2)
     # extents of each cluster along its line
     ends = segs.reshape(-1, 2)
     mem2 = np.repeat(member, 2)
