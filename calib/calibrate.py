@@ -314,7 +314,7 @@ def detect_lines(
     if scale != 1.0:
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     resp = coarse_response(small, scale)
-    _, thr = ln.stroke_mask(resp)
+    thr = ln.stroke_threshold(resp)
     coarse = ln.coarse_lines(
         resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
     )
@@ -746,7 +746,13 @@ def calibrate(
         )
     z = NormalDist().inv_cdf(0.5 + confidence / 2)
     all_lines = used_lines[0] + used_lines[1]  # the undistorted fits, if any
-    kappa_all = {m.value: estimate_kappa(all_lines, m).kappa for m in KappaMethod}
+    # (the rule used was already applied to these lines by the last _estimate)
+    kappa_all = {
+        m.value: kappa.kappa
+        if m is kappa.method
+        else estimate_kappa(all_lines, m).kappa
+        for m in KappaMethod
+    }
     vps = np.array([vanishing_point_px(m, f_hat, pp) for m in (m1, m2)])
     rej = [r for r in rejected if len(r)]
     return Calibration(

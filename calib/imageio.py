@@ -45,9 +45,10 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if img.dtype == np.bool_:
         img = img.astype(np.float32)
     elif img.dtype == np.uint8:
-        img = img.astype(np.float32) / 255.0
+        # one pass; the same values as img.astype(np.float32) / 255
+        img = np.divide(img, np.float32(255.0), dtype=np.float32)
     elif img.dtype == np.uint16:
-        img = img.astype(np.float32) / 65535.0
+        img = np.divide(img, np.float32(65535.0), dtype=np.float32)
     elif np.issubdtype(img.dtype, np.integer):
         info = np.iinfo(img.dtype)
         img = (img.astype(np.float64) - info.min) / float(info.max - info.min)

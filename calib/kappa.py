@@ -78,15 +78,19 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
         raise PatternNotFoundError("no line has enough points to estimate kappa")
     pos = [ln.index - ln.index.min() for ln in lines]
     width = max(int(p.max()) + 1 for p in pos) + max_lag
-    full = np.full((len(lines), width), np.nan)
+    # residuals by sample number (0 where there is none) and which are there
+    full = np.zeros((len(lines), width))
+    have = np.zeros((len(lines), width))
     for k, (p, ln) in enumerate(zip(pos, lines, strict=True)):
         full[k, p] = ln.residuals
+        have[k, p] = 1.0
     cov = np.zeros((len(lines), max_lag + 1))
     for k in range(max_lag + 1):
-        prod = full[:, : width - k] * full[:, k:]
-        good = np.isfinite(prod)
-        cov[:, k] = np.where(good, prod, 0.0).sum(axis=1) / np.maximum(
-            good.sum(axis=1), 1
+        # mean product of the pairs k samples apart that are both there
+        # (plain sums: einsum's result depends on the arrays' memory alignment)
+        pairs = (have[:, : width - k] * have[:, k:]).sum(axis=1)
+        cov[:, k] = (full[:, : width - k] * full[:, k:]).sum(axis=1) / np.maximum(
+            pairs, 1
         )
     n = np.array([len(ln.residuals) for ln in lines], dtype=float)
     cov *= (n / np.maximum(n - 2, 1))[:, None]  # 2 dof per fitted line

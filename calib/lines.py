@@ -103,11 +103,18 @@ def stroke_response(
     return cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel)
 
 
-def stroke_mask(response: np.ndarray) -> tuple[np.ndarray, float]:
-    """Threshold the response (Otsu on its 8-bit version, floored against noise).
+def stroke_threshold(response: np.ndarray) -> float:
+    """Response level of a stroke: Otsu on the response's 8-bit version, floored
+    against noise (4 robust sigmas) and at 15 % of the strongest strokes.
+
+    Args:
+        response (ndarray (H, W) float32): :func:`stroke_response`.
 
     Returns:
-        tuple: (uint8 mask 0/255, threshold in response units).
+        float: the threshold (response units).
+
+    Raises:
+        PatternNotFoundError: if nothing responds.
     """
     import cv2
 
@@ -115,10 +122,22 @@ def stroke_mask(response: np.ndarray) -> tuple[np.ndarray, float]:
     top = float(np.percentile(sub, 99.5))
     if not np.isfinite(top) or top <= 1e-4:
         raise PatternNotFoundError("no dark strokes found in the image")
-    r8 = np.clip(response * (255.0 / top), 0, 255).astype(np.uint8)
-    t, _ = cv2.threshold(r8, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    r8 = np.multiply(response, 255.0 / top)
+    np.clip(r8, 0, 255, out=r8)
+    t, _ = cv2.threshold(
+        r8.astype(np.uint8), 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU
+    )
     noise = 1.4826 * float(np.median(np.abs(sub - np.median(sub))))
-    thr = max(t * top / 255.0, 4.0 * noise, 0.15 * top)
+    return max(t * top / 255.0, 4.0 * noise, 0.15 * top)
+
+
+def stroke_mask(response: np.ndarray) -> tuple[np.ndarray, float]:
+    """Threshold the response (:func:`stroke_threshold`).
+
+    Returns:
+        tuple: (uint8 mask 0/255, threshold in response units).
+    """
+    thr = stroke_threshold(response)
     mask = (response > thr).astype(np.uint8) * 255
     return mask, thr
 
@@ -515,7 +534,9 @@ def _profile_centroids(prof, offs):
     wts = np.maximum(prof - lvl[None, :], 0.0)
     tot = wts.sum(axis=0)
     ok = tot > 0
-    centre = np.where(ok, (offs @ wts) / np.where(ok, tot, 1), 0.0)
+    # (not offs @ wts: BLAS results depend on the arrays' memory alignment)
+    mom = (wts * offs[:, None]).sum(axis=0)
+    centre = np.where(ok, mom / np.where(ok, tot, 1), 0.0)
     return wts, tot, ok, centre
 
 
