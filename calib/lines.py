@@ -376,8 +376,9 @@ def refine_lines(
         if valid.any():
             near = _near_crossings(s_c, margin, valid, n_i, start, step_px, extend_px)
             inside &= ~near
-        alive &= np.bincount(gid[inside], minlength=L) >= 5
-        inside &= alive[gid]
+        runs = _Runs(gid, L)
+        alive &= runs.sum(inside.astype(float)) >= 5
+        inside &= runs.spread(alive)
         if not inside.any():
             return [None] * L
         # profiles as columns (2h + 1, P): one affine warp per line
@@ -395,16 +396,16 @@ def refine_lines(
             _, _, ok2, c2 = _profile_centroids(_remap(response, mx, my), offs)
             centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
-        cnt = np.maximum(np.bincount(gid, minlength=L), 1)
-        med = np.bincount(gid, peak, minlength=L) / cnt
+        runs = _Runs(gid, L)
+        med = runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1)
         # strong samples: peak above 40 % of the line's mean peak, centred
-        strong = ok & (peak > 0.4 * med[gid]) & (np.abs(centre) < h - 1)
-        lo = np.full(L, np.inf)
-        hi = np.full(L, -np.inf)
-        np.minimum.at(lo, gid[strong], s[strong])
-        np.maximum.at(hi, gid[strong], s[strong])
+        strong = ok & (peak > 0.4 * runs.spread(med)) & (np.abs(centre) < h - 1)
         # the stroke is the span of strong samples; trim its ends
-        use = strong & (s >= lo[gid] + trim) & (s <= hi[gid] - trim)
+        lo = np.minimum.reduceat(np.where(strong, s, np.inf), runs.starts)
+        hi = np.maximum.reduceat(np.where(strong, s, -np.inf), runs.starts)
+        lo = np.repeat(lo, runs.sizes)
+        hi = np.repeat(hi, runs.sizes)
+        use = strong & (s >= lo + trim) & (s <= hi - trim)
         pts = base[use] + centre[use, None] * nu[use]
         g_u = gid[use]
         keep, cen, tdir = _fit_groups(pts, g_u, L)
@@ -412,12 +413,15 @@ def refine_lines(
         p_k = pts[keep]
         if len(g_k) == 0:
             return [None] * L
-        counts = np.bincount(g_k, minlength=L)
+        runs_k = _Runs(g_k, L)
+        counts = runs_k.count()
         alive &= counts >= 5
         # re-centre on the fitted lines (g_k is sorted: one run per line)
-        u = np.einsum("ij,ij->i", p_k - cen[g_k], tdir[g_k])
-        first = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1]])
-        ids = g_k[first]
+        dq = p_k - runs_k.spread(cen)
+        tg = runs_k.spread(tdir)
+        u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
+        first = runs_k.starts
+        ids = runs_k.ids
         umin = np.minimum.reduceat(u, first)
         umax = np.maximum.reduceat(u, first)
         upd = alive[ids]
@@ -429,20 +433,18 @@ def refine_lines(
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
-    wmed = np.bincount(g_k, w_k, minlength=L) / np.maximum(counts, 1)
+    wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
     # directions pointing right (mostly horizontal lines) or down
     tx, ty = tdir[:, 0], tdir[:, 1]
     flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
         (np.abs(tx) < np.abs(ty)) & (ty < 0)
     )
     tdir = np.where(flip[:, None], -tdir, tdir)
-    dq = p_k - cen[g_k]
-    tg = tdir[g_k]
+    tg = runs_k.spread(tdir)
     u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
     r = dq[:, 1] * tg[:, 0] - dq[:, 0] * tg[:, 1]
-    ubar = np.bincount(g_k, u, minlength=L) / np.maximum(counts, 1)
-    m2 = np.bincount(g_k, (u - ubar[g_k]) ** 2, minlength=L)
-    first = np.flatnonzero(np.r_[True, g_k[1:] != g_k[:-1]])
+    ubar = runs_k.sum(u) / np.maximum(counts, 1)
+    m2 = runs_k.sum((u - runs_k.spread(ubar)) ** 2)
     umin = np.full(L, np.nan)
     umax = np.full(L, np.nan)
     umin[g_k[first]] = np.minimum.reduceat(u, first)
@@ -540,30 +542,71 @@ def _profile_centroids(prof, offs):
     return wts, tot, ok, centre
 
 
+class _Runs:
+    """Per-group sums over sorted group ids (each group one run of consecutive
+    points): ``np.add.reduceat`` is an order of magnitude faster than a weighted
+    ``np.bincount``."""
+
+    def __init__(self, gid: np.ndarray, n: int):
+        self.n = n
+        self.starts = (
+            np.flatnonzero(np.r_[True, gid[1:] != gid[:-1]]) if len(gid) else gid
+        )
+        self.ids = gid[self.starts]
+        self.sizes = np.diff(np.r_[self.starts, len(gid)])
+
+    def sum(self, v: np.ndarray) -> np.ndarray:
+        """(n,) sums of v over each group (0 for empty groups)."""
+        out = np.zeros(self.n)
+        if len(self.starts):
+            out[self.ids] = np.add.reduceat(v, self.starts)
+        return out
+
+    def spread(self, v: np.ndarray) -> np.ndarray:
+        """Per group (n,) -> per point."""
+        return np.repeat(v[self.ids], self.sizes, axis=0)
+
+    def count(self) -> np.ndarray:
+        """(n,) points per group."""
+        out = np.zeros(self.n, dtype=int)
+        out[self.ids] = self.sizes
+        return out
+
+
 def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 4):
-    """Total least squares per group with 4-sigma clipping (vectorised).
+    """Total least squares per group with 3.5-sigma clipping (vectorised).
 
     Returns:
         tuple: (keep mask, centroids (n, 2), directions (n, 2)).
     """
+    if len(gid) > 1 and not bool(np.all(gid[1:] >= gid[:-1])):
+        order = np.argsort(gid, kind="stable")
+        keep_s, cen, tdir = _fit_groups(pts[order], gid[order], n, rounds=rounds)
+        keep = np.empty_like(keep_s)
+        keep[order] = keep_s
+        return keep, cen, tdir
+    runs = _Runs(gid, n)
+    x = np.ascontiguousarray(pts[:, 0], dtype=float)
+    y = np.ascontiguousarray(pts[:, 1], dtype=float)
     keep = np.ones(len(pts), dtype=bool)
     cen = np.zeros((n, 2))
     tdir = np.tile([1.0, 0.0], (n, 1))
     for _ in range(rounds + 1):
         w = keep.astype(float)
-        cnt = np.maximum(np.bincount(gid, w, minlength=n), 1)
-        cx = np.bincount(gid, w * pts[:, 0], minlength=n) / cnt
-        cy = np.bincount(gid, w * pts[:, 1], minlength=n) / cnt
-        qx, qy = pts[:, 0] - cx[gid], pts[:, 1] - cy[gid]
-        sxx = np.bincount(gid, w * qx * qx, minlength=n)
-        syy = np.bincount(gid, w * qy * qy, minlength=n)
-        sxy = np.bincount(gid, w * qx * qy, minlength=n)
+        cnt = np.maximum(runs.sum(w), 1)
+        cx = runs.sum(w * x) / cnt
+        cy = runs.sum(w * y) / cnt
+        qx, qy = x - runs.spread(cx), y - runs.spread(cy)
+        wqx, wqy = w * qx, w * qy
+        sxx = runs.sum(wqx * qx)
+        syy = runs.sum(wqy * qy)
+        sxy = runs.sum(wqx * qy)
         ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)
         tdir = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         cen = np.stack([cx, cy], axis=1)
-        r = -qx * tdir[gid, 1] + qy * tdir[gid, 0]
-        rms = np.sqrt(np.bincount(gid, w * r * r, minlength=n) / cnt)
-        new = np.abs(r) <= np.maximum(3.5 * rms[gid], 0.02)
+        r = qy * runs.spread(tdir[:, 0]) - qx * runs.spread(tdir[:, 1])
+        rms = np.sqrt(runs.sum(w * r * r) / cnt)
+        new = np.abs(r) <= runs.spread(np.maximum(3.5 * rms, 0.02))
         if np.array_equal(new, keep):
             break
         keep = new
