@@ -42,12 +42,18 @@ def _homog_lines(seg: np.ndarray, scale: float) -> np.ndarray:
 
 
 def _support(vp: np.ndarray, mid, t, tol) -> np.ndarray:
-    """|sin| of the angle between each line and the direction from its midpoint to
-    the homogeneous vanishing point(s) vp (..., 3) (pixel units / scale)."""
-    d = vp[..., None, :2] - vp[..., None, 2:3] * mid
-    nd = np.linalg.norm(d, axis=-1)
-    sin = np.abs(d[..., 0] * t[:, 1] - d[..., 1] * t[:, 0]) / np.maximum(nd, 1e-300)
-    return np.where(nd > 1e-300, sin, 1.0) <= tol
+    """Whether |sin| of the angle between each line and the direction from its
+    midpoint to the homogeneous vanishing point(s) vp (..., 3) (pixel units /
+    scale) is at most tol; a vanishing point on the midpoint supports nothing.
+
+    Compared squared, (d x t)^2 <= tol^2 |d|^2, which avoids a square root and a
+    division per pair (the families search tests every pair of lines)."""
+    vp = np.asarray(vp)
+    dx = vp[..., 0, None] - vp[..., 2, None] * mid[:, 0]
+    dy = vp[..., 1, None] - vp[..., 2, None] * mid[:, 1]
+    cross = dx * t[:, 1] - dy * t[:, 0]
+    nd2 = dx * dx + dy * dy
+    return (cross * cross <= (tol * tol) * nd2) & (nd2 > 1e-300)
 
 
 def split_families(
