@@ -5,8 +5,11 @@ chessboard image, and write the numbers to benchmarks/calibrate.{json,md}.
 Also (issue 7) the time with lens-distortion estimation off and on, side by side
 in the same run, written to benchmarks/calibrate_distortion.{json,md}.
 
+The two pipelines are timed alternately (one run of each per round), so that the
+shared machine's load changes hit both alike; CPU time is process_time (all threads).
+
 Usage: .venv/bin/python scripts/bench_calibrate.py [--repeats N] [--out DIR]
-    [--distortion-only]
+    [--distortion-only] [--skip-distortion]
 """
 
 from __future__ import annotations
@@ -33,6 +36,24 @@ def _time(fn, repeats: int) -> tuple[float, float, object]:
     return statistics.median(wall), statistics.median(cpu), out
 
 
+def _time_alternately(fns, repeats: int) -> list[tuple[float, float, object]]:
+    """Median wall and CPU seconds of each function, timed in rounds (one call of
+    each per round, after one warm-up call each)."""
+    outs = [fn() for fn in fns]
+    wall = [[] for _ in fns]
+    cpu = [[] for _ in fns]
+    for _ in range(repeats):
+        for k, fn in enumerate(fns):
+            t0, c0 = time.perf_counter(), time.process_time()
+            outs[k] = fn()
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    return [
+        (statistics.median(w), statistics.median(c), o)
+        for w, c, o in zip(wall, cpu, outs, strict=True)
+    ]
+
+
 def main() -> None:
     import cv2
 
@@ -50,8 +71,14 @@ def main() -> None:
         action="store_true",
         help="only the distortion on/off comparison",
     )
+    ap.add_argument(
+        "--skip-distortion",
+        action="store_true",
+        help="only the comparison with OpenCV",
+    )
     args = ap.parse_args()
-    distortion_benchmark(args.repeats, Path(args.out))
+    if not args.skip_distortion:
+        distortion_benchmark(args.repeats, Path(args.out))
     if args.distortion_only:
         return
 
@@ -72,8 +99,6 @@ def main() -> None:
         blur_px=0.7,
         rng=np.random.default_rng(0),
     ).image
-
-    t_ours, c_ours, cal = _time(lambda: calibrate(grid), args.repeats)
 
     pattern = (9, 6)  # inner corners of a 10 x 7 board
     obj = np.zeros((pattern[0] * pattern[1], 3), np.float32)
@@ -108,7 +133,9 @@ def main() -> None:
         )
         return float(K[0, 0])
 
-    t_cv, c_cv, f_cv = _time(opencv, max(3, args.repeats // 3))
+    (t_ours, c_ours, cal), (t_cv, c_cv, f_cv) = _time_alternately(
+        [lambda: calibrate(grid), opencv], args.repeats
+    )
     res = {
         "image_size_px": [cam.width_px, cam.height_px],
         "true_focal_length_px": cam.focal_length_px,
@@ -142,7 +169,8 @@ def main() -> None:
         "# calibrate benchmark (scripts/bench_calibrate.py)",
         "",
         f"1920x1080, true f = {cam.focal_length_px:.3f} px, {os.cpu_count()} CPUs, "
-        f"load average {os.getloadavg()[0]:.1f} while measuring.",
+        f"load average {os.getloadavg()[0]:.1f} while measuring; medians of "
+        f"{args.repeats} rounds, the two pipelines timed alternately.",
         "",
         "| pipeline | median wall (s) | median CPU (s) | f (px) |",
         "| --- | --- | --- | --- |",
