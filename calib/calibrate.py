@@ -261,8 +261,11 @@ def detect_grid_lines(
     return detect_lines(
         grey,
         coarse_response=coarse_response,
-        fine_response=1.0 - grey,
-        fine_response_small=lambda small: 1.0 - small,
+        # the strokes are the grey image's minima: sampled from it directly
+        # (profiles negated) rather than from a whole inverted copy, 1 - grey
+        fine_response=grey,
+        fine_response_small=lambda small: small,
+        fine_dark=True,
         max_half_window_px=max_stroke_width_px,
         min_length_px=min_length_px,
         min_lines=min_lines,
@@ -276,6 +279,7 @@ def detect_lines(
     coarse_response,
     fine_response: np.ndarray,
     fine_response_small=None,
+    fine_dark: bool = False,
     max_half_window_px: float = 10.0,
     min_length_px: float | None = None,
     min_lines: int = 3,
@@ -292,6 +296,9 @@ def detect_lines(
             profile centroids are the ridge points (dark "ink" for strokes).
         fine_response_small (callable | None): reduced image -> the same response,
             for a first, cheap centring pass on large frames.
+        fine_dark (bool): the ridges are the fine response's minima, not its
+            maxima (e.g. the grey image itself for dark strokes). Defaults to
+            False.
         max_half_window_px (float): cap of the profile half-length.
         min_length_px (float | None): shortest line. Defaults to 4 % of the frame.
         min_lines (int): fewest lines per family.
@@ -321,7 +328,9 @@ def detect_lines(
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
-    width0 = _stroke_width_guess(fine_response, coarse[split.families[0]])
+    width0 = _stroke_width_guess(
+        fine_response, coarse[split.families[0]], dark=fine_dark
+    )
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     start = coarse[used]
@@ -336,6 +345,7 @@ def detect_lines(
             stroke_width_px=(width0 + crossing_margin_px) * scale,
             passes=1,
             step_px=4.0,
+            dark=fine_dark,
         )
         start = np.array(
             [
@@ -352,6 +362,7 @@ def detect_lines(
         stroke_width_px=width0 + crossing_margin_px,
         passes=passes,
         recentre=recentre,
+        dark=fine_dark,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
@@ -366,6 +377,7 @@ def detect_lines(
         fams.append(lines)
     refine_kw = {
         "response": fine_response,
+        "dark": fine_dark,
         "half_window_px": half,
         "stroke_width_px": width0 + crossing_margin_px,
         "min_lines": min_lines,
@@ -421,6 +433,7 @@ def _resplit_undistorted(det: _Detection, undistort) -> _Detection | None:
     fitted = ln.refine_lines(
         det.refine["response"],
         coarse[todo],
+        dark=det.refine["dark"],
         half_window_px=det.refine["half_window_px"],
         crossing_lines=coarse,
         stroke_width_px=det.refine["stroke_width_px"],
@@ -447,8 +460,9 @@ def _resplit_undistorted(det: _Detection, undistort) -> _Detection | None:
     return replace(det, families=(fams[0], fams[1]), rejected=rejected)
 
 
-def _stroke_width_guess(ink, segs) -> float:
-    """Median equivalent width (area / peak) of profiles across a few lines."""
+def _stroke_width_guess(ink, segs, *, dark: bool = False) -> float:
+    """Median equivalent width (area / peak) of profiles across a few lines
+    (of the ridges of ``ink``, or of its troughs if ``dark``)."""
     import cv2
 
     h = 10
@@ -469,6 +483,8 @@ def _stroke_width_guess(ink, segs) -> float:
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
+    if dark:
+        prof = -prof
     lvl = np.minimum(prof[:, :3].mean(axis=1), prof[:, -3:].mean(axis=1))
     prof = np.clip(prof - lvl[:, None], 0, None)
     pk = prof.max(axis=1)

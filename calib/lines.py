@@ -314,6 +314,7 @@ def refine_lines(
     passes: int = 2,
     extend_px: float = 20.0,
     recentre: bool = False,
+    dark: bool = False,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -336,6 +337,9 @@ def refine_lines(
             straight chord, so without this the points come out too straight and a
             plumb-line estimate of the distortion is biased towards zero. Defaults
             to False (straight strokes: one sampling is enough).
+        dark (bool): the strokes are the response's minima (e.g. the grey image
+            itself): the profiles are negated, which after the baseline removal
+            equals sampling 1 - response. Defaults to False.
 
     Returns:
         list: one :class:`RidgeLine` per input line (None where fitting failed).
@@ -386,14 +390,14 @@ def refine_lines(
         prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
         gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        wts, tot, ok, centre = _profile_centroids(prof, offs)
+        wts, tot, ok, centre = _profile_centroids(prof, offs, dark)
         peak = wts.max(axis=0)
         if recentre and _ == passes - 1:
             shift = np.clip(centre, -(h - 1), h - 1)
             o = offs[:, None] + shift[None, :]
             mx = (base[None, :, 0] + o * nu[None, :, 0]).astype(np.float32)
             my = (base[None, :, 1] + o * nu[None, :, 1]).astype(np.float32)
-            _, _, ok2, c2 = _profile_centroids(_remap(response, mx, my), offs)
+            _, _, ok2, c2 = _profile_centroids(_remap(response, mx, my), offs, dark)
             centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
         runs = _Runs(gid, L)
@@ -529,11 +533,16 @@ def _remap(response, mx, my):
     )
 
 
-def _profile_centroids(prof, offs):
+def _profile_centroids(prof, offs, dark=False):
     """Profiles as columns (2h + 1, P): baseline-subtracted weights, their sums,
-    which are positive, and the weighted centroid offsets (P,)."""
-    lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-    wts = np.maximum(prof - lvl[None, :], 0.0)
+    which are positive, and the weighted centroid offsets (P,). ``dark``: of the
+    negated profiles (troughs), without negating them first."""
+    if dark:
+        lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+        wts = np.maximum(lvl[None, :] - prof, 0.0)
+    else:
+        lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+        wts = np.maximum(prof - lvl[None, :], 0.0)
     tot = wts.sum(axis=0)
     ok = tot > 0
     # (not offs @ wts: BLAS results depend on the arrays' memory alignment)

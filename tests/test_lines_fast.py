@@ -72,3 +72,20 @@ def test_refine_lines_recovers_a_stroke():
     assert np.max(np.abs((line.points - a) @ nrm)) < 0.05
     assert abs((line.midpoint - a) @ nrm) < 0.003
     assert abs(abs(line.direction @ t) - 1) < 1e-8
+
+
+def test_dark_profiles_equal_the_inverted_image():
+    rng = np.random.default_rng(2)
+    H, W = 300, 400
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    a, b = np.array([30.0, 250.0]), np.array([370.0, 40.0])
+    t = (b - a) / np.linalg.norm(b - a)
+    dist = (xx - a[0]) * -t[1] + (yy - a[1]) * t[0]
+    grey = 0.9 - 0.7 * np.exp(-0.5 * (dist / 1.5) ** 2) + rng.normal(0, 0.02, (H, W))
+    grey = grey.astype(np.float32)
+    coarse = np.stack([a, b])[None] + 0.7
+    (inv,) = ln.refine_lines(1.0 - grey, coarse, passes=2)
+    (dark,) = ln.refine_lines(grey, coarse, passes=2, dark=True)
+    assert inv is not None and dark is not None
+    assert np.array_equal(inv.index, dark.index)
+    assert np.max(np.abs(inv.points - dark.points)) < 1e-4
