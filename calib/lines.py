@@ -455,7 +455,7 @@ def refine_lines(
     umax[g_k[first]] = np.maximum.reduceat(u, first)
     length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
     index = np.round(s_k / step_px).astype(int)
-    bounds = np.r_[first, len(g_k)]
+    bounds = np.append(first, len(g_k))
     for k in range(len(first)):
         i = int(g_k[first[k]])
         if not alive[i]:
@@ -558,11 +558,14 @@ class _Runs:
 
     def __init__(self, gid: np.ndarray, n: int):
         self.n = n
-        self.starts = (
-            np.flatnonzero(np.r_[True, gid[1:] != gid[:-1]]) if len(gid) else gid
-        )
+        if len(gid):
+            starts = np.flatnonzero(gid[1:] != gid[:-1])
+            starts += 1
+            self.starts = np.concatenate(([0], starts))
+        else:
+            self.starts = np.zeros(0, dtype=np.intp)
         self.ids = gid[self.starts]
-        self.sizes = np.diff(np.r_[self.starts, len(gid)])
+        self.sizes = np.diff(self.starts, append=len(gid))
 
     def sum(self, v: np.ndarray) -> np.ndarray:
         """(n,) sums of v over each group (0 for empty groups)."""
