@@ -1148,7 +1148,7 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
         a1.errorbar(
             x,
             cov,
-            yerr=[np.array(cov) - ci[:, 0], ci[:, 1] - np.array(cov)],
+            yerr=np.clip([np.array(cov) - ci[:, 0], ci[:, 1] - np.array(cov)], 0, None),
             fmt="o",
             capsize=3,
         )
