@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
+from pathlib import Path
 
 from ..errors import InputError
 
@@ -106,3 +109,41 @@ def camera_from_args(args: argparse.Namespace):
     )
     cam = Camera(intr.fx, w, h, args.principal_point)
     return cam, lens, args.sensor_width
+
+
+def forward_argv(
+    args: argparse.Namespace, table: list[tuple[str, str, str]]
+) -> list[str]:
+    """The script options that reproduce ``args``.
+
+    Args:
+        args (Namespace): the parsed options.
+        table (list): (option, dest, kind) rows; kind is "flag" or "value".
+
+    Returns:
+        list[str]: e.g. ["--lens", "35", "--json"].
+    """
+    out: list[str] = []
+    for opt, dest, kind in table:
+        v = getattr(args, dest, None)
+        if kind == "flag":
+            if v:
+                out.append(opt)
+        elif v is not None:
+            out += [opt, str(v)]
+    return out
+
+
+def script_command(script: Path, argv: list[str], blender: str | None) -> list[str]:
+    """Command line running a headless add-on script under this Python (the bpy
+    module) or, with ``blender``, inside that Blender binary (``-b -P script --``)."""
+    if blender:
+        return [blender, "-b", "-P", str(script), "--", *argv]
+    return [sys.executable, str(script), *argv]
+
+
+def run_script(script: Path, cmd: list[str], what: str) -> int:
+    """Run a headless script's command line; its exit status is the command's."""
+    if not script.is_file():
+        raise InputError(f"the {what} script is missing: {script}")
+    return subprocess.run(cmd, check=False).returncode

@@ -12,11 +12,10 @@ few trials), written to ``renders/verify/quick/`` by default.
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
 from pathlib import Path
 
 from ..errors import InputError
+from .common import forward_argv, run_script, script_command
 
 HELP = "run the verification study (renders, Monte Carlo, OpenCV baseline, report)"
 
@@ -66,15 +65,7 @@ _FORWARD = [
 
 def script_argv(args: argparse.Namespace) -> list[str]:
     """The script's options that reproduce ``args``."""
-    out: list[str] = []
-    for opt, dest, kind in _FORWARD:
-        v = getattr(args, dest, None)
-        if kind == "flag":
-            if v:
-                out.append(opt)
-        elif v is not None:
-            out += [opt, str(v)]
-    return out
+    return forward_argv(args, _FORWARD)
 
 
 def command(args: argparse.Namespace) -> list[str]:
@@ -83,14 +74,10 @@ def command(args: argparse.Namespace) -> list[str]:
         v = getattr(args, name, None)
         if v is not None and v < 1:
             raise InputError(f"--{name} must be at least 1, got {v}")
-    if args.blender:
-        return [args.blender, "-b", "-P", str(SCRIPT), "--", *script_argv(args)]
-    return [sys.executable, str(SCRIPT), *script_argv(args)]
+    return script_command(SCRIPT, script_argv(args), args.blender)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the study script; its exit status is this command's (0 all stages ran,
     1 a stage failed, 2 error)."""
-    if not SCRIPT.is_file():
-        raise InputError(f"the study script is missing: {SCRIPT}")
-    return subprocess.run(command(args), check=False).returncode
+    return run_script(SCRIPT, command(args), "study")

@@ -10,12 +10,9 @@ module's :func:`add_arguments`). Exit status: 0 truth inside the interval, 1 out
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
 from pathlib import Path
 
-from ..errors import InputError
-from .common import parse_resolution
+from .common import forward_argv, parse_resolution, run_script, script_command
 
 HELP = "render the optimal rig in Blender, calibrate the render, compare with the truth"
 
@@ -91,27 +88,15 @@ _FORWARD = [
 
 def script_argv(args: argparse.Namespace) -> list[str]:
     """The script's options that reproduce ``args``."""
-    out: list[str] = []
-    for opt, dest, kind in _FORWARD:
-        v = getattr(args, dest, None)
-        if kind == "flag":
-            if v:
-                out.append(opt)
-        elif v is not None:
-            out += [opt, str(v)]
-    return out
+    return forward_argv(args, _FORWARD)
 
 
 def command(args: argparse.Namespace) -> list[str]:
     """The subprocess command line for ``args``."""
     parse_resolution(args.resolution)  # fail early, with the CLI's message
-    if args.blender:
-        return [args.blender, "-b", "-P", str(SCRIPT), "--", *script_argv(args)]
-    return [sys.executable, str(SCRIPT), *script_argv(args)]
+    return script_command(SCRIPT, script_argv(args), args.blender)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the verification script; its exit status is this command's."""
-    if not SCRIPT.is_file():
-        raise InputError(f"the verification script is missing: {SCRIPT}")
-    return subprocess.run(command(args), check=False).returncode
+    return run_script(SCRIPT, command(args), "verification")
