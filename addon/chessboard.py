@@ -283,7 +283,8 @@ def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGe
 
     def material(name: str, emission: float | None, grey: float):
         mat = tag(bpy.data.materials.new(name))
-        mat.use_nodes = True
+        if mat.node_tree is None:  # Blender < 5: node trees are opt-in
+            mat.use_nodes = True
         nt = mat.node_tree
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -335,7 +336,8 @@ def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGe
         T_world_board,
     )
     world = tag(bpy.data.worlds.new(ids.WORLD))
-    world.use_nodes = True
+    if world.node_tree is None:
+        world.use_nodes = True
     nt = world.node_tree
     nt.nodes.clear()
     g = rig.WORLD_GREY
