@@ -159,13 +159,7 @@ def test_generate_again_leaves_no_leftovers(checked):
 
 
 def test_render_verify_recovers_the_focal_length(checked):
-    if checked.get("calibrator_missing"):
-        from focalgrid.addon.verify import calibrator_status
-
-        calibrate, _overlay, message = calibrator_status()
-        repo_says = message if calibrate is None else ""
-        assert repo_says == checked["calibrator_missing"]
-        pytest.skip(f"not in the repository yet: {repo_says}")
+    assert not checked.get("calibrator_missing"), checked.get("calibrator_missing")
     result = _step(checked, "render_verify")
     lo, hi = result["ci_px"]
     assert lo <= result["f_true_px"] <= hi
@@ -176,12 +170,7 @@ def test_render_verify_recovers_the_focal_length(checked):
 
 
 def test_export_writes_the_fabrication_files(checked):
-    if checked.get("fabrication_missing"):
-        from focalgrid.addon.operators import fabrication_status
-
-        repo_says = fabrication_status()
-        assert repo_says == checked["fabrication_missing"]
-        pytest.skip(f"not in the repository yet: {repo_says}")
+    assert not checked.get("fabrication_missing"), checked.get("fabrication_missing")
     files = _step(checked, "export")["files"]
     assert files
 

@@ -99,8 +99,7 @@ def _calibrator_available() -> bool:
 @pytest.mark.blender
 def test_quick_study_end_to_end_and_resume(tmp_path):
     """The smoke test of the whole study: ``focalgrid study --quick``."""
-    if not _calibrator_available():
-        pytest.skip("the calibrator (focalgrid.calib.calibrate) is not built yet")
+    assert _calibrator_available(), "the calibrator (focalgrid.calib.calibrate)"
     out = tmp_path / "verify"
     cmd = [sys.executable, "-m", "focalgrid.calib.cli", "study", "--quick"]
     cmd += ["--out", str(out)]
