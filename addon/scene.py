@@ -161,13 +161,18 @@ def remove_rig(scene: bpy.types.Scene | None = None) -> int:
     return n
 
 
-def _material_emission(name: str, strength: float) -> bpy.types.Material:
+def _new_material(name: str):
+    """A tagged material with an empty node tree and its output node."""
     mat = _tag(bpy.data.materials.new(name))
     if mat.node_tree is None:  # Blender < 5: node trees are opt-in
         mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    return mat, nt, nt.nodes.new("ShaderNodeOutputMaterial")
+
+
+def _material_emission(name: str, strength: float) -> bpy.types.Material:
+    mat, nt, out = _new_material(name)
     em = nt.nodes.new("ShaderNodeEmission")
     em.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     em.inputs["Strength"].default_value = float(strength)
@@ -177,12 +182,7 @@ def _material_emission(name: str, strength: float) -> bpy.types.Material:
 
 
 def _material_diffuse(name: str, grey: float) -> bpy.types.Material:
-    mat = _tag(bpy.data.materials.new(name))
-    if mat.node_tree is None:  # Blender < 5: node trees are opt-in
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    mat, nt, out = _new_material(name)
     bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
     bsdf.inputs["Color"].default_value = (grey, grey, grey, 1.0)
     nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
