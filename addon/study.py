@@ -100,6 +100,10 @@ class StudyConfig:
         tilts_deg (tuple[float, ...]): chessboard tilts of the OpenCV pre-study.
         tilt_trials (int): trials per tilt in the pre-study.
         claim_noise (float): the sensor noise of the claim and β stages.
+        render_seeds (int): renders of the noise study's camera, with Cycles seeds
+            0, 1, ...; trial k degrades render k mod render_seeds, so that the
+            renders' own sampling noise (as large as 1 % sensor noise near the
+            strokes) varies between trials as it does between real images.
         seed (int): the Monte Carlo seed.
         opencv (bool): run the OpenCV baseline in the noise stage.
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
@@ -117,6 +121,7 @@ class StudyConfig:
     tilts_deg: tuple[float, ...] = (35.0, 45.0, 55.0)
     tilt_trials: int = 30
     claim_noise: float = 0.02
+    render_seeds: int = 10
     seed: int = 2026
     opencv: bool = True
     cache: Path | None = None
@@ -164,6 +169,7 @@ def make_config(
             betas_deg=(40.0, 49.1066053, 58.0),
             tilts_deg=(40.0, 50.0),
             tilt_trials=3,
+            render_seeds=2,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())
@@ -606,7 +612,7 @@ def run_trials(
     degradation,
     trials: int,
     *,
-    grid: dict | None = None,
+    grid: dict | list[dict] | None = None,
     board: dict | None = None,
     bar=None,
 ) -> dict:
@@ -621,7 +627,9 @@ def run_trials(
         label (str): the condition's name (part of the seeds).
         degradation (calib.degrade.Degradation): the condition.
         trials (int): how many.
-        grid (dict | None): a :func:`render_grid` entry to calibrate with focalgrid.
+        grid (dict | list[dict] | None): a :func:`render_grid` entry to calibrate
+            with focalgrid, or several renders of one scene (other seeds): trial k
+            uses entry k mod their number.
         board (dict | None): a :func:`render_chessboard` entry for OpenCV.
         bar: a tqdm bar to advance per trial.
 
@@ -630,13 +638,16 @@ def run_trials(
     """
     from ..calib.degrade import degrade, trial_rng
 
+    grids = [grid] if isinstance(grid, dict) else list(grid or [])
     spec = {
         "kind": "mc",
         "label": label,
         "degradation": degradation.to_dict(),
         "trials": trials,
         "seed": cfg.seed,
-        "grid": grid and grid["key"],
+        "grid": (grids[0]["key"] if len(grids) == 1 else [g["key"] for g in grids])
+        if grids
+        else None,
         "board": board and board["key"],
         "calibrator": calibrator_fingerprint() if grid is not None else None,
     }
@@ -647,11 +658,11 @@ def run_trials(
             bar.update(trials)
         return done
 
-    calibrate = _calibrate_fn() if grid is not None else None
-    grid_img = _load_grey(grid["render"]) if grid is not None else None
+    calibrate = _calibrate_fn() if grids else None
+    grid_imgs = [_load_grey(g["render"]) for g in grids]
     board_img = _load_grey(board["render"]) if board is not None else None
     out: dict[str, list] = {}
-    if grid is not None:
+    if grids:
         out["focalgrid"] = []
     if board is not None:
         out["opencv"] = []
@@ -663,8 +674,11 @@ def run_trials(
             tilt_deg=board["board"]["tilt_deg"],
         )
     for k in range(trials):
-        if grid is not None:
-            img = degrade(grid_img, degradation, trial_rng(cfg.seed, label, k))
+        if grids:
+            grid = grids[k % len(grids)]
+            img = degrade(
+                grid_imgs[k % len(grids)], degradation, trial_rng(cfg.seed, label, k)
+            )
             rec = focalgrid_trial(
                 calibrate,
                 img,
@@ -876,7 +890,15 @@ def stage_noise(cfg: StudyConfig) -> dict:
     """Monte Carlo per condition on the first camera's render; the OpenCV baseline
     beside it (pre-study of its tilt first)."""
     cam = cfg.cameras[0]
-    grid = render_grid(cfg, cam)
+    seeds = max(1, int(cfg.render_seeds))
+    bar = _bar(seeds, "noise study renders")
+    grids = []
+    for s in range(seeds):
+        bar.set_postfix_str(f"seed {s}")
+        grids.append(render_grid(cfg, cam, seed=s))
+        bar.update(1)
+    bar.close()
+    grid = grids[0]
     conds = noise_conditions(cfg.quick)
     from ..calib.degrade import Degradation
 
@@ -885,6 +907,7 @@ def stage_noise(cfg: StudyConfig) -> dict:
         "f_true": grid["f_true"],
         "lines_per_family": grid["lines_per_family"],
         "trials": cfg.trials,
+        "render_seeds": seeds,
         "conditions": [],
     }
     board = None
@@ -926,7 +949,7 @@ def stage_noise(cfg: StudyConfig) -> dict:
     for d in conds:
         label = d.label()
         bar.set_postfix_str(label)
-        t = run_trials(cfg, label, d, cfg.trials, grid=grid, board=board, bar=bar)
+        t = run_trials(cfg, label, d, cfg.trials, grid=grids, board=board, bar=bar)
         fg = summarise(t["focalgrid"])
         row = {"condition": label, "degradation": d.to_dict(), "focalgrid": fg}
         cov = fg.get("coverage")
@@ -1455,7 +1478,12 @@ def format_report(report: dict) -> str:
             "",
             "Blur, JPEG and the gradient each come with 1 % sensor noise (the "
             "trials' randomness); the gradient's direction is random per trial. "
-            "Order: gradient, blur, noise, JPEG.",
+            "Order: gradient, blur, noise, JPEG. "
+            f"The trials cycle through {noise.get('render_seeds', 1)} renders of "
+            "the scene with different Cycles seeds: a render's own sampling noise "
+            "is as large as 1 % sensor noise near the strokes, and with one render "
+            "it would be the same in every trial (a fixed bias the trials' scatter "
+            "does not show, while each trial's σ rightly counts it).",
             "",
             "| condition | bias (px) | std (px) | RMS error (px) | mean σ (px) "
             "| RMS/σ | coverage [95 % CI] | failures |",
@@ -1762,6 +1790,7 @@ def config_from_args(args) -> StudyConfig:
         stages=stages,
         trials=args.trials,
         samples=args.samples,
+        render_seeds=getattr(args, "render_seeds", None),
         seed=args.seed,
         opencv=False if args.no_opencv else None,
         cache=Path(args.cache) if args.cache else None,

@@ -32,8 +32,11 @@ from .focal import (
     FocalEstimate,
     LineSet,
     estimate_focal,
+    family_variance_shares,
     focal_variance,
+    noise_levels,
     observability_denominator,
+    satterthwaite_dof,
 )
 from .imageio import load_image
 from .kappa import KappaEstimate, KappaMethod, estimate_kappa
@@ -80,9 +83,14 @@ class Calibration:
         rejected_segments (ndarray (k, 2, 2)): lines found but not used.
         renormalization_c (tuple[float, float]): final renormalization constants
             (about (N - 2) / N when kappa matches the lines' scatter).
-        variance_inflation (tuple[float, float]): factor applied to each V[m]
-            because its lines scatter about the vanishing point significantly
-            (99 %) more than kappa predicts (1 when they do not).
+        variance_inflation (tuple[float, float]): factor applied to each V[m]:
+            with ``RENORMALIZATION``, the family's noise level c N / (N - 2) (the
+            lines' scatter about their vanishing point relative to the residual
+            kappa); with the other rules, that level only where it is
+            significantly (99 %) above 1, else 1.
+        dof (float): degrees of freedom of sigma (Satterthwaite's, from the two
+            families' N - 2 with ``RENORMALIZATION``; inf when kappa is taken as
+            known): the intervals use Student's t quantile.
         sensor_width_mm (float | None): for ``focal_length_mm``.
         distortion (Distortion | None): the lens distortion removed from the points
             (given, or estimated with standard errors), None for a pinhole.
@@ -119,6 +127,7 @@ class Calibration:
     rejected_segments: np.ndarray = field(repr=False)
     renormalization_c: tuple[float, float] = (float("nan"), float("nan"))
     variance_inflation: tuple[float, float] = (1.0, 1.0)
+    dof: float = math.inf
     sensor_width_mm: float | None = None
     distortion: object | None = field(default=None, repr=False)
     distortion_source: str = "none"
@@ -130,8 +139,9 @@ class Calibration:
 
     @property
     def ci95_px(self) -> tuple[float, float]:
-        """The 95 % interval f_hat -+ 1.96 sigma."""
-        z = NormalDist().inv_cdf(0.975)
+        """The 95 % interval f_hat -+ t_0.975(dof) sigma (1.96 sigma for
+        dof = inf)."""
+        z = _quantile(0.95, self.dof)
         return (
             self.focal_length_px - z * self.std_px,
             self.focal_length_px + z * self.std_px,
@@ -177,6 +187,7 @@ class Calibration:
             "target": str(self.target),
             "renormalization_c": [float(c) for c in self.renormalization_c],
             "variance_inflation": [float(v) for v in self.variance_inflation],
+            "dof": _num(self.dof),
         }
         out["distortion_source"] = self.distortion_source
         d = self.distortion
@@ -192,6 +203,17 @@ class Calibration:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
             out["focal_length_mm"] = float(self.focal_length_mm)
         return out
+
+
+def _quantile(confidence: float, dof: float) -> float:
+    """Two-sided quantile: Student's t with ``dof`` degrees of freedom (normal
+    for dof = inf)."""
+    p = 0.5 + confidence / 2
+    if not math.isfinite(dof):
+        return NormalDist().inv_cdf(p)
+    from scipy.stats import t
+
+    return float(t.ppf(p, max(dof, 1.0)))
 
 
 def _num(v: float) -> float | None:
@@ -502,7 +524,7 @@ def calibrate(
     principal_point: tuple[float, float] | None = None,
     target: Target | str = Target.GRID,
     confidence: float = 0.95,
-    kappa_method: KappaMethod | str = KappaMethod.RESIDUAL,
+    kappa_method: KappaMethod | str = KappaMethod.RENORMALIZATION,
     distortion=None,
     estimate_distortion: str | None = None,
     board: tuple[int, int] | None = None,
@@ -512,6 +534,7 @@ def calibrate(
     initial_focal_px: float | None = None,
     sensor_width_mm: float | None = None,
     max_stroke_width_px: float = 10.0,
+    centroid_correction: bool = True,
 ) -> Calibration:
     """Focal length and its confidence interval from one image of the pattern.
 
@@ -557,6 +580,10 @@ def calibrate(
         initial_focal_px (float | None): starting f. Defaults to max(W, H).
         sensor_width_mm (float | None): report ``focal_length_mm`` too.
         max_stroke_width_px (float): widest stroke looked for. Defaults to 10.
+        centroid_correction (bool): move the strokes' ridge points from the
+            midpoints of their images onto the images of their centre lines
+            (:func:`centroid_corrected`; pattern without distortion only).
+            Defaults to True.
 
     Returns:
         Calibration: f, sigma, the interval and everything behind them.
@@ -659,6 +686,12 @@ def calibrate(
                     raise
                 source = f"none: not estimated ({exc})"
                 dmodel, distortion = None, None
+    # the weights of the line fits; RENORMALIZATION rescales afterwards
+    weights_method = (
+        KappaMethod.RESIDUAL
+        if kappa_method is KappaMethod.RENORMALIZATION
+        else kappa_method
+    )
     kappa = None
     est = None
     amp = 1.0
@@ -669,7 +702,7 @@ def calibrate(
             f_start = float(est.focal_length_px)  # warm start after peeling a line
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             est, fitted, kappa, amp, used_lines = _estimate(
-                fams, kappa_method, alpha, pp, f_start, distortion, covariance_model
+                fams, weights_method, alpha, pp, f_start, distortion, covariance_model
             )
         if _round == max_rounds - 1:
             break
@@ -688,6 +721,28 @@ def calibrate(
         if dmodel is not None:
             distortion = plumb_line(fams, distortion)
     assert est is not None and kappa is not None
+    if (
+        centroid_correction
+        and target is Target.GRID
+        and board is None
+        and distortion is None
+    ):
+        # the ridge centroids are the midpoints of the strokes' images, not the
+        # images of their centre lines: move them (needs the plate's
+        # orientation, so after a first estimate), refit and estimate once more
+        f_first = float(est.focal_length_px)
+        if math.isfinite(f_first) and f_first > 0:
+            vps = _perpendicular_vanishing_points(
+                est.vanishing[0].m, est.vanishing[1].m, f_first, pp
+            )
+            fams = [
+                [centroid_corrected(ln, v) for ln in fam]
+                for fam, v in zip(fams, vps, strict=True)
+            ]
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                est, fitted, kappa, amp, used_lines = _estimate(
+                    fams, weights_method, alpha, pp, f_first, None, covariance_model
+                )
     f_hat = float(est.focal_length_px)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
     den = float(observability_denominator(m1, m2, alpha))
@@ -721,10 +776,14 @@ def calibrate(
             f"f is not observable from this view (relative uncertainty "
             f"{std / f_ref:.0%}): {why}"
         )
-    inflation = _variance_inflation(
-        est, [len(f) for f in fams], always=board is not None
-    )
-    if any(v > 1.0 for v in inflation):
+    counts = [len(f) for f in fams]
+    dof = math.inf  # of sigma: kappa taken as known
+    if kappa_method is KappaMethod.RENORMALIZATION:
+        inflation = [float(v) for v in noise_levels(est, counts)]
+        dof = float(satterthwaite_dof(est, inflation, counts, alpha))
+    else:
+        inflation = _variance_inflation(est, counts, always=board is not None)
+    if any(v != 1.0 for v in inflation):
         var = focal_variance(
             m1,
             est.vanishing[0].cov * inflation[0],
@@ -740,7 +799,9 @@ def calibrate(
 
         def focal_of(d) -> float:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                e = _estimate(fams, kappa_method, alpha, pp, f_hat, d, covariance_model)
+                e = _estimate(
+                    fams, weights_method, alpha, pp, f_hat, d, covariance_model
+                )
             return float(e[0].focal_length_px)
 
         var_d = focal_variance_from_distortion(
@@ -760,15 +821,27 @@ def calibrate(
             f"{std:.1f} px would understate its error; incline it (ideally by "
             "beta* = 49.1 degrees)"
         )
-    z = NormalDist().inv_cdf(0.5 + confidence / 2)
+    z = _quantile(confidence, dof)
     all_lines = used_lines[0] + used_lines[1]  # the undistorted fits, if any
     # (the rule used was already applied to these lines by the last _estimate)
     kappa_all = {
         m.value: kappa.kappa
         if m is kappa.method
         else estimate_kappa(all_lines, m).kappa
-        for m in KappaMethod
+        for m in (KappaMethod.HALF_WIDTH, KappaMethod.RESIDUAL)
     }
+    if kappa_method is KappaMethod.RENORMALIZATION:
+        # the residual kappa times the families' noise levels, pooled by their
+        # share of V[f]
+        share = family_variance_shares(est, alpha)
+        level = float(np.dot(share, inflation)) if np.all(np.isfinite(share)) else 1.0
+        kappa = KappaEstimate(
+            kappa.kappa * level,
+            kappa.epsilon_px * math.sqrt(level),
+            kappa.density,
+            KappaMethod.RENORMALIZATION,
+        )
+        kappa_all[KappaMethod.RENORMALIZATION.value] = kappa.kappa
     vps = np.array([vanishing_point_px(m, f_hat, pp) for m in (m1, m2)])
     rej = [r for r in rejected if len(r)]
     return Calibration(
@@ -791,6 +864,7 @@ def calibrate(
         rejected_segments=np.concatenate(rej) if rej else np.zeros((0, 2, 2)),
         renormalization_c=(float(est.vanishing[0].c), float(est.vanishing[1].c)),
         variance_inflation=(float(inflation[0]), float(inflation[1])),
+        dof=float(dof),
         sensor_width_mm=None,
         distortion=distortion,
         distortion_source=source,
@@ -964,6 +1038,66 @@ def _variance_inflation(
         q = 1.0 if always else float(chi2.ppf(0.99, n - 2)) / (n - 2)
         out.append(chat if chat > q else 1.0)
     return out
+
+
+def _perpendicular_vanishing_points(m1, m2, f: float, pp) -> list[np.ndarray]:
+    """Per family, the vanishing point (homogeneous pixels) of the plate
+    direction perpendicular to it, from the N-vectors m1, m2 (defined with f)."""
+    cx, cy = pp
+    m1 = np.asarray(m1, dtype=float)
+    m2 = np.asarray(m2, dtype=float)
+    normal = np.cross(m1, m2)
+    out = []
+    for m in (m1, m2):
+        d = np.cross(normal, m)
+        out.append(np.array([f * d[0] + cx * d[2], f * d[1] + cy * d[2], d[2]]))
+    return out
+
+
+def centroid_corrected(line: RidgeLine, perpendicular_vp: np.ndarray) -> RidgeLine:
+    """The line refitted to its ridge points moved from the midpoints of the
+    stroke's image onto the image of its centre line.
+
+    A centroid of a stroke's profile (blurred or not) finds the midpoint between
+    the images of its two edges, which is not the image of its centre line: the
+    perspective shifts it by ~w^2 / (4 D), 0.001-0.01 px for 4 px strokes, every
+    line of a family about the same way, which biases f by a few sigma on clean
+    renders. In the plate the centre line c and the line c_perp through the
+    edges' meeting point A (the apex of a tapered stroke, or at infinity along
+    it) perpendicular to it are harmonic conjugates with respect to the two
+    edges; projection keeps that. So on the normal through a ridge point, with
+    the edges at -+ w / 2 and c_perp at distance t, the centre line is at
+    w^2 / (4 t). In the image A is where the measured width w(s) would reach 0
+    and c_perp joins it to the vanishing point of the plate direction
+    perpendicular to the family (exact for straight-edged strokes: to 1e-7 px on
+    the design's own geometry).
+
+    Args:
+        line (RidgeLine): a stroke's fit (``width_px``, ``width_slope``).
+        perpendicular_vp (ndarray (3,)): homogeneous pixel vanishing point of the
+            perpendicular plate direction
+            (:func:`_perpendicular_vanishing_points`).
+
+    Returns:
+        RidgeLine: refitted (its stored points stay the image's).
+    """
+    p = np.asarray(line.points, dtype=float)
+    if len(p) == 0:
+        return line
+    mid = np.asarray(line.midpoint, dtype=float)
+    dirn = np.asarray(line.direction, dtype=float)
+    nrm = line.normal
+    w0, slope = float(line.width_px), float(line.width_slope)
+    apex = np.append(slope * mid - w0 * dirn, slope)  # mid - (w0 / slope) dirn
+    c_perp = np.cross(apex, np.asarray(perpendicular_vp, dtype=float))
+    if not np.all(np.isfinite(c_perp)):
+        return line
+    w = w0 + slope * ((p - mid) @ dirn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(p @ c_perp[:2] + c_perp[2]) / float(nrm @ c_perp[:2])
+        shift = w * w / (4.0 * t)
+    shift = np.where(np.isfinite(shift), shift, 0.0)
+    return line.refit(p + shift[:, None] * nrm)
 
 
 class _CallableModule(types.ModuleType):

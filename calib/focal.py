@@ -109,6 +109,61 @@ def focal_variance(
         return f * f * num / (den * den)
 
 
+def noise_levels(est: FocalEstimate, counts) -> np.ndarray:
+    """Per family, renormalization's unbiased estimate of the lines' noise level
+    relative to the kappa their weights used: c N / (N - 2) (section 4: the
+    scatter of the lines about their vanishing point; mean 1 when kappa is right).
+
+    Args:
+        est (FocalEstimate): the estimate (batched or not).
+        counts (array-like (..., 2)): lines per family.
+
+    Returns:
+        ndarray (..., 2): the levels (1 where N <= 2 or c <= 0: nothing to measure).
+    """
+    c = np.stack([np.asarray(vp.c, dtype=float) for vp in est.vanishing], axis=-1)
+    n = np.broadcast_to(np.asarray(counts, dtype=float), c.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        level = c * n / (n - 2)
+    return np.where((n > 2) & (c > 0), level, 1.0)
+
+
+def family_variance_shares(est: FocalEstimate, angle_rad: float) -> np.ndarray:
+    """Each family's share of V[f] (eq. 14 is a sum of one term per family).
+
+    Returns:
+        ndarray (..., 2): shares summing to 1.
+    """
+    m1, m2 = est.vanishing[0].m, est.vanishing[1].m
+    zero = np.zeros_like(np.asarray(est.vanishing[0].cov, dtype=float))
+    f = est.focal_length_px
+    a = np.stack(
+        [
+            focal_variance(m1, est.vanishing[0].cov, m2, zero, f, angle_rad),
+            focal_variance(m1, zero, m2, est.vanishing[1].cov, f, angle_rad),
+        ],
+        axis=-1,
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return a / a.sum(axis=-1, keepdims=True)
+
+
+def satterthwaite_dof(est: FocalEstimate, levels, counts, angle_rad: float):
+    """Degrees of freedom of V[f] = V_1 s_1 + V_2 s_2 when each family's noise level
+    s_k is estimated from N_k - 2 degrees of freedom (Welch-Satterthwaite:
+    (sum a_k)^2 / sum a_k^2 / nu_k with a_k = V_k s_k).
+
+    Returns:
+        ndarray (...): the degrees of freedom (inf where they are not defined).
+    """
+    a = family_variance_shares(est, angle_rad) * np.asarray(levels, dtype=float)
+    nu = np.broadcast_to(np.asarray(counts, dtype=float) - 2.0, a.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dof = a.sum(axis=-1) ** 2 / np.sum(a * a / nu, axis=-1)
+    ok = np.all(np.isfinite(a), axis=-1) & np.all(nu > 0, axis=-1) & np.isfinite(dof)
+    return np.where(ok, dof, np.inf)
+
+
 def observability_denominator(m1: np.ndarray, m2: np.ndarray, angle_rad: float):
     """2 m3 m3' - (m3^2 + m3'^2) cos a, the denominator of eq. 13-14 (0: f is not
     observable, e.g. both vanishing points at infinity)."""

@@ -5,6 +5,13 @@
 - ``RESIDUAL``: from the normal residuals of the ridge points about their fitted
   lines, corrected for the correlation of neighbouring points (blur and
   interpolation make them correlated, which a plain RMS would miss).
+- ``RENORMALIZATION`` (the calibrator's default): ``RESIDUAL`` for the weights, then
+  rescaled per family by renormalization's own estimate of the noise level, the
+  lines' scatter about their vanishing point (section 4: c N / (N - 2), mean 1 when
+  kappa is right). The scatter is what V[m] is made of, so it includes what the
+  ridge residuals miss or overstate (pixel-locking of the centroids, errors of a
+  line as a whole); the interval then uses Student's t with the scatter's degrees
+  of freedom (see :func:`focalgrid.calib.calibrate.calibrate`).
 
 In both rho is the density of the ridge points actually fitted (points per pixel of
 line length), so that kappa is on the same footing as eq. 2's w.
@@ -26,6 +33,7 @@ class KappaMethod(StrEnum):
 
     HALF_WIDTH = "half-width"
     RESIDUAL = "residual"
+    RENORMALIZATION = "renormalization"
 
 
 @dataclass(frozen=True)
@@ -107,7 +115,8 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
 
 
 def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:
-    """kappa by the given method."""
+    """kappa by the given method (``RENORMALIZATION``: the ``RESIDUAL`` value it
+    starts from; the rescaling needs the vanishing-point fits)."""
     if KappaMethod(method) is KappaMethod.HALF_WIDTH:
         return half_width_kappa(lines)
     return residual_kappa(lines)

@@ -41,10 +41,13 @@ class RidgeLine:
         index (ndarray (n,) of int): their sample numbers along the line (for
             residual autocorrelation).
         residuals (ndarray (n,)): signed normal residuals from the fitted line.
-        width_px (float): median equivalent stroke width of the profiles.
+        width_px (float): mean equivalent stroke width of the profiles (at the
+            midpoint).
         density (float): rho, ridge points per pixel of length (1 / step).
         robust (bool): whether :meth:`refit` may reject points as outliers (False
             for a checkerboard's corner rows, where every point is a corner).
+        width_slope (float): change of the equivalent width per pixel along
+            ``direction`` (least squares over the profiles; 0 for corner rows).
     """
 
     midpoint: np.ndarray
@@ -57,6 +60,7 @@ class RidgeLine:
     width_px: float
     density: float
     robust: bool = True
+    width_slope: float = 0.0
 
     @property
     def normal(self) -> np.ndarray:
@@ -454,6 +458,9 @@ def refine_lines(
     umin[g_k[first]] = np.minimum.reduceat(u, first)
     umax[g_k[first]] = np.maximum.reduceat(u, first)
     length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
+    wdev = w_k.astype(float) - runs_k.spread(wmed)
+    uvar = np.where(m2 > 0, m2, np.inf)
+    wslope = runs_k.sum((u - runs_k.spread(ubar)) * wdev) / uvar
     index = np.round(s_k / step_px).astype(int)
     bounds = np.append(first, len(g_k))
     for k in range(len(first)):
@@ -473,6 +480,7 @@ def refine_lines(
             residuals=r[sl],
             width_px=float(wmed[i]),
             density=density,
+            width_slope=float(wslope[i]) if np.isfinite(wslope[i]) else 0.0,
         )
     return out
 
@@ -623,19 +631,6 @@ def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 4):
             break
         keep = new
     return keep, cen, tdir
-
-
-def _make_line(fit: dict, widths: np.ndarray, step_px: float) -> RidgeLine:
-    pts = fit.pop("_pts")
-    index = fit.pop("_index")
-    fit.pop("_keep")
-    return RidgeLine(
-        **fit,
-        points=pts,
-        index=index,
-        width_px=float(np.median(widths)),
-        density=1.0 / step_px,
-    )
 
 
 def _fit_points(

@@ -1,11 +1,13 @@
 """Which kappa rule gives honest intervals? A seeded Monte Carlo over synthetic
-*images* (same design, independent noise): the residual-based kappa (the default)
-must cover the truth about 95 % of the time with z-scores of unit spread; the
-paper's half-width rule gives far too wide intervals on such images."""
+*images* (same design, independent noise): the default (the residual kappa
+rescaled by renormalization's noise level, Student's t interval) and the residual
+kappa alone must cover the truth about 95 % of the time with z-scores of unit
+spread; the paper's half-width rule gives far too wide intervals on such images."""
 
 import math
 
 import numpy as np
+import pytest
 
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import calibrate
@@ -20,22 +22,33 @@ TRIALS = 40
 def test_residual_kappa_is_honest_and_half_width_is_pessimistic():
     design = design_pattern(DesignParams(camera=CAM, stroke_width_px=3.0))
     z = {m.value: [] for m in KappaMethod}
+    inside = []
     for seed in range(TRIALS):
         si = sy.render_design(
             design, noise=0.03, blur_px=0.6, rng=np.random.default_rng(1000 + seed)
         )
         cal = calibrate(si.image)
-        assert cal.kappa_method is KappaMethod.RESIDUAL
-        for method, kappa in cal.kappa_estimates.items():
+        assert cal.kappa_method is KappaMethod.RENORMALIZATION
+        assert 2 * 3 <= cal.dof <= 2 * (max(cal.n_lines) - 2)
+        lo, hi = cal.ci95_px
+        inside.append(lo <= CAM.focal_length_px <= hi)
+        err = cal.focal_length_px - CAM.focal_length_px
+        z["renormalization"].append(err / cal.std_px)
+        res = calibrate(si.image, kappa_method="residual")
+        assert res.focal_length_px == pytest.approx(cal.focal_length_px, rel=1e-9)
+        for method in ("residual", "half-width"):
             # V[f] is proportional to kappa (same lines, same weights up to scale)
-            std = cal.std_px * math.sqrt(kappa / cal.kappa)
-            z[method].append((cal.focal_length_px - CAM.focal_length_px) / std)
+            std = res.std_px * math.sqrt(res.kappa_estimates[method] / res.kappa)
+            z[method].append(err / std)
+    coverage = np.mean(inside)
+    assert 0.85 <= coverage <= 1.0, (coverage, z["renormalization"])
+    for method in ("renormalization", "residual"):
+        zm = np.array(z[method])
+        assert 0.7 < zm.std() < 1.4, (method, zm.std())
+        assert abs(zm.mean()) < 0.6
     zr = np.array(z["residual"])
     zh = np.array(z["half-width"])
-    coverage = np.mean(np.abs(zr) <= 1.96)
-    assert 0.85 <= coverage <= 1.0, (coverage, zr)
-    assert 0.7 < zr.std() < 1.4, zr.std()
-    assert abs(zr.mean()) < 0.6
+    assert 0.85 <= np.mean(np.abs(zr) <= 1.96) <= 1.0
     # half-width: always covers, but the interval is many times too wide
     assert np.all(np.abs(zh) <= 1.96)
     assert zh.std() < 0.3

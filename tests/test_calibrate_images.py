@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.stats import t as student_t
 
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import Calibration, KappaMethod, calibrate
@@ -48,7 +49,7 @@ def test_recovers_focal_length_within_interval(case):
     lo, hi = cal.ci95_px
     assert lo <= f_true <= hi, (cal.focal_length_px, cal.std_px, f_true)
     assert abs(cal.focal_length_px / f_true - 1) < 1e-3
-    assert cal.kappa_method is KappaMethod.RESIDUAL
+    assert cal.kappa_method is KappaMethod.RENORMALIZATION
     n = len(si.segments[0])
     assert cal.n_lines[0] >= n - 2 and cal.n_lines[1] >= n - 2
     # vanishing points where the design puts them (to within a few sigma-ish px)
@@ -78,7 +79,18 @@ def test_half_width_kappa_is_the_pessimistic_rule_and_confidence_scales_interval
     c90 = calibrate(si.image, confidence=0.90)
     w95 = res.ci_px[1] - res.ci_px[0]
     w90 = c90.ci_px[1] - c90.ci_px[0]
-    assert w90 / w95 == pytest.approx(1.6448536 / 1.9599640, rel=1e-6)
+    # Student's t on the noise level's degrees of freedom (about 2 (N - 2))
+    t = student_t(res.dof)
+    assert w90 / w95 == pytest.approx(t.ppf(0.95) / t.ppf(0.975), rel=1e-6)
+    assert w95 == pytest.approx(2 * t.ppf(0.975) * res.std_px, rel=1e-9)
+    assert t.ppf(0.975) > 1.96
+    # kappa known (the residual rule alone): the normal quantile
+    r90 = calibrate(si.image, kappa_method="residual", confidence=0.90)
+    r95 = calibrate(si.image, kappa_method="residual")
+    assert math.isinf(r95.dof)
+    assert (r90.ci_px[1] - r90.ci_px[0]) / (r95.ci_px[1] - r95.ci_px[0]) == (
+        pytest.approx(1.6448536 / 1.9599640, rel=1e-6)
+    )
 
 
 def test_cli_json_and_overlay(tmp_path, capsys):

@@ -39,6 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     a("--trials", type=int, default=None, help="Monte Carlo trials per condition")
     a("--samples", type=int, default=None, help="Cycles samples per render")
+    a(
+        "--render-seeds",
+        type=int,
+        default=None,
+        help="renders (Cycles seeds) the noise study's trials cycle through "
+        "(default 10, quick 2)",
+    )
     a("--seed", type=int, default=None, help="Monte Carlo seed (default 2026)")
     a("--no-opencv", action="store_true", help="leave out the OpenCV baseline")
     a("--cache", default=None, help="cache folder (default OUT/cache)")
@@ -57,6 +64,7 @@ _FORWARD = [
     ("--stages", "stages", "value"),
     ("--trials", "trials", "value"),
     ("--samples", "samples", "value"),
+    ("--render-seeds", "render_seeds", "value"),
     ("--seed", "seed", "value"),
     ("--no-opencv", "no_opencv", "flag"),
     ("--cache", "cache", "value"),
@@ -70,10 +78,10 @@ def script_argv(args: argparse.Namespace) -> list[str]:
 
 def command(args: argparse.Namespace) -> list[str]:
     """The subprocess command line for ``args``."""
-    for name in ("trials", "samples"):
+    for name in ("trials", "samples", "render_seeds"):
         v = getattr(args, name, None)
         if v is not None and v < 1:
-            raise InputError(f"--{name} must be at least 1, got {v}")
+            raise InputError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
     return script_command(SCRIPT, script_argv(args), args.blender)
 
 
