@@ -73,10 +73,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--kappa",
-        choices=["residual", "half-width"],
-        default="residual",
-        help="how the image resolution kappa is estimated (default: residual; "
-        "half-width is the paper's pessimistic rule)",
+        choices=["renormalization", "residual", "half-width"],
+        default="renormalization",
+        help="how the image resolution kappa is estimated (default: "
+        "renormalization = the ridge residuals' kappa rescaled per family by the "
+        "lines' scatter about their vanishing point, with a Student t interval; "
+        "residual = the ridge residuals alone; half-width is the paper's "
+        "pessimistic rule)",
     )
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object instead of text"
