@@ -104,6 +104,9 @@ class StudyConfig:
             0, 1, ...; trial k degrades render k mod render_seeds, so that the
             renders' own sampling noise (as large as 1 % sensor noise near the
             strokes) varies between trials as it does between real images.
+        lens_seeds (int): Cycles seeds per lens-sweep camera (the table's row is
+            seed 0; the others give the coverage of the interval on clean renders,
+            where one render's sampling noise is the whole error).
         seed (int): the Monte Carlo seed.
         opencv (bool): run the OpenCV baseline in the noise stage.
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
@@ -122,6 +125,7 @@ class StudyConfig:
     tilt_trials: int = 30
     claim_noise: float = 0.02
     render_seeds: int = 10
+    lens_seeds: int = 4
     seed: int = 2026
     opencv: bool = True
     cache: Path | None = None
@@ -170,6 +174,7 @@ def make_config(
             tilts_deg=(40.0, 50.0),
             tilt_trials=3,
             render_seeds=2,
+            lens_seeds=2,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())
@@ -804,6 +809,9 @@ def stage_lens(cfg: StudyConfig) -> dict:
     if missing is not None:
         bar.close()
         raise missing
+    bar.close()
+    seeds = _lens_seeds(cfg, rows)
+    bar = _bar(1, "render noise")
 
     # Render noise: the first camera rendered with a second Cycles seed.
     import numpy as np
@@ -846,8 +854,71 @@ def stage_lens(cfg: StudyConfig) -> dict:
     bar.close()
     return {
         "rows": rows,
+        "seeds": seeds,
         "render_noise": render_noise,
         "all_pass": all(r["pass"] for r in rows),
+    }
+
+
+def _lens_seeds(cfg: StudyConfig, rows: list[dict]) -> dict | None:
+    """Every lens-sweep camera rendered with Cycles seeds 1 .. lens_seeds - 1 too
+    (the row itself is seed 0): on a clean render the only error is the render's
+    own sampling noise, so whether one interval holds the truth is one draw; over
+    several seeds it is a coverage."""
+    n = max(1, int(cfg.lens_seeds))
+    if n < 2:
+        return None
+    calibrate = _calibrate_fn()
+    bar = _bar(len(cfg.cameras) * (n - 1), "lens sweep, more seeds")
+    out = []
+    for cam, row in zip(cfg.cameras, rows, strict=True):
+        per = []
+        if "f" in row:
+            per.append(
+                {
+                    "seed": 0,
+                    "error_px": row["error_px"],
+                    "sigma": row["sigma"],
+                    "inside": row["inside"],
+                }
+            )
+        for seed in range(1, n):
+            bar.set_postfix_str(f"{cam.label}, seed {seed}")
+            g = render_grid(cfg, cam, seed=seed)
+            rec = focalgrid_trial(
+                calibrate,
+                _load_grey(g["render"]),
+                alpha_deg=g["alpha_deg"],
+                principal_point=g["principal_point"],
+            )
+            if rec["ok"]:
+                per.append(
+                    {
+                        "seed": seed,
+                        "error_px": rec["f"] - g["f_true"],
+                        "sigma": rec["std"],
+                        "inside": rec["lo"] <= g["f_true"] <= rec["hi"],
+                    }
+                )
+            else:
+                per.append({"seed": seed, "error": rec["error"], "inside": False})
+            bar.update(1)
+        out.append({"label": cam.label, "renders": per})
+    bar.close()
+    flat = [r for c in out for r in c["renders"]]
+    k = sum(bool(r["inside"]) for r in flat)
+    z = [r["error_px"] / r["sigma"] for r in flat if r.get("sigma")]
+    import numpy as np
+
+    return {
+        "seeds": n,
+        "cameras": out,
+        "renders": len(flat),
+        "inside": k,
+        "coverage": k / len(flat) if flat else None,
+        "coverage_ci": list(_wilson(k, len(flat))) if flat else None,
+        "z_mean": float(np.mean(z)) if z else None,
+        "z_std": float(np.std(z, ddof=1)) if len(z) > 1 else None,
     }
 
 
@@ -1144,7 +1215,12 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
         fig, ax = plt.subplots(figsize=(7, 3.6))
         x = np.arange(len(rows))
         err = [r["error_pct"] for r in rows]
-        sig = [100 * 1.96 * r["sigma"] / r["f_true"] for r in rows]
+        sig = [
+            100 * (r["ci95"][1] - r["ci95"][0]) / 2 / r["f_true"]
+            if r.get("ci95")
+            else 100 * 1.96 * r["sigma"] / r["f_true"]
+            for r in rows
+        ]
         ax.errorbar(x, err, yerr=sig, fmt="o", capsize=4, label="error ± 95 % interval")
         ax.axhline(0, color="k", lw=0.8)
         for s in (-GOAL_LENS_ERROR_PCT, GOAL_LENS_ERROR_PCT):
@@ -1318,6 +1394,20 @@ def headline(report: dict) -> list[tuple[str, str, str, str]]:
                 "yes" if lens["all_pass"] else "no",
             )
         )
+        sd = lens.get("seeds")
+        if sd:
+            lo, hi = sd["coverage_ci"]
+            rows.append(
+                (
+                    f"lens sweep, {sd['seeds']} Cycles seeds per camera: coverage "
+                    "of the 95 % interval",
+                    "(no goal: one render is one draw)",
+                    f"{sd['inside']}/{sd['renders']} = {100 * sd['coverage']:.0f} % "
+                    f"[95 % CI {100 * lo:.0f}-{100 * hi:.0f}]; error/σ std "
+                    f"{_fmt(sd['z_std'], '.2f')}",
+                    "–",
+                )
+            )
     noise = report.get("noise")
     conds = [c for c in (noise or {}).get("conditions", []) if c["focalgrid"].get("n")]
     if conds:
@@ -1470,6 +1560,32 @@ def format_report(report: dict) -> str:
             f"between the seeds (σ = {_fmt(rn['sigma'])} px).",
             "",
         ]
+        sd = lens.get("seeds")
+        if sd:
+            lo, hi = sd["coverage_ci"]
+            L += [
+                f"### Every camera with {sd['seeds']} Cycles seeds",
+                "",
+                "On a clean render the only error is the render's own sampling "
+                "noise, so whether one row's interval holds the truth is a single "
+                "draw (nine honest 95 % intervals all hold it only 63 % of the "
+                "time). Rendered again with other seeds (seed 0 is the row above), "
+                f"the truth is inside **{sd['inside']} of {sd['renders']}** intervals "
+                f"({100 * sd['coverage']:.0f} %, 95 % CI {100 * lo:.0f}-"
+                f"{100 * hi:.0f} %); error/σ has mean {_fmt(sd['z_mean'], '+.2f')} "
+                f"and standard deviation {_fmt(sd['z_std'], '.2f')}.",
+                "",
+                "| camera | error/σ per seed | inside |",
+                "| --- | --- | --- |",
+            ]
+            for c in sd["cameras"]:
+                zs = ", ".join(
+                    f"{r['error_px'] / r['sigma']:+.2f}" if r.get("sigma") else "failed"
+                    for r in c["renders"]
+                )
+                k = sum(bool(r["inside"]) for r in c["renders"])
+                L.append(f"| {c['label']} | {zs} | {k}/{len(c['renders'])} |")
+            L.append("")
     noise = report.get("noise")
     if noise:
         L += [

@@ -83,9 +83,9 @@ def draw_overlay(image, calibration) -> np.ndarray:
         max(12, int(0.03 * min(W, H))),
         thick,
     )
+    lo, hi = calibration.ci95_px
     text = (
-        f"f = {calibration.focal_length_px:.2f} px  "
-        f"+/- {1.96 * calibration.std_px:.2f} px (95 %)"
+        f"f = {calibration.focal_length_px:.2f} px  +/- {(hi - lo) / 2:.2f} px (95 %)"
     )
     n_rej = len(np.asarray(calibration.rejected_segments).reshape(-1, 2, 2))
     text += f"  rejected (grey): {n_rej}"

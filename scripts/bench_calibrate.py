@@ -175,7 +175,8 @@ def main() -> None:
         "| pipeline | median wall (s) | median CPU (s) | f (px) |",
         "| --- | --- | --- | --- |",
         f"| focalgrid calibrate (grid) | {t_ours:.3f} | {c_ours:.3f} | "
-        f"{cal.focal_length_px:.3f} +- {1.96 * cal.std_px:.3f} |",
+        f"{cal.focal_length_px:.3f} +- "
+        f"{(cal.ci95_px[1] - cal.ci95_px[0]) / 2:.3f} |",
         f"| OpenCV findChessboardCornersSB + calibrateCamera | {t_cv:.3f} | "
         f"{c_cv:.3f} | {f_cv:.3f} |",
         "",
@@ -253,8 +254,10 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
                 "ratio_cpu": on_c / off_c,
                 "f_off_px": off.focal_length_px,
                 "std_off_px": off.std_px,
+                "half_off_px": (off.ci95_px[1] - off.ci95_px[0]) / 2,
                 "f_on_px": on.focal_length_px,
                 "std_on_px": on.std_px,
+                "half_on_px": (on.ci95_px[1] - on.ci95_px[0]) / 2,
                 "k1_on": on.distortion.with_reference_focal(cam.focal_length_px).k1,
             }
         )
@@ -287,8 +290,8 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
             f"| {r['case']} | {r['off_wall_s']:.3f} / {r['off_cpu_s']:.3f} | "
             f"{r['on_wall_s']:.3f} / {r['on_cpu_s']:.3f} | "
             f"{r['ratio_wall']:.2f}×, {r['ratio_cpu']:.2f}× | "
-            f"{r['f_off_px']:.2f} ± {1.96 * r['std_off_px']:.2f} | "
-            f"{r['f_on_px']:.2f} ± {1.96 * r['std_on_px']:.2f}, {r['k1_on']:+.4f} |"
+            f"{r['f_off_px']:.2f} ± {r['half_off_px']:.2f} | "
+            f"{r['f_on_px']:.2f} ± {r['half_on_px']:.2f}, {r['k1_on']:+.4f} |"
         )
     (out / "calibrate_distortion.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))

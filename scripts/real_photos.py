@@ -64,6 +64,7 @@ class ViewResult:
     mode: str
     f: float = math.nan
     std: float = math.nan
+    half: float = math.nan  # the 95 % half-interval (t sigma)
     std_lines: float = math.nan
     std_distortion: float = 0.0
     sigma_px: float = math.nan
@@ -75,11 +76,11 @@ class ViewResult:
 
     @property
     def lo(self) -> float:
-        return self.f - 1.96 * self.std
+        return self.f - self.half
 
     @property
     def hi(self) -> float:
-        return self.f + 1.96 * self.std
+        return self.f + self.half
 
     def error_pct(self, truth: float = REFERENCE_F) -> float:
         return 100.0 * (self.f - truth) / truth
@@ -129,6 +130,7 @@ def calibrate_view(
     res.seconds = time.perf_counter() - t0
     res.f = cal.focal_length_px
     res.std = cal.std_px
+    res.half = (cal.ci95_px[1] - cal.ci95_px[0]) / 2
     res.std_lines = cal.std_lines_px
     res.std_distortion = cal.std_distortion_px
     res.sigma_px = cal.epsilon_px / math.sqrt(2.0)
@@ -165,13 +167,71 @@ MODES = {
 }
 
 
-def run_all(data: Path, modes: dict | None = None) -> dict[str, list[ViewResult]]:
-    """Every view of ``data`` in every mode (default :data:`MODES`)."""
+#: The comparison column: OpenCV on the same single view, same assumptions.
+OPENCV_MODE = "OpenCV single view, reference distortion"
+
+
+def opencv_view(path: Path, *, name: str = "", mode: str = OPENCV_MODE) -> ViewResult:
+    """OpenCV's own single-view focal length under focalgrid's assumptions: the
+    board's 54 corners (``findChessboardCorners`` + ``cornerSubPix``, as for the
+    reference), ``calibrateCameraExtended`` with the principal point, the
+    reference distortion and the aspect ratio fixed; its interval is 1.96 times
+    OpenCV's standard deviation of f. For comparison only: it shows how far one
+    view of this camera can be from the 12-view reference for either tool."""
+    import cv2
+    import numpy as np
+
+    res = ViewResult(name=name, mode=mode)
+    t0 = time.perf_counter()
+    grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    ok, corners = cv2.findChessboardCorners(grey, PATTERN)
+    if not ok:
+        res.refused = "board not found"
+        return res
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
+    corners = cv2.cornerSubPix(grey, corners, (11, 11), (-1, -1), crit)
+    obj = np.zeros((PATTERN[0] * PATTERN[1], 3), np.float32)
+    obj[:, :2] = np.mgrid[0 : PATTERN[0], 0 : PATTERN[1]].T.reshape(-1, 2)
+    K = np.array([[600.0, 0, REFERENCE_PP[0]], [0, 600.0, REFERENCE_PP[1]], [0, 0, 1]])
+    flags = (
+        cv2.CALIB_USE_INTRINSIC_GUESS
+        | cv2.CALIB_FIX_PRINCIPAL_POINT
+        | cv2.CALIB_FIX_ASPECT_RATIO
+        | cv2.CALIB_FIX_K1
+        | cv2.CALIB_FIX_K2
+        | cv2.CALIB_FIX_K3
+        | cv2.CALIB_FIX_TANGENT_DIST
+    )
+    out = cv2.calibrateCameraExtended(
+        [obj],
+        [corners],
+        grey.shape[::-1],
+        K,
+        np.array(REFERENCE_DIST, dtype=float),
+        flags=flags,
+    )
+    res.seconds = time.perf_counter() - t0
+    res.f = float(out[1][0, 0])
+    res.std = float(np.ravel(out[5])[1])  # fy's (fx is tied to it)
+    res.half = 1.96 * res.std
+    res.extra["rms_px"] = float(out[0])
+    return res
+
+
+def run_all(
+    data: Path, modes: dict | None = None, *, opencv: bool = True
+) -> dict[str, list[ViewResult]]:
+    """Every view of ``data`` in every mode (default :data:`MODES`), and
+    OpenCV's single-view estimate beside them."""
     modes = MODES if modes is None else modes
     out: dict[str, list[ViewResult]] = {m: [] for m in modes}
+    if opencv:
+        out[OPENCV_MODE] = []
     for path in sorted(data.glob("left*.jpg")):
         for mode, kw in modes.items():
             out[mode].append(calibrate_view(path, name=path.stem, mode=mode, **kw))
+        if opencv:
+            out[OPENCV_MODE].append(opencv_view(path, name=path.stem))
     return out
 
 
@@ -179,7 +239,7 @@ def _cell(r: ViewResult) -> str:
     if not math.isfinite(r.f):
         return "refused"
     ok = "✓" if r.covers() else "✗"
-    s = f"{r.f:.1f} ± {1.96 * r.std:.1f} ({r.error_pct():+.1f} %, {ok})"
+    s = f"{r.f:.1f} ± {r.half:.1f} ({r.error_pct():+.1f} %, {ok})"
     if r.refused:
         s = f"*refused* ({s})"
     return s
@@ -219,7 +279,8 @@ def to_markdown(results: dict[str, list[ViewResult]], bench: str | None = None) 
         "(`../shared/data/opencv-left`, 9×6 corners, rows ⟂ columns: "
         "`--angle 90`), with the principal point fixed at "
         f"{REFERENCE_PP} px — **f is conditional on it**. Cells: f ± the 95 % "
-        f"half-interval (1.96σ) in px, error against the 12-view reference "
+        "half-interval (t·σ, Student's t on the noise level's degrees of freedom) "
+        f"in px, error against the 12-view reference "
         f"f = {REFERENCE_F} px, ✓ if the interval contains it. Each cell is one "
         "`calibrate()` call, i.e. `focalgrid calibrate leftNN.jpg --target "
         "checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6` plus "

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from scipy.stats import t as student_t
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "addon" / "verify.py"
@@ -42,7 +43,10 @@ def _check_result(result: dict) -> None:
     lo, hi = result["ci_px"]
     assert lo < f < hi and sd > 0
     assert result["ci_px"] == pytest.approx(result["ci95_px"])  # confidence 0.95
-    assert hi - lo == pytest.approx(2 * 1.959964 * sd, rel=1e-3)
+    # Student's t on the noise level's degrees of freedom (normal if none given)
+    dof = result["calibration"].get("dof")
+    z = student_t.ppf(0.975, dof) if dof is not None else 1.959964
+    assert hi - lo == pytest.approx(2 * z * sd, rel=1e-3)
     assert result["inside"] == (lo <= f_true <= hi)
     assert abs(f - f_true) < 3 * sd, result["message"]
     assert abs(f - f_true) < 0.01 * f_true

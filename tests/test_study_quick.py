@@ -120,6 +120,13 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
         assert math.isfinite(r["f"]) and r["sigma"] > 0
         assert abs(r["error_pct"]) < 2.0  # small frames: a loose sanity bound
         assert r["ci95"][0] < r["f"] < r["ci95"][1]
+    seeds = report["lens"]["seeds"]  # each camera again with a second seed
+    assert seeds["seeds"] == 2 and seeds["renders"] == 4
+    assert [len(c["renders"]) for c in seeds["cameras"]] == [2, 2]
+    assert seeds["inside"] == sum(
+        r["inside"] for c in seeds["cameras"] for r in c["renders"]
+    )
+    assert "Cycles seeds" in md
     for c in report["noise"]["conditions"]:
         s = c["focalgrid"]
         assert s["n"] + s["failures"] == report["noise"]["trials"]

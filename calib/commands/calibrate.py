@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 #: --min-tilt's default when a lens distortion is removed (degrees).
 MIN_TILT_WITH_DISTORTION_DEG = 20.0
@@ -136,7 +137,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
     lo, hi = cal.ci_px
     print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
-    print(f"{cal.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px")
+    how = (
+        f"Student t, {cal.dof:.0f} degrees of freedom"
+        if math.isfinite(cal.dof)
+        else "normal"
+    )
+    print(f"{cal.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px  ({how})")
     if cal.focal_length_mm is not None:
         scale = cal.focal_length_mm / cal.focal_length_px
         print(
