@@ -121,7 +121,7 @@ class StudyConfig:
     claim_trials: int = 200
     beta_trials: int = 100
     betas_deg: tuple[float, ...] = (37.0, 43.0, 49.1066053, 55.0, 61.0)
-    tilts_deg: tuple[float, ...] = (35.0, 45.0, 55.0)
+    tilts_deg: tuple[float, ...] = (35.0, 45.0, 55.0, 65.0)
     tilt_trials: int = 30
     claim_noise: float = 0.02
     render_seeds: int = 10
@@ -233,7 +233,7 @@ def calibrator_fingerprint() -> str:
     root = Path(__file__).resolve().parents[1] / "calib"
     h = hashlib.sha1()
     for p in sorted(root.glob("*.py")):
-        if p.name not in ("degrade.py", "plots.py", "cli.py"):
+        if p.name not in ("degrade.py", "plots.py", "cli.py", "overlay.py"):
             h.update(p.name.encode() + p.read_bytes())
     return h.hexdigest()[:12]
 
