@@ -223,7 +223,8 @@ def config_key(spec: dict) -> str:
 
 @functools.cache
 def calibrator_fingerprint() -> str:
-    """A hash of the calibrator's source (every module of ``calib/``), part of the
+    """A hash of the calibrator's source (the modules of ``calib/`` but the
+    degradations, plots, CLI and overlay drawing), part of the
     key of cached calibrations: a changed calibrator recalibrates, a changed
     renderer does not re-render (bump :data:`CACHE_VERSION` for that).
 
