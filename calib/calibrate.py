@@ -736,8 +736,7 @@ def calibrate(
                 est.vanishing[0].m, est.vanishing[1].m, f_first, pp
             )
             fams = [
-                [centroid_corrected(ln, v) for ln in fam]
-                for fam, v in zip(fams, vps, strict=True)
+                centroid_corrected(fam, v) for fam, v in zip(fams, vps, strict=True)
             ]
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 est, fitted, kappa, amp, used_lines = _estimate(
@@ -1054,9 +1053,9 @@ def _perpendicular_vanishing_points(m1, m2, f: float, pp) -> list[np.ndarray]:
     return out
 
 
-def centroid_corrected(line: RidgeLine, perpendicular_vp: np.ndarray) -> RidgeLine:
-    """The line refitted to its ridge points moved from the midpoints of the
-    stroke's image onto the image of its centre line.
+def centre_line_points(line: RidgeLine, perpendicular_vp: np.ndarray) -> np.ndarray:
+    """A stroke's ridge points moved from the midpoints of its image onto the image
+    of its centre line.
 
     A centroid of a stroke's profile (blurred or not) finds the midpoint between
     the images of its two edges, which is not the image of its centre line: the
@@ -1079,11 +1078,12 @@ def centroid_corrected(line: RidgeLine, perpendicular_vp: np.ndarray) -> RidgeLi
             (:func:`_perpendicular_vanishing_points`).
 
     Returns:
-        RidgeLine: refitted (its stored points stay the image's).
+        ndarray (n, 2): the moved points (the line's own where the construction
+        degenerates).
     """
     p = np.asarray(line.points, dtype=float)
     if len(p) == 0:
-        return line
+        return p
     mid = np.asarray(line.midpoint, dtype=float)
     dirn = np.asarray(line.direction, dtype=float)
     nrm = line.normal
@@ -1091,13 +1091,25 @@ def centroid_corrected(line: RidgeLine, perpendicular_vp: np.ndarray) -> RidgeLi
     apex = np.append(slope * mid - w0 * dirn, slope)  # mid - (w0 / slope) dirn
     c_perp = np.cross(apex, np.asarray(perpendicular_vp, dtype=float))
     if not np.all(np.isfinite(c_perp)):
-        return line
+        return p
     w = w0 + slope * ((p - mid) @ dirn)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -(p @ c_perp[:2] + c_perp[2]) / float(nrm @ c_perp[:2])
         shift = w * w / (4.0 * t)
     shift = np.where(np.isfinite(shift), shift, 0.0)
-    return line.refit(p + shift[:, None] * nrm)
+    return p + shift[:, None] * nrm
+
+
+def centroid_corrected(
+    lines: list[RidgeLine], perpendicular_vp: np.ndarray
+) -> list[RidgeLine]:
+    """One family's lines refitted (vectorised) to :func:`centre_line_points`;
+    the stored points stay the image's, a line that cannot be refitted stays."""
+    from .lines import refit_lines
+
+    moved = [centre_line_points(ln, perpendicular_vp) for ln in lines]
+    refits = refit_lines(lines, moved)
+    return [r if r is not None else ln for r, ln in zip(refits, lines, strict=True)]
 
 
 class _CallableModule(types.ModuleType):

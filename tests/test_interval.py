@@ -107,7 +107,7 @@ def test_centre_correction_is_exact_on_the_designs_geometry(lens_mm, stroke_px):
     for fam, v in zip(_exact_midpoint_lines(design), vperp, strict=True):
         for line, centre in fam:
             before.append(_distances(line, centre).max())
-            after.append(_distances(centroid_corrected(line, v), centre).max())
+            after.append(_distances(centroid_corrected([line], v)[0], centre).max())
     before, after = np.array(before), np.array(after)
     # the midpoints are off by up to w^2 / (4 D): thousandths of a pixel
     assert before.max() > 1e-3 * (stroke_px / 4.0) ** 2
