@@ -1,0 +1,231 @@
+"""Benchmark (not a test): how honest is the calibrator's 95 % interval?
+
+Seeded Monte Carlo over synthetic images (same design, independent noise) for the
+three kappa rules, and a line-level Monte Carlo where the assumed kappa is wrong
+by a factor. For each: coverage of the 95 % interval and the spread of
+(f_hat - f) / sigma (1 for an honest sigma).
+
+Usage::
+
+    .venv/bin/python scripts/bench_interval.py [--images 200] [--lines 3000]
+
+Writes ``benchmarks/interval.json`` and ``benchmarks/interval.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The synthetic image conditions (noise as a fraction of full scale, blur px).
+CONDITIONS = ((0.03, 0.6), (0.01, 1.0))
+
+
+def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return c - h, c + h
+
+
+def image_study(trials: int, seed: int = 1000) -> list[dict]:
+    """Per condition and kappa rule: coverage and z spread over ``trials``."""
+    from focalgrid.calib import synthetic as sy
+    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.design import DesignParams, design_pattern
+
+    cam = Camera(35.0 / 36.0 * 800, 800, 450)
+    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    rows = []
+    for noise, blur in CONDITIONS:
+        z = {"renormalization": [], "residual": [], "half-width": []}
+        inside = {k: 0 for k in z}
+        t0 = time.perf_counter()
+        for k in range(trials):
+            si = sy.render_design(
+                design,
+                noise=noise,
+                blur_px=blur,
+                rng=np.random.default_rng(seed + k),
+            )
+            default = calibrate(si.image)
+            res = calibrate(si.image, kappa_method="residual")
+            err = default.focal_length_px - cam.focal_length_px
+            lo, hi = default.ci95_px
+            z["renormalization"].append(err / default.std_px)
+            inside["renormalization"] += lo <= cam.focal_length_px <= hi
+            for rule in ("residual", "half-width"):
+                std = res.std_px * math.sqrt(res.kappa_estimates[rule] / res.kappa)
+                z[rule].append(err / std)
+                inside[rule] += abs(err) <= 1.96 * std
+            print(
+                f"\r{noise:.0%} noise, blur {blur}: {k + 1}/{trials}",
+                end="",
+                file=sys.stderr,
+            )
+        print(f"  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+        for rule, zs in z.items():
+            rows.append(
+                {
+                    "condition": f"{noise:.0%} noise, {blur:g} px blur",
+                    "rule": rule,
+                    "trials": trials,
+                    "coverage": inside[rule] / trials,
+                    "coverage_ci": list(_wilson(inside[rule], trials)),
+                    "z_std": float(np.std(zs, ddof=1)),
+                    "z_mean": float(np.mean(zs)),
+                }
+            )
+    return rows
+
+
+def line_study(trials: int, seed: int = 7) -> list[dict]:
+    """Line-level: the assumed kappa off by a factor; the raw interval against the
+    one rescaled by renormalization's noise level (Student t)."""
+    from scipy.stats import t as student_t
+
+    from focalgrid.calib import synthetic as sy
+    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.focal import (
+        estimate_focal,
+        focal_variance,
+        noise_levels,
+        satterthwaite_dof,
+    )
+
+    alpha = math.radians(66.42182152)
+    cam = Camera(1000.0, 1280, 960)
+    n_lines = 11
+    segs = sy.lattice_segments(
+        cam,
+        alpha_rad=alpha,
+        beta_rad=sy.beta_for_theta(alpha, math.radians(50.76847951)),
+        n_lines=n_lines,
+        spacing=40.0,
+        length=400.0,
+        distance=1000.0,
+    )
+    rows = []
+    for factor in (0.25, 1.0, 4.0):
+        sim = sy.simulate_line_fits(
+            segs,
+            epsilon_px=1.0,
+            density=0.5,
+            trials=trials,
+            rng=np.random.default_rng(seed),
+        )
+        est = estimate_focal(
+            sim.families,
+            angle_rad=alpha,
+            principal_point=cam.principal_point_px,
+            kappa=sim.kappa * factor,
+            initial_focal_px=np.full(trials, 800.0),
+        )
+        counts = np.array([n_lines, n_lines])
+        lv = noise_levels(est, counts)
+        std = np.sqrt(
+            focal_variance(
+                est.vanishing[0].m,
+                est.vanishing[0].cov * lv[:, 0, None, None],
+                est.vanishing[1].m,
+                est.vanishing[1].cov * lv[:, 1, None, None],
+                est.focal_length_px,
+                alpha,
+            )
+        )
+        dof = satterthwaite_dof(est, lv, counts, alpha)
+        err = est.focal_length_px - cam.focal_length_px
+        q = student_t.ppf(0.975, dof)
+        k_raw = int(np.sum(np.abs(err) <= 1.96 * est.std_px))
+        k_new = int(np.sum(np.abs(err) <= q * std))
+        rows.append(
+            {
+                "kappa_factor": factor,
+                "trials": trials,
+                "lines_per_family": n_lines,
+                "raw_coverage": k_raw / trials,
+                "renormalized_coverage": k_new / trials,
+                "renormalized_coverage_ci": list(_wilson(k_new, trials)),
+                "renormalized_z_std": float(np.std(err / std, ddof=1)),
+                "median_dof": float(np.median(dof)),
+            }
+        )
+    return rows
+
+
+def to_markdown(result: dict) -> str:
+    L = [
+        "# Interval benchmark (scripts/bench_interval.py)",
+        "",
+        f"Synthetic 800×450 images of the optimal grid (3 px strokes), "
+        f"{result['images']} per condition, seeded; every image calibrated with "
+        "the default rule and with the residual rule (the half-width rule's σ "
+        "follows from its κ, same lines and weights).",
+        "",
+        "| condition | κ rule | coverage of the 95 % interval [95 % CI] "
+        "| std of (f̂ − f)/σ |",
+        "| --- | --- | --- | --- |",
+    ]
+    for r in result["image_rows"]:
+        lo, hi = r["coverage_ci"]
+        L.append(
+            f"| {r['condition']} | {r['rule']} | {100 * r['coverage']:.1f} % "
+            f"[{100 * lo:.0f}-{100 * hi:.0f}] | {r['z_std']:.2f} |"
+        )
+    L += [
+        "",
+        f"Line-level ({result['lines']} trials, "
+        f"{result['line_rows'][0]['lines_per_family']} lines per family, "
+        "ε = 1 px): the assumed κ off by a factor (the renormalized interval "
+        "does not depend on it).",
+        "",
+        "| κ assumed / true | raw interval coverage | renormalized (t) coverage "
+        "[95 % CI] | std of (f̂ − f)/σ | median dof |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in result["line_rows"]:
+        lo, hi = r["renormalized_coverage_ci"]
+        L.append(
+            f"| {r['kappa_factor']:g} | {100 * r['raw_coverage']:.1f} % "
+            f"| {100 * r['renormalized_coverage']:.1f} % [{100 * lo:.1f}-"
+            f"{100 * hi:.1f}] | {r['renormalized_z_std']:.2f} "
+            f"| {r['median_dof']:.1f} |"
+        )
+    return "\n".join(L) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--images", type=int, default=200, help="per condition")
+    parser.add_argument("--lines", type=int, default=3000, help="line-level trials")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks"))
+    args = parser.parse_args(argv)
+    if args.images < 2 or args.lines < 2:
+        parser.error("--images and --lines must be at least 2")
+    result = {
+        "images": args.images,
+        "lines": args.lines,
+        "image_rows": image_study(args.images),
+        "line_rows": line_study(args.lines),
+    }
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "interval.json").write_text(json.dumps(result, indent=2) + "\n")
+    md = to_markdown(result)
+    (out / "interval.md").write_text(md)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
