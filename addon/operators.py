@@ -275,6 +275,12 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
                 "(plumb-line); its uncertainty widens the interval",
             ),
             ("ESTIMATE_K1K2", "Estimate k1, k2", "Estimate k1 and k2 from the strokes"),
+            (
+                "ESTIMATE_DIVISION",
+                "Estimate (division model)",
+                "Estimate the one-parameter division model from the strokes (fits "
+                "strong barrel distortion better than k1 alone)",
+            ),
             ("GIVEN", "Given", "Known OpenCV coefficients (below)"),
             ("NONE", "None (pinhole)", "Treat the camera as a pinhole"),
         ],
@@ -305,6 +311,8 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
             opts["distortion"] = Distortion.parse(self.distortion_coefficients)
         elif self.lens_distortion == "ESTIMATE_K1K2":
             opts["estimate_distortion"] = "k1k2"
+        elif self.lens_distortion == "ESTIMATE_DIVISION":
+            opts["estimate_distortion"] = "division"
         else:
             opts["estimate_distortion"] = "k1"
         return opts

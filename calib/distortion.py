@@ -54,13 +54,42 @@ class DistortionModel(StrEnum):
 
     K1 = "k1"
     K1K2 = "k1k2"
+    DIVISION = "division"
 
 
 #: Indices into (k1, k2, p1, p2, k3) freed by each model.
 _FREE: dict[DistortionModel, tuple[int, ...]] = {
     DistortionModel.K1: (0,),
     DistortionModel.K1K2: (0, 1),
+    DistortionModel.DIVISION: (0,),
 }
+
+
+def _division_undistort(
+    lam: float, xd: np.ndarray, yd: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Fitzgibbon's one-parameter division model, x_u = x_d / (1 + lam r_d^2), in
+    normalised coordinates. Returns x, y, the undistortion Jacobian's entries
+    (a, b, d; symmetric) and where the map is valid (positive and monotonic in r:
+    1 + lam r^2 > 0 and lam r^2 < 1)."""
+    r2 = xd * xd + yd * yd
+    den = 1.0 + lam * r2
+    ok = (den > 0) & (lam * r2 < 1.0)
+    g = 1.0 / np.where(ok, den, 1.0)
+    x, y = xd * g, yd * g
+    h = -2.0 * lam * g * g
+    return x, y, g + h * xd * xd, h * xd * yd, g + h * yd * yd, ok
+
+
+def _division_distort(lam: float, x: np.ndarray, y: np.ndarray):
+    """The forward map of :func:`_division_undistort`: r_d = 2 r_u / (1 + sqrt(1 -
+    4 lam r_u^2)); NaN where it has no solution on the valid branch."""
+    r2 = x * x + y * y
+    disc = 1.0 - 4.0 * lam * r2
+    with np.errstate(invalid="ignore"):
+        q = 2.0 / (1.0 + np.sqrt(disc))
+    q = np.where(disc >= 0, q, np.nan)
+    return x * q, y * q
 
 
 def _pp(principal_point: Sequence[float]) -> np.ndarray:
@@ -155,6 +184,11 @@ class Distortion:
         reference_focal_px (float | None): the normaliser s (pixels) the coefficients
             are defined with. None: use the focal length passed to each call (the
             calibrator's tentative f). Defaults to None.
+        division (bool): Fitzgibbon's one-parameter division model instead of
+            OpenCV's: the undistorted point is x_d / (1 + k1 r_d^2) (r_d the
+            distorted radius; k1 is the model's lambda, the other coefficients
+            must be 0). One parameter describes strong barrel distortion better
+            than OpenCV's k1 alone. Defaults to False.
     """
 
     k1: float = 0.0
@@ -165,6 +199,7 @@ class Distortion:
     std: tuple[float, ...] | None = None
     cov: tuple[tuple[float, ...], ...] | None = None
     reference_focal_px: float | None = None
+    division: bool = False
 
     def __post_init__(self) -> None:
         for name in COEFFICIENT_NAMES:
@@ -190,6 +225,9 @@ class Distortion:
             if self.std is None:
                 std = tuple(float(v) for v in np.sqrt(np.clip(np.diag(cov), 0, None)))
                 object.__setattr__(self, "std", std)
+        object.__setattr__(self, "division", bool(self.division))
+        if self.division and any((self.k2, self.p1, self.p2, self.k3)):
+            raise InputError("the division model has one coefficient (k1 = lambda)")
 
     # ------------------------------------------------------------------ basics
     @property
@@ -304,6 +342,7 @@ class Distortion:
             std=std,
             cov=None if cov is None else cov,
             reference_focal_px=float(focal_length_px),
+            division=self.division,
         )
 
     # --------------------------------------------------------------- the maps
@@ -329,7 +368,10 @@ class Distortion:
         s = self.scale(focal_length_px)
         x = (p[:, 0] - c[0]) / s
         y = (p[:, 1] - c[1]) / s
-        xd, yd = _forward(self.coefficients, x, y)
+        if self.division:
+            xd, yd = _division_distort(self.k1, x, y)
+        else:
+            xd, yd = _forward(self.coefficients, x, y)
         return np.column_stack([xd * s + c[0], yd * s + c[1]])
 
     def undistort_points(
@@ -363,13 +405,18 @@ class Distortion:
         if self.is_identity:
             return p.copy()
         s = self.scale(focal_length_px)
-        x, y, *_, ok = _undistort_normalised(
-            self.coefficients,
-            (p[:, 0] - c[0]) / s,
-            (p[:, 1] - c[1]) / s,
-            tol=tol_px / s,
-            max_iter=max_iter,
-        )
+        if self.division:
+            x, y, *_, ok = _division_undistort(
+                self.k1, (p[:, 0] - c[0]) / s, (p[:, 1] - c[1]) / s
+            )
+        else:
+            x, y, *_, ok = _undistort_normalised(
+                self.coefficients,
+                (p[:, 0] - c[0]) / s,
+                (p[:, 1] - c[1]) / s,
+                tol=tol_px / s,
+                max_iter=max_iter,
+            )
         out = np.column_stack([x * s + c[0], y * s + c[1]])
         out[~ok] = np.nan
         return out
@@ -410,6 +457,7 @@ class Distortion:
         )
         out = {n: getattr(d, n) for n in COEFFICIENT_NAMES}
         out["reference_focal_px"] = d.reference_focal_px
+        out["model"] = "division" if d.division else "opencv"
         out["std"] = (
             None if d.std is None else dict(zip(COEFFICIENT_NAMES, d.std, strict=True))
         )
@@ -426,6 +474,7 @@ class Distortion:
         parts = []
         for i, n in enumerate(COEFFICIENT_NAMES):
             v = getattr(d, n)
+            n = "lambda (division)" if d.division and n == "k1" else n
             if d.std is not None and d.std[i] > 0:
                 parts.append(f"{n} = {v:+.4f} ± {d.std[i]:.4f}")
             elif v != 0:
@@ -500,7 +549,9 @@ def plumb_line_residuals(
     pts, idx, n_sets = _stack_sets(point_sets, min_points)
     c = _pp(principal_point)
     s = distortion.scale(focal_length_px)
-    return _residuals(distortion.coefficients, pts, idx, n_sets, c, s)
+    return _residuals(
+        distortion.coefficients, pts, idx, n_sets, c, s, division=distortion.division
+    )
 
 
 def _residuals(
@@ -511,7 +562,20 @@ def _residuals(
     c: np.ndarray,
     s: float,
     cache: dict | None = None,
+    *,
+    division: bool = False,
 ) -> np.ndarray:
+    if division:
+        x, y, ja, jb, jd, ok = _division_undistort(
+            float(coef[0]), (pts[:, 0] - c[0]) / s, (pts[:, 1] - c[1]) / s
+        )
+        if not ok.all():
+            return np.full(len(pts), 1e6)  # the model folds over inside the data
+        dist, nrm = _line_distances(np.column_stack([x, y]) * s, idx, n_sets)
+        # image noise delta moves the distance by n^T J_u delta (J_u symmetric)
+        gx = ja * nrm[:, 0] + jb * nrm[:, 1]
+        gy = jb * nrm[:, 0] + jd * nrm[:, 1]
+        return dist / np.hypot(gx, gy)
     start = None if cache is None else cache.get("xy")
     x, y, a, b, d, ok = _undistort_normalised(
         coef,
@@ -593,6 +657,7 @@ def estimate_radial_distortion(
 
     model = DistortionModel(str(model))
     free = list(_FREE[model])
+    division = model is DistortionModel.DIVISION
     sets = [np.asarray(p, dtype=float).reshape(-1, 2) for p in point_sets]
     sets = [p[np.all(np.isfinite(p), axis=1)] for p in sets]
     total = sum(len(p) for p in sets)
@@ -608,7 +673,11 @@ def estimate_radial_distortion(
     s = float(scale_px)
     if not s > 0:
         raise InputError("scale_px must be positive")
-    base = np.zeros(5) if fixed is None else fixed.coefficients.copy()
+    base = (
+        np.zeros(5)
+        if fixed is None or bool(fixed.division) != division
+        else fixed.coefficients.copy()
+    )
     x0 = base[free]
     for _round in range(4 if reject_outliers else 1):
         pts, idx, n_sets = _stack_sets(sets, min_points)
@@ -623,7 +692,7 @@ def estimate_radial_distortion(
         def fun(theta: np.ndarray, pts=pts, idx=idx, n_sets=n_sets, cache=cache):
             coef = base.copy()
             coef[free] = theta
-            return _residuals(coef, pts, idx, n_sets, c, s, cache)
+            return _residuals(coef, pts, idx, n_sets, c, s, cache, division=division)
 
         # Jacobian scale: a unit change of k1 moves a point at radius r by s r^3.
         r = np.hypot(*(pts - c).T) / s
@@ -684,7 +753,7 @@ def estimate_radial_distortion(
     coef[free] = theta
     cov = np.zeros((5, 5))
     cov[np.ix_(free, free)] = cov_free
-    return Distortion(*coef.tolist(), cov=cov, reference_focal_px=s)
+    return Distortion(*coef.tolist(), cov=cov, reference_focal_px=s, division=division)
 
 
 def grid_point_sets(
@@ -857,8 +926,9 @@ def add_distortion_arguments(parser) -> None:
         const="k1",
         default=None,
         choices=[m.value for m in DistortionModel],
-        help="estimate radial distortion (k1, or k1k2) from the straightness of "
-        "the pattern's lines in this image (plumb-line)",
+        help="estimate radial distortion (OpenCV's k1, or k1k2, or the one-parameter "
+        "division model) from the straightness of the pattern's lines in this "
+        "image (plumb-line)",
     )
     parser.add_argument(
         "--no-estimate-distortion",

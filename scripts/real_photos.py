@@ -155,6 +155,7 @@ MODES = {
     "reference, tentative f": {"distortion": Distortion(*REFERENCE_DIST)},
     "estimated k1": {"estimate_distortion": DistortionModel.K1},
     "estimated k1, k2": {"estimate_distortion": DistortionModel.K1K2},
+    "estimated (division model)": {"estimate_distortion": DistortionModel.DIVISION},
     # the board-size-free edge method (no --board), for comparison
     "edges (no --board), reference": {
         "board": None,

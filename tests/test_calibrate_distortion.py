@@ -181,7 +181,13 @@ def test_blender_photo_calibration_distortion_option(focalgrid_addon, barrel_png
     sc = bpy.context.scene
     sc.focalgrid.alpha_deg = 66.42182152
     out = {}
-    for mode, coef in (("ESTIMATE", ""), ("GIVEN", "-0.15@700"), ("NONE", "")):
+    modes = (
+        ("ESTIMATE", ""),
+        ("ESTIMATE_DIVISION", ""),
+        ("GIVEN", "-0.15@700"),
+        ("NONE", ""),
+    )
+    for mode, coef in modes:
         assert bpy.ops.focalgrid.calibrate_image(
             filepath=str(path), lens_distortion=mode, distortion_coefficients=coef
         ) == {"FINISHED"}
@@ -193,6 +199,10 @@ def test_blender_photo_calibration_distortion_option(focalgrid_addon, barrel_png
         lo, hi = out[mode]["ci_px"]
         assert lo <= cam.focal_length_px <= hi, (mode, out[mode]["message"])
     assert out["NONE"]["calibration"]["distortion"] is None
+    div = out["ESTIMATE_DIVISION"]["calibration"]
+    assert div["distortion"]["model"] == "division" and div["distortion"]["estimated"]
+    # a division model fitted to OpenCV-model (polynomial) distortion: close only
+    assert div["focal_length_px"] == pytest.approx(cam.focal_length_px, rel=0.01)
     with pytest.raises(RuntimeError, match="distortion"):
         bpy.ops.focalgrid.calibrate_image(filepath=str(path), lens_distortion="GIVEN")
 

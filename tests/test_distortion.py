@@ -274,3 +274,54 @@ def test_focal_variance_from_distortion_is_linear_propagation():
         lambda e: 500 + 100 * e.k1 + 40 * e.k2, d, focal_at_estimate=500 - 10 + 0.8
     )
     assert one_sided == pytest.approx(1.04, rel=1e-9)
+
+
+@pytest.mark.parametrize("lam", [-0.45, -0.1, 0.2])
+def test_division_model_round_trip_and_rescaling(lam):
+    d = Distortion(lam, reference_focal_px=640.0, division=True)
+    pp = (320.0, 240.0)
+    rng = np.random.default_rng(3)
+    ideal = rng.uniform([0, 0], [640, 480], size=(200, 2))
+    dist = d.distort_points(ideal, principal_point=pp)
+    ok = np.all(np.isfinite(dist), axis=1)
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(
+        d.undistort_points(dist[ok], principal_point=pp), ideal[ok], atol=1e-9
+    )
+    # x_u = x_d / (1 + lambda r_d^2), r_d normalised by the reference focal length
+    x = (dist[ok] - pp) / 640.0
+    want = x / (1 + lam * (x**2).sum(1, keepdims=True)) * 640.0 + pp
+    np.testing.assert_allclose(ideal[ok], want, atol=1e-9)
+    # the same pixel map written with another normaliser
+    d2 = d.with_reference_focal(500.0)
+    assert d2.division and d2.k1 == pytest.approx(lam * (500 / 640) ** 2)
+    np.testing.assert_allclose(
+        d2.undistort_points(dist[ok], principal_point=pp), ideal[ok], atol=1e-9
+    )
+    assert d.to_dict()["model"] == "division"
+    assert "division" in d.describe()
+    with pytest.raises(InputError):
+        Distortion(lam, 0.1, division=True)
+
+
+def test_plumb_line_division_recovers_lambda():
+    lam = -0.35
+    truth = Distortion(lam, reference_focal_px=600.0, division=True)
+    pp = (320.0, 240.0)
+    rng = np.random.default_rng(5)
+    sets = []
+    for _ in range(12):  # straight lines in the ideal image, distorted
+        a = rng.uniform(0, np.pi)
+        c = np.array(pp) + rng.uniform(-200, 200, 2)
+        t = np.linspace(-250, 250, 40)[:, None]
+        line = c + t * np.array([np.cos(a), np.sin(a)])
+        line = line[(line[:, 0] > 0) & (line[:, 0] < 640) & (line[:, 1] > 0)]
+        line = line[line[:, 1] < 480]
+        pts = truth.distort_points(line, principal_point=pp)
+        sets.append(pts + rng.normal(0, 0.05, pts.shape))
+    est = estimate_radial_distortion(
+        sets, principal_point=pp, scale_px=600.0, model="division"
+    )
+    assert est.division
+    assert est.k1 == pytest.approx(lam, abs=4 * est.std[0])
+    assert est.std[0] < 0.01

@@ -225,3 +225,23 @@ def test_cluttered_distorted_grid_photo_like():
     k = cal.distortion.with_reference_focal(f_true)
     assert k.k1 == pytest.approx(-0.3, rel=0.10)
     assert min(cal.n_lines) >= 8 and len(cal.rejected_segments) > 0
+
+
+@pytest.mark.parametrize("lam", [-0.3, 0.1])
+def test_division_model_render_through_the_calibrator(grid_render, lam):
+    """The one-parameter division model (``estimate_distortion="division"``): a
+    render distorted with a known lambda gives lambda within 10 % and f inside its
+    interval; the pixel map is the same whatever normaliser it is written with."""
+    from focalgrid.calib.calibrate import calibrate
+
+    rng = np.random.default_rng(int(100 * (lam + 2)))
+    truth = Distortion(lam, reference_focal_px=F_TRUE, division=True)
+    img = _distorted_grid(grid_render, truth, rng)
+    cal = calibrate(img, estimate_distortion="division")
+    assert cal.distortion.division
+    assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * cal.std_px
+    assert cal.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(lam, rel=0.1)
+    assert cal.std_distortion_px > 0
+    assert cal.to_dict()["distortion"]["model"] == "division"
+    given = calibrate(img, distortion=truth)
+    assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px

@@ -111,9 +111,25 @@ def test_estimated_distortion_within_3pct(table, view):
     assert abs(r.error_pct()) <= 3.0
 
 
+@pytest.mark.parametrize("view", STRONG)
+def test_estimated_division_model_within_3pct(table, view):
+    """``--estimate-distortion division``: one parameter that fits this strongly
+    barrel-distorting lens better than OpenCV's k1 alone (over the frame, against
+    the reference model: 0.9 px RMS against 2.2 px)."""
+    r = table["estimated (division model)"][view]
+    assert r.refused is None
+    assert abs(r.error_pct()) <= 3.0
+    assert r.distortion["model"] == "division"
+
+
 @pytest.mark.parametrize(
     "mode",
-    ["reference, camera file", "reference, tentative f", "estimated k1"],
+    [
+        "reference, camera file",
+        "reference, tentative f",
+        "estimated k1",
+        "estimated (division model)",
+    ],
 )
 def test_weak_views_are_refused_or_covered(table, mode):
     for view in WEAK:
