@@ -293,6 +293,32 @@ def _bar(total: int, desc: str):
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=True, dynamic_ncols=True)
 
 
+def _git_commit() -> str | None:
+    """The checkout's short commit, marked when ``calib/`` has uncommitted
+    changes (None outside a git checkout)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "calib"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "", ""
+    if commit and dirty:
+        commit += " (calib/ with uncommitted changes)"
+    return commit or None
+
+
 def machine_info() -> dict:
     """Where and with what the study ran."""
     import cv2
@@ -316,29 +342,9 @@ def machine_info() -> dict:
         n_cpu = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover
         n_cpu = os.cpu_count()
-    import subprocess
-
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--", "calib"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = "", ""
-    if commit and dirty:
-        commit += " (calib/ with uncommitted changes)"
     return {
         "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
-        "git_commit": commit or None,
+        "git_commit": _git_commit(),
         "calibrator_fingerprint": calibrator_fingerprint(),
         "host": platform.node(),
         "cpu": cpu,
@@ -662,7 +668,13 @@ def run_trials(
     if done is not None:
         if bar is not None:
             bar.update(trials)
+        _CACHED_TRIALS.append(done.get("made") or {})
         return done
+    t_start = time.perf_counter()
+    made = {
+        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+        "git_commit": _git_commit(),
+    }
 
     calibrate = _calibrate_fn() if grids else None
     grid_imgs = [_load_grey(g["render"]) for g in grids]
@@ -707,8 +719,29 @@ def run_trials(
             out["opencv"].append(rec)
         if bar is not None:
             bar.update(1)
+    out["made"] = {**made, "seconds": round(time.perf_counter() - t_start, 1)}
     _write_json(path, out)
     return out
+
+
+#: Provenance of the Monte Carlo results a stage took from the cache (what
+#: :func:`run_trials` ran earlier), collected per stage by :func:`run_study`.
+_CACHED_TRIALS: list[dict] = []
+
+
+def _cache_provenance(entries: list[dict]) -> dict | None:
+    """When and at which commits the cached trials of a stage were run."""
+    if not entries:
+        return None
+    dates = sorted(e["date_utc"] for e in entries if e.get("date_utc"))
+    return {
+        "conditions": len(entries),
+        "first_utc": dates[0] if dates else None,
+        "last_utc": dates[-1] if dates else None,
+        "commits": sorted({e["git_commit"] for e in entries if e.get("git_commit")}),
+        "seconds": round(sum(e.get("seconds") or 0 for e in entries), 1),
+        "unknown": sum(1 for e in entries if not e.get("date_utc")),
+    }
 
 
 def summarise(records: list[dict], *, with_sigma: bool = True) -> dict:
@@ -1378,6 +1411,31 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     return names
 
 
+def _cached_note(cached: dict | None) -> str:
+    """The provenance table's note for Monte Carlo results taken from the cache
+    (same configuration and calibrator sources, run earlier)."""
+    if not cached:
+        return ""
+    when = cached["first_utc"]
+    if cached["last_utc"] and cached["last_utc"] != when:
+        when = f"{when} to {cached['last_utc']}"
+    commits = ", ".join(f"`{c}`" for c in cached["commits"]) or "unknown commit"
+    note = (
+        f" (report assembled from the cache; its {cached['conditions']} Monte Carlo "
+        f"conditions were run {when} UTC at {commits}, "
+        f"{cached['seconds']:.0f} s"
+    )
+    if cached.get("unknown"):
+        note += f"; {cached['unknown']} of unknown date"
+    return note + ")"
+
+
+def _span(values, spec: str = ".2f") -> str:
+    """ "lo-hi" of the values, or one value when both round alike."""
+    lo, hi = format(min(values), spec), format(max(values), spec)
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
 def headline(report: dict) -> list[tuple[str, str, str, str]]:
     """The summary table: (claim, goal, measured, met?) per goal of the issue."""
     rows = []
@@ -1439,7 +1497,7 @@ def headline(report: dict) -> list[tuple[str, str, str, str]]:
                 (
                     "vs OpenCV chessboard: RMS error ratio",
                     f"≤ {GOAL_OPENCV_RMS_RATIO} at every level",
-                    f"{min(rr):.2f}-{max(rr):.2f}",
+                    _span(rr),
                     "yes" if max(rr) <= GOAL_OPENCV_RMS_RATIO else "no",
                 )
             )
@@ -1447,7 +1505,7 @@ def headline(report: dict) -> list[tuple[str, str, str, str]]:
                 (
                     "vs OpenCV chessboard: time per image ratio",
                     f"≤ {GOAL_OPENCV_TIME_RATIO} at every level",
-                    f"{min(tr):.2f}-{max(tr):.2f}",
+                    _span(tr),
                     "yes" if max(tr) <= GOAL_OPENCV_TIME_RATIO else "no",
                 )
             )
@@ -1788,7 +1846,8 @@ def format_report(report: dict) -> str:
             "| --- | --- | --- | --- | --- |",
         ]
         L += [
-            f"| {k} | {v.get('date_utc')} | `{v.get('git_commit')}` "
+            f"| {k} | {v.get('date_utc')}{_cached_note(v.get('cached_trials'))} "
+            f"| `{v.get('git_commit')}` "
             f"| `{v.get('calibrator_fingerprint')}` | {_fmt(v.get('seconds'), '.0f')} |"
             for k, v in runs.items()
         ]
@@ -1854,6 +1913,7 @@ def run_study(cfg: StudyConfig) -> dict:
         if name not in cfg.stages:
             continue
         ts = time.perf_counter()
+        _CACHED_TRIALS.clear()
         try:
             report[name] = funcs[name](cfg)
         except FocalgridError as exc:
@@ -1866,6 +1926,9 @@ def run_study(cfg: StudyConfig) -> dict:
             {**report["machine"], "calibrator_fingerprint": calibrator_fingerprint()},
             report["stage_seconds"][name],
         )
+        cached = _cache_provenance(_CACHED_TRIALS)
+        if cached:
+            report["stage_runs"][name]["cached_trials"] = cached
         # A partial report after every stage: an interrupted study still shows
         # what it measured.
         report["seconds"] = round(time.perf_counter() - t0, 1)

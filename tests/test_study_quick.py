@@ -157,6 +157,12 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     if report2["machine"]["calibrator_fingerprint"] == fp:
         assert after == before
         assert report2["lens"]["rows"] == rows
+        # the report says the trials came from the cache, and when they were run
+        cached = report2["stage_runs"]["noise"]["cached_trials"]
+        assert cached["conditions"] >= len(report["noise"]["conditions"])
+        assert cached["first_utc"] <= report2["machine"]["date_utc"]
+        assert cached["unknown"] == 0
+        assert "assembled from the cache" in (out / "report.md").read_text()
 
     # A subset of stages updates only those and keeps the others.
     run3 = subprocess.run(
