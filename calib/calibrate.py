@@ -34,9 +34,8 @@ from .focal import (
     estimate_focal,
     family_variance_shares,
     focal_variance,
-    noise_levels,
     observability_denominator,
-    satterthwaite_dof,
+    renormalized_std,
 )
 from .imageio import load_image
 from .kappa import KappaEstimate, KappaMethod, estimate_kappa
@@ -778,8 +777,8 @@ def calibrate(
     counts = [len(f) for f in fams]
     dof = math.inf  # of sigma: kappa taken as known
     if kappa_method is KappaMethod.RENORMALIZATION:
-        inflation = [float(v) for v in noise_levels(est, counts)]
-        dof = float(satterthwaite_dof(est, inflation, counts, alpha))
+        _, levels, dof = renormalized_std(est, counts, alpha)
+        inflation, dof = [float(v) for v in levels], float(dof)
     else:
         inflation = _variance_inflation(est, counts, always=board is not None)
     if any(v != 1.0 for v in inflation):

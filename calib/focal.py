@@ -164,6 +164,26 @@ def satterthwaite_dof(est: FocalEstimate, levels, counts, angle_rad: float):
     return np.where(ok, dof, np.inf)
 
 
+def renormalized_std(est: FocalEstimate, counts, angle_rad: float):
+    """sigma_f with each family's V[m] scaled by its :func:`noise_levels`, and the
+    degrees of freedom of that sigma (:func:`satterthwaite_dof`).
+
+    Returns:
+        tuple[ndarray (...), ndarray (..., 2), ndarray (...)]: sigma_f (pixels),
+        the levels and the degrees of freedom.
+    """
+    levels = noise_levels(est, counts)
+    var = focal_variance(
+        est.vanishing[0].m,
+        est.vanishing[0].cov * levels[..., 0, None, None],
+        est.vanishing[1].m,
+        est.vanishing[1].cov * levels[..., 1, None, None],
+        est.focal_length_px,
+        angle_rad,
+    )
+    return np.sqrt(var), levels, satterthwaite_dof(est, levels, counts, angle_rad)
+
+
 def observability_denominator(m1: np.ndarray, m2: np.ndarray, angle_rad: float):
     """2 m3 m3' - (m3^2 + m3'^2) cos a, the denominator of eq. 13-14 (0: f is not
     observable, e.g. both vanishing points at infinity)."""

@@ -160,6 +160,51 @@ def simulate_line_fits(
     )
 
 
+def optimal_grid_trials(
+    *,
+    trials: int,
+    seed: int,
+    kappa_factor: float = 1.0,
+    n_lines: int = 11,
+    camera: Camera | None = None,
+):
+    """Line-level Monte Carlo of the optimal grid (alpha*, theta*: 11 lines per
+    family 40 px apart and 400 px long, 1000 px away, eps = 1 px, 0.5 points per
+    pixel) estimated with kappa ``kappa_factor`` times the true one.
+
+    Returns:
+        tuple[FocalEstimate, Camera]: the batched estimate and the camera.
+    """
+    from .focal import estimate_focal
+
+    alpha = math.radians(66.42182152)
+    cam = camera or Camera(1000.0, 1280, 960)
+    segs = lattice_segments(
+        cam,
+        alpha_rad=alpha,
+        beta_rad=beta_for_theta(alpha, math.radians(50.76847951)),
+        n_lines=n_lines,
+        spacing=40.0,
+        length=400.0,
+        distance=1000.0,
+    )
+    sim = simulate_line_fits(
+        segs,
+        epsilon_px=1.0,
+        density=0.5,
+        trials=trials,
+        rng=np.random.default_rng(seed),
+    )
+    est = estimate_focal(
+        sim.families,
+        angle_rad=alpha,
+        principal_point=cam.principal_point_px,
+        kappa=sim.kappa * kappa_factor,
+        initial_focal_px=np.full(trials, 0.8 * cam.focal_length_px),
+    )
+    return est, cam
+
+
 def _tls(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Total least squares line through points (..., n, 2): centroid, unit
     direction and squared normal residuals (..., n)."""

@@ -94,60 +94,20 @@ def line_study(trials: int, seed: int = 7) -> list[dict]:
     one rescaled by renormalization's noise level (Student t)."""
     from scipy.stats import t as student_t
 
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.camera import Camera
-    from focalgrid.calib.focal import (
-        estimate_focal,
-        focal_variance,
-        noise_levels,
-        satterthwaite_dof,
-    )
+    from focalgrid.calib.focal import renormalized_std
+    from focalgrid.calib.synthetic import optimal_grid_trials
 
     alpha = math.radians(66.42182152)
-    cam = Camera(1000.0, 1280, 960)
     n_lines = 11
-    segs = sy.lattice_segments(
-        cam,
-        alpha_rad=alpha,
-        beta_rad=sy.beta_for_theta(alpha, math.radians(50.76847951)),
-        n_lines=n_lines,
-        spacing=40.0,
-        length=400.0,
-        distance=1000.0,
-    )
     rows = []
     for factor in (0.25, 1.0, 4.0):
-        sim = sy.simulate_line_fits(
-            segs,
-            epsilon_px=1.0,
-            density=0.5,
-            trials=trials,
-            rng=np.random.default_rng(seed),
+        est, cam = optimal_grid_trials(
+            trials=trials, seed=seed, kappa_factor=factor, n_lines=n_lines
         )
-        est = estimate_focal(
-            sim.families,
-            angle_rad=alpha,
-            principal_point=cam.principal_point_px,
-            kappa=sim.kappa * factor,
-            initial_focal_px=np.full(trials, 800.0),
-        )
-        counts = np.array([n_lines, n_lines])
-        lv = noise_levels(est, counts)
-        std = np.sqrt(
-            focal_variance(
-                est.vanishing[0].m,
-                est.vanishing[0].cov * lv[:, 0, None, None],
-                est.vanishing[1].m,
-                est.vanishing[1].cov * lv[:, 1, None, None],
-                est.focal_length_px,
-                alpha,
-            )
-        )
-        dof = satterthwaite_dof(est, lv, counts, alpha)
+        std, _, dof = renormalized_std(est, np.array([n_lines, n_lines]), alpha)
         err = est.focal_length_px - cam.focal_length_px
-        q = student_t.ppf(0.975, dof)
         k_raw = int(np.sum(np.abs(err) <= 1.96 * est.std_px))
-        k_new = int(np.sum(np.abs(err) <= q * std))
+        k_new = int(np.sum(np.abs(err) <= student_t.ppf(0.975, dof) * std))
         rows.append(
             {
                 "kappa_factor": factor,
@@ -163,6 +123,12 @@ def line_study(trials: int, seed: int = 7) -> list[dict]:
     return rows
 
 
+def _table(header: str, rows: list[str]) -> list[str]:
+    """A markdown table: the header row, its rule and the rows."""
+    n = header.count("|") - 1
+    return [header, "|" + " --- |" * n, *rows]
+
+
 def to_markdown(result: dict) -> str:
     L = [
         "# Interval benchmark (scripts/bench_interval.py)",
@@ -172,16 +138,17 @@ def to_markdown(result: dict) -> str:
         "the default rule and with the residual rule (the half-width rule's σ "
         "follows from its κ, same lines and weights).",
         "",
+    ]
+    L += _table(
         "| condition | κ rule | coverage of the 95 % interval [95 % CI] "
         "| std of (f̂ − f)/σ |",
-        "| --- | --- | --- | --- |",
-    ]
-    for r in result["image_rows"]:
-        lo, hi = r["coverage_ci"]
-        L.append(
+        [
             f"| {r['condition']} | {r['rule']} | {100 * r['coverage']:.1f} % "
-            f"[{100 * lo:.0f}-{100 * hi:.0f}] | {r['z_std']:.2f} |"
-        )
+            f"[{100 * r['coverage_ci'][0]:.0f}-{100 * r['coverage_ci'][1]:.0f}] "
+            f"| {r['z_std']:.2f} |"
+            for r in result["image_rows"]
+        ],
+    )
     L += [
         "",
         f"Line-level ({result['lines']} trials, "
@@ -189,18 +156,19 @@ def to_markdown(result: dict) -> str:
         "ε = 1 px): the assumed κ off by a factor (the renormalized interval "
         "does not depend on it).",
         "",
+    ]
+    L += _table(
         "| κ assumed / true | raw interval coverage | renormalized (t) coverage "
         "[95 % CI] | std of (f̂ − f)/σ | median dof |",
-        "| --- | --- | --- | --- | --- |",
-    ]
-    for r in result["line_rows"]:
-        lo, hi = r["renormalized_coverage_ci"]
-        L.append(
+        [
             f"| {r['kappa_factor']:g} | {100 * r['raw_coverage']:.1f} % "
-            f"| {100 * r['renormalized_coverage']:.1f} % [{100 * lo:.1f}-"
-            f"{100 * hi:.1f}] | {r['renormalized_z_std']:.2f} "
-            f"| {r['median_dof']:.1f} |"
-        )
+            f"| {100 * r['renormalized_coverage']:.1f} % "
+            f"[{100 * r['renormalized_coverage_ci'][0]:.1f}-"
+            f"{100 * r['renormalized_coverage_ci'][1]:.1f}] "
+            f"| {r['renormalized_z_std']:.2f} | {r['median_dof']:.1f} |"
+            for r in result["line_rows"]
+        ],
+    )
     return "\n".join(L) + "\n"
 
 

@@ -23,10 +23,8 @@ from focalgrid.calib.calibrate import (
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.focal import (
-    estimate_focal,
     family_variance_shares,
-    focal_variance,
-    noise_levels,
+    renormalized_std,
     satterthwaite_dof,
 )
 from focalgrid.calib.lines import RidgeLine
@@ -128,56 +126,24 @@ def test_centre_correction_removes_the_bias_on_noise_free_images():
 
 
 ALPHA = math.radians(66.42182152)
-CAM = Camera(1000.0, 1280, 960)
 
 
 def _trials(kappa_factor: float, *, trials: int, seed: int, n_lines: int = 11):
-    beta = sy.beta_for_theta(ALPHA, math.radians(50.76847951))
-    segs = sy.lattice_segments(
-        CAM,
-        alpha_rad=ALPHA,
-        beta_rad=beta,
-        n_lines=n_lines,
-        spacing=40.0,
-        length=400.0,
-        distance=1000.0,
-    )
-    sim = sy.simulate_line_fits(
-        segs,
-        epsilon_px=1.0,
-        density=0.5,
-        trials=trials,
-        rng=np.random.default_rng(seed),
-    )
-    est = estimate_focal(
-        sim.families,
-        angle_rad=ALPHA,
-        principal_point=CAM.principal_point_px,
-        kappa=sim.kappa * kappa_factor,
-        initial_focal_px=np.full(trials, 800.0),
+    est, cam = sy.optimal_grid_trials(
+        trials=trials, seed=seed, kappa_factor=kappa_factor, n_lines=n_lines
     )
     assert np.all(est.converged)
-    counts = np.array([n_lines, n_lines])
-    levels = noise_levels(est, counts)
-    var = focal_variance(
-        est.vanishing[0].m,
-        est.vanishing[0].cov * levels[:, 0, None, None],
-        est.vanishing[1].m,
-        est.vanishing[1].cov * levels[:, 1, None, None],
-        est.focal_length_px,
-        ALPHA,
-    )
-    dof = satterthwaite_dof(est, levels, counts, ALPHA)
-    return est, levels, np.sqrt(var), dof
+    std, levels, dof = renormalized_std(est, np.array([n_lines, n_lines]), ALPHA)
+    return est, levels, std, dof, cam
 
 
 @pytest.mark.parametrize("kappa_factor", [0.25, 4.0])
 def test_noise_level_rescales_a_wrong_kappa_and_t_interval_covers(kappa_factor):
-    est, levels, std, dof = _trials(kappa_factor, trials=3000, seed=7)
+    est, levels, std, dof, cam = _trials(kappa_factor, trials=3000, seed=7)
     # c N / (N - 2) is unbiased for the true / assumed variance ratio
     assert np.mean(levels) == pytest.approx(1.0 / kappa_factor, rel=0.05)
     # the raw interval is off by the factor, the rescaled one is not
-    err = est.focal_length_px - CAM.focal_length_px
+    err = est.focal_length_px - cam.focal_length_px
     raw = np.mean(np.abs(err) <= 1.96 * est.std_px)
     assert (raw > 0.995) if kappa_factor > 1 else (raw < 0.75)  # ~0.67
     n = 11
@@ -190,7 +156,7 @@ def test_noise_level_rescales_a_wrong_kappa_and_t_interval_covers(kappa_factor):
 
 
 def test_satterthwaite_dof_limits():
-    est, levels, _, dof = _trials(1.0, trials=200, seed=3)
+    est, levels, _, dof, _ = _trials(1.0, trials=200, seed=3)
     shares = family_variance_shares(est, ALPHA)
     np.testing.assert_allclose(shares.sum(axis=-1), 1.0)
     # both families share V[f] about equally at the optimal pose: ~2 (N - 2)
