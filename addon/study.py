@@ -1423,14 +1423,17 @@ def _cached_note(cached: dict | None) -> str:
     if cached["last_utc"] and cached["last_utc"] != when:
         when = f"{when} to {cached['last_utc']}"
     commits = ", ".join(f"`{c}`" for c in cached["commits"]) or "unknown commit"
+    n = cached["conditions"]
+    what = (
+        "1 Monte Carlo condition was" if n == 1 else f"{n} Monte Carlo conditions were"
+    )
     note = (
-        f" (report assembled from the cache; its {cached['conditions']} Monte Carlo "
-        f"conditions were run {when} UTC at {commits}, "
-        f"{cached['seconds']:.0f} s"
+        f" ({what} taken from the cache: run {when} UTC at {commits}, "
+        f"{cached['seconds']:.0f} s)"
     )
     if cached.get("unknown"):
-        note += f"; {cached['unknown']} of unknown date"
-    return note + ")"
+        note = note[:-1] + f"; {cached['unknown']} of unknown date)"
+    return note
 
 
 def _span(values, spec: str = ".2f") -> str:

@@ -162,7 +162,7 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
         assert cached["conditions"] >= len(report["noise"]["conditions"])
         assert cached["first_utc"] <= report2["machine"]["date_utc"]
         assert cached["unknown"] == 0
-        assert "assembled from the cache" in (out / "report.md").read_text()
+        assert "taken from the cache" in (out / "report.md").read_text()
 
     # A subset of stages updates only those and keeps the others.
     run3 = subprocess.run(
