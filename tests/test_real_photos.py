@@ -180,25 +180,26 @@ def test_edge_method_never_crashes():
             assert math.isfinite(cal.focal_length_px) and cal.std_px > 0
 
 
+#: ``focalgrid calibrate`` on left08 as a user types it (options follow).
+_LEFT08 = [
+    "calibrate",
+    str(DATA / "left08.jpg"),
+    "--angle",
+    "90",
+    "--principal-point",
+    "342.05,235.98",
+    "--board",
+    "9x6",
+]
+
+
 def test_cli_board_with_estimated_distortion(capsys):
     """The product path as a user types it: the default estimates k1."""
     import json
 
     from focalgrid.calib.cli import main
 
-    rc = main(
-        [
-            "calibrate",
-            str(DATA / "left08.jpg"),
-            "--angle",
-            "90",
-            "--principal-point",
-            "342.05,235.98",
-            "--board",
-            "9x6",
-            "--json",
-        ]
-    )
+    rc = main([*_LEFT08, "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["board"] == [9, 6]
@@ -207,19 +208,7 @@ def test_cli_board_with_estimated_distortion(capsys):
     lo, hi = out["ci_px"]
     assert lo <= 536.45 <= hi
     assert abs(out["focal_length_px"] / 536.45 - 1) < 0.03
-    rc = main(
-        [
-            "calibrate",
-            str(DATA / "left08.jpg"),
-            "--angle",
-            "90",
-            "--principal-point",
-            "342.05,235.98",
-            "--board",
-            "9x6",
-            "--distortion=-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45",
-        ]
-    )
+    rc = main([*_LEFT08, "--distortion=-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45"])
     text = capsys.readouterr().out
     assert rc == 0
     assert "conditional on the principal point (342.05, 235.98)" in text
