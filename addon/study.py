@@ -224,16 +224,26 @@ def config_key(spec: dict) -> str:
 @functools.cache
 def calibrator_fingerprint() -> str:
     """A hash of the calibrator's source (the modules of ``calib/`` but the
-    degradations, plots, CLI, overlay drawing and synthetic data), part of the
+    degradations, plots, CLI, overlay drawing, synthetic data, camera-file readers
+    and lens calibration), part of the
     key of cached calibrations: a changed calibrator recalibrates, a changed
     renderer does not re-render (bump :data:`CACHE_VERSION` for that).
 
     Computed once per process (first called when the calibrator is imported), so
     that it describes the code this process runs even if the files change later.
     """
-    # not the calibrator: degradations, figures, the CLI, the overlay drawing and
-    # the synthetic-data generators of tests and benchmarks
-    EXCLUDED = ("degrade.py", "plots.py", "cli.py", "overlay.py", "synthetic.py")
+    # not the calibrator: degradations, figures, the CLI, the overlay drawing,
+    # the synthetic-data generators of tests and benchmarks, the camera-file
+    # readers and the multi-view lens calibration (not used by the study)
+    EXCLUDED = (
+        "degrade.py",
+        "plots.py",
+        "cli.py",
+        "overlay.py",
+        "synthetic.py",
+        "intrinsics_io.py",
+        "lens.py",
+    )
     root = Path(__file__).resolve().parents[1] / "calib"
     h = hashlib.sha1()
     for p in sorted(root.glob("*.py")):

@@ -97,7 +97,11 @@ class Calibration:
             "estimated (k1)", or why an estimate was not possible).
         std_lines_px (float): the part of ``std_px`` from the lines' noise.
         std_distortion_px (float): the part from the distortion estimate's
-            uncertainty (0 if given or none); std_px^2 = the sum of both squares.
+            uncertainty (0 if given or none).
+        std_camera_px (float): the part from a previous calibration's uncertainty
+            (``camera_uncertainty``: its principal point, distortion and the
+            distortion's focal length; 0 if none); std_px^2 = the sum of the
+            three squares.
         tilt_deg (float): angle between the plate's normal and the optical axis,
             from the vanishing points and f.
         board (tuple[int, int] | None): inner corners (cols, rows) when the
@@ -132,6 +136,7 @@ class Calibration:
     distortion_source: str = "none"
     std_lines_px: float = float("nan")
     std_distortion_px: float = 0.0
+    std_camera_px: float = 0.0
     tilt_deg: float = float("nan")
     board: tuple[int, int] | None = None
     tracks: list = field(default_factory=list, repr=False)
@@ -195,6 +200,7 @@ class Calibration:
         )
         out["std_lines_px"] = _num(self.std_lines_px)
         out["std_distortion_px"] = float(self.std_distortion_px)
+        out["std_camera_px"] = float(self.std_camera_px)
         out["tilt_deg"] = _num(self.tilt_deg)
         out["board"] = None if self.board is None else [int(v) for v in self.board]
         out["conditional_on_principal_point"] = True
@@ -534,6 +540,7 @@ def calibrate(
     sensor_width_mm: float | None = None,
     max_stroke_width_px: float = 10.0,
     centroid_correction: bool = True,
+    camera_uncertainty=None,
 ) -> Calibration:
     """Focal length and its confidence interval from one image of the pattern.
 
@@ -551,8 +558,10 @@ def calibrate(
             Defaults to grid.
         confidence (float): level of ``ci_px``. Defaults to 0.95.
         kappa_method (KappaMethod): how kappa is estimated. Defaults to
-            ``RESIDUAL`` (coverage-tested; the paper's half-width rule gives far
-            too wide intervals on clean images).
+            ``RENORMALIZATION`` (the residual kappa rescaled per family by the
+            lines' scatter about their vanishing point, with a Student t
+            interval; coverage-tested; the paper's half-width rule gives far too
+            wide intervals on clean images).
         distortion (object | None): known lens distortion with
             ``undistort_points(points_px (N, 2), focal_length_px, principal_point)
             -> (N, 2)`` (e.g. :class:`~.distortion.Distortion`), applied to the
@@ -583,6 +592,16 @@ def calibrate(
             midpoints of their images onto the images of their centre lines
             (:func:`centroid_corrected`; pattern without distortion only).
             Defaults to True.
+        camera_uncertainty (CameraUncertainty | None): the covariance of a previous
+            calibration's f (the normaliser of a given ``distortion``), principal
+            point and distortion coefficients
+            (:class:`~.intrinsics_io.CameraUncertainty`, e.g. from
+            ``focalgrid lens``): propagated into sigma (first order, central
+            differences at half a standard deviation, the lines held fixed) and
+            into the degrees of freedom (Welch-Satterthwaite with the file's
+            ``dof``). Rows that do not apply are ignored: the distortion's when it
+            is estimated or absent, f's when the distortion has no
+            ``reference_focal_px``. Defaults to None (taken as exact).
 
     Returns:
         Calibration: f, sigma, the interval and everything behind them.
@@ -812,6 +831,35 @@ def calibrate(
                 f"f is not observable from this view with the distortion estimated "
                 f"from it (relative uncertainty {std / f_ref:.0%})"
             )
+    std_cam = 0.0
+    if camera_uncertainty is not None:
+
+        def focal_at(pp_c, d) -> float:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                e = _estimate(
+                    fams, weights_method, alpha, pp_c, f_hat, d, covariance_model
+                )
+            return float(e[0].focal_length_px)
+
+        var_c = _camera_variance(
+            focal_at,
+            camera_uncertainty,
+            pp,
+            None if dmodel is not None else distortion,
+        )
+        std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
+        part = std**2
+        std = math.sqrt(part + var_c)
+        # Welch-Satterthwaite: the lines' part on dof, the file's on its own
+        c_dof = float(getattr(camera_uncertainty, "dof", math.inf))
+        if var_c > 0:
+            den = part**2 / dof + var_c**2 / c_dof
+            dof = std**4 / den if den > 0 else math.inf
+        if not std < MAX_RELATIVE_STD * f_ref:
+            raise NotObservableError(
+                f"f is not observable from this view with the camera file's "
+                f"uncertainty (relative uncertainty {std / f_ref:.0%})"
+            )
     if tilt < float(min_tilt_deg):
         raise NotObservableError(
             f"weakly observable: the pattern is {tilt:.1f} degrees from "
@@ -868,10 +916,50 @@ def calibrate(
         distortion_source=source,
         std_lines_px=std_lines,
         std_distortion_px=std_dist,
+        std_camera_px=std_cam,
         tilt_deg=tilt,
         board=board,
         tracks=[[_track(ln) for ln in f] for f in fams],
     ).with_sensor_width(sensor_width_mm)
+
+
+def _camera_variance(focal_at, unc, pp, distortion) -> float:
+    """Var[f] from a previous calibration's covariance over (f, cx, cy, k1, k2, p1,
+    p2, k3) (``unc.cov``): central differences at half a standard deviation of
+    ``focal_at(principal_point, distortion)`` with the lines fixed. Only the rows
+    that apply are used: the principal point's always, the coefficients' when a
+    distortion is given, f's when that distortion has a ``reference_focal_px``."""
+    from .distortion import COEFFICIENT_NAMES, propagate_variance
+
+    cov = np.array(unc.cov, dtype=float)
+    if cov.shape != (8, 8):
+        raise InputError(f"camera covariance must be 8x8, got shape {cov.shape}")
+    use = np.zeros(8, dtype=bool)
+    use[1:3] = True
+    x0 = np.zeros(8)
+    x0[1:3] = pp
+    has_f = False
+    if distortion is not None and hasattr(distortion, "coefficients"):
+        use[3:] = True
+        x0[3:] = distortion.coefficients
+        ref = getattr(distortion, "reference_focal_px", None)
+        if ref is not None:
+            has_f = True
+            use[0] = True
+            x0[0] = float(ref)
+    cov = np.where(np.outer(use, use), cov, 0.0)
+
+    def fn(x: np.ndarray) -> float:
+        d = distortion
+        if use[3]:
+            kw = dict(zip(COEFFICIENT_NAMES, (float(v) for v in x[3:]), strict=True))
+            if has_f:
+                kw["reference_focal_px"] = float(x[0])
+            d = replace(distortion, std=None, cov=None, **kw)
+        return focal_at((float(x[1]), float(x[2])), d)
+
+    var, _ = propagate_variance(fn, x0, cov, step=0.5)
+    return var
 
 
 def _track(line: RidgeLine, n: int = 40) -> np.ndarray:

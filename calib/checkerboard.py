@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lines import RidgeLine
+from .errors import InputError
+from .lines import RidgeLine, _fit_points
 
 
 def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
@@ -71,7 +72,6 @@ def parse_board(board) -> tuple[int, int]:
     Raises:
         InputError: if it is not two integers >= 3.
     """
-    from .errors import InputError
 
     if isinstance(board, str):
         parts = board.lower().replace("*", "x").replace(",", "x").split("x")
@@ -133,24 +133,17 @@ def corner_line(points: np.ndarray) -> RidgeLine:
     n = len(p)
     step = float(np.mean(np.linalg.norm(np.diff(p, axis=0), axis=1)))
     density = 1.0 / max(step, 1e-9)
-    cen = p.mean(axis=0)
-    _, vec = np.linalg.eigh((p - cen).T @ (p - cen))
-    t = vec[:, 1]
-    if abs(t[0]) >= abs(t[1]):
-        t = t if t[0] > 0 else -t
-    else:
-        t = t if t[1] > 0 else -t
-    nrm = np.array([-t[1], t[0]])
-    s = (p - cen) @ t
-    m2 = float(np.sum((s - s.mean()) ** 2))
+    fit = _fit_points(p, np.arange(n), density, robust=False, min_points=2)
+    if fit is None:
+        raise InputError(f"a corner line needs at least 2 corners, got {n}")
     return RidgeLine(
-        midpoint=cen,
-        direction=t,
-        length=float((12.0 * m2 / density) ** (1.0 / 3.0)),
-        extent=np.array([cen + s.min() * t, cen + s.max() * t]),
+        midpoint=fit["midpoint"],
+        direction=fit["direction"],
+        length=fit["length"],
+        extent=fit["extent"],
         points=p,
         index=np.arange(n),
-        residuals=(p - cen) @ nrm,
+        residuals=fit["residuals"],
         width_px=1.0,
         density=density,
         robust=False,

@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "theory": ".calib.commands.theory",
     "design": ".calib.commands.design",
     "calibrate": ".calib.commands.calibrate",
+    "lens": ".calib.commands.lens",
     "fabricate": ".cad.command",
     "verify": ".calib.commands.verify",
     "study": ".calib.commands.study",

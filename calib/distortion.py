@@ -776,6 +776,41 @@ def grid_point_sets(
     return [g[i] for i in range(rows)], [g[:, j] for j in range(cols)]
 
 
+def propagate_variance(
+    fn: Callable[[np.ndarray], float],
+    x0,
+    cov,
+    *,
+    step: float = 1.0,
+    at_x0: float | None = None,
+) -> tuple[float, np.ndarray]:
+    """First-order variance of ``fn(x)`` for x with mean ``x0`` and covariance
+    ``cov``: g^T Σ g, each derivative g_i by a finite difference with a step of
+    ``step`` standard deviations of x_i (the scale x_i is uncertain on). Central
+    differences (2 calls per uncertain parameter), or one-sided ones from
+    ``at_x0 = fn(x0)`` when it is given (1 call each).
+
+    Returns:
+        tuple[float, ndarray]: the variance and g (0 where x_i is exact).
+    """
+    x0 = np.asarray(x0, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    g = np.zeros(len(x0))
+    for i in np.flatnonzero(np.diag(cov) > 0):
+        h = step * math.sqrt(cov[i, i])
+        hi = x0.copy()
+        hi[i] += h
+        if at_x0 is None:
+            lo = x0.copy()
+            lo[i] -= h
+            g[i] = (fn(hi) - fn(lo)) / (2 * h)
+        else:
+            g[i] = (fn(hi) - float(at_x0)) / h
+    free = np.diag(cov) > 0
+    var = float(g[free] @ cov[np.ix_(free, free)] @ g[free]) if free.any() else 0.0
+    return var, g
+
+
 def focal_variance_from_distortion(
     focal_of: Callable[[Distortion], float],
     distortion: Distortion,
@@ -784,10 +819,10 @@ def focal_variance_from_distortion(
 ) -> float:
     """Variance of f caused by the uncertainty of an estimated distortion.
 
-    First-order propagation: var = g^T Σ g with g_i = df/dk_i, each derivative taken
-    by a finite difference with a step of the coefficient's own standard error (the
-    scale the estimate is uncertain on). Central differences by default (2 calls
-    per estimated coefficient); one-sided ones when ``focal_at_estimate`` (f at the
+    First-order propagation (:func:`propagate_variance`): var = g^T Σ g with
+    g_i = df/dk_i, each derivative taken by a finite difference with a step of the
+    coefficient's own standard error. Central differences by default (2 calls per
+    estimated coefficient); one-sided ones when ``focal_at_estimate`` (f at the
     estimate itself, already known) is given (1 call per coefficient).
 
     Args:
@@ -800,22 +835,18 @@ def focal_variance_from_distortion(
     Returns:
         float: variance of f (px^2); 0 if the distortion is not estimated.
     """
-    cov = distortion.covariance
-    free = [i for i in range(5) if cov[i, i] > 0]
-    if not free:
-        return 0.0
-    g = np.zeros(5)
-    for i in free:
-        h = math.sqrt(cov[i, i])
-        name = COEFFICIENT_NAMES[i]
-        v = float(distortion.coefficients[i])
-        f_hi = focal_of(replace(distortion, **{name: v + h}))
-        if focal_at_estimate is None:
-            f_lo = focal_of(replace(distortion, **{name: v - h}))
-            g[i] = (f_hi - f_lo) / (2 * h)
-        else:
-            g[i] = (f_hi - float(focal_at_estimate)) / h
-    return float(g @ cov @ g)
+
+    def f_of(k: np.ndarray) -> float:
+        kw = dict(zip(COEFFICIENT_NAMES, (float(v) for v in k), strict=True))
+        return focal_of(replace(distortion, **kw))
+
+    var, _ = propagate_variance(
+        f_of,
+        distortion.coefficients,
+        distortion.covariance,
+        at_x0=focal_at_estimate,
+    )
+    return var
 
 
 def solve_focal_fixed_point(
@@ -892,12 +923,16 @@ class DistortionOptions:
         principal_point (tuple[float, float] | None): from ``--camera-file`` (the
             file's cx, cy), None if not given there.
         source (str): one line for the report, e.g. "given (--distortion)".
+        uncertainty (CameraUncertainty | None): ``--camera-file``'s covariance of
+            f, the principal point and the distortion, if it has one (and
+            ``--no-camera-uncertainty`` is not given).
     """
 
     distortion: Distortion | None
     estimate: DistortionModel | None
     principal_point: tuple[float, float] | None
     source: str
+    uncertainty: object | None = None
 
 
 def add_distortion_arguments(parser) -> None:
@@ -918,7 +953,15 @@ def add_distortion_arguments(parser) -> None:
         metavar="FILE",
         default=None,
         help="a previous calibration (OpenCV YAML/XML/JSON, ROS camera_info, or "
-        "JSON camera_matrix/dist_coeffs): its distortion and principal point",
+        "JSON camera_matrix/dist_coeffs, e.g. from `focalgrid lens`): its "
+        "distortion and principal point, and their covariance if it has one "
+        "(propagated into the interval)",
+    )
+    parser.add_argument(
+        "--no-camera-uncertainty",
+        action="store_true",
+        help="take --camera-file's (and --principal-point FILE's) values as exact, "
+        "ignoring the covariance they carry",
     )
     parser.add_argument(
         "--estimate-distortion",
@@ -964,16 +1007,18 @@ def distortion_options(args, *, estimate_by_default: bool = False) -> Distortion
         raise InputError(
             "--no-estimate-distortion excludes the other distortion options"
         )
-    pp = None
     if cam_file:
-        from .intrinsics_io import load_camera_file
+        from .intrinsics_io import read_camera_file
 
-        K, dist, _ = load_camera_file(cam_file)
-        pp = (float(K[0, 2]), float(K[1, 2]))
-        if dist is None:
-            return DistortionOptions(None, None, pp, f"none in {cam_file}")
-        d = Distortion.from_coefficients(dist, reference_focal_px=float(K[0, 0]))
-        return DistortionOptions(d, None, pp, f"given ({cam_file})")
+        cf = read_camera_file(cam_file)
+        unc = None if getattr(args, "no_camera_uncertainty", False) else cf.uncertainty
+        pp = cf.principal_point
+        if cf.dist is None:
+            if unc is not None:
+                unc = unc.restricted(("cx", "cy"))
+            return DistortionOptions(None, None, pp, f"none in {cam_file}", unc)
+        d = Distortion.from_coefficients(cf.dist, reference_focal_px=float(cf.K[0, 0]))
+        return DistortionOptions(d, None, pp, f"given ({cam_file})", unc)
     if text:
         return DistortionOptions(
             Distortion.parse(text), None, None, "given (--distortion)"

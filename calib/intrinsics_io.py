@@ -15,12 +15,25 @@ length). Formats:
   flat list of 9 or a ``{"data": [...]}`` object), or ``{"fx", "fy", "cx", "cy"}``
   (and optionally ``k1`` ... ``k3``), optionally ``"image_size": [W, H]`` or
   ``"width"`` / ``"height"``.
+
+Uncertainty of the calibration (optional; ``--camera-file`` propagates it into
+f's interval):
+
+- JSON ``"covariance": {"parameters": ["f", "cx", "cy", "k1", "k2", "p1", "p2",
+  "k3"], "matrix": [[...]], "dof": n, "method": "..."}`` (any subset of those
+  names, in any order), as ``focalgrid lens`` writes it;
+- OpenCV's ``std_deviations_intrinsics`` / ``stdDeviationsIntrinsics``
+  (``calibrateCameraExtended``'s order fx, fy, cx, cy, k1, k2, p1, p2, k3):
+  standard deviations only, taken as independent;
+- FileStorage YAML/XML: ``intrinsics_covariance`` (an 8x8 ``opencv-matrix`` in
+  the order above) with ``covariance_dof``, or ``std_deviations_intrinsics``.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +61,129 @@ _D_KEYS = (
 _W_KEYS = ("image_width", "width", "imageWidth")
 _H_KEYS = ("image_height", "height", "imageHeight")
 _SIZE_KEYS = ("image_size", "imageSize", "size", "resolution")
+_STD_KEYS = ("std_deviations_intrinsics", "stdDeviationsIntrinsics")
+#: The calibration parameters a camera file's covariance may cover, in this order:
+#: the focal length its distortion is normalised by, the principal point and
+#: OpenCV's five distortion coefficients.
+PARAMETERS = ("f", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+
+
+@dataclass(frozen=True)
+class CameraUncertainty:
+    """Covariance of a previous calibration's parameters (:data:`PARAMETERS`).
+
+    Attributes:
+        cov (ndarray (8, 8)): covariance over f (px), cx, cy (px) and k1, k2, p1,
+            p2, k3; zero rows for parameters the file does not cover.
+        dof (float): degrees of freedom of that estimate (a jackknife over n views:
+            n - 1; inf when taken as known).
+        method (str): how it was obtained, for the report.
+    """
+
+    cov: np.ndarray
+    dof: float = math.inf
+    method: str = ""
+
+    def std(self) -> np.ndarray:
+        """Standard deviations in the order of :data:`PARAMETERS`."""
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def restricted(self, names) -> CameraUncertainty:
+        """A copy covering only the parameters ``names`` (the others exact)."""
+        keep = np.array([n in set(names) for n in PARAMETERS])
+        cov = np.where(np.outer(keep, keep), self.cov, 0.0)
+        return CameraUncertainty(cov, self.dof, self.method)
+
+    def combined(self, other: CameraUncertainty | None) -> CameraUncertainty:
+        """This and ``other`` (of other parameters) as independent: the covariances
+        add, the degrees of freedom are the smaller."""
+        if other is None:
+            return self
+        methods = "; ".join(m for m in (self.method, other.method) if m)
+        return CameraUncertainty(
+            self.cov + other.cov, min(self.dof, other.dof), methods
+        )
+
+    @property
+    def is_zero(self) -> bool:
+        return not np.any(np.diag(self.cov) > 0)
+
+
+@dataclass(frozen=True)
+class CameraFile:
+    """What a calibration file holds (see :func:`read_camera_file`)."""
+
+    K: np.ndarray
+    dist: np.ndarray | None
+    image_size: tuple[int, int] | None
+    uncertainty: CameraUncertainty | None = None
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        return (float(self.K[0, 2]), float(self.K[1, 2]))
+
+
+def _check_cov(c: np.ndarray, path: Path, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(c)):
+        raise InputError(f"{path}: {what} must be finite")
+    c = 0.5 * (c + c.T)
+    if np.any(np.diag(c) < 0) or np.linalg.eigvalsh(c).min() < -1e-9 * max(
+        1e-300, float(np.abs(c).max())
+    ):
+        raise InputError(f"{path}: {what} is not positive semi-definite")
+    return c
+
+
+def _uncertainty_from_std(std, path: Path) -> CameraUncertainty:
+    """OpenCV's ``stdDeviationsIntrinsics`` (fx, fy, cx, cy, k1, k2, p1, p2, k3,
+    ...)."""
+    s = np.asarray(std, dtype=float).reshape(-1)
+    if s.size < 4 or not np.all(np.isfinite(s)) or np.any(s < 0):
+        raise InputError(
+            f"{path}: std_deviations_intrinsics must hold >= 4 finite, non-negative "
+            "values (fx, fy, cx, cy, k1, ...)"
+        )
+    v = np.zeros(len(PARAMETERS))
+    v[0] = max(s[0], s[1])  # fx's is 0 when OpenCV fixed the aspect ratio
+    v[1:3] = s[2:4]
+    n = min(5, s.size - 4)
+    v[3 : 3 + n] = s[4 : 4 + n]
+    return CameraUncertainty(
+        np.diag(v**2), math.inf, "standard deviations only (correlations unknown)"
+    )
+
+
+def _uncertainty_from_json(data, path: Path) -> CameraUncertainty | None:
+    cov = data.get("covariance")
+    if cov is None:
+        std = _first(data, _STD_KEYS)
+        return None if std is None else _uncertainty_from_std(std, path)
+    if not isinstance(cov, dict):
+        raise InputError(f"{path}: covariance must be an object with a matrix")
+    names = list(cov.get("parameters", PARAMETERS))
+    bad = [n for n in names if n not in PARAMETERS]
+    if bad or len(set(names)) != len(names):
+        raise InputError(
+            f"{path}: covariance parameters must be distinct names of "
+            f"{', '.join(PARAMETERS)}, got {names}"
+        )
+    m = _matrix(cov.get("matrix"), "covariance matrix", path)
+    if m.shape != (len(names), len(names)):
+        raise InputError(
+            f"{path}: covariance matrix must be {len(names)}x{len(names)}, got "
+            f"shape {m.shape}"
+        )
+    m = _check_cov(m, path, "the covariance matrix")
+    full = np.zeros((len(PARAMETERS), len(PARAMETERS)))
+    idx = [PARAMETERS.index(n) for n in names]
+    full[np.ix_(idx, idx)] = m
+    try:
+        dof = float(cov.get("dof", math.inf))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{path}: covariance dof must be a number") from exc
+    if not dof > 0:
+        raise InputError(f"{path}: covariance dof must be positive, got {dof}")
+    return CameraUncertainty(full, dof, str(cov.get("method", "")))
 
 
 def _matrix(value, name: str, path: Path) -> np.ndarray:
@@ -134,7 +270,7 @@ def _from_json(data: dict, path: Path):
         d = [float(data.get(n, 0.0)) for n in ("k1", "k2", "p1", "p2", "k3")]
     dist = _dist(None if d is None else _matrix(d, "distortion", path), path)
     size = _size(_first(data, _W_KEYS), _first(data, _H_KEYS), _first(data, _SIZE_KEYS))
-    return K, dist, size
+    return CameraFile(K, dist, size, _uncertainty_from_json(data, path))
 
 
 def _read_filestorage(path: Path):
@@ -199,8 +335,57 @@ def _read_filestorage(path: Path):
     w = next((node_value(k) for k in _W_KEYS if node_value(k) is not None), None)
     h = next((node_value(k) for k in _H_KEYS if node_value(k) is not None), None)
     s = next((node_value(k) for k in _SIZE_KEYS if node_value(k) is not None), None)
+    unc = None
+    c = node_value("intrinsics_covariance")
+    if c is not None:
+        c = np.asarray(c, dtype=float)
+        n = len(PARAMETERS)
+        if c.size != n * n:
+            raise InputError(
+                f"{path}: intrinsics_covariance must be an {n}x{n} matrix over "
+                f"{', '.join(PARAMETERS)}"
+            )
+        c = _check_cov(c.reshape(n, n), path, "intrinsics_covariance")
+        dof = node_value("covariance_dof")
+        unc = CameraUncertainty(c, math.inf if dof is None else float(dof), "")
+    else:
+        std = next((v for k in _STD_KEYS if (v := node_value(k)) is not None), None)
+        if std is not None:
+            unc = _uncertainty_from_std(std, path)
     fs.release()
-    return K, dist, _size(w, h, s)
+    return CameraFile(K, dist, _size(w, h, s), unc)
+
+
+def read_camera_file(path: str | Path) -> CameraFile:
+    """Read a calibration file: camera matrix, distortion, image size and, when the
+    file has it, the calibration's uncertainty.
+
+    Args:
+        path (str | Path): OpenCV FileStorage YAML/XML/JSON, ROS camera_info YAML or
+            plain JSON (see the module docstring).
+
+    Returns:
+        CameraFile: K (3x3, pixels), dist ((5,) or None), image size ((W, H) or
+        None) and uncertainty (:class:`CameraUncertainty` or None).
+
+    Raises:
+        InputError: if the file is missing or holds no usable camera matrix, or
+            its covariance is malformed.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"camera file not found: {p}")
+    text = p.read_text(errors="replace")
+    stripped = text.lstrip()
+    if stripped.startswith("{"):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError:
+            data = None
+        # OpenCV FileStorage JSON stores matrices as {"type_id": "opencv-matrix", ...}
+        if isinstance(data, dict) and "opencv-matrix" not in text:
+            return _from_json(data, p)
+    return _read_filestorage(p)
 
 
 def load_camera_file(
@@ -219,20 +404,18 @@ def load_camera_file(
     Raises:
         InputError: if the file is missing or holds no usable camera matrix.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"camera file not found: {p}")
-    text = p.read_text(errors="replace")
-    stripped = text.lstrip()
-    if stripped.startswith("{"):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError:
-            data = None
-        # OpenCV FileStorage JSON stores matrices as {"type_id": "opencv-matrix", ...}
-        if isinstance(data, dict) and "opencv-matrix" not in text:
-            return _from_json(data, p)
-    return _read_filestorage(p)
+    cf = read_camera_file(path)
+    return cf.K, cf.dist, cf.image_size
+
+
+def principal_point_uncertainty(text: str) -> CameraUncertainty | None:
+    """The principal point's covariance when ``--principal-point`` names a file
+    that has one (None for 'cx,cy' or a file without)."""
+    t = str(text).strip()
+    if not Path(t).is_file():
+        return None
+    unc = read_camera_file(t).uncertainty
+    return None if unc is None else unc.restricted(("cx", "cy"))
 
 
 def principal_point_from_file(path: str | Path) -> tuple[float, float]:

@@ -97,15 +97,27 @@ def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
     from ..calibrate import calibrate
     from ..distortion import distortion_options
-    from ..intrinsics_io import parse_principal_point
+    from ..intrinsics_io import parse_principal_point, principal_point_uncertainty
 
     opts = distortion_options(args, estimate_by_default=True)
     pp, pp_source = None, "the image centre (default)"
+    unc = opts.uncertainty
     if opts.principal_point is not None:
         pp, pp_source = opts.principal_point, f"--camera-file {args.camera_file}"
     if args.principal_point is not None:
         pp = parse_principal_point(args.principal_point)
         pp_source = f"--principal-point {args.principal_point}"
+        # the principal point's uncertainty is now that of --principal-point
+        if unc is not None:
+            unc = unc.restricted(("f", "k1", "k2", "p1", "p2", "k3"))
+        pp_unc = (
+            None
+            if args.no_camera_uncertainty
+            else principal_point_uncertainty(args.principal_point)
+        )
+        unc = pp_unc.combined(unc) if pp_unc is not None else unc
+    if unc is not None and unc.is_zero:
+        unc = None
     removed = opts.distortion is not None or opts.estimate is not None
     min_tilt = args.min_tilt
     if min_tilt is None:
@@ -124,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         distortion_required=explicit,
         board=args.board,
         min_tilt_deg=min_tilt,
+        camera_uncertainty=unc,
     )
     if args.overlay:
         from ..overlay import write_overlay
@@ -133,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         out = cal.to_dict()
         out["principal_point_source"] = pp_source
         out["distortion_option"] = opts.source
+        out["camera_uncertainty"] = None if unc is None else unc.method or "given"
         print(json.dumps(out))
         return 0
     lo, hi = cal.ci_px
@@ -158,12 +172,17 @@ def run(args: argparse.Namespace) -> int:
         d = cal.distortion
         given_ref = getattr(d, "reference_focal_px", None) and not d.estimated
         print(d.describe(None if given_ref else cal.focal_length_px))
-        print(
+    else:
+        print(f"distortion     {cal.distortion_source} (pinhole)")
+    if cal.distortion is not None or unc is not None:
+        parts = (
             f"sigma parts    lines {cal.std_lines_px:.3f} px, distortion "
             f"{cal.std_distortion_px:.3f} px"
         )
-    else:
-        print(f"distortion     {cal.distortion_source} (pinhole)")
+        if unc is not None:
+            why = f" ({unc.method})" if unc.method else ""
+            parts += f", camera file {cal.std_camera_px:.3f} px{why}"
+        print(parts)
     src = "corners" if cal.board else "lines"
     print(
         f"{src:<15}{cal.n_lines[0]} + {cal.n_lines[1]} used, "

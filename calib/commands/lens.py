@@ -1,0 +1,112 @@
+"""``focalgrid lens PHOTO...``: calibrate a lens's distortion and principal point from
+several photos of a checkerboard and write a camera file that carries their
+covariance (for ``focalgrid calibrate --camera-file``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+HELP = (
+    "calibrate lens distortion from several checkerboard photos (OpenCV) and write "
+    "a camera file with its covariance, for calibrate --camera-file"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the subcommand's options."""
+    parser.add_argument("photos", nargs="+", help="photos of one checkerboard")
+    parser.add_argument(
+        "--board",
+        default="9x6",
+        metavar="COLSxROWS",
+        help="the checkerboard's inner corners (default 9x6)",
+    )
+    parser.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=None,
+        metavar="CAMERA.json",
+        help="write the camera file here (JSON: camera_matrix, dist_coeffs and the "
+        "jackknife covariance of f, cx, cy, k1, k2, p1, p2, k3)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the camera file's JSON object"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _progress(done: int, total: int, what: str) -> None:
+    print(f"\r[{done}/{total}] {what:<40}", end="", file=sys.stderr, flush=True)
+    if done >= total:
+        print(file=sys.stderr)
+
+
+def write_json_atomic(path: Path, obj: dict) -> None:
+    """Write ``obj`` as JSON to ``path`` via a temporary file in the same folder:
+    a failed run leaves no half-written file."""
+    from ..errors import InputError
+
+    path = Path(path)
+    if path.parent and not path.parent.is_dir():
+        raise InputError(f"the folder of {path} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=1)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run(args: argparse.Namespace) -> int:
+    """Calibrate, print the summary and write the camera file."""
+    from ..lens import calibrate_lens
+
+    cal = calibrate_lens(
+        args.photos, args.board, progress=None if args.quiet else _progress
+    )
+    out = cal.to_dict()
+    if args.out is not None:
+        write_json_atomic(args.out, out)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    p, sj, sf = cal.parameters, cal.std(), cal.std("formal")
+    n = len(cal.views)
+    print(
+        f"lens calibration from {n} views ({cal.board[0]}x{cal.board[1]} corners), "
+        f"RMS reprojection error {cal.rms_px:.3f} px"
+    )
+    print(f"{'':<6}{'value':>12} {'std jackknife':>14} {'std formal':>11}")
+    units = ("px", "px", "px", "", "", "", "", "")
+    names = ("f", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    for name, v, a, b, u in zip(names, p, sj, sf, units, strict=True):
+        fmt = ".3f" if u else ".5f"
+        print(f"{name:<6}{v:>12{fmt}} {a:>14{fmt}} {b:>11{fmt}} {u}")
+    med = float(sorted(cal.per_view_rms_px)[n // 2])
+    worst = [
+        f"{v} {r:.2f} px"
+        for v, r in zip(cal.views, cal.per_view_rms_px, strict=True)
+        if r > 3 * med
+    ]
+    print(
+        f"per-view RMS   median {med:.3f} px"
+        + (f"; above 3x the median: {', '.join(worst)}" if worst else "")
+    )
+    for v, why in cal.skipped:
+        print(f"skipped        {v}: {why}")
+    if args.out is not None:
+        print(
+            f"wrote {args.out} (use: focalgrid calibrate PHOTO --camera-file "
+            f"{args.out}; the jackknife covariance, {n - 1} degrees of freedom, is "
+            "propagated into the interval)"
+        )
+    return 0

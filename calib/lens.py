@@ -1,0 +1,260 @@
+"""A lens calibration from several photos of a checkerboard, with an honest covariance.
+
+The single-view focal length of :func:`~.calibrate.calibrate` removes a *given*
+lens distortion before fitting lines; paper §9.6 says that distortion must be
+calibrated separately. :func:`calibrate_lens` does that with OpenCV
+(``findChessboardCorners`` + ``cornerSubPix`` via
+:func:`~.checkerboard.find_board_corners`, then ``cv2.calibrateCamera`` with the
+aspect ratio fixed) and adds what a later single-view interval needs: the
+covariance of (f, cx, cy, k1, k2, p1, p2, k3).
+
+Two covariances are computed:
+
+- *formal*: s² (JᵀJ)⁻¹ at the solution (``cv2.projectPoints``' Jacobian over the
+  shared parameters and every view's pose), i.e. OpenCV's
+  ``stdDeviationsIntrinsics`` with the correlations kept. It assumes the model is
+  right and the corner errors independent.
+- *jackknife over views* (the default written to the camera file): the spread of
+  the n leave-one-view-out calibrations, (n − 1)/n Σ (θ₋ᵢ − θ̄)(θ₋ᵢ − θ̄)ᵀ, with
+  n − 1 degrees of freedom. It also carries what differs from view to view and the
+  model does not describe (board flex, corner bias, the lens beyond five
+  coefficients). On OpenCV's twelve sample photos it is 1.3-2.8 × the formal
+  standard deviations (p1: 2.8 ×).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, PatternNotFoundError
+from .intrinsics_io import PARAMETERS
+
+#: Fewest views with the board found for a lens calibration (five distortion
+#: coefficients, f and the principal point need several poses; the jackknife
+#: needs its n - 1 to mean something).
+MIN_VIEWS = 4
+
+
+@dataclass(frozen=True)
+class LensCalibration:
+    """The result of :func:`calibrate_lens`.
+
+    Attributes:
+        camera_matrix (ndarray (3, 3)): K (fx = fy, pixels).
+        dist_coeffs (ndarray (5,)): OpenCV's k1, k2, p1, p2, k3 (normalised by fx).
+        image_size (tuple[int, int]): (W, H).
+        rms_px (float): OpenCV's RMS reprojection error.
+        views (list[str]): the views used.
+        per_view_rms_px (ndarray (n,)): each view's RMS reprojection error.
+        skipped (list[tuple[str, str]]): views not used, and why.
+        covariance (ndarray (8, 8)): the jackknife covariance over
+            :data:`~.intrinsics_io.PARAMETERS`.
+        formal_covariance (ndarray (8, 8)): s² (JᵀJ)⁻¹ over the same.
+        leave_one_out (ndarray (n, 8)): the leave-one-view-out parameters.
+        board (tuple[int, int]): inner corners (cols, rows).
+    """
+
+    camera_matrix: np.ndarray
+    dist_coeffs: np.ndarray
+    image_size: tuple[int, int]
+    rms_px: float
+    views: list[str]
+    per_view_rms_px: np.ndarray
+    skipped: list[tuple[str, str]]
+    covariance: np.ndarray = field(repr=False)
+    formal_covariance: np.ndarray = field(repr=False)
+    leave_one_out: np.ndarray = field(repr=False)
+    board: tuple[int, int] = (9, 6)
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """(f, cx, cy, k1, k2, p1, p2, k3)."""
+        K = self.camera_matrix
+        return np.concatenate([[K[0, 0], K[0, 2], K[1, 2]], self.dist_coeffs])
+
+    def std(self, which: str = "jackknife") -> np.ndarray:
+        """Standard deviations of :attr:`parameters` (``"jackknife"`` or
+        ``"formal"``)."""
+        c = self.covariance if which == "jackknife" else self.formal_covariance
+        return np.sqrt(np.clip(np.diag(c), 0.0, None))
+
+    def to_dict(self) -> dict:
+        """The camera file (JSON; read back by ``--camera-file``)."""
+        n = len(self.views)
+
+        def cov(c: np.ndarray, dof: float, method: str) -> dict:
+            return {
+                "parameters": list(PARAMETERS),
+                "matrix": [[float(v) for v in row] for row in c],
+                "dof": dof,
+                "method": method,
+            }
+
+        return {
+            "camera_matrix": [[float(v) for v in row] for row in self.camera_matrix],
+            "dist_coeffs": [float(v) for v in self.dist_coeffs],
+            "image_size": [int(v) for v in self.image_size],
+            "rms_px": float(self.rms_px),
+            "board": [int(v) for v in self.board],
+            "views": list(self.views),
+            "per_view_rms_px": [float(v) for v in self.per_view_rms_px],
+            "skipped": [{"view": v, "reason": r} for v, r in self.skipped],
+            "covariance": cov(
+                self.covariance, float(n - 1), f"jackknife over {n} views"
+            ),
+            "formal_covariance": cov(
+                self.formal_covariance,
+                float(self._residual_dof()),
+                "formal (s^2 (J^T J)^-1)",
+            ),
+        }
+
+    def _residual_dof(self) -> int:
+        n = len(self.views)
+        return 2 * self.board[0] * self.board[1] * n - (len(PARAMETERS) + 6 * n)
+
+
+def _object_points(board: tuple[int, int]) -> np.ndarray:
+    cols, rows = board
+    obj = np.zeros((cols * rows, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2)
+    return obj
+
+
+def _calibrate(obj, corners, size) -> tuple:
+    import cv2
+
+    flags = cv2.CALIB_FIX_ASPECT_RATIO
+    K0 = np.array([[1.0, 0, (size[0] - 1) / 2], [0, 1.0, (size[1] - 1) / 2], [0, 0, 1]])
+    K0[0, 0] = K0[1, 1] = float(max(size))
+    out = cv2.calibrateCameraExtended(
+        [obj] * len(corners),
+        [c.reshape(-1, 1, 2).astype(np.float32) for c in corners],
+        tuple(size),
+        K0,
+        np.zeros(5),
+        flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS,
+    )
+    rms, K, d, rv, tv = out[:5]
+    per_view = np.ravel(out[7])
+    return float(rms), K, np.ravel(d)[:5].astype(float), rv, tv, per_view
+
+
+def _theta(K: np.ndarray, d: np.ndarray) -> np.ndarray:
+    return np.concatenate([[K[0, 0], K[0, 2], K[1, 2]], d[:5]])
+
+
+def _formal_covariance(obj, corners, K, d, rvecs, tvecs) -> np.ndarray:
+    """s² (JᵀJ)⁻¹ over (f, cx, cy, k1..k3) with every view's pose free."""
+    import cv2
+
+    n = len(corners)
+    m = len(obj)
+    P = len(PARAMETERS)
+    J = np.zeros((2 * m * n, P + 6 * n))
+    res = []
+    for i in range(n):
+        proj, jac = cv2.projectPoints(obj, rvecs[i], tvecs[i], K, d)
+        res.append((corners[i].reshape(-1, 2) - proj.reshape(-1, 2)).ravel())
+        rows = slice(2 * m * i, 2 * m * (i + 1))
+        J[rows, P + 6 * i : P + 6 * i + 6] = jac[:, 0:6]
+        J[rows, 0] = jac[:, 6] + jac[:, 7]  # fx = fy
+        J[rows, 1:3] = jac[:, 8:10]
+        J[rows, 3:P] = jac[:, 10:15]
+    r = np.concatenate(res)
+    dof = len(r) - J.shape[1]
+    s2 = float(r @ r) / max(dof, 1)
+    cov = s2 * np.linalg.pinv(J.T @ J)
+    return cov[:P, :P]
+
+
+def calibrate_lens(
+    images: Sequence[str | Path],
+    board: tuple[int, int] | str = (9, 6),
+    *,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> LensCalibration:
+    """Calibrate a lens from several photos of a checkerboard (see the module
+    docstring).
+
+    Args:
+        images (Sequence[str | Path]): the photos (all the same size).
+        board (tuple[int, int] | str): inner corners (cols, rows), or "9x6".
+            Defaults to (9, 6).
+        progress (Callable | None): called as ``progress(done, total, what)``.
+
+    Returns:
+        LensCalibration: K, distortion, the covariances and per-view errors.
+
+    Raises:
+        InputError: unreadable photos, photos of different sizes, or fewer than
+            :data:`MIN_VIEWS` views with the board found.
+    """
+    from .checkerboard import find_board_corners, parse_board
+    from .imageio import load_image
+
+    board = parse_board(board)
+    paths = [Path(p) for p in images]
+    if not paths:
+        raise InputError("no photos given")
+    obj = _object_points(board)
+    corners, names, skipped = [], [], []
+    size = None
+    total = len(paths) + 1
+    for k, path in enumerate(paths):
+        if progress:
+            progress(k, total, f"corners {path.name}")
+        grey = load_image(path)
+        hw = grey.shape[::-1]
+        if size is None:
+            size = hw
+        elif hw != size:
+            raise InputError(
+                f"{path}: {hw[0]}x{hw[1]} px, but the first photo is "
+                f"{size[0]}x{size[1]}: a lens calibration needs one image size"
+            )
+        try:
+            corners.append(find_board_corners(grey, board))
+            names.append(path.stem)
+        except PatternNotFoundError as exc:
+            skipped.append((path.stem, str(exc)))
+    if len(corners) < MIN_VIEWS:
+        raise InputError(
+            f"the {board[0]}x{board[1]} board was found in {len(corners)} of "
+            f"{len(paths)} photos; a lens calibration needs at least {MIN_VIEWS}"
+        )
+    if progress:
+        progress(len(paths), total, f"calibrating {len(corners)} views")
+    rms, K, d, rv, tv, per_view = _calibrate(obj, corners, size)
+    n = len(corners)
+    loo = np.array(
+        [
+            _theta(*_calibrate(obj, corners[:i] + corners[i + 1 :], size)[1:3])
+            for i in range(n)
+        ]
+    )
+    mean = loo.mean(axis=0)
+    jack = (n - 1) / n * (loo - mean).T @ (loo - mean)
+    formal = _formal_covariance(obj, corners, K, d, rv, tv)
+    if progress:
+        progress(total, total, "done")
+    if not (np.all(np.isfinite(jack)) and math.isfinite(rms)):
+        raise InputError("the lens calibration did not converge")
+    return LensCalibration(
+        camera_matrix=K,
+        dist_coeffs=d,
+        image_size=(int(size[0]), int(size[1])),
+        rms_px=rms,
+        views=names,
+        per_view_rms_px=np.asarray(per_view, dtype=float),
+        skipped=skipped,
+        covariance=jack,
+        formal_covariance=formal,
+        leave_one_out=loo,
+        board=board,
+    )
