@@ -248,7 +248,8 @@ class FOCALGRID_OT_export_fabrication(bpy.types.Operator):
 
 class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
     """Recover the focal length from a photo of the pattern (principal point at the
-    image centre); optionally set the active camera's lens from it"""
+    image centre, or a camera file's); optionally set the active camera's lens
+    from it"""
 
     bl_idname = ids.OP_CALIBRATE_IMAGE
     bl_label = "Calibrate Photo"
@@ -282,9 +283,24 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
                 "strong barrel distortion better than k1 alone)",
             ),
             ("GIVEN", "Given", "Known OpenCV coefficients (below)"),
+            (
+                "CAMERA_FILE",
+                "Camera File",
+                "A previous calibration (below; e.g. from `focalgrid lens`): its "
+                "principal point and distortion; its covariance widens the interval",
+            ),
             ("NONE", "None (pinhole)", "Treat the camera as a pinhole"),
         ],
         default="ESTIMATE",
+    )
+    camera_file: StringProperty(
+        name="Camera File",
+        description=(
+            "OpenCV YAML/XML/JSON camera matrix and distortion (with a covariance "
+            "when written by `focalgrid lens`)"
+        ),
+        subtype="FILE_PATH",
+        default="",
     )
     distortion_coefficients: StringProperty(
         name="Coefficients",
@@ -309,6 +325,8 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         opts = {"min_tilt_deg": MIN_TILT_WITH_DISTORTION_DEG}
         if self.lens_distortion == "GIVEN":
             opts["distortion"] = Distortion.parse(self.distortion_coefficients)
+        elif self.lens_distortion == "CAMERA_FILE":
+            opts["camera_file"] = bpy.path.abspath(self.camera_file)
         elif self.lens_distortion == "ESTIMATE_K1K2":
             opts["estimate_distortion"] = "k1k2"
         elif self.lens_distortion == "ESTIMATE_DIVISION":

@@ -405,8 +405,10 @@ def calibrate_photo(
     distortion=None,
     estimate_distortion: str | None = None,
     min_tilt_deg: float = 0.0,
+    camera_file: str | Path | None = None,
 ) -> dict:
-    """Calibrate a photo of the pattern (principal point at the image centre).
+    """Calibrate a photo of the pattern (principal point at the image centre, or
+    the camera file's).
 
     Args:
         path (str | Path): the photo.
@@ -417,6 +419,10 @@ def calibrate_photo(
             photo (plumb-line; a pinhole if the lines do not determine it).
             Defaults to None.
         min_tilt_deg (float): refuse views closer to fronto-parallel. Defaults to 0.
+        camera_file (str | Path | None): a previous calibration (as
+            ``--camera-file``; e.g. from ``focalgrid lens``): its principal point
+            and distortion, and its covariance propagated into the interval.
+            Excludes ``distortion`` and ``estimate_distortion``. Defaults to None.
 
     Returns:
         dict: ``focal_length_px``, ``std_px``, ``ci95_px``, ``width_px``,
@@ -436,6 +442,25 @@ def calibrate_photo(
     h, w = img.shape[:2]
     pp = image_centre(w, h)
     lens = {}
+    if camera_file is not None:
+        from ..calib.distortion import Distortion
+        from ..calib.intrinsics_io import read_camera_file
+
+        if distortion is not None or estimate_distortion is not None:
+            raise InputError("a camera file excludes other distortion options")
+        cf = read_camera_file(camera_file)
+        if cf.image_size is not None and tuple(cf.image_size) != (w, h):
+            raise InputError(
+                f"the camera file is for {cf.image_size[0]}x{cf.image_size[1]} px "
+                f"images, the photo is {w}x{h}"
+            )
+        pp = cf.principal_point
+        if cf.dist is not None:
+            distortion = Distortion.from_coefficients(
+                cf.dist, reference_focal_px=float(cf.K[0, 0])
+            )
+        if cf.uncertainty is not None and not cf.uncertainty.is_zero:
+            lens["camera_uncertainty"] = cf.uncertainty
     if distortion is not None:
         lens["distortion"] = distortion
     if estimate_distortion is not None:

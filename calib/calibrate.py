@@ -600,8 +600,9 @@ def calibrate(
             differences at half a standard deviation, the lines held fixed) and
             into the degrees of freedom (Welch-Satterthwaite with the file's
             ``dof``). Rows that do not apply are ignored: the distortion's when it
-            is estimated or absent, f's when the distortion has no
-            ``reference_focal_px``. Defaults to None (taken as exact).
+            is estimated from this image (held at its estimate) or absent, f's
+            when the distortion has no ``reference_focal_px``. Defaults to None
+            (taken as exact).
 
     Returns:
         Calibration: f, sigma, the interval and everything behind them.
@@ -842,10 +843,7 @@ def calibrate(
             return float(e[0].focal_length_px)
 
         var_c = _camera_variance(
-            focal_at,
-            camera_uncertainty,
-            pp,
-            None if dmodel is not None else distortion,
+            focal_at, camera_uncertainty, pp, distortion, given=dmodel is None
         )
         std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
         part = std**2
@@ -923,12 +921,13 @@ def calibrate(
     ).with_sensor_width(sensor_width_mm)
 
 
-def _camera_variance(focal_at, unc, pp, distortion) -> float:
+def _camera_variance(focal_at, unc, pp, distortion, *, given: bool) -> float:
     """Var[f] from a previous calibration's covariance over (f, cx, cy, k1, k2, p1,
     p2, k3) (``unc.cov``): central differences at half a standard deviation of
     ``focal_at(principal_point, distortion)`` with the lines fixed. Only the rows
-    that apply are used: the principal point's always, the coefficients' when a
-    distortion is given, f's when that distortion has a ``reference_focal_px``."""
+    that apply are used: the principal point's always, the coefficients' when the
+    distortion is ``given`` (not estimated from this image, which is then held
+    fixed), f's when that distortion has a ``reference_focal_px``."""
     from .distortion import COEFFICIENT_NAMES, propagate_variance
 
     cov = np.array(unc.cov, dtype=float)
@@ -939,7 +938,7 @@ def _camera_variance(focal_at, unc, pp, distortion) -> float:
     x0 = np.zeros(8)
     x0[1:3] = pp
     has_f = False
-    if distortion is not None and hasattr(distortion, "coefficients"):
+    if given and distortion is not None and hasattr(distortion, "coefficients"):
         use[3:] = True
         x0[3:] = distortion.coefficients
         ref = getattr(distortion, "reference_focal_px", None)

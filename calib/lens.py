@@ -202,7 +202,6 @@ def calibrate_lens(
     paths = [Path(p) for p in images]
     if not paths:
         raise InputError("no photos given")
-    obj = _object_points(board)
     corners, names, skipped = [], [], []
     size = None
     total = len(paths) + 1
@@ -230,6 +229,41 @@ def calibrate_lens(
         )
     if progress:
         progress(len(paths), total, f"calibrating {len(corners)} views")
+    out = calibrate_lens_corners(corners, size, board, names=names, skipped=skipped)
+    if progress:
+        progress(total, total, "done")
+    return out
+
+
+def calibrate_lens_corners(
+    corners: Sequence[np.ndarray],
+    image_size: tuple[int, int],
+    board: tuple[int, int],
+    *,
+    names: Sequence[str] | None = None,
+    skipped: Sequence[tuple[str, str]] = (),
+) -> LensCalibration:
+    """:func:`calibrate_lens` from detected corners: one (cols * rows, 2) array per
+    view, OpenCV's order (row by row), pixels.
+
+    Raises:
+        InputError: fewer than :data:`MIN_VIEWS` views, or arrays of the wrong
+            size.
+    """
+    cols, rows = board
+    corners = [np.asarray(c, dtype=float).reshape(-1, 2) for c in corners]
+    if len(corners) < MIN_VIEWS:
+        raise InputError(
+            f"a lens calibration needs at least {MIN_VIEWS} views, got {len(corners)}"
+        )
+    for c in corners:
+        if len(c) != cols * rows or not np.all(np.isfinite(c)):
+            raise InputError(
+                f"each view needs {cols * rows} finite corners, got {len(c)}"
+            )
+    names = [f"view{i + 1}" for i in range(len(corners))] if names is None else names
+    size = (int(image_size[0]), int(image_size[1]))
+    obj = _object_points(board)
     rms, K, d, rv, tv, per_view = _calibrate(obj, corners, size)
     n = len(corners)
     loo = np.array(
@@ -241,18 +275,16 @@ def calibrate_lens(
     mean = loo.mean(axis=0)
     jack = (n - 1) / n * (loo - mean).T @ (loo - mean)
     formal = _formal_covariance(obj, corners, K, d, rv, tv)
-    if progress:
-        progress(total, total, "done")
     if not (np.all(np.isfinite(jack)) and math.isfinite(rms)):
         raise InputError("the lens calibration did not converge")
     return LensCalibration(
         camera_matrix=K,
         dist_coeffs=d,
-        image_size=(int(size[0]), int(size[1])),
+        image_size=size,
         rms_px=rms,
-        views=names,
+        views=list(names),
         per_view_rms_px=np.asarray(per_view, dtype=float),
-        skipped=skipped,
+        skipped=list(skipped),
         covariance=jack,
         formal_covariance=formal,
         leave_one_out=loo,

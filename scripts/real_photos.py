@@ -6,8 +6,8 @@ Usage::
     .venv/bin/python scripts/real_photos.py [--data ../shared/data/opencv-left]
         [--out benchmarks/real_photos]
 
-Writes ``<out>.md`` (the table for the README), ``<out>.json`` and the table in
-docs/real-photos.md. Every cell is one call of :func:`focalgrid.calib.calibrate`,
+Writes ``<out>.md`` (the full table), ``<out>.json``, the table in
+docs/real-photos.md and the twelve-view table in README.md. Every cell is one call of :func:`focalgrid.calib.calibrate`,
 the same as ``focalgrid calibrate PHOTO --target checkerboard --angle 90
 --principal-point 342.05,235.98 --board 9x6 [--distortion=... |
 --estimate-distortion | --no-estimate-distortion]`` (``--min-tilt 0`` so that the
@@ -112,6 +112,7 @@ def calibrate_view(
     from focalgrid.calib.calibrate import calibrate
 
     kwargs.setdefault("board", PATTERN)
+    kwargs.setdefault("principal_point", REFERENCE_PP)
     res = ViewResult(name=name, mode=mode)
     t0 = time.perf_counter()
     try:
@@ -119,7 +120,6 @@ def calibrate_view(
             path,
             target="checkerboard",
             angle_deg=90.0,
-            principal_point=REFERENCE_PP,
             min_tilt_deg=0.0,
             **kwargs,
         )
@@ -133,6 +133,7 @@ def calibrate_view(
     res.half = (cal.ci95_px[1] - cal.ci95_px[0]) / 2
     res.std_lines = cal.std_lines_px
     res.std_distortion = cal.std_distortion_px
+    res.extra["std_camera_px"] = cal.std_camera_px
     res.sigma_px = cal.epsilon_px / math.sqrt(2.0)
     res.tilt_deg = cal.tilt_deg
     res.extra["n_lines"] = list(cal.n_lines)
@@ -166,6 +167,50 @@ MODES = {
         "estimate_distortion": DistortionModel.K1,
     },
 }
+
+
+#: Columns whose camera file is made by the product's lens calibration
+#: (``focalgrid lens``) from the sample photos themselves, its jackknife
+#: covariance propagated: from all twelve views, and from the other eleven.
+LENS_ALL = "camera file with its covariance (focalgrid lens, 12 views)"
+LENS_LOO = "camera file with its covariance, leave-one-out (the other 11 views)"
+
+
+def camera_file_kwargs(lens) -> dict:
+    """``calibrate()`` arguments from a :class:`~focalgrid.calib.lens.
+    LensCalibration`, as ``--camera-file`` reads them from its JSON."""
+    from focalgrid.calib.intrinsics_io import CameraUncertainty
+
+    K = lens.camera_matrix
+    n = len(lens.views)
+    return {
+        "distortion": Distortion.from_coefficients(
+            lens.dist_coeffs, reference_focal_px=float(K[0, 0])
+        ),
+        "principal_point": (float(K[0, 2]), float(K[1, 2])),
+        "camera_uncertainty": CameraUncertainty(
+            lens.covariance, float(n - 1), f"jackknife over {n} views"
+        ),
+    }
+
+
+def lens_modes(data: Path) -> dict:
+    """:data:`LENS_ALL` and :data:`LENS_LOO`: per view, the ``calibrate()``
+    arguments (the lens calibrations run once here)."""
+    from focalgrid.calib.lens import calibrate_lens
+
+    paths = sorted(data.glob("left*.jpg"))
+    every = camera_file_kwargs(calibrate_lens(paths, PATTERN))
+    loo = {
+        p.stem: camera_file_kwargs(
+            calibrate_lens([q for q in paths if q != p], PATTERN)
+        )
+        for p in paths
+    }
+    return {
+        LENS_ALL: {p.stem: every for p in paths},
+        LENS_LOO: loo,
+    }
 
 
 #: The comparison column: OpenCV on the same single view, same assumptions.
@@ -220,16 +265,21 @@ def opencv_view(path: Path, *, name: str = "", mode: str = OPENCV_MODE) -> ViewR
 
 
 def run_all(
-    data: Path, modes: dict | None = None, *, opencv: bool = True
+    data: Path, modes: dict | None = None, *, opencv: bool = True, lens: bool = True
 ) -> dict[str, list[ViewResult]]:
-    """Every view of ``data`` in every mode (default :data:`MODES`), and
-    OpenCV's single-view estimate beside them."""
-    modes = MODES if modes is None else modes
+    """Every view of ``data`` in every mode (default :data:`MODES`; with ``lens``
+    also :func:`lens_modes`), and OpenCV's single-view estimate beside them. A
+    mode's arguments are one dict, or one dict per view name."""
+    modes = dict(MODES if modes is None else modes)
+    if lens:
+        modes.update(lens_modes(data))
     out: dict[str, list[ViewResult]] = {m: [] for m in modes}
     if opencv:
         out[OPENCV_MODE] = []
     for path in sorted(data.glob("left*.jpg")):
         for mode, kw in modes.items():
+            if path.stem in kw:
+                kw = kw[path.stem]
             out[mode].append(calibrate_view(path, name=path.stem, mode=mode, **kw))
         if opencv:
             out[OPENCV_MODE].append(opencv_view(path, name=path.stem))
@@ -287,7 +337,11 @@ def to_markdown(results: dict[str, list[ViewResult]], bench: str | None = None) 
         "checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6` plus "
         "`--no-estimate-distortion` / `--distortion=-0.2659,-0.0414,0.0020,-0.0003,"
         "0.2419@536.45` / the same without `@536.45` / `--estimate-distortion "
-        "[k1k2]`; the `edges` columns omit `--board`. *refused* = reported as "
+        "[k1k2]`; the `edges` columns omit `--board`; the `camera file` columns "
+        "use `--camera-file` with a file written by `focalgrid lens` from all "
+        "twelve photos or from the other eleven, whose jackknife covariance of "
+        "f, principal point and distortion is propagated into the interval. "
+        "*refused* = reported as "
         f"weakly observable: recovered tilt < {MIN_TILT_DEG:g}° (the CLI's default "
         "`--min-tilt` when a distortion is removed; numbers shown anyway) or "
         "refused by the calibrator itself (σ_f > 10 % of f, vanishing points at "
@@ -349,6 +403,42 @@ def to_markdown(results: dict[str, list[ViewResult]], bench: str | None = None) 
     return "\n".join(lines) + "\n"
 
 
+#: The README's twelve-view table: these columns, with shorter headings.
+README_COLUMNS = {
+    "reference, camera file": "reference distortion, taken as exact",
+    LENS_ALL: "reference + its covariance (`focalgrid lens`, 12 views)",
+    LENS_LOO: "camera file from the other 11 views + covariance",
+    "estimated k1": "k1 estimated (default)",
+    "estimated (division model)": "division model estimated",
+    OPENCV_MODE: "OpenCV single view, reference distortion",
+}
+
+
+def to_readme_markdown(results: dict[str, list[ViewResult]]) -> str:
+    """The README's table of all twelve views (a subset of the columns)."""
+    modes = [m for m in README_COLUMNS if m in results]
+    lines = [
+        "| view | tilt | " + " | ".join(README_COLUMNS[m] for m in modes) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in modes) + " |",
+    ]
+    names = [r.name for r in results[modes[0]]]
+    for i, n in enumerate(names):
+        cells = [_cell(results[m][i]) for m in modes]
+        tilt = README_TILT.get(n, math.nan)
+        lines.append(f"| {n} | {tilt:.1f}° | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _replace_block(path: Path, tag: str, body: str) -> None:
+    """Rewrite the text between ``<!-- TAG:begin ... -->`` and ``<!-- TAG:end -->``."""
+    text = path.read_text()
+    a = text.find(f"<!-- {tag}:begin")
+    b = text.find(f"<!-- {tag}:end -->")
+    if a >= 0 and b > a:
+        head = text[: text.index("\n", a) + 1]
+        path.write_text(head + body + text[b:])
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the table and write ``<out>.md`` and ``<out>.json``."""
     here = Path(__file__).resolve().parent.parent
@@ -361,7 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         "--no-update-docs",
         dest="update_docs",
         action="store_false",
-        help="do not rewrite the table in docs/real-photos.md",
+        help="do not rewrite the tables in docs/real-photos.md and README.md",
     )
     args = ap.parse_args(argv)
     results = run_all(args.data)
@@ -370,14 +460,13 @@ def main(argv: list[str] | None = None) -> int:
     md = to_markdown(results, bench)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text(md)
-    doc = here / "docs/real-photos.md"
-    if args.update_docs and doc.is_file():
-        text = doc.read_text()
-        a = text.find("<!-- table:begin")
-        b = text.find("<!-- table:end -->")
-        if a >= 0 and b > a:
-            head = text[: text.index("\n", a) + 1]
-            doc.write_text(head + md + text[b:])
+    if args.update_docs:
+        for doc, tag, body in (
+            (here / "docs/real-photos.md", "table", md),
+            (here / "README.md", "photos", to_readme_markdown(results)),
+        ):
+            if doc.is_file():
+                _replace_block(doc, tag, body)
     payload = {
         "reference": {
             "f_px": REFERENCE_F,
@@ -393,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
                     "std_px": r.std,
                     "std_lines_px": r.std_lines,
                     "std_distortion_px": r.std_distortion,
+                    "std_camera_px": r.extra.get("std_camera_px"),
                     "interval_95_px": [r.lo, r.hi],
                     "error_pct": r.error_pct(),
                     "covers_reference": r.covers(),

@@ -170,14 +170,48 @@ def test_estimated_distortion_on_an_undistorted_image_is_harmless():
 
 
 @pytest.mark.blender
-def test_blender_photo_calibration_distortion_option(focalgrid_addon, barrel_png):
+def test_blender_photo_calibration_distortion_option(
+    focalgrid_addon, barrel_png, tmp_path
+):
     """The panel's photo calibration (focalgrid.calibrate_image): by default k1 is
-    estimated; given coefficients are used; 'None' is a pinhole."""
+    estimated; given coefficients are used; a camera file's distortion, principal
+    point and covariance are used; 'None' is a pinhole."""
     import json
 
     import bpy
 
     path, cam, _ = barrel_png
+    cam_file = tmp_path / "camera.json"
+    cx, cy = cam.principal_point_px
+    cam_file.write_text(
+        json.dumps(
+            {
+                "camera_matrix": [[700.0, 0, cx], [0, 700.0, cy], [0, 0, 1]],
+                "dist_coeffs": [-0.15, 0, 0, 0, 0],
+                "covariance": {
+                    "parameters": ["cx", "cy", "k1"],
+                    "matrix": [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1e-6]],
+                    "dof": 11,
+                },
+            }
+        )
+    )
+    assert bpy.ops.focalgrid.calibrate_image(
+        filepath=str(path), lens_distortion="CAMERA_FILE", camera_file=str(cam_file)
+    ) == {"FINISHED"}
+    got = json.loads(sc_json := bpy.context.scene.focalgrid.result_json)
+    assert got["calibration"]["std_camera_px"] > 0, sc_json
+    lo, hi = got["ci_px"]
+    assert lo <= cam.focal_length_px <= hi, got["message"]
+    bad = tmp_path / "bad.json"
+    bad.write_text(
+        '{"camera_matrix": [[700, 0, 1], [0, 700, 1], [0, 0, 1]], '
+        '"image_size": [64, 48]}'
+    )
+    with pytest.raises(RuntimeError, match="64x48"):
+        bpy.ops.focalgrid.calibrate_image(
+            filepath=str(path), lens_distortion="CAMERA_FILE", camera_file=str(bad)
+        )
     sc = bpy.context.scene
     sc.focalgrid.alpha_deg = 66.42182152
     out = {}

@@ -93,6 +93,63 @@ def test_reference_distortion_interval_contains_truth(table, view):
     assert r.covers()
 
 
+_LEFT09_FILE = pytest.mark.xfail(
+    strict=True,
+    reason="left09: -1.2 % at 2.3-2.5 sigma even with the camera file's covariance; "
+    "one miss in seven 95 % intervals has probability 0.26 (docs/real-photos.md)",
+)
+
+
+def _lens_modes():
+    rp = _script()
+    return [rp.LENS_ALL, rp.LENS_LOO]
+
+
+@pytest.mark.parametrize("mode", _lens_modes())
+@pytest.mark.parametrize(
+    "view",
+    [pytest.param(v, marks=_LEFT09_FILE) if v == "left09" else v for v in STRONG],
+)
+def test_camera_file_covariance_interval_contains_truth(table, mode, view):
+    """With the lens calibration's covariance (``focalgrid lens``, jackknife over
+    views) propagated, the reference distortion's own uncertainty widens the
+    interval where the view is sensitive to it (left06: to p1)."""
+    r = table[mode][view]
+    assert r.refused is None
+    assert r.extra["std_camera_px"] > 0
+    assert r.covers(), (r.f, r.half)
+
+
+@pytest.mark.parametrize("view", STRONG)
+def test_camera_file_covariance_within_2pct(table, view):
+    r = table[_script().LENS_ALL][view]
+    assert abs(r.error_pct()) <= 2.0
+
+
+@pytest.mark.parametrize("mode", _lens_modes())
+def test_camera_file_covariance_weak_views_refused_or_covered(table, mode):
+    for view in WEAK:
+        r = table[mode][view]
+        assert r.refused or r.covers(), (view, r.f, r.std)
+
+
+def test_interval_consistency_chi_square(table):
+    """The seven views' standardised errors (f - 536.45) / sigma: with the camera
+    file's covariance their sum of squares is consistent with chi^2(7) (below its
+    99 % quantile, 18.5); taking the reference distortion as exact is not."""
+    from scipy.stats import chi2
+
+    q99 = chi2.ppf(0.99, len(STRONG))
+
+    def chi_square(mode):
+        return sum(
+            ((table[mode][v].f - 536.45) / table[mode][v].std) ** 2 for v in STRONG
+        )
+
+    assert chi_square(_script().LENS_ALL) < q99
+    assert chi_square("reference, camera file") > q99
+
+
 @pytest.mark.parametrize("view", STRONG)
 def test_reference_distortion_tentative_f_within_3pct(table, view):
     """--distortion without the calibration's own f: normalised by the tentative f
@@ -152,6 +209,8 @@ def test_markdown_table(table, tmp_path):
     md = rp.to_markdown(results)
     assert md.count("| left") >= 24  # the main table + the k1 table
     assert "conditional" in md
+    readme = rp.to_readme_markdown(results)
+    assert readme.count("\n| left") == 12 and "focalgrid lens" in readme
 
 
 def test_edge_method_never_crashes():
