@@ -68,8 +68,11 @@ def write_json_atomic(path: Path, obj: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the summary and write the camera file."""
+    from ..errors import InputError
     from ..lens import calibrate_lens
 
+    if args.out is not None and not Path(args.out).parent.is_dir():
+        raise InputError(f"the folder of {args.out} does not exist")
     cal = calibrate_lens(
         args.photos, args.board, progress=None if args.quiet else _progress
     )
