@@ -1327,42 +1327,45 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
             fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
             x = np.arange(len(rows_o))
             w = 0.38
-            a1.bar(
-                x - w / 2,
-                [r["focalgrid"].get("rms_px", np.nan) for r in rows_o],
-                w,
-                label="focalgrid",
+
+            def side_by_side(ax, key, scale, ylabel, opencv_label, title):
+                for dx, method, label in (
+                    (-w / 2, "focalgrid", "focalgrid"),
+                    (w / 2, "opencv", opencv_label),
+                ):
+                    ax.bar(
+                        x + dx,
+                        [scale * r[method].get(key, np.nan) for r in rows_o],
+                        w,
+                        label=label,
+                    )
+                ax.set_ylabel(ylabel)
+                ax.set_xticks(
+                    x,
+                    [r["condition"] for r in rows_o],
+                    rotation=45,
+                    ha="right",
+                    fontsize=7,
+                )
+                ax.legend(fontsize=8)
+                ax.set_title(title)
+
+            side_by_side(
+                a1,
+                "rms_px",
+                1.0,
+                "RMS error of f (px)",
+                "OpenCV chessboard",
+                "Accuracy, one view each",
             )
-            a1.bar(
-                x + w / 2,
-                [r["opencv"].get("rms_px", np.nan) for r in rows_o],
-                w,
-                label="OpenCV chessboard",
+            side_by_side(
+                a2,
+                "seconds_per_image",
+                1e3,
+                "time per image (ms, median)",
+                "OpenCV",
+                "Time",
             )
-            a1.set_ylabel("RMS error of f (px)")
-            a1.set_xticks(
-                x, [r["condition"] for r in rows_o], rotation=45, ha="right", fontsize=7
-            )
-            a1.legend(fontsize=8)
-            a1.set_title("Accuracy, one view each")
-            a2.bar(
-                x - w / 2,
-                [1e3 * r["focalgrid"].get("seconds_per_image", np.nan) for r in rows_o],
-                w,
-                label="focalgrid",
-            )
-            a2.bar(
-                x + w / 2,
-                [1e3 * r["opencv"].get("seconds_per_image", np.nan) for r in rows_o],
-                w,
-                label="OpenCV",
-            )
-            a2.set_ylabel("time per image (ms, median)")
-            a2.set_xticks(
-                x, [r["condition"] for r in rows_o], rotation=45, ha="right", fontsize=7
-            )
-            a2.legend(fontsize=8)
-            a2.set_title("Time")
             fig.tight_layout()
             fig.savefig(out_dir / "fig_opencv.png", **kw)
             plt.close(fig)
