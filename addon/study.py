@@ -53,6 +53,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from ..calib.fileio import read_json, write_json_atomic
+
 #: Bump to invalidate every cached render and Monte Carlo result.
 CACHE_VERSION = 1
 
@@ -252,32 +254,8 @@ def calibrator_fingerprint() -> str:
     return h.hexdigest()[:12]
 
 
-def _json_default(obj):
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    if hasattr(obj, "to_dict"):
-        return obj.to_dict()
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
 def _write_json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default))
-    os.replace(tmp, path)
-
-
-def _read_json(path: Path) -> Any | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
+    write_json_atomic(path, data, indent=2, trailing_newline=False)
 
 
 @contextlib.contextmanager
@@ -515,7 +493,7 @@ def render_grid(
         spec["tilt_deg"] = tilt_deg
     key = config_key(spec)
     folder = cfg.cache_dir / key
-    meta = _read_json(folder / "meta.json")
+    meta = read_json(folder / "meta.json")
     if meta and Path(meta["render"]).is_file():
         return meta
 
@@ -587,7 +565,7 @@ def render_chessboard(
     }
     key = config_key(spec)
     folder = cfg.cache_dir / key
-    meta = _read_json(folder / "meta.json")
+    meta = read_json(folder / "meta.json")
     if meta and Path(meta["render"]).is_file():
         return meta
 
@@ -677,7 +655,7 @@ def run_trials(
         "calibrator": calibrator_fingerprint() if grid is not None else None,
     }
     path = cfg.cache_dir / f"mc-{config_key(spec)}.json"
-    done = _read_json(path)
+    done = read_json(path)
     if done is not None:
         if bar is not None:
             bar.update(trials)
@@ -792,7 +770,7 @@ def stage_lens(cfg: StudyConfig) -> dict:
         bar.set_postfix_str(cam.label)
         spec = {"kind": "verify", "camera": asdict(cam), "samples": cfg.samples}
         folder = cfg.cache_dir / config_key(spec)
-        res = _read_json(folder / "result.json")
+        res = read_json(folder / "result.json")
         rendered = bool(res and Path(res.get("render", "")).is_file())
         fp = calibrator_fingerprint()
         if rendered and (
@@ -814,7 +792,7 @@ def stage_lens(cfg: StudyConfig) -> dict:
             except FocalgridError as exc:
                 if "not available" in str(exc):
                     missing = exc  # render the others; report it at the end
-                res = _read_json(folder / "result.json") or {}
+                res = read_json(folder / "result.json") or {}
                 res["study_error"] = f"{type(exc).__name__}: {exc}"
         if "focal_length_px" not in res:
             rows.append(
@@ -1896,7 +1874,7 @@ def run_study(cfg: StudyConfig) -> dict:
 
     t0 = time.perf_counter()
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
-    previous = _read_json(cfg.out_dir / "report.json") or {}
+    previous = read_json(cfg.out_dir / "report.json") or {}
     report: dict[str, Any] = {
         "schema": "focalgrid.study/1",
         "quick": cfg.quick,

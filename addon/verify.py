@@ -322,24 +322,11 @@ def render_and_calibrate(
     )
     result_path = out / "result.json"
     result["result"] = str(result_path)
-    result_path.write_text(json.dumps(result, indent=2, default=_json_default))
+    from ..calib.fileio import json_default
+
+    result_path.write_text(json.dumps(result, indent=2, default=json_default))
     progress(1.0, "done")
     return result
-
-
-def _json_default(obj):
-    try:
-        import numpy as np
-
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-        if isinstance(obj, np.generic):
-            return obj.item()
-    except ImportError:  # pragma: no cover
-        pass
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 def run_verification(
@@ -391,8 +378,10 @@ def run_verification(
     result["params"] = {
         k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(params).items()
     }
+    from ..calib.fileio import json_default
+
     Path(result["result"]).write_text(
-        json.dumps(result, indent=2, default=_json_default)
+        json.dumps(result, indent=2, default=json_default)
     )
     return result
 
@@ -593,7 +582,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"focalgrid verify: error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(result, indent=2, default=_json_default))
+        from ..calib.fileio import json_default
+
+        print(json.dumps(result, indent=2, default=json_default))
     else:
         print(format_result(result))
     return 0 if result["inside"] else 1

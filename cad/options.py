@@ -71,18 +71,11 @@ def parse_sheet(sheet: str | tuple[float, float] | list[float]) -> tuple[float, 
     Raises:
         InputError: if it is not two positive numbers.
     """
-    try:
-        if isinstance(sheet, str):
-            parts = sheet.lower().replace("×", "x").split("x")
-            if len(parts) != 2:
-                raise ValueError
-            w, h = (float(p) for p in parts)
-        else:
-            w, h = (float(v) for v in sheet)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"sheet size must look like 600x400 (mm), got {sheet!r}"
-        ) from None
+    from ..calib.fileio import parse_pair
+
+    w, h = parse_pair(
+        sheet, float, f"sheet size must look like 600x400 (mm), got {sheet!r}"
+    )
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise InputError(f"sheet size must be positive, got {w:g}x{h:g}")
     return (w, h)

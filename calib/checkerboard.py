@@ -72,17 +72,13 @@ def parse_board(board) -> tuple[int, int]:
     Raises:
         InputError: if it is not two integers >= 3.
     """
+    from .fileio import parse_pair
 
-    if isinstance(board, str):
-        parts = board.lower().replace("*", "x").replace(",", "x").split("x")
-    else:
-        parts = list(board)
-    try:
-        cols, rows = (int(p) for p in parts)
-    except (TypeError, ValueError) as exc:
-        raise InputError(
-            f"board size must be COLSxROWS inner corners (e.g. 9x6), got {board!r}"
-        ) from exc
+    cols, rows = parse_pair(
+        board,
+        int,
+        f"board size must be COLSxROWS inner corners (e.g. 9x6), got {board!r}",
+    )
     if cols < 3 or rows < 3:
         raise InputError(f"a board needs >= 3x3 inner corners, got {cols}x{rows}")
     return (cols, rows)

@@ -12,10 +12,11 @@ from ..errors import InputError
 
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
-    try:
-        w, h = (int(v) for v in str(text).lower().replace("×", "x").split("x"))
-    except ValueError as exc:
-        raise InputError(f"resolution must look like 1920x1080, got {text!r}") from exc
+    from ..fileio import parse_pair
+
+    w, h = parse_pair(
+        str(text), int, f"resolution must look like 1920x1080, got {text!r}"
+    )
     if w < 16 or h < 16:
         raise InputError(f"resolution must be at least 16x16, got {text!r}")
     return w, h

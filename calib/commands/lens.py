@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 HELP = (
@@ -47,28 +45,10 @@ def _progress(done: int, total: int, what: str) -> None:
         print(file=sys.stderr)
 
 
-def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write ``obj`` as JSON to ``path`` via a temporary file in the same folder:
-    a failed run leaves no half-written file."""
-    from ..errors import InputError
-
-    path = Path(path)
-    if path.parent and not path.parent.is_dir():
-        raise InputError(f"the folder of {path} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=1)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the summary and write the camera file."""
     from ..errors import InputError
+    from ..fileio import write_json_atomic
     from ..lens import calibrate_lens
 
     if args.out is not None and not Path(args.out).parent.is_dir():
@@ -78,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     )
     out = cal.to_dict()
     if args.out is not None:
-        write_json_atomic(args.out, out)
+        write_json_atomic(args.out, out, make_parents=False)
     if args.json:
         print(json.dumps(out))
         return 0
