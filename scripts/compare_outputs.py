@@ -128,6 +128,16 @@ def make_inputs(folder: Path) -> None:
     )
     if p.returncode:
         raise SystemExit(p.stderr)
+    # The builder tilts the board about its rows (rows horizontal in the image, a
+    # pose the two-family method refuses); turned 30 degrees about the image centre,
+    # the principal point stays where it was.
+    import cv2
+
+    img = cv2.imread(str(folder / "chessboard_45.png"), cv2.IMREAD_UNCHANGED)
+    h, w = img.shape[:2]
+    rot = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), 30.0, 1.0)
+    turned = cv2.warpAffine(img, rot, (w, h), flags=cv2.INTER_CUBIC)
+    cv2.imwrite(str(folder / "chessboard_45_turned30.png"), turned)
     print(f"inputs written to {folder}", file=sys.stderr)
 
 
@@ -168,8 +178,30 @@ def capture(inputs: Path, out: Path, *, study: bool) -> None:
         ["calibrate", str(board), "--target", "checkerboard", "--angle", "90", "--json"]
     )
     data["calibrate"]["chessboard_45_board"] = run(
-        ["calibrate", str(board), "--board", "9x7", "--angle", "90", "--json"]
+        ["calibrate", str(board), "--board", "9x6", "--angle", "90", "--json"]
     )
+    turned = inputs / "chessboard_45_turned30.png"
+    for name, extra in {
+        "edges": ["--target", "checkerboard"],
+        "board": ["--board", "9x6"],
+    }.items():
+        data["calibrate"][f"chessboard_turned30_{name}"] = run(
+            ["calibrate", str(turned), *extra, "--angle", "90", "--json"]
+        )
+    # the text output too, as a user reads it
+    data["calibrate_text"] = {
+        "grid_default": run(["calibrate", str(grid), "--sensor-width", "36"]),
+        "left05_reference": run(
+            [
+                "calibrate",
+                str(PHOTOS / "left05.jpg"),
+                *photo_modes(Path("unused"))["reference"],
+            ]
+        ),
+        "left05_k1": run(
+            ["calibrate", str(PHOTOS / "left05.jpg"), *photo_modes(Path("x"))["k1"]]
+        ),
+    }
     photos = sorted(PHOTOS.glob("left*.jpg"))
     with tempfile.TemporaryDirectory() as tmp:
         cam = Path(tmp) / "camera.json"
