@@ -138,7 +138,26 @@ def make_inputs(folder: Path) -> None:
     rot = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), 30.0, 1.0)
     turned = cv2.warpAffine(img, rot, (w, h), flags=cv2.INTER_CUBIC)
     cv2.imwrite(str(folder / "chessboard_45_turned30.png"), turned)
+    make_synthetic_board(folder / "chessboard_synthetic_yaw30.png")
     print(f"inputs written to {folder}", file=sys.stderr)
+
+
+SYNTHETIC_BOARD = """
+import sys, cv2, numpy as np
+from focalgrid.calib import synthetic as sy
+from focalgrid.calib.camera import Camera
+sc = sy.render_checkerboard(Camera(900.0, 960, 720), rows=7, cols=9, square_mm=25.0,
+    distance_mm=450.0, noise=0.02, blur_px=0.5, rng=np.random.default_rng(1),
+    angle_deg=90.0, beta_deg=45.0, board_yaw_deg=30.0, roll_deg=0.0)
+img = np.clip(np.asarray(sc.image, float) * (255 if sc.image.max() <= 1 else 1), 0, 255)
+cv2.imwrite(sys.argv[1], img.astype(np.uint8))
+"""
+
+
+def make_synthetic_board(path: Path) -> None:
+    """A checkerboard drawn by exact projection (calib.synthetic), yawed 30 degrees
+    so that both families' vanishing points are finite."""
+    subprocess.run([sys.executable, "-c", SYNTHETIC_BOARD, str(path)], check=True)
 
 
 # --- capture ---
@@ -187,6 +206,14 @@ def capture(inputs: Path, out: Path, *, study: bool) -> None:
     }.items():
         data["calibrate"][f"chessboard_turned30_{name}"] = run(
             ["calibrate", str(turned), *extra, "--angle", "90", "--json"]
+        )
+    synth = inputs / "chessboard_synthetic_yaw30.png"
+    for name, extra in {
+        "edges": ["--target", "checkerboard"],
+        "board": ["--board", "8x6"],
+    }.items():
+        data["calibrate"][f"chessboard_synthetic_{name}"] = run(
+            ["calibrate", str(synth), *extra, "--angle", "90", "--json"]
         )
     # the text output too, as a user reads it
     data["calibrate_text"] = {
