@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import calibrate
@@ -40,15 +41,19 @@ def test_residual_kappa_is_honest_and_half_width_is_pessimistic():
             # V[f] is proportional to kappa (same lines, same weights up to scale)
             std = res.std_px * math.sqrt(res.kappa_estimates[method] / res.kappa)
             z[method].append(err / std)
+    # 40 trials: the coverage alone cannot show an interval too wide (40/40 is
+    # likely enough), so the z-scores' spread is checked from below as well.
     coverage = np.mean(inside)
-    assert 0.85 <= coverage <= 1.0, (coverage, z["renormalization"])
+    assert within(coverage, coverage_bounds(TRIALS)), (coverage, z["renormalization"])
     for method in ("renormalization", "residual"):
         zm = np.array(z[method])
-        assert 0.7 < zm.std() < 1.4, (method, zm.std())
-        assert abs(zm.mean()) < 0.6
+        # t intervals on ~2(N - 2) dof: z has spread sqrt(dof / (dof - 2)) ~ 1.03,
+        # within the sampling bounds of 40 draws
+        assert within(zm.std(ddof=1), std_ratio_bounds(TRIALS)), (method, zm.std())
+        assert abs(zm.mean()) < mean_bound(TRIALS)
     zr = np.array(z["residual"])
     zh = np.array(z["half-width"])
-    assert 0.85 <= np.mean(np.abs(zr) <= 1.96) <= 1.0
+    assert within(np.mean(np.abs(zr) <= 1.96), coverage_bounds(TRIALS))
     # half-width: always covers, but the interval is many times too wide
     assert np.all(np.abs(zh) <= 1.96)
     assert zh.std() < 0.3

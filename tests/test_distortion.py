@@ -7,6 +7,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from mcstats import mean_bound, std_ratio_bounds, within
 
 from focalgrid.calib.distortion import (
     Distortion,
@@ -190,8 +191,9 @@ def test_plumb_line_standard_errors_monte_carlo():
     k1s = np.array(k1s)
     spread = k1s.std(ddof=1)
     predicted = float(np.sqrt(np.mean(np.square(stds))))
-    assert spread == pytest.approx(predicted, rel=0.15)
-    assert abs(k1s.mean() - (-0.1)) < 3 * spread / math.sqrt(len(k1s)) + 1e-6
+    # first order in the noise: 3 % model allowance on the 300 trials' bounds
+    assert within(spread / predicted, std_ratio_bounds(len(k1s)), allowance=0.03)
+    assert abs(k1s.mean() - (-0.1)) < mean_bound(len(k1s), spread)
     # and the k1k2 model's standard errors too
     k, s = [], []
     for _ in range(150):
@@ -202,7 +204,8 @@ def test_plumb_line_standard_errors_monte_carlo():
         k.append([e.k1, e.k2])
         s.append(e.std[:2])
     k, s = np.array(k), np.array(s)
-    assert k.std(axis=0, ddof=1) == pytest.approx(np.sqrt((s**2).mean(axis=0)), rel=0.2)
+    ratios = k.std(axis=0, ddof=1) / np.sqrt((s**2).mean(axis=0))
+    assert all(within(r, std_ratio_bounds(len(k)), allowance=0.03) for r in ratios)
 
 
 def test_plumb_line_rejects_curved_sets_and_wild_points():

@@ -13,6 +13,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.degrade import gradient_field
@@ -175,10 +176,13 @@ def test_grid_interval_with_estimated_k1_monte_carlo(grid_render):
         k1.append(d.k1)
         k1_std.append(d.std[0])
     z = np.array(z)
-    assert np.mean(np.abs(z) <= 1.96) >= 0.75, z
-    assert np.std(z, ddof=1) < 2.0 and abs(np.mean(z)) < 1.5, z
-    assert abs(np.mean(k1) + 0.1) < 4 * np.mean(k1_std)
-    assert 0.4 < np.std(k1, ddof=1) / np.mean(k1_std) < 2.5
+    # 8 renders: bounds from the trial count, both sides (an interval too wide
+    # shows as z-scores of small spread)
+    assert within(np.mean(np.abs(z) <= 1.96), coverage_bounds(len(z))), z
+    assert within(np.std(z, ddof=1), std_ratio_bounds(len(z))), z
+    assert abs(np.mean(z)) < mean_bound(len(z)), z
+    assert abs(np.mean(k1) + 0.1) < mean_bound(len(k1), np.mean(k1_std))
+    assert within(np.std(k1, ddof=1) / np.mean(k1_std), std_ratio_bounds(len(k1)))
 
 
 def test_cluttered_distorted_grid_photo_like():

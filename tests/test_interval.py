@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from mcstats import coverage_bounds, within
 from scipy.stats import t as student_t
 
 from focalgrid.calib import synthetic as sy
@@ -150,7 +151,7 @@ def test_noise_level_rescales_a_wrong_kappa_and_t_interval_covers(kappa_factor):
     assert np.all((dof >= n - 2 - 1e-9) & (dof <= 2 * (n - 2) + 1e-9))
     q = student_t.ppf(0.975, dof)
     coverage = np.mean(np.abs(err) <= q * std)
-    assert 0.935 <= coverage <= 0.965, coverage
+    assert within(coverage, coverage_bounds(len(err))), coverage
     # with the normal quantile the estimated sigma would under-cover
     assert np.mean(np.abs(err) <= 1.96 * std) < coverage
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcstats import std_ratio_bounds, within
 
 from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.cli import main
@@ -82,9 +83,12 @@ def test_lens_covariances_match_the_monte_carlo_spread():
     spread = np.std(est, axis=0, ddof=1)
     r_formal = np.sqrt(np.mean(formal, axis=0)) / spread
     r_jack = np.sqrt(np.mean(jack, axis=0)) / spread
-    # 20 draws: the spread itself is known to about 16 %
-    assert np.all((r_formal > 0.65) & (r_formal < 1.5)), r_formal
-    assert np.all((r_jack > 0.65) & (r_jack < 2.2)), r_jack
+    # predicted / observed spread over 20 draws: the observed spread's own sampling
+    # bounds, inverted. The jackknife may overstate (Efron-Stein), so its upper
+    # bound is wider by the jackknife's known excess (up to 1.5x here).
+    lo, hi = (1 / b for b in reversed(std_ratio_bounds(len(est))))
+    assert np.all([within(r, (lo, hi)) for r in r_formal]), r_formal
+    assert np.all([within(r, (lo, 1.5 * hi)) for r in r_jack]), r_jack
 
 
 def test_lens_calibration_bad_input():
@@ -273,8 +277,11 @@ def test_camera_covariance_propagation_matches_monte_carlo():
     draws = rng.multivariate_normal(theta, cov, size=80)
     f = np.array([run(t).focal_length_px for t in draws])
     mc = float(np.std(f, ddof=1))
-    # 80 draws: the spread is known to about 8 %
-    assert first.std_camera_px == pytest.approx(mc, rel=0.3), (first.std_camera_px, mc)
+    # 80 draws: the observed spread's sampling bounds, plus 10 % for the first-order
+    # propagation of a k1-k2-k3 covariance with -0.98 correlations
+    ratio = first.std_camera_px / mc
+    lo, hi = (1 / b for b in reversed(std_ratio_bounds(len(f))))
+    assert within(ratio, (lo, hi), allowance=0.10), (first.std_camera_px, mc)
     # Welch-Satterthwaite over the lines' part and the file's 11 dof
     plain = run(theta)
     a, b = plain.std_px**2, first.std_camera_px**2

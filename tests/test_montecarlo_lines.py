@@ -6,6 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from mcstats import (
+    coverage_bounds,
+    mean_bound,
+    std_ratio_bounds,
+    variance_ratio_bounds,
+    within,
+)
 
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.camera import Camera
@@ -85,20 +92,22 @@ def run(
 def test_predicted_std_and_coverage_optimal_grid(model):
     f, s, pred = run(ALPHA_STAR, THETA_STAR, trials=2000, seed=11, model=model)
     emp = f.std(ddof=1)
-    assert abs(emp / pred - 1) < 0.10, (emp, pred)
+    # sqrt(V[f]) is first order in the noise: allow 2 % of model error on top of
+    # the sampling bounds of 2000 trials (~5 %)
+    assert within(emp / pred, std_ratio_bounds(len(f)), allowance=0.02), (emp, pred)
     assert abs(np.mean(s) / pred - 1) < 0.05  # per-trial sigma agrees with prediction
     coverage = np.mean(np.abs(f - CAM.focal_length_px) <= 1.96 * s)
-    assert 0.93 <= coverage <= 0.97, coverage
-    assert abs(np.mean(f) - CAM.focal_length_px) < 4 * emp / math.sqrt(len(f))
+    assert within(coverage, coverage_bounds(len(f))), coverage
+    assert abs(np.mean(f) - CAM.focal_length_px) < mean_bound(len(f), emp)
 
 
 def test_square_grid_coverage_and_start_independence():
     f1, s1, pred = run(math.pi / 2, THETA_SQUARE, trials=1000, seed=5, f0=300.0)
     f2, _, _ = run(math.pi / 2, THETA_SQUARE, trials=1000, seed=5, f0=3000.0)
     np.testing.assert_allclose(f1, f2, rtol=1e-7)
-    assert abs(f1.std(ddof=1) / pred - 1) < 0.10
+    assert within(f1.std(ddof=1) / pred, std_ratio_bounds(len(f1)), allowance=0.02)
     coverage = np.mean(np.abs(f1 - CAM.focal_length_px) <= 1.96 * s1)
-    assert 0.93 <= coverage <= 0.97, coverage
+    assert within(coverage, coverage_bounds(len(f1))), coverage
 
 
 def test_optimal_vs_square_variance_ratio():
@@ -114,5 +123,6 @@ def test_optimal_vs_square_variance_ratio():
         math.pi / 2, THETA_SQUARE, trials=8000, seed=22, density=0.25, length=200.0
     )
     ratio = opt.var(ddof=1) / sq.var(ddof=1)
-    assert abs(ratio - predicted) < 0.05, ratio
+    # two independent samples of 8000: the F distribution's tails (~ +-7 %)
+    assert within(ratio / predicted, variance_ratio_bounds(len(opt), len(sq))), ratio
     assert abs((p_opt / p_sq) ** 2 - predicted) < 0.02
