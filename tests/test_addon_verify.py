@@ -67,7 +67,7 @@ def test_script_argv_under_blender_and_python():
 
 
 def test_cli_forwards_every_option():
-    from focalgrid.calib.commands import verify as cmd
+    from focalgrid.cli import verify as cmd
 
     parser = argparse.ArgumentParser()
     cmd.add_arguments(parser)
@@ -89,7 +89,7 @@ def test_cli_forwards_every_option():
 
 
 def test_bad_resolution_is_a_user_error():
-    from focalgrid.calib.cli import main
+    from focalgrid.cli import main
 
     assert main(["verify", "--resolution", "big"]) == 2
 
@@ -145,7 +145,7 @@ def test_script_runs_headless(tmp_path):
 def test_focalgrid_verify_command_with_shift(tmp_path):
     out = tmp_path / "v"
     proc = subprocess.run(
-        [sys.executable, "-m", "focalgrid.calib.cli", "verify", "--lens", "28",
+        [sys.executable, "-m", "focalgrid.cli", "verify", "--lens", "28",
          *SMALL, "--shift-x", "0.05", "--shift-y", "-0.04", "--percentage", "100",
          "--out", str(out), "--json"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,

@@ -9,9 +9,9 @@ import pytest
 import focalgrid.cad as cad
 from focalgrid.cad import printable
 from focalgrid.calib.camera import Camera
-from focalgrid.calib.cli import main
 from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.errors import InputError
+from focalgrid.cli import main
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_cad_package_import_stays_light():
         "import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
         "import focalgrid.cad.fabricate_impl, focalgrid.cad.solids, "
         "focalgrid.cad.cutsheet, focalgrid.cad.printable, focalgrid.cad.lightbox, "
-        "focalgrid.cad.command"
+        "focalgrid.cli.fabricate"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
 

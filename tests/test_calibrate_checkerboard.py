@@ -9,7 +9,7 @@ import pytest
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import Target, calibrate
 from focalgrid.calib.camera import Camera
-from focalgrid.calib.cli import main
+from focalgrid.cli import main
 
 CAM = Camera(900.0, 960, 720)
 CASES = [

@@ -92,7 +92,7 @@ def barrel_png(tmp_path_factory):
 def _cli_json(capsys, *args):
     import json
 
-    from focalgrid.calib.cli import main
+    from focalgrid.cli import main
 
     rc = main(["calibrate", *map(str, args), "--json"])
     captured = capsys.readouterr()

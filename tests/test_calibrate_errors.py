@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.camera import Camera
-from focalgrid.calib.cli import main
 from focalgrid.calib.design import DesignParams, design_pattern, pose_matrix
 from focalgrid.calib.errors import (
     FocalgridError,
@@ -19,6 +18,7 @@ from focalgrid.calib.errors import (
     NotObservableError,
     PatternNotFoundError,
 )
+from focalgrid.cli import main
 
 W, H = 640, 480
 CAM = Camera(700.0, W, H)

@@ -12,8 +12,8 @@ from scipy.stats import t as student_t
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.calibrate import Calibration, KappaMethod, calibrate
 from focalgrid.calib.camera import Camera
-from focalgrid.calib.cli import main
 from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.cli import main
 
 W, H = 960, 540
 

@@ -14,7 +14,7 @@ import pytest
 @pytest.mark.blender
 def test_demo_designs_renders_calibrates_and_compares(tmp_path):
     out = tmp_path / "demo"
-    cmd = [sys.executable, "-m", "focalgrid.calib.cli", "demo"]
+    cmd = [sys.executable, "-m", "focalgrid.cli", "demo"]
     cmd += ["--resolution", "480x270", "--samples", "8", "--out", str(out)]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run.returncode in (0, 1), run.stderr[-3000:]
@@ -33,7 +33,7 @@ def test_demo_designs_renders_calibrates_and_compares(tmp_path):
 
 def test_demo_rejects_a_bad_resolution(tmp_path):
     out = tmp_path / "demo"
-    cmd = [sys.executable, "-m", "focalgrid.calib.cli", "demo"]
+    cmd = [sys.executable, "-m", "focalgrid.cli", "demo"]
     cmd += ["--resolution", "480by270", "--out", str(out)]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert run.returncode == 2

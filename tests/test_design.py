@@ -273,7 +273,7 @@ def test_wide_angle_frame_the_pattern_cannot_fill():
 
 def _cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "focalgrid.calib.cli", *args],
+        [sys.executable, "-m", "focalgrid.cli", *args],
         capture_output=True,
         text=True,
         timeout=120,

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from focalgrid.calib.calibrate import calibrate
-from focalgrid.calib.cli import main
 from focalgrid.calib.distortion import Distortion
 from focalgrid.calib.errors import InputError
 from focalgrid.calib.intrinsics_io import (
@@ -20,6 +19,7 @@ from focalgrid.calib.intrinsics_io import (
     read_camera_file,
 )
 from focalgrid.calib.lens import _object_points, calibrate_lens_corners
+from focalgrid.cli import main
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv-left"
 needs_data = pytest.mark.skipif(

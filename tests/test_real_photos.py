@@ -256,7 +256,7 @@ def test_cli_board_with_estimated_distortion(capsys):
     """The product path as a user types it: the default estimates k1."""
     import json
 
-    from focalgrid.calib.cli import main
+    from focalgrid.cli import main
 
     rc = main([*_LEFT08, "--json"])
     assert rc == 0
@@ -275,7 +275,7 @@ def test_cli_board_with_estimated_distortion(capsys):
 
 
 def test_cli_refuses_a_near_fronto_parallel_view(capsys):
-    from focalgrid.calib.cli import main
+    from focalgrid.cli import main
 
     args = ["calibrate", str(DATA / "left04.jpg"), "--angle", "90", "--board", "9x6"]
     assert main([*args, "--principal-point", "342.05,235.98"]) == 2

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from focalgrid.calib.camera import Camera
-from focalgrid.calib.commands import study as study_cmd
 from focalgrid.calib.errors import InputError
+from focalgrid.cli import study as study_cmd
 
 
 def _args(*argv: str) -> argparse.Namespace:
@@ -101,7 +101,7 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     """The smoke test of the whole study: ``focalgrid study --quick``."""
     assert _calibrator_available(), "the calibrator (focalgrid.calib.calibrate)"
     out = tmp_path / "verify"
-    cmd = [sys.executable, "-m", "focalgrid.calib.cli", "study", "--quick"]
+    cmd = [sys.executable, "-m", "focalgrid.cli", "study", "--quick"]
     cmd += ["--out", str(out)]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]

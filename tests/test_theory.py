@@ -106,7 +106,7 @@ def test_bad_alpha_raises():
 
 def _cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "focalgrid.calib.cli", *args],
+        [sys.executable, "-m", "focalgrid.cli", *args],
         capture_output=True,
         text=True,
         timeout=120,

@@ -47,9 +47,9 @@ def _progress(done: int, total: int, what: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the summary and write the camera file."""
-    from ..errors import InputError
-    from ..fileio import write_json_atomic
-    from ..lens import calibrate_lens
+    from ..calib.errors import InputError
+    from ..calib.fileio import write_json_atomic
+    from ..calib.lens import calibrate_lens
 
     if args.out is not None and not Path(args.out).parent.is_dir():
         raise InputError(f"the folder of {args.out} does not exist")

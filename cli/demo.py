@@ -45,9 +45,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Design and plot, then verify by rendering; returns verify's exit status."""
-    from ..camera import Camera
-    from ..design import DesignParams, design_pattern
-    from ..plots import plot_design
+    from ..calib.camera import Camera
+    from ..calib.design import DesignParams, design_pattern
+    from ..calib.plots import plot_design
     from .common import parse_resolution
     from .design import summary_lines
 

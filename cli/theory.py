@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary; optionally write the figures."""
-    from .. import theory
+    from ..calib import theory
 
     s = theory.summary()
     if args.json:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
             f"(standard deviation ratio {s['std_ratio']:.4f})"
         )
     if args.plot is not None:
-        from ..plots import plot_theory_figures
+        from ..calib.plots import plot_theory_figures
 
         paths = plot_theory_figures(args.plot)
         if not args.json:

@@ -15,8 +15,8 @@ HELP = "recover the focal length (with a confidence interval) from one image"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
-    from ..distortion import add_distortion_arguments
-    from ..theory import ALPHA_STAR_DEG
+    from ..calib.distortion import add_distortion_arguments
+    from ..calib.theory import ALPHA_STAR_DEG
 
     parser.add_argument("image", help="image file (PNG, JPEG, TIFF, EXR, ...)")
     parser.add_argument(
@@ -95,9 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
-    from ..calibrate import calibrate
-    from ..distortion import distortion_options
-    from ..intrinsics_io import parse_principal_point, principal_point_uncertainty
+    from ..calib.calibrate import calibrate
+    from ..calib.distortion import distortion_options
+    from ..calib.intrinsics_io import parse_principal_point, principal_point_uncertainty
 
     opts = distortion_options(args, estimate_by_default=True)
     pp, pp_source = None, "the image centre (default)"
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         camera_uncertainty=unc,
     )
     if args.overlay:
-        from ..overlay import write_overlay
+        from ..calib.overlay import write_overlay
 
         write_overlay(args.image, cal, args.overlay)
     if args.json:

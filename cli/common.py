@@ -7,12 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ..calib.errors import InputError
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
-    from ..fileio import parse_pair
+    from ..calib.fileio import parse_pair
 
     w, h = parse_pair(
         str(text), int, f"resolution must look like 1920x1080, got {text!r}"
@@ -92,7 +92,7 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
 
 def camera_from_args(args: argparse.Namespace):
     """Build (Camera, lens_mm | None, sensor_width_mm | None) from the options."""
-    from ..camera import Camera, blender_intrinsics
+    from ..calib.camera import Camera, blender_intrinsics
 
     w, h = args.resolution
     if args.focal_px is not None and args.lens is not None:

@@ -89,7 +89,7 @@ def predicted_std(design, kappa: float) -> float | None:
     """√V[f] (px) of the design's ideal image lines for an assumed κ, or None if the
     calibrator's estimator is not available."""
     try:
-        from ..focal import predict_focal_std
+        from ..calib.focal import predict_focal_std
     except ImportError:
         return None
     cam = design.camera
@@ -106,7 +106,7 @@ def predicted_std(design, kappa: float) -> float | None:
 
 def summary_lines(design, kappa: float | None = None) -> list[str]:
     """A readable summary of a design."""
-    from ..design import plate_to_image
+    from ..calib.design import plate_to_image
 
     cam, pl, box = design.camera, design.plate, design.light_box
     rg = design.region_mm
@@ -160,8 +160,8 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Design, print the summary, write the JSON and plot."""
-    from ..design import DesignParams, design_pattern
-    from ..theory import ALPHA_STAR_DEG
+    from ..calib.design import DesignParams, design_pattern
+    from ..calib.theory import ALPHA_STAR_DEG
 
     cam, lens, sensor = camera_from_args(args)
     design = design_pattern(
@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"wrote {args.out}")
     if args.plot is not None:
-        from ..plots import plot_design
+        from ..calib.plots import plot_design
 
         plot_design(design, args.plot)
         if not args.json:

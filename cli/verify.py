@@ -17,7 +17,7 @@ from .common import forward_argv, parse_resolution, run_script, script_command
 HELP = "render the optimal rig in Blender, calibrate the render, compare with the truth"
 
 #: The headless script, relative to the package root.
-SCRIPT = Path(__file__).resolve().parents[2] / "addon" / "verify.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "addon" / "verify.py"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -14,13 +14,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import InputError
+from ..calib.errors import InputError
 from .common import forward_argv, run_script, script_command
 
 HELP = "run the verification study (renders, Monte Carlo, OpenCV baseline, report)"
 
 #: The study script, relative to the package root.
-SCRIPT = Path(__file__).resolve().parents[2] / "addon" / "study.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "addon" / "study.py"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,8 +1,16 @@
 """The ``focalgrid`` command line: ``focalgrid SUBCOMMAND [options]``.
 
-Subcommands live in their own modules (see ``COMMANDS``) and call the same public
-functions as the Blender operators. Errors a user can cause exit with status 2 and
-one line on stderr, never a traceback.
+The top floor of the package: it may use ``calib``, ``cad`` and ``addon``, and
+nothing below imports it. Each subcommand is a module of this package (see
+``COMMANDS``) that defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``, imports nothing heavy at module level (so that ``focalgrid
+--help`` stays fast), and calls the same public functions as the Blender operators.
+Errors a user can cause exit with status 2 and one line on stderr, never a
+traceback.
+
+Run it as ``focalgrid ...`` (the installed entry point), ``python -m focalgrid.cli
+...``, or inside a Blender binary with ``blender -b -P cli/blender_entry.py --
+...`` (see :mod:`.blender_entry`).
 """
 
 from __future__ import annotations
@@ -12,30 +20,23 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from .errors import FocalgridError
+from ..calib.errors import FocalgridError
 
-#: Subcommand name -> module (relative to the ``focalgrid`` package).
+#: Subcommand name -> its module in this package.
 COMMANDS: dict[str, str] = {
-    "demo": ".calib.commands.demo",
-    "theory": ".calib.commands.theory",
-    "design": ".calib.commands.design",
-    "calibrate": ".calib.commands.calibrate",
-    "lens": ".calib.commands.lens",
-    "fabricate": ".cad.command",
-    "verify": ".calib.commands.verify",
-    "study": ".calib.commands.study",
+    "demo": ".demo",
+    "theory": ".theory",
+    "design": ".design",
+    "calibrate": ".calibrate",
+    "lens": ".lens",
+    "fabricate": ".fabricate",
+    "verify": ".verify",
+    "study": ".study",
 }
 
-_PACKAGE = __package__.rsplit(".", 1)[0]  # "focalgrid" (or bl_ext.<repo>.focalgrid)
-
-
-def _load(module: str):
-    try:
-        return importlib.import_module(module, _PACKAGE)
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.endswith(module.rsplit(".", 1)[-1]):
-            return None  # subcommand not built yet
-        raise
+#: The package this command line belongs to: ``focalgrid``, or
+#: ``bl_ext.<repo>.focalgrid`` in an installed extension.
+PACKAGE = __package__.rsplit(".", 1)[0]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,9 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, module_name in COMMANDS.items():
-        module = _load(module_name)
-        if module is None:
-            continue
+        module = importlib.import_module(module_name, __name__)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
@@ -82,7 +81,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .options import ALL_FORMATS, Page
+from ..cad.options import ALL_FORMATS, Page
 
 HELP = "write the plate (STEP/STL/3MF), printable pattern (SVG/PDF) and light box"
 
@@ -48,9 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the design, fabricate, list the files."""
+    from ..cad import fabricate
+    from ..cad.options import parse_formats, parse_sheet
     from ..calib.design import Design
-    from . import fabricate
-    from .options import parse_formats, parse_sheet
 
     formats = parse_formats(args.formats)
     sheet = parse_sheet(args.sheet)
