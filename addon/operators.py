@@ -317,8 +317,7 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
 
     def _lens_options(self) -> dict:
         """calibrate_photo's distortion arguments (same defaults as the CLI)."""
-        from ..calib.commands.calibrate import MIN_TILT_WITH_DISTORTION_DEG
-        from ..calib.distortion import Distortion
+        from ..calib.distortion import MIN_TILT_WITH_DISTORTION_DEG, Distortion
 
         if self.lens_distortion == "NONE":
             return {}

@@ -1,33 +1,22 @@
 """Generate → render → calibrate → compare, in Blender or headless.
 
-As a script (the repository's or an installed copy)::
+:func:`run_verification` is the whole pipeline for one camera, callable repeatedly
+in one process (a study calls it many times), and :func:`render_and_calibrate` is
+the part the ``render_verify`` operator shares with it. A calibrator that is not
+there is a clear error (the render is still written).
 
-    blender -b -P addon/verify.py -- --lens 35 --resolution 1920x1080 \
-        --out renders/verify
-    .venv/bin/python addon/verify.py --lens 35 --resolution 1920x1080 \
-        --out renders/verify
+The command line is ``focalgrid verify`` (:mod:`focalgrid.cli.verify`); inside a
+Blender binary, ``blender -b -P cli/blender_entry.py -- verify ...``.
 
-Exit status: 0 when the true focal length lies inside the confidence interval,
-1 when it does not, 2 on errors (including a missing calibrator).
-
-As a module (``focalgrid.addon.verify``), :func:`run_verification` is the whole
-pipeline for one camera, callable repeatedly in one process (a study calls it many
-times), and :func:`render_and_calibrate` is the part the ``render_verify`` operator
-shares with it.
-
-Nothing but the standard library is imported at module level, so that the file can
-run as a script, where relative imports are impossible: :func:`_script_main` first
-loads the ``focalgrid`` package (the repository around this file, or an installed
-``bl_ext.*.focalgrid`` with ``--use-installed``) and then calls that copy's
-:func:`main`.
+Nothing but the standard library is imported at module level; the package's
+modules are imported where they are used.
 """
 
 from __future__ import annotations
 
 import json
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -492,162 +481,3 @@ def calibrate_photo(
             f"({pp[0]:.1f}, {pp[1]:.1f})"
         ),
     }
-
-
-# --- command line -------------------------------------------------------------------
-
-
-def params_from_args(args) -> VerifyParams:
-    """:class:`VerifyParams` from the parsed options of
-    :func:`calib.commands.verify.add_arguments`."""
-    from ..calib.commands.common import parse_resolution
-
-    return VerifyParams(
-        lens_mm=args.lens,
-        sensor_width_mm=args.sensor_width,
-        resolution=parse_resolution(args.resolution),
-        percentage=args.percentage,
-        shift_x=args.shift_x,
-        shift_y=args.shift_y,
-        samples=args.samples,
-        lines_per_family=args.lines,
-        stroke_width_px=args.stroke_width,
-        alpha_deg=args.alpha,
-        beta_deg=getattr(args, "beta", None),
-        out_dir=Path(args.out),
-        engine=args.engine,
-        seed=args.seed,
-        confidence=args.confidence,
-        light_box=not args.no_light_box,
-    )
-
-
-def format_result(result: dict) -> str:
-    """A readable comparison of the truth and the calibration."""
-    w, h = result["resolution_px"]
-    cx, cy = result["principal_point_px"]
-    lines = [
-        f"camera      lens {result['lens_mm']:g} mm,"
-        f" sensor {result['sensor_width_mm']:g} mm, {w}x{h} px,"
-        f" principal point ({cx:.2f}, {cy:.2f})",
-        f"pattern     α = {result['alpha_deg']:.4f}°, β = {result['beta_deg']:.4f}°,"
-        f" {result['lines_per_family']} lines per family",
-        f"render      {result['engine']}, {result['samples']} samples,"
-        f" {result['render_seconds']:.1f} s -> {result['render']}",
-        f"true f      {result['true_focal_length_px']:.3f} px",
-    ]
-    if "focal_length_px" in result:
-        lo, hi = result["ci_px"]
-        conf = 100 * result["confidence"]
-        lines += [
-            f"recovered f {result['focal_length_px']:.3f} px"
-            f"  (σ = {result['std_px']:.3f} px, error {result['error_px']:+.3f} px)",
-            f"{conf:g} % CI    [{lo:.3f}, {hi:.3f}] px",
-            f"lens        {result['lens_mm_recovered']:.4f} mm recovered,"
-            f" {result['lens_mm']:g} mm true",
-            "verdict     "
-            + (
-                "PASS: truth inside the interval"
-                if result["inside"]
-                else "FAIL: truth outside the interval"
-            ),
-        ]
-    return "\n".join(lines)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Parse ``argv`` (the options after Blender's ``--``), run, print, exit code."""
-    import argparse
-
-    from ..calib.commands.verify import add_arguments
-    from ..calib.errors import FocalgridError
-
-    parser = argparse.ArgumentParser(
-        prog="addon/verify.py",
-        description="Generate the optimal rig, render it, calibrate, compare.",
-    )
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        params = params_from_args(args)
-
-        def report(fraction: float, message: str) -> None:
-            if not args.json:
-                print(
-                    f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True
-                )
-
-        result = run_verification(params, progress=report)
-    except FocalgridError as exc:
-        print(f"focalgrid verify: error: {exc}", file=sys.stderr)
-        return 2
-    if args.json:
-        from ..calib.fileio import json_default
-
-        print(json.dumps(result, indent=2, default=json_default))
-    else:
-        print(format_result(result))
-    return 0 if result["inside"] else 1
-
-
-# --- running as a script ------------------------------------------------------------
-
-
-def _script_argv(argv: list[str]) -> list[str]:
-    """The script's own options: after ``--`` when Blender ran it (``blender -b -P
-    verify.py -- ...``), else everything after the script path (``python
-    verify.py ...``)."""
-    if "--" in argv:
-        return argv[argv.index("--") + 1 :]
-    if any(a in ("-P", "--python") for a in argv):
-        return []
-    return argv[1:]
-
-
-def _load_package(use_installed: bool):
-    """The ``focalgrid`` package: an installed ``bl_ext.*.focalgrid``, or the
-    repository this file lives in (loaded under the name ``focalgrid``)."""
-    import importlib
-    import importlib.util
-
-    if use_installed:
-        import bpy  # first: it puts Blender's script modules on the path
-
-        addon_utils = importlib.import_module("addon_utils")
-
-        names = [
-            m.__name__
-            for m in addon_utils.modules()
-            if m.__name__.startswith("bl_ext.")
-        ]
-        names = [n for n in names if n.rsplit(".", 1)[-1] == "focalgrid"]
-        if not names:
-            raise SystemExit("focalgrid verify: error: no installed bl_ext.*.focalgrid")
-        name = names[0]
-        if name not in bpy.context.preferences.addons:
-            addon_utils.enable(name, default_set=True)
-        return importlib.import_module(name)
-    if "focalgrid" in sys.modules:
-        return sys.modules["focalgrid"]
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location(
-        "focalgrid", root / "__init__.py", submodule_search_locations=[str(root)]
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["focalgrid"] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-def _script_main() -> int:
-    import importlib
-
-    argv = _script_argv(list(sys.argv))
-    use_installed = "--use-installed" in argv
-    pkg = _load_package(use_installed)
-    verify = importlib.import_module(pkg.__name__ + ".addon.verify")
-    return verify.main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(_script_main())

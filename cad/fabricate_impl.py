@@ -40,9 +40,7 @@ STL_ANGULAR_TOLERANCE = 0.1
 def _as_design(design):
     from ..calib.design import Design
 
-    if isinstance(design, Design) or all(
-        hasattr(design, a) for a in ("stroke_polygons", "plate", "light_box", "to_json")
-    ):  # duck-typed too: inside Blender the package has another module path
+    if isinstance(design, Design):
         return design
     if isinstance(design, dict):
         return Design.from_dict(design)

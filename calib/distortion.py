@@ -48,6 +48,11 @@ from .errors import InputError, NotObservableError
 #: Names of the five coefficients, in OpenCV's order.
 COEFFICIENT_NAMES: tuple[str, ...] = ("k1", "k2", "p1", "p2", "k3")
 
+#: The calibrator's default minimum tilt (degrees) when a lens distortion is removed
+#: (``focalgrid calibrate --min-tilt``, the add-on's photo calibration): the
+#: interval does not carry the distortion model's and the principal point's errors.
+MIN_TILT_WITH_DISTORTION_DEG = 20.0
+
 
 class DistortionModel(StrEnum):
     """Which radial coefficients :func:`estimate_radial_distortion` frees."""

@@ -7,9 +7,6 @@ import argparse
 import json
 import math
 
-#: --min-tilt's default when a lens distortion is removed (degrees).
-MIN_TILT_WITH_DISTORTION_DEG = 20.0
-
 HELP = "recover the focal length (with a confidence interval) from one image"
 
 
@@ -96,7 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
     from ..calib.calibrate import calibrate
-    from ..calib.distortion import distortion_options
+    from ..calib.distortion import MIN_TILT_WITH_DISTORTION_DEG, distortion_options
     from ..calib.intrinsics_io import parse_principal_point, principal_point_uncertainty
 
     opts = distortion_options(args, estimate_by_default=True)

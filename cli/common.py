@@ -135,16 +135,38 @@ def forward_argv(
     return out
 
 
-def script_command(script: Path, argv: list[str], blender: str | None) -> list[str]:
-    """Command line running a headless add-on script under this Python (the bpy
-    module) or, with ``blender``, inside that Blender binary (``-b -P script --``)."""
-    if blender:
-        return [blender, "-b", "-P", str(script), "--", *argv]
-    return [sys.executable, str(script), *argv]
+#: The script a Blender binary runs: ``blender -b -P BLENDER_ENTRY -- COMMAND ...``.
+BLENDER_ENTRY = Path(__file__).resolve().with_name("blender_entry.py")
 
 
-def run_script(script: Path, cmd: list[str], what: str) -> int:
-    """Run a headless script's command line; its exit status is the command's."""
-    if not script.is_file():
-        raise InputError(f"the {what} script is missing: {script}")
-    return subprocess.run(cmd, check=False).returncode
+def blender_command(blender: str, argv: list[str]) -> list[str]:
+    """The command line running ``focalgrid ARGV`` inside the Blender binary
+    ``blender`` (``blender -b -P cli/blender_entry.py -- ARGV``)."""
+    return [blender, "-b", "-P", str(BLENDER_ENTRY), "--", *argv]
+
+
+def run_in_blender(blender: str, argv: list[str]) -> int:
+    """Run ``focalgrid ARGV`` in the Blender binary ``blender``; its exit status."""
+    return subprocess.run(blender_command(blender, argv), check=False).returncode
+
+
+def is_installed_copy() -> bool:
+    """True when this command line is the installed extension's
+    (``bl_ext.<repo>.focalgrid.cli``)."""
+    return __package__.startswith("bl_ext.")
+
+
+def run_installed(argv: list[str], command: str) -> int:
+    """Run ``focalgrid ARGV`` with the installed extension's copy of the package
+    (``--use-installed``) in this process; its exit status (1 and one line on
+    stderr when there is none)."""
+    from .blender_entry import installed_package, run_cli
+
+    package = installed_package()
+    if package is None:
+        print(
+            f"focalgrid {command}: error: no installed bl_ext.*.focalgrid",
+            file=sys.stderr,
+        )
+        return 1
+    return run_cli(package, argv)

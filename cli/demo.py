@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Design and plot, then verify by rendering; returns verify's exit status."""
-    from ..calib.camera import Camera
+    from ..calib.camera import Camera, SensorFit, blender_intrinsics
     from ..calib.design import DesignParams, design_pattern
     from ..calib.plots import plot_design
     from .common import parse_resolution
@@ -53,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
 
     w, h = parse_resolution(args.resolution)
     lens, sensor = float(args.lens), 36.0
-    cam = Camera(lens / sensor * w if w >= h else lens / sensor * h, w, h)
+    # Blender's camera with this lens and sensor, AUTO sensor fit, at w x h
+    intr = blender_intrinsics(lens, sensor, w, h, sensor_fit=SensorFit.AUTO)
+    cam = Camera(intr.fx, w, h)
     design = design_pattern(
         DesignParams(camera=cam, lens_mm=lens, sensor_width_mm=sensor)
     )

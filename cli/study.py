@@ -1,12 +1,13 @@
 """``focalgrid study``: the verification study (lens sweep, noise Monte Carlo, the
 paper's claim, the β sweep, the OpenCV baseline) and its report.
 
-Runs the add-on's script ``addon/study.py`` in a subprocess with the same Python
-interpreter (which has the ``bpy`` module), or in a Blender binary given by
-``--blender``. Results go to ``renders/verify/`` (``report.md``, ``report.json``,
-``fig_*.png``; renders are cached in ``renders/verify/cache/`` so an interrupted
-study resumes). ``--quick`` is the few-minute smoke test (two lenses, small frames,
-few trials), written to ``renders/verify/quick/`` by default.
+Runs the study (:func:`addon.study.run_study`) in this process, whose Python has
+the ``bpy`` module, or in a Blender binary given by ``--blender`` (``PATH -b -P
+cli/blender_entry.py -- study ...``). Results go to ``renders/verify/``
+(``report.md``, ``report.json``, ``fig_*.png``; renders are cached in
+``renders/verify/cache/`` so an interrupted study resumes). ``--quick`` is the
+few-minute smoke test (two lenses, small frames, few trials), written to
+``renders/verify/quick/`` by default.
 """
 
 from __future__ import annotations
@@ -15,16 +16,13 @@ import argparse
 from pathlib import Path
 
 from ..calib.errors import InputError
-from .common import forward_argv, run_script, script_command
+from .common import forward_argv, run_in_blender
 
 HELP = "run the verification study (renders, Monte Carlo, OpenCV baseline, report)"
 
-#: The study script, relative to the package root.
-SCRIPT = Path(__file__).resolve().parents[1] / "addon" / "study.py"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The study's options (shared by the CLI and ``addon/study.py``)."""
+    """The study's options."""
     a = parser.add_argument
     a("--quick", action="store_true", help="the smoke test: small frames, few trials")
     a(
@@ -57,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-#: (option, dest, kind) for forwarding parsed options to the script.
+#: (option, dest, kind) for forwarding parsed options to a Blender binary.
 _FORWARD = [
     ("--quick", "quick", "flag"),
     ("--out", "out", "value"),
@@ -72,20 +70,56 @@ _FORWARD = [
 
 
 def script_argv(args: argparse.Namespace) -> list[str]:
-    """The script's options that reproduce ``args``."""
+    """The options that reproduce ``args`` (without ``--blender``)."""
     return forward_argv(args, _FORWARD)
 
 
-def command(args: argparse.Namespace) -> list[str]:
-    """The subprocess command line for ``args``."""
+def _check(args: argparse.Namespace) -> None:
     for name in ("trials", "samples", "render_seeds"):
         v = getattr(args, name, None)
         if v is not None and v < 1:
             raise InputError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
-    return script_command(SCRIPT, script_argv(args), args.blender)
+
+
+def command(args: argparse.Namespace) -> list[str]:
+    """The ``--blender`` command line for ``args``."""
+    from .common import blender_command
+
+    _check(args)
+    return blender_command(args.blender, ["study", *script_argv(args)])
+
+
+def config_from_args(args: argparse.Namespace):
+    """An :class:`addon.study.StudyConfig` from the parsed options."""
+    from ..addon.study import STAGES, make_config
+
+    stages = tuple(s.strip() for s in (args.stages or ",".join(STAGES)).split(","))
+    bad = [s for s in stages if s not in STAGES]
+    if bad:
+        raise InputError(f"unknown stage(s) {bad}; choose from {list(STAGES)}")
+    out = args.out or ("renders/verify/quick" if args.quick else "renders/verify")
+    return make_config(
+        out,
+        quick=args.quick,
+        stages=stages,
+        trials=args.trials,
+        samples=args.samples,
+        render_seeds=getattr(args, "render_seeds", None),
+        seed=args.seed,
+        opencv=False if args.no_opencv else None,
+        cache=Path(args.cache) if args.cache else None,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study script; its exit status is this command's (0 all stages ran,
-    1 a stage failed, 2 error)."""
-    return run_script(SCRIPT, command(args), "study")
+    """Run the study and print where its report is; 0 all stages ran, 1 a stage
+    failed, 2 error."""
+    _check(args)
+    if args.blender:
+        return run_in_blender(args.blender, ["study", *script_argv(args)])
+    from ..addon.study import run_study
+
+    cfg = config_from_args(args)
+    report = run_study(cfg)
+    print(f"report: {cfg.out_dir / 'report.md'} ({report['seconds']:.0f} s)")
+    return 1 if report["errors"] else 0

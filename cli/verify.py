@@ -1,27 +1,31 @@
 """``focalgrid verify``: render the optimal rig in Blender and check the calibration.
 
-Runs the add-on's headless script ``addon/verify.py`` in a subprocess with the same
-Python interpreter (which has the ``bpy`` module), or with a Blender binary given by
-``--blender``; the options below are the script's own (it reads them with this
-module's :func:`add_arguments`). Exit status: 0 truth inside the interval, 1 outside,
-2 error.
+Runs :func:`addon.verify.run_verification` in this process (whose Python has the
+``bpy`` module), or in a Blender binary given by ``--blender`` (``PATH -b -P
+cli/blender_entry.py -- verify ...``), or, with ``--use-installed``, with the
+installed extension's copy of the package (``bl_ext.<repo>.focalgrid``). Exit
+status: 0 truth inside the interval, 1 outside, 2 error.
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import json
+import sys
 
-from .common import forward_argv, parse_resolution, run_script, script_command
+from .common import (
+    forward_argv,
+    is_installed_copy,
+    parse_resolution,
+    run_in_blender,
+    run_installed,
+)
 
 HELP = "render the optimal rig in Blender, calibrate the render, compare with the truth"
 
-#: The headless script, relative to the package root.
-SCRIPT = Path(__file__).resolve().parents[1] / "addon" / "verify.py"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The verification options (shared by the CLI and ``addon/verify.py``)."""
+    """The verification options."""
     a = parser.add_argument
     a("--lens", type=float, default=35.0, help="camera lens in mm (default 35)")
     a(
@@ -63,7 +67,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-#: (option, dest, kind) for forwarding parsed options to the script.
+#: (option, dest, kind) for forwarding parsed options (to a Blender binary or the
+#: installed copy).
 _FORWARD = [
     ("--lens", "lens", "value"),
     ("--sensor-width", "sensor_width", "value"),
@@ -87,16 +92,97 @@ _FORWARD = [
 
 
 def script_argv(args: argparse.Namespace) -> list[str]:
-    """The script's options that reproduce ``args``."""
+    """The options that reproduce ``args`` (without ``--blender``)."""
     return forward_argv(args, _FORWARD)
 
 
 def command(args: argparse.Namespace) -> list[str]:
-    """The subprocess command line for ``args``."""
+    """The ``--blender`` command line for ``args``."""
+    from .common import blender_command
+
     parse_resolution(args.resolution)  # fail early, with the CLI's message
-    return script_command(SCRIPT, script_argv(args), args.blender)
+    return blender_command(args.blender, ["verify", *script_argv(args)])
+
+
+def params_from_args(args: argparse.Namespace):
+    """:class:`addon.verify.VerifyParams` from the parsed options."""
+    from pathlib import Path
+
+    from ..addon.verify import VerifyParams
+
+    return VerifyParams(
+        lens_mm=args.lens,
+        sensor_width_mm=args.sensor_width,
+        resolution=parse_resolution(args.resolution),
+        percentage=args.percentage,
+        shift_x=args.shift_x,
+        shift_y=args.shift_y,
+        samples=args.samples,
+        lines_per_family=args.lines,
+        stroke_width_px=args.stroke_width,
+        alpha_deg=args.alpha,
+        beta_deg=getattr(args, "beta", None),
+        out_dir=Path(args.out),
+        engine=args.engine,
+        seed=args.seed,
+        confidence=args.confidence,
+        light_box=not args.no_light_box,
+    )
+
+
+def format_result(result: dict) -> str:
+    """A readable comparison of the truth and the calibration."""
+    w, h = result["resolution_px"]
+    cx, cy = result["principal_point_px"]
+    lines = [
+        f"camera      lens {result['lens_mm']:g} mm,"
+        f" sensor {result['sensor_width_mm']:g} mm, {w}x{h} px,"
+        f" principal point ({cx:.2f}, {cy:.2f})",
+        f"pattern     α = {result['alpha_deg']:.4f}°, β = {result['beta_deg']:.4f}°,"
+        f" {result['lines_per_family']} lines per family",
+        f"render      {result['engine']}, {result['samples']} samples,"
+        f" {result['render_seconds']:.1f} s -> {result['render']}",
+        f"true f      {result['true_focal_length_px']:.3f} px",
+    ]
+    if "focal_length_px" in result:
+        lo, hi = result["ci_px"]
+        conf = 100 * result["confidence"]
+        lines += [
+            f"recovered f {result['focal_length_px']:.3f} px"
+            f"  (σ = {result['std_px']:.3f} px, error {result['error_px']:+.3f} px)",
+            f"{conf:g} % CI    [{lo:.3f}, {hi:.3f}] px",
+            f"lens        {result['lens_mm_recovered']:.4f} mm recovered,"
+            f" {result['lens_mm']:g} mm true",
+            "verdict     "
+            + (
+                "PASS: truth inside the interval"
+                if result["inside"]
+                else "FAIL: truth outside the interval"
+            ),
+        ]
+    return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the verification script; its exit status is this command's."""
-    return run_script(SCRIPT, command(args), "verification")
+    """Render, calibrate and compare; print the result (text or ``--json``)."""
+    parse_resolution(args.resolution)  # fail early, with the CLI's message
+    if args.blender:
+        return run_in_blender(args.blender, ["verify", *script_argv(args)])
+    if args.use_installed and not is_installed_copy():
+        return run_installed(["verify", *script_argv(args)], "verify")
+    from ..addon.verify import run_verification
+
+    params = params_from_args(args)
+
+    def report(fraction: float, message: str) -> None:
+        if not args.json:
+            print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
+
+    result = run_verification(params, progress=report)
+    if args.json:
+        from ..calib.fileio import json_default
+
+        print(json.dumps(result, indent=2, default=json_default))
+    else:
+        print(format_result(result))
+    return 0 if result["inside"] else 1

@@ -1,6 +1,6 @@
-"""The headless verification: addon/verify.py as a script (bpy module), its core
-``run_verification`` in process, the render_verify / calibrate_image operators and
-the ``focalgrid verify`` command.
+"""The headless verification: ``focalgrid verify`` (in process, and through the
+Blender entry script cli/blender_entry.py under the bpy module), its core
+``run_verification`` in process, and the render_verify / calibrate_image operators.
 
 Until the calibrator lands these check that every path says so clearly (exit 2, a
 message naming the calibrator, the render still written) and never prints numbers;
@@ -19,7 +19,7 @@ import pytest
 from scipy.stats import t as student_t
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "addon" / "verify.py"
+ENTRY = ROOT / "cli" / "blender_entry.py"
 
 #: Small and quick: the whole file must stay within a minute or so.
 SMALL = ["--resolution", "480x270", "--samples", "8"]
@@ -56,14 +56,21 @@ def _check_result(result: dict) -> None:
 
 
 def test_script_argv_under_blender_and_python():
-    from focalgrid.addon.verify import _script_argv
+    from focalgrid.cli.blender_entry import script_argv
 
-    assert _script_argv(["blender", "-b", "-P", "v.py", "--", "--lens", "35"]) == [
+    assert script_argv(
+        ["blender", "-b", "-P", "e.py", "--", "verify", "--lens", "35"]
+    ) == [
+        "verify",
         "--lens",
         "35",
     ]
-    assert _script_argv(["blender", "-b", "-P", "v.py"]) == []
-    assert _script_argv(["addon/verify.py", "--lens", "50"]) == ["--lens", "50"]
+    assert script_argv(["blender", "-b", "-P", "e.py"]) == []
+    assert script_argv(["cli/blender_entry.py", "verify", "--lens", "50"]) == [
+        "verify",
+        "--lens",
+        "50",
+    ]
 
 
 def test_cli_forwards_every_option():
@@ -80,12 +87,12 @@ def test_cli_forwards_every_option():
     args = parser.parse_args(argv)
     forwarded = parser.parse_args(cmd.script_argv(args))
     assert vars(forwarded) == vars(args)
-    line = cmd.command(args)
-    assert line[:2] == [sys.executable, str(cmd.SCRIPT)]
-    assert cmd.SCRIPT == SCRIPT and SCRIPT.is_file()
     args.blender = "/opt/blender/blender"
     line = cmd.command(args)
-    assert line[:5] == ["/opt/blender/blender", "-b", "-P", str(SCRIPT), "--"]
+    assert line[:5] == ["/opt/blender/blender", "-b", "-P", str(ENTRY), "--"]
+    assert ENTRY.is_file()
+    assert line[5] == "verify"
+    assert vars(parser.parse_args(line[6:])) == {**vars(args), "blender": None}
 
 
 def test_bad_resolution_is_a_user_error():
@@ -95,7 +102,7 @@ def test_bad_resolution_is_a_user_error():
 
 
 def test_format_result_reads_well():
-    from focalgrid.addon.verify import format_result
+    from focalgrid.cli.verify import format_result
 
     r = {
         "lens_mm": 35.0, "sensor_width_mm": 36.0, "resolution_px": [640, 360],
@@ -112,14 +119,24 @@ def test_format_result_reads_well():
     assert "FAIL" in format_result(r)
 
 
-# --- the script under the bpy module, in a subprocess --------------------------------
+# --- the Blender entry script under the bpy module, in a subprocess -----------------
 
 
 @pytest.mark.blender
 def test_script_runs_headless(tmp_path):
     out = tmp_path / "verify"
     proc = subprocess.run(
-        [sys.executable, str(SCRIPT), "--lens", "35", *SMALL, "--out", str(out)],
+        # as ``blender -b -P ENTRY -- verify ...``, with this Python's bpy module
+        [
+            sys.executable,
+            str(ENTRY),
+            "verify",
+            "--lens",
+            "35",
+            *SMALL,
+            "--out",
+            str(out),
+        ],
         capture_output=True,
         text=True,
         timeout=300,

@@ -127,9 +127,14 @@ def test_zip_is_built_validated_and_small(built):
 def test_installs_and_enables_like_install_from_disk(checked):
     _step(checked, "import_bpy")
     install = _step(checked, "install")
-    assert {"__init__.py", "blender_manifest.toml", "addon", "calib", "cad"} <= set(
-        install["package_entries"]
-    )
+    assert {
+        "__init__.py",
+        "blender_manifest.toml",
+        "addon",
+        "calib",
+        "cad",
+        "cli",
+    } <= set(install["package_entries"])
     assert install["site_packages_entries"] > 0
     enabled = _step(checked, "enabled")
     assert "/extensions/user_default/focalgrid/" in enabled["module_file"]

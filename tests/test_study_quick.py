@@ -24,18 +24,30 @@ def _args(*argv: str) -> argparse.Namespace:
 
 
 def test_command_line_forwards_options():
+    from focalgrid.cli.common import BLENDER_ENTRY
+
     args = _args("--quick", "--out", "x/y", "--trials", "7", "--stages", "lens")
-    cmd = study_cmd.command(args)
-    assert cmd[:2] == [sys.executable, str(study_cmd.SCRIPT)]
-    assert cmd[2:] == ["--quick", "--out", "x/y", "--stages", "lens", "--trials", "7"]
-    assert study_cmd.SCRIPT.is_file()
+    argv = study_cmd.script_argv(args)
+    assert argv == ["--quick", "--out", "x/y", "--stages", "lens", "--trials", "7"]
+    assert BLENDER_ENTRY.is_file() and BLENDER_ENTRY.parent.name == "cli"
     blender = study_cmd.command(
         _args("--blender", "/opt/blender", "--no-opencv", "--cache", "c")
     )
-    assert blender[:5] == ["/opt/blender", "-b", "-P", str(study_cmd.SCRIPT), "--"]
-    assert blender[5:] == ["--no-opencv", "--cache", "c"]
+    assert blender[:5] == ["/opt/blender", "-b", "-P", str(BLENDER_ENTRY), "--"]
+    assert blender[5:] == ["study", "--no-opencv", "--cache", "c"]
     with pytest.raises(InputError):
-        study_cmd.command(_args("--trials", "0"))
+        study_cmd.command(_args("--blender", "b", "--trials", "0"))
+    from focalgrid.cli import main
+
+    assert main(["study", "--trials", "0"]) == 2  # checked before anything runs
+
+
+def test_config_from_args():
+    cfg = study_cmd.config_from_args(_args("--quick", "--stages", "lens, beta"))
+    assert cfg.quick and cfg.stages == ("lens", "beta")
+    assert str(cfg.out_dir) == "renders/verify/quick"
+    with pytest.raises(InputError, match="unknown stage"):
+        study_cmd.config_from_args(_args("--stages", "lens,nope"))
 
 
 def test_chessboard_fills_the_frame():
