@@ -34,10 +34,6 @@ COMMANDS: dict[str, str] = {
     "study": ".study",
 }
 
-#: The package this command line belongs to: ``focalgrid``, or
-#: ``bl_ext.<repo>.focalgrid`` in an installed extension.
-PACKAGE = __package__.rsplit(".", 1)[0]
-
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every available subcommand."""
