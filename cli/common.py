@@ -1,4 +1,5 @@
-"""Argument helpers shared by the subcommands (camera, sizes, points)."""
+"""Helpers shared by the subcommands: argument types (camera, sizes, points), option
+forwarding, and running the command line in a Blender binary or the installed copy."""
 
 from __future__ import annotations
 
