@@ -12,7 +12,6 @@ import pytest
 from mcstats import std_ratio_bounds, within
 
 from focalgrid.calib.calibrate import calibrate
-from focalgrid.calib.cli import main
 from focalgrid.calib.distortion import Distortion
 from focalgrid.calib.errors import InputError
 from focalgrid.calib.intrinsics_io import (
@@ -21,6 +20,7 @@ from focalgrid.calib.intrinsics_io import (
     read_camera_file,
 )
 from focalgrid.calib.lens import _object_points, calibrate_lens_corners
+from focalgrid.cli import main
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv-left"
 needs_data = pytest.mark.skipif(

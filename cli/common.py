@@ -1,4 +1,5 @@
-"""Argument helpers shared by the subcommands (camera, sizes, points)."""
+"""Helpers shared by the subcommands: argument types (camera, sizes, points), option
+forwarding, and running the command line in a Blender binary or the installed copy."""
 
 from __future__ import annotations
 
@@ -7,12 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ..calib.errors import InputError
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
-    from ..fileio import parse_pair
+    from ..calib.fileio import parse_pair
 
     w, h = parse_pair(
         str(text), int, f"resolution must look like 1920x1080, got {text!r}"
@@ -92,7 +93,7 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
 
 def camera_from_args(args: argparse.Namespace):
     """Build (Camera, lens_mm | None, sensor_width_mm | None) from the options."""
-    from ..camera import Camera, blender_intrinsics
+    from ..calib.camera import Camera, blender_intrinsics
 
     w, h = args.resolution
     if args.focal_px is not None and args.lens is not None:
@@ -135,16 +136,38 @@ def forward_argv(
     return out
 
 
-def script_command(script: Path, argv: list[str], blender: str | None) -> list[str]:
-    """Command line running a headless add-on script under this Python (the bpy
-    module) or, with ``blender``, inside that Blender binary (``-b -P script --``)."""
-    if blender:
-        return [blender, "-b", "-P", str(script), "--", *argv]
-    return [sys.executable, str(script), *argv]
+#: The script a Blender binary runs: ``blender -b -P BLENDER_ENTRY -- COMMAND ...``.
+BLENDER_ENTRY = Path(__file__).resolve().with_name("blender_entry.py")
 
 
-def run_script(script: Path, cmd: list[str], what: str) -> int:
-    """Run a headless script's command line; its exit status is the command's."""
-    if not script.is_file():
-        raise InputError(f"the {what} script is missing: {script}")
-    return subprocess.run(cmd, check=False).returncode
+def blender_command(blender: str, argv: list[str]) -> list[str]:
+    """The command line running ``focalgrid ARGV`` inside the Blender binary
+    ``blender`` (``blender -b -P cli/blender_entry.py -- ARGV``)."""
+    return [blender, "-b", "-P", str(BLENDER_ENTRY), "--", *argv]
+
+
+def run_in_blender(blender: str, argv: list[str]) -> int:
+    """Run ``focalgrid ARGV`` in the Blender binary ``blender``; its exit status."""
+    return subprocess.run(blender_command(blender, argv), check=False).returncode
+
+
+def is_installed_copy() -> bool:
+    """True when this command line is the installed extension's
+    (``bl_ext.<repo>.focalgrid.cli``)."""
+    return __package__.startswith("bl_ext.")
+
+
+def run_installed(argv: list[str], command: str) -> int:
+    """Run ``focalgrid ARGV`` with the installed extension's copy of the package
+    (``--use-installed``) in this process; its exit status (1 and one line on
+    stderr when there is none)."""
+    from .blender_entry import installed_package, run_cli
+
+    package = installed_package()
+    if package is None:
+        print(
+            f"focalgrid {command}: error: no installed bl_ext.*.focalgrid",
+            file=sys.stderr,
+        )
+        return 1
+    return run_cli(package, argv)
