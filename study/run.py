@@ -385,7 +385,7 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def _calibrate_fn():
-    from . import verify
+    from ..addon import verify
 
     calibrator_fingerprint()  # of the code about to be imported
     calibrate, _overlay, missing = verify.calibrator_status()
@@ -435,7 +435,7 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
 
 
 def _camera_verify_params(cam: CameraSpec, cfg: StudyConfig, out_dir: Path, seed=0):
-    from .verify import VerifyParams
+    from ..addon.verify import VerifyParams
 
     return VerifyParams(
         lens_mm=cam.lens_mm,
@@ -497,10 +497,10 @@ def render_grid(
     if meta and Path(meta["render"]).is_file():
         return meta
 
+    from ..addon import render as rnd
+    from ..addon import scene as rig
+    from ..addon.verify import setup_scene
     from ..calib.design import design_pattern
-    from . import render as rnd
-    from . import scene as rig
-    from .verify import setup_scene
 
     sc = setup_scene(_camera_verify_params(cam, cfg, folder, seed))
     design = design_pattern(
@@ -569,9 +569,9 @@ def render_chessboard(
     if meta and Path(meta["render"]).is_file():
         return meta
 
-    from . import render as rnd
-    from . import scene as rig
-    from .verify import setup_scene
+    from ..addon import render as rnd
+    from ..addon import scene as rig
+    from ..addon.verify import setup_scene
 
     sc = setup_scene(_camera_verify_params(cam, cfg, folder))
     truth = rig.scene_intrinsics(sc).camera()
@@ -760,8 +760,8 @@ def summarise(records: list[dict], *, with_sigma: bool = True) -> dict:
 def stage_lens(cfg: StudyConfig) -> dict:
     """The lens sweep, through :func:`addon.verify.run_verification` (one call per
     camera, resumable), and the render-noise check (two Cycles seeds)."""
+    from ..addon import verify
     from ..calib.errors import FocalgridError
-    from . import verify
 
     rows = []
     missing = None
