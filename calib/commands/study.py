@@ -20,7 +20,7 @@ from .common import forward_argv, run_script, script_command
 HELP = "run the verification study (renders, Monte Carlo, OpenCV baseline, report)"
 
 #: The study script, relative to the package root.
-SCRIPT = Path(__file__).resolve().parents[2] / "addon" / "study.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "addon" / "study_script.py"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

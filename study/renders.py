@@ -1,0 +1,112 @@
+"""The study's renders, cached under ``<cache>/<config_key(spec)>/meta.json``; a
+:class:`study.renderer.Renderer` makes the missing ones."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+from ..calib.fileio import read_json
+from .cache import config_key, write_json
+from .chessboard import ChessboardParams
+from .config import CameraSpec, StudyConfig
+from .renderer import Renderer
+
+
+def render_grid(
+    cfg: StudyConfig,
+    renderer: Renderer,
+    cam: CameraSpec,
+    *,
+    alpha_deg: float | None = None,
+    beta_deg: float | None = None,
+    lines_per_family: int | None = None,
+    distance_mm: float | None = None,
+    seed: int = 0,
+    tilt_deg: float | None = None,
+) -> dict:
+    """Render (or find in the cache) the focalgrid rig for one camera and pattern.
+
+    With ``tilt_deg`` the pattern designed for (α, β, N, distance) is kept as it
+    is (the same plate, strokes and distance) and only turned about its tilt axis
+    to ``tilt_deg``: the paper's setting of a fixed pattern (fixed r, d, l) seen at
+    another inclination. It may then underfill the frame or run out of it; the
+    light box is left out.
+
+    Returns:
+        dict: ``key``, ``spec``, then :meth:`Renderer.render_grid`'s entries
+        (``render``, ``design``, ``f_true``, ``principal_point``, ``alpha_deg``,
+        ``beta_deg``, ``lines_per_family``, ``distance_mm``, ``plate_mm``,
+        ``render_seconds``).
+    """
+    spec = {
+        "kind": "grid",
+        "camera": asdict(cam),
+        "samples": cfg.samples,
+        "alpha_deg": alpha_deg,
+        "beta_deg": beta_deg,
+        "lines": lines_per_family,
+        "distance_mm": distance_mm,
+        "seed": seed,
+    }
+    if tilt_deg is not None:
+        spec["tilt_deg"] = tilt_deg
+    key = config_key(spec)
+    folder = cfg.cache_dir / key
+    meta = read_json(folder / "meta.json")
+    if meta and Path(meta["render"]).is_file():
+        return meta
+    made = renderer.render_grid(
+        cam,
+        folder,
+        samples=cfg.samples,
+        seed=seed,
+        alpha_deg=alpha_deg,
+        beta_deg=beta_deg,
+        lines_per_family=lines_per_family,
+        distance_mm=distance_mm,
+        tilt_deg=tilt_deg,
+    )
+    meta = {"key": key, "spec": spec, **made}
+    write_json(folder / "meta.json", meta)
+    return meta
+
+
+def render_chessboard(
+    cfg: StudyConfig,
+    renderer: Renderer,
+    cam: CameraSpec,
+    *,
+    width_mm: float,
+    tilt_deg: float,
+) -> dict:
+    """Render (or find in the cache) the chessboard for the OpenCV baseline.
+
+    Args:
+        cfg (StudyConfig): the study.
+        renderer (Renderer): makes a missing render.
+        cam (CameraSpec): the camera.
+        width_mm (float): the board's outer width (rounded to µm).
+        tilt_deg (float): its tilt.
+
+    Returns:
+        dict: ``key``, ``spec``, ``render``, ``f_true``, ``principal_point``,
+        ``square_mm``, ``distance_mm``, ``board`` (ChessboardParams as a dict),
+        ``render_seconds``.
+    """
+    params = ChessboardParams(width_mm=round(float(width_mm), 3), tilt_deg=tilt_deg)
+    spec = {
+        "kind": "chessboard",
+        "camera": asdict(cam),
+        "samples": cfg.samples,
+        "board": params.to_dict(),
+    }
+    key = config_key(spec)
+    folder = cfg.cache_dir / key
+    meta = read_json(folder / "meta.json")
+    if meta and Path(meta["render"]).is_file():
+        return meta
+    made = renderer.render_chessboard(cam, folder, samples=cfg.samples, board=params)
+    meta = {"key": key, "spec": spec, **made}
+    write_json(folder / "meta.json", meta)
+    return meta

@@ -1,0 +1,18 @@
+"""The study's stages: each takes the configuration and a renderer and returns a
+typed result whose ``to_dict()`` is its section of ``report.json``."""
+
+from .beta import BetaResult, stage_beta
+from .claim import ClaimResult, stage_claim
+from .lens import LensResult, stage_lens
+from .noise import NoiseResult, stage_noise
+
+__all__ = [
+    "BetaResult",
+    "ClaimResult",
+    "LensResult",
+    "NoiseResult",
+    "stage_beta",
+    "stage_claim",
+    "stage_lens",
+    "stage_noise",
+]

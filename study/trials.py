@@ -1,0 +1,231 @@
+"""Calibrations of the study's images and the Monte Carlo trials (cached per
+condition in ``<cache>/mc-<config_key(spec)>.json``).
+
+Every call of the calibrator in the study is here: :func:`calibrate_fn` (import)
+and :func:`focalgrid_trial` (the call).
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..calib.fileio import read_json
+from .cache import (
+    CACHED_TRIALS,
+    calibrator_fingerprint,
+    config_key,
+    git_commit,
+    utc_now,
+    write_json,
+)
+from .config import StudyConfig
+
+# --- the calibrator ---
+
+
+def calibrate_fn():
+    """The calibrator's ``calibrate`` function (its sources fingerprinted first).
+
+    Raises:
+        FocalgridError: the calibrator module is not part of this build.
+    """
+    import importlib
+
+    from ..calib.errors import FocalgridError
+
+    calibrator_fingerprint()  # of the code about to be imported
+    pkg = __package__.rsplit(".", 1)[0]  # focalgrid (or bl_ext.<repo>.focalgrid)
+    try:
+        module = importlib.import_module(".calib.calibrate", pkg)
+    except ModuleNotFoundError as exc:
+        if not (exc.name and exc.name.startswith(pkg + ".calib")):
+            raise
+        module = None
+    calibrate = getattr(module, "calibrate", None)
+    if calibrate is None:
+
+        class CalibratorUnavailableError(FocalgridError):
+            """The calibrator module is not part of this build yet."""
+
+        raise CalibratorUnavailableError(
+            "the calibrator (focalgrid.calib.calibrate) is not available yet"
+        )
+    return calibrate
+
+
+def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> dict:
+    """One focalgrid calibration of an image, timed.
+
+    Args:
+        calibrate: :func:`calib.calibrate.calibrate` (from :func:`calibrate_fn`).
+        image (ndarray (H, W) | str): the image (grey levels) or its path.
+        alpha_deg (float): angle between the families (degrees).
+        principal_point (Sequence[float]): (cx, cy) in px.
+
+    Returns:
+        dict: ``ok``, ``f`` (px), ``std`` (px), ``lo``, ``hi``, ``seconds``, and
+        ``error`` (the message) when the calibrator failed.
+    """
+    from ..calib.errors import FocalgridError
+
+    t0 = time.perf_counter()
+    try:
+        cal = calibrate(
+            image,
+            angle_deg=float(alpha_deg),
+            principal_point=tuple(principal_point),
+            target="grid",
+            confidence=0.95,
+        )
+    except FocalgridError as exc:
+        return {"ok": False, "seconds": time.perf_counter() - t0, "error": str(exc)}
+    dt = time.perf_counter() - t0
+    lo, hi = (float(v) for v in cal.ci95_px)
+    rec = {
+        "ok": True,
+        "f": float(cal.focal_length_px),
+        "std": float(cal.std_px),
+        "lo": lo,
+        "hi": hi,
+        "seconds": dt,
+    }
+    d = cal.to_dict() if hasattr(cal, "to_dict") else {}
+    for key in ("kappa_method", "kappa", "epsilon_px", "n_lines"):
+        if key in d:
+            rec[key] = d[key]
+    return rec
+
+
+# --- images ---
+
+
+def load_grey(path: str):
+    """A render as a grey-level array.
+
+    Raises:
+        InputError: the file cannot be read.
+    """
+    import cv2
+
+    from ..calib.errors import InputError
+
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise InputError(f"cannot read the render {path}")
+    return img
+
+
+# --- Monte Carlo ---
+
+
+def _mc_spec(cfg, label, degradation, trials, grids, board, grid) -> dict:
+    return {
+        "kind": "mc",
+        "label": label,
+        "degradation": degradation.to_dict(),
+        "trials": trials,
+        "seed": cfg.seed,
+        "grid": (grids[0]["key"] if len(grids) == 1 else [g["key"] for g in grids])
+        if grids
+        else None,
+        "board": board and board["key"],
+        "calibrator": calibrator_fingerprint() if grid is not None else None,
+    }
+
+
+def _grid_record(calibrate, img, grid: dict) -> dict:
+    rec = focalgrid_trial(
+        calibrate,
+        img,
+        alpha_deg=grid["alpha_deg"],
+        principal_point=grid["principal_point"],
+    )
+    if rec["ok"]:
+        rec["err"] = rec["f"] - grid["f_true"]
+        rec["inside"] = rec["lo"] <= grid["f_true"] <= rec["hi"]
+    return rec
+
+
+def _board_record(img, board: dict) -> dict:
+    from .chessboard import ChessboardParams, opencv_calibrate
+
+    bparams = ChessboardParams(
+        inner_corners=tuple(board["board"]["inner_corners"]),
+        width_mm=board["board"]["width_mm"],
+        tilt_deg=board["board"]["tilt_deg"],
+    )
+    rec = opencv_calibrate(img, bparams, board["square_mm"], board["principal_point"])
+    rec["ok"] = rec.pop("found")
+    if rec["ok"]:
+        rec["f"] = rec.pop("focal_length_px")
+        rec["err"] = rec["f"] - board["f_true"]
+    return rec
+
+
+def run_trials(
+    cfg: StudyConfig,
+    label: str,
+    degradation,
+    trials: int,
+    *,
+    grid: dict | list[dict] | None = None,
+    board: dict | None = None,
+    bar=None,
+) -> dict:
+    """Degrade the clean render(s) ``trials`` times and calibrate each.
+
+    Trial k of a condition uses the generator ``trial_rng(seed, label, k)`` for
+    the grid and for the chessboard alike (the same noise draws when the frames
+    are the same size), and the two calibrations run one after the other.
+
+    Args:
+        cfg (StudyConfig): the study.
+        label (str): the condition's name (part of the seeds).
+        degradation (calib.degrade.Degradation): the condition.
+        trials (int): how many.
+        grid (dict | list[dict] | None): a :func:`study.renders.render_grid` entry
+            to calibrate with focalgrid, or several renders of one scene (other
+            seeds): trial k uses entry k mod their number.
+        board (dict | None): a :func:`study.renders.render_chessboard` entry for
+            OpenCV.
+        bar: a tqdm bar to advance per trial.
+
+    Returns:
+        dict: ``focalgrid`` and/or ``opencv``: lists of trial records; ``made``:
+        when, at which commit and in how many seconds they were run.
+    """
+    from ..calib.degrade import degrade, trial_rng
+
+    grids = [grid] if isinstance(grid, dict) else list(grid or [])
+    spec = _mc_spec(cfg, label, degradation, trials, grids, board, grid)
+    path = cfg.cache_dir / f"mc-{config_key(spec)}.json"
+    done = read_json(path)
+    if done is not None:
+        if bar is not None:
+            bar.update(trials)
+        CACHED_TRIALS.append(done.get("made") or {})
+        return done
+    t_start = time.perf_counter()
+    made = {"date_utc": utc_now(), "git_commit": git_commit()}
+
+    calibrate = calibrate_fn() if grids else None
+    grid_imgs = [load_grey(g["render"]) for g in grids]
+    board_img = load_grey(board["render"]) if board is not None else None
+    out: dict[str, list] = {}
+    if grids:
+        out["focalgrid"] = []
+    if board is not None:
+        out["opencv"] = []
+    for k in range(trials):
+        if grids:
+            i = k % len(grids)
+            img = degrade(grid_imgs[i], degradation, trial_rng(cfg.seed, label, k))
+            out["focalgrid"].append(_grid_record(calibrate, img, grids[i]))
+        if board is not None:
+            img = degrade(board_img, degradation, trial_rng(cfg.seed, label, k))
+            out["opencv"].append(_board_record(img, board))
+        if bar is not None:
+            bar.update(1)
+    out["made"] = {**made, "seconds": round(time.perf_counter() - t_start, 1)}
+    write_json(path, out)
+    return out
