@@ -1,19 +1,20 @@
-"""calib/ and cad/ must import and work without Blender (bpy made unimportable)."""
+"""calib/, cad/ and study/ must import and work without Blender (bpy made
+unimportable), and none of them may import addon/."""
 
 import subprocess
 import sys
 import textwrap
 
 
-def test_calib_and_cad_import_without_bpy():
+def test_calib_cad_and_study_import_without_bpy():
     code = textwrap.dedent(
         """
         import importlib, pkgutil, sys
         sys.modules["bpy"] = None        # `import bpy` now raises ImportError
         sys.modules["mathutils"] = None
-        import focalgrid.calib, focalgrid.cad
+        import focalgrid.calib, focalgrid.cad, focalgrid.study
         names = []
-        for pkg in (focalgrid.calib, focalgrid.cad):
+        for pkg in (focalgrid.calib, focalgrid.cad, focalgrid.study):
             for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
                 importlib.import_module(m.name)
                 names.append(m.name)
