@@ -39,7 +39,7 @@ def test_command_line_forwards_options():
 
 
 def test_chessboard_fills_the_frame():
-    from focalgrid.addon.chessboard import (
+    from focalgrid.study.chessboard import (
         ChessboardParams,
         board_geometry,
         object_points,
