@@ -147,7 +147,7 @@ def test_zip_contains_the_package_and_nothing_else(tmp_path):
     names = zipfile.ZipFile(out / "fg.zip").namelist()
     tops = {n.split("/", 1)[0] for n in names}
     assert {"__init__.py", "blender_manifest.toml", "LICENSE"} <= tops
-    assert {"addon", "calib", "cad"} <= tops
+    assert {"addon", "calib", "cad", "study"} <= tops
     allowed = {
         "__init__.py",
         "blender_manifest.toml",
@@ -155,11 +155,12 @@ def test_zip_contains_the_package_and_nothing_else(tmp_path):
         "addon",
         "calib",
         "cad",
+        "study",
     }
     assert tops <= allowed, tops - allowed
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
     # Every .py of the package sub-trees is in.
-    for sub in ("addon", "calib", "cad"):
+    for sub in ("addon", "calib", "cad", "study"):
         for f in (ROOT / sub).rglob("*.py"):
             if "__pycache__" not in f.parts:
                 assert f.relative_to(ROOT).as_posix() in names
