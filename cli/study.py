@@ -1,8 +1,9 @@
 """``focalgrid study``: the verification study (lens sweep, noise Monte Carlo, the
 paper's claim, the β sweep, the OpenCV baseline) and its report.
 
-Runs the study (:func:`addon.study.run_study`) in this process, whose Python has
-the ``bpy`` module, or in a Blender binary given by ``--blender`` (``PATH -b -P
+Runs the study (:func:`study.run_study`, rendering with
+:class:`addon.study_render.BlenderRenderer`) in this process, whose Python has the
+``bpy`` module, or in a Blender binary given by ``--blender`` (``PATH -b -P
 cli/blender_entry.py -- study ...``). Results go to ``renders/verify/``
 (``report.md``, ``report.json``, ``fig_*.png``; renders are cached in
 ``renders/verify/cache/`` so an interrupted study resumes). ``--quick`` is the
@@ -90,8 +91,8 @@ def command(args: argparse.Namespace) -> list[str]:
 
 
 def config_from_args(args: argparse.Namespace):
-    """An :class:`addon.study.StudyConfig` from the parsed options."""
-    from ..addon.study import STAGES, make_config
+    """A :class:`study.StudyConfig` from the parsed options."""
+    from ..study import STAGES, make_config
 
     stages = tuple(s.strip() for s in (args.stages or ",".join(STAGES)).split(","))
     bad = [s for s in stages if s not in STAGES]
@@ -117,9 +118,10 @@ def run(args: argparse.Namespace) -> int:
     _check(args)
     if args.blender:
         return run_in_blender(args.blender, ["study", *script_argv(args)])
-    from ..addon.study import run_study
+    from ..addon.study_render import BlenderRenderer
+    from ..study import run_study
 
     cfg = config_from_args(args)
-    report = run_study(cfg)
+    report = run_study(cfg, renderer=BlenderRenderer())
     print(f"report: {cfg.out_dir / 'report.md'} ({report['seconds']:.0f} s)")
     return 1 if report["errors"] else 0

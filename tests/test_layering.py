@@ -1,11 +1,12 @@
 """The package's floors: each room uses only the rooms below it.
 
-    calib  <  cad  <  addon  <  study  <  cli
+    calib  <  cad  <  study  <  addon  <  cli
 
 ``calib`` (the maths) uses only itself; ``cad`` (fabrication) uses ``calib``;
-``addon`` (Blender) uses ``calib`` and ``cad``; ``study`` (the verification study)
-uses ``calib`` only and is handed its renderer; ``cli`` (the command line) is the
-top floor and may use every room. A room may not exist (yet): it is skipped.
+``study`` (the verification study) uses ``calib`` only and is handed its renderer;
+``addon`` (Blender) uses ``calib``, ``cad`` and ``study`` (its renderer implements
+the study's ``Renderer``); ``cli`` (the command line) is the top floor and may use
+every room. A room may not exist (yet): it is skipped.
 
 Every module of every room is parsed (AST, nothing is imported) and a room fails
 if it reaches a room it may not use:
@@ -36,22 +37,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Bottom to top.
-ROOMS = ("calib", "cad", "addon", "study", "cli")
+ROOMS = ("calib", "cad", "study", "addon", "cli")
 
 #: The rooms each room may use (itself included).
 ALLOWED = {
     "calib": {"calib"},
     "cad": {"calib", "cad"},
-    "addon": {"calib", "cad", "addon"},
+    "addon": {"calib", "cad", "study", "addon"},
     "study": {"calib", "study"},  # the renderer is injected, never imported
     "cli": set(ROOMS),
 }
-
-#: Modules still allowed to load a file under a made-up name, until the
-#: restructuring's merge deletes their script tails (``addon/study.py``'s
-#: ``main``/``_script_main``; the study moves to ``study/`` and its command line
-#: is ``cli/study.py``).
-IDENTITY_PENDING = {"addon/study.py"}
 
 
 def _modules(room: str) -> list[Path]:
@@ -191,8 +186,6 @@ def test_one_package_identity():
     for room in ROOMS:
         for path in _modules(room):
             rel = path.relative_to(ROOT).as_posix()
-            if rel in IDENTITY_PENDING:
-                continue
             tree = ast.parse(path.read_text(encoding="utf-8"))
             for node in ast.walk(tree):
                 if isinstance(node, ast.Attribute) and node.attr in (

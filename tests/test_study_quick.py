@@ -51,7 +51,7 @@ def test_config_from_args():
 
 
 def test_chessboard_fills_the_frame():
-    from focalgrid.addon.chessboard import (
+    from focalgrid.study.chessboard import (
         ChessboardParams,
         board_geometry,
         object_points,
