@@ -2,8 +2,12 @@
 
 Public entry points (imported lazily, so ``import focalgrid.calib`` stays light):
 
-- :func:`calibrate` / :class:`Calibration` — focal length with a confidence interval
-  from one image of the pattern (``calib.calibrate``).
+- :func:`calibrate` / :class:`CalibrationOptions` / :class:`Calibration` — focal
+  length with a confidence interval from one image of the pattern
+  (``calib.pipeline``; its stages: ``calib.detection``, ``calib.solver``,
+  ``calib.budget``).
+- :class:`PhotoSetup` / :func:`calibrate_photo` — a photo's distortion and
+  principal-point set-up, resolved into the options (``calib.photo``).
 - :func:`design_pattern` / :class:`DesignParams` / :class:`Design` — the optimal
   pattern for a camera (``calib.design``).
 - :class:`Camera`, :func:`blender_intrinsics` — intrinsics (``calib.camera``).
@@ -15,8 +19,12 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "calibrate": ".calibrate",
-    "Calibration": ".calibrate",
+    "calibrate": ".pipeline",
+    "Calibration": ".pipeline",
+    "CalibrationOptions": ".pipeline",
+    "Target": ".pipeline",
+    "PhotoSetup": ".photo",
+    "calibrate_photo": ".photo",
     "design_pattern": ".design",
     "DesignParams": ".design",
     "Design": ".design",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .detection import Detection, detect_lines
 from .errors import InputError
 from .lines import RidgeLine, _fit_points
 
@@ -40,15 +41,14 @@ def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
 
 def detect_checkerboard_lines(
     grey: np.ndarray, *, min_lines: int = 3, recentre: bool = False
-):
+) -> Detection:
     """Steps 2-3 for a checkerboard: both families of lines through the corners.
 
     ``recentre``: see :func:`.lines.refine_lines` (for distorted, curved edges).
 
     Returns:
-        _Detection: fitted lines per family and the rejects.
+        Detection: fitted lines per family and the rejects.
     """
-    from .calibrate import detect_lines
 
     def coarse(small, scale):
         return edge_response(small, sigma_px=1.0)
@@ -146,17 +146,16 @@ def corner_line(points: np.ndarray) -> RidgeLine:
     )
 
 
-def detect_board_lines(grey: np.ndarray, board: tuple[int, int]):
+def detect_board_lines(grey: np.ndarray, board: tuple[int, int]) -> Detection:
     """Steps 2-3 from the corners of a checkerboard of known size: its ``rows`` rows
     are one family and its ``cols`` columns the other.
 
     Returns:
-        _Detection: one line per row (family 1) and per column (family 2).
+        Detection: one line per row (family 1) and per column (family 2).
     """
-    from .calibrate import _Detection
 
     cols, rows = board
     g = find_board_corners(grey, board).reshape(rows, cols, 2)
     fam_rows = [corner_line(g[i]) for i in range(rows)]
     fam_cols = [corner_line(g[:, j]) for j in range(cols)]
-    return _Detection((fam_rows, fam_cols), np.zeros((0, 2, 2)))
+    return Detection((fam_rows, fam_cols), np.zeros((0, 2, 2)))

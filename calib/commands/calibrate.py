@@ -95,9 +95,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
-    from ..calibrate import calibrate
     from ..distortion import distortion_options
     from ..intrinsics_io import parse_principal_point, principal_point_uncertainty
+    from ..pipeline import CalibrationOptions, calibrate
 
     opts = distortion_options(args, estimate_by_default=True)
     pp, pp_source = None, "the image centre (default)"
@@ -123,8 +123,7 @@ def run(args: argparse.Namespace) -> int:
     if min_tilt is None:
         min_tilt = MIN_TILT_WITH_DISTORTION_DEG if removed else 0.0
     explicit = getattr(args, "estimate_distortion", None) is not None
-    cal = calibrate(
-        args.image,
+    options = CalibrationOptions(
         angle_deg=args.angle,
         principal_point=pp,
         target=args.target,
@@ -138,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         min_tilt_deg=min_tilt,
         camera_uncertainty=unc,
     )
+    cal = calibrate(args.image, options)
     if args.overlay:
         from ..overlay import write_overlay
 
