@@ -315,29 +315,37 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
-    def _lens_options(self) -> dict:
-        """calibrate_photo's distortion arguments (same defaults as the CLI)."""
-        from ..calib.commands.calibrate import MIN_TILT_WITH_DISTORTION_DEG
-        from ..calib.distortion import Distortion
+    def _photo_setup(self):
+        """The photo's set-up from the lens options (the CLI's min-tilt rule)."""
+        from ..calib.distortion import Distortion, DistortionModel
+        from ..calib.photo import DistortionSetup, PhotoSetup
 
-        if self.lens_distortion == "NONE":
-            return {}
-        opts = {"min_tilt_deg": MIN_TILT_WITH_DISTORTION_DEG}
-        if self.lens_distortion == "GIVEN":
-            opts["distortion"] = Distortion.parse(self.distortion_coefficients)
-        elif self.lens_distortion == "CAMERA_FILE":
-            opts["camera_file"] = bpy.path.abspath(self.camera_file)
-        elif self.lens_distortion == "ESTIMATE_K1K2":
-            opts["estimate_distortion"] = "k1k2"
-        elif self.lens_distortion == "ESTIMATE_DIVISION":
-            opts["estimate_distortion"] = "division"
-        else:
-            opts["estimate_distortion"] = "k1"
-        return opts
+        mode = self.lens_distortion
+        if mode == "NONE":
+            return PhotoSetup()
+        if mode == "GIVEN":
+            return PhotoSetup(
+                DistortionSetup.GIVEN,
+                coefficients=Distortion.parse(self.distortion_coefficients),
+            )
+        if mode == "CAMERA_FILE":
+            return PhotoSetup(
+                DistortionSetup.CAMERA_FILE,
+                camera_file=bpy.path.abspath(self.camera_file),
+            )
+        model = {
+            "ESTIMATE_K1K2": DistortionModel.K1K2,
+            "ESTIMATE_DIVISION": DistortionModel.DIVISION,
+        }.get(mode, DistortionModel.K1)
+        # a photo whose lines do not determine the distortion is a pinhole
+        return PhotoSetup(
+            DistortionSetup.ESTIMATED, model=model, distortion_required=False
+        )
 
     def execute(self, context):
         from ..calib.camera import SensorFit, lens_mm_from_focal_px
-        from . import props, verify
+        from ..calib.photo import calibrate_photo
+        from . import props
 
         p = context.scene.focalgrid
         path = bpy.path.abspath(self.filepath)
@@ -347,9 +355,7 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         progress = _Progress(context)
         try:
             progress(0.1, "calibrating")
-            result = verify.calibrate_photo(
-                path, alpha_deg=p.alpha_deg, **self._lens_options()
-            )
+            result = calibrate_photo(path, self._photo_setup(), alpha_deg=p.alpha_deg)
             cam = context.scene.camera
             if cam is not None and cam.type == "CAMERA":
                 result["lens_mm_recovered"] = lens_mm_from_focal_px(

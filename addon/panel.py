@@ -78,8 +78,6 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
     bl_parent_id = ids.PANEL_MAIN
 
     def draw(self, context):
-        import importlib.util
-
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
@@ -87,9 +85,6 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         layout.prop(p, "engine")
         layout.prop(p, "samples")
         layout.prop(p, "output_dir")
-        pkg = __package__.rsplit(".", 1)[0]
-        if importlib.util.find_spec(f"{pkg}.calib.calibrate") is None:
-            layout.label(text="The calibrator is not available yet", icon="INFO")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")
 

@@ -143,7 +143,7 @@ def store_result(props: FocalgridProperties, result: dict, *, source: str) -> No
     Args:
         props: ``scene.focalgrid``.
         result (dict): as returned by :func:`.verify.render_and_calibrate` or
-            :func:`.verify.calibrate_photo`.
+            :func:`..calib.photo.calibrate_photo`.
         source (str): what was calibrated (file name), shown in the panel.
     """
     import json

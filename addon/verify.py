@@ -84,50 +84,6 @@ class VerifyParams:
     light_box: bool = True
 
 
-# --- the calibrator, found at run time ----------------------------------------
-
-
-def calibrator_status() -> tuple[Any, Any, str]:
-    """The calibrator's ``calibrate`` and ``write_overlay`` functions, if present.
-
-    Returns:
-        tuple: (calibrate or None, write_overlay or None, message). ``message``
-        says what is missing ("" when both are there).
-    """
-    import importlib
-
-    pkg = __package__.rsplit(".", 1)[0]  # focalgrid (or bl_ext.<repo>.focalgrid)
-    found = []
-    for mod, name in (
-        (".calib.calibrate", "calibrate"),
-        (".calib.overlay", "write_overlay"),
-    ):
-        try:
-            found.append(getattr(importlib.import_module(mod, pkg), name, None))
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.startswith(pkg + mod.rsplit(".", 1)[0]):
-                found.append(None)
-            else:
-                raise
-    calibrate, write_overlay = found
-    if calibrate is None:
-        msg = "the calibrator (focalgrid.calib.calibrate) is not available yet"
-    elif write_overlay is None:
-        msg = "the overlay writer (focalgrid.calib.overlay) is not available yet"
-    else:
-        msg = ""
-    return calibrate, write_overlay, msg
-
-
-def _calibrator_error():
-    from ..calib.errors import FocalgridError
-
-    class CalibratorUnavailableError(FocalgridError):
-        """The calibrator module is not part of this build yet."""
-
-    return CalibratorUnavailableError
-
-
 # --- scene set-up -------------------------------------------------------------------
 
 
@@ -220,10 +176,11 @@ def render_and_calibrate(
         FocalgridError: no camera, no calibrator, or the calibrator failed.
     """
     from ..calib.camera import lens_mm_from_focal_px
+    from ..calib.overlay import write_overlay
+    from ..calib.pipeline import CalibrationOptions, calibrate
     from . import render as rnd
     from . import scene as rig
 
-    calibrate, write_overlay, missing = calibrator_status()
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     cam = rig.scene_camera(scene)
@@ -268,19 +225,16 @@ def render_and_calibrate(
         "design": str(design_path),
         "render_seconds": round(t_render, 3),
     }
-    if calibrate is None:
-        result["message"] = missing
-        (out / "result.json").write_text(json.dumps(result, indent=2))
-        raise _calibrator_error()(missing + f"; the render is in {render_path}")
-
     progress(0.6, "calibrating")
     t0 = time.perf_counter()
     cal = calibrate(
         str(render_path),
-        angle_deg=float(design.alpha_deg),
-        principal_point=truth.principal_point_px,
-        target="grid",
-        confidence=confidence,
+        CalibrationOptions(
+            angle_deg=float(design.alpha_deg),
+            principal_point=truth.principal_point_px,
+            target="grid",
+            confidence=confidence,
+        ),
     )
     t_cal = time.perf_counter() - t0
     f = float(cal.focal_length_px)
@@ -311,11 +265,10 @@ def render_and_calibrate(
             "calibration": cal.to_dict(),
         }
     )
-    if write_overlay is not None:
-        progress(0.9, "writing the overlay")
-        overlay_path = out / "overlay.png"
-        write_overlay(str(render_path), cal, str(overlay_path))
-        result["overlay"] = str(overlay_path)
+    progress(0.9, "writing the overlay")
+    overlay_path = out / "overlay.png"
+    write_overlay(str(render_path), cal, str(overlay_path))
+    result["overlay"] = str(overlay_path)
     result["message"] = (
         f"f = {f:.2f} px (true {f_true:.2f}), {100 * confidence:g} % "
         f"[{lo:.2f}, {hi:.2f}]: " + ("truth inside" if inside else "truth OUTSIDE")
@@ -384,114 +337,6 @@ def run_verification(
         json.dumps(result, indent=2, default=json_default)
     )
     return result
-
-
-def calibrate_photo(
-    path: str | Path,
-    *,
-    alpha_deg: float,
-    confidence: float = 0.95,
-    distortion=None,
-    estimate_distortion: str | None = None,
-    min_tilt_deg: float = 0.0,
-    camera_file: str | Path | None = None,
-) -> dict:
-    """Calibrate a photo of the pattern (principal point at the image centre, or
-    the camera file's).
-
-    Args:
-        path (str | Path): the photo.
-        alpha_deg (float): angle between the families (degrees).
-        confidence (float): interval level. Defaults to 0.95.
-        distortion (Distortion | None): known lens distortion. Defaults to None.
-        estimate_distortion (str | None): ``"k1"`` / ``"k1k2"``: estimate it from the
-            photo (plumb-line; a pinhole if the lines do not determine it).
-            Defaults to None.
-        min_tilt_deg (float): refuse views closer to fronto-parallel. Defaults to 0.
-        camera_file (str | Path | None): a previous calibration (as
-            ``--camera-file``; e.g. from ``focalgrid lens``): its principal point
-            and distortion, and its covariance propagated into the interval.
-            Excludes ``distortion`` and ``estimate_distortion``. Defaults to None.
-
-    Returns:
-        dict: ``focal_length_px``, ``std_px``, ``ci95_px``, ``width_px``,
-        ``height_px``, ``principal_point_px``, ``calibration``, ``message``.
-    """
-    import cv2
-
-    from ..calib.camera import image_centre
-    from ..calib.errors import InputError
-
-    calibrate, _overlay, missing = calibrator_status()
-    if calibrate is None:
-        raise _calibrator_error()(missing)
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(f"cannot read an image from {path}")
-    h, w = img.shape[:2]
-    pp = image_centre(w, h)
-    lens = {}
-    if camera_file is not None:
-        from ..calib.distortion import Distortion
-        from ..calib.intrinsics_io import read_camera_file
-
-        if distortion is not None or estimate_distortion is not None:
-            raise InputError("a camera file excludes other distortion options")
-        cf = read_camera_file(camera_file)
-        if cf.image_size is not None and tuple(cf.image_size) != (w, h):
-            raise InputError(
-                f"the camera file is for {cf.image_size[0]}x{cf.image_size[1]} px "
-                f"images, the photo is {w}x{h}"
-            )
-        pp = cf.principal_point
-        if cf.dist is not None:
-            distortion = Distortion.from_coefficients(
-                cf.dist, reference_focal_px=float(cf.K[0, 0])
-            )
-        if cf.uncertainty is not None and not cf.uncertainty.is_zero:
-            lens["camera_uncertainty"] = cf.uncertainty
-    if distortion is not None:
-        lens["distortion"] = distortion
-    if estimate_distortion is not None:
-        lens["estimate_distortion"] = estimate_distortion
-        lens["distortion_required"] = False
-    if min_tilt_deg:
-        lens["min_tilt_deg"] = float(min_tilt_deg)
-    cal = calibrate(
-        str(path),
-        angle_deg=float(alpha_deg),
-        principal_point=pp,
-        target="grid",
-        confidence=confidence,
-        **lens,
-    )
-    lo, hi = (float(v) for v in getattr(cal, "ci_px", cal.ci95_px))
-    f = float(cal.focal_length_px)
-    lens_note = ""
-    d = getattr(cal, "distortion", None)
-    if d is not None and hasattr(d, "with_reference_focal"):
-        k1 = d.with_reference_focal(f)
-        lens_note = f"; k1 {k1.k1:+.4f} ({getattr(cal, 'distortion_source', '')})"
-    elif estimate_distortion is not None:
-        lens_note = f"; distortion {getattr(cal, 'distortion_source', 'none')}"
-    return {
-        "image": str(path),
-        "width_px": w,
-        "height_px": h,
-        "principal_point_px": list(pp),
-        "alpha_deg": float(alpha_deg),
-        "focal_length_px": f,
-        "std_px": float(cal.std_px),
-        "confidence": float(confidence),
-        "ci_px": [lo, hi],
-        "ci95_px": [float(v) for v in cal.ci95_px],
-        "calibration": cal.to_dict(),
-        "message": (
-            f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
-            f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
-            f"({pp[0]:.1f}, {pp[1]:.1f})"
-        ),
-    }
 
 
 # --- command line -------------------------------------------------------------------

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .distortion import COEFFICIENT_NAMES
 from .errors import InputError
 
 _K_KEYS = (
@@ -65,7 +66,7 @@ _STD_KEYS = ("std_deviations_intrinsics", "stdDeviationsIntrinsics")
 #: The calibration parameters a camera file's covariance may cover, in this order:
 #: the focal length its distortion is normalised by, the principal point and
 #: OpenCV's five distortion coefficients.
-PARAMETERS = ("f", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+PARAMETERS: tuple[str, ...] = ("f", "cx", "cy", *COEFFICIENT_NAMES)
 
 
 @dataclass(frozen=True)
@@ -266,8 +267,8 @@ def _from_json(data: dict, path: Path):
             f"{path}: no camera matrix (camera_matrix / K, or fx, fy, cx, cy)"
         )
     d = _first(data, _D_KEYS)
-    if d is None and any(n in data for n in ("k1", "k2", "p1", "p2", "k3")):
-        d = [float(data.get(n, 0.0)) for n in ("k1", "k2", "p1", "p2", "k3")]
+    if d is None and any(n in data for n in COEFFICIENT_NAMES):
+        d = [float(data.get(n, 0.0)) for n in COEFFICIENT_NAMES]
     dist = _dist(None if d is None else _matrix(d, "distortion", path), path)
     size = _size(_first(data, _W_KEYS), _first(data, _H_KEYS), _first(data, _SIZE_KEYS))
     return CameraFile(K, dist, size, _uncertainty_from_json(data, path))

@@ -58,8 +58,8 @@ def main() -> None:
     import cv2
 
     from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.calibrate import calibrate
     from focalgrid.calib.design import DesignParams, default_camera, design_pattern
+    from focalgrid.calib.pipeline import calibrate
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
@@ -193,10 +193,10 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
     import cv2
 
     from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.calibrate import calibrate
     from focalgrid.calib.degrade import gradient_field
     from focalgrid.calib.design import DesignParams, default_camera, design_pattern
     from focalgrid.calib.distortion import Distortion
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     cam, _, _ = default_camera()
     pp = cam.principal_point_px
@@ -238,9 +238,13 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
     ]
     rows = []
     for name, img, kw in cases:
-        off_w, off_c, off = _time(lambda img=img, kw=kw: calibrate(img, **kw), repeats)
+        off_w, off_c, off = _time(
+            lambda img=img, kw=kw: calibrate(img, CalibrationOptions(**kw)), repeats
+        )
         on_w, on_c, on = _time(
-            lambda img=img, kw=kw: calibrate(img, estimate_distortion="k1", **kw),
+            lambda img=img, kw=kw: calibrate(
+                img, CalibrationOptions(estimate_distortion="k1", **kw)
+            ),
             repeats,
         )
         rows.append(

@@ -40,9 +40,9 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def image_study(trials: int, seed: int = 1000) -> list[dict]:
     """Per condition and kappa rule: coverage and z spread over ``trials``."""
     from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.calibrate import calibrate
     from focalgrid.calib.camera import Camera
     from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     cam = Camera(35.0 / 36.0 * 800, 800, 450)
     design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
@@ -59,7 +59,7 @@ def image_study(trials: int, seed: int = 1000) -> list[dict]:
                 rng=np.random.default_rng(seed + k),
             )
             default = calibrate(si.image)
-            res = calibrate(si.image, kappa_method="residual")
+            res = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
             err = default.focal_length_px - cam.focal_length_px
             lo, hi = default.ci95_px
             z["renormalization"].append(err / default.std_px)

@@ -633,10 +633,13 @@ def main(argv: list[str] | None = None) -> int:
 def _installed_status(pkg, what: str) -> str:
     """What the installed add-on says is missing ("" if nothing): its own checks."""
     if what == "calibrator":
-        # render_verify needs calibrate(); the overlay writer is optional.
-        verify = importlib.import_module(".addon.verify", pkg.__name__)
-        calibrate, _overlay, message = verify.calibrator_status()
-        return message if calibrate is None else ""
+        # render_verify needs calibrate() and the overlay writer
+        for mod in (".calib.pipeline", ".calib.overlay"):
+            try:
+                importlib.import_module(mod, pkg.__name__)
+            except ImportError as exc:
+                return f"{pkg.__name__}{mod} does not import: {exc}"
+        return ""
     operators = importlib.import_module(".addon.operators", pkg.__name__)
     return operators.fabrication_status()
 

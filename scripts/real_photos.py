@@ -110,7 +110,7 @@ def calibrate_view(
         **kwargs: passed to ``calibrate`` (``distortion``, ``estimate_distortion``,
             ``board``).
     """
-    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     kwargs.setdefault("board", PATTERN)
     kwargs.setdefault("principal_point", REFERENCE_PP)
@@ -119,10 +119,9 @@ def calibrate_view(
     try:
         cal = calibrate(
             path,
-            target="checkerboard",
-            angle_deg=90.0,
-            min_tilt_deg=0.0,
-            **kwargs,
+            CalibrationOptions(
+                target="checkerboard", angle_deg=90.0, min_tilt_deg=0.0, **kwargs
+            ),
         )
     except (NotObservableError, PatternNotFoundError) as exc:
         res.refused = str(exc)

@@ -25,12 +25,6 @@ SCRIPT = ROOT / "addon" / "verify.py"
 SMALL = ["--resolution", "480x270", "--samples", "8"]
 
 
-def _calibrator_available() -> bool:
-    from focalgrid.addon.verify import calibrator_status
-
-    return calibrator_status()[0] is not None
-
-
 def _check_result(result: dict) -> None:
     """The recovered f is close to the truth and consistent with its interval.
 
@@ -129,11 +123,6 @@ def test_script_runs_headless(tmp_path):
     assert (out / "design.json").is_file()
     result = json.loads((out / "result.json").read_text())
     assert result["true_focal_length_px"] == pytest.approx(35 / 36 * 480)
-    if not _calibrator_available():
-        assert proc.returncode == 2, proc.stderr
-        assert "calibrator" in proc.stderr
-        assert "recovered" not in proc.stdout and "focal_length_px" not in result
-        return
     assert proc.returncode in (0, 1), proc.stderr
     assert (out / "overlay.png").is_file()
     assert "true f" in proc.stdout and "recovered f" in proc.stdout
@@ -155,9 +144,6 @@ def test_focalgrid_verify_command_with_shift(tmp_path):
     assert result["principal_point_px"] == pytest.approx(
         [239.5 - 0.05 * 480, 134.5 - 0.04 * 480]
     )
-    if not _calibrator_available():
-        assert proc.returncode == 2 and "calibrator" in proc.stderr
-        return
     printed = json.loads(proc.stdout[proc.stdout.index("{") :])
     assert printed["focal_length_px"] == result["focal_length_px"]
     assert proc.returncode == (0 if result["inside"] else 1)
@@ -172,19 +158,13 @@ def test_run_verification_twice_in_one_process(tmp_path):
     import bpy
 
     from focalgrid.addon.verify import VerifyParams, run_verification
-    from focalgrid.calib.errors import FocalgridError
 
     results = []
     for lens in (30.0, 45.0):
         params = VerifyParams(
             lens_mm=lens, resolution=(480, 270), samples=8, out_dir=tmp_path / str(lens)
         )
-        try:
-            results.append(run_verification(params))
-        except FocalgridError as exc:
-            assert not _calibrator_available()
-            assert "calibrator" in str(exc)
-            results.append(json.loads((params.out_dir / "result.json").read_text()))
+        results.append(run_verification(params))
         # Each run starts from an empty file: one camera and the rig only.
         assert sorted(o.type for o in bpy.data.objects) == [
             "CAMERA",
@@ -196,9 +176,8 @@ def test_run_verification_twice_in_one_process(tmp_path):
     assert [r["true_focal_length_px"] for r in results] == pytest.approx(
         [30 / 36 * 480, 45 / 36 * 480]
     )
-    if _calibrator_available():
-        for r in results:
-            _check_result(r)
+    for r in results:
+        _check_result(r)
 
 
 @pytest.mark.blender
@@ -213,12 +192,6 @@ def test_render_verify_operator(focalgrid_addon, tmp_path):
     p.output_dir = str(tmp_path / "op")
     assert not bpy.ops.focalgrid.render_verify.poll()  # no rig yet
     bpy.ops.focalgrid.generate_rig()
-    if not _calibrator_available():
-        with pytest.raises(RuntimeError, match="calibrator"):
-            bpy.ops.focalgrid.render_verify()
-        assert not p.has_result and "calibrator" in p.result_message
-        assert (tmp_path / "op" / "render.png").is_file()
-        return
     assert bpy.ops.focalgrid.render_verify() == {"FINISHED"}
     result = json.loads((tmp_path / "op" / "result.json").read_text())
     assert p.has_result and p.result_f_px == pytest.approx(result["focal_length_px"])
@@ -244,11 +217,6 @@ def test_calibrate_image_operator(focalgrid_addon, tmp_path):
     photo = tmp_path / "render.png"
     sc = bpy.context.scene
     sc.camera.data.lens = 20.0
-    if not _calibrator_available():
-        with pytest.raises(RuntimeError, match="calibrator"):
-            bpy.ops.focalgrid.calibrate_image(filepath=str(photo), set_camera_lens=True)
-        assert sc.camera.data.lens == 20.0
-        return
     assert bpy.ops.focalgrid.calibrate_image(
         filepath=str(photo), set_camera_lens=True
     ) == {"FINISHED"}

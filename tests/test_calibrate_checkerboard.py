@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import Target, calibrate
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.cli import main
+from focalgrid.calib.pipeline import CalibrationOptions, Target, calibrate
 
 CAM = Camera(900.0, 960, 720)
 CASES = [
@@ -37,7 +37,9 @@ def _board(seed, **case):
 @pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c.values())))
 def test_checkerboard_focal_length(case):
     sc = _board(1, **case)
-    cal = calibrate(sc.image, target="checkerboard", angle_deg=case["angle_deg"])
+    cal = calibrate(
+        sc.image, CalibrationOptions(target="checkerboard", angle_deg=case["angle_deg"])
+    )
     assert cal.target is Target.CHECKERBOARD
     lo, hi = cal.ci95_px
     assert lo <= CAM.focal_length_px <= hi, (cal.focal_length_px, cal.std_px)

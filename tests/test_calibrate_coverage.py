@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.kappa import KappaMethod
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
 CAM = Camera(35.0 / 36.0 * 800, 800, 450)
 TRIALS = 40
@@ -34,7 +34,7 @@ def test_residual_kappa_is_honest_and_half_width_is_pessimistic():
         inside.append(lo <= CAM.focal_length_px <= hi)
         err = cal.focal_length_px - CAM.focal_length_px
         z["renormalization"].append(err / cal.std_px)
-        res = calibrate(si.image, kappa_method="residual")
+        res = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
         assert res.focal_length_px == pytest.approx(cal.focal_length_px, rel=1e-9)
         for method in ("residual", "half-width"):
             # V[f] is proportional to kappa (same lines, same weights up to scale)

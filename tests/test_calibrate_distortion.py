@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
 distortion = pytest.importorskip("focalgrid.calib.distortion")
 
@@ -41,8 +41,10 @@ def test_identity_hook_is_called_with_the_settling_focal_length():
     d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
     img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(0)).image
     rec = _Recorder()
-    a = calibrate(img, distortion=rec)
-    b = calibrate(img, distortion=distortion.Distortion())  # identity, same path
+    a = calibrate(img, CalibrationOptions(distortion=rec))
+    b = calibrate(
+        img, CalibrationOptions(distortion=distortion.Distortion())
+    )  # identity, same path
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-9)
     # with a distortion the profiles are re-centred on the (possibly curved)
     # strokes; on straight strokes that agrees with the plain path within sigma
@@ -63,7 +65,7 @@ def test_known_barrel_distortion_is_removed():
     noisy = np.clip(warped + rng.normal(0, 0.02 * 255, warped.shape), 0, 255)
     img = noisy.round().astype(np.uint8)
     plain = calibrate(img)
-    fixed = calibrate(img, distortion=dist)
+    fixed = calibrate(img, CalibrationOptions(distortion=dist))
     f = cam.focal_length_px
     assert abs(fixed.focal_length_px / f - 1) < 1e-3
     lo, hi = fixed.ci95_px
@@ -162,7 +164,7 @@ def test_estimated_distortion_on_an_undistorted_image_is_harmless():
     d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
     img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(5)).image
     plain = calibrate(img)
-    est = calibrate(img, estimate_distortion="k1")
+    est = calibrate(img, CalibrationOptions(estimate_distortion="k1"))
     k1 = est.distortion.with_reference_focal(700.0)
     assert abs(k1.k1) < 4 * k1.std[0] + 1e-3
     assert est.std_px < 2.0 * plain.std_px
@@ -246,12 +248,14 @@ def test_distortion_option_errors(barrel_png):
 
     path, _, dist = barrel_png
     with pytest.raises(InputError, match="not both"):
-        calibrate(path, distortion=dist, estimate_distortion="k1")
+        calibrate(path, CalibrationOptions(distortion=dist, estimate_distortion="k1"))
     with pytest.raises(InputError):
-        calibrate(path, estimate_distortion="k9")
+        calibrate(path, CalibrationOptions(estimate_distortion="k9"))
     with pytest.raises(InputError, match="3x3"):
-        calibrate(path, board="2x2")
+        calibrate(path, CalibrationOptions(board="2x2"))
     with pytest.raises(InputError, match="COLSxROWS"):
-        calibrate(path, board="nine by six")
+        calibrate(path, CalibrationOptions(board="nine by six"))
     with pytest.raises(PatternNotFoundError, match="9x6"):
-        calibrate(path, board=(9, 6))  # a stroke grid, not a checkerboard
+        calibrate(
+            path, CalibrationOptions(board=(9, 6))
+        )  # a stroke grid, not a checkerboard

@@ -9,7 +9,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.cli import main
 from focalgrid.calib.design import DesignParams, design_pattern, pose_matrix
@@ -19,6 +18,7 @@ from focalgrid.calib.errors import (
     NotObservableError,
     PatternNotFoundError,
 )
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
 W, H = 640, 480
 CAM = Camera(700.0, W, H)
@@ -114,11 +114,11 @@ def test_angle_outside_range(tmp_path, capsys, angle):
 def test_bad_parameters_raise_input_error():
     img = _strokes_image([12, 12])
     with pytest.raises(InputError):
-        calibrate(img, confidence=1.5)
+        calibrate(img, CalibrationOptions(confidence=1.5))
     with pytest.raises(InputError):
-        calibrate(img, principal_point=(1.0, float("nan")))
+        calibrate(img, CalibrationOptions(principal_point=(1.0, float("nan"))))
     with pytest.raises(InputError):
-        calibrate(img, target="hexagons")
+        calibrate(img, CalibrationOptions(target="hexagons"))
     with pytest.raises(InputError):
         calibrate(12345)
 

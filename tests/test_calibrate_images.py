@@ -10,10 +10,15 @@ import pytest
 from scipy.stats import t as student_t
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import Calibration, KappaMethod, calibrate
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.cli import main
 from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.pipeline import (
+    Calibration,
+    CalibrationOptions,
+    KappaMethod,
+    calibrate,
+)
 
 W, H = 960, 540
 
@@ -44,7 +49,7 @@ CASES = [
 def test_recovers_focal_length_within_interval(case):
     si = _image(seed=len(str(case)), clutter=4, **case)
     pp = si.camera.principal_point_px if "pp_offset" in case else None
-    cal = calibrate(si.image, principal_point=pp)
+    cal = calibrate(si.image, CalibrationOptions(principal_point=pp))
     f_true = si.camera.focal_length_px
     lo, hi = cal.ci95_px
     assert lo <= f_true <= hi, (cal.focal_length_px, cal.std_px, f_true)
@@ -60,23 +65,23 @@ def test_recovers_focal_length_within_interval(case):
 
 def test_answer_does_not_depend_on_starting_guess_and_16_bit_and_colour():
     si = _image(seed=3, bit_depth=16)
-    a = calibrate(si.image, initial_focal_px=200.0)
-    b = calibrate(si.image, initial_focal_px=20000.0)
+    a = calibrate(si.image, CalibrationOptions(initial_focal_px=200.0))
+    b = calibrate(si.image, CalibrationOptions(initial_focal_px=20000.0))
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-8)
     assert a.iterations >= 1
     rgb = np.repeat(si.image[..., None], 3, axis=2)
-    c = calibrate(rgb, initial_focal_px=900.0)
+    c = calibrate(rgb, CalibrationOptions(initial_focal_px=900.0))
     assert c.focal_length_px == pytest.approx(a.focal_length_px, rel=1e-6)
 
 
 def test_half_width_kappa_is_the_pessimistic_rule_and_confidence_scales_interval():
     si = _image(seed=4)
     res = calibrate(si.image)
-    hw = calibrate(si.image, kappa_method="half-width")
+    hw = calibrate(si.image, CalibrationOptions(kappa_method="half-width"))
     assert hw.kappa_method is KappaMethod.HALF_WIDTH
     assert hw.kappa > 10 * res.kappa  # eps = half the stroke width: far too safe
     assert hw.epsilon_px == pytest.approx(1.5, rel=0.25)  # 3 px strokes
-    c90 = calibrate(si.image, confidence=0.90)
+    c90 = calibrate(si.image, CalibrationOptions(confidence=0.90))
     w95 = res.ci_px[1] - res.ci_px[0]
     w90 = c90.ci_px[1] - c90.ci_px[0]
     # Student's t on the noise level's degrees of freedom (about 2 (N - 2))
@@ -85,8 +90,10 @@ def test_half_width_kappa_is_the_pessimistic_rule_and_confidence_scales_interval
     assert w95 == pytest.approx(2 * t.ppf(0.975) * res.std_px, rel=1e-9)
     assert t.ppf(0.975) > 1.96
     # kappa known (the residual rule alone): the normal quantile
-    r90 = calibrate(si.image, kappa_method="residual", confidence=0.90)
-    r95 = calibrate(si.image, kappa_method="residual")
+    r90 = calibrate(
+        si.image, CalibrationOptions(kappa_method="residual", confidence=0.90)
+    )
+    r95 = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
     assert math.isinf(r95.dof)
     assert (r90.ci_px[1] - r90.ci_px[0]) / (r95.ci_px[1] - r95.ci_px[0]) == (
         pytest.approx(1.6448536 / 1.9599640, rel=1e-6)
@@ -149,7 +156,7 @@ def test_calibration_to_dict_is_plain_json():
 
 def test_package_level_calibrate_is_callable_even_after_importing_the_module():
     import focalgrid.calib as calib
-    import focalgrid.calib.calibrate  # noqa: F401  (shadows the lazy export)
+    import focalgrid.calib.pipeline  # noqa: F401  (the module has its own name)
 
     si = _image(seed=7)
     cal = calib.calibrate(si.image)

@@ -114,11 +114,11 @@ def test_bad_files(tmp_path):
 def test_cli_distortion_options(tmp_path):
     import argparse
 
-    from focalgrid.calib.distortion import (
-        DistortionModel,
+    from focalgrid.calib.commands.calibrate import (
         add_distortion_arguments,
         distortion_options,
     )
+    from focalgrid.calib.distortion import DistortionModel
 
     p = argparse.ArgumentParser()
     add_distortion_arguments(p)

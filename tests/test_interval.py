@@ -15,19 +15,19 @@ import pytest
 from scipy.stats import t as student_t
 
 from focalgrid.calib import synthetic as sy
-from focalgrid.calib.calibrate import (
-    _perpendicular_vanishing_points,
-    calibrate,
-    centroid_corrected,
-)
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.detection import (
+    centroid_corrected,
+    perpendicular_vanishing_points,
+)
 from focalgrid.calib.focal import (
     family_variance_shares,
     renormalized_std,
     satterthwaite_dof,
 )
 from focalgrid.calib.lines import RidgeLine
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
 
 def _h(p):
@@ -98,7 +98,7 @@ def test_centre_correction_is_exact_on_the_designs_geometry(lens_mm, stroke_px):
     for fam in design.families:
         v = R[:, :2] @ fam.direction
         m.append(v / np.linalg.norm(v) * np.sign(v[2]))
-    vperp = _perpendicular_vanishing_points(
+    vperp = perpendicular_vanishing_points(
         m[0], m[1], cam.focal_length_px, cam.principal_point_px
     )
     before, after = [], []
@@ -116,7 +116,7 @@ def test_centre_correction_removes_the_bias_on_noise_free_images():
     cam = Camera(18.0 / 36.0 * 960, 960, 540)
     design = design_pattern(DesignParams(camera=cam, stroke_width_px=6.0))
     si = sy.render_design(design, noise=0.0, supersample=8)
-    off = calibrate(si.image, centroid_correction=False)
+    off = calibrate(si.image, CalibrationOptions(centroid_correction=False))
     on = calibrate(si.image)
     e_off = off.focal_length_px - cam.focal_length_px
     e_on = on.focal_length_px - cam.focal_length_px

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from focalgrid.calib.calibrate import calibrate
 from focalgrid.calib.cli import main
 from focalgrid.calib.distortion import Distortion
 from focalgrid.calib.errors import InputError
@@ -20,6 +19,7 @@ from focalgrid.calib.intrinsics_io import (
     read_camera_file,
 )
 from focalgrid.calib.lens import _object_points, calibrate_lens_corners
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv-left"
 needs_data = pytest.mark.skipif(
@@ -261,12 +261,14 @@ def test_camera_covariance_propagation_matches_monte_carlo():
     def run(t, unc=None):
         return calibrate(
             DATA / "left08.jpg",
-            target="checkerboard",
-            angle_deg=90.0,
-            principal_point=(t[1], t[2]),
-            board=(9, 6),
-            distortion=Distortion(*t[3:], reference_focal_px=t[0]),
-            camera_uncertainty=unc,
+            CalibrationOptions(
+                target="checkerboard",
+                angle_deg=90.0,
+                principal_point=(t[1], t[2]),
+                board=(9, 6),
+                distortion=Distortion(*t[3:], reference_focal_px=t[0]),
+                camera_uncertainty=unc,
+            ),
         )
 
     first = run(theta, CameraUncertainty(cov, 11.0, "test"))

@@ -216,8 +216,8 @@ def test_markdown_table(table, tmp_path):
 def test_edge_method_never_crashes():
     """Without --board (the board-size-free edge method) every view gives a
     result or the project's own error; left13 used to crash in kappa."""
-    from focalgrid.calib.calibrate import calibrate
     from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     rp = _script()
     for view in ("left06", "left13"):
@@ -229,10 +229,12 @@ def test_edge_method_never_crashes():
             try:
                 cal = calibrate(
                     DATA / f"{view}.jpg",
-                    target="checkerboard",
-                    angle_deg=90.0,
-                    principal_point=rp.REFERENCE_PP,
-                    **kw,
+                    CalibrationOptions(
+                        target="checkerboard",
+                        angle_deg=90.0,
+                        principal_point=rp.REFERENCE_PP,
+                        **kw,
+                    ),
                 )
             except FocalgridError:
                 continue

@@ -88,9 +88,9 @@ def test_chessboard_render_opencv_recovers_f(tmp_path):
 
 def _calibrator_available() -> bool:
     try:
-        import focalgrid.calib.calibrate  # noqa: F401
+        import focalgrid.calib.pipeline  # noqa: F401
     except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("focalgrid.calib.calibrate"):
+        if exc.name and exc.name.startswith("focalgrid.calib.pipeline"):
             return False
         raise
     return True
@@ -99,7 +99,7 @@ def _calibrator_available() -> bool:
 @pytest.mark.blender
 def test_quick_study_end_to_end_and_resume(tmp_path):
     """The smoke test of the whole study: ``focalgrid study --quick``."""
-    assert _calibrator_available(), "the calibrator (focalgrid.calib.calibrate)"
+    assert _calibrator_available(), "the calibrator (focalgrid.calib.pipeline)"
     out = tmp_path / "verify"
     cmd = [sys.executable, "-m", "focalgrid.calib.cli", "study", "--quick"]
     cmd += ["--out", str(out)]

@@ -6,16 +6,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import dataclass
 
-#: --min-tilt's default when a lens distortion is removed (degrees).
-MIN_TILT_WITH_DISTORTION_DEG = 20.0
+__all__ = [
+    "DistortionOptions",
+    "add_arguments",
+    "add_distortion_arguments",
+    "distortion_options",
+    "photo_setup",
+    "run",
+]
 
 HELP = "recover the focal length (with a confidence interval) from one image"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
-    from ..distortion import add_distortion_arguments
     from ..theory import ALPHA_STAR_DEG
 
     parser.add_argument("image", help="image file (PNG, JPEG, TIFF, EXR, ...)")
@@ -95,48 +101,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result."""
-    from ..distortion import distortion_options
-    from ..intrinsics_io import parse_principal_point, principal_point_uncertainty
+    from ..photo import photo_options
     from ..pipeline import CalibrationOptions, calibrate
 
-    opts = distortion_options(args, estimate_by_default=True)
-    pp, pp_source = None, "the image centre (default)"
-    unc = opts.uncertainty
-    if opts.principal_point is not None:
-        pp, pp_source = opts.principal_point, f"--camera-file {args.camera_file}"
+    setup, distortion_option = photo_setup(args, estimate_by_default=True)
+    pp_source = "the image centre (default)"
+    if setup.camera_file is not None:
+        pp_source = f"--camera-file {args.camera_file}"
     if args.principal_point is not None:
-        pp = parse_principal_point(args.principal_point)
         pp_source = f"--principal-point {args.principal_point}"
-        # the principal point's uncertainty is now that of --principal-point
-        if unc is not None:
-            unc = unc.restricted(("f", "k1", "k2", "p1", "p2", "k3"))
-        pp_unc = (
-            None
-            if args.no_camera_uncertainty
-            else principal_point_uncertainty(args.principal_point)
-        )
-        unc = pp_unc.combined(unc) if pp_unc is not None else unc
-    if unc is not None and unc.is_zero:
-        unc = None
-    removed = opts.distortion is not None or opts.estimate is not None
-    min_tilt = args.min_tilt
-    if min_tilt is None:
-        min_tilt = MIN_TILT_WITH_DISTORTION_DEG if removed else 0.0
-    explicit = getattr(args, "estimate_distortion", None) is not None
-    options = CalibrationOptions(
+    base = CalibrationOptions(
         angle_deg=args.angle,
-        principal_point=pp,
         target=args.target,
         confidence=args.confidence,
         kappa_method=args.kappa,
         sensor_width_mm=args.sensor_width,
-        distortion=opts.distortion,
-        estimate_distortion=opts.estimate,
-        distortion_required=explicit,
         board=args.board,
-        min_tilt_deg=min_tilt,
-        camera_uncertainty=unc,
     )
+    options = photo_options(setup, base)
+    if setup.camera_file is not None:
+        distortion_option = _camera_file_label(args.camera_file, options)
+    unc = options.camera_uncertainty
     cal = calibrate(args.image, options)
     if args.overlay:
         from ..overlay import write_overlay
@@ -145,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = cal.to_dict()
         out["principal_point_source"] = pp_source
-        out["distortion_option"] = opts.source
+        out["distortion_option"] = distortion_option
         out["camera_uncertainty"] = None if unc is None else unc.method or "given"
         print(json.dumps(out))
         return 0
@@ -197,3 +182,177 @@ def run(args: argparse.Namespace) -> int:
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
     return 0
+
+
+# --------------------------------------------------- the photo set-up's options
+@dataclass(frozen=True)
+class DistortionOptions:
+    """What the distortion options asked for (see :func:`distortion_options`).
+
+    Attributes:
+        distortion (Distortion | None): known distortion (``--distortion`` or
+            ``--camera-file``), None if none.
+        estimate (DistortionModel | None): estimate from the image
+            (``--estimate-distortion``), None if not.
+        principal_point (tuple[float, float] | None): from ``--camera-file`` (the
+            file's cx, cy), None if not given there.
+        source (str): one line for the report, e.g. "given (--distortion)".
+        uncertainty (CameraUncertainty | None): ``--camera-file``'s covariance of
+            f, the principal point and the distortion, if it has one (and
+            ``--no-camera-uncertainty`` is not given).
+    """
+
+    distortion: object | None
+    estimate: object | None
+    principal_point: tuple[float, float] | None
+    source: str
+    uncertainty: object | None = None
+
+
+def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--distortion``, ``--camera-file``, ``--no-camera-uncertainty`` and
+    ``--estimate-distortion`` / ``--no-estimate-distortion`` to a parser."""
+    from ..distortion import DistortionModel
+
+    parser.add_argument(
+        "--distortion",
+        metavar="K1,K2,P1,P2,K3[@F]",
+        default=None,
+        help="known lens distortion, OpenCV's model about the principal point "
+        "(1-5 coefficients); @F: the focal length in px they were calibrated with "
+        "(default: normalise by the focal length being estimated); write "
+        "--distortion=-0.27,... when the first value is negative",
+    )
+    parser.add_argument(
+        "--camera-file",
+        metavar="FILE",
+        default=None,
+        help="a previous calibration (OpenCV YAML/XML/JSON, ROS camera_info, or "
+        "JSON camera_matrix/dist_coeffs, e.g. from `focalgrid lens`): its "
+        "distortion and principal point, and their covariance if it has one "
+        "(propagated into the interval)",
+    )
+    parser.add_argument(
+        "--no-camera-uncertainty",
+        action="store_true",
+        help="take --camera-file's (and --principal-point FILE's) values as exact, "
+        "ignoring the covariance they carry",
+    )
+    parser.add_argument(
+        "--estimate-distortion",
+        nargs="?",
+        const="k1",
+        default=None,
+        choices=[m.value for m in DistortionModel],
+        help="estimate radial distortion (OpenCV's k1, or k1k2, or the one-parameter "
+        "division model) from the straightness of the pattern's lines in this "
+        "image (plumb-line)",
+    )
+    parser.add_argument(
+        "--no-estimate-distortion",
+        action="store_true",
+        help="treat the camera as a pinhole (no distortion)",
+    )
+
+
+def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):
+    """The :class:`~..photo.PhotoSetup` the options describe, and the report's
+    line for the distortion option (a camera file's is settled once it is read,
+    :func:`_camera_file_label`).
+
+    Args:
+        args (argparse.Namespace): parsed arguments (:func:`add_arguments` or
+            :func:`add_distortion_arguments`).
+        estimate_by_default (bool): estimate k1 when nothing else is asked for
+            (recommended for photos; off for renders). Defaults to False.
+
+    Returns:
+        tuple[PhotoSetup, str]: the set-up and the line.
+
+    Raises:
+        InputError: conflicting options, or an unreadable value.
+    """
+    from ..distortion import Distortion, DistortionModel
+    from ..errors import InputError
+    from ..photo import DistortionSetup, PhotoSetup
+
+    text = getattr(args, "distortion", None)
+    cam_file = getattr(args, "camera_file", None)
+    est = getattr(args, "estimate_distortion", None)
+    off = bool(getattr(args, "no_estimate_distortion", False))
+    given = [n for n, v in (("--distortion", text), ("--camera-file", cam_file)) if v]
+    if len(given) > 1:
+        raise InputError("give --distortion or --camera-file, not both")
+    if given and est:
+        raise InputError(f"{given[0]} and --estimate-distortion exclude each other")
+    if off and (given or est):
+        raise InputError(
+            "--no-estimate-distortion excludes the other distortion options"
+        )
+    min_tilt = getattr(args, "min_tilt", None)
+    common = {
+        "principal_point": getattr(args, "principal_point", None),
+        "min_tilt_deg": None if min_tilt is None else float(min_tilt),
+        "camera_uncertainty": not getattr(args, "no_camera_uncertainty", False),
+    }
+    if cam_file:
+        setup = PhotoSetup(DistortionSetup.CAMERA_FILE, camera_file=cam_file, **common)
+        return setup, f"given ({cam_file})"
+    if text:
+        setup = PhotoSetup(
+            DistortionSetup.GIVEN, coefficients=Distortion.parse(text), **common
+        )
+        return setup, "given (--distortion)"
+    if est:
+        model = DistortionModel(est)
+        return PhotoSetup(DistortionSetup.ESTIMATED, model=model, **common), (
+            f"estimated ({est})"
+        )
+    if estimate_by_default and not off:
+        setup = PhotoSetup(
+            DistortionSetup.ESTIMATED,
+            model=DistortionModel.K1,
+            distortion_required=False,
+            **common,
+        )
+        return setup, "estimated (k1, default)"
+    return PhotoSetup(**common), "none (pinhole)"
+
+
+def _camera_file_label(cam_file, options) -> str:
+    return (
+        f"none in {cam_file}" if options.distortion is None else f"given ({cam_file})"
+    )
+
+
+def distortion_options(
+    args: argparse.Namespace, *, estimate_by_default: bool = False
+) -> DistortionOptions:
+    """The distortion options resolved (:func:`~..photo.photo_options`; the
+    principal point only from ``--camera-file``).
+
+    Args:
+        args (argparse.Namespace): parsed arguments.
+        estimate_by_default (bool): see :func:`photo_setup`. Defaults to False.
+
+    Returns:
+        DistortionOptions: the distortion or the estimate to use.
+
+    Raises:
+        InputError: conflicting options, or an unreadable file / value.
+    """
+    from dataclasses import replace
+
+    from ..photo import photo_options
+
+    setup, source = photo_setup(args, estimate_by_default=estimate_by_default)
+    o = photo_options(replace(setup, principal_point=None))
+    if setup.camera_file is not None:
+        source = _camera_file_label(setup.camera_file, o)
+    return DistortionOptions(
+        o.distortion,
+        o.estimate_distortion,
+        o.principal_point,
+        source,
+        o.camera_uncertainty,
+    )

@@ -70,8 +70,9 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"{'':<6}{'value':>12} {'std jackknife':>14} {'std formal':>11}")
     units = ("px", "px", "px", "", "", "", "", "")
-    names = ("f", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-    for name, v, a, b, u in zip(names, p, sj, sf, units, strict=True):
+    from ..intrinsics_io import PARAMETERS
+
+    for name, v, a, b, u in zip(PARAMETERS, p, sj, sf, units, strict=True):
         fmt = ".3f" if u else ".5f"
         print(f"{name:<6}{v:>12{fmt}} {a:>14{fmt}} {b:>11{fmt}} {u}")
     med = float(sorted(cal.per_view_rms_px)[n // 2])

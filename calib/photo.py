@@ -1,0 +1,255 @@
+"""One photo's set-up: its lens distortion, principal point and camera file.
+
+The command line (``focalgrid calibrate``), the Blender operator (Calibrate Image)
+and :func:`calibrate_photo` all describe a photo with a :class:`PhotoSetup` and
+turn it into :class:`~.pipeline.CalibrationOptions` with :func:`photo_options`,
+the one place that reads camera files for the calibrator and applies the default
+min-tilt rule (:data:`MIN_TILT_WITH_DISTORTION_DEG`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, replace
+from enum import StrEnum
+from pathlib import Path
+
+from .distortion import COEFFICIENT_NAMES, Distortion, DistortionModel
+from .errors import InputError
+from .pipeline import CalibrationOptions, Target, calibrate
+
+#: The min-tilt default when a lens distortion is removed (degrees): its model and
+#: principal-point errors the interval does not carry grow as the view flattens.
+MIN_TILT_WITH_DISTORTION_DEG = 20.0
+
+
+class DistortionSetup(StrEnum):
+    """Where the photo's lens distortion comes from."""
+
+    #: a pinhole: no distortion removed
+    NONE = "none"
+    #: known coefficients (:attr:`PhotoSetup.coefficients`)
+    GIVEN = "given"
+    #: estimated from the photo's lines (plumb-line, :attr:`PhotoSetup.model`)
+    ESTIMATED = "estimated"
+    #: a previous calibration's file (:attr:`PhotoSetup.camera_file`)
+    CAMERA_FILE = "camera-file"
+
+
+@dataclass(frozen=True)
+class PhotoSetup:
+    """A photo's distortion, principal point and uncertainty set-up.
+
+    Attributes:
+        distortion (DistortionSetup): none, given coefficients, estimated with a
+            model, or a camera file. Defaults to ``NONE``.
+        coefficients (Distortion | None): the known distortion (``GIVEN``).
+        model (DistortionModel): the plumb-line model (``ESTIMATED``). Defaults to
+            ``K1``.
+        camera_file (str | PathLike | None): a previous calibration (OpenCV
+            YAML/XML/JSON, ROS camera_info, ``focalgrid lens``'s JSON;
+            ``CAMERA_FILE``): its distortion, principal point and covariance.
+        principal_point (tuple[float, float] | str | PathLike | None): (cx, cy)
+            pixels, or text as ``--principal-point`` takes it ("cx,cy" or a
+            calibration file, whose principal-point covariance then applies);
+            overrides the camera file's. Defaults to None (the camera file's, else
+            the image centre).
+        min_tilt_deg (float | None): refuse views closer than this to
+            fronto-parallel (degrees). Defaults to None:
+            :data:`MIN_TILT_WITH_DISTORTION_DEG` when a distortion is removed (given,
+            from the file, or estimated), else 0.
+        distortion_required (bool): ``ESTIMATED``: an estimate the lines do not
+            determine is an error (True) or the photo is taken as a pinhole
+            (False). Defaults to True.
+        camera_uncertainty (bool): propagate the camera file's (and a
+            principal-point file's) covariance into the interval; False takes
+            their values as exact. Defaults to True.
+    """
+
+    distortion: DistortionSetup = DistortionSetup.NONE
+    coefficients: Distortion | None = None
+    model: DistortionModel = DistortionModel.K1
+    camera_file: str | os.PathLike | None = None
+    principal_point: tuple[float, float] | str | os.PathLike | None = None
+    min_tilt_deg: float | None = None
+    distortion_required: bool = True
+    camera_uncertainty: bool = True
+
+    def check(self) -> PhotoSetup:
+        """The set-up with its enums normalised.
+
+        Raises:
+            InputError: an unknown distortion source or model, ``GIVEN`` without
+                coefficients, ``CAMERA_FILE`` without a file.
+        """
+        try:
+            source = DistortionSetup(str(self.distortion).lower())
+            model = DistortionModel(str(self.model).lower())
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        if source is DistortionSetup.GIVEN and self.coefficients is None:
+            raise InputError("a given distortion needs its coefficients")
+        if source is DistortionSetup.CAMERA_FILE and not self.camera_file:
+            raise InputError("a camera-file distortion needs the camera file")
+        return replace(self, distortion=source, model=model)
+
+
+def photo_options(
+    setup: PhotoSetup,
+    base: CalibrationOptions | None = None,
+    *,
+    image_size: tuple[int, int] | None = None,
+) -> CalibrationOptions:
+    """``base`` with the photo's distortion, principal point, min tilt and camera
+    uncertainty from ``setup`` (camera files read here).
+
+    Args:
+        setup (PhotoSetup): the photo's set-up.
+        base (CalibrationOptions | None): the other settings (angle, target,
+            confidence, ...). Defaults to ``CalibrationOptions()``.
+        image_size (tuple[int, int] | None): (W, H) of the photo, to check a
+            camera file's image size against. Defaults to None (not checked).
+
+    Returns:
+        CalibrationOptions: ``base`` with ``principal_point``, ``distortion``,
+        ``estimate_distortion``, ``distortion_required``, ``min_tilt_deg`` and
+        ``camera_uncertainty`` replaced.
+
+    Raises:
+        InputError: an unreadable camera or principal-point file or value, or a
+            camera file for another image size.
+    """
+    from .intrinsics_io import (
+        parse_principal_point,
+        principal_point_uncertainty,
+        read_camera_file,
+    )
+
+    setup = setup.check()
+    distortion, estimate, pp, unc = None, None, None, None
+    if setup.distortion is DistortionSetup.CAMERA_FILE:
+        cf = read_camera_file(setup.camera_file)
+        if (
+            image_size is not None
+            and cf.image_size is not None
+            and tuple(cf.image_size) != tuple(image_size)
+        ):
+            raise InputError(
+                f"the camera file is for {cf.image_size[0]}x{cf.image_size[1]} px "
+                f"images, the photo is {image_size[0]}x{image_size[1]}"
+            )
+        unc = cf.uncertainty if setup.camera_uncertainty else None
+        pp = cf.principal_point
+        if cf.dist is None:
+            if unc is not None:
+                unc = unc.restricted(("cx", "cy"))
+        else:
+            distortion = Distortion.from_coefficients(
+                cf.dist, reference_focal_px=float(cf.K[0, 0])
+            )
+    elif setup.distortion is DistortionSetup.GIVEN:
+        distortion = setup.coefficients
+    elif setup.distortion is DistortionSetup.ESTIMATED:
+        estimate = setup.model
+    if setup.principal_point is not None:
+        pp_unc = None
+        if isinstance(setup.principal_point, (str, os.PathLike)):
+            text = os.fspath(setup.principal_point)
+            pp = parse_principal_point(text)
+            if setup.camera_uncertainty:
+                pp_unc = principal_point_uncertainty(text)
+        else:
+            pp = setup.principal_point
+        # the principal point's uncertainty is now that of the given one
+        if unc is not None:
+            unc = unc.restricted(("f", *COEFFICIENT_NAMES))
+        unc = pp_unc.combined(unc) if pp_unc is not None else unc
+    if unc is not None and unc.is_zero:
+        unc = None
+    min_tilt = setup.min_tilt_deg
+    if min_tilt is None:
+        removed = distortion is not None or estimate is not None
+        min_tilt = MIN_TILT_WITH_DISTORTION_DEG if removed else 0.0
+    return replace(
+        base if base is not None else CalibrationOptions(),
+        principal_point=pp,
+        distortion=distortion,
+        estimate_distortion=estimate,
+        distortion_required=setup.distortion_required,
+        min_tilt_deg=min_tilt,
+        camera_uncertainty=unc,
+    )
+
+
+def calibrate_photo(
+    path: str | Path,
+    setup: PhotoSetup | None = None,
+    *,
+    alpha_deg: float,
+    confidence: float = 0.95,
+) -> dict:
+    """Calibrate a photo of the stroke grid (principal point at the image centre,
+    or as ``setup`` says).
+
+    Args:
+        path (str | Path): the photo.
+        setup (PhotoSetup | None): its distortion and principal point. Defaults
+            to ``PhotoSetup()`` (a pinhole, the image centre).
+        alpha_deg (float): angle between the families (degrees).
+        confidence (float): interval level. Defaults to 0.95.
+
+    Returns:
+        dict: ``focal_length_px``, ``std_px``, ``ci_px``, ``ci95_px``,
+        ``width_px``, ``height_px``, ``principal_point_px``, ``calibration``
+        (:meth:`~.pipeline.Calibration.to_dict`), ``message``.
+
+    Raises:
+        InputError: an unreadable photo or camera file, or a camera file for
+            another image size.
+        FocalgridError: the calibration failed.
+    """
+    import cv2
+
+    from .camera import image_centre
+
+    setup = setup if setup is not None else PhotoSetup()
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputError(f"cannot read an image from {path}")
+    h, w = img.shape[:2]
+    base = CalibrationOptions(
+        angle_deg=float(alpha_deg), target=Target.GRID, confidence=confidence
+    )
+    options = photo_options(setup, base, image_size=(w, h))
+    pp = options.principal_point
+    if pp is None:
+        pp = image_centre(w, h)
+        options = replace(options, principal_point=pp)
+    cal = calibrate(str(path), options)
+    lo, hi = (float(v) for v in cal.ci_px)
+    f = float(cal.focal_length_px)
+    lens_note = ""
+    d = cal.distortion
+    if d is not None and hasattr(d, "with_reference_focal"):
+        k1 = d.with_reference_focal(f)
+        lens_note = f"; k1 {k1.k1:+.4f} ({cal.distortion_source})"
+    elif options.estimate_distortion is not None:
+        lens_note = f"; distortion {cal.distortion_source}"
+    return {
+        "image": str(path),
+        "width_px": w,
+        "height_px": h,
+        "principal_point_px": list(pp),
+        "alpha_deg": float(alpha_deg),
+        "focal_length_px": f,
+        "std_px": float(cal.std_px),
+        "confidence": float(confidence),
+        "ci_px": [lo, hi],
+        "ci95_px": [float(v) for v in cal.ci95_px],
+        "calibration": cal.to_dict(),
+        "message": (
+            f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
+            f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
+            f"({pp[0]:.1f}, {pp[1]:.1f})"
+        ),
+    }
