@@ -490,6 +490,28 @@ def calibrate(
             "beta* = 49.1 degrees)"
         )
     # step 7: the interval
+    return _result(
+        o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)
+    )
+
+
+def _result(
+    o: CalibrationOptions,
+    sol: FocalSolution,
+    fams: list[list[RidgeLine]],
+    rejected: list[np.ndarray],
+    distortion,
+    source: str,
+    budget: UncertaintyBudget,
+    tilt: float,
+    size: tuple[int, int],
+) -> Calibration:
+    """Step 7: the interval f_hat -+ t sigma and everything behind it."""
+    pp = o.principal_point
+    est = sol.estimate
+    f_hat = float(est.focal_length_px)
+    std = budget.std_px
+    alpha = math.radians(o.angle_deg)
     z = quantile(o.confidence, budget.dof)
     kappa, kappa_all = _kappa_report(sol, o.kappa_method, budget, alpha)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
@@ -510,7 +532,7 @@ def calibrate(
         principal_point_px=tuple(pp),
         angle_deg=o.angle_deg,
         iterations=int(est.iterations),
-        image_size=(W, H),
+        image_size=size,
         target=o.target,
         segments=[np.array([ln.extent for ln in f]) for f in fams],
         rejected_segments=np.concatenate(rej) if rej else np.zeros((0, 2, 2)),
@@ -519,7 +541,7 @@ def calibrate(
         dof=budget.dof,
         sensor_width_mm=None,
         distortion=distortion,
-        distortion_source=lens.source,
+        distortion_source=source,
         std_lines_px=budget.std_lines_px,
         std_distortion_px=budget.std_distortion_px,
         std_camera_px=budget.std_camera_px,
