@@ -11,7 +11,7 @@
   kappa is right). The scatter is what V[m] is made of, so it includes what the
   ridge residuals miss or overstate (pixel-locking of the centroids, errors of a
   line as a whole); the interval then uses Student's t with the scatter's degrees
-  of freedom (see :func:`focalgrid.calib.calibrate.calibrate`).
+  of freedom (see :func:`focalgrid.calib.pipeline.calibrate`).
 
 In both rho is the density of the ridge points actually fitted (points per pixel of
 line length), so that kappa is on the same footing as eq. 2's w.

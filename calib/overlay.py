@@ -18,7 +18,7 @@ CENTRE_COLOUR = (40, 200, 40)
 
 
 def draw_overlay(image, calibration) -> np.ndarray:
-    """Draw a :class:`~focalgrid.calib.calibrate.Calibration` on its image.
+    """Draw a :class:`~focalgrid.calib.pipeline.Calibration` on its image.
 
     Args:
         image (str | PathLike | ndarray): the calibrated image.

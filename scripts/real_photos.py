@@ -8,8 +8,8 @@ Usage::
 
 Writes ``<out>.md`` (the full table), ``<out>.json``, the table in
 docs/real-photos.md and the twelve-view table in README.md. Every cell is one
-call of :func:`focalgrid.calib.calibrate`, the same as ``focalgrid calibrate PHOTO
---target checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6
+call of :func:`focalgrid.calib.pipeline.calibrate`, the same as ``focalgrid
+calibrate PHOTO --target checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6
 [--distortion=... | --camera-file FILE | --estimate-distortion |
 --no-estimate-distortion]`` (``--min-tilt 0`` so that the numbers of refused views
 can be shown; the CLI's default refusal below 20 degrees of tilt is applied
@@ -98,7 +98,7 @@ def calibrate_view(
     min_tilt_deg: float = MIN_TILT_DEG,
     **kwargs,
 ) -> ViewResult:
-    """One photo through :func:`focalgrid.calib.calibrate.calibrate` (board 9x6,
+    """One photo through :func:`focalgrid.calib.pipeline.calibrate` (board 9x6,
     rows at 90 degrees to columns, the reference principal point).
 
     Args:
