@@ -9,8 +9,8 @@ Usage::
 Writes ``<out>.md`` (the full table), ``<out>.json``, the table in
 docs/real-photos.md and the twelve-view table in README.md. Every cell is one
 call of :func:`focalgrid.calib.pipeline.calibrate`, the same as ``focalgrid
-calibrate PHOTO --target checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6
-[--distortion=... | --camera-file FILE | --estimate-distortion |
+calibrate PHOTO --target checkerboard --angle 90 --principal-point 342.05,235.98
+--board 9x6 [--distortion=... | --camera-file FILE | --estimate-distortion |
 --no-estimate-distortion]`` (``--min-tilt 0`` so that the numbers of refused views
 can be shown; the CLI's default refusal below 20 degrees of tilt is applied
 afterwards, as the CLI does).
