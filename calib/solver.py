@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .errors import NotObservableError
 from .focal import FocalEstimate, LineSet, estimate_focal
 from .kappa import KappaEstimate, KappaMethod, estimate_kappa
 from .lines import RidgeLine
@@ -208,8 +209,6 @@ class FocalSolver:
             e = self._fit(undistorted(f), pp, f)[0]
             calls[0] += e.iterations
             return float(e.focal_length_px)
-
-        from .errors import NotObservableError
 
         try:
             f, slope = solve_focal_fixed_point(F, f0)
