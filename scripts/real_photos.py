@@ -8,9 +8,9 @@ Usage::
 
 Writes ``<out>.md`` (the full table), ``<out>.json``, the table in
 docs/real-photos.md and the twelve-view table in README.md. Every cell is one
-call of :func:`focalgrid.calib.calibrate`, the same as ``focalgrid calibrate PHOTO
---target checkerboard --angle 90 --principal-point 342.05,235.98 --board 9x6
-[--distortion=... | --camera-file FILE | --estimate-distortion |
+call of :func:`focalgrid.calib.pipeline.calibrate`, the same as ``focalgrid
+calibrate PHOTO --target checkerboard --angle 90 --principal-point 342.05,235.98
+--board 9x6 [--distortion=... | --camera-file FILE | --estimate-distortion |
 --no-estimate-distortion]`` (``--min-tilt 0`` so that the numbers of refused views
 can be shown; the CLI's default refusal below 20 degrees of tilt is applied
 afterwards, as the CLI does).
@@ -98,7 +98,7 @@ def calibrate_view(
     min_tilt_deg: float = MIN_TILT_DEG,
     **kwargs,
 ) -> ViewResult:
-    """One photo through :func:`focalgrid.calib.calibrate.calibrate` (board 9x6,
+    """One photo through :func:`focalgrid.calib.pipeline.calibrate` (board 9x6,
     rows at 90 degrees to columns, the reference principal point).
 
     Args:
@@ -110,7 +110,7 @@ def calibrate_view(
         **kwargs: passed to ``calibrate`` (``distortion``, ``estimate_distortion``,
             ``board``).
     """
-    from focalgrid.calib.calibrate import calibrate
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     kwargs.setdefault("board", PATTERN)
     kwargs.setdefault("principal_point", REFERENCE_PP)
@@ -119,10 +119,9 @@ def calibrate_view(
     try:
         cal = calibrate(
             path,
-            target="checkerboard",
-            angle_deg=90.0,
-            min_tilt_deg=0.0,
-            **kwargs,
+            CalibrationOptions(
+                target="checkerboard", angle_deg=90.0, min_tilt_deg=0.0, **kwargs
+            ),
         )
     except (NotObservableError, PatternNotFoundError) as exc:
         res.refused = str(exc)

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FINGERPRINT_EXCLUDED = (
     "degrade.py",
     "plots.py",
-    "cli.py",
+    "photo.py",
     "overlay.py",
     "synthetic.py",
     "intrinsics_io.py",

@@ -24,32 +24,11 @@ from .config import StudyConfig
 
 
 def calibrate_fn():
-    """The calibrator's ``calibrate`` function (its sources fingerprinted first).
+    """The calibrator's ``calibrate`` function (its sources fingerprinted first, so
+    that the cache keys name the code that runs)."""
+    calibrator_fingerprint()
+    from ..calib.pipeline import calibrate
 
-    Raises:
-        FocalgridError: the calibrator module is not part of this build.
-    """
-    import importlib
-
-    from ..calib.errors import FocalgridError
-
-    calibrator_fingerprint()  # of the code about to be imported
-    pkg = __package__.rsplit(".", 1)[0]  # focalgrid (or bl_ext.<repo>.focalgrid)
-    try:
-        module = importlib.import_module(".calib.calibrate", pkg)
-    except ModuleNotFoundError as exc:
-        if not (exc.name and exc.name.startswith(pkg + ".calib")):
-            raise
-        module = None
-    calibrate = getattr(module, "calibrate", None)
-    if calibrate is None:
-
-        class CalibratorUnavailableError(FocalgridError):
-            """The calibrator module is not part of this build yet."""
-
-        raise CalibratorUnavailableError(
-            "the calibrator (focalgrid.calib.calibrate) is not available yet"
-        )
     return calibrate
 
 
@@ -57,7 +36,7 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
     """One focalgrid calibration of an image, timed.
 
     Args:
-        calibrate: :func:`calib.calibrate.calibrate` (from :func:`calibrate_fn`).
+        calibrate: :func:`calib.pipeline.calibrate` (from :func:`calibrate_fn`).
         image (ndarray (H, W) | str): the image (grey levels) or its path.
         alpha_deg (float): angle between the families (degrees).
         principal_point (Sequence[float]): (cx, cy) in px.
@@ -67,15 +46,18 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
         ``error`` (the message) when the calibrator failed.
     """
     from ..calib.errors import FocalgridError
+    from ..calib.pipeline import CalibrationOptions
 
     t0 = time.perf_counter()
     try:
         cal = calibrate(
             image,
-            angle_deg=float(alpha_deg),
-            principal_point=tuple(principal_point),
-            target="grid",
-            confidence=0.95,
+            CalibrationOptions(
+                angle_deg=float(alpha_deg),
+                principal_point=tuple(principal_point),
+                target="grid",
+                confidence=0.95,
+            ),
         )
     except FocalgridError as exc:
         return {"ok": False, "seconds": time.perf_counter() - t0, "error": str(exc)}

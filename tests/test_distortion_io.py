@@ -114,8 +114,8 @@ def test_bad_files(tmp_path):
 def test_cli_distortion_options(tmp_path):
     import argparse
 
-    from focalgrid.calib.distortion import (
-        DistortionModel,
+    from focalgrid.calib.distortion import DistortionModel
+    from focalgrid.cli.calibrate import (
         add_distortion_arguments,
         distortion_options,
     )
