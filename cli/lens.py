@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"{'':<6}{'value':>12} {'std jackknife':>14} {'std formal':>11}")
     units = ("px", "px", "px", "", "", "", "", "")
-    from ..intrinsics_io import PARAMETERS
+    from ..calib.intrinsics_io import PARAMETERS
 
     for name, v, a, b, u in zip(PARAMETERS, p, sj, sf, units, strict=True):
         fmt = ".3f" if u else ".5f"

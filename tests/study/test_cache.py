@@ -60,7 +60,7 @@ def test_fingerprint_ignores_the_excluded_modules(tmp_path):
 
 def test_calibrator_fingerprint_is_of_calib():
     assert cache.calibrator_fingerprint() == fingerprint_sources(cache.ROOT / "calib")
-    assert (cache.ROOT / "calib" / "calibrate.py").is_file()
+    assert (cache.ROOT / "calib" / "pipeline.py").is_file()
 
 
 def test_cache_provenance():
