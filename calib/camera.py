@@ -131,17 +131,6 @@ class Camera:
         y0, y1 = -0.5 + margin_px, self.height_px - 0.5 - margin_px
         return np.array([[x0, y1], [x1, y1], [x1, y0], [x0, y0]])
 
-    def half_angles_of_view(self) -> tuple[float, float, float, float]:
-        """Angles (radians) from the optical axis to the frame's left, right, top and
-        bottom edges (all positive when the principal point is inside the frame)."""
-        f = self.focal_length_px
-        return (
-            math.atan((self.cx + 0.5) / f),
-            math.atan((self.width_px - 0.5 - self.cx) / f),
-            math.atan((self.cy + 0.5) / f),
-            math.atan((self.height_px - 0.5 - self.cy) / f),
-        )
-
     def to_dict(self) -> dict:
         """JSON-ready dict (the ``camera`` object of the design schema)."""
         return {

@@ -57,11 +57,6 @@ class Degradation:
         if self.jpeg_quality is not None and not 1 <= int(self.jpeg_quality) <= 100:
             raise InputError(f"JPEG quality must be in 1..100, got {self.jpeg_quality}")
 
-    @property
-    def is_random(self) -> bool:
-        """True when two trials with different seeds give different images."""
-        return self.noise_frac > 0 or self.gradient_frac > 0
-
     def label(self) -> str:
         """A short human-readable name, e.g. ``"noise 2 % + JPEG 75"``."""
         parts = []

@@ -756,26 +756,6 @@ def estimate_radial_distortion(
     return Distortion(*coef.tolist(), cov=cov, reference_focal_px=s, division=division)
 
 
-def grid_point_sets(
-    corners_px: np.ndarray, pattern_size: tuple[int, int]
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Rows and columns of a checkerboard's inner corners as straight point sets.
-
-    Args:
-        corners_px (ndarray (cols * rows, 2) or (cols * rows, 1, 2)): corners in
-            OpenCV's order (row by row, ``cols`` per row).
-        pattern_size (tuple[int, int]): (cols, rows) of inner corners, as passed to
-            ``cv2.findChessboardCorners`` (e.g. (9, 6)).
-
-    Returns:
-        tuple[list[ndarray (cols, 2)], list[ndarray (rows, 2)]]: the ``rows`` rows
-        (one line family) and the ``cols`` columns (the other family).
-    """
-    cols, rows = pattern_size
-    g = np.asarray(corners_px, dtype=float).reshape(rows, cols, 2)
-    return [g[i] for i in range(rows)], [g[:, j] for j in range(cols)]
-
-
 def propagate_variance(
     fn: Callable[[np.ndarray], float],
     x0,

@@ -446,14 +446,3 @@ def parse_principal_point(text: str) -> tuple[float, float]:
     raise InputError(
         f"--principal-point expects 'cx,cy' (pixels) or a calibration file, got {t!r}"
     )
-
-
-def distortion_from_file(path: str | Path):
-    """The file's distortion as a :class:`~.distortion.Distortion`, normalised by
-    the file's focal length (fx; OpenCV's definition), or None if it has none."""
-    from .distortion import Distortion
-
-    K, dist, _ = load_camera_file(path)
-    if dist is None:
-        return None
-    return Distortion.from_coefficients(dist, reference_focal_px=float(K[0, 0]))

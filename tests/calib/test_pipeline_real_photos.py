@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT.parent / "shared/data/opencv-left"
 
 pytestmark = pytest.mark.skipif(
@@ -47,6 +47,7 @@ def table():
     return {m: {r.name: r for r in rs} for m, rs in results.items()}
 
 
+@pytest.mark.slow
 def test_all_twelve_views_found(table):
     for rs in table.values():
         assert sorted(rs) == sorted(STRONG + WEAK)

@@ -37,6 +37,7 @@ def run(design, tmp_path_factory):
     return out, files, calls
 
 
+@pytest.mark.slow
 def test_every_format_is_written_with_progress(run):
     out, files, calls = run
     names = {f.name for f in files}
@@ -78,6 +79,7 @@ def _union_contains(polys, pts):
     return inside
 
 
+@pytest.mark.slow
 def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
     kids = {c.label: c for c in plate_step.children}
     assert set(kids) == {"plate", "strokes"}
@@ -125,6 +127,7 @@ def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
     assert kids["strokes"].volume / depth == pytest.approx(area_mc, abs=4 * sigma)
 
 
+@pytest.mark.slow
 def test_plate_strokes_coincide_with_the_design(plate_step, design):
     """The strokes' top face (z = 0) has the design's outline to 0.01 mm: its
     vertices lie on the design's stroke edges, and points are inside it exactly
@@ -259,6 +262,7 @@ def test_3mf_holds_both_bodies(run, plate_step):
 
 
 # --------------------------------------------------------- printable light box
+@pytest.mark.slow
 def test_printable_box_and_rig(run, design):
     box = build123d.import_step(run[0] / "lightbox_printed.step")
     assert box.volume > 0 and box.is_valid

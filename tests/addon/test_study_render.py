@@ -109,6 +109,7 @@ def _calibrator_available() -> bool:
 
 
 @pytest.mark.blender
+@pytest.mark.slow
 def test_quick_study_end_to_end_and_resume(tmp_path):
     """The smoke test of the whole study: ``focalgrid study --quick``."""
     assert _calibrator_available(), "the calibrator (focalgrid.calib.pipeline)"

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from scipy.stats import t as student_t
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENTRY = ROOT / "cli" / "blender_entry.py"
 
 #: Small and quick: the whole file must stay within a minute or so.

@@ -6,10 +6,31 @@ import pytest
 from focalgrid.calib.nvector import (
     CovarianceModel,
     line_covariances,
-    line_from_nvector,
     point_nvectors,
     segment_nvectors,
 )
+
+
+# A test-side helper (the product does not need it).
+def line_from_nvector(n: np.ndarray, focal_length_px, principal_point) -> np.ndarray:
+    """Pixel line coefficients (a, b, c) with a x + b y + c = 0 from an N-vector.
+
+    Args:
+        n (ndarray (..., 3)): N-vectors.
+        focal_length_px (float): focal length (pixels).
+        principal_point (array-like (2,)): (cx, cy).
+
+    Returns:
+        ndarray (..., 3): (a, b, c) in absolute pixel coordinates, (a, b) unit.
+    """
+    n = np.asarray(n, dtype=float)
+    cx, cy = principal_point
+    a, b = n[..., 0], n[..., 1]
+    c = n[..., 2] * np.asarray(focal_length_px, dtype=float)
+    c = c - a * cx - b * cy
+    out = np.stack([a, b, c], axis=-1)
+    return out / np.linalg.norm(out[..., :2], axis=-1, keepdims=True)
+
 
 PP = (319.5, 239.5)
 

@@ -20,6 +20,7 @@ CAM = Camera(35.0 / 36.0 * 800, 800, 450)
 TRIALS = 40
 
 
+@pytest.mark.slow
 def test_residual_kappa_is_honest_and_half_width_is_pessimistic():
     design = design_pattern(DesignParams(camera=CAM, stroke_width_px=3.0))
     z = {m.value: [] for m in KappaMethod}

@@ -22,7 +22,7 @@ from focalgrid.calib.lens import _object_points, calibrate_lens_corners
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.cli import main
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv-left"
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "opencv-left"
 needs_data = pytest.mark.skipif(
     not DATA.is_dir(), reason="the sample photos (../shared/data) are not here"
 )
@@ -66,6 +66,7 @@ def test_lens_calibration_recovers_a_known_lens():
     assert d["covariance"]["dof"] == 7
 
 
+@pytest.mark.slow
 def test_lens_covariances_match_the_monte_carlo_spread():
     """Seeded Monte Carlo (20 noise draws on fixed poses): the formal standard
     deviations match the spread of the estimates; the jackknife's do not

@@ -29,7 +29,6 @@ def test_clean_is_identity_and_grey_conversion():
     assert out.dtype == np.uint8 and np.array_equal(out, img)
     bgr = np.dstack([img, img, img])
     assert np.allclose(to_grey_float(bgr), img)
-    assert not Degradation().is_random and Degradation(noise_frac=0.01).is_random
 
 
 def test_noise_std_and_seeding():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -10,10 +11,22 @@ import pytest
 
 from focalgrid.calib.errors import InputError
 from focalgrid.calib.intrinsics_io import (
-    distortion_from_file,
     load_camera_file,
     parse_principal_point,
 )
+
+
+# A test-side helper (the product does not need it).
+def distortion_from_file(path: str | Path):
+    """The file's distortion as a :class:`~.distortion.Distortion`, normalised by
+    the file's focal length (fx; OpenCV's definition), or None if it has none."""
+    from focalgrid.calib.distortion import Distortion
+
+    K, dist, _ = load_camera_file(path)
+    if dist is None:
+        return None
+    return Distortion.from_coefficients(dist, reference_focal_px=float(K[0, 0]))
+
 
 K = np.array([[536.45, 0, 342.05], [0, 536.45, 235.98], [0, 0, 1.0]])
 D = np.array([-0.2659, -0.0414, 0.0020, -0.0003, 0.2419])

@@ -31,7 +31,7 @@ import pytest
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PLATFORM = "linux-x64"
 MAX_ZIP_MB = 350.0
 FRAME = "480x270"

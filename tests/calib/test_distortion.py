@@ -14,11 +14,32 @@ from focalgrid.calib.distortion import (
     DistortionModel,
     estimate_radial_distortion,
     focal_variance_from_distortion,
-    grid_point_sets,
     plumb_line_residuals,
     solve_focal_fixed_point,
 )
 from focalgrid.calib.errors import InputError, NotObservableError
+
+
+# A test-side helper (the product does not need it).
+def grid_point_sets(
+    corners_px: np.ndarray, pattern_size: tuple[int, int]
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Rows and columns of a checkerboard's inner corners as straight point sets.
+
+    Args:
+        corners_px (ndarray (cols * rows, 2) or (cols * rows, 1, 2)): corners in
+            OpenCV's order (row by row, ``cols`` per row).
+        pattern_size (tuple[int, int]): (cols, rows) of inner corners, as passed to
+            ``cv2.findChessboardCorners`` (e.g. (9, 6)).
+
+    Returns:
+        tuple[list[ndarray (cols, 2)], list[ndarray (rows, 2)]]: the ``rows`` rows
+        (one line family) and the ``cols`` columns (the other family).
+    """
+    cols, rows = pattern_size
+    g = np.asarray(corners_px, dtype=float).reshape(rows, cols, 2)
+    return [g[i] for i in range(rows)], [g[:, j] for j in range(cols)]
+
 
 REF = (-0.2659, -0.0414, 0.0020, -0.0003, 0.2419)  # OpenCV sample camera
 REF_F, REF_PP = 536.45, (342.05, 235.98)
