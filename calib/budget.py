@@ -1,4 +1,4 @@
-"""Step 5 of the pipeline: the uncertainty budget of f.
+"""Step 6 of the pipeline: the uncertainty budget of f.
 
 V[f] (eq. 14) has up to three parts, added as variances:
 

@@ -1,6 +1,6 @@
 """A lens calibration from several photos of a checkerboard, with an honest covariance.
 
-The single-view focal length of :func:`~.calibrate.calibrate` removes a *given*
+The single-view focal length of :func:`~.pipeline.calibrate` removes a *given*
 lens distortion before fitting lines; paper §9.6 says that distortion must be
 calibrated separately. :func:`calibrate_lens` does that with OpenCV
 (``findChessboardCorners`` + ``cornerSubPix`` via

@@ -1,4 +1,4 @@
-"""Step 4 of the pipeline: f and V[f] from the two families of fitted lines.
+"""Step 5 of the pipeline: f and V[f] from the two families of fitted lines.
 
 One object, :class:`FocalSolver`, gives the focal length and its variance for a
 principal point and a lens distortion: the lines are undistorted and refitted

@@ -1,12 +1,11 @@
 """The ``focalgrid`` command line: ``focalgrid SUBCOMMAND [options]``.
 
-The top floor of the package: it may use ``calib``, ``cad`` and ``addon``, and
-nothing below imports it. Each subcommand is a module of this package (see
+The top floor of the package: it may use ``calib``, ``cad``, ``study`` and ``addon``,
+and nothing below imports it. Each subcommand is a module of this package (see
 ``COMMANDS``) that defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``, imports nothing heavy at module level (so that ``focalgrid
 --help`` stays fast), and calls the same public functions as the Blender operators.
-Errors a user can cause exit with status 2 and one line on stderr, never a
-traceback.
+Errors a user can cause exit with status 2 and one line on stderr, never a traceback.
 
 Run it as ``focalgrid ...`` (the installed entry point), ``python -m focalgrid.cli
 ...``, or inside a Blender binary with ``blender -b -P cli/blender_entry.py --
