@@ -1,6 +1,6 @@
 """The extension manifest and the build script's pure parts (fast, no network).
 
-The full build + install + drive check is tests/test_extension_install.py.
+The full build + install + drive check is tests/addon/test_extension_install.py.
 """
 
 from __future__ import annotations
