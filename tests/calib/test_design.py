@@ -2,11 +2,10 @@
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from clirun import run_cli
 
 from focalgrid.calib import theory
 from focalgrid.calib.camera import Camera
@@ -271,18 +270,9 @@ def test_wide_angle_frame_the_pattern_cannot_fill():
         Camera(-5.0, 100, 100)
 
 
-def _cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "focalgrid.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-
-
 def test_cli_design_writes_json_and_plot(tmp_path):
     out, plot = tmp_path / "d.json", tmp_path / "d.png"
-    r = _cli(
+    r = run_cli(
         "design",
         "--lens",
         "50",
@@ -318,7 +308,7 @@ def test_cli_design_writes_json_and_plot(tmp_path):
 )
 def test_cli_design_bad_input_exits_2_with_one_line(args, tmp_path):
     out = tmp_path / "d.json"
-    r = _cli("design", *args, "--out", str(out))
+    r = run_cli("design", *args, "--out", str(out))
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 or r.stderr.startswith("usage")

@@ -3,11 +3,10 @@ brute-force minimisation of eq. 31."""
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from clirun import run_cli
 from scipy.optimize import minimize
 
 from focalgrid.calib import theory
@@ -104,17 +103,8 @@ def test_bad_alpha_raises():
             theory.optimal_theta(bad)
 
 
-def _cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "focalgrid.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-
-
 def test_cli_theory_json_and_plots(tmp_path):
-    r = _cli("theory", "--json", "--plot", str(tmp_path))
+    r = run_cli("theory", "--json", "--plot", str(tmp_path))
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     for key in (
