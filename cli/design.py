@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -75,6 +76,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="assumed image resolution κ = ε²/ρ for the predicted σ of f "
         "(default 0.05: ε ≈ 0.3 px on a clean render)",
     )
+    add_optics_arguments(p)
     p.add_argument("--out", type=Path, metavar="FILE", help="write the design JSON")
     p.add_argument(
         "--plot",
@@ -83,6 +85,63 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="draw the plate pattern and its image side by side",
     )
     p.add_argument("--json", action="store_true", help="print the design JSON")
+
+
+def add_optics_arguments(p: argparse.ArgumentParser) -> None:
+    """The lens in front of the pattern: depth of field and diffraction."""
+    g = p.add_argument_group(
+        "optics (depth of field and diffraction; the design's optics block)"
+    )
+    g.add_argument(
+        "--f-number",
+        type=float,
+        metavar="N",
+        help="the lens's f-number: report the blur at the pattern's near and far "
+        "edges, diffraction and the f-numbers that keep the strokes apart",
+    )
+    g.add_argument(
+        "--focus-mm",
+        type=float,
+        metavar="MM",
+        help="focus distance (default: the one that balances the near and far blur)",
+    )
+    g.add_argument(
+        "--pixel-pitch-um",
+        type=float,
+        metavar="UM",
+        help="pixel pitch (default: sensor width / frame width)",
+    )
+    g.add_argument(
+        "--wavelength-nm",
+        type=float,
+        default=550.0,
+        metavar="NM",
+        help="wavelength for diffraction. Default 550",
+    )
+
+
+def optics_of(design, args: argparse.Namespace):
+    """The design's :class:`calib.optics.OpticsReport` for ``--f-number``, or None
+    (the optics options need ``--f-number``)."""
+    from ..calib.errors import InputError
+    from ..calib.optics import OpticsParams, optics_report
+
+    if args.f_number is None:
+        given = [o for o in ("focus_mm", "pixel_pitch_um") if getattr(args, o)]
+        if given:
+            raise InputError(
+                f"--{given[0].replace('_', '-')} needs --f-number (the aperture)"
+            )
+        return None
+    return optics_report(
+        design,
+        OpticsParams(
+            f_number=args.f_number,
+            focus_distance_mm=args.focus_mm,
+            pixel_pitch_um=args.pixel_pitch_um,
+            wavelength_nm=args.wavelength_nm,
+        ),
+    )
 
 
 def predicted_std(design, kappa: float) -> float | None:
@@ -179,12 +238,24 @@ def run(args: argparse.Namespace) -> int:
             sensor_width_mm=sensor,
         )
     )
-    if args.json:
-        print(design.to_json())
+    optics = optics_of(design, args)
+    if optics is None:
+        text = design.to_json()
     else:
-        print("\n".join(summary_lines(design, args.kappa)))
+        text = json.dumps({**design.to_dict(), "optics": optics.to_dict()}, indent=2)
+    if args.json:
+        print(text)
+    else:
+        lines = summary_lines(design, args.kappa)
+        if optics is not None:
+            from ..calib.optics import summary_lines as optics_lines
+
+            lines += optics_lines(optics)
+        print("\n".join(lines))
     if args.out is not None:
-        design.save(args.out)
+        from ..calib.fileio import write_text_atomic
+
+        write_text_atomic(args.out, text)
         if not args.json:
             print(f"wrote {args.out}")
     if args.plot is not None:
