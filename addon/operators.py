@@ -105,6 +105,9 @@ class FOCALGRID_OT_generate_rig(bpy.types.Operator):
                 scene.design_params_for_scene(context.scene, **props.design_kwargs(p))
             )
             scene.build_rig(context.scene, design, light_box=p.light_box)
+            scene.set_depth_of_field(
+                context.scene.camera, design, *props.depth_of_field(p)
+            )
         except FocalgridError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -146,6 +149,9 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
         progress = _Progress(context)
         try:
             design = Design.from_json(scene.rig_design_json(context.scene))
+            scene.set_depth_of_field(
+                context.scene.camera, design, *props.depth_of_field(p)
+            )
             rp = render.RenderParams(
                 engine=render.Engine(p.engine), samples=p.samples, seed=0
             )

@@ -84,6 +84,11 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         p = context.scene.focalgrid
         layout.prop(p, "engine")
         layout.prop(p, "samples")
+        layout.prop(p, "use_dof")
+        col = layout.column()
+        col.enabled = p.use_dof
+        col.prop(p, "f_number")
+        col.prop(p, "focus_mm")
         layout.prop(p, "output_dir")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")

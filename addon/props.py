@@ -113,6 +113,29 @@ class FocalgridProperties(bpy.types.PropertyGroup):
         default=True,
     )
 
+    # --- the lens's depth of field -------------------------------------------------
+    use_dof: BoolProperty(
+        name="Depth of Field",
+        description="Render through a real lens's depth of field (the camera's "
+        "f-stop and focus distance from the design)",
+        default=False,
+    )
+    f_number: FloatProperty(
+        name="f-stop",
+        description="The lens's f-number",
+        default=8.0,
+        min=0.5,
+        soft_max=64.0,
+        precision=1,
+    )
+    focus_mm: FloatProperty(
+        name="Focus (mm)",
+        description="Focus distance; 0: the one that balances the blur at the "
+        "pattern's near and far edges",
+        default=0.0,
+        min=0.0,
+    )
+
     # --- render ----------------------------------------------------------------
     engine: EnumProperty(name="Engine", items=_ENGINES, default="CYCLES")
     samples: IntProperty(name="Samples", default=32, min=1, soft_max=1024)
@@ -173,6 +196,13 @@ def design_kwargs(props: FocalgridProperties) -> dict:
         "distance_mm": props.distance_mm if by_distance else None,
         "plate_width_mm": None if by_distance else props.plate_width_mm,
     }
+
+
+def depth_of_field(p) -> tuple[float | None, float | None]:
+    """(f-number or None when off, focus in mm or None for the balanced one)."""
+    if not p.use_dof:
+        return None, None
+    return float(p.f_number), (float(p.focus_mm) or None)
 
 
 def apply_custom_camera(scene: bpy.types.Scene, props: FocalgridProperties) -> None:

@@ -67,6 +67,42 @@ def set_camera_pose(camera_obj: bpy.types.Object, T_world_cam: np.ndarray) -> No
     )
 
 
+def set_depth_of_field(
+    camera_obj: bpy.types.Object, design: Any, f_number: float | None, focus_mm=None
+) -> dict | None:
+    """Give the camera the depth of field of a real lens at ``f_number``, focused at
+    ``focus_mm`` (default: the distance that balances the blur at the pattern's near
+    and far edges, :func:`calib.optics.balanced_focus_mm`), or turn it off
+    (``f_number`` None).
+
+    Cycles' camera is a pinhole with an aperture at its centre of projection: a
+    point at depth d blurs by A f |d − s| / (s d). A real (thin) lens focused at s
+    has its sensor at s f / (s − f) and blurs by A f |d − s| / ((s − f) d), larger
+    by s / (s − f) at every depth. So Cycles gets the f-stop N (s − f) / s, which
+    renders exactly the blur of the real lens at f/N (measured on renders by
+    ``scripts/bench_dof.py``). Cycles renders no diffraction.
+
+    Returns:
+        dict | None: the design's optics block (:class:`calib.optics.OpticsReport`)
+        for that set-up, plus ``cycles_fstop``, or None when depth of field is off.
+    """
+    from ..calib.optics import OpticsParams, optics_report
+
+    dof = camera_obj.data.dof
+    if f_number is None:
+        dof.use_dof = False
+        return None
+    report = optics_report(
+        design, OpticsParams(f_number=float(f_number), focus_distance_mm=focus_mm)
+    )
+    s, f = report.focus_distance_mm, report.focal_length_mm
+    dof.use_dof = True
+    dof.focus_object = None
+    dof.focus_distance = s * BU_PER_MM
+    dof.aperture_fstop = report.f_number * (s - f) / s
+    return {**report.to_dict(), "cycles_fstop": dof.aperture_fstop}
+
+
 def camera_pose(camera_obj: bpy.types.Object) -> np.ndarray:
     """The pose of a Blender camera as ``T_world_cam`` (ndarray (4, 4), mm, OpenCV
     camera frame), scale removed."""

@@ -53,6 +53,10 @@ class VerifyParams:
         seed (int): Cycles sampling seed. Defaults to 0.
         confidence (float): confidence level of the interval. Defaults to 0.95.
         light_box (bool): build the light box. Defaults to True.
+        f_number (float | None): render with the depth of field of a lens at this
+            f-number. Defaults to None (pinhole-sharp).
+        focus_mm (float | None): its focus distance. Defaults to the distance that
+            balances the blur at the pattern's near and far edges.
     """
 
     lens_mm: float = 35.0
@@ -71,6 +75,8 @@ class VerifyParams:
     seed: int = 0
     confidence: float = 0.95
     light_box: bool = True
+    f_number: float | None = None
+    focus_mm: float | None = None
 
 
 # --- scene set-up -------------------------------------------------------------------
@@ -300,6 +306,7 @@ def run_verification(
         )
     )
     rig.build_rig(sc, design, light_box=params.light_box)
+    optics = rig.set_depth_of_field(sc.camera, design, params.f_number, params.focus_mm)
     t_design = time.perf_counter() - t0
     rp = rnd.RenderParams(
         engine=rnd.Engine(params.engine), samples=params.samples, seed=params.seed
@@ -318,8 +325,12 @@ def run_verification(
     )
     result["design_seconds"] = round(t_design, 3)
     result["params"] = {
-        k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(params).items()
+        k: (str(v) if isinstance(v, Path) else v)
+        for k, v in asdict(params).items()
+        if v is not None or k not in ("f_number", "focus_mm")
     }
+    if optics is not None:
+        result["optics"] = optics
     from ..calib.fileio import json_default
 
     Path(result["result"]).write_text(

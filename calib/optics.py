@@ -308,3 +308,131 @@ def summary_lines(report: OpticsReport) -> list[str]:
         )
     lines += [f"            {a}" for a in r.advice]
     return lines
+
+
+def _image_point_depth_mm(design, px: np.ndarray) -> float:
+    """Depth (mm) of the plate point seen at image point ``px``: the viewing ray
+    (x − cx, y − cy, f) met with the plate's plane."""
+    T = np.asarray(design.T_cam_plate, dtype=float)
+    cam = design.camera
+    ray = np.array(
+        [
+            (px[0] - cam.cx) / cam.focal_length_px,
+            (px[1] - cam.cy) / cam.focal_length_px,
+            1.0,
+        ]
+    )
+    normal, origin = T[:3, 2], T[:3, 3]
+    return float(normal @ origin / (normal @ ray))
+
+
+def _sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    import cv2
+
+    m = pts.astype(np.float32)
+    return cv2.remap(
+        img, m[..., 0], m[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
+
+
+def stroke_profile_variance(
+    image: np.ndarray,
+    centre_px: np.ndarray,
+    direction: np.ndarray,
+    *,
+    half_width_px: float,
+    half_length_px: float = 3.0,
+) -> float:
+    """Second central moment (px²) of the ink across a stroke: the grey-level dip
+    perpendicular to the stroke at ``centre_px``, averaged over ±``half_length_px``
+    along it, its baseline taken from the window's outer fifth on each side.
+
+    A stroke of width w imaged through a defocus disc of diameter c (and the pixel)
+    has variance w²/12 + c²/16 + …, so the difference between a defocused and a
+    sharp render of the same stroke gives c = 4 √(Δvar).
+    """
+    u = np.asarray(direction, float) / np.hypot(*direction)
+    n = np.array([-u[1], u[0]])
+    s = np.arange(-half_width_px, half_width_px + 0.25, 0.25)
+    t = np.arange(-half_length_px, half_length_px + 0.5, 0.5)
+    pts = centre_px + s[None, :, None] * n + t[:, None, None] * u
+    prof = _sample(np.asarray(image, np.float32), pts).mean(axis=0)
+    k = max(2, len(s) // 5)
+    base = 0.5 * (np.median(prof[:k]) + np.median(prof[-k:]))
+    ink = np.clip(base - prof, 0.0, None)
+    if ink.sum() <= 0:
+        raise InputError("no stroke at the sampled position")
+    mean = float((ink * s).sum() / ink.sum())
+    return float((ink * (s - mean) ** 2).sum() / ink.sum())
+
+
+def srgb_to_linear(image: np.ndarray) -> np.ndarray:
+    """8-bit sRGB-encoded grey levels (a render saved with Blender's Standard view
+    transform) to linear light in [0, 1]: blur adds light, not encoded values."""
+    v = np.asarray(image, dtype=np.float32) / 255.0
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(
+        np.float32
+    )
+
+
+def measure_defocus_px(
+    blurred: np.ndarray, sharp: np.ndarray, design, *, report: OpticsReport
+) -> list[dict]:
+    """Defocus blur measured on a render with depth of field against a pinhole
+    render of the same design, at the midpoints between crossings of every stroke
+    (away from the other family), next to the thin-lens prediction there.
+
+    Args:
+        blurred (ndarray (H, W)): grey render through the lens, in linear light
+            (:func:`srgb_to_linear` of a PNG render).
+        sharp (ndarray (H, W)): pinhole render of the same scene, likewise.
+        design (Design): the design rendered.
+        report (OpticsReport): the lens set-up (focus, f-number, pitch).
+
+    Returns:
+        list[dict]: ``depth_mm``, ``predicted_px`` (defocus only; Cycles renders no
+        diffraction), ``measured_px`` per sampled point.
+    """
+    segs = design.image_segments_px()
+    out = []
+    for k in (0, 1):
+        others = segs[1 - k]
+        for a, b in segs[k]:
+            ts = sorted(t for t in _crossings(a, b, others) if 0.0 < t < 1.0)
+            for t0, t1 in itertools.pairwise(ts):
+                t = 0.5 * (t0 + t1)
+                c = a + t * (b - a)
+                half = 0.45 * (t1 - t0) * float(np.hypot(*(b - a)))
+                try:
+                    v1 = stroke_profile_variance(blurred, c, b - a, half_width_px=half)
+                    v0 = stroke_profile_variance(sharp, c, b - a, half_width_px=half)
+                except InputError:
+                    continue
+                depth = _image_point_depth_mm(design, c)
+                pred = blur_circle_mm(
+                    report.focal_length_mm,
+                    report.f_number,
+                    report.focus_distance_mm,
+                    depth,
+                ) / (report.pixel_pitch_um * 1e-3)
+                out.append(
+                    {
+                        "depth_mm": depth,
+                        "predicted_px": float(pred),
+                        "measured_px": 4.0 * math.sqrt(max(v1 - v0, 0.0)),
+                    }
+                )
+    return out
+
+
+def _crossings(a: np.ndarray, b: np.ndarray, others: np.ndarray) -> list[float]:
+    """Parameters t along a→b where it meets the lines through ``others`` (n, 2, 2)."""
+    d = b - a
+    ts = []
+    for p, q in others:
+        e = q - p
+        den = d[0] * e[1] - d[1] * e[0]
+        if abs(den) > 1e-12:
+            w = p - a
+            ts.append(float((w[0] * e[1] - w[1] * e[0]) / den))
+    return ts

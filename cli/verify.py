@@ -53,6 +53,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     a("--seed", type=int, default=0, help="Cycles sampling seed (default 0)")
     a("--no-light-box", action="store_true", help="leave the light box out")
+    a(
+        "--f-number",
+        type=float,
+        default=None,
+        metavar="N",
+        help="render with the depth of field of a lens at this f-number (default: "
+        "pinhole-sharp)",
+    )
+    a(
+        "--focus-mm",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="focus distance with --f-number (default: balances the blur at the "
+        "pattern's near and far edges)",
+    )
     a("--json", action="store_true", help="print the result JSON instead of text")
     a(
         "--use-installed",
@@ -86,6 +102,8 @@ _FORWARD = [
     ("--engine", "engine", "value"),
     ("--seed", "seed", "value"),
     ("--no-light-box", "no_light_box", "flag"),
+    ("--f-number", "f_number", "value"),
+    ("--focus-mm", "focus_mm", "value"),
     ("--json", "json", "flag"),
     ("--use-installed", "use_installed", "flag"),
 ]
@@ -127,6 +145,8 @@ def params_from_args(args: argparse.Namespace):
         seed=args.seed,
         confidence=args.confidence,
         light_box=not args.no_light_box,
+        f_number=args.f_number,
+        focus_mm=args.focus_mm,
     )
 
 
@@ -144,6 +164,14 @@ def format_result(result: dict) -> str:
         f" {result['render_seconds']:.1f} s -> {result['render']}",
         f"true f      {result['true_focal_length_px']:.3f} px",
     ]
+    if "optics" in result:
+        o = result["optics"]
+        lines.insert(
+            -1,
+            f"optics      f/{o['f_number']:g} focused at {o['focus_distance_mm']:.1f} "
+            f"mm: predicted blur {o['blur_px_near']:.1f} px near, "
+            f"{o['blur_px_far']:.1f} px far, diffraction {o['diffraction_px']:.1f} px",
+        )
     if "focal_length_px" in result:
         lo, hi = result["ci_px"]
         conf = 100 * result["confidence"]

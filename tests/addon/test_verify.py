@@ -2,9 +2,7 @@
 Blender entry script cli/blender_entry.py under the bpy module), its core
 ``run_verification`` in process, and the render_verify / calibrate_image operators.
 
-Until the calibrator lands these check that every path says so clearly (exit 2, a
-message naming the calibrator, the render still written) and never prints numbers;
-once it is there they check the recovered focal length against the truth.
+Each checks the recovered focal length against the truth of the rendered camera.
 """
 
 from __future__ import annotations

@@ -1,0 +1,184 @@
+"""Depth of field on Cycles renders: the calibrator through a real lens, and the
+design's predicted defocus blur against the blur measured on the render.
+
+For each f-number and Cycles seed the default design (or ``--lens/--resolution``) is
+rendered with the camera's depth of field at the balanced focus
+(``focalgrid verify --f-number N``), then calibrated; a pinhole render of the same
+scene gives the strokes' sharp profiles, and the blur is measured at the midpoints
+between crossings of every stroke (:func:`calib.optics.measure_defocus_px`).
+
+    .venv/bin/python scripts/bench_dof.py --resolution 960x540 \\
+        --f-numbers 2.8,5.6,11 --seeds 4 --out benchmarks/dof.json
+
+Writes the JSON and a Markdown table beside it (``.md``), and a figure (``.png``):
+predicted against measured blur.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _grey(path: str) -> np.ndarray:
+    import cv2
+
+    from focalgrid.calib.optics import srgb_to_linear
+
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise SystemExit(f"cannot read {path}")
+    return srgb_to_linear(img)
+
+
+def run(args) -> dict:
+    from focalgrid.addon.verify import VerifyParams, run_verification
+    from focalgrid.calib.design import Design
+    from focalgrid.calib.optics import OpticsParams, measure_defocus_px, optics_report
+    from focalgrid.cli.common import parse_resolution
+
+    res = parse_resolution(args.resolution)
+    out = Path(args.work)
+    base = dict(
+        lens_mm=args.lens, sensor_width_mm=36.0, resolution=res, samples=args.samples
+    )
+    t0 = time.perf_counter()
+    sharp = run_verification(VerifyParams(**base, out_dir=out / "sharp"))
+    design = Design.load(sharp["design"])
+    sharp_img = _grey(sharp["render"])
+    rows = []
+    f_numbers = [float(v) for v in args.f_numbers.split(",")]
+    total = len(f_numbers) * args.seeds
+    for i, n in enumerate(f_numbers):
+        rep = optics_report(design, OpticsParams(f_number=n))
+        for seed in range(args.seeds):
+            done = i * args.seeds + seed
+            print(f"[{done + 1}/{total}] f/{n:g} seed {seed}", file=sys.stderr)
+            r = run_verification(
+                VerifyParams(
+                    **base,
+                    seed=seed,
+                    f_number=n,
+                    out_dir=out / f"f{n:g}_seed{seed}",
+                )
+            )
+            pts = measure_defocus_px(_grey(r["render"]), sharp_img, design, report=rep)
+            pred = np.array([p["predicted_px"] for p in pts])
+            meas = np.array([p["measured_px"] for p in pts])
+            big = pred >= 2.0  # where the blur is above the pixel's own spread
+            depth = np.array([p["depth_mm"] for p in pts])
+            near = depth <= np.percentile(depth, 10)
+            far = depth >= np.percentile(depth, 90)
+            rows.append(
+                {
+                    "f_number": n,
+                    "seed": seed,
+                    "true_f_px": r["true_focal_length_px"],
+                    "f_px": r.get("focal_length_px"),
+                    "std_px": r.get("std_px"),
+                    "ci_px": r.get("ci_px"),
+                    "inside": r.get("inside"),
+                    "rel_error": (
+                        r["focal_length_px"] / r["true_focal_length_px"] - 1
+                        if "focal_length_px" in r
+                        else None
+                    ),
+                    "predicted_blur_px_near": float(np.median(pred[near])),
+                    "predicted_blur_px_far": float(np.median(pred[far])),
+                    "measured_blur_px_near": float(np.median(meas[near])),
+                    "measured_blur_px_far": float(np.median(meas[far])),
+                    "cycles_fstop": r["optics"]["cycles_fstop"],
+                    "measured_over_predicted": float(np.median(meas[big] / pred[big]))
+                    if big.any()
+                    else None,
+                    "points": pts,
+                }
+            )
+    return {
+        "schema": "focalgrid.bench_dof/1",
+        "resolution": list(res),
+        "lens_mm": args.lens,
+        "samples": args.samples,
+        "seconds": round(time.perf_counter() - t0, 1),
+        "rows": rows,
+    }
+
+
+def write_outputs(report: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1) + "\n")
+    w, h = report["resolution"]
+    lines = [
+        f"# Depth of field on Cycles renders ({report['lens_mm']:g} mm, {w}×{h}, "
+        f"{report['samples']} samples)",
+        "",
+        "Made by `scripts/bench_dof.py`. Defocus blur diameters in px, predicted "
+        "(thin lens) and measured (stroke profiles in linear light against a "
+        "pinhole render) at the midpoints between crossings; near and far: the "
+        "nearest and farthest tenth of those points (median); measured/predicted: "
+        "the median ratio where the prediction is >= 2 px. Cycles renders no "
+        "diffraction.",
+        "",
+        "| f-number | seed | f error | σ (px) | truth inside | blur near pred/meas "
+        "| blur far pred/meas | measured / predicted |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in report["rows"]:
+        err = "–" if r["rel_error"] is None else f"{100 * r['rel_error']:+.4f} %"
+        std = "–" if r["std_px"] is None else f"{r['std_px']:.3f}"
+        ratio = r["measured_over_predicted"]
+        lines.append(
+            f"| f/{r['f_number']:g} | {r['seed']} | {err} | {std} | "
+            f"{'yes' if r['inside'] else 'no'} | "
+            f"{r['predicted_blur_px_near']:.1f} / {r['measured_blur_px_near']:.1f} | "
+            f"{r['predicted_blur_px_far']:.1f} / {r['measured_blur_px_far']:.1f} | "
+            f"{'–' if ratio is None else f'{ratio:.2f}'} |"
+        )
+    lines.append(f"\n{report['seconds']:.0f} s in all.")
+    path.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4), dpi=100)
+    for n in sorted({r["f_number"] for r in report["rows"]}):
+        pts = [p for r in report["rows"] if r["f_number"] == n for p in r["points"]]
+        ax.scatter(
+            [p["predicted_px"] for p in pts],
+            [p["measured_px"] for p in pts],
+            s=6,
+            label=f"f/{n:g}",
+        )
+    top = max(p["predicted_px"] for r in report["rows"] for p in r["points"])
+    ax.plot([0, top], [0, top], "k--", lw=0.8, label="measured = predicted")
+    ax.set_xlabel("predicted defocus blur (px)")
+    ax.set_ylabel("measured on the render (px)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path.with_suffix(".png"))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--lens", type=float, default=35.0)
+    p.add_argument("--resolution", default="960x540")
+    p.add_argument("--f-numbers", default="2.8,5.6,11")
+    p.add_argument("--seeds", type=int, default=4)
+    p.add_argument("--samples", type=int, default=32)
+    p.add_argument("--work", default="/tmp/focalgrid-bench-dof")
+    p.add_argument("--out", type=Path, default=Path("benchmarks/dof.json"))
+    args = p.parse_args(argv)
+    report = run(args)
+    write_outputs(report, args.out)
+    print(args.out.with_suffix(".md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
