@@ -97,6 +97,45 @@ def write_text_atomic(
     return path
 
 
+def write_texts_atomic(items) -> list[Path]:
+    """Write several files as one step: every text goes to a temporary file in its
+    folder first, and only when all are written are they renamed into place. A
+    failure before the renames leaves none of the files changed (the renames
+    themselves are each atomic).
+
+    Args:
+        items (Iterable[tuple[str | PathLike, str]]): (path, text) pairs; the
+            folders must exist.
+
+    Raises:
+        InputError: a folder does not exist.
+        OSError: a file cannot be written (the temporary files are removed).
+    """
+    items = [(Path(p), t) for p, t in items]
+    for path, _ in items:
+        if not path.parent.is_dir():
+            raise InputError(f"the folder of {path} does not exist")
+    umask = os.umask(0)
+    os.umask(umask)
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, text in items:
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{path.name}.", suffix=".tmp", dir=path.parent
+            )
+            staged.append((tmp, path))
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.chmod(tmp, 0o666 & ~umask)
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp, _ in staged:
+            Path(tmp).unlink(missing_ok=True)
+        raise
+    return [p for p, _ in items]
+
+
 def write_json_atomic(
     path: str | os.PathLike,
     obj: Any,

@@ -118,6 +118,9 @@ class CameraFile:
     dist: np.ndarray | None
     image_size: tuple[int, int] | None
     uncertainty: CameraUncertainty | None = None
+    #: ``dist`` is the division model's lambda in k1 (``focalgrid.camera/1``'s
+    #: ``"distortion_model": "division"``), not OpenCV's k1.
+    division: bool = False
 
     @property
     def principal_point(self) -> tuple[float, float]:
@@ -271,7 +274,10 @@ def _from_json(data: dict, path: Path):
         d = [float(data.get(n, 0.0)) for n in COEFFICIENT_NAMES]
     dist = _dist(None if d is None else _matrix(d, "distortion", path), path)
     size = _size(_first(data, _W_KEYS), _first(data, _H_KEYS), _first(data, _SIZE_KEYS))
-    return CameraFile(K, dist, size, _uncertainty_from_json(data, path))
+    division = str(data.get("distortion_model", "")).lower() == "division"
+    if division and (dist is None or np.any(dist[1:] != 0)):
+        raise InputError(f"{path}: the division model has one coefficient (k1)")
+    return CameraFile(K, dist, size, _uncertainty_from_json(data, path), division)
 
 
 def _read_filestorage(path: Path):
@@ -292,7 +298,11 @@ def _read_filestorage(path: Path):
             break
         fs = None
     if fs is None:
-        raise InputError(f"{path}: cannot read as an OpenCV YAML/XML file")
+        raise InputError(
+            f"{path}: cannot read as an OpenCV YAML/XML file (nor as ROS "
+            "camera_info, COLMAP cameras.txt, Kalibr camchain or focalgrid / Blender "
+            "camera JSON)"
+        )
 
     def node_value(name):
         n = fs.getNode(name)
@@ -362,8 +372,9 @@ def read_camera_file(path: str | Path) -> CameraFile:
     file has it, the calibration's uncertainty.
 
     Args:
-        path (str | Path): OpenCV FileStorage YAML/XML/JSON, ROS camera_info YAML or
-            plain JSON (see the module docstring).
+        path (str | Path): OpenCV FileStorage YAML/XML/JSON, ROS camera_info YAML,
+            plain JSON (see the module docstring), or a COLMAP cameras.txt, Kalibr
+            camchain or Blender camera JSON (:mod:`.camera_formats`).
 
     Returns:
         CameraFile: K (3x3, pixels), dist ((5,) or None), image size ((W, H) or
@@ -377,6 +388,11 @@ def read_camera_file(path: str | Path) -> CameraFile:
     if not p.is_file():
         raise InputError(f"camera file not found: {p}")
     text = p.read_text(errors="replace")
+    from .camera_formats import read_other_format
+
+    other = read_other_format(p, text)
+    if other is not None:
+        return other
     stripped = text.lstrip()
     if stripped.startswith("{"):
         try:

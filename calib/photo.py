@@ -147,6 +147,8 @@ def photo_options(
             distortion = Distortion.from_coefficients(
                 cf.dist, reference_focal_px=float(cf.K[0, 0])
             )
+            if cf.division:
+                distortion = replace(distortion, division=True)
     elif setup.distortion is DistortionSetup.GIVEN:
         distortion = setup.coefficients
     elif setup.distortion is DistortionSetup.ESTIMATED:
