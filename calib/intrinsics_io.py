@@ -291,7 +291,7 @@ def _read_filestorage(path: Path):
     for t in attempts:
         try:
             fs = cv2.FileStorage(t, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
-        except cv2.error:
+        except (cv2.error, SystemError):  # SystemError: cv2's parser, some inputs
             fs = None
             continue
         if fs.isOpened() and not fs.root().empty():

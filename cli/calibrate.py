@@ -97,6 +97,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="write the image with the fitted lines and vanishing directions",
     )
+    from .exporting import add_export_argument
+
+    add_export_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
         sensor_width_mm=args.sensor_width,
         board=args.board,
     )
-    options = photo_options(setup, base)
+    exports = _check_exports(args)
+    options = photo_options(setup, base, image_size=_photo_size(args, setup))
     if setup.camera_file is not None:
         distortion_option = _camera_file_label(args.camera_file, options)
     unc = options.camera_uncertainty
@@ -127,11 +131,16 @@ def run(args: argparse.Namespace) -> int:
         from ..calib.overlay import write_overlay
 
         write_overlay(args.image, cal, args.overlay)
+    exported = _write_exports(exports, cal, options)
     if args.json:
         out = cal.to_dict()
         out["principal_point_source"] = pp_source
         out["distortion_option"] = distortion_option
         out["camera_uncertainty"] = None if unc is None else unc.method or "given"
+        if exports:
+            out["exported"] = [
+                {"format": e.format, "path": str(e.path)} for e in exports
+            ]
         print(json.dumps(out))
         return 0
     lo, hi = cal.ci_px
@@ -181,7 +190,41 @@ def run(args: argparse.Namespace) -> int:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
+    for line in exported:
+        print(line)
     return 0
+
+
+# ------------------------------------------------------- camera files in and out
+def _check_exports(args: argparse.Namespace) -> list:
+    """``--export`` checked before the calibration (see :mod:`.exporting`)."""
+    from .exporting import check_exports
+
+    return check_exports(args)
+
+
+def _write_exports(exports: list, cal, options) -> list[str]:
+    """Write the calibrated camera to every ``--export``; the report's lines."""
+    if not exports:
+        return []
+    from ..calib.camera_formats import CameraModel
+    from .exporting import write_exports
+
+    model = CameraModel.from_calibration(
+        cal, camera_uncertainty=options.camera_uncertainty
+    )
+    return write_exports(model, exports)
+
+
+def _photo_size(args: argparse.Namespace, setup) -> tuple[int, int] | None:
+    """(W, H) of the photo when a camera file is given (to check the file's image
+    size against), else None."""
+    if setup.camera_file is None:
+        return None
+    from ..calib.imageio import load_image
+
+    h, w = load_image(args.image).shape[:2]
+    return (int(w), int(h))
 
 
 # --------------------------------------------------- the photo set-up's options

@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--json", action="store_true", help="print the camera file's JSON object"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    from .exporting import add_export_argument
+
+    add_export_argument(parser)
 
 
 def _progress(done: int, total: int, what: str) -> None:
@@ -53,10 +56,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out is not None and not Path(args.out).parent.is_dir():
         raise InputError(f"the folder of {args.out} does not exist")
+    exports = _check_exports(args)
     cal = calibrate_lens(
         args.photos, args.board, progress=None if args.quiet else _progress
     )
     out = cal.to_dict()
+    exported = _write_exports(exports, cal)
     if args.out is not None:
         write_json_atomic(args.out, out, make_parents=False)
     if args.json:
@@ -93,4 +98,23 @@ def run(args: argparse.Namespace) -> int:
             f"{args.out}; the jackknife covariance, {n - 1} degrees of freedom, is "
             "propagated into the interval)"
         )
+    for line in exported:
+        print(line)
     return 0
+
+
+def _check_exports(args: argparse.Namespace) -> list:
+    """``--export`` checked before the calibration (see :mod:`.exporting`)."""
+    from .exporting import check_exports
+
+    return check_exports(args)
+
+
+def _write_exports(exports: list, cal) -> list[str]:
+    """Write the lens calibration's camera to every ``--export``."""
+    if not exports:
+        return []
+    from ..calib.camera_formats import CameraModel
+    from .exporting import write_exports
+
+    return write_exports(CameraModel.from_lens(cal), exports)
