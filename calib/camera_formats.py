@@ -576,6 +576,8 @@ def check_exports(texts) -> list[Export]:
             )
         seen[key] = e.format
         parent = e.path.parent
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"--export {e.format}: {parent} is not a folder")
         if not parent.is_dir():
             raise InputError(
                 f"--export {e.format}: the folder of {e.path} does not exist"

@@ -442,8 +442,22 @@ def test_check_exports(tmp_path):
     ]:
         with pytest.raises(InputError, match=why):
             check_exports([bad])
+    (tmp_path / "file").write_text("")
+    with pytest.raises(InputError, match="is not a folder"):
+        check_exports([f"json={tmp_path / 'file' / 'a.json'}"])
     with pytest.raises(InputError, match="twice"):
         check_exports([f"json={tmp_path / 'a'}", f"ros={tmp_path / 'a'}"])
+
+
+def test_an_unwritable_path(tmp_path, monkeypatch):
+    import os
+
+    real = os.access
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    monkeypatch.setattr(os, "access", lambda p, m: real(p, m) and p != locked)
+    with pytest.raises(InputError, match="not writable"):
+        check_exports([f"ros={tmp_path / 'ok.yaml'}", f"ros={locked / 'c.yaml'}"])
 
 
 def test_a_camera_one_format_cannot_hold_writes_nothing(tmp_path):
