@@ -1,5 +1,6 @@
-"""The Blender add-on: a sidebar panel (3D View → N → focalgrid), four operators and
-one PropertyGroup at ``Scene.focalgrid``.
+"""The Blender add-on: a sidebar panel (3D View → N → focalgrid), four operators, the
+``File › Import › focalgrid camera`` entry (``camera_import``) and one PropertyGroup
+at ``Scene.focalgrid``.
 
 Modules register in the order of :data:`MODULES` (properties first, the panel last)
 and unregister in reverse. Only this package imports ``bpy``; it calls the pure
@@ -12,7 +13,7 @@ from __future__ import annotations
 import importlib
 
 #: Sub-modules with register()/unregister(), in registration order.
-MODULES = ("props", "operators", "panel")
+MODULES = ("props", "operators", "camera_import", "panel")
 
 
 def _modules():

@@ -9,6 +9,8 @@ OP_GENERATE_RIG = "focalgrid.generate_rig"
 OP_RENDER_VERIFY = "focalgrid.render_verify"
 OP_EXPORT_FABRICATION = "focalgrid.export_fabrication"
 OP_CALIBRATE_IMAGE = "focalgrid.calibrate_image"
+#: ``File › Import › focalgrid camera`` (``addon/camera_import.py``).
+OP_IMPORT_CAMERA = "focalgrid.import_camera"
 
 #: Sidebar panel.
 PANEL_MAIN = "FOCALGRID_PT_main"

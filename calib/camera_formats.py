@@ -31,7 +31,7 @@ import json
 import math
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -443,6 +443,8 @@ def camera_dict(model: CameraModel) -> dict:
         }
         if math.isfinite(u.dof):  # absent: infinite (the values taken as known)
             out["covariance"]["dof"] = float(u.dof)
+    if model.sensor_width_mm is not None:
+        out["sensor_width_mm"] = float(model.sensor_width_mm)
     if model.source:
         out["source"] = model.source
     return out
@@ -859,10 +861,18 @@ def read_camera(path: str | Path) -> CameraModel:
         data = json.loads(p.read_text())
     except (ValueError, OSError):
         return model
+    if isinstance(data, dict) and data.get("schema") == BLENDER_SCHEMA:
+        # the sensor across the image's x axis, when the file's fit says it is
+        fit = str(data.get("sensor_fit", "AUTO")).upper()
+        w, h = cf.image_size
+        if fit == "HORIZONTAL" or (fit == "AUTO" and w >= h):
+            return replace(model, sensor_width_mm=float(data["sensor_width_mm"]))
+        return model
     if isinstance(data, dict) and data.get("schema") == CAMERA_SCHEMA:
         iv, conf = data.get("interval_px"), data.get("confidence")
         est = tuple(n for n in data.get("estimated", ()) if n in PARAMETERS)
-        sensor = None
+        sensor = data.get("sensor_width_mm")
+        sensor = None if sensor is None else float(sensor)
         return CameraModel(
             cf.K,
             cf.dist,

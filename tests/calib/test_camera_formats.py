@@ -368,6 +368,13 @@ def test_blender_with_a_known_sensor_width_fits_horizontally():
     assert s["lens_mm"] == pytest.approx(m.fx * 23.5 / 1080, rel=1e-12)
 
 
+@pytest.mark.parametrize("fmt", ["json", "blender"])
+def test_the_sensor_width_comes_back(tmp_path, fmt):
+    m = _model("k1", (1080, 1920))
+    m = CameraModel(m.K, m.dist, m.image_size, sensor_width_mm=23.5)
+    assert read_camera(_export(m, fmt, tmp_path)).sensor_width_mm == 23.5
+
+
 def test_35mm_equivalent():
     # a 36 x 24 mm frame at 6000 x 4000 px: f_mm = f_px * 36 / 6000
     assert equivalent_35mm(50.0 * 6000 / 36, (6000, 4000)) == pytest.approx(50.0)
