@@ -270,10 +270,11 @@ def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
         "--camera-file",
         metavar="FILE",
         default=None,
-        help="a previous calibration (OpenCV YAML/XML/JSON, ROS camera_info, or "
-        "JSON camera_matrix/dist_coeffs, e.g. from `focalgrid lens`): its "
-        "distortion and principal point, and their covariance if it has one "
-        "(propagated into the interval)",
+        help="a previous calibration (OpenCV YAML/XML/JSON, ROS camera_info, "
+        "COLMAP cameras.txt, Kalibr camchain, JSON camera_matrix/dist_coeffs e.g. "
+        "from `focalgrid lens`, or any --export file): its distortion and "
+        "principal point, and their covariance if it has one (propagated into the "
+        "interval); its image size must be the photo's",
     )
     parser.add_argument(
         "--no-camera-uncertainty",

@@ -143,6 +143,7 @@ def test_installs_and_enables_like_install_from_disk(checked):
         "render_verify",
         "export_fabrication",
         "calibrate_image",
+        "import_camera",
     ):
         assert f"focalgrid.{op}" in enabled["operators"]
 
