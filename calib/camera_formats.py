@@ -301,6 +301,7 @@ def write_opencv(model: CameraModel) -> str:
         fs.write("focal_std_px", model.std_px)
     if model.interval_px is not None:
         fs.write("focal_interval_px", np.array([model.interval_px], dtype=float))
+    if model.confidence is not None:
         fs.write("focal_confidence", float(model.confidence))
     if model.estimated:
         fs.write("estimated_parameters", " ".join(model.estimated))
