@@ -137,3 +137,52 @@ def test_menu_entry(focalgrid_addon):
 
     funcs = bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()
     assert camera_import.menu_func_import in funcs
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_an_imported_camera_sees_what_the_original_saw(focalgrid_addon, tmp_path, fmt):
+    """A shifted portrait Blender camera -> its K -> a file -> the imported camera
+    at the same pose: Blender's own projection (world_to_camera_view) of points in
+    view agrees to 0.01 px."""
+    import bpy
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    from focalgrid.addon.scene import scene_intrinsics
+
+    sc = bpy.context.scene
+    w, h = 1080, 1920
+    sc.render.resolution_x, sc.render.resolution_y = w, h
+    sc.render.resolution_percentage = 100
+    a = sc.camera
+    a.data.lens, a.data.sensor_width, a.data.sensor_fit = 42.0, 36.0, "AUTO"
+    a.data.shift_x, a.data.shift_y = 0.07, -0.04
+    bi = scene_intrinsics(sc, a)
+    K = np.array([[bi.fx, 0, bi.cx], [0, bi.fy, bi.cy], [0, 0, 1]])
+    path = tmp_path / NAMES[fmt]
+    path.write_text(format_camera(CameraModel(K, None, (w, h)), fmt))
+    assert bpy.ops.focalgrid.import_camera(filepath=str(path)) == {"FINISHED"}
+    b = sc.camera
+    assert b is not a
+    b.matrix_world = a.matrix_world.copy()
+    bpy.context.view_layer.update()
+    rng = np.random.default_rng(3)
+    # points in front of the camera (its -z), spread over the frame
+    pts = [
+        a.matrix_world @ Vector((x * z * 0.3, y * z * 0.5, -z))
+        for x, y, z in zip(
+            rng.uniform(-1, 1, 20),
+            rng.uniform(-1, 1, 20),
+            rng.uniform(2, 9, 20),
+            strict=True,
+        )
+    ]
+
+    def px(cam):
+        out = []
+        for p in pts:
+            v = world_to_camera_view(sc, cam, p)
+            out.append((v.x * w, (1 - v.y) * h))
+        return np.array(out)
+
+    assert np.abs(px(a) - px(b)).max() < 0.01
