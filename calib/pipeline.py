@@ -126,6 +126,12 @@ class Calibration:
             the overlay.
         budget (UncertaintyBudget | None): sigma's parts as :mod:`.budget` gave
             them (``std_px``, ``std_lines_px``, ... repeat them).
+        vanishing (tuple[VanishingPoint, VanishingPoint] | None): the solver's
+            vanishing points (N-vectors defined with ``focal_length_px`` and
+            ``principal_point_px``) with their V[m] (eq. 8) before the budget's
+            ``variance_inflation``, for :mod:`.multiview`.
+        variance_factor (float): the factor 1 / (1 - F')^2 the lines' V[f] carries
+            when the distortion is normalised by the tentative f (1 else).
     """
 
     focal_length_px: float
@@ -158,6 +164,8 @@ class Calibration:
     board: tuple[int, int] | None = None
     tracks: list = field(default_factory=list, repr=False)
     budget: UncertaintyBudget | None = field(default=None, repr=False, compare=False)
+    vanishing: tuple | None = field(default=None, repr=False, compare=False)
+    variance_factor: float = field(default=1.0, repr=False, compare=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -549,6 +557,8 @@ def _result(
         board=o.board,
         tracks=[[_track(ln) for ln in f] for f in fams],
         budget=budget,
+        vanishing=tuple(est.vanishing),
+        variance_factor=float(sol.variance_factor),
     ).with_sensor_width(o.sensor_width_mm)
 
 

@@ -1,0 +1,579 @@
+"""Several views, one answer: a joint focal length (and optionally the principal
+point) from the vanishing points of several views.
+
+Each view gives two vanishing points, N-vectors m, m' defined with its own f_v and
+principal point c_v, with covariances V[m], V[m'] (eq. 8, rescaled as the view's
+budget rescales them). For the unknowns theta = (f) or (f, cx, cy) the same image
+points have the N-vectors
+
+    m(theta) = N[K_theta^-1 K_v m],   K = [[f, 0, cx], [0, f, cy], [0, 0, 1]],
+
+and the known angle alpha between the two scene directions is one constraint per
+view:
+
+    g_v(theta) = (m(theta), m'(theta)) - cos alpha = 0.
+
+To first order V[g_v] = (m', J V[m] J^T m') + (m, J' V[m'] J'^T m) with J the
+Jacobian of m(theta) in m. The joint estimate minimises sum_v g_v^2 / V[g_v]
+(Gauss-Newton, the weights re-evaluated at every step). For one view it is that
+view's f and V[f] = V[g] / (dg/df)^2 is eq. 14; for several it is the weighted
+least-squares solution of the views' constraints, not an average of answers.
+
+Its covariance is (J^T W J)^-1. Each V[g_v] is estimated from the view's lines
+with the view's degrees of freedom; the joint ones follow by Welch-Satterthwaite.
+The residual sum chi^2 = sum g_v^2 / V[g_v] tests whether the views agree with one
+f (n - p degrees of freedom); each view's deleted residual flags the ones that do
+not.
+
+With the principal point unknown, each view constrains (f, cx, cy) to a surface:
+for alpha = 90 deg the principal point lies on the circle (c - mid)^2 = |p - p'|^2
+/ 4 - f^2 about the midpoint of the two vanishing points p, p'. Views whose
+circles' centres are not collinear pin (f, cx, cy) down; views at one roll (the
+vanishing points of all of them symmetric about one line through c) do not, which
+shows as a near-singular normal matrix (see ``docs/multiview.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .budget import MAX_RELATIVE_STD, quantile
+from .errors import InputError, NotObservableError
+
+__all__ = [
+    "JointCalibration",
+    "ViewObservation",
+    "fuse_views",
+]
+
+#: Refuse a principal point whose weakest direction has a standard deviation
+#: above this fraction of f.
+MAX_PRINCIPAL_POINT_RELATIVE_STD = 0.02
+#: Tail probability (family-wise, Bonferroni over the views) of the flag test.
+FLAG_LEVEL = 0.05
+
+
+@dataclass(frozen=True)
+class ViewObservation:
+    """One view's vanishing points as the joint estimate uses them.
+
+    Attributes:
+        m (ndarray (2, 3)): the two vanishing points' N-vectors (m_3 >= 0),
+            defined with ``focal_px`` and ``principal_point``.
+        cov (ndarray (2, 2... 3, 3)): their covariances, rescaled as the view's
+            sigma of the lines is (noise levels, 1 / (1 - F')^2).
+        focal_px (float): the view's own f_hat (defines ``m``).
+        principal_point (tuple[float, float]): the view's (cx, cy).
+        angle_rad (float): the angle between the two scene directions.
+        std_px (float): the view's own sigma (all parts).
+        extra_var_px2 (float): the view's own independent variance beyond the
+            lines' (an estimated distortion's), in f (px^2).
+        common_std_px (float): a part common to all views (a camera file's), in f
+            (px): not reduced by fusing.
+        dof (float): degrees of freedom of the view's sigma.
+        image_size (tuple[int, int] | None): (W, H).
+        label (str): the view's name (file).
+    """
+
+    m: np.ndarray
+    cov: np.ndarray
+    focal_px: float
+    principal_point: tuple[float, float]
+    angle_rad: float
+    std_px: float
+    extra_var_px2: float = 0.0
+    common_std_px: float = 0.0
+    dof: float = math.inf
+    image_size: tuple[int, int] | None = None
+    label: str = ""
+
+    @classmethod
+    def from_calibration(cls, cal, label: str = "") -> ViewObservation:
+        """From a :class:`~.pipeline.Calibration` (its ``vanishing`` and
+        ``budget``)."""
+        if cal.vanishing is None:
+            raise InputError("the calibration carries no vanishing points")
+        infl = cal.variance_inflation
+        m = np.array([np.asarray(v.m, dtype=float) for v in cal.vanishing])
+        cov = np.array(
+            [
+                np.asarray(v.cov, dtype=float) * float(k) * float(cal.variance_factor)
+                for v, k in zip(cal.vanishing, infl, strict=True)
+            ]
+        )
+        return cls(
+            m=m,
+            cov=cov,
+            focal_px=float(cal.focal_length_px),
+            principal_point=tuple(float(c) for c in cal.principal_point_px),
+            angle_rad=math.radians(cal.angle_deg),
+            std_px=float(cal.std_px),
+            extra_var_px2=float(cal.std_distortion_px) ** 2,
+            common_std_px=float(cal.std_camera_px),
+            dof=float(cal.dof),
+            image_size=tuple(int(v) for v in cal.image_size),
+            label=label,
+        )
+
+    @classmethod
+    def from_estimate(
+        cls,
+        est,
+        principal_point,
+        angle_rad: float,
+        *,
+        levels=(1.0, 1.0),
+        dof: float = math.inf,
+        image_size=None,
+        label: str = "",
+    ) -> ViewObservation:
+        """From an unbatched :class:`~.focal.FocalEstimate` (line-level
+        simulations), each V[m] times its family's noise ``levels``."""
+        from .focal import focal_variance
+
+        m = np.array([np.asarray(v.m, dtype=float) for v in est.vanishing])
+        cov = np.array(
+            [
+                np.asarray(v.cov, dtype=float) * float(k)
+                for v, k in zip(est.vanishing, levels, strict=True)
+            ]
+        )
+        f = float(est.focal_length_px)
+        var = float(focal_variance(m[0], cov[0], m[1], cov[1], f, angle_rad))
+        return cls(
+            m=m,
+            cov=cov,
+            focal_px=f,
+            principal_point=tuple(float(c) for c in principal_point),
+            angle_rad=float(angle_rad),
+            std_px=math.sqrt(var),
+            dof=float(dof),
+            image_size=image_size,
+            label=label,
+        )
+
+    def constraint(self, f: float, c) -> tuple[float, float, np.ndarray]:
+        """g(theta), V[g] and dg/d(f, cx, cy) at the focal length ``f`` and the
+        principal point ``c``."""
+        fv = self.focal_px
+        cxv, cyv = self.principal_point
+        cx, cy = float(c[0]), float(c[1])
+        ms, js, ds = [], [], []
+        for m in self.m:
+            q = np.array([fv * m[0] + cxv * m[2], fv * m[1] + cyv * m[2], m[2]])
+            h = np.array([(q[0] - cx * q[2]) / f, (q[1] - cy * q[2]) / f, q[2]])
+            nh = float(np.linalg.norm(h))
+            mt = h / nh
+            proj = (np.eye(3) - np.outer(mt, mt)) / nh
+            # dh/dm = K_theta^-1 K_v
+            a = np.array(
+                [
+                    [fv / f, 0.0, (cxv - cx) / f],
+                    [0.0, fv / f, (cyv - cy) / f],
+                    [0.0, 0.0, 1.0],
+                ]
+            )
+            dh = np.array(
+                [
+                    [-h[0] / f, -q[2] / f, 0.0],
+                    [-h[1] / f, 0.0, -q[2] / f],
+                    [0.0, 0.0, 0.0],
+                ]
+            )
+            ms.append(mt)
+            js.append(proj @ a)
+            ds.append(proj @ dh)
+        m1, m2 = ms
+        g = float(m1 @ m2) - math.cos(self.angle_rad)
+        grad = m2 @ ds[0] + m1 @ ds[1]
+        var = float(
+            m2 @ js[0] @ self.cov[0] @ js[0].T @ m2
+            + m1 @ js[1] @ self.cov[1] @ js[1].T @ m1
+        )
+        var += self.extra_var_px2 * float(grad[0]) ** 2
+        return g, var, grad
+
+    def roll_deg(self) -> float:
+        """Direction of the plate's tilt in the image (the plate normal
+        m x m' projected; degrees, modulo 180)."""
+        n = np.cross(self.m[0], self.m[1])
+        return math.degrees(math.atan2(float(n[1]), float(n[0]))) % 180.0
+
+    def tilt_deg(self) -> float:
+        """Angle between the plate's normal and the optical axis (degrees)."""
+        n = np.cross(self.m[0], self.m[1])
+        nn = float(np.linalg.norm(n))
+        return math.degrees(math.acos(min(1.0, abs(float(n[2])) / nn))) if nn else 0.0
+
+
+@dataclass(frozen=True)
+class JointCalibration:
+    """The result of :func:`fuse_views`.
+
+    Attributes:
+        focal_length_px (float): the joint f_hat.
+        std_px (float): its sigma (the views' independent parts fused, plus a
+            part common to all views).
+        dof (float): degrees of freedom of ``std_px`` (Welch-Satterthwaite).
+        confidence (float): level of ``ci_px``.
+        ci_px (tuple[float, float]): f_hat -+ t sigma at ``confidence``.
+        n_views (int): views fused.
+        chi2 (float): sum of the squared standardised residuals.
+        chi2_dof (int): n_views minus the unknowns.
+        p_value (float | None): P(chi^2 >= observed) (None without dof).
+        residuals (list[float]): each view's deleted (studentised) residual.
+        flagged (list[int]): indices of the views that disagree with the others
+            beyond their uncertainty.
+        labels (list[str]): the views' names.
+        principal_point_px (tuple[float, float]): the principal point used (the
+            estimate when ``principal_point_estimated``; else the first view's).
+        principal_point_std_px (tuple[float, float] | None): its sigmas when
+            estimated.
+        principal_point_estimated (bool): whether (cx, cy) were estimated.
+        covariance (ndarray (p, p)): of (f) or (f, cx, cy).
+        view_focal_px (list[float]): each view's own f (for the report).
+        view_std_px (list[float]): each view's own sigma.
+        iterations (int): Gauss-Newton steps.
+    """
+
+    focal_length_px: float
+    std_px: float
+    dof: float
+    confidence: float
+    ci_px: tuple[float, float]
+    n_views: int
+    chi2: float
+    chi2_dof: int
+    p_value: float | None
+    residuals: list[float]
+    flagged: list[int]
+    labels: list[str]
+    principal_point_px: tuple[float, float]
+    principal_point_std_px: tuple[float, float] | None
+    principal_point_estimated: bool
+    covariance: np.ndarray = field(repr=False)
+    view_focal_px: list[float] = field(default_factory=list)
+    view_std_px: list[float] = field(default_factory=list)
+    principal_point_dof: tuple[float, float] | None = None
+    iterations: int = 0
+
+    @property
+    def ci95_px(self) -> tuple[float, float]:
+        """f_hat -+ t_0.975(dof) sigma."""
+        z = quantile(0.95, self.dof)
+        return (
+            self.focal_length_px - z * self.std_px,
+            self.focal_length_px + z * self.std_px,
+        )
+
+    @property
+    def principal_point_ci95_px(self) -> list[tuple[float, float]] | None:
+        """cx, cy -+ t_0.975 sigma when estimated."""
+        if self.principal_point_std_px is None:
+            return None
+        out = []
+        for c, s, d in zip(
+            self.principal_point_px,
+            self.principal_point_std_px,
+            self.principal_point_dof,
+            strict=True,
+        ):
+            z = quantile(0.95, d)
+            out.append((c - z * s, c + z * s))
+        return out
+
+    def to_dict(self) -> dict:
+        """The ``joint`` object of ``--json``."""
+        out = {
+            "focal_length_px": float(self.focal_length_px),
+            "std_px": float(self.std_px),
+            "ci95_px": [float(v) for v in self.ci95_px],
+            "ci_px": [float(v) for v in self.ci_px],
+            "confidence": float(self.confidence),
+            "dof": _num(self.dof),
+            "n_views": int(self.n_views),
+            "chi2": float(self.chi2),
+            "chi2_dof": int(self.chi2_dof),
+            "p_value": None if self.p_value is None else float(self.p_value),
+            "residuals": [_num(r) for r in self.residuals],
+            "flagged": [self.labels[i] or i for i in self.flagged],
+            "views": list(self.labels),
+            "principal_point_estimated": bool(self.principal_point_estimated),
+        }
+        if self.principal_point_estimated:
+            out["principal_point_px"] = [float(v) for v in self.principal_point_px]
+            out["principal_point_std_px"] = [
+                float(v) for v in self.principal_point_std_px
+            ]
+            out["principal_point_ci95_px"] = [
+                [float(a), float(b)] for a, b in self.principal_point_ci95_px
+            ]
+            out["covariance"] = [[float(v) for v in r] for r in self.covariance]
+        return out
+
+
+def _num(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def fuse_views(
+    views: Sequence[ViewObservation],
+    *,
+    estimate_principal_point: bool = False,
+    confidence: float = 0.95,
+    max_iterations: int = 100,
+) -> JointCalibration:
+    """One f (and optionally one principal point) from several views.
+
+    Args:
+        views (Sequence[ViewObservation]): the views (at least one; three with
+            ``estimate_principal_point``).
+        estimate_principal_point (bool): estimate (cx, cy) common to all views
+            (same image size) with f; else each view keeps its own principal
+            point. Defaults to False.
+        confidence (float): level of ``ci_px``. Defaults to 0.95.
+        max_iterations (int): Gauss-Newton steps at most. Defaults to 100.
+
+    Returns:
+        JointCalibration: the joint estimate, its covariance and the chi^2 test.
+
+    Raises:
+        InputError: no views, or views of different sizes with
+            ``estimate_principal_point``.
+        NotObservableError: the views cannot pin the principal point down (the
+            message names the degeneracy).
+    """
+    views = list(views)
+    n = len(views)
+    if n == 0:
+        raise InputError("no views to fuse")
+    p = 3 if estimate_principal_point else 1
+    if estimate_principal_point:
+        sizes = {v.image_size for v in views}
+        if len(sizes) > 1:
+            raise InputError(
+                f"the principal point is estimated for views of one size; got {sizes}"
+            )
+        if n < 3:
+            raise NotObservableError(
+                f"the principal point cannot be estimated from {n} view"
+                f"{'s' if n > 1 else ''}: each view's two vanishing points give one "
+                "constraint on (f, cx, cy), so at least 3 views with differently "
+                "oriented plates are needed (roll the camera about its axis, or turn "
+                "the rig, between views)"
+            )
+    fs = np.array([v.focal_px for v in views])
+    ws = 1.0 / np.array([v.std_px for v in views]) ** 2
+    f0 = float(np.sum(ws * fs) / np.sum(ws))
+    c0 = np.mean([v.principal_point for v in views], axis=0)
+    theta = np.array([f0, *c0]) if estimate_principal_point else np.array([f0])
+
+    def evaluate(th):
+        g, var, jac = np.empty(n), np.empty(n), np.empty((n, p))
+        for i, v in enumerate(views):
+            c = th[1:3] if estimate_principal_point else v.principal_point
+            g[i], var[i], grad = v.constraint(float(th[0]), c)
+            jac[i] = grad[:p]
+        return g, var, jac
+
+    def cost(th):
+        if not th[0] > 0:
+            return math.inf
+        g, var, _ = evaluate(th)
+        return float(np.sum(g * g / var))
+
+    it = 0
+    s_now = cost(theta)
+    for it in range(1, max_iterations + 1):  # noqa: B007
+        g, var, jac = evaluate(theta)
+        w = 1.0 / var
+        normal = jac.T @ (w[:, None] * jac)
+        try:
+            step = -np.linalg.solve(normal, jac.T @ (w * g))
+        except np.linalg.LinAlgError:
+            break
+        lam = 1.0
+        while lam > 1e-6:
+            trial = theta + lam * step
+            s_try = cost(trial)
+            if s_try <= s_now * (1 + 1e-12):
+                break
+            lam *= 0.5
+        else:
+            break
+        theta, s_now = trial, s_try
+        if np.max(np.abs(lam * step)) <= 1e-10 * theta[0]:
+            break
+    g, var, jac = evaluate(theta)
+    w = 1.0 / var
+    normal = jac.T @ (w[:, None] * jac)
+    f_hat = float(theta[0])
+    lam_n, vec_n = np.linalg.eigh(normal)
+    weakest = 1.0 / math.sqrt(lam_n[0]) if lam_n[0] > 0 else math.inf
+    if estimate_principal_point and not (
+        math.isfinite(weakest) and weakest < MAX_PRINCIPAL_POINT_RELATIVE_STD * f_hat
+    ):
+        raise NotObservableError(_degeneracy(views, weakest, vec_n[:, 0], f_hat))
+    cov = np.linalg.inv(normal)
+    # theta_hat - theta = -B g to first order: B's rows give each view's share
+    b = cov @ (jac.T * w)
+    shares = b * b * var  # (p, n): view i's part of Var[theta_k]
+    nu = np.array([v.dof for v in views])
+    dof = [_satterthwaite(shares[k], nu) for k in range(p)]
+    # a part common to all views (a camera file's) is not reduced by fusing:
+    # at most the weighted sum of the views' parts (same sign)
+    common = float(
+        np.sum(np.abs(b[0] * jac[:, 0]) * np.array([v.common_std_px for v in views]))
+    )
+    var_f = float(cov[0, 0])
+    std = math.sqrt(var_f + common**2)
+    if common > 0:
+        den = float(np.sum(shares[0] ** 2 / nu)) + common**4 / float(np.min(nu))
+        dof[0] = (var_f + common**2) ** 2 / den if den > 0 else math.inf
+    e = g * np.sqrt(w)
+    chi2_val = float(np.sum(e * e))
+    chi2_dof = n - p
+    p_value = None
+    residuals = [math.nan] * n
+    flagged: list[int] = []
+    if chi2_dof > 0:
+        from scipy.stats import chi2 as chi2_dist
+
+        p_value = float(chi2_dist.sf(chi2_val, chi2_dof))
+        residuals, flagged = _flag_views(g, w, jac, nu)
+    z = quantile(confidence, dof[0])
+    pp_std = pp_dof = None
+    pp = tuple(float(c) for c in views[0].principal_point)
+    if estimate_principal_point:
+        pp = (float(theta[1]), float(theta[2]))
+        pp_std = (math.sqrt(cov[1, 1]), math.sqrt(cov[2, 2]))
+        pp_dof = (float(dof[1]), float(dof[2]))
+    if not std < MAX_RELATIVE_STD * f_hat:
+        raise NotObservableError(
+            f"f is not observable from these views (relative uncertainty "
+            f"{std / f_hat:.0%})"
+        )
+    return JointCalibration(
+        focal_length_px=f_hat,
+        std_px=std,
+        dof=float(dof[0]),
+        confidence=float(confidence),
+        ci_px=(f_hat - z * std, f_hat + z * std),
+        n_views=n,
+        chi2=chi2_val,
+        chi2_dof=chi2_dof,
+        p_value=p_value,
+        residuals=residuals,
+        flagged=flagged,
+        labels=[v.label for v in views],
+        principal_point_px=pp,
+        principal_point_std_px=pp_std,
+        principal_point_estimated=bool(estimate_principal_point),
+        covariance=cov,
+        view_focal_px=[float(v.focal_px) for v in views],
+        view_std_px=[float(v.std_px) for v in views],
+        principal_point_dof=pp_dof,
+        iterations=it,
+    )
+
+
+def _flag_views(g, w, jac, nu) -> tuple[list[float], list[int]]:
+    """Each view's deleted residual (its constraint against the others' joint
+    estimate, standardised; linearised at the joint estimate), and the views that
+    disagree: the worst beyond the Bonferroni quantile is flagged and left out,
+    and the test repeated on the rest, so that one bad view does not drag the
+    others' residuals."""
+    n, p = jac.shape
+    active = np.ones(n, dtype=bool)
+    flagged: list[int] = []
+    residuals = [math.nan] * n
+    first = True
+    while active.sum() > p:
+        ja, wa, ga = jac[active], w[active], g[active]
+        normal = ja.T @ (wa[:, None] * ja)
+        try:
+            cov = np.linalg.inv(normal)
+        except np.linalg.LinAlgError:
+            break
+        # the linearised estimate from the active views, and everyone's residual
+        step = -cov @ (ja.T @ (wa * ga))
+        e = (g + jac @ step) * np.sqrt(w)
+        hat = w * np.einsum("ip,pq,iq->i", jac, cov, jac)
+        t = np.full(n, np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # active views: deleted residual e / sqrt(1 - h); left-out views: their
+            # prediction error from the active ones, e / sqrt(1 + h)
+            t = np.where(active, e / np.sqrt(1 - hat), e / np.sqrt(1 + hat))
+        t = np.where(active & (hat >= 1 - 1e-9), np.nan, t)
+        if first:
+            residuals = [float(v) for v in t]
+            first = False
+        k = int(active.sum())
+        z = np.array([quantile(1 - FLAG_LEVEL / k, v) for v in nu])
+        score = np.where(active & np.isfinite(t), np.abs(t) / z, -np.inf)
+        worst = int(np.argmax(score))
+        if not score[worst] > 1:
+            break
+        flagged.append(worst)
+        active[worst] = False
+    return residuals, sorted(flagged)
+
+
+def _satterthwaite(shares: np.ndarray, nu: np.ndarray) -> float:
+    """(sum a)^2 / sum a^2 / nu (inf when every part is on infinite dof)."""
+    den = float(np.sum(shares**2 / nu))
+    total = float(np.sum(shares))
+    return total**2 / den if den > 0 else math.inf
+
+
+def _degeneracy(views, weakest: float, direction: np.ndarray, f: float) -> str:
+    """The refusal's message: which degeneracy keeps (f, cx, cy) loose."""
+    tilts = [v.tilt_deg() for v in views]
+    rolls = np.array([v.roll_deg() for v in views])
+    # the spread of the tilt directions modulo 180 degrees
+    ang = np.radians(2 * rolls)
+    spread = (
+        math.degrees(
+            max(
+                abs(math.atan2(math.sin(a - b), math.cos(a - b)))
+                for a in ang
+                for b in ang
+            )
+        )
+        / 2
+    )
+    loose = ", ".join(
+        f"{name} {abs(float(d)):.2f}"
+        for name, d in zip("f cx cy".split(), direction, strict=True)
+    )
+    head = (
+        "the principal point cannot be estimated from these views: the joint "
+        f"normal equations are (nearly) singular (sigma {weakest:.3g} px along "
+        f"({loose}))"
+    )
+    if max(tilts) < 10.0:
+        why = (
+            "the plate is (nearly) parallel to the image in every view "
+            f"(tilts {', '.join(f'{t:.1f}' for t in tilts)} degrees); incline it"
+        )
+    elif spread < 10.0:
+        why = (
+            "all rolls alike: the plate's tilt direction is the same in every "
+            f"view (within {spread:.1f} degrees), so the vanishing points of every "
+            "view are symmetric about one line through the principal point and "
+            "the point may slide along the tangent there; roll the camera about "
+            "its axis (e.g. 0, 60, 120 degrees) or turn the rig between views"
+        )
+    else:
+        why = (
+            "the views' constraints are nearly dependent (the midpoints of their "
+            "vanishing-point pairs lie near one line); add views with other "
+            "plate orientations"
+        )
+    del f
+    return f"{head}: {why}"
