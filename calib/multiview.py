@@ -271,6 +271,26 @@ class JointCalibration:
         )
 
     @property
+    def birge_ratio(self) -> float:
+        """max(1, sqrt(chi^2 / dof)): how much wider the views' scatter is than
+        their sigmas say (1 without dof)."""
+        if self.chi2_dof <= 0:
+            return 1.0
+        return max(1.0, math.sqrt(self.chi2 / self.chi2_dof))
+
+    @property
+    def ci95_scaled_px(self) -> tuple[float, float]:
+        """f_hat -+ t_0.975(chi2_dof) sigma times :attr:`birge_ratio`: the
+        interval when the views' scatter, not their sigmas, is trusted (only
+        differs when they disagree)."""
+        r = self.birge_ratio
+        if r <= 1.0:
+            return self.ci95_px
+        z = quantile(0.95, self.chi2_dof)
+        s = self.std_px * r
+        return (self.focal_length_px - z * s, self.focal_length_px + z * s)
+
+    @property
     def principal_point_ci95_px(self) -> list[tuple[float, float]] | None:
         """cx, cy -+ t_0.975 sigma when estimated."""
         if self.principal_point_std_px is None:
@@ -299,6 +319,8 @@ class JointCalibration:
             "chi2": float(self.chi2),
             "chi2_dof": int(self.chi2_dof),
             "p_value": None if self.p_value is None else float(self.p_value),
+            "birge_ratio": float(self.birge_ratio),
+            "ci95_scaled_px": [float(v) for v in self.ci95_scaled_px],
             "residuals": [_num(r) for r in self.residuals],
             "flagged": [self.labels[i] or i for i in self.flagged],
             "views": list(self.labels),

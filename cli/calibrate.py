@@ -17,14 +17,23 @@ __all__ = [
     "run",
 ]
 
-HELP = "recover the focal length (with a confidence interval) from one image"
+HELP = (
+    "recover the focal length (with a confidence interval) from one image, or "
+    "jointly from several"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
     from ..calib.theory import ALPHA_STAR_DEG
 
-    parser.add_argument("image", help="image file (PNG, JPEG, TIFF, EXR, ...)")
+    parser.add_argument(
+        "image",
+        nargs="+",
+        metavar="IMAGE",
+        help="image file (PNG, JPEG, TIFF, EXR, ...); several files or a glob "
+        "pattern (quoted): each view's result and one joint f from all of them",
+    )
     parser.add_argument(
         "--angle",
         type=float,
@@ -36,10 +45,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--principal-point",
         default=None,
-        metavar="X,Y|FILE",
+        metavar="X,Y|FILE|estimate",
         help="principal point in pixels, or a previous calibration's file (OpenCV "
         "YAML/XML/JSON camera matrix) to take it from (default: the image centre, "
-        "or --camera-file's); f is conditional on it",
+        "or --camera-file's); f is conditional on it; 'estimate': estimate it "
+        "jointly with f from 3 or more views whose plate orientations differ",
     )
     parser.add_argument(
         "--target",
@@ -100,9 +110,62 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the calibration and print the result."""
+    """Run the calibration and print the result (several images: each view's
+    and the joint one, :mod:`.calibrate_views`)."""
+    from ..calib.pipeline import calibrate
+
+    images = expand_images(args.image)
+    if len(images) > 1 or args.principal_point == "estimate":
+        from .calibrate_views import run_views
+
+        return run_views(args, images)
+    image = images[0]
+    options, pp_source, distortion_option, unc = view_options(args)
+    cal = calibrate(image, options)
+    if args.overlay:
+        from ..calib.overlay import write_overlay
+
+        write_overlay(image, cal, args.overlay)
+    if args.json:
+        out = view_json(cal, pp_source, distortion_option, unc)
+        print(json.dumps(out))
+        return 0
+    print_view(cal, pp_source, unc)
+    return 0
+
+
+def expand_images(patterns: list[str] | str) -> list[str]:
+    """The image paths: each argument as given if it names a file, else its
+    glob matches (sorted).
+
+    Raises:
+        InputError: a pattern that matches nothing.
+    """
+    import glob
+    import os
+
+    from ..calib.errors import InputError
+
+    if isinstance(patterns, str):
+        patterns = [patterns]
+    out: list[str] = []
+    for p in patterns:
+        if not os.path.exists(p) and glob.has_magic(p):
+            hits = sorted(glob.glob(p))
+            if not hits:
+                raise InputError(f"no file matches {p!r}")
+            out.extend(hits)
+        else:
+            out.append(p)
+    return out
+
+
+def view_options(args: argparse.Namespace):
+    """The :class:`~..pipeline.CalibrationOptions` of one view, and the report's
+    labels: (options, principal point source, distortion option, camera
+    uncertainty)."""
     from ..calib.photo import photo_options
-    from ..calib.pipeline import CalibrationOptions, calibrate
+    from ..calib.pipeline import CalibrationOptions
 
     setup, distortion_option = photo_setup(args, estimate_by_default=True)
     pp_source = "the image centre (default)"
@@ -122,18 +185,20 @@ def run(args: argparse.Namespace) -> int:
     if setup.camera_file is not None:
         distortion_option = _camera_file_label(args.camera_file, options)
     unc = options.camera_uncertainty
-    cal = calibrate(args.image, options)
-    if args.overlay:
-        from ..calib.overlay import write_overlay
+    return options, pp_source, distortion_option, unc
 
-        write_overlay(args.image, cal, args.overlay)
-    if args.json:
-        out = cal.to_dict()
-        out["principal_point_source"] = pp_source
-        out["distortion_option"] = distortion_option
-        out["camera_uncertainty"] = None if unc is None else unc.method or "given"
-        print(json.dumps(out))
-        return 0
+
+def view_json(cal, pp_source: str, distortion_option: str, unc) -> dict:
+    """One view's ``--json`` object."""
+    out = cal.to_dict()
+    out["principal_point_source"] = pp_source
+    out["distortion_option"] = distortion_option
+    out["camera_uncertainty"] = None if unc is None else unc.method or "given"
+    return out
+
+
+def print_view(cal, pp_source: str, unc) -> None:
+    """One view's text report."""
     lo, hi = cal.ci_px
     print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
     how = (
@@ -181,7 +246,6 @@ def run(args: argparse.Namespace) -> int:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
-    return 0
 
 
 # --------------------------------------------------- the photo set-up's options

@@ -1,0 +1,145 @@
+"""``focalgrid calibrate A.png B.png ...``: each view's result as for one image,
+then one joint f from all the views' vanishing points (:mod:`..calib.multiview`),
+optionally with the principal point (``--principal-point estimate``).
+
+Not a subcommand of its own: :func:`.calibrate.run` hands several images here.
+Views without the pattern (or where f is not observable) are reported and left
+out; the others are fused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from copy import copy
+
+__all__ = ["calibrate_views", "print_joint", "run_views"]
+
+
+def calibrate_views(args: argparse.Namespace, images: list[str]):
+    """Calibrate each image with the options of ``args``.
+
+    Returns:
+        tuple: (list of (path, Calibration), list of (path, reason) left out,
+        (pp source, distortion option, camera uncertainty) labels).
+    """
+    from ..calib.errors import NotObservableError, PatternNotFoundError
+    from ..calib.pipeline import calibrate
+    from .calibrate import view_options
+
+    one = copy(args)
+    if args.principal_point == "estimate":
+        one.principal_point = None
+    options, pp_source, distortion_option, unc = view_options(one)
+    if args.principal_point == "estimate":
+        pp_source += ", the start of the joint estimate"
+    done, left_out = [], []
+    for k, path in enumerate(images):
+        print(f"view {k + 1}/{len(images)}: {path}", file=sys.stderr, flush=True)
+        try:
+            done.append((path, calibrate(path, options)))
+        except (PatternNotFoundError, NotObservableError) as exc:
+            left_out.append((path, str(exc)))
+    return done, left_out, (pp_source, distortion_option, unc)
+
+
+def run_views(args: argparse.Namespace, images: list[str]) -> int:
+    """Each view's result, then the joint one (text, or one ``--json`` object
+    ``{"views": [...], "excluded": [...], "joint": {...}}``)."""
+    from ..calib.errors import InputError, PatternNotFoundError
+    from ..calib.multiview import ViewObservation, fuse_views
+    from .calibrate import print_view, view_json
+
+    if args.overlay:
+        raise InputError("--overlay takes one image")
+    estimate = args.principal_point == "estimate"
+    done, left_out, (pp_source, distortion_option, unc) = calibrate_views(args, images)
+    if not done:
+        raise PatternNotFoundError(
+            "no view gave an answer: "
+            + "; ".join(f"{path}: {why}" for path, why in left_out)
+        )
+    obs = [ViewObservation.from_calibration(cal, label=path) for path, cal in done]
+    joint = fuse_views(
+        obs, estimate_principal_point=estimate, confidence=args.confidence
+    )
+    if args.json:
+        views = []
+        for path, cal in done:
+            out = view_json(cal, pp_source, distortion_option, unc)
+            out["image"] = path
+            views.append(out)
+        print(
+            json.dumps(
+                {
+                    "views": views,
+                    "excluded": [{"image": p, "error": w} for p, w in left_out],
+                    "joint": joint.to_dict(),
+                }
+            )
+        )
+        return 0
+    for k, (path, cal) in enumerate(done):
+        print(f"== view {k + 1}: {path}")
+        print_view(cal, pp_source, unc)
+        print()
+    for path, why in left_out:
+        print(f"== left out: {path}: {why}")
+    if left_out:
+        print()
+    print_joint(joint)
+    return 0
+
+
+def print_joint(joint) -> None:
+    """The joint result's text report."""
+    print(f"== joint: {joint.n_views} view{'s' if joint.n_views != 1 else ''}")
+    lo, hi = joint.ci_px
+    print(
+        f"focal length   {joint.focal_length_px:.3f} px  (sigma {joint.std_px:.3f} px)"
+    )
+    how = (
+        f"Student t, {joint.dof:.0f} degrees of freedom"
+        if math.isfinite(joint.dof)
+        else "normal"
+    )
+    print(f"{joint.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px  ({how})")
+    if joint.principal_point_estimated:
+        (cx, cy), (sx, sy) = joint.principal_point_px, joint.principal_point_std_px
+        print(
+            f"principal pt   ({cx:.2f}, {cy:.2f}) px  (sigma {sx:.2f}, {sy:.2f} px; "
+            "estimated)"
+        )
+    else:
+        print("               f is conditional on each view's principal point")
+    if joint.chi2_dof > 0:
+        agree = (
+            "the views agree with one f"
+            if joint.p_value >= 0.01
+            else "the views DISAGREE beyond their uncertainty: the interval is "
+            "too narrow"
+        )
+        print(
+            f"chi2           {joint.chi2:.2f} on {joint.chi2_dof} dof "
+            f"(p = {joint.p_value:.3g}): {agree}"
+        )
+        if joint.birge_ratio > 1 and joint.p_value < 0.01:
+            slo, shi = joint.ci95_scaled_px
+            print(
+                f"               scaled by the scatter (x{joint.birge_ratio:.2f}): "
+                f"95% interval [{slo:.3f}, {shi:.3f}] px"
+            )
+        if joint.flagged:
+            for i in joint.flagged:
+                print(
+                    f"flagged        {joint.labels[i]} (deleted residual "
+                    f"{joint.residuals[i]:+.1f} sigma)"
+                )
+        else:
+            print("flagged        none")
+    for label, f, s in zip(
+        joint.labels, joint.view_focal_px, joint.view_std_px, strict=True
+    ):
+        print(f"  view         {f:.3f} +- {s:.3f} px  {label}")
