@@ -198,3 +198,51 @@ def test_too_few_views_are_refused(n):
     per_roll = simulated_views(SHIFTED, [0.0, 90.0][:n], 1, seed=2)
     with pytest.raises(NotObservableError, match=f"from {n} view"):
         fuse_views([r[0] for r in per_roll], estimate_principal_point=True)
+
+
+# ------------------------------------------------- renders through the pipeline
+def _shifted_renders(rolls, seed=0):
+    from focalgrid.calib.camera import blender_intrinsics
+    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.pipeline import calibrate
+
+    cam = blender_intrinsics(35.0, 36.0, 640, 480, shift_x=0.05, shift_y=-0.03).camera()
+    centred = Camera(cam.focal_length_px, 640, 480)
+    design = design_pattern(DesignParams(camera=centred, stroke_width_px=3.0))
+    views = []
+    for k, roll in enumerate(rolls):
+        si = sy.render_design(
+            design,
+            roll_deg=roll,
+            camera=cam,
+            noise=0.02,
+            blur_px=0.5,
+            rng=np.random.default_rng(seed + k),
+        )
+        # calibrated with the (wrong) frame centre, as a user would
+        cal = calibrate(si.image)
+        views.append(ViewObservation.from_calibration(cal, label=f"roll {roll}"))
+    return cam, views
+
+
+def test_principal_point_from_renders_with_lens_shift():
+    cam, views = _shifted_renders([0.0, 30.0, -30.0, 60.0, -60.0])
+    # each view alone is biased by the wrong principal point
+    assert max(abs(v.focal_px - cam.focal_length_px) for v in views) > 10.0
+    j = fuse_views(views, estimate_principal_point=True)
+    for (lo, hi), c in zip(
+        j.principal_point_ci95_px, cam.principal_point_px, strict=True
+    ):
+        assert lo <= c <= hi
+    assert np.all(
+        np.abs(np.subtract(j.principal_point_px, cam.principal_point_px)) < 1.0
+    )
+    lo, hi = j.ci95_px
+    assert lo <= cam.focal_length_px <= hi
+    assert j.p_value > 0.001
+
+
+def test_renders_all_at_one_roll_are_refused():
+    _, views = _shifted_renders([0.0, 0.0, 0.0], seed=10)
+    with pytest.raises(NotObservableError, match="all rolls alike"):
+        fuse_views(views, estimate_principal_point=True)

@@ -136,3 +136,48 @@ def test_the_seven_tilted_real_photos_fused(capsys):
     assert j["std_px"] < min(v["std_px"] for v in views)
     lo, hi = j["ci95_scaled_px"]
     assert lo <= 536.45 <= hi
+
+
+def _shifted_views(folder, rolls):
+    from focalgrid.calib.camera import blender_intrinsics
+
+    cam = blender_intrinsics(35.0, 36.0, 640, 480, shift_x=0.05, shift_y=-0.03).camera()
+    design = design_pattern(
+        DesignParams(camera=Camera(cam.focal_length_px, 640, 480), stroke_width_px=3.0)
+    )
+    paths = []
+    for k, roll in enumerate(rolls):
+        si = sy.render_design(
+            design,
+            roll_deg=roll,
+            camera=cam,
+            noise=0.02,
+            blur_px=0.5,
+            rng=np.random.default_rng(200 + k),
+        )
+        paths.append(folder / f"shift{k}.png")
+        cv2.imwrite(str(paths[-1]), si.image)
+    return cam, paths
+
+
+def test_principal_point_estimate(tmp_path, capsys):
+    cam, paths = _shifted_views(tmp_path, [0.0, 40.0, -40.0])
+    argv = [*paths, "--principal-point", "estimate"]
+    j = _json(capsys, argv)["joint"]
+    assert j["principal_point_estimated"]
+    (clo, chi), (ylo, yhi) = j["principal_point_ci95_px"]
+    assert clo <= cam.cx <= chi and ylo <= cam.cy <= yhi
+    assert np.allclose(j["principal_point_px"], cam.principal_point_px, atol=1.0)
+    assert len(j["principal_point_std_px"]) == 2
+    lo, hi = j["ci95_px"]
+    assert lo <= cam.focal_length_px <= hi
+    rc = main(["calibrate", *map(str, argv), "--no-estimate-distortion"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "; estimated)" in out
+
+
+def test_principal_point_estimate_at_one_roll_is_refused(tmp_path, capsys):
+    _, paths = _shifted_views(tmp_path, [10.0, 10.0, 10.0])
+    rc = main(["calibrate", *map(str, paths), "--principal-point", "estimate"])
+    assert rc == 2
+    assert "all rolls alike" in capsys.readouterr().err
