@@ -21,6 +21,10 @@ least-squares solution of the views' constraints, not an average of answers.
 
 Its covariance is (J^T W J)^-1. Each V[g_v] is estimated from the view's lines
 with the view's degrees of freedom; the joint ones follow by Welch-Satterthwaite.
+Because the weights come from estimated variances, the estimate varies more than
+(J^T W J)^-1 says: each parameter's variance is multiplied by Meier's (1953)
+factor 1 + 4 sum_v s_v (1 - s_v) / nu_v (s_v: view v's share of that variance;
+1 for one view or known variances).
 The residual sum chi^2 = sum g_v^2 / V[g_v] tests whether the views agree with one
 f (n - p degrees of freedom); each view's deleted residual flags the ones that do
 not.
@@ -447,6 +451,18 @@ def fuse_views(
     shares = b * b * var  # (p, n): view i's part of Var[theta_k]
     nu = np.array([v.dof for v in views])
     dof = [_satterthwaite(shares[k], nu) for k in range(p)]
+    # weights from estimated variances: the weighted estimate varies more than
+    # (J^T W J)^-1 says (Meier 1953: 1 + 4 sum s (1 - s) / nu for the weighted
+    # mean, s = each view's share); applied per parameter with its shares
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = shares / shares.sum(axis=1, keepdims=True)
+        meier = 1.0 + 4.0 * np.sum(
+            np.where(np.isfinite(nu), frac * (1 - frac) / nu, 0.0), axis=1
+        )
+    meier = np.where(np.isfinite(meier), meier, 1.0)
+    scale = np.sqrt(meier)
+    cov = cov * np.outer(scale, scale)
+    shares = shares * meier[:, None]
     # a part common to all views (a camera file's) is not reduced by fusing:
     # at most the weighted sum of the views' parts (same sign)
     common = float(

@@ -12,7 +12,7 @@ from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.camera import Camera
 from focalgrid.calib.errors import NotObservableError
-from focalgrid.calib.focal import FocalEstimate, estimate_focal
+from focalgrid.calib.focal import FocalEstimate, estimate_focal, renormalized_std
 from focalgrid.calib.multiview import ViewObservation, fuse_views
 from focalgrid.calib.vanishing import VanishingPoint
 
@@ -23,10 +23,20 @@ SHIFTED = Camera(1000.0, 1280, 960, (639.5 + 0.05 * 1280, 479.5 + 0.03 * 1280))
 
 
 def simulated_views(
-    cam, rolls_deg, trials, seed, *, betas_deg=None, pp=None, epsilon_px=1.0
+    cam,
+    rolls_deg,
+    trials,
+    seed,
+    *,
+    betas_deg=None,
+    pp=None,
+    epsilon_px=1.0,
+    renormalized=False,
 ):
     """Per roll, ``trials`` independent line-level views (11 + 11 lines, eps 1 px),
-    estimated with the principal point ``pp`` (default: the frame centre)."""
+    estimated with the principal point ``pp`` (default: the frame centre);
+    ``renormalized``: each V[m] rescaled by its family's estimated noise level,
+    with Satterthwaite's degrees of freedom (as the pipeline's default does)."""
     pp = pp or ((cam.width_px - 1) / 2, (cam.height_px - 1) / 2)
     rng = np.random.default_rng(seed)
     out = []
@@ -52,6 +62,10 @@ def simulated_views(
             kappa=sim.kappa,
             initial_focal_px=np.full(trials, 800.0),
         )
+        levels = np.ones((trials, 2))
+        dof = np.full(trials, np.inf)
+        if renormalized:
+            _, levels, dof = renormalized_std(est, [11, 11], ALPHA)
         views = []
         for t in range(trials):
             vps = tuple(
@@ -70,6 +84,8 @@ def simulated_views(
                     e,
                     pp,
                     ALPHA,
+                    levels=levels[t],
+                    dof=float(dof[t]),
                     image_size=(cam.width_px, cam.height_px),
                     label=f"{roll}",
                 )
@@ -88,9 +104,10 @@ def test_one_view_is_that_view():
         assert j.chi2 == pytest.approx(0.0, abs=1e-12)
 
 
-def test_joint_sigma_is_single_over_sqrt_n_and_the_interval_covers():
+@pytest.mark.parametrize("renormalized", [False, True])
+def test_joint_sigma_is_single_over_sqrt_n_and_the_interval_covers(renormalized):
     trials, rolls = 200, [0.0, 40.0, 80.0, 120.0]
-    per_roll = simulated_views(CAM, rolls, trials, seed=7)
+    per_roll = simulated_views(CAM, rolls, trials, seed=7, renormalized=renormalized)
     n = len(rolls)
     joint = [fuse_views([per_roll[k][t] for k in range(n)]) for t in range(trials)]
     f = np.array([j.focal_length_px for j in joint])
@@ -102,8 +119,7 @@ def test_joint_sigma_is_single_over_sqrt_n_and_the_interval_covers():
     z = (f - CAM.focal_length_px) / s
     assert within(z.std(ddof=1), std_ratio_bounds(trials)), z.std()
     assert abs(z.mean()) < mean_bound(trials) + 0.05  # second-order bias allowance
-    lo = f - 1.96 * s
-    hi = f + 1.96 * s
+    lo, hi = np.array([j.ci95_px for j in joint]).T
     coverage = np.mean((lo <= CAM.focal_length_px) & (CAM.focal_length_px <= hi))
     assert within(coverage, coverage_bounds(trials)), coverage
     # consistent views: chi^2 on n - 1 dof, the p-values uniform-ish
