@@ -68,9 +68,11 @@ def test_several_views_give_each_view_and_the_joint_f(views, capsys):
     two = dict(d["views"][1])
     assert two.pop("image") == str(paths[1])
     assert two == one
-    # the joint sigma is about sigma_single / sqrt(3), the truth inside
+    # the joint sigma is about sigma_single / sqrt(3) (a little more: Meier's
+    # factor for weights from estimated variances), the truth inside
     s = np.array([v["std_px"] for v in d["views"]])
-    assert j["std_px"] == pytest.approx(1 / math.sqrt(np.sum(1 / s**2)), rel=0.05)
+    pooled = 1 / math.sqrt(np.sum(1 / s**2))
+    assert pooled <= j["std_px"] <= 1.2 * pooled
     lo, hi = j["ci95_px"]
     assert lo <= CAM.focal_length_px <= hi
     assert "principal_point_px" not in j
