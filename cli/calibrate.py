@@ -107,6 +107,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="write the image with the fitted lines and vanishing directions",
     )
+    add_video_arguments(parser)
+
+
+def add_video_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--per-frame``, ``--constant-focal`` and ``--fps`` (a video, or several
+    images taken as the frames of a sequence)."""
+    parser.add_argument(
+        "--per-frame",
+        metavar="OUT.csv",
+        default=None,
+        help="a video (.mp4/.mov/.avi, ...) or an image sequence: write one row per "
+        "frame (frame,time_s,focal_length_px,std_px,lo_px,hi_px,n_lines; empty "
+        "values for a frame without the pattern)",
+    )
+    parser.add_argument(
+        "--constant-focal",
+        action="store_true",
+        help="a video or an image sequence: report only the frames fused into one "
+        "f (and whether they agree with one f)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate of an image sequence, for time_s (a video's own rate is "
+        "read from the file)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     from ..calib.pipeline import calibrate
 
     images = expand_images(args.image)
-    if len(images) > 1 or args.principal_point == "estimate":
+    if len(images) > 1 or args.principal_point == "estimate" or _frames(args):
         from .calibrate_views import run_views
 
         return run_views(args, images)
@@ -134,15 +161,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frames(args: argparse.Namespace) -> bool:
+    """Whether the input is taken as a video's or a sequence's frames."""
+    from ..calib.video import is_video
+
+    return bool(
+        getattr(args, "per_frame", None)
+        or getattr(args, "constant_focal", False)
+        or (len(args.image) == 1 and is_video(args.image[0]))
+    )
+
+
 def expand_images(patterns: list[str] | str) -> list[str]:
     """The image paths: each argument as given if it names a file, else its
-    glob matches (sorted).
+    glob matches (sorted; a printf pattern ``frame_%04d.png`` is a glob too).
 
     Raises:
         InputError: a pattern that matches nothing.
     """
     import glob
     import os
+    import re
 
     from ..calib.errors import InputError
 
@@ -150,8 +189,9 @@ def expand_images(patterns: list[str] | str) -> list[str]:
         patterns = [patterns]
     out: list[str] = []
     for p in patterns:
-        if not os.path.exists(p) and glob.has_magic(p):
-            hits = sorted(glob.glob(p))
+        numbered = re.sub(r"%0?\d*d", "*", p)  # frame_%04d.png
+        if not os.path.exists(p) and (glob.has_magic(p) or numbered != p):
+            hits = sorted(glob.glob(numbered))
             if not hits:
                 raise InputError(f"no file matches {p!r}")
             out.extend(hits)

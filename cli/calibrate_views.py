@@ -15,7 +15,7 @@ import math
 import sys
 from copy import copy
 
-__all__ = ["calibrate_views", "print_joint", "run_views"]
+__all__ = ["calibrate_views", "print_joint", "run_frames", "run_views"]
 
 
 def calibrate_views(args: argparse.Namespace, images: list[str]):
@@ -50,10 +50,12 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
     ``{"views": [...], "excluded": [...], "joint": {...}}``)."""
     from ..calib.errors import InputError, PatternNotFoundError
     from ..calib.multiview import ViewObservation, fuse_views
-    from .calibrate import print_view, view_json
+    from .calibrate import _frames, print_view, view_json
 
     if args.overlay:
         raise InputError("--overlay takes one image")
+    if _frames(args):
+        return run_frames(args, images)
     estimate = args.principal_point == "estimate"
     done, left_out, (pp_source, distortion_option, unc) = calibrate_views(args, images)
     if not done:
@@ -93,9 +95,10 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
     return 0
 
 
-def print_joint(joint) -> None:
-    """The joint result's text report."""
-    print(f"== joint: {joint.n_views} view{'s' if joint.n_views != 1 else ''}")
+def print_joint(joint, *, per_view: bool = True, noun: str = "view") -> None:
+    """The joint result's text report (``per_view``: each view's f too;
+    ``noun``: "view" or "frame")."""
+    print(f"== joint: {joint.n_views} {noun}{'s' if joint.n_views != 1 else ''}")
     lo, hi = joint.ci_px
     print(
         f"focal length   {joint.focal_length_px:.3f} px  (sigma {joint.std_px:.3f} px)"
@@ -113,13 +116,13 @@ def print_joint(joint) -> None:
             "estimated)"
         )
     else:
-        print("               f is conditional on each view's principal point")
+        print(f"               f is conditional on each {noun}'s principal point")
     if joint.chi2_dof > 0:
         agree = (
-            "the views agree with one f"
+            f"the {noun}s agree with one f"
             if joint.p_value >= 0.01
-            else "the views DISAGREE beyond their uncertainty: the interval is "
-            "too narrow"
+            else f"the {noun}s DISAGREE beyond their uncertainty: the interval "
+            "is too narrow"
         )
         print(
             f"chi2           {joint.chi2:.2f} on {joint.chi2_dof} dof "
@@ -139,7 +142,119 @@ def print_joint(joint) -> None:
                 )
         else:
             print("flagged        none")
+    if not per_view:
+        return
     for label, f, s in zip(
         joint.labels, joint.view_focal_px, joint.view_std_px, strict=True
     ):
         print(f"  view         {f:.3f} +- {s:.3f} px  {label}")
+
+
+def run_frames(args: argparse.Namespace, images: list[str]) -> int:
+    """A video (one file) or an image sequence (several): each frame's f (the
+    ``--per-frame`` table), the frames fused into one f and whether they agree
+    with it; ``--constant-focal`` reports the fused f alone."""
+    from ..calib.errors import InputError, PatternNotFoundError
+    from ..calib.fileio import write_text_atomic
+    from ..calib.multiview import ViewObservation, fuse_views
+    from ..calib.video import (
+        calibrate_frames,
+        is_video,
+        per_frame_csv,
+        read_video,
+        video_frame_count,
+    )
+    from .calibrate import view_options
+
+    if args.principal_point == "estimate":
+        raise InputError("--principal-point estimate takes still views, not frames")
+    options = view_options(args)[0]
+    fps = args.fps
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"--fps must be positive, got {fps}")
+    if len(images) == 1 and is_video(images[0]):
+        frames = read_video(images[0])
+        total = video_frame_count(images[0])
+        labels = None
+    else:
+        frames = (
+            (k, None if fps is None else k / fps, path) for k, path in enumerate(images)
+        )
+        total = len(images)
+        labels = images.__getitem__
+    lost = [0]
+
+    def progress(done: int, res) -> None:
+        lost[0] += res.calibration is None
+        n = total or done
+        width = 30
+        fill = min(width, round(width * done / n)) if n else width
+        bar = "#" * fill + "." * (width - fill)
+        print(
+            f"\r[{bar}] {done}/{total or '?'} frames, {lost[0]} lost",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    results = calibrate_frames(frames, options, progress=progress, labels=labels)
+    print(file=sys.stderr)
+    if not results:
+        raise InputError(f"no frames in {images[0]}")
+    if args.per_frame:
+        write_text_atomic(args.per_frame, per_frame_csv(results))
+    found = [r for r in results if r.calibration is not None]
+    if not found:
+        raise PatternNotFoundError(
+            f"the pattern was found in none of the {len(results)} frames"
+        )
+    joint = fuse_views(
+        [ViewObservation.from_calibration(r.calibration, r.label) for r in found],
+        confidence=args.confidence,
+    )
+    if args.json:
+        frames_out = []
+        for r in results:
+            item = {"frame": r.frame, "time_s": r.time_s, "image": r.label}
+            if r.calibration is None:
+                item["error"] = r.error
+            else:
+                cal = r.calibration
+                item.update(
+                    focal_length_px=float(cal.focal_length_px),
+                    std_px=float(cal.std_px),
+                    ci95_px=[float(v) for v in cal.ci95_px],
+                    n_lines=int(sum(cal.n_lines)),
+                )
+            frames_out.append(item)
+        out = {"joint": joint.to_dict()}
+        if not args.constant_focal:
+            out = {"frames": frames_out, **out}
+        out["lost"] = [r.frame for r in results if r.calibration is None]
+        print(json.dumps(out))
+        return 0
+    if not args.constant_focal:
+        for r in results:
+            t = "" if r.time_s is None else f"  t {r.time_s:8.3f} s"
+            if r.calibration is None:
+                print(f"frame {r.frame:5d}{t}  lost: {r.error}")
+                continue
+            cal = r.calibration
+            lo, hi = cal.ci95_px
+            print(
+                f"frame {r.frame:5d}{t}  f {cal.focal_length_px:10.3f} px  "
+                f"(sigma {cal.std_px:.3f})  [{lo:.3f}, {hi:.3f}]  "
+                f"{sum(cal.n_lines)} lines"
+            )
+        print()
+    n_lost = len(results) - len(found)
+    print(
+        f"frames         {len(results)}: {len(found)} with the pattern, {n_lost} lost"
+    )
+    if n_lost:
+        print(
+            "lost           "
+            + ", ".join(str(r.frame) for r in results if r.calibration is None)
+        )
+    print_joint(joint, per_view=False, noun="frame")
+    return 0

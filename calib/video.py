@@ -1,0 +1,149 @@
+"""Frames of a video (or a numbered image sequence) calibrated one by one, the
+per-frame table, and the frames fused into one f (:mod:`.multiview`).
+
+A frame without the pattern (or where f is not observable) is reported as lost,
+with its reason, not guessed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, NotObservableError, PatternNotFoundError
+
+__all__ = [
+    "CSV_HEADER",
+    "VIDEO_SUFFIXES",
+    "FrameResult",
+    "calibrate_frames",
+    "is_video",
+    "per_frame_csv",
+    "read_video",
+]
+
+#: File name endings read with OpenCV's VideoCapture.
+VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm")
+#: The ``--per-frame`` table's header.
+CSV_HEADER = "frame,time_s,focal_length_px,std_px,lo_px,hi_px,n_lines"
+
+
+def is_video(path: str | os.PathLike) -> bool:
+    """Whether ``path`` names a video file (by its ending)."""
+    return Path(path).suffix.lower() in VIDEO_SUFFIXES
+
+
+def video_frame_count(path: str | os.PathLike) -> int | None:
+    """The container's frame count (None if it does not say)."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    return n if n > 0 else None
+
+
+def read_video(
+    path: str | os.PathLike,
+) -> Iterator[tuple[int, float | None, np.ndarray]]:
+    """The frames of a video: (index from 0, time in s or None, BGR image).
+
+    Raises:
+        InputError: OpenCV cannot open the file.
+    """
+    import cv2
+
+    if not Path(path).is_file():
+        raise InputError(f"no such video: {path}")
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError(f"cannot read the video {path} (OpenCV VideoCapture)")
+    fps = float(cap.get(cv2.CAP_PROP_FPS))
+    try:
+        k = 0
+        while True:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            t = k / fps if fps > 0 else None
+            yield k, t, frame
+            k += 1
+    finally:
+        cap.release()
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """One frame's calibration, or why there is none.
+
+    Attributes:
+        frame (int): index (from 0).
+        time_s (float | None): its time (s), None if unknown.
+        calibration (Calibration | None): the result, None if lost.
+        error (str | None): why the frame was lost.
+        label (str): the frame's name (file, or ``frame N``).
+    """
+
+    frame: int
+    time_s: float | None
+    calibration: object | None
+    error: str | None = None
+    label: str = ""
+
+    def csv_row(self) -> str:
+        """The frame's row of :data:`CSV_HEADER` (empty values when lost)."""
+        t = "" if self.time_s is None else f"{self.time_s:.6f}"
+        cal = self.calibration
+        if cal is None:
+            return f"{self.frame},{t},,,,,"
+        lo, hi = cal.ci95_px
+        n = int(sum(cal.n_lines))
+        return (
+            f"{self.frame},{t},{cal.focal_length_px:.6f},{cal.std_px:.6f},"
+            f"{lo:.6f},{hi:.6f},{n}"
+        )
+
+
+def calibrate_frames(
+    frames: Iterable[tuple[int, float | None, object]],
+    options,
+    *,
+    progress: Callable[[int, FrameResult], None] | None = None,
+    labels: Callable[[int], str] | None = None,
+) -> list[FrameResult]:
+    """Calibrate each frame with ``options``.
+
+    Args:
+        frames (Iterable): (index, time s or None, image array or path).
+        options (CalibrationOptions): the settings, as for one image.
+        progress (callable | None): called after each frame with (count done,
+            its result). Defaults to None.
+        labels (callable | None): index -> name. Defaults to ``frame N``.
+
+    Returns:
+        list[FrameResult]: one per frame, lost frames included.
+    """
+    from .pipeline import calibrate
+
+    out = []
+    for k, t, image in frames:
+        label = labels(k) if labels else f"frame {k}"
+        try:
+            res = FrameResult(k, t, calibrate(image, options), None, label)
+        except (PatternNotFoundError, NotObservableError) as exc:
+            res = FrameResult(k, t, None, str(exc), label)
+        out.append(res)
+        if progress is not None:
+            progress(len(out), res)
+    return out
+
+
+def per_frame_csv(results: Iterable[FrameResult]) -> str:
+    """The ``--per-frame`` table (header and one row per frame)."""
+    return "\n".join([CSV_HEADER, *(r.csv_row() for r in results)]) + "\n"
