@@ -32,7 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         metavar="IMAGE",
         help="image file (PNG, JPEG, TIFF, EXR, ...); several files or a glob "
-        "pattern (quoted): each view's result and one joint f from all of them",
+        "pattern (quoted): each view's result and one joint f from all of them; a "
+        "video (.mp4, .mov, .avi, ...) or, with --per-frame/--constant-focal, an "
+        "image sequence (frame_%%04d.png or a glob): f per frame and fused",
     )
     parser.add_argument(
         "--angle",
