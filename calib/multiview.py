@@ -379,6 +379,18 @@ def fuse_views(
     if n == 0:
         raise InputError("no views to fuse")
     p = 3 if estimate_principal_point else 1
+    for v in views:
+        if not (
+            math.isfinite(v.focal_px)
+            and v.focal_px > 0
+            and math.isfinite(v.std_px)
+            and np.all(np.isfinite(v.m))
+            and np.all(np.isfinite(v.cov))
+        ):
+            raise NotObservableError(
+                f"f is not observable from the view {v.label or views.index(v)}: "
+                "it has no finite f or sigma of its own"
+            )
     if estimate_principal_point:
         sizes = {v.image_size for v in views}
         if len(sizes) > 1:
@@ -439,6 +451,12 @@ def fuse_views(
     w = 1.0 / var
     normal = jac.T @ (w[:, None] * jac)
     f_hat = float(theta[0])
+    if not (np.all(np.isfinite(normal)) and np.all(np.isfinite(g)) and f_hat > 0):
+        raise NotObservableError(
+            _degeneracy(views, math.inf, np.full(p, math.nan), f_hat)
+            if estimate_principal_point
+            else "f is not observable from these views (no finite joint estimate)"
+        )
     lam_n, vec_n = np.linalg.eigh(normal)
     weakest = 1.0 / math.sqrt(lam_n[0]) if lam_n[0] > 0 else math.inf
     if estimate_principal_point and not (

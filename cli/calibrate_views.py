@@ -48,7 +48,7 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
 def run_views(args: argparse.Namespace, images: list[str]) -> int:
     """Each view's result, then the joint one (text, or one ``--json`` object
     ``{"views": [...], "excluded": [...], "joint": {...}}``)."""
-    from ..calib.errors import InputError, PatternNotFoundError
+    from ..calib.errors import InputError, NotObservableError, PatternNotFoundError
     from ..calib.multiview import ViewObservation, fuse_views
     from .calibrate import _frames, print_view, view_json
 
@@ -64,9 +64,18 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
             + "; ".join(f"{path}: {why}" for path, why in left_out)
         )
     obs = [ViewObservation.from_calibration(cal, label=path) for path, cal in done]
-    joint = fuse_views(
-        obs, estimate_principal_point=estimate, confidence=args.confidence
-    )
+    try:
+        joint = fuse_views(
+            obs, estimate_principal_point=estimate, confidence=args.confidence
+        )
+    except NotObservableError as exc:
+        if not left_out:
+            raise
+        raise NotObservableError(
+            f"{exc} (left out: "
+            + "; ".join(f"{path}: {why}" for path, why in left_out)
+            + ")"
+        ) from exc
     if args.json:
         views = []
         for path, cal in done:

@@ -262,3 +262,11 @@ def test_renders_all_at_one_roll_are_refused():
     _, views = _shifted_renders([0.0, 0.0, 0.0], seed=10)
     with pytest.raises(NotObservableError, match="all rolls alike"):
         fuse_views(views, estimate_principal_point=True)
+
+
+def test_a_view_without_a_finite_answer_is_refused():
+    from dataclasses import replace
+
+    (views,) = simulated_views(CAM, [0.0], 2, seed=4)
+    with pytest.raises(NotObservableError, match="no finite f"):
+        fuse_views([views[0], replace(views[1], std_px=math.nan)])

@@ -183,3 +183,20 @@ def test_principal_point_estimate_at_one_roll_is_refused(tmp_path, capsys):
     rc = main(["calibrate", *map(str, paths), "--principal-point", "estimate"])
     assert rc == 2
     assert "all rolls alike" in capsys.readouterr().err
+
+
+def test_estimate_refusal_names_the_views_left_out(views, capsys):
+    paths, blank = views
+    rc = main(
+        [
+            "calibrate",
+            str(paths[0]),
+            str(paths[1]),
+            str(blank),
+            "--principal-point",
+            "estimate",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "from 2 views" in err and "left out" in err and "blank.png" in err
