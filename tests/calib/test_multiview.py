@@ -270,3 +270,21 @@ def test_a_view_without_a_finite_answer_is_refused():
     (views,) = simulated_views(CAM, [0.0], 2, seed=4)
     with pytest.raises(NotObservableError, match="no finite f"):
         fuse_views([views[0], replace(views[1], std_px=math.nan)])
+
+
+def test_one_calibration_fused_is_that_calibration():
+    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+
+    cam = Camera(35.0 / 36.0 * 640, 640, 360)
+    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    si = sy.render_design(design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(3))
+    # k1 estimated: the lines' part rescaled by 1 / (1 - F')^2, plus the
+    # distortion's part
+    cal = calibrate(si.image, CalibrationOptions(estimate_distortion="k1"))
+    assert cal.std_distortion_px > 0
+    j = fuse_views([ViewObservation.from_calibration(cal)])
+    assert j.focal_length_px == pytest.approx(cal.focal_length_px, rel=1e-9)
+    assert j.std_px == pytest.approx(cal.std_px, rel=1e-3)
+    assert j.dof == pytest.approx(cal.dof, rel=1e-6)
+    assert j.ci95_px == pytest.approx(cal.ci95_px, rel=1e-6)
