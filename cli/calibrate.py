@@ -17,14 +17,25 @@ __all__ = [
     "run",
 ]
 
-HELP = "recover the focal length (with a confidence interval) from one image"
+HELP = (
+    "recover the focal length (with a confidence interval) from one image, or "
+    "jointly from several"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
     from ..calib.theory import ALPHA_STAR_DEG
 
-    parser.add_argument("image", help="image file (PNG, JPEG, TIFF, EXR, ...)")
+    parser.add_argument(
+        "image",
+        nargs="+",
+        metavar="IMAGE",
+        help="image file (PNG, JPEG, TIFF, EXR, ...); several files or a glob "
+        "pattern (quoted): each view's result and one joint f from all of them; a "
+        "video (.mp4, .mov, .avi, ...) or, with --per-frame/--constant-focal, an "
+        "image sequence (frame_%%04d.png or a glob): f per frame and fused",
+    )
     parser.add_argument(
         "--angle",
         type=float,
@@ -36,10 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--principal-point",
         default=None,
-        metavar="X,Y|FILE",
+        metavar="X,Y|FILE|estimate",
         help="principal point in pixels, or a previous calibration's file (OpenCV "
         "YAML/XML/JSON camera matrix) to take it from (default: the image centre, "
-        "or --camera-file's); f is conditional on it",
+        "or --camera-file's); f is conditional on it; 'estimate': estimate it "
+        "jointly with f from 3 or more views whose plate orientations differ",
     )
     parser.add_argument(
         "--target",
@@ -100,12 +112,150 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from .exporting import add_export_argument
 
     add_export_argument(parser)
+    add_video_arguments(parser)
+
+
+def add_video_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--per-frame``, ``--constant-focal`` and ``--fps`` (a video, or several
+    images taken as the frames of a sequence)."""
+    parser.add_argument(
+        "--per-frame",
+        metavar="OUT.csv",
+        default=None,
+        help="a video (.mp4/.mov/.avi, ...) or an image sequence: write one row per "
+        "frame (frame,time_s,focal_length_px,std_px,lo_px,hi_px,n_lines; empty "
+        "values for a frame without the pattern)",
+    )
+    parser.add_argument(
+        "--constant-focal",
+        action="store_true",
+        help="a video or an image sequence: report only the frames fused into one "
+        "f (and whether they agree with one f)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate of an image sequence, for time_s (a video's own rate is "
+        "read from the file)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the calibration and print the result."""
+    """Run the calibration and print the result (several images: each view's
+    and the joint one, :mod:`.calibrate_views`)."""
+    from ..calib.pipeline import calibrate
+
+    images = expand_images(args.image)
+    if len(images) > 1 or args.principal_point == "estimate" or _frames(args):
+        from .calibrate_views import run_views
+
+        if getattr(args, "export", None):
+            from ..calib.errors import InputError
+
+            raise InputError("--export writes one image's camera; give one image")
+
+        return run_views(args, images)
+    image = images[0]
+    exports = _check_exports(args)
+    options, pp_source, distortion_option, unc = view_options(args, image)
+    cal = calibrate(image, options)
+    if args.overlay:
+        from ..calib.overlay import write_overlay
+
+        write_overlay(image, cal, args.overlay)
+    exported = _write_exports(exports, cal, options)
+    if args.json:
+        out = view_json(cal, pp_source, distortion_option, unc)
+        if exports:
+            out["exported"] = [
+                {"format": e.format, "path": str(e.path)} for e in exports
+            ]
+        print(json.dumps(out))
+        return 0
+    print_view(cal, pp_source, unc)
+    for line in exported:
+        print(line)
+    return 0
+
+
+# ------------------------------------------------------- camera files in and out
+def _check_exports(args: argparse.Namespace) -> list:
+    """``--export`` checked before the calibration (see :mod:`.exporting`)."""
+    from .exporting import check_exports
+
+    return check_exports(args)
+
+
+def _write_exports(exports: list, cal, options) -> list[str]:
+    """Write the calibrated camera to every ``--export``; the report's lines."""
+    if not exports:
+        return []
+    from ..calib.camera_formats import CameraModel
+    from .exporting import write_exports
+
+    model = CameraModel.from_calibration(
+        cal, camera_uncertainty=options.camera_uncertainty
+    )
+    return write_exports(model, exports)
+
+
+def _photo_size(image, setup) -> tuple[int, int] | None:
+    """(W, H) of the photo when a camera file is given (to check the file's image
+    size against), else None."""
+    if setup.camera_file is None:
+        return None
+    from ..calib.imageio import load_image
+
+    h, w = load_image(image).shape[:2]
+    return (int(w), int(h))
+
+
+def _frames(args: argparse.Namespace) -> bool:
+    """Whether the input is taken as a video's or a sequence's frames."""
+    from ..calib.video import is_video
+
+    return bool(
+        getattr(args, "per_frame", None)
+        or getattr(args, "constant_focal", False)
+        or (len(args.image) == 1 and is_video(args.image[0]))
+    )
+
+
+def expand_images(patterns: list[str] | str) -> list[str]:
+    """The image paths: each argument as given if it names a file, else its
+    glob matches (sorted; a printf pattern ``frame_%04d.png`` is a glob too).
+
+    Raises:
+        InputError: a pattern that matches nothing.
+    """
+    import glob
+    import os
+    import re
+
+    from ..calib.errors import InputError
+
+    if isinstance(patterns, str):
+        patterns = [patterns]
+    out: list[str] = []
+    for p in patterns:
+        numbered = re.sub(r"%0?\d*d", "*", p)  # frame_%04d.png
+        if not os.path.exists(p) and (glob.has_magic(p) or numbered != p):
+            hits = sorted(glob.glob(numbered))
+            if not hits:
+                raise InputError(f"no file matches {p!r}")
+            out.extend(hits)
+        else:
+            out.append(p)
+    return out
+
+
+def view_options(args: argparse.Namespace, image=None):
+    """The :class:`~..pipeline.CalibrationOptions` of one view, and the report's
+    labels: (options, principal point source, distortion option, camera
+    uncertainty)."""
     from ..calib.photo import photo_options
-    from ..calib.pipeline import CalibrationOptions, calibrate
+    from ..calib.pipeline import CalibrationOptions
 
     setup, distortion_option = photo_setup(args, estimate_by_default=True)
     pp_source = "the image centre (default)"
@@ -121,28 +271,25 @@ def run(args: argparse.Namespace) -> int:
         sensor_width_mm=args.sensor_width,
         board=args.board,
     )
-    exports = _check_exports(args)
-    options = photo_options(setup, base, image_size=_photo_size(args, setup))
+    size = None if image is None else _photo_size(image, setup)
+    options = photo_options(setup, base, image_size=size)
     if setup.camera_file is not None:
         distortion_option = _camera_file_label(args.camera_file, options)
     unc = options.camera_uncertainty
-    cal = calibrate(args.image, options)
-    if args.overlay:
-        from ..calib.overlay import write_overlay
+    return options, pp_source, distortion_option, unc
 
-        write_overlay(args.image, cal, args.overlay)
-    exported = _write_exports(exports, cal, options)
-    if args.json:
-        out = cal.to_dict()
-        out["principal_point_source"] = pp_source
-        out["distortion_option"] = distortion_option
-        out["camera_uncertainty"] = None if unc is None else unc.method or "given"
-        if exports:
-            out["exported"] = [
-                {"format": e.format, "path": str(e.path)} for e in exports
-            ]
-        print(json.dumps(out))
-        return 0
+
+def view_json(cal, pp_source: str, distortion_option: str, unc) -> dict:
+    """One view's ``--json`` object."""
+    out = cal.to_dict()
+    out["principal_point_source"] = pp_source
+    out["distortion_option"] = distortion_option
+    out["camera_uncertainty"] = None if unc is None else unc.method or "given"
+    return out
+
+
+def print_view(cal, pp_source: str, unc) -> None:
+    """One view's text report."""
     lo, hi = cal.ci_px
     print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
     how = (
@@ -190,41 +337,6 @@ def run(args: argparse.Namespace) -> int:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
-    for line in exported:
-        print(line)
-    return 0
-
-
-# ------------------------------------------------------- camera files in and out
-def _check_exports(args: argparse.Namespace) -> list:
-    """``--export`` checked before the calibration (see :mod:`.exporting`)."""
-    from .exporting import check_exports
-
-    return check_exports(args)
-
-
-def _write_exports(exports: list, cal, options) -> list[str]:
-    """Write the calibrated camera to every ``--export``; the report's lines."""
-    if not exports:
-        return []
-    from ..calib.camera_formats import CameraModel
-    from .exporting import write_exports
-
-    model = CameraModel.from_calibration(
-        cal, camera_uncertainty=options.camera_uncertainty
-    )
-    return write_exports(model, exports)
-
-
-def _photo_size(args: argparse.Namespace, setup) -> tuple[int, int] | None:
-    """(W, H) of the photo when a camera file is given (to check the file's image
-    size against), else None."""
-    if setup.camera_file is None:
-        return None
-    from ..calib.imageio import load_image
-
-    h, w = load_image(args.image).shape[:2]
-    return (int(w), int(h))
 
 
 # --------------------------------------------------- the photo set-up's options
