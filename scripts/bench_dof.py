@@ -111,7 +111,18 @@ def run(args) -> dict:
 
 def write_outputs(report: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=1) + "\n")
+    # the sampled points stay beside the renders; the committed file has the rows
+    slim = {
+        **report,
+        "rows": [
+            {
+                **{k: v for k, v in r.items() if k != "points"},
+                "n_points": len(r["points"]),
+            }
+            for r in report["rows"]
+        ],
+    }
+    path.write_text(json.dumps(slim, indent=1) + "\n")
     w, h = report["resolution"]
     lines = [
         f"# Depth of field on Cycles renders ({report['lens_mm']:g} mm, {w}×{h}, "
