@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 from .options import ALL_FORMATS, Format, Page
 
 if TYPE_CHECKING:
-    from ..calib.design import Design
+    from ..calib.design import Design, MakerLimits
 
 __all__ = ["ALL_FORMATS", "Format", "Page", "fabricate"]
 
@@ -29,6 +29,11 @@ def fabricate(
     kerf_mm: float = 0.15,
     sheet_mm: tuple[float, float] = (600.0, 400.0),
     page: Page | str = Page.A4,
+    limits: MakerLimits | None = None,
+    adapt: str | None = None,
+    bed_mm: tuple[float, float] | str | None = None,
+    svg_tiles: bool = False,
+    assembly: bool = False,
     overwrite: bool = False,
     progress: Callable[[float, str], None] | None = None,
 ) -> list[Path]:
@@ -52,6 +57,11 @@ def fabricate(
         kerf_mm=kerf_mm,
         sheet_mm=sheet_mm,
         page=page,
+        limits=limits,
+        adapt=adapt,
+        bed_mm=bed_mm,
+        svg_tiles=svg_tiles,
+        assembly=assembly,
         overwrite=overwrite,
         progress=progress,
     )

@@ -31,7 +31,15 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from ..calib.errors import InputError
-from .options import ALL_FORMATS, Format, Page, parse_formats, parse_page, parse_sheet
+from .options import (
+    ALL_FORMATS,
+    Format,
+    Page,
+    parse_bed,
+    parse_formats,
+    parse_page,
+    parse_sheet,
+)
 
 STL_TOLERANCE_MM = 0.005
 STL_ANGULAR_TOLERANCE = 0.1
@@ -105,6 +113,11 @@ def fabricate(
     kerf_mm: float = 0.15,
     sheet_mm: tuple[float, float] | str = (600.0, 400.0),
     page: Page | str = Page.A4,
+    limits=None,
+    adapt: str | None = None,
+    bed_mm: tuple[float, float] | str | None = None,
+    svg_tiles: bool = False,
+    assembly: bool = False,
     overwrite: bool = False,
     progress: Callable[[float, str], None] | None = None,
 ) -> list[Path]:
@@ -120,7 +133,19 @@ def fabricate(
             are offset by half of it. Defaults to 0.15.
         sheet_mm (tuple[float, float] | str): laser-cutter sheet (width, height)
             or "600x400". Defaults to (600, 400).
-        page (Page | str): paper for the tiled PDF. Defaults to A4.
+        page (Page | str): paper for the tiled PDF (and SVG). Defaults to A4.
+        limits (MakerLimits | None): the process the plate is made with: its
+            narrowest stroke must be at least the smallest feature
+            (:func:`focalgrid.calib.design.fit_to_limits`). Defaults to None.
+        adapt (str | None): "plate" or "strokes" re-derives a design whose
+            strokes are too narrow (written as ``design_adapted.json``); None
+            refuses. Defaults to None.
+        bed_mm (tuple[float, float] | str | None): print bed; the printed light
+            box is split into parts that fit it, joined by dovetails
+            (``lightbox_part<i>.step/.stl``). Defaults to None (one piece only).
+        svg_tiles (bool): also write ``pattern_<page>_<tile>.svg``, one per page
+            of the tiled PDF. Defaults to False.
+        assembly (bool): write ``assembly.pdf``. Defaults to False.
         overwrite (bool): replace existing files. Defaults to False.
         progress (Callable[[float, str], None] | None): called with a fraction in
             [0, 1] and a message as the work goes on. Defaults to None.
@@ -138,6 +163,16 @@ def fabricate(
     report = progress or (lambda f, m: None)
     design = _as_design(design)
     _check_design(design)
+    adapted = False
+    if limits is not None:
+        from ..calib.design import fit_to_limits
+
+        fitted = fit_to_limits(design, limits, adapt)
+        adapted = fitted.extra["fabrication"]["adapted"] is not None
+        design = fitted
+    elif adapt is not None:
+        raise InputError("--adapt needs --process fdm, laser or print")
+    bed = None if bed_mm is None else parse_bed(bed_mm)
 
     from . import printable
     from .lightbox import build_light_box, diffuser_panel, nest
@@ -150,8 +185,29 @@ def fabricate(
     diffuser_place = nest([diffuser], sheet)
     n_sheets = 1 + max(p.sheet for p in placements)
 
+    split = None
+    if bed is not None:
+        from . import bedsplit, solids
+
+        report(0.02, f"splitting the printed light box for a {bed[0]:g}x{bed[1]:g} bed")
+        one_piece = solids.printable_box(design)
+        split = (one_piece, *bedsplit.split_box(one_piece, bed))
+    drawing = printable.layout(design)
+    tiles = printable.svg_tiles(drawing, page) if svg_tiles else []
+
     names = output_names(fmts, page, n_sheets)
-    wanted = [n for f in fmts for n in names[f]] + ["fabrication.json"]
+    wanted = [n for f in fmts for n in names[f]]
+    if split is not None:
+        n_parts = len(split[2])
+        for ext, fmt in (("step", Format.STEP), ("stl", Format.STL)):
+            if fmt in fmts:
+                wanted += [f"lightbox_part{i + 1}.{ext}" for i in range(n_parts)]
+    wanted += [f"pattern_{page.value}_{name}.svg" for name, _ in tiles]
+    if assembly:
+        wanted.append("assembly.pdf")
+    if adapted:
+        wanted.append("design_adapted.json")
+    wanted.append("fabrication.json")
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir} exists and is not a directory")
@@ -185,7 +241,9 @@ def fabricate(
             def make_plate():
                 parts["plate"], parts["strokes"] = solids.plate_parts(design)
                 if Format.STEP in fmts or Format.STL in fmts:
-                    parts["box"] = solids.printable_box(design)
+                    parts["box"] = (
+                        split[0] if split is not None else solids.printable_box(design)
+                    )
 
             step(0.05, "building the pattern plate", "solids", make_plate)
         if Format.STEP in fmts:
@@ -232,6 +290,29 @@ def fabricate(
                     )
 
             step(0.55, "writing STL", "stl", write_stl)
+        if split is not None and (Format.STEP in fmts or Format.STL in fmts):
+
+            def write_split():
+                from build123d import Unit, export_step, export_stl
+
+                for i, part in enumerate(split[2]):
+                    if Format.STEP in fmts:
+                        _ok(
+                            export_step(
+                                part, tmp / f"lightbox_part{i + 1}.step", unit=Unit.MM
+                            )
+                        )
+                    if Format.STL in fmts:
+                        _ok(
+                            export_stl(
+                                part,
+                                tmp / f"lightbox_part{i + 1}.stl",
+                                tolerance=STL_TOLERANCE_MM,
+                                angular_tolerance=STL_ANGULAR_TOLERANCE,
+                            )
+                        )
+
+            step(0.6, "writing the light box's parts", "split", write_split)
         if Format.THREE_MF in fmts:
             from build123d import Mesher, Unit
 
@@ -247,7 +328,6 @@ def fabricate(
                 m.write(str(tmp / "plate.3mf"))
 
             step(0.65, "writing 3MF", "3mf", write_3mf)
-        drawing = printable.layout(design)
         if Format.SVG in fmts:
             step(
                 0.8,
@@ -266,6 +346,32 @@ def fabricate(
                 )
 
             step(0.85, "writing the printable pattern (PDF)", "pattern_pdf", write_pdf)
+        if tiles:
+
+            def write_svg_tiles():
+                for name, text in tiles:
+                    (tmp / f"pattern_{page.value}_{name}.svg").write_text(
+                        text, encoding="utf-8"
+                    )
+
+            step(
+                0.87, "tiling the printable pattern (SVG)", "svg_tiles", write_svg_tiles
+            )
+        if assembly:
+            from . import assembly as assembly_sheet
+
+            step(
+                0.9,
+                "drawing the assembly sheet",
+                "assembly",
+                lambda: assembly_sheet.write_assembly_pdf(
+                    design,
+                    tmp / "assembly.pdf",
+                    panels=box,
+                    diffuser_mm=box.diffuser_mm,
+                    split=None if split is None else split[1:],
+                ),
+            )
         if Format.SVG in fmts or Format.DXF in fmts:
             from . import cutsheet
 
@@ -289,6 +395,8 @@ def fabricate(
 
             step(0.92, "writing the laser-cut sheets", "cut_sheets", write_sheets)
 
+        if adapted:
+            design.save(tmp / "design_adapted.json")
         manifest = {
             "schema": "focalgrid.fabrication/1",
             "units": "mm",
@@ -333,6 +441,10 @@ def fabricate(
             "page": page.value,
             "seconds": timings,
         }
+        if limits is not None:
+            manifest["process"] = design.extra["fabrication"]
+        if split is not None:
+            manifest["printed_parts"] = split_info(split)
         (tmp / "fabrication.json").write_text(
             json.dumps(manifest, indent=2), encoding="utf-8"
         )
@@ -349,6 +461,36 @@ def fabricate(
         shutil.rmtree(tmp, ignore_errors=True)
     report(1.0, f"done in {time.perf_counter() - t_start:.1f} s")
     return written
+
+
+def split_info(split) -> dict:
+    """The split printed box for ``fabrication.json``."""
+    from .bedsplit import JOINT_CLEARANCE_MM
+
+    one_piece, plan, pieces = split
+    out = []
+    for name, part in zip(plan.names, pieces, strict=True):
+        bb = part.bounding_box()
+        out.append(
+            {
+                "name": name,
+                "size_mm": [
+                    round(bb.size.X, 3),
+                    round(bb.size.Y, 3),
+                    round(bb.size.Z, 3),
+                ],
+                "volume_mm3": round(part.volume, 1),
+            }
+        )
+    return {
+        "bed_mm": list(plan.bed_mm),
+        "x_cuts_mm": list(plan.x_cuts),
+        "y_cuts_mm": list(plan.y_cuts),
+        "joint": "dovetail",
+        "joint_clearance_mm": JOINT_CLEARANCE_MM,
+        "one_piece_volume_mm3": round(one_piece.volume, 1),
+        "parts": out,
+    }
 
 
 def _stroke_depth(design) -> float:

@@ -79,3 +79,17 @@ def parse_sheet(sheet: str | tuple[float, float] | list[float]) -> tuple[float, 
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
         raise InputError(f"sheet size must be positive, got {w:g}x{h:g}")
     return (w, h)
+
+
+def parse_bed(bed: str | tuple[float, float] | list[float]) -> tuple[float, float]:
+    """A print bed size in mm from "220x220" or (220, 220).
+
+    Raises:
+        InputError: if it is not two positive numbers.
+    """
+    from ..calib.fileio import parse_pair
+
+    w, h = parse_pair(bed, float, f"bed size must look like 220x220 (mm), got {bed!r}")
+    if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):
+        raise InputError(f"bed size must be positive, got {w:g}x{h:g}")
+    return (w, h)

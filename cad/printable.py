@@ -113,27 +113,21 @@ def _esc(s: str) -> str:
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
-def svg_text(d: Drawing) -> str:
-    """The drawing as an SVG document exactly ``width`` × ``height`` mm."""
-    H = d.height
+def _svg_elements(d: Drawing, H: float, off=(0.0, 0.0)) -> list[str]:
+    """The drawing's SVG elements on a page ``H`` mm high, moved by ``off`` (mm,
+    y up)."""
+    ox, oy = float(off[0]), float(off[1])
 
     def pts(p):
-        return " ".join(f"{_fmt(x)},{_fmt(H - y)}" for x, y in p)
+        return " ".join(f"{_fmt(x + ox)},{_fmt(H - y - oy)}" for x, y in p)
 
-    out = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" '
-        f'width="{_fmt(d.width)}mm" height="{_fmt(H)}mm" '
-        f'viewBox="0 0 {_fmt(d.width)} {_fmt(H)}">',
-        "<title>focalgrid pattern, 1:1, millimetres</title>",
-        '<g id="strokes" fill="#000000" stroke="none">',
-    ]
+    out = ['<g id="strokes" fill="#000000" stroke="none">']
     out += [f'<polygon id="{i}" points="{pts(p)}"/>' for i, p in d.fills]
     out.append("</g>")
     out.append('<g id="marks" fill="#000000" stroke="none">')
     for name, (x, y, w, h) in d.rects.items():
         out.append(
-            f'<rect id="{name}" x="{_fmt(x)}" y="{_fmt(H - y - h)}" '
+            f'<rect id="{name}" x="{_fmt(x + ox)}" y="{_fmt(H - y - h - oy)}" '
             f'width="{_fmt(w)}" height="{_fmt(h)}"/>'
         )
     out.append("</g>")
@@ -145,11 +139,117 @@ def svg_text(d: Drawing) -> str:
     out.append('<g id="text" fill="#000000" font-family="sans-serif">')
     for x, y, size, text, anchor in d.texts:
         out.append(
-            f'<text x="{_fmt(x)}" y="{_fmt(H - y)}" font-size="{_fmt(size)}" '
-            f'text-anchor="{anchor}">{_esc(text)}</text>'
+            f'<text x="{_fmt(x + ox)}" y="{_fmt(H - y - oy)}" '
+            f'font-size="{_fmt(size)}" text-anchor="{anchor}">{_esc(text)}</text>'
         )
-    out += ["</g>", "</svg>", ""]
+    out.append("</g>")
+    return out
+
+
+def svg_text(d: Drawing) -> str:
+    """The drawing as an SVG document exactly ``width`` × ``height`` mm."""
+    H = d.height
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" '
+        f'width="{_fmt(d.width)}mm" height="{_fmt(H)}mm" '
+        f'viewBox="0 0 {_fmt(d.width)} {_fmt(H)}">',
+        "<title>focalgrid pattern, 1:1, millimetres</title>",
+    ]
+    out += _svg_elements(d, H)
+    out += ["</svg>", ""]
     return "\n".join(out)
+
+
+def tile_name(r: int, c: int) -> str:
+    """A tile's label: row letter (A at the top of the pattern), column number."""
+    return f"{chr(65 + r)}{c + 1}"
+
+
+def svg_tiles(d: Drawing, page: Page) -> list[tuple[str, str]]:
+    """The drawing tiled onto pages at 1:1 as SVG documents, exactly as
+    :func:`write_pdf_tiles` tiles the PDF: the same windows, 10 mm overlaps marked
+    by dashed lines, crosses at the window corners, the tile's label and a 100 mm
+    scale bar in the footer.
+
+    Returns:
+        list[tuple[str, str]]: (tile name "A1", SVG text), row by row.
+    """
+    t = tiling(d, page)
+    pw, ph = t.page_mm
+    ww, wh = t.window_mm
+    x_win, y_win = PAGE_MARGIN_MM, PAGE_MARGIN_MM + PAGE_FOOTER_MM
+    lw = _fmt(0.15)
+    out = []
+
+    def seg(x0, y0, x1, y1, extra=""):
+        return (
+            f'<line x1="{_fmt(x0)}" y1="{_fmt(ph - y0)}" x2="{_fmt(x1)}" '
+            f'y2="{_fmt(ph - y1)}" stroke-width="{lw}"{extra}/>'
+        )
+
+    for r in range(t.rows):
+        for c in range(t.columns):
+            wx = t.origin_mm[0] + c * t.step_mm[0]
+            wy = t.origin_mm[1] + (t.rows - 1 - r) * t.step_mm[1]
+            name = tile_name(r, c)
+            body = [
+                '<?xml version="1.0" encoding="UTF-8"?>',
+                f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" '
+                f'width="{_fmt(pw)}mm" height="{_fmt(ph)}mm" '
+                f'viewBox="0 0 {_fmt(pw)} {_fmt(ph)}">',
+                f"<title>focalgrid pattern, 1:1, millimetres, tile {name}</title>",
+                '<defs><clipPath id="window">'
+                f'<rect x="{_fmt(x_win)}" y="{_fmt(ph - y_win - wh)}" '
+                f'width="{_fmt(ww)}" height="{_fmt(wh)}"/></clipPath></defs>',
+                '<g id="pattern" clip-path="url(#window)">',
+                *_svg_elements(d, ph, off=(x_win - wx, y_win - wy)),
+                "</g>",
+                '<g id="registration" fill="none" stroke="#000000">',
+                f'<rect id="window-frame" x="{_fmt(x_win)}" '
+                f'y="{_fmt(ph - y_win - wh)}" width="{_fmt(ww)}" '
+                f'height="{_fmt(wh)}" stroke="#808080" stroke-width="{lw}"/>',
+            ]
+            dash = ' stroke="#4d4d4d" stroke-dasharray="4 3" class="overlap"'
+            if c > 0:
+                x = x_win + OVERLAP_MM
+                body.append(seg(x, y_win, x, y_win + wh, dash))
+            if c < t.columns - 1:
+                x = x_win + ww - OVERLAP_MM
+                body.append(seg(x, y_win, x, y_win + wh, dash))
+            if r > 0:
+                y = y_win + wh - OVERLAP_MM
+                body.append(seg(x_win, y, x_win + ww, y, dash))
+            if r < t.rows - 1:
+                y = y_win + OVERLAP_MM
+                body.append(seg(x_win, y, x_win + ww, y, dash))
+            for cx in (x_win, x_win + ww):
+                for cy in (y_win, y_win + wh):
+                    body.append(seg(cx - 3, cy, cx + 3, cy, ' class="cross"'))
+                    body.append(seg(cx, cy - 3, cx, cy + 3, ' class="cross"'))
+            fy = PAGE_MARGIN_MM
+            label = (
+                f"tile {name}: row {r + 1}/{t.rows}, column {c + 1}/{t.columns}. "
+                f"Print at 100 %. Overlap {OVERLAP_MM:g} mm: trim at a dashed "
+                "line, align, tape."
+            )
+            body += [
+                "</g>",
+                f'<rect id="scale-bar" x="{_fmt(x_win)}" '
+                f'y="{_fmt(ph - fy - 2 - SCALE_BAR_HEIGHT_MM)}" '
+                f'width="{_fmt(SCALE_BAR_MM)}" '
+                f'height="{_fmt(SCALE_BAR_HEIGHT_MM)}" fill="#000000"/>',
+                '<g fill="#000000" font-family="sans-serif">',
+                f'<text x="{_fmt(x_win)}" y="{_fmt(ph - fy - 8)}" '
+                f'font-size="{_fmt(TEXT_MM)}">{_esc(label)}</text>',
+                f'<text x="{_fmt(x_win + SCALE_BAR_MM + 3)}" '
+                f'y="{_fmt(ph - fy - 2.2)}" font-size="{_fmt(TEXT_MM)}">100 mm</text>',
+                "</g>",
+                "</svg>",
+                "",
+            ]
+            out.append((name, "\n".join(body)))
+    return out
 
 
 # ----------------------------------------------------------------------- PDF

@@ -18,7 +18,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,12 @@ MIN_GAP_PX = 4.0
 DEFAULT_SPACING_WIDTHS = 8.0
 #: The far edge of the grid may be at most this many times as far as the near edge.
 MAX_DEPTH_RATIO = 25.0
+#: Defaults of the maker's limits: FDM nozzle width, laser kerf, printer resolution.
+DEFAULT_NOZZLE_MM = 0.4
+DEFAULT_KERF_MM = 0.15
+DEFAULT_DPI = 300.0
+#: A printed stroke must be at least this many printer dots wide.
+PRINT_MIN_DOTS = 2.0
 
 
 # --------------------------------------------------------------------------- geometry
@@ -296,6 +303,72 @@ class LightBox:
     camera_distance_mm: float
 
 
+class Process(StrEnum):
+    """How the pattern is made: each has a smallest feature it can hold."""
+
+    FDM = "fdm"  # 3D printed: a stroke is at least one nozzle width
+    LASER = "laser"  # laser engraved or cut: at least the beam's kerf
+    PRINT = "print"  # printed on paper or film: at least PRINT_MIN_DOTS dots
+
+
+class Adapt(StrEnum):
+    """What a design enlarges when its narrowest stroke is under the process's
+    smallest feature: the whole plate (same image, bigger and farther) or the
+    strokes (same plate, strokes wider in the image, same number of lines)."""
+
+    PLATE = "plate"
+    STROKES = "strokes"
+
+
+@dataclass(frozen=True)
+class MakerLimits:
+    """The maker's process and its smallest feature.
+
+    Args:
+        process (Process | str): fdm, laser or print.
+        nozzle_mm (float): FDM nozzle width. Defaults to 0.4.
+        kerf_mm (float): laser kerf (engraved line width). Defaults to 0.15.
+        dpi (float): printer resolution. Defaults to 300 (a feature is 2 dots).
+    """
+
+    process: Process
+    nozzle_mm: float = DEFAULT_NOZZLE_MM
+    kerf_mm: float = DEFAULT_KERF_MM
+    dpi: float = DEFAULT_DPI
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "process", Process(str(self.process).lower()))
+        except ValueError:
+            raise InputError(
+                f"unknown process {self.process!r} (use fdm, laser or print)"
+            ) from None
+        for name in ("nozzle_mm", "kerf_mm", "dpi"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"{name.replace('_mm', '')} must be positive")
+
+    @property
+    def min_feature_mm(self) -> float:
+        """The narrowest stroke the process holds (mm)."""
+        if self.process is Process.FDM:
+            return float(self.nozzle_mm)
+        if self.process is Process.LASER:
+            return float(self.kerf_mm)
+        return PRINT_MIN_DOTS * 25.4 / float(self.dpi)
+
+    def describe(self) -> str:
+        """E.g. "the 0.4 mm FDM nozzle"."""
+        if self.process is Process.FDM:
+            return f"the {self.nozzle_mm:g} mm FDM nozzle"
+        if self.process is Process.LASER:
+            return f"the {self.kerf_mm:g} mm laser kerf"
+        return (
+            f"{PRINT_MIN_DOTS:g} dots at {self.dpi:g} dpi "
+            f"({self.min_feature_mm:.3f} mm)"
+        )
+
+
 @dataclass(frozen=True)
 class DesignParams:
     """What a user asks for.
@@ -320,6 +393,11 @@ class DesignParams:
         box_front_height_mm (float): light box front face height. Defaults to 60.
         lens_mm (float | None): recorded in the JSON when known.
         sensor_width_mm (float | None): recorded in the JSON when known.
+        limits (MakerLimits | None): the process the plate is made with; the
+            narrowest stroke must be at least its smallest feature. Defaults to
+            None (no check).
+        adapt (Adapt | None): what to enlarge when a stroke is too narrow for
+            ``limits``. Defaults to None: refuse.
     """
 
     camera: Camera
@@ -335,6 +413,8 @@ class DesignParams:
     box_front_height_mm: float = 60.0
     lens_mm: float | None = None
     sensor_width_mm: float | None = None
+    limits: MakerLimits | None = None
+    adapt: Adapt | None = None
 
 
 @dataclass(frozen=True)
@@ -590,6 +670,11 @@ def _image_spacing_factor(
 def design_pattern(params: DesignParams) -> Design:
     """Design the optimal pattern for ``params.camera`` (the paper's section 9).
 
+    With ``params.limits``, the narrowest stroke must be at least the process's
+    smallest feature: the design refuses, or with ``params.adapt`` enlarges the
+    plate or the strokes, and records what it did in ``extra["fabrication"]``
+    (see :func:`fit_to_limits`).
+
     Args:
         params (DesignParams): the camera and the user's wishes.
 
@@ -597,8 +682,148 @@ def design_pattern(params: DesignParams) -> Design:
         Design: the complete design, in millimetres.
 
     Raises:
-        InputError: on bad input, or a pose/frame that the pattern cannot fill.
+        InputError: on bad input, or a pose/frame that the pattern cannot fill,
+            or a stroke too narrow for the process (without ``adapt``).
     """
+    design = _design_pattern(params)
+    if params.limits is None:
+        if params.adapt is not None:
+            raise InputError("adapting to a process needs the process (--process)")
+        return design
+    return fit_to_limits(design, params.limits, params.adapt, params=params)
+
+
+def narrowest_stroke_mm(design: Design) -> float:
+    """The narrowest stroke width of a design (mm)."""
+    return min(
+        min(s.width0_mm, s.width1_mm) for fam in design.families for s in fam.strokes
+    )
+
+
+def params_of(design: Design) -> DesignParams:
+    """The :class:`DesignParams` that re-derive ``design`` (at its distance)."""
+    cam = design.camera
+    return DesignParams(
+        camera=cam,
+        alpha_deg=design.alpha_deg,
+        beta_deg=design.beta_deg,
+        lines_per_family=design.lines_per_family,
+        stroke_width_px=design.stroke_width_px,
+        margin_frac=design.margin_px / min(cam.width_px, cam.height_px),
+        distance_mm=design.distance_mm,
+        border_mm=design.plate.border_mm,
+        plate_thickness_mm=design.plate.thickness_mm,
+        box_front_height_mm=design.light_box.front_height_mm,
+        lens_mm=design.lens_mm,
+        sensor_width_mm=design.sensor_width_mm,
+    )
+
+
+def _same_strokes(a: Design, b: Design, tol_mm: float = 1e-6) -> bool:
+    sa = [s for f in a.families for s in f.strokes]
+    sb = [s for f in b.families for s in f.strokes]
+    if len(sa) != len(sb):
+        return False
+    pa = np.array([[*s.p0_mm, *s.p1_mm, s.width0_mm, s.width1_mm] for s in sa])
+    pb = np.array([[*s.p0_mm, *s.p1_mm, s.width0_mm, s.width1_mm] for s in sb])
+    return bool(np.max(np.abs(pa - pb)) <= tol_mm)
+
+
+def _ceil_to(x: float, step: float) -> float:
+    return round(math.ceil(x / step - 1e-9) * step, 9)
+
+
+def fit_to_limits(
+    design: Design,
+    limits: MakerLimits,
+    adapt: Adapt | str | None = None,
+    *,
+    params: DesignParams | None = None,
+) -> Design:
+    """``design`` checked against the maker's smallest feature, adapted if asked.
+
+    Every stroke width is proportional both to the plate's scale (the distance)
+    and to the stroke width in the image, so the narrowest stroke w reaches the
+    smallest feature m with a plate (and distance) m/w times as large, rounded up
+    to 0.1 mm (``Adapt.PLATE``), or with strokes m/w times as wide in the image,
+    rounded up to 0.01 px, keeping the number of lines (``Adapt.STROKES``).
+
+    Args:
+        design (Design): the design.
+        limits (MakerLimits): the process.
+        adapt (Adapt | str | None): what to enlarge; None refuses.
+        params (DesignParams | None): the parameters ``design`` came from.
+            Defaults to :func:`params_of` (``design`` is then re-derived first,
+            and refused if that does not reproduce its strokes).
+
+    Returns:
+        Design: the design (adapted or not) with ``extra["fabrication"]``:
+        ``process``, ``min_feature_mm``, ``narrowest_stroke_mm``, ``adapted``
+        (null, "plate" or "strokes") and, when adapted, ``narrowest_before_mm``.
+
+    Raises:
+        InputError: a stroke is too narrow and ``adapt`` is None, or the adapted
+            design is not possible (e.g. strokes too wide for their spacing).
+    """
+    mf = limits.min_feature_mm
+    narrow = narrowest_stroke_mm(design)
+    record = {
+        "process": limits.process.value,
+        "min_feature_mm": mf,
+        "narrowest_stroke_mm": narrow,
+        "adapted": None,
+    }
+    if narrow >= mf * (1 - 1e-9):
+        return replace(design, extra={**design.extra, "fabrication": record})
+    k = mf / narrow
+    base = params_of(design) if params is None else replace(params, limits=None)
+    plate_pw = _ceil_to(
+        (design.plate.width_mm - 2 * design.plate.border_mm) * k
+        + 2 * design.plate.border_mm,
+        0.1,
+    )
+    plate_d = _ceil_to(design.distance_mm * k, 0.1)
+    width_px = _ceil_to(design.stroke_width_px * k, 0.01)
+    if adapt is None:
+        raise InputError(
+            f"the narrowest stroke is {narrow:.3f} mm, under {limits.describe()}: "
+            f"use --adapt plate (plate {plate_pw:.1f} mm wide) or --adapt strokes "
+            f"({width_px:.2f} px strokes), or a finer process"
+        )
+    try:
+        adapt = Adapt(str(adapt).lower())
+    except ValueError:
+        raise InputError(
+            f"unknown adaptation {adapt!r} (use plate or strokes)"
+        ) from None
+    if params is None and not _same_strokes(_design_pattern(base), design):
+        raise InputError(
+            "this design cannot be re-derived to adapt it: run focalgrid design "
+            f"with --process {limits.process.value} --adapt {adapt.value}"
+        )
+    if adapt is Adapt.PLATE:
+        if base.distance_mm is not None:
+            new = replace(base, distance_mm=plate_d)
+        else:
+            new = replace(base, plate_width_mm=plate_pw)
+    else:
+        new = replace(
+            base, stroke_width_px=width_px, lines_per_family=design.lines_per_family
+        )
+    try:
+        out = _design_pattern(new)
+    except InputError as exc:
+        raise InputError(f"cannot adapt the {adapt.value}: {exc}") from None
+    record.update(
+        narrowest_stroke_mm=narrowest_stroke_mm(out),
+        adapted=adapt.value,
+        narrowest_before_mm=narrow,
+    )
+    return replace(out, extra={**out.extra, "fabrication": record})
+
+
+def _design_pattern(params: DesignParams) -> Design:
+    """:func:`design_pattern` without the maker's limits."""
     alpha, beta = _check(params)
     cam = params.camera
     W, H = cam.width_px, cam.height_px

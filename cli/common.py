@@ -91,6 +91,66 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_process_arguments(p: argparse.ArgumentParser, *, kerf: bool = True) -> None:
+    """The maker's process: --process, --nozzle-mm, --kerf-mm, --dpi, --adapt.
+
+    Args:
+        p (ArgumentParser): the subcommand's parser.
+        kerf (bool): add --kerf-mm (``focalgrid fabricate`` has its own, which
+            also sets the light box's kerf compensation).
+    """
+    g = p.add_argument_group(
+        "process (the narrowest stroke must be at least the smallest feature)"
+    )
+    g.add_argument(
+        "--process",
+        choices=("fdm", "laser", "print"),
+        help="how the pattern is made: fdm (nozzle), laser (kerf), print (dpi)",
+    )
+    g.add_argument(
+        "--nozzle-mm",
+        type=float,
+        default=0.4,
+        metavar="MM",
+        help="FDM nozzle width, the smallest fdm feature. Default 0.4",
+    )
+    if kerf:
+        g.add_argument(
+            "--kerf-mm",
+            type=float,
+            default=0.15,
+            metavar="MM",
+            help="laser kerf (engraved line width), the smallest laser feature. "
+            "Default 0.15",
+        )
+    g.add_argument(
+        "--dpi",
+        type=float,
+        default=300.0,
+        metavar="DPI",
+        help="printer resolution; the smallest print feature is 2 dots. Default 300",
+    )
+    g.add_argument(
+        "--adapt",
+        choices=("plate", "strokes"),
+        help="when a stroke is too narrow: enlarge the plate (and the distance) or "
+        "widen the strokes. Default: refuse",
+    )
+
+
+def limits_from_args(args: argparse.Namespace):
+    """The :class:`~focalgrid.calib.design.MakerLimits` of the flags, or None."""
+    from ..calib.design import MakerLimits
+
+    if args.process is None:
+        if args.adapt is not None:
+            raise InputError("--adapt needs --process fdm, laser or print")
+        return None
+    return MakerLimits(
+        args.process, nozzle_mm=args.nozzle_mm, kerf_mm=args.kerf_mm, dpi=args.dpi
+    )
+
+
 def camera_from_args(args: argparse.Namespace):
     """Build (Camera, lens_mm | None, sensor_width_mm | None) from the options."""
     from ..calib.camera import Camera, blender_intrinsics

@@ -6,7 +6,12 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import add_camera_arguments, camera_from_args
+from .common import (
+    add_camera_arguments,
+    add_process_arguments,
+    camera_from_args,
+    limits_from_args,
+)
 
 HELP = "design the optimal pattern for a camera and write its design JSON"
 
@@ -75,6 +80,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="assumed image resolution κ = ε²/ρ for the predicted σ of f "
         "(default 0.05: ε ≈ 0.3 px on a clean render)",
     )
+    add_process_arguments(p)
     p.add_argument("--out", type=Path, metavar="FILE", help="write the design JSON")
     p.add_argument(
         "--plot",
@@ -143,6 +149,24 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
         f"front {box.front_height_mm:.1f} mm, back {box.back_height_mm:.1f} mm high, "
         f"top inclined {box.incline_deg:.2f}° to the front",
     ]
+    fab = design.extra.get("fabrication")
+    if fab:
+        line = (
+            f"process     {fab['process']}: narrowest stroke "
+            f"{fab['narrowest_stroke_mm']:.3f} mm, smallest feature "
+            f"{fab['min_feature_mm']:.3f} mm"
+        )
+        if fab.get("adapted") == "plate":
+            line += (
+                f"; adapted: plate enlarged (narrowest stroke was "
+                f"{fab['narrowest_before_mm']:.3f} mm)"
+            )
+        elif fab.get("adapted") == "strokes":
+            line += (
+                f"; adapted: strokes widened to {design.stroke_width_px:g} px "
+                f"(narrowest stroke was {fab['narrowest_before_mm']:.3f} mm)"
+            )
+        lines.append(line)
     vp = design.vanishing_points_px() - [cam.cx, cam.cy]
     lines.append(
         f"vanishing   ({vp[0, 0]:.1f}, {vp[0, 1]:.1f}) and ({vp[1, 0]:.1f}, "
@@ -177,6 +201,8 @@ def run(args: argparse.Namespace) -> int:
             border_mm=args.border_mm,
             lens_mm=lens,
             sensor_width_mm=sensor,
+            limits=limits_from_args(args),
+            adapt=args.adapt,
         )
     )
     if args.json:

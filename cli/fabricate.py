@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ..cad.options import ALL_FORMATS, Page
+from .common import add_process_arguments, limits_from_args
 
 HELP = "write the plate (STEP/STL/3MF), printable pattern (SVG/PDF) and light box"
 
@@ -41,6 +42,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper for the tiled PDF (default a4)",
     )
     parser.add_argument(
+        "--bed",
+        nargs="?",
+        const="220x220",
+        metavar="WxH",
+        help="split the printed light box into parts that fit this print bed "
+        "(mm, default 220x220; implied by --process fdm), with dovetails",
+    )
+    parser.add_argument(
+        "--svg-tiles",
+        action="store_true",
+        help="also tile the 1:1 SVG onto --page pages (implied by --process print)",
+    )
+    parser.add_argument(
+        "--assembly",
+        action="store_true",
+        help="write assembly.pdf: parts, order of assembly, camera position "
+        "(implied by --process)",
+    )
+    add_process_arguments(parser, kerf=False)
+    parser.add_argument(
         "--overwrite", action="store_true", help="replace existing files"
     )
     parser.add_argument("--quiet", action="store_true", help="print nothing")
@@ -54,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
 
     formats = parse_formats(args.formats)
     sheet = parse_sheet(args.sheet)
+    limits = limits_from_args(args)
+    bed = args.bed
+    if bed is None and limits is not None and limits.process.value == "fdm":
+        bed = "220x220"
     design = Design.load(args.design)
 
     def progress(fraction: float, message: str) -> None:
@@ -68,6 +93,12 @@ def run(args: argparse.Namespace) -> int:
         kerf_mm=args.kerf_mm,
         sheet_mm=sheet,
         page=args.page,
+        limits=limits,
+        adapt=args.adapt,
+        bed_mm=bed,
+        svg_tiles=args.svg_tiles
+        or (limits is not None and limits.process.value == "print"),
+        assembly=args.assembly or limits is not None,
         overwrite=args.overwrite,
         progress=progress,
     )
