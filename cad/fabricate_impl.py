@@ -23,6 +23,7 @@ moved in only when all of it succeeded, so a failure leaves nothing half-done.
 from __future__ import annotations
 
 import json
+import locale
 import os
 import shutil
 import tempfile
@@ -325,7 +326,13 @@ def fabricate(
                         angular_deflection=STL_ANGULAR_TOLERANCE,
                         part_number=key,
                     )
-                m.write(str(tmp / "plate.3mf"))
+                # lib3mf sets the process's locale to "C" (ASCII) and leaves it:
+                # put it back, or every later subprocess decodes UTF-8 as ASCII
+                saved = locale.setlocale(locale.LC_ALL)
+                try:
+                    m.write(str(tmp / "plate.3mf"))
+                finally:
+                    locale.setlocale(locale.LC_ALL, saved)
 
             step(0.65, "writing 3MF", "3mf", write_3mf)
         if Format.SVG in fmts:
