@@ -16,6 +16,11 @@ pdf       ``pattern.pdf`` (1:1, one page), ``pattern_<page>.pdf`` (tiled)
 always    ``fabrication.json`` (parameters, dimensions, the files)
 ========  ==================================================================
 
+With the maker's options: ``lightbox_part<i>.step``/``.stl`` (``bed_mm``; as the
+formats ask), ``pattern_<page>_<tile>.svg`` (``svg_tiles``), ``assembly.pdf``
+(``assembly``) and ``design_adapted.json`` (``limits`` with ``adapt``, when the
+design had to change). Without them the files are exactly those above.
+
 Everything is first written into a temporary directory next to ``out_dir`` and
 moved in only when all of it succeeded, so a failure leaves nothing half-done.
 """
