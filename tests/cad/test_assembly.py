@@ -87,3 +87,18 @@ def test_the_sheet_rasterises_to_drawings(design, tmp_path):
     rgb = np.asarray(pages[1].render(scale=1.0).to_pil().convert("RGB"), dtype=int)
     red = (rgb[..., 0] > 180) & (rgb[..., 1] < 150) & (rgb[..., 2] < 150)
     assert red.sum() > 100
+
+
+def test_writing_3mf_leaves_the_locale_alone(tmp_path):
+    """lib3mf sets LC_ALL=C; fabricate puts it back (or a later subprocess with
+    text=True decodes UTF-8 as ASCII)."""
+    import locale
+
+    from focalgrid.calib.camera import Camera
+
+    before = locale.setlocale(locale.LC_ALL)
+    small = design_pattern(
+        DesignParams(camera=Camera(800, 640, 480), plate_width_mm=120)
+    )
+    fabricate(small, tmp_path / "o", formats=["3mf"])
+    assert locale.setlocale(locale.LC_ALL) == before
