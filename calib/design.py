@@ -774,6 +774,12 @@ def fit_to_limits(
         "adapted": None,
     }
     if narrow >= mf * (1 - 1e-9):
+        prior = design.extra.get("fabrication") or {}
+        if (
+            prior.get("process") == record["process"]
+            and prior.get("min_feature_mm") == mf
+        ):
+            return design  # already fitted to this process: keep its record
         return replace(design, extra={**design.extra, "fabrication": record})
     k = mf / narrow
     base = params_of(design) if params is None else replace(params, limits=None)

@@ -127,3 +127,13 @@ def test_adapt_needs_a_process_and_strokes_need_room(camera):
                 adapt=Adapt.STROKES,
             )
         )
+
+
+def test_a_fitted_design_keeps_its_record(camera):
+    d = design_pattern(
+        DesignParams(camera=camera, limits=MakerLimits("fdm"), adapt=Adapt.PLATE)
+    )
+    again = fit_to_limits(Design.from_json(d.to_json()), MakerLimits("fdm"))
+    assert again.extra["fabrication"]["adapted"] == "plate"
+    other = fit_to_limits(d, MakerLimits("laser"))
+    assert other.extra["fabrication"]["process"] == "laser"
