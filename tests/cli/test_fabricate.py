@@ -104,6 +104,9 @@ def test_cli_writes_the_requested_formats(design_file, tmp_path, capsys):
         (["--material-mm", "40"], "too thick"),
         (["--kerf-mm", "5"], "kerf"),
         (["--formats", "step,obj"], "unknown format"),
+        (["--bed", "big"], "bed size"),
+        (["--bed", "10x10"], "cannot be split"),
+        (["--adapt", "plate"], "--process"),
     ],
 )
 def test_cli_bad_options_exit_2_and_write_nothing(
