@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--kerf-mm",
         type=float,
         default=0.15,
-        help="laser kerf in mm; outlines move by half of it (default 0.15)",
+        help="laser kerf in mm; outlines move by half of it, and with --process "
+        "laser it is the smallest stroke (default 0.15)",
     )
     parser.add_argument(
         "--sheet", default="600x400", help="laser sheet WIDTHxHEIGHT in mm"
