@@ -77,6 +77,30 @@ def apply_camera_settings(
     return obj, changed
 
 
+def set_background_photo(obj: bpy.types.Object, path: str | Path) -> bpy.types.Image:
+    """Show the photo at ``path`` behind the camera ``obj``: its one background
+    image (a camera's background images are drawn only when looking through that
+    camera), fitted to the frame, in front of nothing. Running it again for the
+    same photo reuses the image and the slot (no duplicates).
+
+    Returns:
+        bpy.types.Image: the photo's image data-block.
+    """
+    image = bpy.data.images.load(str(path), check_existing=True)
+    cam = obj.data
+    slot = next((b for b in cam.background_images if b.image == image), None)
+    if slot is None:
+        slot = cam.background_images.new()
+        slot.image = image
+    slot.source = "IMAGE"
+    slot.frame_method = "FIT"
+    slot.display_depth = "BACK"
+    slot.alpha = 1.0
+    slot.show_background_image = True
+    cam.show_background_images = True
+    return image
+
+
 class FOCALGRID_OT_import_camera(bpy.types.Operator):
     """Import a camera file (OpenCV, ROS, COLMAP, Kalibr, focalgrid or Blender
     camera JSON) as the scene camera"""

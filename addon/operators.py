@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 
 from ..calib.errors import FocalgridError
 from . import ids
@@ -254,8 +254,8 @@ class FOCALGRID_OT_export_fabrication(bpy.types.Operator):
 
 class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
     """Recover the focal length from a photo of the pattern (principal point at the
-    image centre, or a camera file's); optionally set the active camera's lens
-    from it"""
+    image centre, or a camera file's) and build the camera that took it: a camera
+    named after the photo, with the photo as its background image"""
 
     bl_idname = ids.OP_CALIBRATE_IMAGE
     bl_label = "Calibrate Photo"
@@ -264,13 +264,26 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
     filepath: StringProperty(name="Photo", subtype="FILE_PATH")
     filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
     filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
-    set_camera_lens: BoolProperty(
-        name="Set Camera Lens",
+    match_camera: BoolProperty(
+        name="Match Camera",
         description=(
-            "Set the active camera's lens from the recovered focal length (with its "
-            "sensor width and the photo's size)"
+            "Create or update the camera 'focalgrid <photo>' (sensor fit and width, "
+            "lens, principal point as lens shift), make it the scene camera, set the "
+            "render resolution to the photo's and show the photo behind it in "
+            "camera view"
         ),
-        default=False,
+        default=True,
+    )
+    sensor_width: FloatProperty(
+        name="Sensor Width (mm)",
+        description=(
+            "The camera's sensor width across the photo's x axis; 0: unknown (a "
+            "36 mm full-frame sensor along the photo's longer side, the lens then "
+            "being the full-frame equivalent)"
+        ),
+        default=0.0,
+        min=0.0,
+        soft_max=60.0,
     )
     lens_distortion: EnumProperty(
         name="Lens Distortion",
@@ -349,9 +362,8 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         )
 
     def execute(self, context):
-        from ..calib.camera import SensorFit, lens_mm_from_focal_px
         from ..calib.photo import calibrate_photo
-        from . import props
+        from . import camera_import, props
 
         p = context.scene.focalgrid
         path = bpy.path.abspath(self.filepath)
@@ -359,35 +371,68 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
             self.report({"ERROR"}, f"no such photo: {self.filepath!r}")
             return {"CANCELLED"}
         progress = _Progress(context)
+        # everything that can fail runs before the scene is touched
         try:
             progress(0.1, "calibrating")
             result = calibrate_photo(path, self._photo_setup(), alpha_deg=p.alpha_deg)
-            cam = context.scene.camera
-            if cam is not None and cam.type == "CAMERA":
-                result["lens_mm_recovered"] = lens_mm_from_focal_px(
-                    result["focal_length_px"],
-                    cam.data.sensor_width,
-                    result["width_px"],
-                    result["height_px"],
-                    sensor_height_mm=cam.data.sensor_height,
-                    sensor_fit=SensorFit(cam.data.sensor_fit),
-                )
+            settings = photo_camera_settings(result, self.sensor_width or None)
         except FocalgridError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         finally:
             progress.end()
-        props.store_result(p, result, source=os.path.basename(path))
+        result["lens_mm_recovered"] = settings["lens_mm"]
+        if "lens_interval_mm" in settings:
+            result["lens_interval_mm"] = settings["lens_interval_mm"]
         msg = "focalgrid: " + result["message"]
-        if self.set_camera_lens:
-            if "lens_mm_recovered" not in result:
-                self.report({"WARNING"}, msg + " (no active camera to set)")
-                return {"FINISHED"}
-            cam.data.lens_unit = "MILLIMETERS"
-            cam.data.lens = result["lens_mm_recovered"]
-            msg += f"; lens set to {cam.data.lens:.3f} mm"
+        if self.match_camera:
+            name = camera_import.camera_name(path)
+            obj, changed = camera_import.apply_camera_settings(
+                context.scene, name, settings
+            )
+            camera_import.set_background_photo(obj, path)
+            c = obj.data
+            vertical = c.sensor_fit == "VERTICAL"
+            msg += (
+                f"; camera {obj.name!r}: {c.lens:.3f} mm on a "
+                f"{c.sensor_height if vertical else c.sensor_width:.2f} mm sensor "
+                f"{'height' if vertical else 'width'}, shift {c.shift_x:+.4f}, "
+                f"{c.shift_y:+.4f}"
+            )
+            if changed:
+                msg += "; changed the scene's " + "; ".join(changed)
+        props.store_result(p, result, source=os.path.basename(path))
+        if result["calibration"].get("distortion") and self.match_camera:
+            msg += "; Blender's camera is a pinhole: the lens distortion is not applied"
         self.report({"INFO"}, msg)
         return {"FINISHED"}
+
+
+def photo_camera_settings(result: dict, sensor_width_mm: float | None) -> dict:
+    """The Blender camera settings of a :func:`~..calib.photo.calibrate_photo`
+    result (f, the principal point it is conditional on, the photo's size, f's
+    interval), by :func:`~..calib.camera_formats.blender_settings`.
+
+    Args:
+        result (dict): ``calibrate_photo``'s result.
+        sensor_width_mm (float | None): the sensor across the photo's x axis;
+            None: 36 mm along the longer side.
+    """
+    import numpy as np
+
+    from ..calib.camera_formats import CameraModel, blender_settings
+
+    f = float(result["focal_length_px"])
+    cx, cy = (float(v) for v in result["principal_point_px"])
+    model = CameraModel(
+        np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]]),
+        image_size=(int(result["width_px"]), int(result["height_px"])),
+        interval_px=tuple(float(v) for v in result["ci_px"]),
+        confidence=float(result["confidence"]),
+        sensor_width_mm=sensor_width_mm,
+        source="focalgrid Calibrate Photo",
+    )
+    return blender_settings(model)
 
 
 CLASSES = (

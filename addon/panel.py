@@ -111,13 +111,8 @@ class FOCALGRID_PT_result(_Base, bpy.types.Panel):
         col.label(text=f"Source: {p.result_source}")
         if p.result_true_f_px > 0:
             col.label(text=f"True f: {p.result_true_f_px:.2f} px")
-        col.label(text=f"Recovered f: {p.result_f_px:.2f} px")
-        col.label(text=f"σ: {p.result_std_px:.3f} px")
-        col.label(
-            text=f"95 %: [{p.result_ci_low_px:.2f}, {p.result_ci_high_px:.2f}] px"
-        )
-        if p.result_lens_mm > 0:
-            col.label(text=f"Lens: {p.result_lens_mm:.3f} mm")
+        for line in result_lines(p):
+            col.label(text=line)
         if p.result_true_f_px > 0:
             ok = p.result_inside
             col.label(
@@ -126,6 +121,28 @@ class FOCALGRID_PT_result(_Base, bpy.types.Panel):
                 else "Truth OUTSIDE the interval",
                 icon="CHECKMARK" if ok else "ERROR",
             )
+
+
+def result_lines(p) -> list[str]:
+    """The result's f ± its interval (and the lens's) as the panel shows them."""
+    lo, hi = p.result_ci_low_px_at, p.result_ci_high_px_at
+    if hi <= lo:  # a result stored before the interval at its confidence was kept
+        lo, hi = p.result_ci_low_px, p.result_ci_high_px
+    level = f"{100 * p.result_confidence:g} %"
+    half = 0.5 * (hi - lo)
+    lines = [
+        f"f = {p.result_f_px:.2f} ± {half:.2f} px ({level})",
+        f"{level}: [{lo:.2f}, {hi:.2f}] px, σ {p.result_std_px:.3f} px",
+    ]
+    if p.result_lens_mm > 0:
+        llo, lhi = p.result_lens_low_mm, p.result_lens_high_mm
+        if lhi > llo:
+            lines.append(
+                f"lens {p.result_lens_mm:.3f} ± {0.5 * (lhi - llo):.3f} mm ({level})"
+            )
+        else:
+            lines.append(f"lens {p.result_lens_mm:.3f} mm")
+    return lines
 
 
 CLASSES = (FOCALGRID_PT_main, FOCALGRID_PT_render, FOCALGRID_PT_result)

@@ -157,6 +157,11 @@ class FocalgridProperties(bpy.types.PropertyGroup):
     result_ci_high_px: FloatProperty(name="95 % high (px)", default=0.0)
     result_inside: BoolProperty(name="Truth inside", default=False)
     result_lens_mm: FloatProperty(name="Recovered lens (mm)", default=0.0)
+    result_confidence: FloatProperty(name="Confidence", default=0.95)
+    result_ci_low_px_at: FloatProperty(name="Interval low (px)", default=0.0)
+    result_ci_high_px_at: FloatProperty(name="Interval high (px)", default=0.0)
+    result_lens_low_mm: FloatProperty(name="Lens interval low (mm)", default=0.0)
+    result_lens_high_mm: FloatProperty(name="Lens interval high (mm)", default=0.0)
     result_json: StringProperty(name="Result JSON", default="")
 
 
@@ -181,6 +186,12 @@ def store_result(props: FocalgridProperties, result: dict, *, source: str) -> No
     props.result_ci_low_px, props.result_ci_high_px = float(lo), float(hi)
     props.result_inside = bool(result.get("inside", False))
     props.result_lens_mm = float(result.get("lens_mm_recovered") or 0.0)
+    # f's interval at the result's own confidence (ci_px), and the lens's
+    props.result_confidence = float(result.get("confidence") or 0.95)
+    lo, hi = result.get("ci_px") or result.get("ci95_px") or (0.0, 0.0)
+    props.result_ci_low_px_at, props.result_ci_high_px_at = float(lo), float(hi)
+    lo, hi = result.get("lens_interval_mm") or (0.0, 0.0)
+    props.result_lens_low_mm, props.result_lens_high_mm = float(lo), float(hi)
     props.result_json = json.dumps(result)
 
 

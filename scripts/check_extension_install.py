@@ -315,7 +315,7 @@ def step_calibrate_image(bpy, out_dir: Path, width: int) -> dict:
     p = bpy.context.scene.focalgrid
     lens_before = bpy.context.scene.camera.data.lens
     render = out_dir / "verify" / "render.png"
-    res = bpy.ops.focalgrid.calibrate_image(filepath=str(render), set_camera_lens=False)
+    res = bpy.ops.focalgrid.calibrate_image(filepath=str(render), match_camera=False)
     if res != {"FINISHED"}:
         raise AssertionError(f"calibrate_image returned {res}: {p.result_message}")
     if not p.has_result:
@@ -324,7 +324,7 @@ def step_calibrate_image(bpy, out_dir: Path, width: int) -> dict:
     if abs(p.result_f_px - f_true) > 0.05 * f_true:
         raise AssertionError(f"recovered f {p.result_f_px} is > 5 % off {f_true}")
     if bpy.context.scene.camera.data.lens != lens_before:
-        raise AssertionError("the camera lens changed although set_camera_lens=False")
+        raise AssertionError("the camera lens changed although match_camera=False")
     return {
         "f_px": p.result_f_px,
         "std_px": p.result_std_px,

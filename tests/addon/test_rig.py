@@ -335,5 +335,5 @@ def test_non_square_pixels_and_blank_photo_are_reported(focalgrid_addon, tmp_pat
     cv2.imwrite(str(blank), np.full((240, 320), 200, np.uint8))
     lens = sc.camera.data.lens
     with pytest.raises(RuntimeError, match=r"."):
-        bpy.ops.focalgrid.calibrate_image(filepath=str(blank), set_camera_lens=True)
+        bpy.ops.focalgrid.calibrate_image(filepath=str(blank))
     assert sc.camera.data.lens == lens and not sc.focalgrid.has_result

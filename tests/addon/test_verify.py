@@ -231,11 +231,10 @@ def test_calibrate_image_operator(focalgrid_addon, tmp_path):
         pass
     photo = tmp_path / "render.png"
     sc = bpy.context.scene
-    sc.camera.data.lens = 20.0
-    assert bpy.ops.focalgrid.calibrate_image(
-        filepath=str(photo), set_camera_lens=True
-    ) == {"FINISHED"}
+    assert bpy.ops.focalgrid.calibrate_image(filepath=str(photo)) == {"FINISHED"}
     assert sc.focalgrid.has_result
+    # the camera matched to the photo: 36 mm along the longer side, as rendered
+    assert sc.camera.name == "focalgrid render"
     assert sc.camera.data.lens == pytest.approx(40.0, rel=0.03)
     with pytest.raises(RuntimeError, match="no such photo"):
         bpy.ops.focalgrid.calibrate_image(filepath=str(tmp_path / "missing.png"))
