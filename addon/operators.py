@@ -123,11 +123,14 @@ class FOCALGRID_OT_generate_rig(bpy.types.Operator):
 
 class FOCALGRID_OT_render_verify(bpy.types.Operator):
     """Render the rig from the scene camera, recover the focal length from the
-    render and compare it with the camera's true focal length"""
+    render and compare it with the camera's true focal length (Esc cancels)"""
 
     bl_idname = ids.OP_RENDER_VERIFY
     bl_label = "Render and Verify"
     bl_options = {"REGISTER"}  # noqa: RUF012
+
+    #: seconds between two looks at the job (modal form)
+    TIMER_STEP = 0.1
 
     @classmethod
     def poll(cls, context):
@@ -141,40 +144,104 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
             return False
         return True
 
-    def execute(self, context):
+    def _job(self, context):
+        """The :class:`.verify_job.VerifyJob` for the panel's settings."""
         from ..calib.design import Design
-        from . import props, render, scene, verify
+        from . import props, render, scene
+        from .verify_job import VerifyJob
 
         p = context.scene.focalgrid
-        progress = _Progress(context)
-        try:
-            design = Design.from_json(scene.rig_design_json(context.scene))
-            scene.set_depth_of_field(
-                context.scene.camera, design, *props.depth_of_field(p)
-            )
-            rp = render.RenderParams(
+        return VerifyJob(
+            context.scene,
+            Design.from_json(scene.rig_design_json(context.scene)),
+            _output_dir(p.output_dir),
+            render_params=render.RenderParams(
                 engine=render.Engine(p.engine), samples=p.samples, seed=0
-            )
-            result = verify.render_and_calibrate(
-                context.scene,
-                design,
-                _output_dir(p.output_dir),
-                render_params=rp,
-                progress=progress,
-            )
-        except FocalgridError as exc:
-            p.has_result = False
-            p.result_message = str(exc)
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        finally:
-            progress.end()
-        props.store_result(p, result, source=os.path.basename(result["render"]))
+            ),
+            depth_of_field=props.depth_of_field(p),
+        )
+
+    def _failed(self, context, message: str):
+        p = context.scene.focalgrid
+        p.has_result = False
+        p.result_message = message
+        self.report({"ERROR"}, message)
+        return {"CANCELLED"}
+
+    def _finished(self, context, result: dict):
+        from . import props
+
+        props.store_result(
+            context.scene.focalgrid, result, source=os.path.basename(result["render"])
+        )
         self.report(
             {"INFO"} if result["inside"] else {"WARNING"},
             "focalgrid: " + result["message"],
         )
         return {"FINISHED"}
+
+    def execute(self, context):
+        """Blocking (scripts, background mode, tests)."""
+        progress = _Progress(context)
+        try:
+            result = self._job(context).run(progress=progress)
+        except FocalgridError as exc:
+            return self._failed(context, str(exc))
+        finally:
+            progress.end()
+        return self._finished(context, result)
+
+    def invoke(self, context, event):
+        """Modal: the job's steps from a timer, Blender's render job for the render,
+        the calibrator in a worker thread; a progress bar and a status text."""
+        if context.window is None or bpy.app.background:
+            return self.execute(context)
+        try:
+            self.job = self._job(context)
+        except FocalgridError as exc:
+            return self._failed(context, str(exc))
+        wm = context.window_manager
+        self.timer = wm.event_timer_add(self.TIMER_STEP, window=context.window)
+        wm.progress_begin(0.0, 1.0)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context) -> None:
+        wm = context.window_manager
+        wm.event_timer_remove(self.timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        job = self.job
+        if event.type == "ESC":
+            if job.step_name == "render" and job.state == "waiting":
+                # Blender's render job cancels on Esc; its render_cancel handler
+                # then cancels the job (and the scene is put back)
+                return {"PASS_THROUGH"}
+            job.cancel()
+            self._end(context)
+            self.report({"WARNING"}, "focalgrid: Render and Verify " + job.message)
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            job.step(blocking=False)
+        except FocalgridError as exc:
+            self._end(context)
+            return self._failed(context, str(exc))
+        if job.state == "cancelled":  # the render job was cancelled
+            self._end(context)
+            self.report({"WARNING"}, "focalgrid: Render and Verify " + job.message)
+            return {"CANCELLED"}
+        context.window_manager.progress_update(job.progress)
+        context.workspace.status_text_set(
+            f"focalgrid: {job.message} ({100 * job.progress:.0f} %), Esc to cancel"
+        )
+        if job.state == "done":
+            self._end(context)
+            return self._finished(context, job.result)
+        return {"PASS_THROUGH"}
 
 
 class FOCALGRID_OT_export_fabrication(bpy.types.Operator):

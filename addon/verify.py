@@ -19,7 +19,6 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
 
 #: ``progress(fraction in [0, 1], message)``.
 Progress = Callable[[float, str], None]
@@ -126,15 +125,6 @@ def setup_scene(params: VerifyParams, *, reset: bool = True):
 # --- render + calibrate + compare ----------------------------------------------------
 
 
-def _hide_others(scene, keep: set) -> list:
-    hidden = []
-    for obj in scene.objects:
-        if obj.name not in keep and not obj.hide_render:
-            obj.hide_render = True
-            hidden.append(obj)
-    return hidden
-
-
 def render_and_calibrate(
     scene,
     design,
@@ -149,7 +139,9 @@ def render_and_calibrate(
     camera's true focal length; write render, overlay, design and result JSON.
 
     The principal point given to the calibrator is the one of the Blender camera
-    (lens shift included), from :func:`calib.camera.blender_intrinsics`.
+    (lens shift included), from :func:`calib.camera.blender_intrinsics`. This is
+    the blocking form of :class:`.verify_job.VerifyJob` (the Render and Verify
+    operator's modal form runs the same steps from a timer).
 
     Args:
         scene: the scene (its camera and render settings are the truth).
@@ -170,36 +162,29 @@ def render_and_calibrate(
     Raises:
         FocalgridError: no camera, no calibrator, or the calibrator failed.
     """
-    from ..calib.camera import lens_mm_from_focal_px
-    from ..calib.overlay import write_overlay
-    from ..calib.pipeline import CalibrationOptions, calibrate
-    from . import render as rnd
+    from .verify_job import VerifyJob
+
+    job = VerifyJob(
+        scene,
+        design,
+        out_dir,
+        render_params=render_params,
+        confidence=confidence,
+        isolate=isolate,
+        restore_settings=False,
+    )
+    return job.run(progress=progress)
+
+
+def result_header(scene, design, render_path, params, confidence: float) -> dict:
+    """The verification result's settings part: the camera's truth (lens, sensor,
+    principal point, true f), the design's angles and the render's settings."""
     from . import scene as rig
 
-    out = Path(out_dir).resolve()
-    out.mkdir(parents=True, exist_ok=True)
     cam = rig.scene_camera(scene)
     intr = rig.scene_intrinsics(scene, cam)
     truth = intr.camera()
-    params = render_params or rnd.RenderParams()
-
-    progress(0.05, "rendering")
-    rnd.configure_render(scene, params)
-    keep = {cam.name}
-    coll = rig.rig_collection(scene)
-    if coll is not None:
-        keep |= {o.name for o in coll.all_objects}
-    hidden = _hide_others(scene, keep) if isolate else []
-    t0 = time.perf_counter()
-    try:
-        render_path = rnd.render_to_file(scene, out / "render.png")
-    finally:
-        for obj in hidden:
-            obj.hide_render = False
-    t_render = time.perf_counter() - t0
-    design_path = design.save(out / "design.json")
-
-    result: dict[str, Any] = {
+    return {
         "schema": "focalgrid.verify/1",
         "package": __package__.rsplit(".", 1)[0],
         "lens_mm": float(cam.data.lens),
@@ -217,25 +202,44 @@ def render_and_calibrate(
         "confidence": float(confidence),
         "true_focal_length_px": float(truth.focal_length_px),
         "render": str(render_path),
-        "design": str(design_path),
-        "render_seconds": round(t_render, 3),
     }
-    progress(0.6, "calibrating")
-    t0 = time.perf_counter()
-    cal = calibrate(
-        str(render_path),
+
+
+def calibrate_render(result: dict):
+    """Calibrate the render of ``result`` (:func:`result_header`) with the true
+    principal point and the design's angle: the pure part (no ``bpy``), safe to run
+    off Blender's main thread.
+
+    Returns:
+        calib.pipeline.Calibration: the calibration.
+    """
+    from ..calib.pipeline import CalibrationOptions, calibrate
+
+    return calibrate(
+        result["render"],
         CalibrationOptions(
-            angle_deg=float(design.alpha_deg),
-            principal_point=truth.principal_point_px,
+            angle_deg=float(result["alpha_deg"]),
+            principal_point=tuple(result["principal_point_px"]),
             target="grid",
-            confidence=confidence,
+            confidence=float(result["confidence"]),
         ),
     )
-    t_cal = time.perf_counter() - t0
+
+
+def finish_result(result: dict, cal, scene, out: Path) -> dict:
+    """``result`` completed with the calibration ``cal`` and its comparison with
+    the truth; the overlay and ``result.json`` written to ``out``."""
+    from ..calib.camera import lens_mm_from_focal_px
+    from ..calib.fileio import json_default
+    from ..calib.overlay import write_overlay
+    from . import scene as rig
+
+    cam = rig.scene_camera(scene)
+    confidence = result["confidence"]
     f = float(cal.focal_length_px)
     # The interval at the requested confidence (``ci95_px`` is always 95 %).
     lo, hi = (float(v) for v in getattr(cal, "ci_px", cal.ci95_px))
-    f_true = truth.focal_length_px
+    f_true = result["true_focal_length_px"]
     inside = lo <= f_true <= hi
     r = scene.render
     result.update(
@@ -256,13 +260,11 @@ def render_and_calibrate(
                 sensor_fit=cam.data.sensor_fit,
                 resolution_percentage=r.resolution_percentage,
             ),
-            "calibrate_seconds": round(t_cal, 3),
             "calibration": cal.to_dict(),
         }
     )
-    progress(0.9, "writing the overlay")
     overlay_path = out / "overlay.png"
-    write_overlay(str(render_path), cal, str(overlay_path))
+    write_overlay(result["render"], cal, str(overlay_path))
     result["overlay"] = str(overlay_path)
     result["message"] = (
         f"f = {f:.2f} px (true {f_true:.2f}), {100 * confidence:g} % "
@@ -270,10 +272,7 @@ def render_and_calibrate(
     )
     result_path = out / "result.json"
     result["result"] = str(result_path)
-    from ..calib.fileio import json_default
-
     result_path.write_text(json.dumps(result, indent=2, default=json_default))
-    progress(1.0, "done")
     return result
 
 
