@@ -352,6 +352,55 @@ def step_export(bpy, out_dir: Path) -> dict:
     return {"files": [str(f.relative_to(target)) for f in files]}
 
 
+def _run_cli(execute, argv: list[str]) -> tuple[int, str]:
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = execute(argv)
+    return rc, buf.getvalue()
+
+
+def step_cli_command(commands: dict, out_dir: Path, frame: str, samples: int) -> dict:
+    """``blender -c focalgrid verify ...`` and ``... calibrate ...``: the callback
+    the installed extension registered with bpy.utils.register_cli_command, called
+    with the arguments Blender would hand it."""
+    if "focalgrid" not in commands:
+        raise AssertionError(f"no `focalgrid` CLI command registered: {commands}")
+    execute = commands["focalgrid"]
+    out = out_dir / "cli_verify"
+    argv = ["verify", "--resolution", frame, "--samples", str(samples)]
+    rc_verify, text = _run_cli(execute, [*argv, "--out", str(out)])
+    if rc_verify not in (0, 1) or "verdict" not in text:
+        raise AssertionError(f"verify exited {rc_verify}: {text[-2000:]}")
+    result = json.loads((out / "result.json").read_text())
+    if rc_verify != (0 if result["inside"] else 1):
+        raise AssertionError(f"verify exit {rc_verify} but inside={result['inside']}")
+    render = out / "render.png"
+    pp = ",".join(repr(v) for v in result["principal_point_px"])
+    rc_cal, cal_text = _run_cli(
+        execute, ["calibrate", str(render), "--principal-point", pp, "--json"]
+    )
+    if rc_cal != 0:
+        raise AssertionError(f"calibrate exited {rc_cal}: {cal_text[-2000:]}")
+    calibration = json.loads(cal_text[cal_text.index("{") :])
+    rc_bad, _ = _run_cli(execute, ["calibrate", str(out_dir / "missing.png")])
+    if rc_bad != 2:
+        raise AssertionError(f"calibrate of a missing file exited {rc_bad}, not 2")
+    return {
+        "verify_exit": rc_verify,
+        "verify_text": text,
+        "verify_result": result,
+        "render": str(render),
+        "principal_point": pp,
+        "calibrate_exit": rc_cal,
+        "calibrate_f_px": calibration["focal_length_px"],
+        "calibrate_json": calibration,
+        "bad_input_exit": rc_bad,
+    }
+
+
 def block_network(attempts: list[str]) -> None:
     """Make every outgoing network connection fail (and record it in ``attempts``).
 
@@ -489,6 +538,16 @@ def main(argv: list[str] | None = None) -> int:
     if check.step("import_bpy", import_bpy) is None:
         return finish(check, summary)
     bpy = state["bpy"]
+    # `blender -c ID ...` calls the callback an extension registered for ID; the
+    # bpy module has no `-c`, so record the callbacks and call them (step_cli)
+    cli_commands: dict = {}
+    _register_cli = bpy.utils.register_cli_command
+
+    def recording_register_cli(cmd_id, execute):
+        cli_commands[cmd_id] = execute
+        return _register_cli(cmd_id, execute)
+
+    bpy.utils.register_cli_command = recording_register_cli
     ext_dir = Path(bpy.utils.user_resource("EXTENSIONS"))
     site_packages = (
         ext_dir
@@ -580,6 +639,10 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             check.step("export", lambda: step_export(bpy, out_dir))
+        check.step(
+            "cli_command",
+            lambda: step_cli_command(cli_commands, out_dir, args.frame, args.samples),
+        )
 
     def bundled_imports() -> dict:
         origins = {}

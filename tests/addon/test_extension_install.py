@@ -181,6 +181,33 @@ def test_export_writes_the_fabrication_files(checked):
     assert files
 
 
+def test_blender_command_line_runs_the_installed_cli(checked, tmp_path):
+    """``blender -c focalgrid verify ...`` / ``... calibrate ...``: the command the
+    installed extension registered (bpy.utils.register_cli_command), called as
+    Blender calls it; same output and exit status as ``focalgrid``."""
+    step = _step(checked, "cli_command")
+    result = step["verify_result"]
+    assert step["verify_exit"] == (0 if result["inside"] else 1)
+    for line in ("true f", "recovered f", "95 % CI", "verdict"):
+        assert line in step["verify_text"]
+    lo, hi = result["ci_px"]
+    assert lo < result["focal_length_px"] < hi
+    assert step["calibrate_exit"] == 0 and step["bad_input_exit"] == 2
+    # the same calibrate with this checkout's `focalgrid`: the same numbers
+    proc = _run(
+        [
+            sys.executable,
+            *("-m", "focalgrid.cli", "calibrate", step["render"]),
+            *("--principal-point", step["principal_point"], "--json"),
+        ],
+        timeout=300,
+    )
+    assert proc.returncode == 0
+    mine = json.loads(proc.stdout[proc.stdout.index("{") :])
+    assert mine["focal_length_px"] == step["calibrate_f_px"]
+    assert mine["ci_px"] == step["calibrate_json"]["ci_px"]
+
+
 def test_nothing_goes_online(checked):
     """The checker fails every network connection; none may have been tried."""
     assert checked["network_attempts"] == []
