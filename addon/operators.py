@@ -230,6 +230,9 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
         except FocalgridError as exc:
             self._end(context)
             return self._failed(context, str(exc))
+        except Exception as exc:  # not expected: still end the timer and the bar
+            self._end(context)
+            return self._failed(context, f"{type(exc).__name__}: {exc}")
         if job.state == "cancelled":  # the render job was cancelled
             self._end(context)
             self.report({"WARNING"}, "focalgrid: Render and Verify " + job.message)

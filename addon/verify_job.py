@@ -233,10 +233,11 @@ class VerifyJob:
                     self._hidden.append(obj)
         sc.render.filepath = str(self._render_path)
         sc.render.use_file_extension = False
-        self.design.save(self.out / "design.json")
+        design_path = self.design.save(self.out / "design.json")
         self.result = result_header(
             sc, self.design, self._render_path, self.params, self.confidence
         )
+        self.result["design"] = str(design_path)
         self._advance("rendering")
 
     def _render(self, blocking: bool) -> None:

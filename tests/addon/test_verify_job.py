@@ -239,3 +239,20 @@ def test_invoke_without_a_window_runs_blocking(focalgrid_addon, tmp_path):
     sc = _scene_with_rig(bpy, tmp_path)
     assert bpy.ops.focalgrid.render_verify("INVOKE_DEFAULT") == {"FINISHED"}
     assert sc.focalgrid.has_result
+
+
+def test_operator_modal_failure_ends_the_timer_and_reports(focalgrid_addon, tmp_path):
+    import bpy
+
+    sc = _scene_with_rig(bpy, tmp_path)
+    job = _job(bpy, sc, tmp_path)
+
+    def broken(blocking):
+        raise RuntimeError("disk full")
+
+    job._prepare = broken
+    modal, ctx, reports = _modal_operator(bpy, job)
+    assert modal("TIMER") == {"CANCELLED"}
+    assert ctx.window_manager.calls == ["timer_removed", "progress_end"]
+    assert reports[-1] == ({"ERROR"}, "RuntimeError: disk full")
+    assert job.state == "failed" and not sc.focalgrid.has_result
