@@ -301,3 +301,27 @@ def test_the_matched_camera_sees_the_plate_where_the_renderer_did(
     r = np.linalg.norm(a - sr["K"][:2, 2], axis=1)
     bound = abs(f_err) * r / sr["K"][0, 0] + 1e-3
     assert np.all(np.linalg.norm(a - b, axis=1) <= bound)
+
+
+@pytest.mark.parametrize(
+    ("text", "name"),
+    [
+        ("focal length about 600 px\n", "notes.txt"),
+        ("1 FISHEYE 270 480 500 135 240 0.1\n", "cameras.txt"),
+    ],
+)
+def test_camera_file_in_no_known_format_is_an_error_and_changes_nothing(
+    focalgrid_addon, shifted_portrait_render, tmp_path, text, name
+):
+    import bpy
+
+    path = tmp_path / name
+    path.write_text(text)
+    before = _snapshot(bpy)
+    with pytest.raises(RuntimeError):
+        bpy.ops.focalgrid.calibrate_image(
+            filepath=shifted_portrait_render["render"],
+            lens_distortion="CAMERA_FILE",
+            camera_file=str(path),
+        )
+    assert _snapshot(bpy) == before
