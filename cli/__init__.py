@@ -60,8 +60,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Output has Greek letters and ±; never crash on an ASCII-only terminal.
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
+    from .common import join_negative_values
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = parser.parse_args(join_negative_values(parser, argv))
     try:
         return int(args._run(args) or 0)
     except FocalgridError as exc:

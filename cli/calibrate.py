@@ -220,8 +220,8 @@ def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="known lens distortion, OpenCV's model about the principal point "
         "(1-5 coefficients); @F: the focal length in px they were calibrated with "
-        "(default: normalise by the focal length being estimated); write "
-        "--distortion=-0.27,... when the first value is negative",
+        "(default: normalise by the focal length being estimated); "
+        "--distortion -0.27,... and --distortion=-0.27,... both work",
     )
     parser.add_argument(
         "--camera-file",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..calib.errors import InputError
@@ -171,3 +172,48 @@ def run_installed(argv: list[str], command: str) -> int:
         )
         return 1
     return run_cli(package, argv)
+
+
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Every long option of ``parser`` and its subcommands that takes exactly one
+    value (``nargs`` unset)."""
+    out: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= _value_options(sub)
+        elif action.nargs is None and action.option_strings:
+            out |= {s for s in action.option_strings if s.startswith("--")}
+    return out
+
+
+def join_negative_values(
+    parser: argparse.ArgumentParser, argv: Sequence[str]
+) -> list[str]:
+    """``--distortion -0.27,-0.04`` -> ``--distortion=-0.27,-0.04``.
+
+    argparse reads a value that starts with ``-`` and is not a plain number (a list
+    such as ``-0.27,-0.04`` or ``-3,5``) as an option, so the space form of an
+    option given a negative first value fails with "expected one argument". Joining
+    the option and a value that starts with a minus followed by a digit or a point
+    makes both forms work for every option that takes one value.
+    """
+    import re
+
+    takes_value = _value_options(parser)
+    negative = re.compile(r"^-(\d|\.\d)")
+    args = list(argv)
+    out: list[str] = []
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a == "--":
+            out.extend(args[i:])
+            break
+        if a in takes_value and i + 1 < len(args) and negative.match(args[i + 1]):
+            out.append(f"{a}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
