@@ -158,6 +158,7 @@ class Calibration:
     board: tuple[int, int] | None = None
     tracks: list = field(default_factory=list, repr=False)
     budget: UncertaintyBudget | None = field(default=None, repr=False, compare=False)
+    method: str = "vanishing points"
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -219,6 +220,8 @@ class Calibration:
         out["std_camera_px"] = float(self.std_camera_px)
         out["tilt_deg"] = _num(self.tilt_deg)
         out["board"] = None if self.board is None else [int(v) for v in self.board]
+        if self.board is not None:
+            out["method"] = self.method
         out["conditional_on_principal_point"] = True
         if self.sensor_width_mm is not None:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
@@ -293,6 +296,9 @@ class CalibrationOptions:
             not apply are ignored: the distortion's when it is estimated from
             this image (held at its estimate) or absent, f's when the distortion
             has no ``reference_focal_px``. Defaults to None (taken as exact).
+        cell (tuple[float, float] | str | None): with ``board``, the cells'
+            width and height (e.g. mm; only the aspect matters), "W,H" or a pair.
+            Defaults to None (square cells).
     """
 
     angle_deg: float = ALPHA_STAR_DEG
@@ -311,6 +317,7 @@ class CalibrationOptions:
     max_stroke_width_px: float = 10.0
     centroid_correction: bool = True
     camera_uncertainty: object | None = None
+    cell: tuple[float, float] | str | None = None
 
     def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
         """The options validated and normalised for an image of ``image_size``:
@@ -359,8 +366,18 @@ class CalibrationOptions:
 
             board = parse_board(board)
             target = Target.CHECKERBOARD
+        cell = self.cell
+        if cell is not None:
+            from .fileio import parse_pair
+
+            cell = parse_pair(
+                cell, float, f"cell size must be W,H (e.g. 25,20), got {cell!r}"
+            )
+            if not all(math.isfinite(v) and v > 0 for v in cell):
+                raise InputError(f"cell size must be two positive numbers, got {cell}")
         return replace(
             self,
+            cell=cell,
             angle_deg=angle_deg,
             confidence=confidence,
             principal_point=pp,
@@ -419,6 +436,8 @@ def calibrate(
     H, W = grey.shape
     o = (options if options is not None else CalibrationOptions()).check((W, H))
     pp = o.principal_point
+    if o.board is not None:
+        return _calibrate_board(grey, o)
     # steps 2-3: the lines of both families
     det = _detect(grey, o)
     for k, lines in enumerate(det.families):
@@ -742,3 +761,114 @@ def _tilt_deg(m1: np.ndarray, m2: np.ndarray) -> float:
     if not nn > 0:
         return 0.0
     return math.degrees(math.acos(min(1.0, abs(float(n[2])) / nn)))
+
+
+def _calibrate_board(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
+    """A board of known size: every corner at once (:mod:`.board`), not two
+    families of lines."""
+    from .board import fit_board, focal_only, vanishing_points_px
+    from .budget import camera_variance
+    from .checkerboard import find_board_corners
+
+    H, W = grey.shape
+    pp = o.principal_point
+    cols, rows = o.board
+    corners = find_board_corners(grey, o.board)
+    f0 = float(o.initial_focal_px) if o.initial_focal_px else float(max(W, H))
+    cell = o.cell or (1.0, 1.0)
+    fit = fit_board(
+        corners,
+        o.board,
+        pp,
+        distortion=o.distortion,
+        estimate=o.estimate_distortion,
+        cell=cell,
+        f0=f0,
+    )
+    f_hat, std, dof = fit.focal_length_px, fit.std_px, fit.dof
+    std_lines = std
+    std_cam = 0.0
+    if o.camera_uncertainty is not None:
+
+        def focal_at(pp_c, d):
+            return focal_only(corners, o.board, pp_c, d, cell=cell, f0=f_hat)
+
+        var_c = camera_variance(
+            focal_at,
+            o.camera_uncertainty,
+            pp,
+            fit.distortion,
+            given=o.estimate_distortion is None,
+        )
+        std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
+        part = std**2
+        std = math.sqrt(part + var_c)
+        c_dof = float(getattr(o.camera_uncertainty, "dof", math.inf))
+        if var_c > 0:
+            den = part**2 / dof + var_c**2 / c_dof
+            dof = std**4 / den if den > 0 else math.inf
+    if not (math.isfinite(std) and std < MAX_RELATIVE_STD * f_hat):
+        raise NotObservableError(
+            f"f is not observable from this view (relative uncertainty "
+            f"{std / f_hat:.0%}): the board is (nearly) parallel to the image "
+            "plane; incline it (ideally by beta* = 49.1 degrees)"
+        )
+    if fit.tilt_deg < float(o.min_tilt_deg):
+        raise NotObservableError(
+            f"weakly observable: the pattern is {fit.tilt_deg:.1f} degrees from "
+            f"fronto-parallel (< {float(o.min_tilt_deg):g}); f = {f_hat:.1f} +- "
+            f"{std:.1f} px would understate its error; incline it (ideally by "
+            "beta* = 49.1 degrees)"
+        )
+    budget = UncertaintyBudget(
+        std_px=std,
+        std_lines_px=std_lines,
+        std_distortion_px=0.0,
+        std_camera_px=std_cam,
+        dof=float(dof),
+        variance_inflation=(1.0, 1.0),
+    )
+    z = quantile(o.confidence, dof)
+    g = corners.reshape(rows, cols, 2)
+    lines = [[g[i] for i in range(rows)], [g[:, j] for j in range(cols)]]
+    if o.distortion is not None:
+        source = "given"
+    elif o.estimate_distortion is not None:
+        source = f"estimated ({o.estimate_distortion}, with f)"
+    else:
+        source = "none"
+    var = fit.sigma_px**2
+    kappa = KappaEstimate(var, fit.sigma_px * math.sqrt(2.0), 1.0, KappaMethod.RESIDUAL)
+    return Calibration(
+        focal_length_px=f_hat,
+        std_px=std,
+        ci_px=(f_hat - z * std, f_hat + z * std),
+        confidence=o.confidence,
+        kappa=kappa.kappa,
+        kappa_method=kappa.method,
+        epsilon_px=kappa.epsilon_px,
+        kappa_estimates={KappaMethod.RESIDUAL.value: kappa.kappa},
+        n_lines=(rows, cols),
+        vanishing_points_px=vanishing_points_px(fit, pp),
+        principal_point_px=tuple(pp),
+        angle_deg=90.0,
+        iterations=1,
+        image_size=(W, H),
+        target=Target.CHECKERBOARD,
+        segments=[np.array([[ln[0], ln[-1]] for ln in fam]) for fam in lines],
+        rejected_segments=np.zeros((0, 2, 2)),
+        dof=float(dof),
+        distortion=fit.distortion,
+        distortion_source=source,
+        std_lines_px=std_lines,
+        std_camera_px=std_cam,
+        tilt_deg=fit.tilt_deg,
+        board=o.board,
+        tracks=[[np.asarray(ln) for ln in fam] for fam in lines],
+        budget=budget,
+        method=(
+            f"every corner of the {cols}x{rows} board (f, pose"
+            + (", distortion" if o.estimate_distortion is not None else "")
+            + f"; sigma {fit.which})"
+        ),
+    ).with_sensor_width(o.sensor_width_mm)
