@@ -250,6 +250,8 @@ def fit_board(
             std_jk = max(std_jk, sj)
             if sj > std:
                 std, which, dof_used = sj, f"jackknife over {name}", float(G - 1)
+    if estimate is None and (distortion is None or distortion.is_identity):
+        _check_pinhole(c, X, pp, sol.x, f, board)
     import cv2
 
     R, _ = cv2.Rodrigues(sol.x[1:4])
@@ -287,6 +289,32 @@ def fit_board(
         tilt_deg=tilt,
         which=which,
     )
+
+
+def _check_pinhole(c, X, pp, x0, f: float, board) -> None:
+    """Refuse a pinhole the corners contradict: k1 fitted with f and the pose
+    differs from 0 by more than :data:`ESTIMATED_DISTORTION_MAX_Z` standard
+    errors (a distorting lens taken as a pinhole biases f by tens of per cent with
+    an interval that does not show it)."""
+    from .distortion import DistortionModel
+
+    k = DistortionModel.K1
+    sol = _least_squares(c, X, pp, None, k, np.r_[x0, 0.0])
+    res = sol.fun
+    s2 = float(res @ res) / (len(res) - len(sol.x))
+    try:
+        var = s2 * float(np.linalg.inv(sol.jac.T @ sol.jac)[7, 7])
+    except np.linalg.LinAlgError:
+        return
+    z = abs(float(sol.x[7])) / math.sqrt(max(var, 1e-300))
+    if z > ESTIMATED_DISTORTION_MAX_Z:
+        raise NotObservableError(
+            f"the corners contradict a pinhole: the lens distorts (k1 = "
+            f"{sol.x[7]:+.4f} +- {math.sqrt(var):.4f}, normalised by f = {f:.1f} "
+            f"px, {z:.0f} standard errors from 0), and f = {f:.1f} px taken as a "
+            "pinhole would be biased; give the lens with --camera-file FILE (e.g. "
+            "from `focalgrid lens`) or --distortion K1,K2,P1,P2,K3"
+        )
 
 
 def vanishing_points_px(fit: BoardFit, principal_point) -> np.ndarray:

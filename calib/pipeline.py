@@ -126,6 +126,10 @@ class Calibration:
             the overlay.
         budget (UncertaintyBudget | None): sigma's parts as :mod:`.budget` gave
             them (``std_px``, ``std_lines_px``, ... repeat them).
+        method (str): how f was estimated ("vanishing points" of two families,
+            or every corner of a board of known size).
+        board_fit (BoardFit | None): with a board, :func:`.board.fit_board`'s
+            result (first-order and jackknife sigma, corner noise, pose).
     """
 
     focal_length_px: float
@@ -159,6 +163,7 @@ class Calibration:
     tracks: list = field(default_factory=list, repr=False)
     budget: UncertaintyBudget | None = field(default=None, repr=False, compare=False)
     method: str = "vanishing points"
+    board_fit: object | None = field(default=None, repr=False, compare=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -866,6 +871,7 @@ def _calibrate_board(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         board=o.board,
         tracks=[[np.asarray(ln) for ln in fam] for fam in lines],
         budget=budget,
+        board_fit=fit,
         method=(
             f"every corner of the {cols}x{rows} board (f, pose"
             + (", distortion" if o.estimate_distortion is not None else "")

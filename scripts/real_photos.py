@@ -137,6 +137,12 @@ def calibrate_view(
     res.sigma_px = cal.epsilon_px / math.sqrt(2.0)
     res.tilt_deg = cal.tilt_deg
     res.extra["n_lines"] = list(cal.n_lines)
+    fit = getattr(cal, "board_fit", None)
+    if fit is not None:
+        res.extra["std_formal_px"] = fit.std_formal_px
+        res.extra["std_jackknife_px"] = fit.std_jackknife_px
+        res.extra["sigma_which"] = fit.which
+        res.sigma_px = fit.sigma_px
     if hasattr(cal.distortion, "to_dict"):
         res.distortion = cal.distortion.to_dict(cal.focal_length_px)
     if res.tilt_deg < min_tilt_deg:
@@ -215,9 +221,18 @@ def lens_modes(data: Path) -> dict:
 
 #: The comparison column: OpenCV on the same single view, same assumptions.
 OPENCV_MODE = "OpenCV single view, reference distortion"
+#: The same with the corners undistorted at the reference f first (the distortion
+#: normalised by its own f, as the "reference, camera file" column).
+OPENCV_AT_F = "OpenCV single view, corners undistorted (reference f)"
 
 
-def opencv_view(path: Path, *, name: str = "", mode: str = OPENCV_MODE) -> ViewResult:
+def opencv_view(
+    path: Path,
+    *,
+    name: str = "",
+    mode: str = OPENCV_MODE,
+    undistort_at_reference: bool = False,
+) -> ViewResult:
     """OpenCV's own single-view focal length under focalgrid's assumptions: the
     board's 54 corners (``findChessboardCorners`` + ``cornerSubPix``, as for the
     reference), ``calibrateCameraExtended`` with the principal point, the
@@ -236,6 +251,17 @@ def opencv_view(path: Path, *, name: str = "", mode: str = OPENCV_MODE) -> ViewR
         return res
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
     corners = cv2.cornerSubPix(grey, corners, (11, 11), (-1, -1), crit)
+    dist = np.array(REFERENCE_DIST, dtype=float)
+    if undistort_at_reference:
+        Kr = np.array(
+            [
+                [REFERENCE_F, 0, REFERENCE_PP[0]],
+                [0, REFERENCE_F, REFERENCE_PP[1]],
+                [0, 0, 1],
+            ]
+        )
+        corners = cv2.undistortPoints(corners, Kr, dist, P=Kr).astype(np.float32)
+        dist = np.zeros(5)
     obj = np.zeros((PATTERN[0] * PATTERN[1], 3), np.float32)
     obj[:, :2] = np.mgrid[0 : PATTERN[0], 0 : PATTERN[1]].T.reshape(-1, 2)
     K = np.array([[600.0, 0, REFERENCE_PP[0]], [0, 600.0, REFERENCE_PP[1]], [0, 0, 1]])
@@ -253,7 +279,7 @@ def opencv_view(path: Path, *, name: str = "", mode: str = OPENCV_MODE) -> ViewR
         [corners],
         grey.shape[::-1],
         K,
-        np.array(REFERENCE_DIST, dtype=float),
+        dist,
         flags=flags,
     )
     res.seconds = time.perf_counter() - t0
@@ -276,6 +302,7 @@ def run_all(
     out: dict[str, list[ViewResult]] = {m: [] for m in modes}
     if opencv:
         out[OPENCV_MODE] = []
+        out[OPENCV_AT_F] = []
     for path in sorted(data.glob("left*.jpg")):
         for mode, kw in modes.items():
             if path.stem in kw:
@@ -283,6 +310,14 @@ def run_all(
             out[mode].append(calibrate_view(path, name=path.stem, mode=mode, **kw))
         if opencv:
             out[OPENCV_MODE].append(opencv_view(path, name=path.stem))
+            out[OPENCV_AT_F].append(
+                opencv_view(
+                    path,
+                    name=path.stem,
+                    mode=OPENCV_AT_F,
+                    undistort_at_reference=True,
+                )
+            )
     return out
 
 
@@ -318,8 +353,27 @@ def summarize(results: dict[str, list[ViewResult]]) -> dict[str, dict]:
                 (abs(r.error_pct()) for r in strong if math.isfinite(r.f)),
                 default=math.nan,
             ),
+            "median_abs_error_pct_strong": _median(
+                [abs(r.error_pct()) for r in strong if not r.refused]
+            ),
+            "strong_answered": sum(1 for r in strong if not r.refused),
+            "sum_z2_strong": sum(
+                ((r.f - REFERENCE_F) / r.std) ** 2 for r in strong if not r.refused
+            ),
         }
     return out
+
+
+def _median(values: list[float]) -> float:
+    import statistics
+
+    return statistics.median(values) if values else math.nan
+
+
+def _chi2_99(n: int) -> float:
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(0.99, n)) if n else math.nan
 
 
 def to_markdown(results: dict[str, list[ViewResult]], bench: str | None = None) -> str:
@@ -365,41 +419,74 @@ def to_markdown(results: dict[str, list[ViewResult]], bench: str | None = None) 
     ]
     lines.append(
         "| mode | within 2 % | within 3 % | interval covers | refused | "
-        "weak views (< 24°) covered or refused | max error (≥ 24°) |"
+        "weak views (< 24°) covered or refused | median \\|error\\| (≥ 24°) | "
+        "max error (≥ 24°) | Σz² on the views answered (99 % point of χ²) |"
     )
-    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    lines.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for m, c in summarize(results).items():
+        n = c["strong_answered"]
         lines.append(
             f"| {m} | {c['strong_within_2pct']}/{c['strong_views']} | "
             f"{c['strong_within_3pct']}/{c['strong_views']} | "
             f"{c['strong_covered']}/{c['strong_views']} | {c['strong_refused']} | "
             f"{c['weak_ok']}/{c['weak_views']} | "
-            f"{c['max_abs_error_pct_strong']:.1f} % |"
+            f"{c['median_abs_error_pct_strong']:.2f} % | "
+            f"{c['max_abs_error_pct_strong']:.2f} % | "
+            + (f"{c['sum_z2_strong']:.1f} on {n} ({_chi2_99(n):.1f}) |" if n else "– |")
         )
-    est = results.get("estimated k1")
-    if est:
-        lines += [
-            "",
-            "Plumb-line k1 from each view's own 15 corner lines (normalised by that "
-            f"view's f; the reference has k1 = {REFERENCE_DIST[0]} with k2 = "
-            f"{REFERENCE_DIST[1]}, k3 = {REFERENCE_DIST[4]}, which one k1 partly "
-            "absorbs), the corner noise σ from the line residuals, and the two parts "
-            "of σ_f:",
-            "",
-            "| view | k1 ± std | σ corners (px) | σ_f from lines / from k1 (px) |",
-            "| --- | --- | --- | --- |",
-        ]
-        for r in est:
-            if r.distortion is None:
-                lines.append(f"| {r.name} | — | — | — |")
-                continue
-            d = r.distortion
-            lines.append(
-                f"| {r.name} | {d['k1']:+.4f} ± {d['std']['k1']:.4f} | "
-                f"{r.sigma_px:.3f} | {r.std_lines:.2f} / {r.std_distortion:.2f} |"
-            )
+    lines += ["", side_by_side(results)]
     if bench:
         lines += ["", bench]
+    return "\n".join(lines) + "\n"
+
+
+#: focalgrid's column against OpenCV's, same corners and assumptions.
+SIDE_BY_SIDE = (
+    ("reference, camera file", OPENCV_AT_F, "distortion normalised by its own f"),
+    ("reference, tentative f", OPENCV_MODE, "distortion normalised by the f estimated"),
+)
+
+
+def side_by_side(results: dict[str, list[ViewResult]]) -> str:
+    """The views tilted >= 24°, focalgrid against OpenCV's one-view
+    ``calibrateCamera`` on the same corners (principal point, distortion and
+    aspect fixed), in both distortion conventions, with z = (f - f_ref) / σ."""
+    lines = [
+        "focalgrid (`--board 9x6`, every corner; σ the larger of the first-order "
+        "and the row/column jackknife) against OpenCV's one-view `calibrateCamera` "
+        "on the same corners, views tilted ≥ 24°, reference distortion and "
+        "principal point; error against f = 536.45 px, z = error / σ:",
+        "",
+        "| view | "
+        + " | ".join(
+            f"focalgrid ({how}) | z | OpenCV ({how})" for _, _, how in SIDE_BY_SIDE
+        )
+        + " |",
+        "| --- |" + " --- | --- | --- |" * len(SIDE_BY_SIDE),
+    ]
+    pairs = [(a, b) for a, b, _ in SIDE_BY_SIDE if a in results and b in results]
+    by = {m: {r.name: r for r in rs} for m, rs in results.items()}
+    for n in sorted(README_TILT):
+        if README_TILT[n] < 24 or n not in by[pairs[0][0]]:
+            continue
+        cells = []
+        for a, b in pairs:
+            ra, rb = by[a][n], by[b][n]
+            z = (ra.f - REFERENCE_F) / ra.std if not ra.refused else math.nan
+            cells += [_cell(ra), f"{z:+.2f}", _cell(rb)]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    summ = summarize(results)
+    cells = []
+    for a, b in pairs:
+        ca, cb = summ[a], summ[b]
+        cells += [
+            f"median {ca['median_abs_error_pct_strong']:.2f} %, max "
+            f"{ca['max_abs_error_pct_strong']:.2f} %",
+            f"Σz² {ca['sum_z2_strong']:.1f} ({_chi2_99(ca['strong_answered']):.1f})",
+            f"median {cb['median_abs_error_pct_strong']:.2f} %, max "
+            f"{cb['max_abs_error_pct_strong']:.2f} %",
+        ]
+    lines.append("| **7 views** | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

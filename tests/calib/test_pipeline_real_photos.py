@@ -29,6 +29,11 @@ STRONG = ["left02", "left05", "left06", "left08", "left09", "left11", "left13"]
 WEAK = ["left01", "left03", "left04", "left07", "left12"]
 
 
+#: OpenCV's single view with the corners undistorted at the reference f (the
+#: distortion normalised by its own f, as "reference, camera file").
+OPENCV_AT_F = "OpenCV single view, corners undistorted (reference f)"
+
+
 def _script():
     name = "focalgrid_real_photos_script"
     if name in sys.modules:
@@ -53,26 +58,46 @@ def test_all_twelve_views_found(table):
         assert sorted(rs) == sorted(STRONG + WEAK)
 
 
-def test_ignoring_distortion_is_far_off(table):
-    errs = [
-        abs(r.error_pct())
-        for r in table["no distortion"].values()
-        if math.isfinite(r.f)
-    ]
-    assert np.median(errs) > 5.0 and max(errs) > 20.0
+def test_ignoring_distortion_is_refused(table):
+    """Taken as a pinhole this lens gives f off by up to +59 % (OpenCV's own single
+    view, README of the data); the board's corners contradict a pinhole (k1 fitted
+    with f is far from 0), so every view is refused with what to supply."""
+    for r in table["no distortion"].values():
+        assert r.refused and not math.isfinite(r.f), (r.name, r.f)
+        assert "--camera-file" in r.refused and "--distortion" in r.refused
 
 
-_LEFT06 = pytest.mark.xfail(
+_LEFT11 = pytest.mark.xfail(
     strict=True,
-    reason="left06: -1.8 % (reference) / +4.2 % (estimated k1) at 4-5 sigma; a "
-    "systematic error the noise-based interval does not carry (docs/real-photos.md)",
+    reason="left11: -1.0 % at 3.5 sigma (its jackknife sigma, 1.5 px, is the "
+    "smallest of the seven); the seven views' sum of z^2 is consistent with "
+    "chi^2(7) (test_interval_consistency_chi_square; docs/real-photos.md)",
 )
-_LEFT09 = pytest.mark.xfail(
-    strict=True,
-    reason="left09: -1.2 % with the reference distortion at 4 sigma "
-    "(docs/real-photos.md)",
-)
-_COVER_MISSES = {"left06": _LEFT06, "left09": _LEFT09}
+_COVER_MISSES = {"left11": _LEFT11}
+
+
+@pytest.mark.parametrize("mode", ["reference, camera file", "reference, tentative f"])
+@pytest.mark.parametrize("view", STRONG)
+def test_reference_distortion_within_1_5pct(table, mode, view):
+    """Issue 13: every view tilted >= 24 degrees within 1.5 % with the reference
+    distortion (normalised by its own f, or by the f being estimated)."""
+    r = table[mode][view]
+    assert r.refused is None
+    assert abs(r.error_pct()) <= 1.5
+
+
+@pytest.mark.parametrize("mode", ["reference, camera file", "reference, tentative f"])
+def test_median_error_no_worse_than_opencv(table, mode):
+    """Issue 13: the median |error| over the seven views is no worse than OpenCV's
+    one-view calibrateCamera on the same corners with the same assumptions (the
+    same distortion convention)."""
+    other = {
+        "reference, camera file": OPENCV_AT_F,
+        "reference, tentative f": _script().OPENCV_MODE,
+    }[mode]
+    ours = np.median([abs(table[mode][v].error_pct()) for v in STRONG])
+    theirs = np.median([abs(table[other][v].error_pct()) for v in STRONG])
+    assert ours <= theirs + 0.02, (ours, theirs)
 
 
 @pytest.mark.parametrize("view", STRONG)
@@ -94,9 +119,9 @@ def test_reference_distortion_interval_contains_truth(table, view):
     assert r.covers()
 
 
-_LEFT09_FILE = pytest.mark.xfail(
+_LEFT11_FILE = pytest.mark.xfail(
     strict=True,
-    reason="left09: -1.2 % at 2.3-2.5 sigma even with the camera file's covariance; "
+    reason="left11: -1.0 % at 2.6 sigma even with the camera file's covariance; "
     "one miss in seven 95 % intervals has probability 0.26 (docs/real-photos.md)",
 )
 
@@ -109,7 +134,7 @@ def _lens_modes():
 @pytest.mark.parametrize("mode", _lens_modes())
 @pytest.mark.parametrize(
     "view",
-    [pytest.param(v, marks=_LEFT09_FILE) if v == "left09" else v for v in STRONG],
+    [pytest.param(v, marks=_LEFT11_FILE) if v == "left11" else v for v in STRONG],
 )
 def test_camera_file_covariance_interval_contains_truth(table, mode, view):
     """With the lens calibration's covariance (``focalgrid lens``, jackknife over
@@ -135,9 +160,11 @@ def test_camera_file_covariance_weak_views_refused_or_covered(table, mode):
 
 
 def test_interval_consistency_chi_square(table):
-    """The seven views' standardised errors (f - 536.45) / sigma: with the camera
-    file's covariance their sum of squares is consistent with chi^2(7) (below its
-    99 % quantile, 18.5); taking the reference distortion as exact is not."""
+    """The seven views' standardised errors (f - 536.45) / sigma: their sum of
+    squares is consistent with chi^2(7) (below its 99 % quantile, 18.5) with the
+    camera file's covariance and also with the reference distortion and principal
+    point taken as exact (sigma from the grouped jackknife over corner rows and
+    columns carries what the residuals do not)."""
     from scipy.stats import chi2
 
     q99 = chi2.ppf(0.99, len(STRONG))
@@ -148,7 +175,20 @@ def test_interval_consistency_chi_square(table):
         )
 
     assert chi_square(_script().LENS_ALL) < q99
-    assert chi_square("reference, camera file") > q99
+    assert chi_square("reference, camera file") < q99
+    assert chi_square("reference, tentative f") < q99
+    # and not trivially: the first-order sigma from the residuals alone is too small
+    assert (
+        sum(
+            (
+                (table["reference, camera file"][v].f - 536.45)
+                / table["reference, camera file"][v].extra["std_formal_px"]
+            )
+            ** 2
+            for v in STRONG
+        )
+        > q99
+    )
 
 
 @pytest.mark.parametrize("view", STRONG)
@@ -160,24 +200,22 @@ def test_reference_distortion_tentative_f_within_3pct(table, view):
     assert abs(r.error_pct()) <= 3.0
 
 
-@pytest.mark.parametrize(
-    "view", [pytest.param(v, marks=_LEFT06) if v == "left06" else v for v in STRONG]
-)
-def test_estimated_distortion_within_3pct(table, view):
-    r = table["estimated k1"][view]
-    assert r.refused is None
-    assert abs(r.error_pct()) <= 3.0
+_ESTIMATED = ["estimated k1", "estimated k1, k2", "estimated (division model)"]
 
 
+@pytest.mark.parametrize("mode", _ESTIMATED)
 @pytest.mark.parametrize("view", STRONG)
-def test_estimated_division_model_within_3pct(table, view):
-    """``--estimate-distortion division``: one parameter that fits this strongly
-    barrel-distorting lens better than OpenCV's k1 alone (over the frame, against
-    the reference model: 0.9 px RMS against 2.2 px)."""
-    r = table["estimated (division model)"][view]
-    assert r.refused is None
+def test_estimated_distortion_within_3pct_or_refused(table, mode, view):
+    """Issue 13: with the distortion estimated from the one view, an answer within
+    3 % whose interval misses the truth by no more than 3 sigma, or a refusal that
+    names what to supply (on this lens: refused, k1 is far from 0 and one view of
+    a 9x6 board does not pin it down)."""
+    r = table[mode][view]
+    if r.refused:
+        assert "--camera-file" in r.refused and "--distortion" in r.refused
+        return
     assert abs(r.error_pct()) <= 3.0
-    assert r.distortion["model"] == "division"
+    assert abs(r.f - 536.45) <= 3 * r.std
 
 
 @pytest.mark.parametrize(
@@ -195,20 +233,22 @@ def test_weak_views_are_refused_or_covered(table, mode):
         assert r.refused or r.covers(), (view, r.f, r.std)
 
 
-def test_estimated_k1_has_standard_errors(table):
+def test_estimated_k1_is_reported_in_the_refusal(table):
+    """The refusal quotes the k1 the view gave, with its standard error."""
+    import re
+
     for r in table["estimated k1"].values():
-        d = r.distortion
-        assert d is not None and d["estimated"]
-        assert -0.35 < d["k1"] < -0.2
-        assert 0 < d["std"]["k1"] < 0.02
-        assert r.std_distortion > 0
+        m = re.search(r"k1 = ([-+0-9.]+) \+- ([0-9.]+)", r.refused or "")
+        assert m, r.refused
+        assert -0.35 < float(m.group(1)) < -0.2 and 0 < float(m.group(2)) < 0.03
 
 
 def test_markdown_table(table, tmp_path):
     rp = _script()
     results = {m: list(rs.values()) for m, rs in table.items()}
     md = rp.to_markdown(results)
-    assert md.count("| left") >= 24  # the main table + the k1 table
+    assert md.count("| left") >= 19  # the main table + focalgrid against OpenCV
+    assert "Σz²" in md and "OpenCV" in md
     assert "conditional" in md
     readme = rp.to_readme_markdown(results)
     assert readme.count("\n| left") == 12 and "focalgrid lens" in readme
@@ -256,21 +296,30 @@ _LEFT08 = [
 
 
 def test_cli_board_with_estimated_distortion(capsys):
-    """The product path as a user types it: the default estimates k1."""
+    """The product path as a user types it: the default estimates k1, which this
+    lens refuses (exit 2, naming what to supply); the reference distortion in the
+    space form (leading minus) answers."""
     import json
 
     from focalgrid.cli import main
 
     rc = main([*_LEFT08, "--json"])
-    assert rc == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["board"] == [9, 6]
-    assert out["distortion"]["estimated"] and out["std_distortion_px"] > 0
-    assert out["conditional_on_principal_point"]
-    lo, hi = out["ci_px"]
-    assert lo <= 536.45 <= hi
-    assert abs(out["focal_length_px"] / 536.45 - 1) < 0.03
-    rc = main([*_LEFT08, "--distortion=-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--camera-file" in err and "--distortion" in err
+    for dist in (
+        ["--distortion", "-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45"],
+        ["--distortion=-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45"],
+    ):
+        rc = main([*_LEFT08, *dist, "--json"])
+        out = json.loads(capsys.readouterr().out)
+        assert rc == 0
+        assert out["board"] == [9, 6] and out["distortion_source"] == "given"
+        assert out["conditional_on_principal_point"]
+        lo, hi = out["ci_px"]
+        assert lo <= 536.45 <= hi
+        assert abs(out["focal_length_px"] / 536.45 - 1) < 0.015
+    rc = main([*_LEFT08, "--distortion", "-0.2659,-0.0414,0.0020,-0.0003,0.2419"])
     text = capsys.readouterr().out
     assert rc == 0
     assert "conditional on the principal point (342.05, 235.98)" in text
@@ -281,5 +330,6 @@ def test_cli_refuses_a_near_fronto_parallel_view(capsys):
     from focalgrid.cli import main
 
     args = ["calibrate", str(DATA / "left04.jpg"), "--angle", "90", "--board", "9x6"]
+    args += ["--distortion", "-0.2659,-0.0414,0.0020,-0.0003,0.2419"]
     assert main([*args, "--principal-point", "342.05,235.98"]) == 2
     assert "fronto-parallel" in capsys.readouterr().err
