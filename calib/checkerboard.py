@@ -159,3 +159,68 @@ def detect_board_lines(grey: np.ndarray, board: tuple[int, int]) -> Detection:
     fam_rows = [corner_line(g[i]) for i in range(rows)]
     fam_cols = [corner_line(g[:, j]) for j in range(cols)]
     return Detection((fam_rows, fam_cols), np.zeros((0, 2, 2)))
+
+
+#: Inner-corner sizes of common printed boards, tried besides the sizes the
+#: detector suggests (OpenCV's samples 9x6 and 7x6, calib.io's, A4 prints).
+COMMON_BOARDS = ((9, 6), (7, 6), (8, 6), (9, 7), (10, 7), (11, 8), (7, 5), (6, 4))
+
+
+def find_board_size(grey: np.ndarray) -> tuple[int, int] | None:
+    """The inner corners (cols, rows) of the largest checkerboard corner grid in
+    the image that two detectors agree on, or None.
+
+    Candidates come from ``cv2.findChessboardCornersSBWithMeta`` with
+    ``CALIB_CB_LARGER`` (the grid it finds may be a part of the board, or take in
+    a row of the board's outer edge): its size in both orientations and one row
+    or column less. A candidate counts only if both OpenCV detectors find exactly
+    that size (the classic ``findChessboardCorners`` and
+    ``findChessboardCornersSB`` with ``CALIB_CB_ACCURACY``: on OpenCV's sample
+    photos each alone accepts sizes one row too large, together they do not).
+    The sizes of :data:`COMMON_BOARDS` no larger than the largest candidate are
+    tried too (the image scaled to 800 pixels at most: the size is all that is
+    wanted here). Any part of a board is a
+    square grid, so a part found gives a right f, only a less precise one.
+    """
+    import cv2
+
+    g8 = np.clip(np.round(grey * 255.0), 0, 255).astype(np.uint8)
+    scale = 800.0 / max(g8.shape)
+    if scale < 1.0:
+        # the size, not the corners: a smaller image is enough and much faster
+        g8 = cv2.resize(g8, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+
+    def confirmed(size) -> bool:
+        size = tuple(int(v) for v in size)
+        if min(size) < 3:
+            return False
+        ok, _ = cv2.findChessboardCorners(
+            g8, size, flags=flags | cv2.CALIB_CB_FAST_CHECK
+        )
+        if not ok:
+            return False
+        sb = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+        sb |= cv2.CALIB_CB_NORMALIZE_IMAGE
+        ok, _ = cv2.findChessboardCornersSB(g8, size, flags=sb)
+        return bool(ok)
+
+    candidates: set[tuple[int, int]] = set()
+    largest = 0
+    for extra in (cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY, 0):
+        ok, _, meta = cv2.findChessboardCornersSBWithMeta(
+            g8, (3, 3), cv2.CALIB_CB_LARGER | extra
+        )
+        if ok and meta is not None:
+            h, w = (int(v) for v in meta.shape[:2])
+            largest = max(largest, (w + 1) * (h + 1))
+            for a in (w - 1, w, w + 1):
+                for b in (h - 1, h, h + 1):
+                    candidates |= {(a, b), (b, a)}
+    candidates |= {
+        s for c in COMMON_BOARDS for s in (c, c[::-1]) if c[0] * c[1] <= largest
+    }
+    for size in sorted(candidates, key=lambda s: (-s[0] * s[1], -s[0])):
+        if confirmed(size):
+            return size
+    return None

@@ -440,9 +440,28 @@ def calibrate(
     grey = load_image(image)
     H, W = grey.shape
     o = (options if options is not None else CalibrationOptions()).check((W, H))
-    pp = o.principal_point
     if o.board is not None:
         return _calibrate_board(grey, o)
+    if o.target is Target.CHECKERBOARD and o.angle_deg == 90.0:
+        # a real board: find its size, so that every corner is used
+        from .checkerboard import find_board_size
+
+        found = find_board_size(grey)
+        if found is not None:
+            return _calibrate_board(grey, replace(o, board=found), found=True)
+        return replace(
+            _calibrate_lines(grey, o),
+            method="vanishing points of two families of edges (no corner grid "
+            "found: the two-family estimate)",
+        )
+    return _calibrate_lines(grey, o)
+
+
+def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
+    """Steps 2-7 with two families of lines (the pattern, a checkerboard's edges
+    or a board's corner rows and columns)."""
+    H, W = grey.shape
+    pp = o.principal_point
     # steps 2-3: the lines of both families
     det = _detect(grey, o)
     for k, lines in enumerate(det.families):
@@ -768,9 +787,11 @@ def _tilt_deg(m1: np.ndarray, m2: np.ndarray) -> float:
     return math.degrees(math.acos(min(1.0, abs(float(n[2])) / nn)))
 
 
-def _calibrate_board(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
-    """A board of known size: every corner at once (:mod:`.board`), not two
-    families of lines."""
+def _calibrate_board(
+    grey: np.ndarray, o: CalibrationOptions, *, found: bool = False
+) -> Calibration:
+    """A board of known size (``found``: its size found in the image): every
+    corner at once (:mod:`.board`), not two families of lines."""
     from .board import fit_board, focal_only, vanishing_points_px
     from .budget import camera_variance
     from .checkerboard import find_board_corners
@@ -873,7 +894,9 @@ def _calibrate_board(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         budget=budget,
         board_fit=fit,
         method=(
-            f"every corner of the {cols}x{rows} board (f, pose"
+            f"every corner of the {cols}x{rows} board"
+            + (" (size found in the image)" if found else "")
+            + " (f, pose"
             + (", distortion" if o.estimate_distortion is not None else "")
             + f"; sigma {fit.which})"
         ),
