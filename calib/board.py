@@ -34,10 +34,13 @@ from .errors import InputError, NotObservableError
 
 #: The jackknife groups: corner rows and corner columns.
 GROUPS = ("rows", "cols")
-#: With the distortion estimated from this one view: refuse when its k1 differs
-#: from 0 by more than this many standard errors (the lens then distorts, and one
-#: view of a small board does not pin the distortion down honestly).
-ESTIMATED_DISTORTION_MAX_Z = 3.0
+#: With the distortion estimated from this one view (or a pinhole assumed): refuse
+#: when k1 fitted with f differs from 0 by more than this many standard errors
+#: (the lens then distorts, and one view of a small board does not pin the
+#: distortion down honestly). Five: a model test at a false-alarm rate of 6e-7 on
+#: a pinhole; not chosen on the sample photos (their k1 is 9 to 200 standard
+#: errors from 0).
+ESTIMATED_DISTORTION_MAX_Z = 5.0
 
 
 @dataclass(frozen=True)

@@ -91,17 +91,24 @@ def _board_image(k1, rng, *, noise=2.0):
 @pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
 def test_distorted_checkerboard_render(k1):
     """A checkerboard render, distorted, 30 % backlight gradient, blur and noise,
-    through ``calibrate(board=(9, 7))``: k1 estimated from the image itself within
-    10 % and f inside its interval; with the true distortion given (OpenCV's
-    convention, normalised by the tentative f), f inside its interval too."""
+    through ``calibrate(board=(9, 7))``: with k1 to be estimated from the one view,
+    refused (issue 13: a significant distortion from one view of a small board is
+    not pinned down honestly on a real lens), the message quoting k1 (within 10 %,
+    normalised by f) and naming what to supply; with the true distortion given
+    (OpenCV's convention, normalised by the tentative f), f inside its interval."""
+    import re
+
+    from focalgrid.calib.errors import NotObservableError
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     gray = _board_image(k1, np.random.default_rng(11))
     kw = {"board": (9, 7), "angle_deg": 90.0, "principal_point": PP}
-    est = calibrate(gray, CalibrationOptions(estimate_distortion="k1", **kw))
-    assert abs(est.focal_length_px - F_TRUE) <= 1.96 * est.std_px
-    assert est.std_distortion_px > 0
-    assert est.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(k1, rel=0.10)
+    with pytest.raises(NotObservableError) as exc:
+        calibrate(gray, CalibrationOptions(estimate_distortion="k1", **kw))
+    msg = str(exc.value)
+    assert "--camera-file" in msg and "--distortion" in msg
+    k = float(re.search(r"k1 = ([-+0-9.]+)", msg).group(1))
+    assert k == pytest.approx(k1, rel=0.10)
     given = calibrate(gray, CalibrationOptions(distortion=Distortion(k1), **kw))
     assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
 
