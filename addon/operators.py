@@ -302,6 +302,14 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         subtype="FILE_PATH",
         default="",
     )
+    checkerboard: StringProperty(
+        name="Checkerboard",
+        description=(
+            "A checkerboard photo: its inner corners COLSxROWS (e.g. 9x6), or "
+            "'auto' to find the size; every corner is used. Empty: the stroke grid"
+        ),
+        default="",
+    )
     distortion_coefficients: StringProperty(
         name="Coefficients",
         description=(
@@ -342,6 +350,15 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
             DistortionSetup.ESTIMATED, model=model, distortion_required=False
         )
 
+    def _target(self) -> dict:
+        """``calibrate_photo``'s target options from the Checkerboard field."""
+        text = self.checkerboard.strip().lower()
+        if not text:
+            return {}
+        if text == "auto":
+            return {"target": "checkerboard"}
+        return {"target": "checkerboard", "board": text}
+
     def execute(self, context):
         from ..calib.camera import SensorFit, lens_mm_from_focal_px
         from ..calib.photo import calibrate_photo
@@ -355,7 +372,9 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         progress = _Progress(context)
         try:
             progress(0.1, "calibrating")
-            result = calibrate_photo(path, self._photo_setup(), alpha_deg=p.alpha_deg)
+            result = calibrate_photo(
+                path, self._photo_setup(), alpha_deg=p.alpha_deg, **self._target()
+            )
             cam = context.scene.camera
             if cam is not None and cam.type == "CAMERA":
                 result["lens_mm_recovered"] = lens_mm_from_focal_px(

@@ -187,9 +187,12 @@ def calibrate_photo(
     *,
     alpha_deg: float,
     confidence: float = 0.95,
+    target: Target | str = Target.GRID,
+    board: tuple[int, int] | str | None = None,
+    cell: tuple[float, float] | str | None = None,
 ) -> dict:
-    """Calibrate a photo of the stroke grid (principal point at the image centre,
-    or as ``setup`` says).
+    """Calibrate a photo of the stroke grid or of a checkerboard (principal point
+    at the image centre, or as ``setup`` says).
 
     Args:
         path (str | Path): the photo.
@@ -197,6 +200,13 @@ def calibrate_photo(
             to ``PhotoSetup()`` (a pinhole, the image centre).
         alpha_deg (float): angle between the families (degrees).
         confidence (float): interval level. Defaults to 0.95.
+        target (Target | str): the stroke grid (default) or a checkerboard (then
+            ``alpha_deg`` is not used: a board's rows and columns are at 90
+            degrees; without ``board`` its size is found in the photo).
+        board (tuple[int, int] | str | None): a checkerboard's inner corners
+            (cols, rows): every corner is used (implies a checkerboard).
+        cell (tuple[float, float] | str | None): the board's cell width and
+            height (their ratio matters). Defaults to square.
 
     Returns:
         dict: ``focal_length_px``, ``std_px``, ``ci_px``, ``ci95_px``,
@@ -217,8 +227,10 @@ def calibrate_photo(
     if img is None:
         raise InputError(f"cannot read an image from {path}")
     h, w = img.shape[:2]
+    target = Target(str(target).lower()) if board is None else Target.CHECKERBOARD
+    angle = 90.0 if target is Target.CHECKERBOARD else float(alpha_deg)
     base = CalibrationOptions(
-        angle_deg=float(alpha_deg), target=Target.GRID, confidence=confidence
+        angle_deg=angle, target=target, confidence=confidence, board=board, cell=cell
     )
     options = photo_options(setup, base, image_size=(w, h))
     pp = options.principal_point
@@ -240,7 +252,7 @@ def calibrate_photo(
         "width_px": w,
         "height_px": h,
         "principal_point_px": list(pp),
-        "alpha_deg": float(alpha_deg),
+        "alpha_deg": angle,
         "focal_length_px": f,
         "std_px": float(cal.std_px),
         "confidence": float(confidence),
@@ -251,5 +263,6 @@ def calibrate_photo(
             f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
             f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
             f"({pp[0]:.1f}, {pp[1]:.1f})"
+            + (f"; {cal.method}" if cal.board is not None else "")
         ),
     }

@@ -55,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "and the corner rows/columns as the two families (implies --target "
         "checkerboard)",
     )
+    add_board_arguments(parser)
     parser.add_argument(
         "--min-tilt",
         type=float,
@@ -117,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         kappa_method=args.kappa,
         sensor_width_mm=args.sensor_width,
         board=args.board,
+        cell=getattr(args, "cell", None),
     )
     options = photo_options(setup, base)
     if setup.camera_file is not None:
@@ -168,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
             why = f" ({unc.method})" if unc.method else ""
             parts += f", camera file {cal.std_camera_px:.3f} px{why}"
         print(parts)
+    if cal.board:
+        print(f"method         {cal.method}")
     src = "corners" if cal.board else "lines"
     print(
         f"{src:<15}{cal.n_lines[0]} + {cal.n_lines[1]} used, "
@@ -182,6 +186,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
     return 0
+
+
+def add_board_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--cell`` (a checkerboard's cell width and height)."""
+    parser.add_argument(
+        "--cell",
+        default=None,
+        metavar="W,H",
+        help="checkerboard cell width and height (e.g. mm; only their ratio "
+        "matters; default: square cells); with --board, or a board whose size is "
+        "found in the image (--target checkerboard --angle 90)",
+    )
 
 
 # --------------------------------------------------- the photo set-up's options

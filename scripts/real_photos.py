@@ -7,7 +7,9 @@ Usage::
         [--out benchmarks/real_photos]
 
 Writes ``<out>.md`` (the full table), ``<out>.json``, the table in
-docs/real-photos.md and the twelve-view table in README.md. Every cell is one
+docs/real-photos.md, and ``<out>_readme.md``: focalgrid against OpenCV view by
+view and the twelve-view table, for the README (which this script does not
+rewrite). Every cell is one
 call of :func:`focalgrid.calib.pipeline.calibrate`, the same as ``focalgrid
 calibrate PHOTO --target checkerboard --angle 90 --principal-point 342.05,235.98
 --board 9x6 [--distortion=... | --camera-file FILE | --estimate-distortion |
@@ -547,11 +549,11 @@ def main(argv: list[str] | None = None) -> int:
     md = to_markdown(results, bench)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text(md)
+    # the README's table, proposed there by hand (not rewritten by this script)
+    readme_md = args.out.with_name(args.out.name + "_readme.md")
+    readme_md.write_text(side_by_side(results) + "\n" + to_readme_markdown(results))
     if args.update_docs:
-        for doc, tag, body in (
-            (here / "docs/real-photos.md", "table", md),
-            (here / "README.md", "photos", to_readme_markdown(results)),
-        ):
+        for doc, tag, body in ((here / "docs/real-photos.md", "table", md),):
             if doc.is_file():
                 _replace_block(doc, tag, body)
     payload = {

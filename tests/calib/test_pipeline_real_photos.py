@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from focalgrid.calib.distortion import Distortion
+
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT.parent / "shared/data/opencv-left"
 
@@ -333,3 +335,58 @@ def test_cli_refuses_a_near_fronto_parallel_view(capsys):
     args += ["--distortion", "-0.2659,-0.0414,0.0020,-0.0003,0.2419"]
     assert main([*args, "--principal-point", "342.05,235.98"]) == 2
     assert "fronto-parallel" in capsys.readouterr().err
+
+
+def test_calibrate_photo_board_as_the_blender_operator():
+    """The Blender operator's path (calib.photo.calibrate_photo with the
+    Checkerboard field): the board with the reference distortion within 1.5 %
+    inside its interval, also with the size found ('auto'); the operator's
+    default (k1 estimated) refused with what to supply."""
+    from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.photo import DistortionSetup, PhotoSetup, calibrate_photo
+
+    rp = _script()
+    given = PhotoSetup(
+        DistortionSetup.GIVEN,
+        coefficients=Distortion(*rp.REFERENCE_DIST),
+        principal_point=rp.REFERENCE_PP,
+    )
+    for kw in ({"board": "9x6"}, {"target": "checkerboard"}):
+        out = calibrate_photo(DATA / "left08.jpg", given, alpha_deg=66.4, **kw)
+        lo, hi = out["ci95_px"]
+        assert lo <= 536.45 <= hi
+        assert abs(out["focal_length_px"] / 536.45 - 1) < 0.015
+        assert "every corner of the 9x6 board" in out["message"]
+    estimated = PhotoSetup(
+        DistortionSetup.ESTIMATED,
+        principal_point=rp.REFERENCE_PP,
+        distortion_required=False,
+    )
+    with pytest.raises(FocalgridError, match="--camera-file"):
+        calibrate_photo(DATA / "left08.jpg", estimated, alpha_deg=66.4, board="9x6")
+
+
+def test_cli_without_board_finds_the_size(capsys):
+    """No --board: the size is found (9x6) and every corner used."""
+    import json
+
+    from focalgrid.cli import main
+
+    argv = [
+        "calibrate",
+        str(DATA / "left09.jpg"),
+        "--target",
+        "checkerboard",
+        "--angle",
+        "90",
+        "--principal-point",
+        "342.05,235.98",
+        "--distortion",
+        "-0.2659,-0.0414,0.0020,-0.0003,0.2419",
+        "--json",
+    ]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["board"] == [9, 6] and "size found" in out["method"]
+    lo, hi = out["ci95_px"]
+    assert lo <= 536.45 <= hi
