@@ -198,7 +198,8 @@ def test_lens_cli_on_the_sample_photos(tmp_path, capsys):
     rc = main([*cmd, "--camera-file", str(out), "--json"])
     got = json.loads(capsys.readouterr().out)
     assert rc == 0 and got["camera_uncertainty"].startswith("jackknife")
-    assert got["std_camera_px"] > got["std_lines_px"] > 0
+    # (since issue 13 the corners' part is the row/column jackknife, larger here)
+    assert got["std_camera_px"] > 0 and got["std_lines_px"] > 0
     assert got["std_px"] == pytest.approx(
         math.hypot(got["std_lines_px"], got["std_camera_px"]), rel=1e-9
     )
@@ -211,9 +212,11 @@ def test_lens_cli_on_the_sample_photos(tmp_path, capsys):
 
 @needs_data
 def test_principal_point_file_uncertainty_with_estimated_distortion(tmp_path, capsys):
-    """``--principal-point FILE`` with a covariance and k1 estimated (the CLI's
-    default for photos): only the principal point's rows apply, the estimate is
-    held fixed, f itself does not move."""
+    """``--principal-point FILE`` with a covariance: with k1 estimated (the CLI's
+    default for photos) this lens is refused since issue 13 (one view of the
+    board does not pin its distortion down), naming what to supply; with the
+    distortion given, only the principal point's rows apply and f itself does not
+    move."""
     cam = _camera_json(
         tmp_path,
         np.diag([4.0, 1.0, 1.0, 1e-4]),
@@ -221,11 +224,15 @@ def test_principal_point_file_uncertainty_with_estimated_distortion(tmp_path, ca
         camera_matrix=[[536.45, 0, 342.05], [0, 536.45, 235.98], [0, 0, 1]],
     )
     cmd = ["calibrate", str(DATA / "left08.jpg"), "--board", "9x6", "--angle", "90"]
+    assert main([*cmd, "--principal-point", str(cam), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "--camera-file" in err and "--distortion" in err
+    cmd += ["--distortion", "-0.2659,-0.0414,0.0020,-0.0003,0.2419@536.45"]
     assert main([*cmd, "--principal-point", str(cam), "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert main([*cmd, "--principal-point", "342.05,235.98", "--json"]) == 0
     plain = json.loads(capsys.readouterr().out)
-    assert got["distortion"]["estimated"] and got["distortion_source"].startswith("est")
+    assert got["distortion_source"] == "given"
     assert got["focal_length_px"] == pytest.approx(plain["focal_length_px"], abs=1e-9)
     # left08's f barely depends on the principal point (about 1 px per px)
     assert 0.1 < got["std_camera_px"] < 5.0
