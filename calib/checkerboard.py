@@ -184,6 +184,8 @@ def find_board_size(grey: np.ndarray) -> tuple[int, int] | None:
     """
     import cv2
 
+    # findChessboardCornersSB draws from OpenCV's RNG: the same answer every run
+    cv2.setRNGSeed(0)
     g8 = np.clip(np.round(grey * 255.0), 0, 255).astype(np.uint8)
     scale = 800.0 / max(g8.shape)
     if scale < 1.0:

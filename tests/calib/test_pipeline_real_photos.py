@@ -390,3 +390,16 @@ def test_cli_without_board_finds_the_size(capsys):
     assert out["board"] == [9, 6] and "size found" in out["method"]
     lo, hi = out["ci95_px"]
     assert lo <= 536.45 <= hi
+
+
+def test_board_size_found_on_every_view():
+    """Without --board the size is found, 9x6, on all twelve photos, the same
+    every run (OpenCV's RNG seeded)."""
+    from focalgrid.calib.checkerboard import find_board_size
+    from focalgrid.calib.imageio import load_image
+
+    for view in (*STRONG, *WEAK):
+        g = load_image(DATA / f"{view}.jpg")
+        assert find_board_size(g) == (9, 6), view
+    g = load_image(DATA / "left12.jpg")
+    assert {find_board_size(g) for _ in range(3)} == {(9, 6)}
