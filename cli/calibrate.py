@@ -67,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "and the corner rows/columns as the two families (implies --target "
         "checkerboard)",
     )
+    add_board_arguments(parser)
     parser.add_argument(
         "--min-tilt",
         type=float,
@@ -270,6 +271,7 @@ def view_options(args: argparse.Namespace, image=None):
         kappa_method=args.kappa,
         sensor_width_mm=args.sensor_width,
         board=args.board,
+        cell=getattr(args, "cell", None),
     )
     size = None if image is None else _photo_size(image, setup)
     options = photo_options(setup, base, image_size=size)
@@ -324,6 +326,8 @@ def print_view(cal, pp_source: str, unc) -> None:
             why = f" ({unc.method})" if unc.method else ""
             parts += f", camera file {cal.std_camera_px:.3f} px{why}"
         print(parts)
+    if cal.board:
+        print(f"method         {cal.method}")
     src = "corners" if cal.board else "lines"
     print(
         f"{src:<15}{cal.n_lines[0]} + {cal.n_lines[1]} used, "
@@ -337,6 +341,18 @@ def print_view(cal, pp_source: str, unc) -> None:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
+
+
+def add_board_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--cell`` (a checkerboard's cell width and height)."""
+    parser.add_argument(
+        "--cell",
+        default=None,
+        metavar="W,H",
+        help="checkerboard cell width and height (e.g. mm; only their ratio "
+        "matters; default: square cells); with --board, or a board whose size is "
+        "found in the image (--target checkerboard --angle 90)",
+    )
 
 
 # --------------------------------------------------- the photo set-up's options
@@ -375,8 +391,8 @@ def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="known lens distortion, OpenCV's model about the principal point "
         "(1-5 coefficients); @F: the focal length in px they were calibrated with "
-        "(default: normalise by the focal length being estimated); write "
-        "--distortion=-0.27,... when the first value is negative",
+        "(default: normalise by the focal length being estimated); "
+        "--distortion -0.27,... and --distortion=-0.27,... both work",
     )
     parser.add_argument(
         "--camera-file",
