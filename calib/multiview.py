@@ -94,11 +94,20 @@ class ViewObservation:
     dof: float = math.inf
     image_size: tuple[int, int] | None = None
     label: str = ""
+    #: A board fitted on every corner (:mod:`.board`) has no vanishing points of
+    #: its own: its constraint is its f itself (g = f - f_view, V[g] = its
+    #: variance), the first-order joint estimate when f is the only parameter the
+    #: views share. ``m`` then holds the board's row and column directions (for
+    #: the roll and tilt in messages), and it says nothing about the principal
+    #: point.
+    board: bool = False
 
     @classmethod
     def from_calibration(cls, cal, label: str = "") -> ViewObservation:
         """From a :class:`~.pipeline.Calibration` (its ``vanishing`` and
         ``budget``)."""
+        if cal.vanishing is None and getattr(cal, "board_fit", None) is not None:
+            return cls._from_board(cal, label)
         if cal.vanishing is None:
             raise InputError("the calibration carries no vanishing points")
         infl = cal.variance_inflation
@@ -160,9 +169,31 @@ class ViewObservation:
             label=label,
         )
 
+    @classmethod
+    def _from_board(cls, cal, label: str) -> ViewObservation:
+        rot = np.asarray(cal.board_fit.rotation, dtype=float)
+        common = float(cal.std_camera_px)
+        own = max(float(cal.std_px) ** 2 - common**2, 0.0)
+        return cls(
+            m=np.array([rot[:, 0], rot[:, 1]]),
+            cov=np.zeros((2, 3, 3)),
+            focal_px=float(cal.focal_length_px),
+            principal_point=tuple(float(c) for c in cal.principal_point_px),
+            angle_rad=math.radians(cal.angle_deg),
+            std_px=float(cal.std_px),
+            extra_var_px2=own,
+            common_std_px=common,
+            dof=float(cal.dof),
+            image_size=tuple(int(v) for v in cal.image_size),
+            label=label,
+            board=True,
+        )
+
     def constraint(self, f: float, c) -> tuple[float, float, np.ndarray]:
         """g(theta), V[g] and dg/d(f, cx, cy) at the focal length ``f`` and the
         principal point ``c``."""
+        if self.board:
+            return f - self.focal_px, self.extra_var_px2, np.array([1.0, 0.0, 0.0])
         fv = self.focal_px
         cxv, cyv = self.principal_point
         cx, cy = float(c[0]), float(c[1])

@@ -136,8 +136,14 @@ def test_the_seven_tilted_real_photos_fused(capsys):
     assert j["focal_length_px"] == pytest.approx(536.45, rel=0.01)
     views = json.loads(out.out)["views"]
     assert j["std_px"] < min(v["std_px"] for v in views)
-    lo, hi = j["ci95_scaled_px"]
-    assert lo <= 536.45 <= hi
+    # The reference is itself an estimate: its jackknife sigma over the 12 views is
+    # 2.23 px (focalgrid lens on the same photos). The joint f must agree with it
+    # within the two uncertainties together (t quantile of the joint's dof).
+    from scipy.stats import t
+
+    both = (j["std_px"] ** 2 + 2.23**2) ** 0.5
+    assert abs(j["focal_length_px"] - 536.45) <= t.ppf(0.975, j["dof"]) * both
+    assert j["p_value"] > 1e-3  # the board fits' sigmas carry the views' scatter
 
 
 def _shifted_views(folder, rolls):
