@@ -1,5 +1,6 @@
 """The Blender add-on: a sidebar panel (3D View → N → focalgrid), four operators, the
-``File › Import › focalgrid camera`` entry (``camera_import``) and one PropertyGroup
+``File › Import › focalgrid camera`` entry (``camera_import``), the lens keyframed
+from a per-frame CSV (``zoom``) and one PropertyGroup
 at ``Scene.focalgrid``.
 
 Modules register in the order of :data:`MODULES` (properties first, the panel last)
@@ -13,7 +14,7 @@ from __future__ import annotations
 import importlib
 
 #: Sub-modules with register()/unregister(), in registration order.
-MODULES = ("props", "operators", "camera_import", "panel")
+MODULES = ("props", "operators", "camera_import", "zoom", "panel")
 
 
 def _modules():

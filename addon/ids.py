@@ -11,6 +11,8 @@ OP_EXPORT_FABRICATION = "focalgrid.export_fabrication"
 OP_CALIBRATE_IMAGE = "focalgrid.calibrate_image"
 #: ``File › Import › focalgrid camera`` (``addon/camera_import.py``).
 OP_IMPORT_CAMERA = "focalgrid.import_camera"
+#: Keyframe the scene camera's lens from a per-frame CSV (``addon/zoom.py``).
+OP_KEYFRAME_LENS = "focalgrid.keyframe_lens"
 
 #: Sidebar panel.
 PANEL_MAIN = "FOCALGRID_PT_main"

@@ -92,6 +92,7 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         layout.prop(p, "output_dir")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")
+        layout.operator(ids.OP_KEYFRAME_LENS, icon="KEYFRAME")
 
 
 class FOCALGRID_PT_result(_Base, bpy.types.Panel):

@@ -23,6 +23,7 @@ __all__ = [
     "calibrate_frames",
     "is_video",
     "per_frame_csv",
+    "read_per_frame_csv",
     "read_video",
 ]
 
@@ -147,3 +148,61 @@ def calibrate_frames(
 def per_frame_csv(results: Iterable[FrameResult]) -> str:
     """The ``--per-frame`` table (header and one row per frame)."""
     return "\n".join([CSV_HEADER, *(r.csv_row() for r in results)]) + "\n"
+
+
+def read_per_frame_csv(
+    path: str | os.PathLike,
+) -> list[tuple[int, float | None]]:
+    """Read a ``--per-frame`` table back: (frame, focal length px or None).
+
+    A row with an empty ``focal_length_px`` is a frame without the pattern (None).
+
+    Raises:
+        InputError: no such file, a header other than :data:`CSV_HEADER`, a row
+            with the wrong number of fields, a frame that is not an integer or
+            repeats, or a focal length that is not a positive finite number.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"no such per-frame table: {path}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {p.name}: {exc}") from exc
+    rows = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if not rows or rows[0].replace(" ", "") != CSV_HEADER:
+        raise InputError(
+            f"{p.name} is not a per-frame table: the first line must be {CSV_HEADER}"
+        )
+    n_fields = len(CSV_HEADER.split(","))
+    out: list[tuple[int, float | None]] = []
+    seen: set[int] = set()
+    for i, row in enumerate(rows[1:], start=2):
+        fields = [s.strip() for s in row.split(",")]
+        if len(fields) != n_fields:
+            raise InputError(
+                f"{p.name} line {i}: {len(fields)} fields, expected {n_fields}"
+            )
+        try:
+            frame = int(fields[0])
+        except ValueError:
+            raise InputError(
+                f"{p.name} line {i}: frame {fields[0]!r} is not an integer"
+            ) from None
+        if frame in seen:
+            raise InputError(f"{p.name} line {i}: frame {frame} repeats")
+        seen.add(frame)
+        if fields[2] == "":
+            out.append((frame, None))
+            continue
+        try:
+            f = float(fields[2])
+        except ValueError:
+            f = float("nan")
+        if not np.isfinite(f) or f <= 0:
+            raise InputError(
+                f"{p.name} line {i}: focal length {fields[2]!r} is not a positive "
+                "number"
+            )
+        out.append((frame, f))
+    return out
