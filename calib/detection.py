@@ -13,13 +13,36 @@ This module imports neither the pipeline nor :mod:`.checkerboard`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
+
+#: Lines to start from instead of searching the image (:func:`prior_lines`).
+_PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
+    "focalgrid_prior_lines", default=None
+)
+
+
+@contextmanager
+def prior_lines(lines) -> Iterator[None]:
+    """Within the block, :func:`detect_lines` takes ``lines`` (ndarray (L, 2, 2),
+    full-image pixels, e.g. the previous video frame's fitted segments) as its
+    coarse lines: the reduced image's response, threshold and Hough search are
+    skipped and only the refinement around these lines runs (the streaming mode
+    of :mod:`.video`). Outside the block detection is unchanged."""
+    arr = np.asarray(lines, dtype=float).reshape(-1, 2, 2)
+    lens = np.linalg.norm(arr[:, 1] - arr[:, 0], axis=-1)
+    token = _PRIOR_LINES.set(arr[np.argsort(-lens, kind="stable")])
+    try:
+        yield
+    finally:
+        _PRIOR_LINES.reset(token)
 
 
 @dataclass(frozen=True)
@@ -125,11 +148,13 @@ def detect_lines(
     small = grey
     if scale != 1.0:
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    resp = coarse_response(small, scale)
-    thr = ln.stroke_threshold(resp)
-    coarse = ln.coarse_lines(
-        resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
-    )
+    coarse = _PRIOR_LINES.get()
+    if coarse is None or len(coarse) == 0:
+        resp = coarse_response(small, scale)
+        thr = ln.stroke_threshold(resp)
+        coarse = ln.coarse_lines(
+            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
+        )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)

@@ -25,6 +25,7 @@ __all__ = [
     "per_frame_csv",
     "read_per_frame_csv",
     "read_video",
+    "streamable",
 ]
 
 #: File name endings read with OpenCV's VideoCapture.
@@ -117,8 +118,18 @@ def calibrate_frames(
     *,
     progress: Callable[[int, FrameResult], None] | None = None,
     labels: Callable[[int], str] | None = None,
+    stream: bool = False,
 ) -> list[FrameResult]:
     """Calibrate each frame with ``options``.
+
+    With ``stream``, a frame after a calibrated one starts from that frame's fitted
+    segments (:func:`.detection.prior_lines`: no Hough search, only the
+    refinement around the strokes' last places). A streamed frame that loses the
+    pattern or a line of either family is calibrated again from scratch, as is
+    every frame after a lost one; so a stream never reports fewer lines than a
+    full detection would have kept from the previous frame. Streaming applies to
+    the stroke grid without lens distortion (:func:`streamable`); otherwise it is
+    ignored.
 
     Args:
         frames (Iterable): (index, time s or None, image array or path).
@@ -126,23 +137,66 @@ def calibrate_frames(
         progress (callable | None): called after each frame with (count done,
             its result). Defaults to None.
         labels (callable | None): index -> name. Defaults to ``frame N``.
+        stream (bool): track the strokes from the previous frame. Defaults to
+            False.
 
     Returns:
         list[FrameResult]: one per frame, lost frames included.
     """
     from .pipeline import calibrate
 
+    lost = (PatternNotFoundError, NotObservableError)
+    stream = stream and streamable(options)
     out = []
+    prev = None  # the last calibration, for the streaming mode
     for k, t, image in frames:
         label = labels(k) if labels else f"frame {k}"
-        try:
-            res = FrameResult(k, t, calibrate(image, options), None, label)
-        except (PatternNotFoundError, NotObservableError) as exc:
-            res = FrameResult(k, t, None, str(exc), label)
+        cal = None
+        if stream and prev is not None:
+            cal = _calibrate_streamed(image, options, prev)
+        if cal is None:
+            try:
+                cal = calibrate(image, options)
+            except lost as exc:
+                res = FrameResult(k, t, None, str(exc), label)
+        if cal is not None:
+            res = FrameResult(k, t, cal, None, label)
+        prev = cal
         out.append(res)
         if progress is not None:
             progress(len(out), res)
     return out
+
+
+def streamable(options) -> bool:
+    """Whether :func:`calibrate_frames` can stream with ``options``: the stroke
+    grid, no board, and no lens distortion (the fitted segments are then in the
+    frame's own pixels)."""
+    from .pipeline import Target
+
+    return (
+        getattr(options, "board", None) is None
+        and Target(options.target) is Target.GRID
+        and options.distortion is None
+        and options.estimate_distortion is None
+    )
+
+
+def _calibrate_streamed(image, options, prev):
+    """``image`` calibrated from ``prev``'s segments, or None when that loses the
+    pattern or a line (the caller then detects from scratch)."""
+    from .detection import prior_lines
+    from .pipeline import calibrate
+
+    segs = [np.asarray(s).reshape(-1, 2, 2) for s in prev.segments]
+    try:
+        with prior_lines(np.concatenate(segs)):
+            cal = calibrate(image, options)
+    except (PatternNotFoundError, NotObservableError):
+        return None
+    if any(n < len(s) for n, s in zip(cal.n_lines, segs, strict=True)):
+        return None
+    return cal
 
 
 def per_frame_csv(results: Iterable[FrameResult]) -> str:

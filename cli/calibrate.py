@@ -116,8 +116,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--per-frame``, ``--constant-focal`` and ``--fps`` (a video, or several
-    images taken as the frames of a sequence)."""
+    """``--per-frame``, ``--constant-focal``, ``--stream`` and ``--fps`` (a video, or
+    several images taken as the frames of a sequence)."""
     parser.add_argument(
         "--per-frame",
         metavar="OUT.csv",
@@ -131,6 +131,14 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="a video or an image sequence: report only the frames fused into one "
         "f (and whether they agree with one f)",
+    )
+    parser.add_argument(
+        "--stream",
+        action="store_true",
+        help="a video or an image sequence: track the strokes from the previous "
+        "frame and refine only there (no Hough search; a frame that loses a line "
+        "is detected from scratch). The stroke grid without lens distortion only "
+        "(e.g. with --no-estimate-distortion); otherwise ignored, with a note",
     )
     parser.add_argument(
         "--fps",
@@ -218,6 +226,7 @@ def _frames(args: argparse.Namespace) -> bool:
     return bool(
         getattr(args, "per_frame", None)
         or getattr(args, "constant_focal", False)
+        or getattr(args, "stream", False)
         or (len(args.image) == 1 and is_video(args.image[0]))
     )
 

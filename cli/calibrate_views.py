@@ -171,6 +171,7 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
         is_video,
         per_frame_csv,
         read_video,
+        streamable,
         video_frame_count,
     )
     from .calibrate import view_options
@@ -206,7 +207,16 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
             flush=True,
         )
 
-    results = calibrate_frames(frames, options, progress=progress, labels=labels)
+    stream = bool(getattr(args, "stream", False))
+    if stream and not streamable(options):
+        print(
+            "note: --stream applies to the stroke grid without lens distortion "
+            "(--no-estimate-distortion); every frame is detected from scratch",
+            file=sys.stderr,
+        )
+    results = calibrate_frames(
+        frames, options, progress=progress, labels=labels, stream=stream
+    )
     print(file=sys.stderr)
     if not results:
         raise InputError(f"no frames in {images[0]}")
