@@ -10,7 +10,7 @@ OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal desi
 (noise 0.02, blur 0.5 px) through a lens ramping by 0.2 mm per frame; the stills
 are the first frame of each sequence, plus the Blender renders given with --still.
 
-Usage: .venv/bin/python scripts/bench_speed.py [--repeats N] [--frames N]
+Usage: .venv/bin/python scripts/bench_speed.py [--rounds N] [--frames N]
     [--still WxH=PATH ...] [--out DIR]
 """
 
@@ -34,44 +34,66 @@ THREADS = {
     "MKL_NUM_THREADS": "1",
 }
 
-#: Run inside a subprocess with the package to time first on sys.path.
+#: A worker process with the package to time first on sys.path: it reads one job
+#: per line on stdin (a still, or a video in one mode), runs it once and answers
+#: one line of JSON. Two workers (before, after) are driven alternately.
 WORKER = r"""
 import json, sys, time
 import cv2
 cv2.setNumThreads(1)
-import numpy as np
 from focalgrid.calib.imageio import load_image
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib import video
-job = json.loads(sys.argv[1])
-o = CalibrationOptions(angle_deg=job["angle"])
-out = {}
-for name, path in job["stills"].items():
-    img = load_image(path)
-    calibrate(img, o)
-    ts = []
-    for _ in range(job["repeats"]):
+cache = {}
+def img(p):
+    if p not in cache:
+        cache[p] = load_image(p)
+    return cache[p]
+for line in sys.stdin:
+    job = json.loads(line)
+    o = CalibrationOptions(angle_deg=job["angle"])
+    if "still" in job:
+        im = img(job["still"])
         t = time.perf_counter()
-        cal = calibrate(img, o)
-        ts.append(time.perf_counter() - t)
-    out[name] = {"s": ts, "f": cal.focal_length_px, "std": cal.std_px}
-for name, paths in job["videos"].items():
-    frames = [(k, None, load_image(p)) for k, p in enumerate(paths)]
-    modes = [False] + ([True] if hasattr(video, "streamable") else [])
-    for stream in modes:
-        kw = {"stream": True} if stream else {}
-        video.calibrate_frames(frames[:2], o, **kw)
-        ts = []
-        for _ in range(job["repeats"]):
-            t = time.perf_counter(); res = video.calibrate_frames(frames, o, **kw)
-            ts.append(time.perf_counter() - t)
-        out[name + (":stream" if stream else ":single")] = {
-            "s_per_frame": [x / len(frames) for x in ts],
+        cal = calibrate(im, o)
+        dt = time.perf_counter() - t
+        ans = {"s": dt, "f": cal.focal_length_px, "std": cal.std_px}
+    elif job["stream"] and not hasattr(video, "streamable"):
+        ans = None
+    else:
+        frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
+        kw = {"stream": True} if job["stream"] else {}
+        t = time.perf_counter()
+        res = video.calibrate_frames(frames, o, **kw)
+        dt = time.perf_counter() - t
+        ans = {
+            "s": dt / len(frames),
             "f": [r.calibration.focal_length_px for r in res],
             "std": [r.calibration.std_px for r in res],
         }
-print(json.dumps(out))
+    print(json.dumps(ans), flush=True)
 """
+
+
+class _Worker:
+    def __init__(self, pythonpath: str):
+        env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
+        self.p = subprocess.Popen(
+            [sys.executable, "-c", WORKER],
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    def __call__(self, job: dict):
+        self.p.stdin.write(json.dumps(job) + "\n")
+        self.p.stdin.flush()
+        return json.loads(self.p.stdout.readline())
+
+    def close(self) -> None:
+        self.p.stdin.close()
+        self.p.wait()
 
 
 def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
@@ -118,8 +140,7 @@ def _med(v) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument(
         "--still",
@@ -151,29 +172,42 @@ def main() -> None:
         for spec in args.still:
             name, path = spec.split("=", 1)
             stills[name] = path
-        job = {"angle": alpha, "stills": stills, "videos": videos}
-        job["repeats"] = args.repeats
-        runs: dict[str, list[dict]] = {"before": [], "after": []}
-        for _ in range(args.rounds):
-            runs["before"].append(_run(str(old.parent), job))
-            runs["after"].append(_run(str(new_path), job))
+        jobs = {name: {"still": p} for name, p in stills.items()}
+        for name, paths in videos.items():
+            jobs[name + ":single"] = {"frames": paths, "stream": False}
+            jobs[name + ":stream"] = {"frames": paths, "stream": True}
+        workers = {"before": _Worker(str(old.parent)), "after": _Worker(str(new_path))}
+        res: dict = {"before_commit": base, "rows": []}
+        for which in workers:
+            res[which] = {}
+        try:
+            for w in workers.values():  # warm-up: imports, image cache
+                for job in jobs.values():
+                    w({**job, "angle": alpha})
+            # rounds; in each, every job once on each side, the order alternating
+            for r in range(args.rounds):
+                for name, job in jobs.items():
+                    order = list(workers) if r % 2 == 0 else list(workers)[::-1]
+                    for which in order:
+                        ans = workers[which]({**job, "angle": alpha})
+                        if ans is None:
+                            continue
+                        slot = res[which].setdefault(name, {**ans, "s": []})
+                        slot["s"].append(ans["s"])
+        finally:
+            for w in workers.values():
+                w.close()
     load = os.getloadavg()[0]
-    res: dict = {"before_commit": base, "load_average_1min": load, "rows": []}
-    for which, rs in runs.items():
-        merged: dict = {}
-        for r in rs:
-            for k, v in r.items():
-                key = "s" if "s" in v else "s_per_frame"
-                merged.setdefault(k, {**v, key: []})[key] += v[key]
-        res[which] = merged
+    res["load_average_1min"] = load
     lines = [
         "# speed benchmark (scripts/bench_speed.py)",
         "",
         "One core (cv2.setNumThreads(1), OMP/OPENBLAS/MKL threads 1), "
         f"{os.cpu_count()} CPUs shared with other jobs, load average {load:.1f} "
         "at the end; medians "
-        f"of {args.rounds} x {args.repeats} runs, before and after alternating in "
-        f"one run. before = {base[:10]} (git merge-base HEAD main), after = this "
+        f"of {args.rounds} runs, before and after alternating job by job (two "
+        "worker processes, the order swapped every round) in one run. "
+        f"before = {base[:10]} (git merge-base HEAD main), after = this "
         f"tree. Python {platform.python_version()}.",
         "",
         "## One still: calibrate() time against resolution",
@@ -192,22 +226,30 @@ def main() -> None:
         f"## Video: {args.frames} frames, lens 35 -> "
         f"{35 + 0.2 * (args.frames - 1):.1f} mm",
         "",
-        "| size | single-image (ms/frame) | fps | streamed (ms/frame) | fps | "
-        "max abs(f_stream - f_single) / sigma |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
+        "fps | streamed (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in videos:
         s = res["after"][name + ":single"]
         st = res["after"][name + ":stream"]
-        ts, tt = _med(s["s_per_frame"]), _med(st["s_per_frame"])
+        ts, tt = _med(s["s"]), _med(st["s"])
+        tb = _med(res["before"][name + ":single"]["s"])
         dev = max(
             abs(a - b) / sd for a, b, sd in zip(st["f"], s["f"], s["std"], strict=True)
         )
         res["rows"].append(
-            {"size": name, "single_s": ts, "stream_s": tt, "max_dev_sigma": dev}
+            {
+                "size": name,
+                "single_before_s": tb,
+                "single_s": ts,
+                "stream_s": tt,
+                "max_dev_sigma": dev,
+            }
         )
         lines.append(
-            f"| {name} | {1e3 * ts:.0f} | {1 / ts:.1f} | {1e3 * tt:.0f} | "
+            f"| {name} | {1e3 * tb:.0f} | {1e3 * ts:.0f} | {1 / ts:.1f} | "
+            f"{1e3 * tt:.0f} | "
             f"{1 / tt:.1f} | {dev:.2f} |"
         )
     out = Path(args.out)
