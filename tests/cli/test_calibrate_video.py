@@ -115,3 +115,44 @@ def test_zoom_sequence_frames_disagree(tmp_path, capsys):
     assert rc == 0
     assert "frame     0" not in out  # the fused answer alone
     assert "the frames DISAGREE" in out
+
+
+def test_stream_sequence(tmp_path, capsys):
+    """``--stream`` on a 6-frame zoom (35 -> 40 mm): every frame found, inside its
+    interval in >= 5 of 6, within 2.5 sigma of the single-image f; a note when it
+    cannot apply (distortion estimated)."""
+    design = _design()
+    truth = []
+    for k, lens in enumerate(np.linspace(35.0, 40.0, 6)):
+        cam = Camera(lens / 36.0 * W, W, H)
+        truth.append(cam.focal_length_px)
+        si = sy.render_design(
+            design, camera=cam, noise=0.02, blur_px=0.5, rng=np.random.default_rng(k)
+        )
+        cv2.imwrite(str(tmp_path / f"s_{k:04d}.png"), si.image)
+    pattern = str(tmp_path / "s_%04d.png")
+    tables = {}
+    for mode in ("single", "stream"):
+        tables[mode] = tmp_path / f"{mode}.csv"
+        extra = ["--stream"] if mode == "stream" else []
+        argv = ["calibrate", pattern, "--no-estimate-distortion", *extra]
+        assert main([*argv, "--per-frame", str(tables[mode])]) == 0
+        got = capsys.readouterr()
+        assert "note: --stream" not in got.err
+    single, stream = (
+        list(csv.DictReader(tables[m].read_text().splitlines()))
+        for m in ("single", "stream")
+    )
+    assert len(stream) == 6 and all(r["focal_length_px"] for r in stream)
+    inside = [
+        float(r["lo_px"]) <= t <= float(r["hi_px"])
+        for r, t in zip(stream, truth, strict=True)
+    ]
+    assert sum(inside) >= 5
+    for a, b in zip(single, stream, strict=True):
+        dev = (float(b["focal_length_px"]) - float(a["focal_length_px"])) / float(
+            a["std_px"]
+        )
+        assert abs(dev) < 2.5
+    assert main(["calibrate", pattern, "--stream", "--constant-focal"]) == 0
+    assert "note: --stream applies" in capsys.readouterr().err
