@@ -395,6 +395,48 @@ def centroid_corrected(
     the stored points stay the image's, a line that cannot be refitted stays."""
     from .lines import refit_lines
 
-    moved = [centre_line_points(ln, perpendicular_vp) for ln in lines]
+    moved = _centre_line_points_many(lines, perpendicular_vp)
     refits = refit_lines(lines, moved)
     return [r if r is not None else ln for r, ln in zip(refits, lines, strict=True)]
+
+
+def _centre_line_points_many(
+    lines: list[RidgeLine], perpendicular_vp: np.ndarray
+) -> list[np.ndarray]:
+    """:func:`centre_line_points` for all of a family's lines in one pass: the same
+    arithmetic per point (the 2-vector products written out), bit for bit the
+    same points, without the per-line array overhead."""
+    L = len(lines)
+    if L == 0:
+        return []
+    vp = np.asarray(perpendicular_vp, dtype=float)
+    pts = [np.asarray(ln.points, dtype=float).reshape(-1, 2) for ln in lines]
+    n_i = np.array([len(p) for p in pts])
+    mid = np.array([ln.midpoint for ln in lines], dtype=float).reshape(L, 2)
+    dirn = np.array([ln.direction for ln in lines], dtype=float).reshape(L, 2)
+    w0 = np.array([float(ln.width_px) for ln in lines])
+    slope = np.array([float(ln.width_slope) for ln in lines])
+    nrm = np.stack([-dirn[:, 1], dirn[:, 0]], axis=1)
+    # apex = mid - (w0 / slope) dirn, homogeneous
+    apex = np.stack(
+        [
+            slope * mid[:, 0] - w0 * dirn[:, 0],
+            slope * mid[:, 1] - w0 * dirn[:, 1],
+            slope,
+        ],
+        axis=1,
+    )
+    c_perp = np.cross(apex, vp)
+    ok = np.all(np.isfinite(c_perp), axis=1)
+    p = np.concatenate(pts)
+    g = np.repeat(np.arange(L), n_i)
+    dp = p - mid[g]
+    w = w0[g] + slope[g] * (dp[:, 0] * dirn[g, 0] + dp[:, 1] * dirn[g, 1])
+    den = nrm[:, 0] * c_perp[:, 0] + nrm[:, 1] * c_perp[:, 1]
+    cg = c_perp[g]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(p[:, 0] * cg[:, 0] + p[:, 1] * cg[:, 1] + cg[:, 2]) / den[g]
+        shift = w * w / (4.0 * t)
+    shift = np.where(np.isfinite(shift) & ok[g], shift, 0.0)
+    moved = p + shift[:, None] * nrm[g]
+    return np.split(moved, np.cumsum(n_i)[:-1])

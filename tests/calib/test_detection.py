@@ -80,3 +80,23 @@ def test_checkerboard_imports_detection_not_the_pipeline():
         "assert c.detect_checkerboard_lines.__annotations__['return'] == 'Detection'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_centre_correction_batched_is_per_line_bit_for_bit():
+    """detection._centre_line_points_many (what centroid_corrected uses) gives the
+    points of centre_line_points line by line, exactly."""
+    from focalgrid.calib.detection import (
+        _centre_line_points_many,
+        centre_line_points,
+        detect_grid_lines,
+    )
+
+    d = design_pattern(DesignParams(camera=Camera(622.0, 640, 360)))
+    img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(3)).image
+    det = detect_grid_lines(img.astype(np.float32) / 255.0)
+    for vp in (np.array([1.2e4, -3.4e3, 1.0]), np.array([1.0, 0.2, 0.0])):
+        for fam in det.families:
+            many = _centre_line_points_many(fam, vp)
+            for ln, got in zip(fam, many, strict=True):
+                np.testing.assert_array_equal(got, centre_line_points(ln, vp))
+    assert _centre_line_points_many([], np.ones(3)) == []
