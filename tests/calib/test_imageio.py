@@ -1,0 +1,28 @@
+"""calib/imageio.py: 8-bit images become float32 grey through a lookup table,
+bit for bit the values of dividing by 255 (grey, BGR, BGRA, strided)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from focalgrid.calib.imageio import to_grey
+
+
+def _reference(img: np.ndarray) -> np.ndarray:
+    f = np.divide(img, np.float32(255.0), dtype=np.float32)
+    if f.ndim == 3:
+        f = cv2.cvtColor(np.ascontiguousarray(f[..., :3]), cv2.COLOR_BGR2GRAY)
+    return f
+
+
+@pytest.mark.parametrize("shape", [(270, 480), (271, 483, 3), (270, 480, 4)])
+def test_uint8_lookup_is_the_division_bit_for_bit(shape):
+    img = np.random.default_rng(5).integers(0, 256, shape, dtype=np.uint8)
+    got = to_grey(img)
+    assert got.dtype == np.float32 and got.flags.c_contiguous
+    np.testing.assert_array_equal(got.view(np.uint32), _reference(img).view(np.uint32))
+    strided = img[::2, ::3]
+    np.testing.assert_array_equal(to_grey(strided), _reference(strided))
+    assert to_grey(np.full((64, 64), 255, np.uint8)).max() == np.float32(1.0)
