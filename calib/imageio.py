@@ -63,9 +63,11 @@ def to_grey(image: np.ndarray) -> np.ndarray:
         img = img.astype(np.float32)
     elif np.issubdtype(img.dtype, np.floating):
         img = img.astype(np.float32)
-        if not np.isfinite(img).any():
+        finite = np.isfinite(img)
+        if not finite.any():
             raise InputError("the image has no finite pixel values")
-        img = np.nan_to_num(img, nan=0.0, posinf=1.0, neginf=0.0)
+        if not finite.all():  # (the replacing pass only when there is any)
+            img = np.nan_to_num(img, nan=0.0, posinf=1.0, neginf=0.0)
         img = np.clip(img, 0.0, 1.0)
     else:
         raise InputError(f"unsupported pixel type {img.dtype}")

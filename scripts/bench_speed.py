@@ -9,6 +9,9 @@ hit both alike. Every measurement runs with cv2.setNumThreads(1) and
 OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal design
 (noise 0.02, blur 0.5 px) through a lens ramping by 0.2 mm per frame; the stills
 are the first frame of each sequence, plus the Blender renders given with --still.
+Each image is decoded once and handed to ``calibrate`` as its 8-bit array (as a
+video's frames are), so the time includes the conversion to grey, not the PNG
+decoding.
 
 Usage: .venv/bin/python scripts/bench_speed.py [--rounds N] [--frames N]
     [--still WxH=PATH ...] [--out DIR]
@@ -41,13 +44,13 @@ WORKER = r"""
 import json, sys, time
 import cv2
 cv2.setNumThreads(1)
-from focalgrid.calib.imageio import load_image
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib import video
 cache = {}
 def img(p):
+    # as a video hands frames over: the decoded 8-bit array (BGR or grey)
     if p not in cache:
-        cache[p] = load_image(p)
+        cache[p] = cv2.imread(p, cv2.IMREAD_UNCHANGED)
     return cache[p]
 for line in sys.stdin:
     job = json.loads(line)

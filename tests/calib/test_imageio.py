@@ -26,3 +26,16 @@ def test_uint8_lookup_is_the_division_bit_for_bit(shape):
     strided = img[::2, ::3]
     np.testing.assert_array_equal(to_grey(strided), _reference(strided))
     assert to_grey(np.full((64, 64), 255, np.uint8)).max() == np.float32(1.0)
+
+
+def test_float_images_clipped_and_non_finite_replaced():
+    img = np.array([[0.5, np.nan], [np.inf, -np.inf]], np.float64)
+    img = np.pad(img, ((0, 62), (0, 62)), constant_values=2.0)
+    got = to_grey(img)
+    assert got.dtype == np.float32
+    assert got[0, 0] == np.float32(0.5) and got[0, 1] == 0 and got[1, 0] == 1
+    assert got[1, 1] == 0 and got[-1, -1] == 1
+    clean = np.random.default_rng(1).random((64, 64)) * 1.2 - 0.1
+    np.testing.assert_array_equal(
+        to_grey(clean), np.clip(clean.astype(np.float32), 0, 1)
+    )
