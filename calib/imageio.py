@@ -14,12 +14,6 @@ from .errors import InputError
 MIN_SIZE_PX = 64
 
 
-#: uint8 value k -> np.float32(k) / np.float32(255), for :func:`to_grey`.
-_U8_TO_UNIT = np.divide(
-    np.arange(256, dtype=np.uint8), np.float32(255.0), dtype=np.float32
-)
-
-
 def to_grey(image: np.ndarray) -> np.ndarray:
     """Convert an image array to float32 grey in [0, 1].
 
@@ -51,10 +45,8 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     if img.dtype == np.bool_:
         img = img.astype(np.float32)
     elif img.dtype == np.uint8:
-        # a table of the 256 values img.astype(np.float32) / 255 takes (the same
-        # numbers, bit for bit), looked up by OpenCV: several times faster than
-        # dividing every pixel on large colour frames
-        img = cv2.LUT(np.ascontiguousarray(img), _U8_TO_UNIT)
+        # one pass; the same values as img.astype(np.float32) / 255
+        img = np.divide(img, np.float32(255.0), dtype=np.float32)
     elif img.dtype == np.uint16:
         img = np.divide(img, np.float32(65535.0), dtype=np.float32)
     elif np.issubdtype(img.dtype, np.integer):

@@ -1,5 +1,6 @@
-"""calib/imageio.py: 8-bit images become float32 grey through a lookup table,
-bit for bit the values of dividing by 255 (grey, BGR, BGRA, strided)."""
+"""calib/imageio.py: 8-bit images become float32 grey with the values of dividing
+by 255 (grey, BGR, BGRA, strided); float images are clipped, and their NaN and
+inf replaced (only then is the replacing pass run)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ def _reference(img: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("shape", [(270, 480), (271, 483, 3), (270, 480, 4)])
-def test_uint8_lookup_is_the_division_bit_for_bit(shape):
+def test_uint8_is_the_division_bit_for_bit(shape):
     img = np.random.default_rng(5).integers(0, 256, shape, dtype=np.uint8)
     got = to_grey(img)
     assert got.dtype == np.float32 and got.flags.c_contiguous
