@@ -13,13 +13,36 @@ This module imports neither the pipeline nor :mod:`.checkerboard`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
+
+#: Lines to start from instead of searching the image (:func:`prior_lines`).
+_PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
+    "focalgrid_prior_lines", default=None
+)
+
+
+@contextmanager
+def prior_lines(lines) -> Iterator[None]:
+    """Within the block, :func:`detect_lines` takes ``lines`` (ndarray (L, 2, 2),
+    full-image pixels, e.g. the previous video frame's fitted segments) as its
+    coarse lines: the reduced image's response, threshold and Hough search are
+    skipped and only the refinement around these lines runs (the streaming mode
+    of :mod:`.video`). Outside the block detection is unchanged."""
+    arr = np.asarray(lines, dtype=float).reshape(-1, 2, 2)
+    lens = np.linalg.norm(arr[:, 1] - arr[:, 0], axis=-1)
+    token = _PRIOR_LINES.set(arr[np.argsort(-lens, kind="stable")])
+    try:
+        yield
+    finally:
+        _PRIOR_LINES.reset(token)
 
 
 @dataclass(frozen=True)
@@ -125,11 +148,13 @@ def detect_lines(
     small = grey
     if scale != 1.0:
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    resp = coarse_response(small, scale)
-    thr = ln.stroke_threshold(resp)
-    coarse = ln.coarse_lines(
-        resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
-    )
+    coarse = _PRIOR_LINES.get()
+    if coarse is None or len(coarse) == 0:
+        resp = coarse_response(small, scale)
+        thr = ln.stroke_threshold(resp)
+        coarse = ln.coarse_lines(
+            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
+        )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
@@ -370,6 +395,48 @@ def centroid_corrected(
     the stored points stay the image's, a line that cannot be refitted stays."""
     from .lines import refit_lines
 
-    moved = [centre_line_points(ln, perpendicular_vp) for ln in lines]
+    moved = _centre_line_points_many(lines, perpendicular_vp)
     refits = refit_lines(lines, moved)
     return [r if r is not None else ln for r, ln in zip(refits, lines, strict=True)]
+
+
+def _centre_line_points_many(
+    lines: list[RidgeLine], perpendicular_vp: np.ndarray
+) -> list[np.ndarray]:
+    """:func:`centre_line_points` for all of a family's lines in one pass: the same
+    arithmetic per point (the 2-vector products written out), bit for bit the
+    same points, without the per-line array overhead."""
+    L = len(lines)
+    if L == 0:
+        return []
+    vp = np.asarray(perpendicular_vp, dtype=float)
+    pts = [np.asarray(ln.points, dtype=float).reshape(-1, 2) for ln in lines]
+    n_i = np.array([len(p) for p in pts])
+    mid = np.array([ln.midpoint for ln in lines], dtype=float).reshape(L, 2)
+    dirn = np.array([ln.direction for ln in lines], dtype=float).reshape(L, 2)
+    w0 = np.array([float(ln.width_px) for ln in lines])
+    slope = np.array([float(ln.width_slope) for ln in lines])
+    nrm = np.stack([-dirn[:, 1], dirn[:, 0]], axis=1)
+    # apex = mid - (w0 / slope) dirn, homogeneous
+    apex = np.stack(
+        [
+            slope * mid[:, 0] - w0 * dirn[:, 0],
+            slope * mid[:, 1] - w0 * dirn[:, 1],
+            slope,
+        ],
+        axis=1,
+    )
+    c_perp = np.cross(apex, vp)
+    ok = np.all(np.isfinite(c_perp), axis=1)
+    p = np.concatenate(pts)
+    g = np.repeat(np.arange(L), n_i)
+    dp = p - mid[g]
+    w = w0[g] + slope[g] * (dp[:, 0] * dirn[g, 0] + dp[:, 1] * dirn[g, 1])
+    den = nrm[:, 0] * c_perp[:, 0] + nrm[:, 1] * c_perp[:, 1]
+    cg = c_perp[g]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(p[:, 0] * cg[:, 0] + p[:, 1] * cg[:, 1] + cg[:, 2]) / den[g]
+        shift = w * w / (4.0 * t)
+    shift = np.where(np.isfinite(shift) & ok[g], shift, 0.0)
+    moved = p + shift[:, None] * nrm[g]
+    return np.split(moved, np.cumsum(n_i)[:-1])

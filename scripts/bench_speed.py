@@ -1,0 +1,265 @@
+"""Benchmark (not a test): time against resolution for one still (``calibrate``) and
+for video frames, single-image and streamed (``calibrate_frames(stream=True)``),
+side by side in one run, single thread; write benchmarks/speed.{json,md}.
+
+"before" is the code at ``git merge-base HEAD main``, exported with ``git archive``
+and timed in a subprocess of its own; "after" is this tree, also in a subprocess.
+The subprocesses alternate round by round, so the shared machine's load changes
+hit both alike. Every measurement runs with cv2.setNumThreads(1) and
+OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal design
+(noise 0.02, blur 0.5 px) through a lens ramping by 0.2 mm per frame; the stills
+are the first frame of each sequence, plus the Blender renders given with --still.
+Each image is decoded once and handed to ``calibrate`` as its 8-bit array (as a
+video's frames are), so the time includes the conversion to grey, not the PNG
+decoding.
+
+Usage: .venv/bin/python scripts/bench_speed.py [--rounds N] [--frames N]
+    [--still WxH=PATH ...] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SIZES = ((960, 540), (1920, 1080), (3840, 2160))
+THREADS = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+#: A worker process with the package to time first on sys.path: it reads one job
+#: per line on stdin (a still, or a video in one mode), runs it once and answers
+#: one line of JSON. Two workers (before, after) are driven alternately.
+WORKER = r"""
+import json, sys, time
+import cv2
+cv2.setNumThreads(1)
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib import video
+cache = {}
+def img(p):
+    # as a video hands frames over: the decoded 8-bit array (BGR or grey)
+    if p not in cache:
+        cache[p] = cv2.imread(p, cv2.IMREAD_UNCHANGED)
+    return cache[p]
+for line in sys.stdin:
+    job = json.loads(line)
+    o = CalibrationOptions(angle_deg=job["angle"])
+    if "still" in job:
+        im = img(job["still"])
+        t = time.perf_counter()
+        cal = calibrate(im, o)
+        dt = time.perf_counter() - t
+        ans = {"s": dt, "f": cal.focal_length_px, "std": cal.std_px}
+    elif job["stream"] and not hasattr(video, "streamable"):
+        ans = None
+    else:
+        frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
+        kw = {"stream": True} if job["stream"] else {}
+        t = time.perf_counter()
+        res = video.calibrate_frames(frames, o, **kw)
+        dt = time.perf_counter() - t
+        ans = {
+            "s": dt / len(frames),
+            "f": [r.calibration.focal_length_px for r in res],
+            "std": [r.calibration.std_px for r in res],
+        }
+    print(json.dumps(ans), flush=True)
+"""
+
+
+class _Worker:
+    def __init__(self, pythonpath: str):
+        env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
+        self.p = subprocess.Popen(
+            [sys.executable, "-c", WORKER],
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    def __call__(self, job: dict):
+        self.p.stdin.write(json.dumps(job) + "\n")
+        self.p.stdin.flush()
+        return json.loads(self.p.stdout.readline())
+
+    def close(self) -> None:
+        self.p.stdin.close()
+        self.p.wait()
+
+
+def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
+    import cv2
+    import numpy as np
+
+    from focalgrid.calib import synthetic as sy
+    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.design import DesignParams, design_pattern
+
+    stills, videos, alpha = {}, {}, None
+    for w, h in SIZES:
+        d = design_pattern(DesignParams(camera=Camera(35 / 36 * w, w, h)))
+        alpha = d.alpha_deg
+        paths = []
+        for k in range(n):
+            cam = Camera((35 + 0.2 * k) / 36 * w, w, h)
+            si = sy.render_design(
+                d, camera=cam, noise=0.02, blur_px=0.5, rng=np.random.default_rng(k)
+            )
+            p = tmp / f"{w}x{h}_{k:03d}.png"
+            cv2.imwrite(str(p), si.image)
+            paths.append(str(p))
+        stills[f"{w}x{h} synthetic"] = paths[0]
+        videos[f"{w}x{h}"] = paths
+    return stills, videos, alpha
+
+
+def _run(pythonpath: str, job: dict) -> dict:
+    env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
+    out = subprocess.run(
+        [sys.executable, "-c", WORKER, json.dumps(job)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _med(v) -> float:
+    return statistics.median(v)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument(
+        "--still",
+        action="append",
+        default=[],
+        help="NAME=PATH of a Blender render to time as a still (angle: the design's)",
+    )
+    ap.add_argument("--out", default=str(ROOT / "benchmarks"))
+    args = ap.parse_args()
+    base = subprocess.run(
+        ["git", "merge-base", "HEAD", "main"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        old = tmp / "before" / "focalgrid"
+        old.mkdir(parents=True)
+        archive = subprocess.run(
+            ["git", "archive", base], cwd=ROOT, capture_output=True, check=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        new_path = tmp / "after"
+        new_path.mkdir()
+        (new_path / "focalgrid").symlink_to(ROOT)
+        stills, videos, alpha = _frames(tmp, args.frames)
+        for spec in args.still:
+            name, path = spec.split("=", 1)
+            stills[name] = path
+        jobs = {name: {"still": p} for name, p in stills.items()}
+        for name, paths in videos.items():
+            jobs[name + ":single"] = {"frames": paths, "stream": False}
+            jobs[name + ":stream"] = {"frames": paths, "stream": True}
+        workers = {"before": _Worker(str(old.parent)), "after": _Worker(str(new_path))}
+        res: dict = {"before_commit": base, "rows": []}
+        for which in workers:
+            res[which] = {}
+        try:
+            for w in workers.values():  # warm-up: imports, image cache
+                for job in jobs.values():
+                    w({**job, "angle": alpha})
+            # rounds; in each, every job once on each side, the order alternating
+            for r in range(args.rounds):
+                for name, job in jobs.items():
+                    order = list(workers) if r % 2 == 0 else list(workers)[::-1]
+                    for which in order:
+                        ans = workers[which]({**job, "angle": alpha})
+                        if ans is None:
+                            continue
+                        slot = res[which].setdefault(name, {**ans, "s": []})
+                        slot["s"].append(ans["s"])
+        finally:
+            for w in workers.values():
+                w.close()
+    load = os.getloadavg()[0]
+    res["load_average_1min"] = load
+    lines = [
+        "# speed benchmark (scripts/bench_speed.py)",
+        "",
+        "One core (cv2.setNumThreads(1), OMP/OPENBLAS/MKL threads 1), "
+        f"{os.cpu_count()} CPUs shared with other jobs, load average {load:.1f} "
+        "at the end; medians "
+        f"of {args.rounds} runs, before and after alternating job by job (two "
+        "worker processes, the order swapped every round) in one run. "
+        f"before = {base[:10]} (git merge-base HEAD main), after = this "
+        f"tree. Python {platform.python_version()}.",
+        "",
+        "## One still: calibrate() time against resolution",
+        "",
+        "| image | before (ms) | after (ms) | f before (px) | f after (px) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for name in stills:
+        b, a = res["before"][name], res["after"][name]
+        lines.append(
+            f"| {name} | {1e3 * _med(b['s']):.0f} | {1e3 * _med(a['s']):.0f} | "
+            f"{b['f']:.6f} | {a['f']:.6f} |"
+        )
+    lines += [
+        "",
+        f"## Video: {args.frames} frames, lens 35 -> "
+        f"{35 + 0.2 * (args.frames - 1):.1f} mm",
+        "",
+        "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
+        "fps | streamed (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in videos:
+        s = res["after"][name + ":single"]
+        st = res["after"][name + ":stream"]
+        ts, tt = _med(s["s"]), _med(st["s"])
+        tb = _med(res["before"][name + ":single"]["s"])
+        dev = max(
+            abs(a - b) / sd for a, b, sd in zip(st["f"], s["f"], s["std"], strict=True)
+        )
+        res["rows"].append(
+            {
+                "size": name,
+                "single_before_s": tb,
+                "single_s": ts,
+                "stream_s": tt,
+                "max_dev_sigma": dev,
+            }
+        )
+        lines.append(
+            f"| {name} | {1e3 * tb:.0f} | {1e3 * ts:.0f} | {1 / ts:.1f} | "
+            f"{1e3 * tt:.0f} | "
+            f"{1 / tt:.1f} | {dev:.2f} |"
+        )
+    out = Path(args.out)
+    (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / "speed.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""calib/imageio.py: 8-bit images become float32 grey with the values of dividing
+by 255 (grey, BGR, BGRA, strided); float images are clipped, and their NaN and
+inf replaced (only then is the replacing pass run)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from focalgrid.calib.imageio import to_grey
+
+
+def _reference(img: np.ndarray) -> np.ndarray:
+    f = np.divide(img, np.float32(255.0), dtype=np.float32)
+    if f.ndim == 3:
+        f = cv2.cvtColor(np.ascontiguousarray(f[..., :3]), cv2.COLOR_BGR2GRAY)
+    return f
+
+
+@pytest.mark.parametrize("shape", [(270, 480), (271, 483, 3), (270, 480, 4)])
+def test_uint8_is_the_division_bit_for_bit(shape):
+    img = np.random.default_rng(5).integers(0, 256, shape, dtype=np.uint8)
+    got = to_grey(img)
+    assert got.dtype == np.float32 and got.flags.c_contiguous
+    np.testing.assert_array_equal(got.view(np.uint32), _reference(img).view(np.uint32))
+    strided = img[::2, ::3]
+    np.testing.assert_array_equal(to_grey(strided), _reference(strided))
+    assert to_grey(np.full((64, 64), 255, np.uint8)).max() == np.float32(1.0)
+
+
+def test_float_images_clipped_and_non_finite_replaced():
+    img = np.array([[0.5, np.nan], [np.inf, -np.inf]], np.float64)
+    img = np.pad(img, ((0, 62), (0, 62)), constant_values=2.0)
+    got = to_grey(img)
+    assert got.dtype == np.float32
+    assert got[0, 0] == np.float32(0.5) and got[0, 1] == 0 and got[1, 0] == 1
+    assert got[1, 1] == 0 and got[-1, -1] == 1
+    clean = np.random.default_rng(1).random((64, 64)) * 1.2 - 0.1
+    np.testing.assert_array_equal(
+        to_grey(clean), np.clip(clean.astype(np.float32), 0, 1)
+    )
