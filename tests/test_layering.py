@@ -143,8 +143,7 @@ def violations(room: str) -> list[str]:
 
 @pytest.mark.parametrize("room", ROOMS)
 def test_room_uses_only_the_rooms_below(room):
-    if not _modules(room):
-        pytest.skip(f"no {room}/ in this tree")
+    assert _modules(room), f"no {room}/ in this tree"
     found = violations(room)
     may = ", ".join(sorted(ALLOWED[room], key=ROOMS.index))
     assert not found, f"{room}/ may use only {may}:\n" + "\n".join(found)

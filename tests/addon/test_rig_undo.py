@@ -49,16 +49,16 @@ def _file_state(bpy) -> dict:
     }
 
 
-def test_undo_under_the_bpy_module(focalgrid_addon):
+def test_the_bpy_module_has_no_undo_stack(focalgrid_addon):
+    """Why undo is shown safe by the two tests below rather than run: in the bpy
+    module ``ed.undo``'s poll fails even after ``ed.undo_push`` (no undo stack in
+    background mode). If a Blender build ever has one, this fails and undo itself
+    should be tested here."""
     import bpy
 
     bpy.ops.ed.undo_push(message="before the rig")
-    before = _file_state(bpy)
     assert bpy.ops.focalgrid.generate_rig() == {"FINISHED"}
-    if not bpy.ops.ed.undo.poll():
-        pytest.skip("bpy module: no undo stack (ed.undo's poll fails); see below")
-    bpy.ops.ed.undo()
-    assert _file_state(bpy) == before
+    assert not bpy.ops.ed.undo.poll()
 
 
 def test_generate_changes_only_rig_data_and_the_camera(focalgrid_addon):

@@ -108,23 +108,21 @@ def test_bad_export_exits_2_and_writes_nothing(photo, tmp_path, capsys, value, w
     assert not good.exists()
 
 
-def test_unwritable_folder_exits_2(photo, tmp_path, capsys):
+def test_unwritable_folder_exits_2(photo, tmp_path, capsys, monkeypatch):
+    """A folder the user may not write to (simulated: CI runs as root, who may write
+    anywhere, so ``os.access`` is told the folder is locked)."""
     import os
 
+    real = os.access
     locked = tmp_path / "locked"
     locked.mkdir()
-    locked.chmod(0o500)
-    try:
-        if os.access(locked, os.W_OK):
-            pytest.skip("running as a user who may write anywhere (root)")
-        good = tmp_path / "good.yml"
-        args = ["calibrate", str(photo), "--export", f"opencv={good}"]
-        args += ["--export", f"ros={locked / 'c.yaml'}"]
-        assert main(args) == 2
-        assert "not writable" in capsys.readouterr().err
-        assert not good.exists()
-    finally:
-        locked.chmod(0o700)
+    monkeypatch.setattr(os, "access", lambda p, m: real(p, m) and p != locked)
+    good = tmp_path / "good.yml"
+    args = ["calibrate", str(photo), "--export", f"opencv={good}"]
+    args += ["--export", f"ros={locked / 'c.yaml'}"]
+    assert main(args) == 2
+    assert "not writable" in capsys.readouterr().err
+    assert not good.exists()
 
 
 def test_camera_file_for_another_image_size_exits_2(photo, tmp_path, capsys):
