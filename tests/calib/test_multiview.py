@@ -218,26 +218,16 @@ def test_too_few_views_are_refused(n):
 
 # ------------------------------------------------- renders through the pipeline
 def _shifted_renders(rolls, seed=0):
-    from focalgrid.calib.camera import blender_intrinsics
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from shifted_views import shifted_renders
+
     from focalgrid.calib.pipeline import calibrate
 
-    cam = blender_intrinsics(35.0, 36.0, 640, 480, shift_x=0.05, shift_y=-0.03).camera()
-    centred = Camera(cam.focal_length_px, 640, 480)
-    design = design_pattern(DesignParams(camera=centred, stroke_width_px=3.0))
-    views = []
-    for k, roll in enumerate(rolls):
-        si = sy.render_design(
-            design,
-            roll_deg=roll,
-            camera=cam,
-            noise=0.02,
-            blur_px=0.5,
-            rng=np.random.default_rng(seed + k),
-        )
-        # calibrated with the (wrong) frame centre, as a user would
-        cal = calibrate(si.image)
-        views.append(ViewObservation.from_calibration(cal, label=f"roll {roll}"))
+    cam, images = shifted_renders(rolls, seed=seed)
+    # calibrated with the (wrong) frame centre, as a user would
+    views = [
+        ViewObservation.from_calibration(calibrate(img), label=f"roll {roll}")
+        for img, roll in zip(images, rolls, strict=True)
+    ]
     return cam, views
 
 

@@ -147,24 +147,12 @@ def test_the_seven_tilted_real_photos_fused(capsys):
 
 
 def _shifted_views(folder, rolls):
-    from focalgrid.calib.camera import blender_intrinsics
+    from shifted_views import shifted_renders
 
-    cam = blender_intrinsics(35.0, 36.0, 640, 480, shift_x=0.05, shift_y=-0.03).camera()
-    design = design_pattern(
-        DesignParams(camera=Camera(cam.focal_length_px, 640, 480), stroke_width_px=3.0)
-    )
-    paths = []
-    for k, roll in enumerate(rolls):
-        si = sy.render_design(
-            design,
-            roll_deg=roll,
-            camera=cam,
-            noise=0.02,
-            blur_px=0.5,
-            rng=np.random.default_rng(200 + k),
-        )
-        paths.append(folder / f"shift{k}.png")
-        cv2.imwrite(str(paths[-1]), si.image)
+    cam, images = shifted_renders(rolls, seed=200)
+    paths = [folder / f"shift{k}.png" for k in range(len(images))]
+    for path, img in zip(paths, images, strict=True):
+        cv2.imwrite(str(path), img)
     return cam, paths
 
 
