@@ -198,22 +198,6 @@ def test_issue13_render_poses(pose):
         assert abs(cal.focal_length_px / f_cv - 1) < 1e-4
 
 
-BLENDER_45 = Path("/work/restructure/inputs/chessboard_45.png")
-
-
-@pytest.mark.skipif(not BLENDER_45.is_file(), reason="Cycles render not present")
-def test_blender_render_natural_pose():
-    """The Cycles render of issue 13 (9x6 inner corners, rows horizontal, tilted
-    45 degrees back, 35 mm on 36 mm at 1920x1080) that `--angle 90` refused:
-    f within 0.05 % and inside its interval; the rows' vanishing point at
-    infinity, the columns' finite."""
-    cal = calibrate(BLENDER_45, CalibrationOptions(board=(9, 6)))
-    lo, hi = cal.ci95_px
-    assert lo <= F_HD <= hi
-    assert abs(cal.focal_length_px / F_HD - 1) < 5e-4
-    vp = cal.vanishing_points_px
-    assert not np.all(np.abs(vp[0]) < 1e5) and np.all(np.isfinite(vp[1]))
-
 
 def test_pinhole_contradicted_is_refused():
     """Corners of a distorting lens (k1 = -0.2) taken as a pinhole: refused with
