@@ -58,6 +58,7 @@ def test_command_line_takes_the_board(board_render):
     from clirun import run_cli
 
     path, f_true = board_render
+
     def cli(*extra):
         p = run_cli("calibrate", str(path), "--board", "9x6", "--json", *extra)
         assert p.returncode == 0, p.stderr

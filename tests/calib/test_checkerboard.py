@@ -2,7 +2,6 @@
 f in its interval and within 0.1 % of the truth; --target checkerboard in the CLI."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -196,7 +195,6 @@ def test_issue13_render_poses(pose):
             find_board_corners(load_image(sc.image), (9, 7)), (9, 7)
         )
         assert abs(cal.focal_length_px / f_cv - 1) < 1e-4
-
 
 
 def test_pinhole_contradicted_is_refused():
