@@ -392,7 +392,8 @@ def write_kalibr(model: CameraModel) -> str:
     if k3 != 0:
         raise InputError(
             "kalibr's radtan model has no k3, and this camera's k3 is "
-            f"{k3:g}; export opencv, ros, colmap or json instead"
+            f"{k3:g}; calibrate the lens with focalgrid lens --fix-k3 (k3 = 0), or "
+            "export opencv, ros, colmap or json instead"
         )
     return (
         "cam0:\n"

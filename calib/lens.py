@@ -6,7 +6,9 @@ calibrated separately. :func:`calibrate_lens` does that with OpenCV
 (``findChessboardCorners`` + ``cornerSubPix`` via
 :func:`~.checkerboard.find_board_corners`, then ``cv2.calibrateCamera`` with the
 aspect ratio fixed) and adds what a later single-view interval needs: the
-covariance of (f, cx, cy, k1, k2, p1, p2, k3).
+covariance of (f, cx, cy, k1, k2, p1, p2, k3). With ``fix_k3`` (OpenCV's
+``CALIB_FIX_K3``), k3 is held at 0 and has no variance: the four-coefficient
+radtan model that Kalibr's camchain holds.
 
 Two covariances are computed:
 
@@ -57,6 +59,8 @@ class LensCalibration:
         formal_covariance (ndarray (8, 8)): s² (JᵀJ)⁻¹ over the same.
         leave_one_out (ndarray (n, 8)): the leave-one-view-out parameters.
         board (tuple[int, int]): inner corners (cols, rows).
+        fixed (tuple[str, ...]): parameters held fixed (``("k3",)`` with
+            ``fix_k3``; their rows and columns of both covariances are 0).
     """
 
     camera_matrix: np.ndarray
@@ -70,6 +74,7 @@ class LensCalibration:
     formal_covariance: np.ndarray = field(repr=False)
     leave_one_out: np.ndarray = field(repr=False)
     board: tuple[int, int] = (9, 6)
+    fixed: tuple[str, ...] = ()
 
     @property
     def parameters(self) -> np.ndarray:
@@ -102,6 +107,7 @@ class LensCalibration:
             "rms_px": float(self.rms_px),
             "board": [int(v) for v in self.board],
             "views": list(self.views),
+            "fixed": list(self.fixed),
             "per_view_rms_px": [float(v) for v in self.per_view_rms_px],
             "skipped": [{"view": v, "reason": r} for v, r in self.skipped],
             "covariance": cov(
@@ -116,7 +122,8 @@ class LensCalibration:
 
     def _residual_dof(self) -> int:
         n = len(self.views)
-        return 2 * self.board[0] * self.board[1] * n - (len(PARAMETERS) + 6 * n)
+        free = len(PARAMETERS) - len(self.fixed)
+        return 2 * self.board[0] * self.board[1] * n - (free + 6 * n)
 
 
 def _object_points(board: tuple[int, int]) -> np.ndarray:
@@ -126,10 +133,10 @@ def _object_points(board: tuple[int, int]) -> np.ndarray:
     return obj
 
 
-def _calibrate(obj, corners, size) -> tuple:
+def _calibrate(obj, corners, size, fix_k3: bool = False) -> tuple:
     import cv2
 
-    flags = cv2.CALIB_FIX_ASPECT_RATIO
+    flags = cv2.CALIB_FIX_ASPECT_RATIO | (cv2.CALIB_FIX_K3 if fix_k3 else 0)
     K0 = np.array([[1.0, 0, (size[0] - 1) / 2], [0, 1.0, (size[1] - 1) / 2], [0, 0, 1]])
     K0[0, 0] = K0[1, 1] = float(max(size))
     out = cv2.calibrateCameraExtended(
@@ -149,8 +156,11 @@ def _theta(K: np.ndarray, d: np.ndarray) -> np.ndarray:
     return np.concatenate([[K[0, 0], K[0, 2], K[1, 2]], d[:5]])
 
 
-def _formal_covariance(obj, corners, K, d, rvecs, tvecs) -> np.ndarray:
-    """s² (JᵀJ)⁻¹ over (f, cx, cy, k1..k3) with every view's pose free."""
+def _formal_covariance(
+    obj, corners, K, d, rvecs, tvecs, fixed: tuple[str, ...] = ()
+) -> np.ndarray:
+    """s² (JᵀJ)⁻¹ over (f, cx, cy, k1..k3) with every view's pose free; the
+    ``fixed`` parameters' rows and columns 0."""
     import cv2
 
     n = len(corners)
@@ -167,9 +177,13 @@ def _formal_covariance(obj, corners, K, d, rvecs, tvecs) -> np.ndarray:
         J[rows, 1:3] = jac[:, 8:10]
         J[rows, 3:P] = jac[:, 10:15]
     r = np.concatenate(res)
+    free = np.ones(J.shape[1], dtype=bool)
+    free[[PARAMETERS.index(name) for name in fixed]] = False
+    J = J[:, free]
     dof = len(r) - J.shape[1]
     s2 = float(r @ r) / max(dof, 1)
-    cov = s2 * np.linalg.pinv(J.T @ J)
+    cov = np.zeros((len(free), len(free)))
+    cov[np.ix_(free, free)] = s2 * np.linalg.pinv(J.T @ J)
     return cov[:P, :P]
 
 
@@ -177,6 +191,7 @@ def calibrate_lens(
     images: Sequence[str | Path],
     board: tuple[int, int] | str = (9, 6),
     *,
+    fix_k3: bool = False,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> LensCalibration:
     """Calibrate a lens from several photos of a checkerboard (see the module
@@ -186,6 +201,7 @@ def calibrate_lens(
         images (Sequence[str | Path]): the photos (all the same size).
         board (tuple[int, int] | str): inner corners (cols, rows), or "9x6".
             Defaults to (9, 6).
+        fix_k3 (bool): hold k3 at 0 (``cv2.CALIB_FIX_K3``). Defaults to False.
         progress (Callable | None): called as ``progress(done, total, what)``.
 
     Returns:
@@ -229,7 +245,9 @@ def calibrate_lens(
         )
     if progress:
         progress(len(paths), total, f"calibrating {len(corners)} views")
-    out = calibrate_lens_corners(corners, size, board, names=names, skipped=skipped)
+    out = calibrate_lens_corners(
+        corners, size, board, names=names, skipped=skipped, fix_k3=fix_k3
+    )
     if progress:
         progress(total, total, "done")
     return out
@@ -242,9 +260,10 @@ def calibrate_lens_corners(
     *,
     names: Sequence[str] | None = None,
     skipped: Sequence[tuple[str, str]] = (),
+    fix_k3: bool = False,
 ) -> LensCalibration:
     """:func:`calibrate_lens` from detected corners: one (cols * rows, 2) array per
-    view, OpenCV's order (row by row), pixels.
+    view, OpenCV's order (row by row), pixels (``fix_k3``: k3 held at 0).
 
     Raises:
         InputError: fewer than :data:`MIN_VIEWS` views, or arrays of the wrong
@@ -264,17 +283,18 @@ def calibrate_lens_corners(
     names = [f"view{i + 1}" for i in range(len(corners))] if names is None else names
     size = (int(image_size[0]), int(image_size[1]))
     obj = _object_points(board)
-    rms, K, d, rv, tv, per_view = _calibrate(obj, corners, size)
+    rms, K, d, rv, tv, per_view = _calibrate(obj, corners, size, fix_k3)
     n = len(corners)
     loo = np.array(
         [
-            _theta(*_calibrate(obj, corners[:i] + corners[i + 1 :], size)[1:3])
+            _theta(*_calibrate(obj, corners[:i] + corners[i + 1 :], size, fix_k3)[1:3])
             for i in range(n)
         ]
     )
     mean = loo.mean(axis=0)
     jack = (n - 1) / n * (loo - mean).T @ (loo - mean)
-    formal = _formal_covariance(obj, corners, K, d, rv, tv)
+    fixed = ("k3",) if fix_k3 else ()
+    formal = _formal_covariance(obj, corners, K, d, rv, tv, fixed)
     if not (np.all(np.isfinite(jack)) and math.isfinite(rms)):
         raise InputError("the lens calibration did not converge")
     return LensCalibration(
@@ -289,4 +309,5 @@ def calibrate_lens_corners(
         formal_covariance=formal,
         leave_one_out=loo,
         board=board,
+        fixed=fixed,
     )

@@ -36,6 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json", action="store_true", help="print the camera file's JSON object"
     )
+    parser.add_argument(
+        "--fix-k3",
+        action="store_true",
+        help="hold the sixth-order radial coefficient k3 at 0 (OpenCV's "
+        "CALIB_FIX_K3): the four-coefficient radtan model, which --export kalibr "
+        "needs; k3 then has no variance in the camera file",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     from .exporting import add_export_argument
 
@@ -57,8 +64,16 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None and not Path(args.out).parent.is_dir():
         raise InputError(f"the folder of {args.out} does not exist")
     exports = _check_exports(args)
+    if not args.fix_k3 and any(e.format == "kalibr" for e in exports):
+        raise InputError(
+            "--export kalibr: Kalibr's radtan model has no k3, which focalgrid lens "
+            "estimates; add --fix-k3 (k3 = 0) or export opencv, ros, colmap or json"
+        )
     cal = calibrate_lens(
-        args.photos, args.board, progress=None if args.quiet else _progress
+        args.photos,
+        args.board,
+        fix_k3=args.fix_k3,
+        progress=None if args.quiet else _progress,
     )
     out = cal.to_dict()
     exported = _write_exports(exports, cal)
@@ -79,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
 
     for name, v, a, b, u in zip(PARAMETERS, p, sj, sf, units, strict=True):
         fmt = ".3f" if u else ".5f"
+        if name in cal.fixed:
+            print(f"{name:<6}{v:>12{fmt}} {'fixed':>14} {'fixed':>11}")
+            continue
         print(f"{name:<6}{v:>12{fmt}} {a:>14{fmt}} {b:>11{fmt}} {u}")
     med = float(sorted(cal.per_view_rms_px)[n // 2])
     worst = [

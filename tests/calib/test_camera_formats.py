@@ -95,7 +95,8 @@ def _rel(a, b) -> float:
 def test_round_trip(tmp_path, fmt, kind, size):
     model = _model(kind, size)
     if fmt == "kalibr" and kind == "full":
-        with pytest.raises(InputError, match="k3"):
+        # one line that names the way out: focalgrid lens --fix-k3
+        with pytest.raises(InputError, match=r"no k3.*lens --fix-k3 \(k3 = 0\)"):
             _export(model, fmt, tmp_path)
         return
     path = _export(model, fmt, tmp_path)

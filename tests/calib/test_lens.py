@@ -66,6 +66,40 @@ def test_lens_calibration_recovers_a_known_lens():
     assert d["covariance"]["dof"] == 7
 
 
+def test_fix_k3_holds_k3_at_zero_outside_both_covariances(tmp_path):
+    """``fix_k3`` (CALIB_FIX_K3): k3 = 0 exactly, no variance, one more residual
+    degree of freedom; the lens (whose k3 is 0) still recovered; and the camera
+    now fits Kalibr's radtan, read back as written."""
+    from focalgrid.calib.camera_formats import CameraModel, format_camera
+
+    rng = np.random.default_rng(11)
+    noisy = [v + rng.normal(0, 0.1, v.shape) for v in _views(rng)]
+    free = calibrate_lens_corners(noisy, (640, 480), (9, 6))
+    fixed = calibrate_lens_corners(noisy, (640, 480), (9, 6), fix_k3=True)
+    k = PARAMETERS.index("k3")
+    assert free.parameters[k] != 0 and fixed.parameters[k] == 0.0
+    assert np.all(fixed.leave_one_out[:, k] == 0.0)
+    for c in (fixed.covariance, fixed.formal_covariance):
+        assert not np.any(c[k]) and not np.any(c[:, k])
+        assert np.all(np.diag(c)[:k] > 0)
+    z = (fixed.parameters - THETA_TRUE)[:k] / fixed.std()[:k]
+    assert np.all(np.abs(z) < 4), z
+    # k1 and k3 are strongly correlated: held k3 makes k1 far better determined
+    assert fixed.std("formal")[3] < 0.5 * free.std("formal")[3]
+    d, d_free = fixed.to_dict(), free.to_dict()
+    assert d["fixed"] == ["k3"] and d_free["fixed"] == []
+    assert d["formal_covariance"]["dof"] == d_free["formal_covariance"]["dof"] + 1
+    model = CameraModel.from_lens(fixed)
+    with pytest.raises(InputError, match="--fix-k3"):
+        format_camera(CameraModel.from_lens(free), "kalibr")
+    path = tmp_path / "camchain.yaml"
+    path.write_text(format_camera(model, "kalibr"))
+    cf = read_camera_file(path)
+    np.testing.assert_array_equal(cf.K, fixed.camera_matrix)
+    np.testing.assert_array_equal(cf.dist, fixed.dist_coeffs)
+    assert cf.image_size == (640, 480)
+
+
 @pytest.mark.slow
 def test_lens_covariances_match_the_monte_carlo_spread():
     """Seeded Monte Carlo (20 noise draws on fixed poses): the formal standard
