@@ -6,7 +6,10 @@ mode, the unit scale untouched; bad input an ERROR with the scene unchanged.
 
 The proof: a render through a shifted portrait camera, calibrated with its true
 principal point, gives a camera that projects the plate's corners where the
-rendering camera does, to 0.1 px.
+rendering camera does, to 0.1 px. The plate's corners lie outside the frame, where
+f's error is carried out in proportion to the distance from the principal point:
+the frame is 540x960 so that the calibration's own 95 % interval, carried out to
+those corners, is inside 0.1 px (at 270x480 it is not: sigma_f is twice as large).
 """
 
 from __future__ import annotations
@@ -18,8 +21,9 @@ from focalgrid.calib.camera_formats import CameraModel, format_camera
 
 pytestmark = pytest.mark.blender
 
-#: The proof's camera: portrait, shifted, small (quick to render).
-PORTRAIT = (270, 480)
+#: The proof's camera: portrait, shifted, as small as lets f's interval carried
+#: out to the plate's corners stay inside 0.1 px (one 16-sample render, ~5-9 s).
+PORTRAIT = (540, 960)
 SHIFT = (0.04, -0.03)
 LENS_MM = 35.0
 
@@ -220,7 +224,7 @@ def test_camera_file_for_another_size_is_an_error_and_changes_nothing(
     name = {"json": "other.json", "opencv": "other.yml", "colmap": "cameras.txt"}
     path = _camera_file(tmp_path, K, other, name=name[fmt], fmt=fmt)
     before = _snapshot(bpy)
-    with pytest.raises(RuntimeError, match="camera file is for 480x270"):
+    with pytest.raises(RuntimeError, match=f"camera file is for {other[0]}x{other[1]}"):
         bpy.ops.focalgrid.calibrate_image(
             filepath=sr["render"], lens_distortion="CAMERA_FILE", camera_file=str(path)
         )
@@ -233,7 +237,9 @@ def test_the_matched_camera_sees_the_plate_where_the_renderer_did(
     """The proof: the plate's corners projected through the rendering camera and
     through the camera Calibrate Photo built from the render (its true principal
     point from a camera file, the camera placed at the rendering pose) agree to
-    0.1 px, by Blender's own projection (world_to_camera_view)."""
+    0.1 px, by Blender's own projection (world_to_camera_view). Not by luck: the
+    calibration's 95 % interval of f, carried out to those corners, is itself
+    inside 0.1 px, and the difference is f's error carried out to each corner."""
     import bpy
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Matrix, Vector
@@ -293,21 +299,29 @@ def test_the_matched_camera_sees_the_plate_where_the_renderer_did(
         assert np.abs(b - project(K_hat, pts)).max() < 1e-3
     a, b = px(truth, grid), px(matched, grid)
     assert np.all((a > -0.5) & (a < np.array([w, h]) - 0.5))
-    err = np.abs(a - b).max()
     f_err = f_hat - sr["K"][0, 0]
-    assert err < 0.1, f"grid corners differ by {err:.3f} px (f off {f_err:+.3f} px)"
-    # off the frame, the difference is f's error carried out to the point
+    assert np.abs(a - b).max() < 0.1
+    # the plate's corners, off the frame: the literal claim
     a, b = px(truth, plate), px(matched, plate)
+    assert not np.all((a > -0.5) & (a < np.array([w, h]) - 0.5))
+    diff = np.linalg.norm(a - b, axis=1)
+    msg = f"plate corners differ by {diff.max():.3f} px (f off {f_err:+.3f} px)"
+    assert diff.max() < 0.1, msg
+    # it is f's error carried out to each corner (same pose and principal point)
     r = np.linalg.norm(a - sr["K"][:2, 2], axis=1)
-    bound = abs(f_err) * r / sr["K"][0, 0] + 1e-3
-    assert np.all(np.linalg.norm(a - b, axis=1) <= bound)
+    assert diff == pytest.approx(abs(f_err) * r / sr["K"][0, 0], abs=2e-3)
+    # and what the calibration promises there: its interval's half-width, carried
+    # out to the farthest corner, is inside 0.1 px
+    p = sc.focalgrid
+    half = 0.5 * (p.result_ci_high_px_at - p.result_ci_low_px_at)
+    assert half * r.max() / sr["K"][0, 0] < 0.1, half
 
 
 @pytest.mark.parametrize(
     ("text", "name"),
     [
-        ("focal length about 600 px\n", "notes.txt"),
-        ("1 FISHEYE 270 480 500 135 240 0.1\n", "cameras.txt"),
+        ("focal length about 1200 px\n", "notes.txt"),
+        ("1 FISHEYE 540 960 1000 270 480 0.1\n", "cameras.txt"),
     ],
 )
 def test_camera_file_in_no_known_format_is_an_error_and_changes_nothing(
