@@ -264,6 +264,24 @@ class FrameJob:
         return f"frame {self.done}/{total}, {self.lost} without the pattern"
 
 
+class _StatusBar:
+    """The modal form's timer, progress bar and status text, until closed."""
+
+    def __init__(self, context, step: float):
+        self.wm, self.workspace = context.window_manager, context.workspace
+        self.timer = self.wm.event_timer_add(step, window=context.window)
+        self.wm.progress_begin(0.0, 1.0)
+
+    def show(self, fraction: float, text: str) -> None:
+        self.wm.progress_update(fraction)
+        self.workspace.status_text_set(text)
+
+    def close(self) -> None:
+        self.wm.event_timer_remove(self.timer)
+        self.wm.progress_end()
+        self.workspace.status_text_set(None)
+
+
 _IMAGE_GLOB = ";".join(f"*{s}" for s in IMAGE_SUFFIXES)
 
 
@@ -416,37 +434,26 @@ class FOCALGRID_OT_keyframe_lens(bpy.types.Operator):
         return self._apply(scene.camera, keys, [f for f, v in rows if v is None])
 
     def _start_modal(self, context, job: FrameJob):
-        wm = context.window_manager
         self.job = job
         job.start()
-        self.timer = wm.event_timer_add(self.TIMER_STEP, window=context.window)
-        wm.progress_begin(0.0, 1.0)
-        wm.modal_handler_add(self)
+        self.bar = _StatusBar(context, self.TIMER_STEP)
+        context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def _end(self, context) -> None:
-        wm = context.window_manager
-        wm.event_timer_remove(self.timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
-
     def modal(self, context, event):
-        job = self.job
+        job, bar = self.job, self.bar
         if event.type == "ESC":
             job.cancel()
-            self._end(context)
+            bar.close()
             self.report({"WARNING"}, f"focalgrid: cancelled at {job.status()}")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         if job.running:
-            if job.total:
-                context.window_manager.progress_update(job.done / job.total)
-            context.workspace.status_text_set(
-                f"focalgrid: calibrating {job.status()}, Esc to cancel"
-            )
+            fraction = job.done / job.total if job.total else 0.0
+            bar.show(fraction, f"focalgrid: calibrating {job.status()}, Esc to cancel")
             return {"PASS_THROUGH"}
-        self._end(context)
+        bar.close()
         if job.error is not None:
             exc = job.error
             if isinstance(exc, FocalgridError):

@@ -361,7 +361,7 @@ def _modal_run(bpy, path, gate_frames):
     reports = []
     op = SimpleNamespace(frame_offset=0, TIMER_STEP=Op.TIMER_STEP)
     op.report = lambda kind, msg: reports.append((set(kind), msg))
-    for name in ("_end", "_error", "_finish", "_apply", "_start_modal"):
+    for name in ("_error", "_finish", "_apply", "_start_modal"):
         setattr(op, name, getattr(Op, name).__get__(op))
     ctx = SimpleNamespace(
         scene=bpy.context.scene,
@@ -383,6 +383,17 @@ def _modal_run(bpy, path, gate_frames):
     return (lambda event: Op.modal(op, ctx, SimpleNamespace(type=event))), ctx, reports
 
 
+def _until_done(modal, seconds: float = 30.0) -> set:
+    """Timer events (every 0.05 s) until the operator ends; what it returned."""
+    out = {"PASS_THROUGH"}
+    for _ in range(int(seconds / 0.05)):
+        out = modal("TIMER")
+        if out != {"PASS_THROUGH"}:
+            break
+        time.sleep(0.05)
+    return out
+
+
 def test_modal_progress_then_keys(focalgrid_addon, zoom_inputs):
     import threading
 
@@ -394,6 +405,7 @@ def test_modal_progress_then_keys(focalgrid_addon, zoom_inputs):
     modal, ctx, reports = _modal_run(bpy, zoom_inputs["video"], gate.wait)
     wm = ctx.window_manager
     assert wm.calls == ["timer_added", "progress_begin", "modal_handler"]
+    assert wm.progress == []
     assert modal("MOUSEMOVE") == {"PASS_THROUGH"}  # the UI keeps its events
     assert modal("TIMER") == {"PASS_THROUGH"}  # waiting at the first frame
     assert ctx.workspace.status[-1].endswith(
@@ -401,13 +413,7 @@ def test_modal_progress_then_keys(focalgrid_addon, zoom_inputs):
     )
     assert _unchanged(cam)  # nothing keyed while it runs
     gate.set()
-    out = None
-    for _ in range(600):
-        out = modal("TIMER")
-        if out != {"PASS_THROUGH"}:
-            break
-        time.sleep(0.05)
-    assert out == {"FINISHED"}
+    assert _until_done(modal) == {"FINISHED"}
     assert wm.calls[-2:] == ["timer_removed", "progress_end"]
     assert wm.progress == sorted(wm.progress) and wm.progress[0] == 0.0
     assert ctx.workspace.status[-1] is None  # the status bar cleared
@@ -440,13 +446,7 @@ def test_modal_failure_in_the_worker_is_an_error(focalgrid_addon, zoom_inputs):
     _sc, cam = _setup()
     cam.data.lens = 42.0
     modal, ctx, reports = _modal_run(bpy, zoom_inputs["video"], broken)
-    out = None
-    for _ in range(200):
-        out = modal("TIMER")
-        if out != {"PASS_THROUGH"}:
-            break
-        time.sleep(0.05)
-    assert out == {"CANCELLED"}
+    assert _until_done(modal) == {"CANCELLED"}
     assert reports[-1] == ({"ERROR"}, "the disk went away")
     assert ctx.window_manager.calls[-2:] == ["timer_removed", "progress_end"]
     assert _unchanged(cam)
