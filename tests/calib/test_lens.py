@@ -101,23 +101,29 @@ def test_fix_k3_holds_k3_at_zero_outside_both_covariances(tmp_path):
 
 
 @pytest.mark.slow
-def test_lens_covariances_match_the_monte_carlo_spread():
+@pytest.mark.parametrize("fix_k3", [False, True], ids=["k3", "fix-k3"])
+def test_lens_covariances_match_the_monte_carlo_spread(fix_k3):
     """Seeded Monte Carlo (20 noise draws on fixed poses): the formal standard
     deviations match the spread of the estimates; the jackknife's do not
-    understate it (they may overstate it: Efron-Stein)."""
+    understate it (they may overstate it: Efron-Stein). With k3 held, for the
+    seven parameters left free."""
     rng = np.random.default_rng(5)
     views = _views(rng)
     est, jack, formal = [], [], []
     for _ in range(20):
         cal = calibrate_lens_corners(
-            [v + rng.normal(0, 0.1, v.shape) for v in views], (640, 480), (9, 6)
+            [v + rng.normal(0, 0.1, v.shape) for v in views],
+            (640, 480),
+            (9, 6),
+            fix_k3=fix_k3,
         )
         est.append(cal.parameters)
         jack.append(cal.std() ** 2)
         formal.append(cal.std("formal") ** 2)
-    spread = np.std(est, axis=0, ddof=1)
-    r_formal = np.sqrt(np.mean(formal, axis=0)) / spread
-    r_jack = np.sqrt(np.mean(jack, axis=0)) / spread
+    free = slice(0, PARAMETERS.index("k3") if fix_k3 else len(PARAMETERS))
+    spread = np.std(est, axis=0, ddof=1)[free]
+    r_formal = np.sqrt(np.mean(formal, axis=0))[free] / spread
+    r_jack = np.sqrt(np.mean(jack, axis=0))[free] / spread
     # predicted / observed spread over 20 draws: the observed spread's own sampling
     # bounds, inverted. The jackknife may overstate (Efron-Stein), so its upper
     # bound is wider by the jackknife's known excess (up to 1.5x here).
