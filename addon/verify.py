@@ -56,6 +56,12 @@ class VerifyParams:
             f-number. Defaults to None (pinhole-sharp).
         focus_mm (float | None): its focus distance. Defaults to the distance that
             balances the blur at the pattern's near and far edges.
+        k1 (float | None): render through a radial lens with OpenCV's k1
+            (normalised by the camera's f) and estimate k1, k2 with f. Defaults
+            to None (a pinhole).
+        k2 (float): its k2 (with ``k1``). Defaults to 0.
+        lens_supersample (int): wide-render pixels per output pixel side for
+            the lens. Defaults to 2.
     """
 
     lens_mm: float = 35.0
@@ -76,6 +82,25 @@ class VerifyParams:
     light_box: bool = True
     f_number: float | None = None
     focus_mm: float | None = None
+    k1: float | None = None
+    k2: float = 0.0
+    lens_supersample: int = 2
+
+    def lens(self):
+        """The :class:`calib.lensrender.LensModel` to render through (None: a
+        pinhole).
+
+        Raises:
+            InputError: k2 without k1, or a coefficient out of range.
+        """
+        from ..calib.errors import InputError
+        from ..calib.lensrender import LensModel
+
+        if self.k1 is None:
+            if self.k2:
+                raise InputError("--k2 needs --k1")
+            return None
+        return LensModel(self.k1, self.k2, supersample=self.lens_supersample)
 
 
 # --- scene set-up -------------------------------------------------------------------
@@ -133,6 +158,7 @@ def render_and_calibrate(
     render_params=None,
     confidence: float = 0.95,
     isolate: bool = True,
+    lens=None,
     progress: Progress = _no_progress,
 ) -> dict:
     """Render ``scene`` from its camera, calibrate the render, compare with the
@@ -153,6 +179,9 @@ def render_and_calibrate(
         confidence (float): interval confidence. Defaults to 0.95.
         isolate (bool): render only the rig (other objects are hidden from the
             render meanwhile). Defaults to True.
+        lens (calib.lensrender.LensModel | None): render through this lens and
+            estimate its k1, k2 (see :class:`.verify_job.VerifyJob`). Defaults
+            to None.
         progress (Progress): called with (fraction, message).
 
     Returns:
@@ -171,6 +200,7 @@ def render_and_calibrate(
         render_params=render_params,
         confidence=confidence,
         isolate=isolate,
+        lens=lens,
         restore_settings=False,
     )
     return job.run(progress=progress)
@@ -207,14 +237,16 @@ def result_header(scene, design, render_path, params, confidence: float) -> dict
 
 def calibrate_render(result: dict):
     """Calibrate the render of ``result`` (:func:`result_header`) with the true
-    principal point and the design's angle: the pure part (no ``bpy``), safe to run
-    off Blender's main thread.
+    principal point and the design's angle (and, rendered through a lens, its
+    k1, k2 estimated): the pure part (no ``bpy``), safe to run off Blender's
+    main thread.
 
     Returns:
         calib.pipeline.Calibration: the calibration.
     """
     from ..calib.pipeline import CalibrationOptions, calibrate
 
+    lens = result.get("lens_distortion")
     return calibrate(
         result["render"],
         CalibrationOptions(
@@ -222,7 +254,66 @@ def calibrate_render(result: dict):
             principal_point=tuple(result["principal_point_px"]),
             target="grid",
             confidence=float(result["confidence"]),
+            estimate_distortion=None if lens is None else lens["estimate"],
         ),
+    )
+
+
+def apply_lens_to_render(result: dict) -> None:
+    """With a lens (``result["lens_distortion"]``), the wide pinhole render
+    remapped through it into ``result["render"]`` (pure, no ``bpy``; timed in
+    ``lens_seconds``)."""
+    from ..calib.lensrender import LensModel, SourceFrame, render_through_lens
+
+    lens = result.get("lens_distortion")
+    if lens is None:
+        return
+    t0 = time.perf_counter()
+    src = lens["source"]
+    render_through_lens(
+        lens["wide_render"],
+        result["render"],
+        tuple(result["resolution_px"]),
+        result["true_focal_length_px"],
+        result["principal_point_px"],
+        LensModel(lens["k1"], lens["k2"], supersample=lens["supersample"]),
+        SourceFrame(
+            *src["resolution"],
+            src["focal_length_px"],
+            tuple(src["principal_point_px"]),
+            src["supersample"],
+        ),
+    )
+    lens["lens_seconds"] = round(time.perf_counter() - t0, 3)
+
+
+def lens_and_calibrate(result: dict):
+    """:func:`apply_lens_to_render`, then :func:`calibrate_render` (the job's
+    calibrate step; pure)."""
+    apply_lens_to_render(result)
+    return calibrate_render(result)
+
+
+def compare_lens(lens: dict, cal, f_true: float) -> None:
+    """The estimated k1, k2 (normalised by the true f) against the lens's, into
+    ``lens`` (``k1_estimated``, ``k1_std``, ``k1_error_pct``, ``k2_estimated``,
+    ``k2_std``)."""
+    d = getattr(cal, "distortion", None)
+    lens["distortion_source"] = str(getattr(cal, "distortion_source", "none"))
+    if d is None:
+        return
+    k = d.with_reference_focal(f_true)
+    std = k.std or (0.0,) * 5
+    lens.update(
+        {
+            "k1_estimated": k.k1,
+            "k1_std": std[0],
+            "k1_error_pct": 100 * (k.k1 - lens["k1"]) / lens["k1"]
+            if lens["k1"]
+            else None,
+            "k2_estimated": k.k2,
+            "k2_std": std[1],
+        }
     )
 
 
@@ -263,6 +354,8 @@ def finish_result(result: dict, cal, scene, out: Path) -> dict:
             "calibration": cal.to_dict(),
         }
     )
+    if "lens_distortion" in result:
+        compare_lens(result["lens_distortion"], cal, f_true)
     overlay_path = out / "overlay.png"
     write_overlay(result["render"], cal, str(overlay_path))
     result["overlay"] = str(overlay_path)
@@ -292,6 +385,7 @@ def run_verification(
     from . import render as rnd
     from . import scene as rig
 
+    lens = params.lens()  # bad coefficients: an error before anything changes
     progress(0.0, "setting up the scene")
     sc = setup_scene(params)
     t0 = time.perf_counter()
@@ -320,13 +414,14 @@ def run_verification(
         params.out_dir,
         render_params=rp,
         confidence=params.confidence,
+        lens=lens,
         progress=sub,
     )
     result["design_seconds"] = round(t_design, 3)
     result["params"] = {
         k: (str(v) if isinstance(v, Path) else v)
         for k, v in asdict(params).items()
-        if v is not None or k not in ("f_number", "focus_mm")
+        if v is not None or k not in ("f_number", "focus_mm", "k1")
     }
     if optics is not None:
         result["optics"] = optics

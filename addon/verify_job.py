@@ -4,12 +4,15 @@ timer, and what :func:`.verify.render_and_calibrate` runs in one go.
 The steps (:data:`STEPS`)::
 
     prepare    snapshot the settings the job changes; depth of field, render
-               settings, output path; hide the other objects from the render
+               settings, output path; hide the other objects from the render;
+               with a lens (k1, k2): the camera and frame of the wide,
+               supersampled pinhole render (:mod:`calib.lensrender`)
     render     blocking: bpy.ops.render.render(write_still=True); modal: the
                render job (INVOKE_DEFAULT), finished by the render_complete /
                render_cancel handlers, its progress from render_stats
-    calibrate  the calibrator (pure, no bpy): in a worker thread when modal, so
-               the UI stays responsive
+    calibrate  with a lens, the wide render remapped through it into render.png;
+               the calibrator (pure, no bpy; with a lens it estimates k1, k2):
+               in a worker thread when modal, so the UI stays responsive
     finish     the comparison, the overlay and result.json
 
 :attr:`VerifyJob.progress` grows from 0 to 1 through the steps. :meth:`VerifyJob.cancel`
@@ -87,6 +90,10 @@ class VerifyJob:
             Defaults to True.
         depth_of_field (tuple | None): (f-number or None, focus mm or None) for
             :func:`.scene.set_depth_of_field`; None leaves the camera's.
+        lens (calib.lensrender.LensModel | None): render through this radial
+            lens (a wide pinhole render remapped through k1, k2; the camera and
+            frame are put back right after the render) and estimate k1, k2 with
+            the focal length. Defaults to None (a pinhole).
         restore_settings (bool): put the render settings back when the job
             finishes, too (a cancel always does). Defaults to False: they stay, as
             the panel documents.
@@ -102,6 +109,7 @@ class VerifyJob:
         confidence: float = 0.95,
         isolate: bool = True,
         depth_of_field: tuple | None = None,
+        lens=None,
         restore_settings: bool = False,
     ) -> None:
         from . import render as rnd
@@ -113,6 +121,8 @@ class VerifyJob:
         self.confidence = float(confidence)
         self.isolate = isolate
         self.depth_of_field = depth_of_field
+        self.lens = lens
+        self._lens_saved: list[tuple[object, dict]] = []
         self.restore_settings = restore_settings
         self.step_index = 0
         self.progress = 0.0
@@ -238,7 +248,48 @@ class VerifyJob:
             sc, self.design, self._render_path, self.params, self.confidence
         )
         self.result["design"] = str(design_path)
+        if self.lens is not None:
+            self._render_path = self.out / "render_pinhole_wide.png"
+            sc.render.filepath = str(self._render_path)
+            self.result["lens_distortion"] = self._wide_camera(cam)
         self._advance("rendering")
+
+    def _wide_camera(self, cam) -> dict:
+        """Turn the camera and frame into the wide, supersampled pinhole of
+        :func:`calib.lensrender.source_frame` (same axis, same lens in mm, no
+        shift); :meth:`_put_camera_back` undoes it. Returns the lens's entry of
+        the result."""
+        from ..calib.lensrender import source_frame
+
+        h = self.result
+        f, pp = h["true_focal_length_px"], h["principal_point_px"]
+        size = tuple(h["resolution_px"])
+        src = source_frame(size, f, pp, self.lens)
+        r = self.scene.render
+        keep = ("resolution_x", "resolution_y", "resolution_percentage")
+        self._lens_saved = [
+            (cam.data, snapshot_struct(cam.data)),
+            (r, {k: getattr(r, k) for k in keep}),
+        ]
+        cam.data.sensor_fit = "HORIZONTAL"
+        cam.data.sensor_width = cam.data.lens * src.width_px / src.focal_length_px
+        cam.data.shift_x = cam.data.shift_y = 0.0
+        r.resolution_x, r.resolution_y = src.width_px, src.height_px
+        r.resolution_percentage = 100
+        return {
+            **self.lens.to_dict(),
+            "estimate": "k1k2",
+            "source": src.to_dict(),
+            "wide_render": str(self._render_path),
+        }
+
+    def _put_camera_back(self) -> None:
+        for struct, values in self._lens_saved:
+            try:
+                restore_struct(struct, values)
+            except ReferenceError:  # removed meanwhile
+                pass
+        self._lens_saved = []
 
     def _render(self, blocking: bool) -> None:
         if blocking:
@@ -262,6 +313,7 @@ class VerifyJob:
         self.state = "running"
         self.result["render_seconds"] = round(time.perf_counter() - self._t0, 3)
         self._unhide()
+        self._put_camera_back()
         self.scene.render.filepath, self.scene.render.use_file_extension = (
             self._original("render", "filepath", "use_file_extension")
         )
@@ -270,17 +322,17 @@ class VerifyJob:
         self._advance("calibrating")
 
     def _calibrate(self, blocking: bool) -> None:
-        from .verify import calibrate_render
+        from .verify import lens_and_calibrate
 
         if blocking:
             self._t0 = time.perf_counter()
-            self._cal = calibrate_render(self.result)
+            self._cal = lens_and_calibrate(self.result)
         elif self._worker is None:
             self._t0 = time.perf_counter()
 
             def work():
                 try:
-                    self._cal = calibrate_render(self.result)
+                    self._cal = lens_and_calibrate(self.result)
                 except BaseException as exc:  # handed to the main thread
                     self._cal_error = exc
 
@@ -323,6 +375,7 @@ class VerifyJob:
 
     def _undo(self, *, everything: bool) -> None:
         self._unhide()
+        self._put_camera_back()
         if everything:
             for struct, values in self._saved:
                 restore_struct(struct, values)

@@ -69,6 +69,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="focus distance with --f-number (default: balances the blur at the "
         "pattern's near and far edges)",
     )
+    a(
+        "--k1",
+        type=float,
+        default=None,
+        metavar="K1",
+        help="render through a radial lens with OpenCV's k1 (normalised by the "
+        "camera's f; a wide supersampled pinhole render remapped through the "
+        "model) and estimate k1, k2 with f (default: a pinhole)",
+    )
+    a(
+        "--k2",
+        type=float,
+        default=0.0,
+        metavar="K2",
+        help="the lens's k2, with --k1 (default 0)",
+    )
+    a(
+        "--lens-supersample",
+        type=int,
+        default=2,
+        choices=[1, 2, 3, 4],
+        metavar="S",
+        help="wide-render pixels per output pixel side with --k1 (1-4, default 2)",
+    )
     a("--json", action="store_true", help="print the result JSON instead of text")
     a(
         "--use-installed",
@@ -104,6 +128,9 @@ _FORWARD = [
     ("--no-light-box", "no_light_box", "flag"),
     ("--f-number", "f_number", "value"),
     ("--focus-mm", "focus_mm", "value"),
+    ("--k1", "k1", "value"),
+    ("--k2", "k2", "value"),
+    ("--lens-supersample", "lens_supersample", "value"),
     ("--json", "json", "flag"),
     ("--use-installed", "use_installed", "flag"),
 ]
@@ -147,6 +174,9 @@ def params_from_args(args: argparse.Namespace):
         light_box=not args.no_light_box,
         f_number=args.f_number,
         focus_mm=args.focus_mm,
+        k1=args.k1,
+        k2=args.k2,
+        lens_supersample=args.lens_supersample,
     )
 
 
@@ -172,6 +202,8 @@ def format_result(result: dict) -> str:
             f"mm: predicted blur {o['blur_px_near']:.1f} px near, "
             f"{o['blur_px_far']:.1f} px far, diffraction {o['diffraction_px']:.1f} px",
         )
+    if "lens_distortion" in result:
+        lines.insert(-1, _lens_line(result["lens_distortion"]))
     if "focal_length_px" in result:
         lo, hi = result["ci_px"]
         conf = 100 * result["confidence"]
@@ -189,6 +221,21 @@ def format_result(result: dict) -> str:
             ),
         ]
     return "\n".join(lines)
+
+
+def _lens_line(d: dict) -> str:
+    """The lens's truth and, once calibrated, its estimate."""
+    text = (
+        f"lens model  k1 = {d['k1']:+.4f}, k2 = {d['k2']:+.4f} (normalised by the "
+        f"true f), rendered {d['source']['resolution'][0]}x"
+        f"{d['source']['resolution'][1]} and remapped ({d['supersample']}x)"
+    )
+    if d.get("k1_estimated") is not None:
+        text += (
+            f"; estimated k1 = {d['k1_estimated']:+.4f} ± {d['k1_std']:.4f}, "
+            f"k2 = {d['k2_estimated']:+.4f} ± {d['k2_std']:.4f}"
+        )
+    return text
 
 
 def run(args: argparse.Namespace) -> int:
