@@ -91,6 +91,30 @@ class BlenderRenderer:
         with quiet_stdout():
             return run_verification(verify_params(cam, out_dir, samples=samples))
 
+    def verify_optics(
+        self,
+        cam: CameraSpec,
+        out_dir: Path,
+        *,
+        samples: int,
+        f_number: float | None,
+        k1: float | None,
+        k2: float,
+    ) -> dict:
+        """:func:`addon.verify.run_verification` through a real lens (see
+        :meth:`study.Renderer.verify_optics`; the focus is the design's balanced
+        one)."""
+        from .verify import run_verification
+
+        params = replace(
+            verify_params(cam, out_dir, samples=samples),
+            f_number=f_number,
+            k1=k1,
+            k2=k2 if k1 is not None else 0.0,
+        )
+        with quiet_stdout():
+            return run_verification(params)
+
     def render_grid(
         self,
         cam: CameraSpec,

@@ -156,7 +156,7 @@ def source_frame(
         )
     s = lens.supersample
     half = np.abs(ideal - pp).max(axis=0) * s + margin_px
-    ws, hs = (2 * int(math.ceil(v)) + 1 for v in half)
+    ws, hs = (2 * math.ceil(v) + 1 for v in half)
     return SourceFrame(
         ws, hs, s * float(focal_length_px), ((ws - 1) / 2, (hs - 1) / 2), s
     )

@@ -19,7 +19,7 @@ GOAL_OPENCV_RMS_RATIO = 0.5
 GOAL_OPENCV_TIME_RATIO = 0.2
 
 #: The stages, in the order they run.
-STAGES = ("lens", "noise", "claim", "beta")
+STAGES = ("lens", "noise", "claim", "beta", "optics")
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,12 @@ class StudyConfig:
             where one render's sampling noise is the whole error).
         seed (int): the Monte Carlo seed.
         opencv (bool): run the OpenCV baseline in the noise stage.
+        f_numbers (tuple[float, ...]): the optics stage's f-number sweep (depth of
+            field on, focused at the design's balanced focus).
+        distortions (tuple[tuple[float, float], ...]): its lenses (k1, k2),
+            rendered through the lens and estimated.
+        optics_trials (int): Monte Carlo trials per optics condition.
+        optics_noise (float): their sensor noise (fraction of full scale).
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
     """
 
@@ -90,6 +96,14 @@ class StudyConfig:
     lens_seeds: int = 4
     seed: int = 2026
     opencv: bool = True
+    f_numbers: tuple[float, ...] = (2.8, 5.6, 11.0, 22.0)
+    distortions: tuple[tuple[float, float], ...] = (
+        (-0.2, 0.05),
+        (-0.1, 0.025),
+        (0.1, -0.025),
+    )
+    optics_trials: int = 40
+    optics_noise: float = 0.01
     cache: Path | None = None
 
     @property
@@ -147,6 +161,9 @@ def make_config(
             tilt_trials=3,
             render_seeds=2,
             lens_seeds=2,
+            f_numbers=(2.8, 22.0),
+            distortions=((-0.2, 0.05),),
+            optics_trials=4,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())

@@ -1,5 +1,6 @@
 """The study's figures (PNG, matplotlib's Agg backend), drawn from report.json's
-sections: error vs lens, coverage vs noise, focalgrid vs OpenCV, error vs β."""
+sections: error vs lens, coverage vs noise, focalgrid vs OpenCV, error vs β,
+real optics."""
 
 from __future__ import annotations
 
@@ -188,9 +189,56 @@ def fig_beta(beta: dict, out_dir: Path) -> list[str]:
     return ["fig_beta.png"]
 
 
+def fig_optics(optics: dict, out_dir: Path) -> list[str]:
+    """``fig_optics.png``: per condition the clean render's error with its 95 %
+    interval and the trials' coverage with its Wilson interval."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows = [r for r in optics["rows"] if "f" in r["clean"]]
+    if not rows:
+        return []
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    x = np.arange(len(rows))
+    names = [r["condition"] for r in rows]
+    err = [r["clean"]["error_pct"] for r in rows]
+    half = [
+        100 * (r["clean"]["ci95"][1] - r["clean"]["ci95"][0]) / 2 / r["clean"]["f_true"]
+        for r in rows
+    ]
+    a1.errorbar(x, err, yerr=half, fmt="o", capsize=4, label="error ± 95 % interval")
+    a1.axhline(0, color="k", lw=0.8)
+    for s in (-GOAL_LENS_ERROR_PCT, GOAL_LENS_ERROR_PCT):
+        a1.axhline(s, color="r", ls="--", lw=0.8)
+    a1.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    a1.set_ylabel("focal length error (%)")
+    a1.set_title("Clean render through the lens (dashed: ±0.05 %)")
+    a1.legend(fontsize=8)
+    cov = np.array([r["focalgrid"].get("coverage", np.nan) for r in rows])
+    ci = np.array([r["focalgrid"].get("coverage_ci95", [np.nan, np.nan]) for r in rows])
+    a2.errorbar(
+        x,
+        cov,
+        yerr=np.clip([cov - ci[:, 0], ci[:, 1] - cov], 0, None),
+        fmt="o",
+        capsize=3,
+    )
+    a2.axhspan(*GOAL_COVERAGE, color="g", alpha=0.15, label="goal 90-98 %")
+    a2.axhline(0.95, color="k", lw=0.8)
+    a2.set_ylim(0, 1.02)
+    a2.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    a2.set_ylabel("coverage of the 95 % interval")
+    a2.set_title(f"Coverage ({optics['trials']} trials of {optics['noise']} each)")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig_optics.png", **_SAVE)
+    plt.close(fig)
+    return ["fig_optics.png"]
+
+
 def write_figures(report: dict, out_dir: Path) -> list[str]:
-    """The four figures (PNG): error vs lens, coverage vs noise, focalgrid vs
-    OpenCV, error vs β, for the sections the report has.
+    """The five figures (PNG): error vs lens, coverage vs noise, focalgrid vs
+    OpenCV, error vs β, real optics, for the sections the report has.
 
     Args:
         report (dict): the report (report.json's content).
@@ -210,4 +258,7 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     beta = report.get("beta")
     if beta and beta.get("rows"):
         names += fig_beta(beta, out_dir)
+    optics = report.get("optics")
+    if optics and optics.get("rows"):
+        names += fig_optics(optics, out_dir)
     return names

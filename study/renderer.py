@@ -43,6 +43,27 @@ class Renderer(Protocol):
         """
         ...
 
+    def verify_optics(
+        self,
+        cam: CameraSpec,
+        out_dir: Path,
+        *,
+        samples: int,
+        f_number: float | None,
+        k1: float | None,
+        k2: float,
+    ) -> dict:
+        """``focalgrid verify``'s pipeline through a real lens: depth of field at
+        ``f_number`` (None: pinhole-sharp), focused at the design's balanced
+        focus, and radial distortion (k1, k2; None: none) rendered through the
+        lens and estimated by the calibrator.
+
+        Returns:
+            dict: the verification result (as :meth:`verify_camera`; with
+            ``optics`` for depth of field and ``lens_distortion`` for k1, k2).
+        """
+        ...
+
     def render_grid(
         self,
         cam: CameraSpec,

@@ -72,6 +72,55 @@ def render_grid(
     return meta
 
 
+def render_optics(
+    cfg: StudyConfig,
+    renderer: Renderer,
+    cam: CameraSpec,
+    *,
+    f_number: float | None,
+    k1: float | None,
+    k2: float = 0.0,
+) -> tuple[dict, dict]:
+    """Render and verify (or find in the cache) the optimal rig through a real
+    lens: depth of field at ``f_number`` (focused at the design's balanced
+    focus) and/or radial distortion (k1, k2; estimated by the calibrator).
+
+    Returns:
+        tuple[dict, dict]: the grid entry for :func:`study.trials.run_trials`
+        (``key``, ``spec``, ``render``, ``f_true``, ``principal_point``,
+        ``alpha_deg``, ``estimate_distortion``) and the verification result
+        (:meth:`Renderer.verify_optics`).
+    """
+    spec = {
+        "kind": "optics",
+        "camera": asdict(cam),
+        "samples": cfg.samples,
+        "f_number": f_number,
+        "k1": k1,
+        "k2": k2 if k1 is not None else None,
+    }
+    key = config_key(spec)
+    folder = cfg.cache_dir / key
+    meta = read_json(folder / "meta.json")
+    if not (meta and Path(meta["render"]).is_file()):
+        res = renderer.verify_optics(
+            cam, folder, samples=cfg.samples, f_number=f_number, k1=k1, k2=k2
+        )
+        meta = {
+            "key": key,
+            "spec": spec,
+            "render": res["render"],
+            "f_true": res["true_focal_length_px"],
+            "principal_point": res["principal_point_px"],
+            "alpha_deg": res["alpha_deg"],
+            "estimate_distortion": None if k1 is None else "k1k2",
+            "verification": res,
+        }
+        write_json(folder / "meta.json", meta)
+    grid = {k: v for k, v in meta.items() if k != "verification"}
+    return grid, meta["verification"]
+
+
 def render_chessboard(
     cfg: StudyConfig,
     renderer: Renderer,

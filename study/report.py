@@ -178,6 +178,42 @@ def beta_headline(beta: dict | None) -> list[Row]:
     return rows
 
 
+def optics_headline(optics: dict | None) -> list[Row]:
+    """The summary rows of the real-optics stage."""
+    rows = [r for r in (optics or {}).get("rows", []) if "f" in r["clean"]]
+    if not rows:
+        return []
+    dist = [r for r in rows if r["kind"] == "distortion"]
+    worst = max(abs(r["clean"]["error_pct"]) for r in rows)
+    n_in = sum(r["clean"]["inside"] for r in rows)
+    k1_worst = max(
+        (abs(r["clean"].get("k1_error_pct") or math.inf) for r in dist), default=0.0
+    )
+    out = [
+        (
+            "real optics (f-numbers, distortion): f error on the clean render, "
+            "truth inside",
+            f"< {GOAL_LENS_ERROR_PCT} % and inside"
+            + (", k1 within 5 %" if dist else ""),
+            f"largest error {worst:.4f} %; inside {n_in}/{len(rows)}"
+            + (f"; largest k1 error {k1_worst:.2f} %" if dist else ""),
+            "yes" if optics["all_pass"] else "no",
+        )
+    ]
+    cov = [r["focalgrid"]["coverage"] for r in rows if r["focalgrid"].get("n")]
+    if cov:
+        out.append(
+            (
+                f"real optics: coverage of the 95 % interval ({optics['trials']} "
+                f"trials of {optics['noise']} per condition)",
+                "90-98 % in every condition",
+                f"{100 * min(cov):.0f}-{100 * max(cov):.0f} %",
+                "yes" if all(r["coverage_pass"] for r in rows) else "no",
+            )
+        )
+    return out
+
+
 def headline(report: dict) -> list[Row]:
     """The summary table: (claim, goal, measured, met?) per goal of the issue."""
     return (
@@ -185,6 +221,7 @@ def headline(report: dict) -> list[Row]:
         + noise_headline(report.get("noise"))
         + claim_headline(report.get("claim"))
         + beta_headline(report.get("beta"))
+        + optics_headline(report.get("optics"))
     )
 
 
@@ -525,6 +562,49 @@ def beta_fixed_section(beta: dict) -> list[str]:
     return L
 
 
+def _optics_line(r: dict) -> str:
+    c, fg = r["clean"], r["focalgrid"]
+    if "f" not in c:
+        return f"| {r['condition']} | – | – | – | – | – | – | {c.get('error', '')} |"
+    k1 = (
+        f"{c['k1_estimated']:+.4f} ({c['k1_error_pct']:+.2f} %)"
+        if c.get("k1_estimated") is not None
+        else "–"
+    )
+    cov = fg.get("coverage")
+    lo, hi = fg.get("coverage_ci95", (math.nan, math.nan))
+    return (
+        f"| {r['condition']} | {c['error_pct']:+.4f} % | "
+        f"{'yes' if c['inside'] else 'NO'} | {k1} | {fmt(fg.get('rms_px'))} | "
+        f"{fmt(fg.get('mean_sigma_px'))} | "
+        + (
+            f"{100 * cov:.0f} % [{100 * lo:.0f}-{100 * hi:.0f}]"
+            if cov is not None
+            else "–"
+        )
+        + f" | {fg.get('failures', 0)} |"
+    )
+
+
+def optics_section(optics: dict) -> list[str]:
+    """The real-optics table: per f-number and lens, the clean render's error
+    and k1, the trials' RMS error, mean σ and coverage."""
+    L = [
+        f"## Real optics: depth of field and lens distortion ({optics['noise']}, "
+        f"{optics['trials']} trials per condition)",
+        "",
+        "Depth of field: the camera's f-stop, focused at the distance that "
+        "balances the blur at the pattern's near and far edges. Distortion: a "
+        "wide, supersampled pinhole render remapped through OpenCV's k1, k2 "
+        "(normalised by the true f), k1 and k2 estimated by the calibrator.",
+        "",
+        "| condition | clean: f error | inside | clean: k1 estimated | RMS error "
+        "(px) | mean σ (px) | coverage [95 % CI] | failures |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    return [*L, *(_optics_line(r) for r in optics["rows"]), ""]
+
+
 def provenance_section(runs: dict) -> list[str]:
     """When, at which commit and with which calibrator each stage ran."""
     if not runs:
@@ -586,6 +666,8 @@ def format_report(report: dict) -> str:
         L += claim_section(report["claim"])
     if report.get("beta"):
         L += beta_section(report["beta"])
+    if report.get("optics"):
+        L += optics_section(report["optics"])
     L += provenance_section(report.get("stage_runs", {}))
     L += figures_section(report.get("figures"))
     L += errors_section(report.get("errors"))

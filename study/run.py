@@ -23,6 +23,12 @@ Stages (:data:`study.config.STAGES`):
 ``beta``
     the pose: the optimal grid rendered at several β (same distance and N); the
     measured error curve and its minimum against β* = 49.1°.
+``optics``
+    real optics: an f-number sweep (f/2.8-f/22, depth of field at the design's
+    balanced focus) and radial distortion k1 ∈ {−0.2, −0.1, +0.1} with k2,
+    rendered through the lens and estimated; each condition's clean render
+    verified, then a seeded Monte Carlo of 1 % sensor noise (coverage, error,
+    k1's error).
 
 Renders are cached under ``<out>/cache/<hash of the configuration>/`` and each
 Monte Carlo condition's trials under ``<out>/cache/mc-<hash>.json``, so an
@@ -47,7 +53,7 @@ from .cache import (
 from .config import STAGES, StudyConfig
 from .renderer import Renderer
 from .report import write_report
-from .stages import stage_beta, stage_claim, stage_lens, stage_noise
+from .stages import stage_beta, stage_claim, stage_lens, stage_noise, stage_optics
 
 #: Each stage's function: (cfg, renderer) -> a result with ``to_dict()``.
 STAGE_FUNCTIONS = {
@@ -55,6 +61,7 @@ STAGE_FUNCTIONS = {
     "noise": stage_noise,
     "claim": stage_claim,
     "beta": stage_beta,
+    "optics": stage_optics,
 }
 
 

@@ -32,7 +32,15 @@ def calibrate_fn():
     return calibrate
 
 
-def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> dict:
+def focalgrid_trial(
+    calibrate,
+    image,
+    *,
+    alpha_deg: float,
+    principal_point,
+    estimate_distortion: str | None = None,
+    reference_focal_px: float | None = None,
+) -> dict:
     """One focalgrid calibration of an image, timed.
 
     Args:
@@ -40,10 +48,15 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
         image (ndarray (H, W) | str): the image (grey levels) or its path.
         alpha_deg (float): angle between the families (degrees).
         principal_point (Sequence[float]): (cx, cy) in px.
+        estimate_distortion (str | None): the distortion model to estimate
+            (``k1``, ``k1k2``, ``division``). Defaults to None (a pinhole).
+        reference_focal_px (float | None): express the estimated k1, k2 with this
+            normaliser (the true f). Defaults to the calibrated f.
 
     Returns:
         dict: ``ok``, ``f`` (px), ``std`` (px), ``lo``, ``hi``, ``seconds``, and
-        ``error`` (the message) when the calibrator failed.
+        ``error`` (the message) when the calibrator failed; ``k1``, ``k2`` when
+        the distortion was estimated.
     """
     from ..calib.errors import FocalgridError
     from ..calib.pipeline import CalibrationOptions
@@ -57,6 +70,7 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
                 principal_point=tuple(principal_point),
                 target="grid",
                 confidence=0.95,
+                estimate_distortion=estimate_distortion,
             ),
         )
     except FocalgridError as exc:
@@ -75,6 +89,10 @@ def focalgrid_trial(calibrate, image, *, alpha_deg: float, principal_point) -> d
     for key in ("kappa_method", "kappa", "epsilon_px", "n_lines"):
         if key in d:
             rec[key] = d[key]
+    dist = getattr(cal, "distortion", None)
+    if estimate_distortion is not None and dist is not None:
+        k = dist.with_reference_focal(reference_focal_px or rec["f"])
+        rec["k1"], rec["k2"] = float(k.k1), float(k.k2)
     return rec
 
 
@@ -121,6 +139,8 @@ def _grid_record(calibrate, img, grid: dict) -> dict:
         img,
         alpha_deg=grid["alpha_deg"],
         principal_point=grid["principal_point"],
+        estimate_distortion=grid.get("estimate_distortion"),
+        reference_focal_px=grid["f_true"],
     )
     if rec["ok"]:
         rec["err"] = rec["f"] - grid["f_true"]

@@ -5,14 +5,17 @@ from .beta import BetaResult, stage_beta
 from .claim import ClaimResult, stage_claim
 from .lens import LensResult, stage_lens
 from .noise import NoiseResult, stage_noise
+from .optics import OpticsResult, stage_optics
 
 __all__ = [
     "BetaResult",
     "ClaimResult",
     "LensResult",
     "NoiseResult",
+    "OpticsResult",
     "stage_beta",
     "stage_claim",
     "stage_lens",
     "stage_noise",
+    "stage_optics",
 ]

@@ -103,9 +103,13 @@ def test_calibrator_recovers_f_and_k1_through_the_lens(k1, k2):
     design = design_pattern(DesignParams(camera=cam))
     lens = LensModel(k1, k2, supersample=2)
     src = source_frame((W, H), F, PP, lens)
-    wide_cam = Camera(src.focal_length_px, src.width_px, src.height_px, src.principal_point_px)
+    wide_cam = Camera(
+        src.focal_length_px, src.width_px, src.height_px, src.principal_point_px
+    )
     rng = np.random.default_rng(7)
-    wide = render_design(design, camera=wide_cam, supersample=2, noise=0.01, rng=rng).image
+    wide = render_design(
+        design, camera=wide_cam, supersample=2, noise=0.01, rng=rng
+    ).image
     img = apply_lens(wide, (W, H), F, PP, lens, src)
     cal = calibrate(
         img,

@@ -83,7 +83,7 @@ class SyntheticRenderer:
 
 
 @pytest.mark.slow
-def test_study_without_blender(tmp_path):
+def test_study_without_blender(tmp_path, verify_optics):
     cfg = make_config(
         tmp_path / "out",
         quick=True,
@@ -93,8 +93,10 @@ def test_study_without_blender(tmp_path):
         beta_trials=3,
         render_seeds=1,
         opencv=False,
+        optics_trials=2,
     )
     fake = SyntheticRenderer()
+    fake.verify_optics = verify_optics
     report = run_study(cfg, renderer=fake)
     assert report["errors"] == {} and report["complete"]
     assert report["machine"]["blender"] is None
@@ -110,9 +112,17 @@ def test_study_without_blender(tmp_path):
     assert "opencv" not in saved["noise"]
     assert saved["claim"]["square"]["alpha_deg"] == 90.0
     assert len(saved["beta"]["fixed_pattern_rows"]) == 3
+    assert [r["condition"] for r in saved["optics"]["rows"]] == [
+        "f/2.8",
+        "f/22",
+        "k1 -0.2, k2 +0.05",
+    ]
+    assert "fig_optics.png" in saved["figures"]
+    assert (cfg.out_dir / "fig_optics.png").is_file()
     md = (cfg.out_dir / "report.md").read_text()
     assert md == format_report(saved)
     assert "## Against OpenCV" not in md and "## Noise study" in md
+    assert "## Real optics" in md
 
     # Again: every render and every Monte Carlo condition comes from the cache.
     made = fake.renders
@@ -124,4 +134,5 @@ def test_study_without_blender(tmp_path):
     # A subset: the other stages are kept from the previous report.
     sub = run_study(replace(cfg, stages=("claim",)), renderer=fake)
     assert sub["lens"] == again["lens"] and sub["beta"] == again["beta"]
-    assert set(sub["stage_runs"]) == {"lens", "noise", "claim", "beta"}
+    assert set(sub["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
+    assert sub["optics"] == again["optics"]

@@ -1,0 +1,79 @@
+"""Fixtures of the study's tests: a renderer's ``verify_optics`` without Blender."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import pytest
+
+
+def synthetic_verify_optics(
+    cam, out_dir: Path, *, samples: int, f_number, k1, k2
+) -> dict:
+    """:meth:`focalgrid.study.Renderer.verify_optics` drawn with
+    calib/synthetic.py: the design exactly projected into the wide supersampled
+    frame and remapped through (k1, k2) by calib/lensrender.py; the depth of
+    field as a Gaussian blur of 4 / N px (a stand-in, not Blender's optics)."""
+    from focalgrid.calib.camera import Camera, blender_intrinsics
+    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.lensrender import LensModel, apply_lens, source_frame
+    from focalgrid.calib.synthetic import render_design
+    from focalgrid.study.trials import calibrate_fn, focalgrid_trial
+
+    w, h = cam.resolution
+    camera = blender_intrinsics(
+        cam.lens_mm, cam.sensor_width_mm, w, h, shift_x=cam.shift_x
+    ).camera()
+    design = design_pattern(DesignParams(camera=camera))
+    f, pp = camera.focal_length_px, camera.principal_point_px
+    blur = 4.0 / f_number if f_number else 0.0
+    res = {
+        "true_focal_length_px": f,
+        "principal_point_px": list(pp),
+        "alpha_deg": design.alpha_deg,
+        "lines_per_family": design.lines_per_family,
+    }
+    if k1 is None:
+        img = render_design(design, blur_px=blur).image
+    else:
+        lens = LensModel(k1, k2, supersample=2)
+        src = source_frame((w, h), f, pp, lens)
+        wide_cam = Camera(
+            src.focal_length_px, src.width_px, src.height_px, src.principal_point_px
+        )
+        wide = render_design(design, camera=wide_cam, blur_px=2 * blur).image
+        img = apply_lens(wide, (w, h), f, pp, lens, src)
+        res["lens_distortion"] = {**lens.to_dict(), "source": src.to_dict()}
+    if f_number:
+        res["optics"] = {"f_number": f_number, "blur_px_near": blur}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    res["render"] = str(out_dir / "render.png")
+    cv2.imwrite(res["render"], img)
+    rec = focalgrid_trial(
+        calibrate_fn(),
+        res["render"],
+        alpha_deg=design.alpha_deg,
+        principal_point=pp,
+        estimate_distortion=None if k1 is None else "k1k2",
+        reference_focal_px=f,
+    )
+    res.update(
+        focal_length_px=rec["f"],
+        std_px=rec["std"],
+        ci95_px=[rec["lo"], rec["hi"]],
+        inside=rec["lo"] <= f <= rec["hi"],
+    )
+    if k1 is not None:
+        res["lens_distortion"].update(
+            k1_estimated=rec["k1"],
+            k1_std=None,
+            k1_error_pct=100 * (rec["k1"] - k1) / k1,
+        )
+    return res
+
+
+@pytest.fixture
+def verify_optics():
+    """:func:`synthetic_verify_optics`."""
+    return synthetic_verify_optics
