@@ -96,19 +96,23 @@ class FOCALGRID_OT_generate_rig(bpy.types.Operator):
     def execute(self, context):
         from ..calib.design import design_pattern
         from . import props, scene
+        from .verify_job import restore_struct, snapshot_struct
 
         p = context.scene.focalgrid
+        sc = context.scene
+        saved = []
         try:
-            scene.ensure_camera(context.scene)
-            props.apply_custom_camera(context.scene, p)
+            scene.ensure_camera(sc)
+            saved = [(s, snapshot_struct(s)) for s in (sc.camera.data, sc.render)]
+            props.apply_custom_camera(sc, p)
             design = design_pattern(
-                scene.design_params_for_scene(context.scene, **props.design_kwargs(p))
+                scene.design_params_for_scene(sc, **props.design_kwargs(p))
             )
-            scene.build_rig(context.scene, design, light_box=p.light_box)
-            scene.set_depth_of_field(
-                context.scene.camera, design, *props.depth_of_field(p)
-            )
+            scene.build_rig(sc, design, light_box=p.light_box)
+            scene.set_depth_of_field(sc.camera, design, *props.depth_of_field(p))
         except FocalgridError as exc:
+            for struct, values in saved:  # e.g. a stroke too narrow for the process
+                restore_struct(struct, values)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         pl = design.plate
@@ -159,6 +163,7 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
                 engine=render.Engine(p.engine), samples=p.samples, seed=0
             ),
             depth_of_field=props.depth_of_field(p),
+            lens=props.lens_model(p),
         )
 
     def _failed(self, context, message: str):

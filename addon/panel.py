@@ -65,9 +65,34 @@ class FOCALGRID_PT_main(_Base, bpy.types.Panel):
         row.enabled = not p.beta_optimal
         row.prop(p, "beta_deg")
         box.prop(p, "light_box")
+        process_box(layout, p)
 
         layout.operator(ids.OP_GENERATE_RIG, icon="MESH_GRID")
         layout.operator(ids.OP_EXPORT_FABRICATION, icon="EXPORT")
+
+
+#: The process's own setting of its smallest feature.
+_FEATURE_PROP = {"FDM": "nozzle_mm", "LASER": "kerf_mm", "PRINT": "dpi"}
+
+
+def process_box(layout, p) -> None:
+    """How the plate is made: the process, its smallest feature and what to do
+    when a stroke is narrower."""
+    from ..calib.errors import FocalgridError
+    from . import props
+
+    box = layout.box()
+    box.label(text="Fabrication", icon="MODIFIER")
+    box.prop(p, "process")
+    if p.process == "NONE":
+        return
+    box.prop(p, _FEATURE_PROP[p.process])
+    box.prop(p, "adapt")
+    try:
+        limits = props.maker_limits(p)
+        box.label(text=f"Min feature {limits.min_feature_mm:.3f} mm")
+    except FocalgridError as exc:
+        box.label(text=str(exc), icon="ERROR")
 
 
 class FOCALGRID_PT_render(_Base, bpy.types.Panel):
@@ -89,6 +114,12 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         col.enabled = p.use_dof
         col.prop(p, "f_number")
         col.prop(p, "focus_mm")
+        layout.prop(p, "use_distortion")
+        col = layout.column(align=True)
+        col.enabled = p.use_distortion
+        col.prop(p, "k1")
+        col.prop(p, "k2")
+        col.prop(p, "lens_supersample")
         layout.prop(p, "output_dir")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")

@@ -20,6 +20,19 @@ _ENGINES = [
     ("BLENDER_WORKBENCH", "Workbench", "Workbench (needs OpenGL)"),
 ]
 
+_PROCESSES = [
+    ("NONE", "Any", "No fabrication limit on the narrowest stroke"),
+    ("FDM", "FDM (3D print)", "A stroke is at least one nozzle width"),
+    ("LASER", "Laser", "A stroke is at least the laser's kerf"),
+    ("PRINT", "Print", "A stroke is at least two printer dots"),
+]
+
+_ADAPT = [
+    ("REFUSE", "Refuse", "A stroke too narrow for the process is an error"),
+    ("PLATE", "Enlarge Plate", "Enlarge the plate and the distance until it fits"),
+    ("STROKES", "Widen Strokes", "Widen the strokes in the image until they fit"),
+]
+
 _SIZE_MODES = [
     ("PLATE_WIDTH", "Plate width", "Choose the plate's width; the distance follows"),
     ("DISTANCE", "Distance", "Choose the camera-to-plate distance; the size follows"),
@@ -113,6 +126,41 @@ class FocalgridProperties(bpy.types.PropertyGroup):
         default=True,
     )
 
+    # --- how the plate is made (its smallest feature) ---------------------------
+    process: EnumProperty(
+        name="Process",
+        description="How the pattern is made: the narrowest stroke must be at "
+        "least the process's smallest feature",
+        items=_PROCESSES,
+        default="NONE",
+    )
+    nozzle_mm: FloatProperty(
+        name="Nozzle (mm)",
+        description="FDM nozzle width, the smallest FDM feature",
+        default=0.4,
+        min=0.01,
+        precision=2,
+    )
+    kerf_mm: FloatProperty(
+        name="Kerf (mm)",
+        description="Laser kerf (engraved line width), the smallest laser feature",
+        default=0.15,
+        min=0.005,
+        precision=3,
+    )
+    dpi: FloatProperty(
+        name="DPI",
+        description="Printer resolution; the smallest printed feature is two dots",
+        default=300.0,
+        min=10.0,
+    )
+    adapt: EnumProperty(
+        name="Too Narrow",
+        description="What to do when a stroke is narrower than the process holds",
+        items=_ADAPT,
+        default="REFUSE",
+    )
+
     # --- the lens's depth of field -------------------------------------------------
     use_dof: BoolProperty(
         name="Depth of Field",
@@ -134,6 +182,42 @@ class FocalgridProperties(bpy.types.PropertyGroup):
         "pattern's near and far edges",
         default=0.0,
         min=0.0,
+    )
+
+    # --- the lens's distortion -------------------------------------------------------
+    use_distortion: BoolProperty(
+        name="Lens Distortion",
+        description="Render and Verify through a radial lens (OpenCV's k1, k2): "
+        "a wider, supersampled pinhole render remapped through the model; the "
+        "calibrator then estimates k1, k2 with f",
+        default=False,
+    )
+    k1: FloatProperty(
+        name="k1",
+        description="OpenCV's r² coefficient, normalised by the camera's f "
+        "(negative: barrel)",
+        default=-0.1,
+        min=-0.5,
+        max=0.5,
+        precision=3,
+        step=1,
+    )
+    k2: FloatProperty(
+        name="k2",
+        description="OpenCV's r⁴ coefficient, normalised by the camera's f",
+        default=0.025,
+        min=-0.5,
+        max=0.5,
+        precision=3,
+        step=1,
+    )
+    lens_supersample: IntProperty(
+        name="Supersample",
+        description="Wide-render pixels per output pixel side (the remap's "
+        "interpolation blur falls with it; the render time grows as its square)",
+        default=2,
+        min=1,
+        max=4,
     )
 
     # --- render ----------------------------------------------------------------
@@ -195,10 +279,36 @@ def store_result(props: FocalgridProperties, result: dict, *, source: str) -> No
     props.result_json = json.dumps(result)
 
 
+def maker_limits(props: FocalgridProperties):
+    """The :class:`calib.design.MakerLimits` of the panel's process (None: any)."""
+    from ..calib.design import MakerLimits
+
+    if props.process == "NONE":
+        return None
+    return MakerLimits(
+        props.process.lower(),
+        nozzle_mm=props.nozzle_mm,
+        kerf_mm=props.kerf_mm,
+        dpi=props.dpi,
+    )
+
+
+def lens_model(props: FocalgridProperties):
+    """The :class:`calib.lensrender.LensModel` of the panel (None: a pinhole)."""
+    from ..calib.lensrender import LensModel
+
+    if not props.use_distortion:
+        return None
+    return LensModel(props.k1, props.k2, supersample=props.lens_supersample)
+
+
 def design_kwargs(props: FocalgridProperties) -> dict:
     """Keyword arguments of :func:`.scene.design_params_for_scene` from ``props``."""
     by_distance = props.size_mode == "DISTANCE"
+    limits = maker_limits(props)
     return {
+        "limits": limits,
+        "adapt": None if limits is None or props.adapt == "REFUSE" else props.adapt,
         "alpha_deg": props.alpha_deg,
         "beta_deg": None if props.beta_optimal else props.beta_deg,
         "lines_per_family": props.lines_per_family or None,

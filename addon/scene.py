@@ -445,6 +445,8 @@ def design_params_for_scene(
     margin_frac: float = 0.05,
     distance_mm: float | None = None,
     plate_width_mm: float | None = None,
+    limits=None,
+    adapt=None,
 ):
     """Design parameters for the scene camera (its lens, sensor, shift and the
     render resolution): a :class:`calib.design.DesignParams`.
@@ -459,8 +461,12 @@ def design_params_for_scene(
         distance_mm (float | None): camera-to-plate distance (or give
             ``plate_width_mm``).
         plate_width_mm (float | None): plate width. Defaults to the design's.
+        limits (calib.design.MakerLimits | None): the process the plate is made
+            with (its smallest feature). Defaults to None (no check).
+        adapt (calib.design.Adapt | str | None): what to enlarge when a stroke is
+            too narrow for ``limits``. Defaults to None (refuse).
     """
-    from ..calib.design import DesignParams
+    from ..calib.design import Adapt, DesignParams
     from ..calib.theory import ALPHA_STAR_DEG
 
     cam = scene_camera(scene)
@@ -476,4 +482,6 @@ def design_params_for_scene(
         plate_width_mm=plate_width_mm,
         lens_mm=float(cam.data.lens),
         sensor_width_mm=float(cam.data.sensor_width),
+        limits=limits,
+        adapt=None if adapt is None else Adapt(str(adapt).lower()),
     )

@@ -363,6 +363,12 @@ def finish_result(result: dict, cal, scene, out: Path) -> dict:
         f"f = {f:.2f} px (true {f_true:.2f}), {100 * confidence:g} % "
         f"[{lo:.2f}, {hi:.2f}]: " + ("truth inside" if inside else "truth OUTSIDE")
     )
+    lens = result.get("lens_distortion") or {}
+    if lens.get("k1_estimated") is not None:
+        result["message"] += (
+            f"; k1 = {lens['k1_estimated']:+.4f} ± {lens['k1_std']:.4f} "
+            f"(true {lens['k1']:+.4f})"
+        )
     result_path = out / "result.json"
     result["result"] = str(result_path)
     result_path.write_text(json.dumps(result, indent=2, default=json_default))

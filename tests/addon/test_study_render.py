@@ -120,11 +120,17 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["quick"] and report["errors"] == {}
-    for stage in ("lens", "noise", "claim", "beta"):
+    for stage in ("lens", "noise", "claim", "beta", "optics"):
         assert stage in report, stage
     md = (out / "report.md").read_text()
     assert "## Lens sweep" in md and "## Against OpenCV" in md
-    for name in ("fig_lens_error", "fig_coverage", "fig_beta", "fig_opencv"):
+    for name in (
+        "fig_lens_error",
+        "fig_coverage",
+        "fig_beta",
+        "fig_opencv",
+        "fig_optics",
+    ):
         assert (out / f"{name}.png").stat().st_size > 1000
 
     rows = report["lens"]["rows"]
@@ -153,6 +159,13 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     )
     assert claim["measured_std_ratio"] > 0
     assert len(report["beta"]["rows"]) == 3
+    optics = report["optics"]["rows"]  # quick: f/2.8, f/22 and k1 = -0.2 (k2 0.05)
+    assert [r["condition"] for r in optics] == ["f/2.8", "f/22", "k1 -0.2, k2 +0.05"]
+    for r in optics:
+        assert abs(r["clean"]["error_pct"]) < 2.0 and r["focalgrid"]["n"] >= 2
+    assert optics[0]["clean"]["blur_px"][0] > optics[1]["clean"]["blur_px"][0]
+    assert optics[2]["clean"]["k1_estimated"] == pytest.approx(-0.2, rel=0.1)
+    assert "## Real optics" in md
 
     # Resume: a second run renders nothing and, unless the calibrator's sources
     # changed in between (a shared working tree), re-uses every Monte Carlo result.
@@ -183,6 +196,6 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     )
     assert run3.returncode == 0, run3.stderr[-3000:]
     report3 = json.loads((out / "report.json").read_text())
-    for stage in ("noise", "claim", "beta"):
+    for stage in ("noise", "claim", "beta", "optics"):
         assert report3[stage] == report2[stage]
-    assert set(report3["stage_runs"]) == {"lens", "noise", "claim", "beta"}
+    assert set(report3["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}

@@ -75,6 +75,7 @@ def test_cli_forwards_every_option():
         "--percentage", "50", "--shift-x", "0.1", "--shift-y", "-0.05",
         "--samples", "4", "--lines", "9", "--out", "x/y", "--engine", "CYCLES",
         "--seed", "3", "--json", "--no-light-box", "--alpha", "70", "--beta", "45",
+        "--k1", "-0.15", "--k2", "0.03", "--lens-supersample", "3",
     ]  # fmt: skip
     args = parser.parse_args(argv)
     forwarded = parser.parse_args(cmd.script_argv(args))
