@@ -34,9 +34,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--stages",
         default=None,
-        help="comma-separated subset of lens,noise,claim,beta (default: all)",
+        help="comma-separated subset of lens,noise,claim,beta,optics (default: all)",
     )
     a("--trials", type=int, default=None, help="Monte Carlo trials per condition")
+    a(
+        "--optics-trials",
+        type=int,
+        default=None,
+        help="Monte Carlo trials per condition of the optics stage (f-numbers, "
+        "lens distortion; default 40, quick 4)",
+    )
     a("--samples", type=int, default=None, help="Cycles samples per render")
     a(
         "--render-seeds",
@@ -62,6 +69,7 @@ _FORWARD = [
     ("--out", "out", "value"),
     ("--stages", "stages", "value"),
     ("--trials", "trials", "value"),
+    ("--optics-trials", "optics_trials", "value"),
     ("--samples", "samples", "value"),
     ("--render-seeds", "render_seeds", "value"),
     ("--seed", "seed", "value"),
@@ -76,7 +84,7 @@ def script_argv(args: argparse.Namespace) -> list[str]:
 
 
 def _check(args: argparse.Namespace) -> None:
-    for name in ("trials", "samples", "render_seeds"):
+    for name in ("trials", "optics_trials", "samples", "render_seeds"):
         v = getattr(args, name, None)
         if v is not None and v < 1:
             raise InputError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
@@ -104,6 +112,7 @@ def config_from_args(args: argparse.Namespace):
         quick=args.quick,
         stages=stages,
         trials=args.trials,
+        optics_trials=getattr(args, "optics_trials", None),
         samples=args.samples,
         render_seeds=getattr(args, "render_seeds", None),
         seed=args.seed,

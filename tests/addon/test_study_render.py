@@ -48,6 +48,17 @@ def test_config_from_args():
     assert str(cfg.out_dir) == "renders/verify/quick"
     with pytest.raises(InputError, match="unknown stage"):
         study_cmd.config_from_args(_args("--stages", "lens,nope"))
+    cfg = study_cmd.config_from_args(
+        _args("--stages", "optics", "--optics-trials", "9")
+    )
+    assert cfg.stages == ("optics",) and cfg.optics_trials == 9
+    assert study_cmd.script_argv(_args("--optics-trials", "9")) == [
+        "--optics-trials",
+        "9",
+    ]
+    from focalgrid.cli import main
+
+    assert main(["study", "--optics-trials", "0"]) == 2
 
 
 def test_chessboard_fills_the_frame():
