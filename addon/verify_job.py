@@ -218,7 +218,8 @@ class VerifyJob:
         self.state = "running"
         sc = self.scene
         cam = rig.scene_camera(sc)
-        rig.scene_intrinsics(sc, cam).camera()  # square pixels, or an error now
+        truth = rig.scene_intrinsics(sc, cam).camera()  # square pixels, or an error
+        src = self._lens_frame(truth)  # a lens that folds over: an error now
         structs = [
             sc.render,
             sc.render.image_settings,
@@ -251,20 +252,25 @@ class VerifyJob:
         if self.lens is not None:
             self._render_path = self.out / "render_pinhole_wide.png"
             sc.render.filepath = str(self._render_path)
-            self.result["lens_distortion"] = self._wide_camera(cam)
+            self.result["lens_distortion"] = self._wide_camera(cam, src)
         self._advance("rendering")
 
-    def _wide_camera(self, cam) -> dict:
-        """Turn the camera and frame into the wide, supersampled pinhole of
-        :func:`calib.lensrender.source_frame` (same axis, same lens in mm, no
-        shift); :meth:`_put_camera_back` undoes it. Returns the lens's entry of
-        the result."""
+    def _lens_frame(self, truth):
+        """The wide render of :func:`calib.lensrender.source_frame` for the
+        camera ``truth`` (None without a lens)."""
         from ..calib.lensrender import source_frame
 
-        h = self.result
-        f, pp = h["true_focal_length_px"], h["principal_point_px"]
-        size = tuple(h["resolution_px"])
-        src = source_frame(size, f, pp, self.lens)
+        if self.lens is None:
+            return None
+        size = (truth.width_px, truth.height_px)
+        return source_frame(
+            size, truth.focal_length_px, truth.principal_point_px, self.lens
+        )
+
+    def _wide_camera(self, cam, src) -> dict:
+        """Turn the camera and frame into the wide, supersampled pinhole ``src``
+        (same axis, same lens in mm, no shift); :meth:`_put_camera_back` undoes
+        it. Returns the lens's entry of the result."""
         r = self.scene.render
         keep = ("resolution_x", "resolution_y", "resolution_percentage")
         self._lens_saved = [

@@ -4,8 +4,8 @@ through OpenCV's k1, k2, and the calibrator, estimating k1, k2 from the strokes,
 recovers f within 0.05 % with the truth inside its interval and k1 within 5 %.
 
 The proof's renders are 960x540 at 16 samples (supersampled 2x: the wide frame
-is about 1930x1100), ~15-30 s each on two cores. The same numbers at 1920x1080
-are in benchmarks/lens_render.md (scripts/bench_lens_render.py).
+is about 1900-2100 x 1100-1200), 35-65 s each on two shared cores; the measured
+numbers, and the effect of the supersampling, are in docs/blender.md.
 """
 
 from __future__ import annotations
@@ -68,3 +68,24 @@ def test_a_lens_that_folds_over_is_refused_and_nothing_is_rendered(tmp_path):
         run_verification(VerifyParams(k2=0.1, out_dir=tmp_path))
     assert len(bpy.data.objects) == n_objects  # the scene untouched
     assert not any(tmp_path.iterdir())
+
+
+def test_render_verify_refuses_a_folding_lens_before_touching_anything(
+    focalgrid_addon, tmp_path
+):
+    import bpy
+
+    sc = bpy.context.scene
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    sc.render.resolution_x, sc.render.resolution_y = 480, 270
+    sc.camera.data.lens = 18.0  # wide: the corners are far out
+    p = sc.focalgrid
+    p.output_dir = str(tmp_path / "op")
+    p.use_distortion, p.k1, p.k2 = True, -0.5, -0.5  # folds over in the corners
+    bpy.ops.focalgrid.generate_rig()
+    before = (sc.render.engine, sc.render.filepath, sc.camera.data.sensor_width)
+    with pytest.raises(RuntimeError, match="fold over"):
+        bpy.ops.focalgrid.render_verify()
+    assert not p.has_result and "fold over" in p.result_message
+    assert (sc.render.engine, sc.render.filepath, sc.camera.data.sensor_width) == before
+    assert not (tmp_path / "op").exists()
