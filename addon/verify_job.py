@@ -325,7 +325,9 @@ class VerifyJob:
         )
         if not self._render_path.is_file():
             raise InputError(f"the render did not write {self._render_path}")
-        self._advance("calibrating")
+        self._advance(
+            "calibrating" if self.lens is None else "through the lens, calibrating"
+        )
 
     def _calibrate(self, blocking: bool) -> None:
         from .verify import lens_and_calibrate

@@ -256,3 +256,41 @@ def test_operator_modal_failure_ends_the_timer_and_reports(focalgrid_addon, tmp_
     assert ctx.window_manager.calls == ["timer_removed", "progress_end"]
     assert reports[-1] == ({"ERROR"}, "RuntimeError: disk full")
     assert job.state == "failed" and not sc.focalgrid.has_result
+
+
+def test_a_lens_job_renders_wide_and_puts_the_camera_back(focalgrid_addon, tmp_path):
+    """Through a lens: the render step sees the wide pinhole camera and frame,
+    the camera and frame are the scene's again right after the render; a cancel
+    after prepare puts them back exactly too."""
+    import bpy
+
+    from focalgrid.addon.verify_job import snapshot_struct
+
+    sc = _scene_with_rig(bpy, tmp_path)
+    size = (480, 270)  # the plumb line needs a few more pixels than SIZE
+    sc.render.resolution_x, sc.render.resolution_y = size
+    bpy.ops.focalgrid.generate_rig()
+    sc.camera.data.dof.use_dof = False
+    p = sc.focalgrid
+    p.use_distortion, p.k1, p.k2 = True, -0.2, 0.05
+    cam_before = snapshot_struct(sc.camera.data)
+    frame = (sc.render.resolution_x, sc.render.resolution_y)
+    job = _job(bpy, sc, tmp_path)
+    job.step(blocking=False)  # prepare
+    wide = job.result["lens_distortion"]["source"]["resolution"]
+    assert (sc.render.resolution_x, sc.render.resolution_y) == tuple(wide)
+    assert wide[0] > 2 * size[0] and sc.camera.data.sensor_fit == "HORIZONTAL"
+    job.cancel()
+    assert snapshot_struct(sc.camera.data) == cam_before
+    assert (sc.render.resolution_x, sc.render.resolution_y) == frame
+
+    job = _job(bpy, sc, tmp_path)
+    while job.step(blocking=False):
+        if job.step_name == "calibrate":
+            assert snapshot_struct(sc.camera.data) == cam_before
+            assert (sc.render.resolution_x, sc.render.resolution_y) == frame
+    r = job.result
+    assert job.state == "done" and r["lens_distortion"]["k1_estimated"] < 0
+    import cv2
+
+    assert cv2.imread(r["render"]).shape[:2] == size[::-1]
