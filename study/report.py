@@ -206,7 +206,7 @@ def optics_headline(optics: dict | None) -> list[Row]:
             (
                 f"real optics: coverage of the 95 % interval ({optics['trials']} "
                 f"trials of {optics['noise']} per condition)",
-                "90-98 % in every condition",
+                "90-98 % in every condition (within its Wilson interval)",
                 f"{100 * min(cov):.0f}-{100 * max(cov):.0f} %",
                 "yes" if all(r["coverage_pass"] for r in rows) else "no",
             )

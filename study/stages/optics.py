@@ -118,7 +118,9 @@ def optics_row(c: dict, res: dict, trials: dict) -> dict:
         dict: the row; ``clean_pass`` when the clean render's error is under
         :data:`GOAL_LENS_ERROR_PCT` with the truth inside (and, with distortion,
         k1 within :data:`GOAL_K1_ERROR_PCT`); ``coverage_pass`` when the trials'
-        coverage is within the goal's 90-98 %.
+        coverage is consistent with the goal's 90-98 % at their number: its
+        Wilson 95 % interval meets that range (30 of 30 inside is consistent
+        with 95 %, 16 of 30 is not; 200 of 200 is too wide).
     """
     fg = summarise(trials["focalgrid"])
     clean = _clean(res)
@@ -130,9 +132,9 @@ def optics_row(c: dict, res: dict, trials: dict) -> dict:
         kerr = clean.get("k1_error_pct")
         ok = ok and kerr is not None and abs(kerr) < GOAL_K1_ERROR_PCT
     row["clean_pass"] = bool(ok)
-    cov = fg.get("coverage")
-    row["coverage_pass"] = cov is not None and (
-        GOAL_COVERAGE[0] <= cov <= GOAL_COVERAGE[1]
+    lo, hi = fg.get("coverage_ci95", (None, None))
+    row["coverage_pass"] = lo is not None and (
+        lo <= GOAL_COVERAGE[1] and hi >= GOAL_COVERAGE[0]
     )
     return row
 

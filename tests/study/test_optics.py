@@ -80,7 +80,7 @@ def test_stage_measures_every_condition_and_caches_the_renders(tmp_path, verify_
     assert len(fake.calls) == 4 and again == res
 
 
-def _row(kind="distortion", err_pct=0.01, inside=True, k1_err=1.0, inside_n=38):
+def _row(kind="distortion", err_pct=0.01, inside=True, k1_err=1.0, inside_n=38, n=40):
     c = (
         {"kind": kind, "k1": -0.2, "k2": 0.05}
         if kind == "distortion"
@@ -105,7 +105,7 @@ def _row(kind="distortion", err_pct=0.01, inside=True, k1_err=1.0, inside_n=38):
         }
     recs = [
         {"ok": True, "err": 0.1, "std": 0.1, "inside": i < inside_n, "seconds": 0.1}
-        for i in range(40)
+        for i in range(n)
     ]
     for r in recs:
         r["k1"] = -0.2
@@ -118,8 +118,12 @@ def test_row_goals_fail_where_they_should():
     assert not _row(inside=False)["clean_pass"]
     assert not _row(k1_err=6.0)["clean_pass"]
     assert _row(kind="dof", k1_err=60.0)["clean_pass"]  # no k1 for a sharp lens
-    assert not _row(inside_n=40)["coverage_pass"]  # 100 %: too wide
-    assert not _row(inside_n=34)["coverage_pass"]  # 85 %: too narrow
+    # coverage against 90-98 %, with the trials' own uncertainty (Wilson 95 %)
+    assert _row(inside_n=40)["coverage_pass"]  # 40/40: consistent with 95 %
+    assert not _row(inside_n=200, n=200)["coverage_pass"]  # 200/200: too wide
+    assert _row(inside_n=192, n=200)["coverage_pass"]  # 96 %
+    assert not _row(inside_n=170, n=200)["coverage_pass"]  # 85 %: too narrow
+    assert not _row(inside_n=21, n=40)["coverage_pass"]  # 53 %: too narrow
     head = optics_headline(
         {
             "rows": [_row(), _row(k1_err=6.0)],
