@@ -94,10 +94,9 @@ def test_bad_resolution_is_a_user_error():
     assert main(["verify", "--resolution", "big"]) == 2
 
 
-def test_format_result_reads_well():
-    from focalgrid.cli.verify import format_result
-
-    r = {
+def _text_result() -> dict:
+    """A verification result as :func:`format_result` reads it."""
+    return {
         "lens_mm": 35.0, "sensor_width_mm": 36.0, "resolution_px": [640, 360],
         "principal_point_px": [319.5, 179.5], "alpha_deg": 66.42, "beta_deg": 49.1,
         "lines_per_family": 9, "engine": "CYCLES", "samples": 8,
@@ -106,10 +105,33 @@ def test_format_result_reads_well():
         "error_px": 0.78, "confidence": 0.95, "lens_mm_recovered": 35.04,
         "inside": True,
     }  # fmt: skip
+
+
+def test_format_result_reads_well():
+    from focalgrid.cli.verify import format_result
+
+    r = _text_result()
     text = format_result(r)
     assert "622.220" in text and "623.000" in text and "PASS" in text
     r["inside"] = False
     assert "FAIL" in format_result(r)
+
+
+def test_format_result_shows_the_lens():
+    from focalgrid.cli.verify import format_result
+
+    lens = {
+        "k1": -0.2, "k2": 0.05, "supersample": 2,
+        "source": {"resolution": [2079, 1173]},
+    }  # fmt: skip
+    text = format_result({**_text_result(), "lens_distortion": lens})
+    assert "k1 = -0.2000, k2 = +0.0500" in text and "2079x1173" in text
+    assert "estimated" not in text  # not calibrated yet
+    lens.update(k1_estimated=-0.19992, k1_std=0.00024, k2_estimated=0.0497)
+    text = format_result(
+        {**_text_result(), "lens_distortion": {**lens, "k2_std": 9e-4}}
+    )
+    assert "estimated k1 = -0.1999 ± 0.0002, k2 = +0.0497 ± 0.0009" in text
 
 
 # --- the Blender entry script under the bpy module, in a subprocess -----------------

@@ -46,23 +46,3 @@ def test_bad_lens_is_a_user_error_and_writes_nothing(tmp_path, capsys, argv, mes
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not out.exists()
-
-
-def test_format_result_shows_the_lens():
-    from focalgrid.cli.verify import format_result
-
-    r = {
-        "lens_mm": 35.0, "sensor_width_mm": 36.0, "resolution_px": [960, 540],
-        "principal_point_px": [479.5, 269.5], "alpha_deg": 66.42, "beta_deg": 49.1,
-        "lines_per_family": 9, "engine": "CYCLES", "samples": 8,
-        "render_seconds": 1.0, "render": "r.png", "true_focal_length_px": 933.33,
-        "lens_distortion": {
-            "k1": -0.2, "k2": 0.05, "supersample": 2,
-            "source": {"resolution": [2079, 1173]},
-            "k1_estimated": -0.19992, "k1_std": 0.00024,
-            "k2_estimated": 0.0497, "k2_std": 0.0009,
-        },
-    }  # fmt: skip
-    text = format_result(r)
-    assert "k1 = -0.2000, k2 = +0.0500" in text and "2079x1173" in text
-    assert "estimated k1 = -0.1999 ± 0.0002" in text
