@@ -171,3 +171,79 @@ def trial_rng(seed: int, *keys: int | str) -> np.random.Generator:
         k if isinstance(k, int) else zlib.crc32(str(k).encode()) for k in keys
     ]
     return np.random.default_rng(np.random.SeedSequence(words))
+
+
+def aperture_samples(n: int) -> np.ndarray:
+    """``n`` points spread evenly over the unit disc (Vogel's sunflower spiral),
+    (n, 2): the aperture positions of :func:`defocus_aperture`."""
+    k = np.arange(int(n)) + 0.5
+    r = np.sqrt(k / n)
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
+def defocus_aperture(
+    linear: np.ndarray,
+    radius_plane: tuple[float, float, float],
+    *,
+    samples: int | None = None,
+    second_moment: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """A planar scene seen through a lens with depth of field, as a ray tracer
+    sees it: the mean over the aperture of the pinhole image seen from each
+    aperture point.
+
+    A ray from aperture point a (unit disc) to the focus plane through pixel q
+    meets a plane whose pinhole image point y has blur radius R(y) (signed:
+    negative before the focus) where q = y + R(y) a. For a plane R is affine in
+    the pixel coordinates, R = r0 + gx x + gy y, so each aperture point sees the
+    sharp image through the affine map y -> y + R(y) a. (Scattering every pixel
+    over a uniform disc of its own radius is not the same: it misses the
+    Jacobian of that map, which makes a blurred stroke's profile lopsided and
+    moves its centroid by R (∂R/∂n) / 4.)
+
+    Args:
+        linear (ndarray (H, W)): the sharp (pinhole) image in linear light.
+        radius_plane (tuple): (r0, gx, gy) of the signed blur radius R (px).
+        samples (int | None): aperture points. Defaults to about one per px² of
+            the largest blur disc (at least 16).
+        second_moment (bool): also return the mean of the squared light over the
+            aperture (for a path tracer's per-pixel variance). Defaults to False.
+
+    Returns:
+        ndarray (H, W) float32, or (mean, mean of squares) if ``second_moment``.
+    """
+    import cv2
+
+    img = np.asarray(linear, np.float32)
+    H, W = img.shape
+    r0, gx, gy = (float(v) for v in radius_plane)
+    corners = [r0 + gx * x + gy * y for x in (0, W - 1) for y in (0, H - 1)]
+    rmax = max(abs(c) for c in corners)
+    n = int(samples or max(16, math.ceil(math.pi * rmax * rmax)))
+    acc = np.zeros_like(img)
+    acc2 = np.zeros_like(img) if second_moment else None
+    sq = img * img if second_moment else None
+    for ax, ay in aperture_samples(n):
+        # q = (I + a g^T) y + r0 a
+        M = np.array(
+            [[1.0 + ax * gx, ax * gy, r0 * ax], [ay * gx, 1.0 + ay * gy, r0 * ay]]
+        )
+        acc += cv2.warpAffine(
+            img, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        if acc2 is not None:
+            acc2 += cv2.warpAffine(
+                sq, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+    if acc2 is None:
+        return acc / n
+    return acc / n, acc2 / n
+
+
+def linear_to_srgb8(linear: np.ndarray) -> np.ndarray:
+    """Linear light in [0, 1] to 8-bit sRGB-encoded grey levels (what a render
+    saved with Blender's Standard view transform holds)."""
+    v = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    s = np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
+    return np.clip(np.rint(255.0 * s), 0, 255).astype(np.uint8)

@@ -345,25 +345,86 @@ def stroke_profile_variance(
 ) -> float:
     """Second central moment (px²) of the ink across a stroke: the grey-level dip
     perpendicular to the stroke at ``centre_px``, averaged over ±``half_length_px``
-    along it, its baseline taken from the window's outer fifth on each side.
+    along it, its baseline taken from the window's outer fifth on each side
+    (:func:`profile_variances` for one profile).
 
     A stroke of width w imaged through a defocus disc of diameter c (and the pixel)
     has variance w²/12 + c²/16 + …, so the difference between a defocused and a
     sharp render of the same stroke gives c = 4 √(Δvar).
+
+    Raises:
+        InputError: if the window holds no dip.
     """
-    u = np.asarray(direction, float) / np.hypot(*direction)
-    n = np.array([-u[1], u[0]])
-    s = np.arange(-half_width_px, half_width_px + 0.25, 0.25)
-    t = np.arange(-half_length_px, half_length_px + 0.5, 0.5)
-    pts = centre_px + s[None, :, None] * n + t[:, None, None] * u
-    prof = _sample(np.asarray(image, np.float32), pts).mean(axis=0)
-    k = max(2, len(s) // 5)
-    base = 0.5 * (np.median(prof[:k]) + np.median(prof[-k:]))
-    ink = np.clip(base - prof, 0.0, None)
-    if ink.sum() <= 0:
+    v = profile_variances(
+        image,
+        np.reshape(centre_px, (1, 2)),
+        np.reshape(direction, (1, 2)),
+        np.array([half_width_px]),
+        half_length_px=half_length_px,
+    )[0]
+    if not np.isfinite(v):
         raise InputError("no stroke at the sampled position")
-    mean = float((ink * s).sum() / ink.sum())
-    return float((ink * (s - mean) ** 2).sum() / ink.sum())
+    return float(v)
+
+
+def profile_variances(
+    image: np.ndarray,
+    centres_px: np.ndarray,
+    directions: np.ndarray,
+    half_widths_px: np.ndarray,
+    *,
+    half_length_px: float = 3.0,
+    per_px: float = 4.0,
+    step_along_px: float = 0.5,
+    srgb: bool = False,
+) -> np.ndarray:
+    """:func:`stroke_profile_variance` of many profiles in one sampling: each
+    profile ``per_px`` samples per px of its own window (the same count for all,
+    so the widest sets it), ``step_along_px`` apart along the stroke, its baseline the median of its outer fifths; the ink is not
+    clipped at 0, so zero-mean noise adds nothing to the moments on average.
+
+    Args:
+        image (ndarray (H, W)): the grey image (linear light for blur).
+        centres_px (ndarray (P, 2)): points on the strokes.
+        directions (ndarray (P, 2)): the strokes' directions there.
+        half_widths_px (ndarray (P,)): the windows' half-widths across.
+        half_length_px (float): averaged over this along the stroke. Defaults to 3.
+        per_px (float): samples per px across. Defaults to 4.
+        step_along_px (float): sample spacing along. Defaults to 0.5.
+        srgb (bool): ``image`` holds sRGB-encoded levels in [0, 1]: the samples
+            are decoded to linear light (:func:`srgb_to_linear`). Defaults to
+            False.
+
+    Returns:
+        ndarray (P,): variances (px²); NaN where the window holds no dip.
+    """
+    c = np.asarray(centres_px, float).reshape(-1, 2)
+    u = np.asarray(directions, float).reshape(-1, 2)
+    u = u / np.hypot(u[:, 0], u[:, 1])[:, None]
+    nrm = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    half = np.asarray(half_widths_px, float).reshape(-1)
+    m = max(2, math.ceil(per_px * half.max()))
+    x = np.linspace(-1.0, 1.0, 2 * m + 1, dtype=np.float32)
+    t = np.arange(-half_length_px, half_length_px + 1e-9, step_along_px)
+    s = half[:, None].astype(np.float32) * x[None, :]  # (P, S)
+    # (P, T, S, 2): centre + s normal + t direction
+    pts = (c[:, None, :] + t[None, :, None] * u[:, None, :]).astype(np.float32)
+    pts = pts[:, :, None, :] + s[:, None, :, None] * nrm[:, None, None, :].astype(
+        np.float32
+    )
+    P, T, S = pts.shape[:3]
+    prof = _sample(np.asarray(image, np.float32), pts.reshape(P * T, S, 2))
+    if srgb:
+        prof = srgb_to_linear(prof * np.float32(255.0))
+    prof = prof.reshape(P, T, S).mean(axis=1)
+    k = max(2, S // 5)
+    base = 0.5 * (np.median(prof[:, :k], axis=1) + np.median(prof[:, -k:], axis=1))
+    ink = base[:, None] - prof
+    tot = ink.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (ink * s).sum(axis=1) / tot
+        var = (ink * (s - mean[:, None]) ** 2).sum(axis=1) / tot
+    return np.where(tot > 0, var, np.nan)
 
 
 def srgb_to_linear(image: np.ndarray) -> np.ndarray:
@@ -436,3 +497,104 @@ def _crossings(a: np.ndarray, b: np.ndarray, others: np.ndarray) -> list[float]:
             w = p - a
             ts.append(float((w[0] * e[1] - w[1] * e[0]) / den))
     return ts
+
+
+def optimize_for_optics(params, optics: OpticsParams):
+    """The design of ``params`` with its number of lines and stroke width chosen
+    for the lens: strokes widened to the combined spread (when it is wider than
+    ``params.stroke_width_px``), then the most lines (odd, at most as many as the
+    design would have without the optics, or ``params.lines_per_family``) whose
+    clear gap stays at least :data:`RESOLVABLE_GAP_FACTOR` times the spread at the
+    worst edge. The depths, and so the spread, do not depend on either.
+
+    Args:
+        params (DesignParams): the camera and wishes (``lines_per_family``: an
+            upper bound, or None).
+        optics (OpticsParams): the lens set-up.
+
+    Returns:
+        Design: with ``extra["optics_optimization"]``: ``spread_px``,
+        ``stroke_width_px`` and ``lines_per_family`` before and after,
+        ``clear_gap_px`` after, ``changed`` (list of what changed).
+
+    Raises:
+        InputError: when not even 3 lines keep the strokes apart (with what to
+            change).
+    """
+    from dataclasses import replace
+
+    from .design import design_pattern
+
+    optics.check()
+    base = design_pattern(params)
+    spread = optics_report(base, optics).spread_px
+    width = max(float(params.stroke_width_px), round(spread, 1))
+    need = RESOLVABLE_GAP_FACTOR * spread
+    best = None
+    for n in range(3, base.lines_per_family + 1, 2):
+        try:
+            d = design_pattern(
+                replace(params, lines_per_family=n, stroke_width_px=width)
+            )
+        except InputError:
+            break
+        if clear_gap_px(d) < need:
+            break
+        best = d
+    if best is None:
+        rng = resolvable_f_numbers(base, optics)
+        hint = (
+            f"stop down to f/{rng[0]:.1f}, " if rng and optics.f_number < rng[0] else ""
+        )
+        raise InputError(
+            f"even 3 lines of {width:g} px would merge at f/{optics.f_number:g} "
+            f"(spread {spread:.1f} px): {hint}move back with a larger plate "
+            "(--plate-width-mm) or use a longer frame"
+        )
+    changed = [
+        name
+        for name, a, b in (
+            ("lines_per_family", base.lines_per_family, best.lines_per_family),
+            ("stroke_width_px", base.stroke_width_px, best.stroke_width_px),
+        )
+        if a != b
+    ]
+    record = {
+        "f_number": float(optics.f_number),
+        "spread_px": float(spread),
+        "resolvable_gap_factor": RESOLVABLE_GAP_FACTOR,
+        "lines_per_family_before": int(base.lines_per_family),
+        "stroke_width_px_before": float(base.stroke_width_px),
+        "lines_per_family": int(best.lines_per_family),
+        "stroke_width_px": float(best.stroke_width_px),
+        "clear_gap_px": float(clear_gap_px(best)),
+        "changed": changed,
+    }
+    return replace(best, extra={**best.extra, "optics_optimization": record})
+
+
+def optimization_lines(design) -> list[str]:
+    """The design summary's line on what ``--optimize-for-optics`` changed."""
+    r = design.extra.get("optics_optimization")
+    if not r:
+        return []
+    if not r["changed"]:
+        return [
+            f"optimized   for f/{r['f_number']:g}: nothing to change ("
+            f"{r['lines_per_family']} lines of {r['stroke_width_px']:g} px keep a "
+            f"{r['clear_gap_px']:.1f} px gap ≥ {r['resolvable_gap_factor']:g}× the "
+            f"{r['spread_px']:.1f} px spread)"
+        ]
+    what = []
+    if "lines_per_family" in r["changed"]:
+        what.append(f"lines {r['lines_per_family_before']} -> {r['lines_per_family']}")
+    if "stroke_width_px" in r["changed"]:
+        what.append(
+            f"stroke width {r['stroke_width_px_before']:g} -> "
+            f"{r['stroke_width_px']:g} px"
+        )
+    return [
+        f"optimized   for f/{r['f_number']:g} (spread {r['spread_px']:.1f} px): "
+        f"{', '.join(what)}; clear gap {r['clear_gap_px']:.1f} px ≥ "
+        f"{r['resolvable_gap_factor']:g}× the spread"
+    ]

@@ -299,6 +299,10 @@ class CalibrationOptions:
             midpoints of their images onto the images of their centre lines
             (:func:`.detection.centroid_corrected`; pattern without distortion
             only). Defaults to True.
+        defocus_correction (bool): remove the ridge shift that defocus varying
+            across the plate causes (:func:`.defocus.correct_detection`; pattern
+            without distortion only; sharp images are left as they are).
+            Defaults to True.
         camera_uncertainty (CameraUncertainty | None): the covariance of a
             previous calibration's f (the normaliser of a given ``distortion``),
             principal point and distortion coefficients
@@ -329,6 +333,7 @@ class CalibrationOptions:
     sensor_width_mm: float | None = None
     max_stroke_width_px: float = 10.0
     centroid_correction: bool = True
+    defocus_correction: bool = True
     camera_uncertainty: object | None = None
     cell: tuple[float, float] | str | None = None
 
@@ -472,6 +477,10 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     pp = o.principal_point
     # steps 2-3: the lines of both families
     det = _detect(grey, o)
+    if o.defocus_correction and _pinhole_grid(o):
+        from .defocus import correct_detection
+
+        det = correct_detection(grey, det)
     for k, lines in enumerate(det.families):
         if len(lines) < 3:
             raise PatternNotFoundError(
@@ -603,6 +612,16 @@ def _result(
         vanishing=tuple(est.vanishing),
         variance_factor=float(sol.variance_factor),
     ).with_sensor_width(o.sensor_width_mm)
+
+
+def _pinhole_grid(o: CalibrationOptions) -> bool:
+    """The stroke grid seen through a lens without distortion."""
+    return (
+        o.target is Target.GRID
+        and o.board is None
+        and o.distortion is None
+        and o.estimate_distortion is None
+    )
 
 
 def _detect(grey: np.ndarray, o: CalibrationOptions) -> Detection:

@@ -570,3 +570,90 @@ def paint_polygons_analytic(
         trans[yy + y0, xx + x0] *= (1.0 - cov).astype(np.float32)
     image *= trans
     image += (1.0 - trans) * value
+
+
+def blur_radius_plane(design, optics) -> tuple[float, float, float]:
+    """The signed defocus blur radius R (px) over the image of the plate's plane,
+    (r0, gx, gy) of R = r0 + gx x + gy y: the thin-lens circle of confusion
+    A f (d − s) / (d (s − f)) / 2 in pixels, negative before the focus, with
+    1 / d affine in the pixel coordinates (a plane)."""
+    cam = design.camera
+    T = np.asarray(design.T_cam_plate, dtype=float)
+    normal, origin = T[:3, 2], T[:3, 3]
+    k = float(normal @ origin)
+    f_px = cam.focal_length_px
+    # 1 / d = (n0 (x - cx) / f + n1 (y - cy) / f + n2) / k
+    a = normal[0] / (f_px * k)
+    b = normal[1] / (f_px * k)
+    c = (normal[2] - normal[0] * cam.cx / f_px - normal[1] * cam.cy / f_px) / k
+    r = optics
+    f_mm, s = r.focal_length_mm, r.focus_distance_mm
+    # R = A f / (2 (s - f) pitch) (1 - s / d)
+    scale = (f_mm / r.f_number) * f_mm / (2.0 * (s - f_mm) * r.pixel_pitch_um * 1e-3)
+    return (scale * (1.0 - s * c), -scale * s * a, -scale * s * b)
+
+
+def render_design_defocus(
+    design,
+    optics,
+    *,
+    plate: float = 0.9,
+    stroke: float = 0.0,
+    background: float = 0.05,
+    supersample: int = 4,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A design seen through a lens with depth of field, as a ray-traced render
+    with the plate's emission shows it, before noise: the exact projection in
+    linear light seen from every point of the aperture
+    (:func:`calib.degrade.defocus_aperture`, the thin-lens blur of
+    :func:`blur_radius_plane` at the report's focus and f-number). Add a path
+    tracer's noise with :func:`path_traced`.
+
+    Args:
+        design (Design): the pattern and pose.
+        optics (OpticsReport): the lens set-up (:func:`calib.optics.optics_report`).
+        plate, stroke, background (float): linear grey levels. Default to the
+            Blender rig's (emission 0.9, black strokes, world 0.05).
+        supersample (int): anti-aliasing of the sharp image. Defaults to 4.
+
+    Returns:
+        tuple: the mean over the aperture of the light and of its square (linear,
+        (H, W) float32 each).
+    """
+    from .degrade import defocus_aperture
+
+    sharp = render_design(
+        design,
+        plate=plate,
+        stroke=stroke,
+        background=background,
+        supersample=supersample,
+        bit_depth=16,
+    )
+    linear = sharp.image.astype(np.float32) / 65535.0
+    return defocus_aperture(
+        linear, blur_radius_plane(design, optics), second_moment=True
+    )
+
+
+def path_traced(
+    mean: np.ndarray,
+    second: np.ndarray,
+    *,
+    samples: int,
+    rng: np.random.Generator,
+    noise: float = 0.0,
+) -> np.ndarray:
+    """One noisy render from :func:`render_design_defocus`'s moments: each pixel
+    the mean of ``samples`` rays through random aperture points (Gaussian, with
+    the variance (E[L²] − E[L]²) / samples of the light the pixel sees), plus
+    ``noise`` (σ, linear light), sRGB-encoded to 8 bit.
+
+    Returns:
+        ndarray (H, W) uint8.
+    """
+    from .degrade import linear_to_srgb8
+
+    var = np.clip(second - mean * mean, 0.0, None) / float(samples) + noise * noise
+    img = mean + np.sqrt(var) * rng.standard_normal(mean.shape, np.float32)
+    return linear_to_srgb8(img)

@@ -124,30 +124,47 @@ def add_optics_arguments(p: argparse.ArgumentParser) -> None:
         metavar="NM",
         help="wavelength for diffraction. Default 550",
     )
+    g.add_argument(
+        "--optimize-for-optics",
+        action="store_true",
+        help="with --f-number: widen the strokes to the blur spread and use as many "
+        "lines as keep them apart (at most the default number, or --lines); the "
+        "design JSON records what changed",
+    )
 
 
-def optics_of(design, args: argparse.Namespace):
-    """The design's :class:`calib.optics.OpticsReport` for ``--f-number``, or None
-    (the optics options need ``--f-number``)."""
+def optics_params(args: argparse.Namespace):
+    """The :class:`calib.optics.OpticsParams` of ``--f-number`` and its options,
+    checked, or None without ``--f-number`` (the other optics options need it)."""
     from ..calib.errors import InputError
-    from ..calib.optics import OpticsParams, optics_report
+    from ..calib.optics import OpticsParams
 
     if args.f_number is None:
-        given = [o for o in ("focus_mm", "pixel_pitch_um") if getattr(args, o)]
+        given = [
+            o
+            for o in ("focus_mm", "pixel_pitch_um", "optimize_for_optics")
+            if getattr(args, o, None)
+        ]
         if given:
             raise InputError(
                 f"--{given[0].replace('_', '-')} needs --f-number (the aperture)"
             )
         return None
-    return optics_report(
-        design,
-        OpticsParams(
-            f_number=args.f_number,
-            focus_distance_mm=args.focus_mm,
-            pixel_pitch_um=args.pixel_pitch_um,
-            wavelength_nm=args.wavelength_nm,
-        ),
-    )
+    return OpticsParams(
+        f_number=args.f_number,
+        focus_distance_mm=args.focus_mm,
+        pixel_pitch_um=args.pixel_pitch_um,
+        wavelength_nm=args.wavelength_nm,
+    ).check()
+
+
+def optics_of(design, args: argparse.Namespace):
+    """The design's :class:`calib.optics.OpticsReport` for ``--f-number``, or None
+    (the optics options need ``--f-number``)."""
+    from ..calib.optics import optics_report
+
+    params = optics_params(args)
+    return None if params is None else optics_report(design, params)
 
 
 def predicted_std(design, kappa: float) -> float | None:
@@ -247,23 +264,27 @@ def run(args: argparse.Namespace) -> int:
     from ..calib.theory import ALPHA_STAR_DEG
 
     cam, lens, sensor = camera_from_args(args)
-    design = design_pattern(
-        DesignParams(
-            camera=cam,
-            alpha_deg=ALPHA_STAR_DEG if args.alpha is None else args.alpha,
-            beta_deg=args.beta,
-            lines_per_family=args.lines,
-            stroke_width_px=args.stroke_width_px,
-            margin_frac=args.margin,
-            distance_mm=args.distance_mm,
-            plate_width_mm=args.plate_width_mm,
-            border_mm=args.border_mm,
-            lens_mm=lens,
-            sensor_width_mm=sensor,
-            limits=limits_from_args(args),
-            adapt=args.adapt,
-        )
+    params = DesignParams(
+        camera=cam,
+        alpha_deg=ALPHA_STAR_DEG if args.alpha is None else args.alpha,
+        beta_deg=args.beta,
+        lines_per_family=args.lines,
+        stroke_width_px=args.stroke_width_px,
+        margin_frac=args.margin,
+        distance_mm=args.distance_mm,
+        plate_width_mm=args.plate_width_mm,
+        border_mm=args.border_mm,
+        lens_mm=lens,
+        sensor_width_mm=sensor,
+        limits=limits_from_args(args),
+        adapt=args.adapt,
     )
+    if getattr(args, "optimize_for_optics", False):
+        from ..calib.optics import optimize_for_optics
+
+        design = optimize_for_optics(params, optics_params(args))
+    else:
+        design = design_pattern(params)
     optics = optics_of(design, args)
     if optics is None:
         text = design.to_json()
@@ -274,9 +295,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         lines = summary_lines(design, args.kappa)
         if optics is not None:
+            from ..calib.optics import optimization_lines
             from ..calib.optics import summary_lines as optics_lines
 
-            lines += optics_lines(optics)
+            lines += optics_lines(optics) + optimization_lines(design)
         print("\n".join(lines))
     if args.out is not None:
         from ..calib.fileio import write_text_atomic

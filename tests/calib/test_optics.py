@@ -115,3 +115,64 @@ def test_cli_optics_block_and_errors(tmp_path):
         r = run_cli("design", *bad, "--out", str(tmp_path / "x.json"))
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "x.json").exists()
+
+
+def test_optimize_for_optics_fits_the_spread():
+    """f/2.8 blurs 42 px at the default design's edges: the strokes widen to the
+    spread and the lines thin out to the most that keep the gap; two more would
+    not; a sharp enough lens keeps the default number of lines."""
+    from dataclasses import replace
+
+    from focalgrid.calib.optics import optimize_for_optics
+
+    cam = blender_intrinsics(35.0, 36.0, 1920, 1080).camera()
+    params = DesignParams(camera=cam, lens_mm=35.0, sensor_width_mm=36.0)
+    lens = OpticsParams(f_number=2.8)
+    d = optimize_for_optics(params, lens)
+    rec = d.extra["optics_optimization"]
+    spread = optics_report(d, lens).spread_px
+    assert rec["spread_px"] == pytest.approx(spread)
+    assert d.stroke_width_px == pytest.approx(spread, abs=0.05)
+    assert 3 <= d.lines_per_family < 21 and d.lines_per_family % 2 == 1
+    assert clear_gap_px(d) >= RESOLVABLE_GAP_FACTOR * spread
+    more = design_pattern(
+        replace(
+            params,
+            lines_per_family=d.lines_per_family + 2,
+            stroke_width_px=d.stroke_width_px,
+        )
+    )
+    assert clear_gap_px(more) < RESOLVABLE_GAP_FACTOR * spread
+    assert set(rec["changed"]) == {"lines_per_family", "stroke_width_px"}
+    assert rec["lines_per_family_before"] == 21
+    # narrow aperture, 4 px strokes wider than the spread: nothing to change
+    sharp = optimize_for_optics(
+        replace(params, stroke_width_px=8.0), OpticsParams(f_number=22.0)
+    )
+    assert sharp.extra["optics_optimization"]["changed"] == []
+    assert (
+        sharp.lines_per_family
+        == design_pattern(replace(params, stroke_width_px=8.0)).lines_per_family
+    )
+    with pytest.raises(InputError, match="even 3 lines"):
+        optimize_for_optics(params, OpticsParams(f_number=0.5))
+
+
+def test_cli_optimize_for_optics(tmp_path):
+    import json
+
+    out = tmp_path / "d.json"
+    r = run_cli(
+        "design", "--f-number", "2.8", "--optimize-for-optics", "--out", str(out)
+    )
+    assert r.returncode == 0, r.stderr
+    assert "optimized   for f/2.8" in r.stdout and "lines 21 ->" in r.stdout
+    d = json.loads(out.read_text())
+    rec = d["extra"]["optics_optimization"]
+    assert d["lines_per_family"] == rec["lines_per_family"] < 21
+    assert d["optics"]["resolvable"]
+    r = run_cli("design", "--optimize-for-optics", "--out", str(tmp_path / "x.json"))
+    assert r.returncode == 2 and "needs --f-number" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.json").exists()
+    assert "--optimize-for-optics" in run_cli("design", "--help").stdout

@@ -1,0 +1,254 @@
+"""Defocus that varies across the plate: the ridge shift it causes, measured on the
+image and removed (issue 14; not in the paper).
+
+A ray tracer (or a real lens) images a plane point y seen from aperture point a
+(unit disc) at q = y + R(y) a, with R the signed blur radius, affine in the pixel
+coordinates for a plane. Averaged over the aperture, a stroke's ink is spread over
+±R, but the map's Jacobian weights the spread by 1 + (a·ν)(ν·∇R): the profile is
+lopsided towards the more blurred side, and its centroid sits at R (ν·∇R) / 4 =
+½ ν·∇σ² off the stroke, where σ² = R² / 4 is the blur's variance across the
+stroke (the second moment of the aperture, so for any round aperture). Along a
+line R is linear, so the fitted lines are rotated about the point where they
+cross the focus, by (t·∇R)(ν·∇R) / 4: 0.15-0.2 mrad at f/2.8 on the default
+design, which biases f low by about 1.5 σ. The same holds for the linear light
+only; in sRGB-encoded grey levels the profile's nonlinearity changes both the
+shift and the measured variance.
+
+:func:`blur_field` measures σ² of the strokes' profiles between crossings and fits
+a quadratic in x, y (σ² = (r0 + g·y)² / 4 + the sharp stroke's own variance);
+:func:`defocus_corrected` moves each ridge point by −½ ν·∇σ² and refits.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .lines import RidgeLine, refit_lines
+
+#: Profiles whose blur shifts the ridge by less than this (px) everywhere are
+#: left alone (sharp images stay bit for bit as they were).
+MIN_SHIFT_PX = 0.005
+
+
+@dataclass(frozen=True)
+class BlurField:
+    """σ²(x, y) of the strokes' profiles across them (px²), a quadratic
+    c0 + c1 u + c2 v + c3 u² + c4 u v + c5 v² in u = (x − x0) / s, v = (y − y0) / s.
+
+    Attributes:
+        coef (ndarray (6,)): c0..c5.
+        origin (ndarray (2,)): x0, y0 (px).
+        scale (float): s (px).
+        n_samples (int): profiles the fit used.
+    """
+
+    coef: np.ndarray
+    origin: np.ndarray
+    scale: float
+    n_samples: int
+
+    def gradient(self, points: np.ndarray) -> np.ndarray:
+        """∇σ² (px² per px) at ``points`` (n, 2)."""
+        c = self.coef
+        u, v = ((np.asarray(points, float) - self.origin) / self.scale).T
+        gx = c[1] + 2 * c[3] * u + c[4] * v
+        gy = c[2] + c[4] * u + 2 * c[5] * v
+        return np.stack([gx, gy], axis=1) / self.scale
+
+    def shift(self, line: RidgeLine) -> np.ndarray:
+        """The defocus shift ½ ν·∇σ² (px, along the line's normal) of each of its
+        ridge points."""
+        return 0.5 * self.gradient(line.points) @ line.normal
+
+
+def _design_rows(pts: np.ndarray, origin: np.ndarray, scale: float) -> np.ndarray:
+    u, v = ((pts - origin) / scale).T
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
+
+
+def _crossing_params(line: RidgeLine, others: list[RidgeLine]) -> list[float]:
+    """Positions along ``line`` (from its first end) where it meets the others."""
+    a = line.extent[0]
+    d = line.direction
+    out = []
+    for o in others:
+        e = o.direction
+        den = d[0] * e[1] - d[1] * e[0]
+        if abs(den) > 1e-9:
+            w = o.midpoint - a
+            out.append(float((w[0] * e[1] - w[1] * e[0]) / den))
+    return out
+
+
+def profile_samples(
+    image: np.ndarray, families, *, per_line: int = 16, srgb: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Second moments of the strokes' profiles at midpoints between crossings
+    (:func:`.optics.profile_variances`, window ±0.45 of the crossings' spacing).
+
+    Args:
+        image (ndarray (H, W)): the grey image (linear light).
+        families (pair of list[RidgeLine]): the fitted lines.
+        per_line (int): at most about this many profiles per line. Defaults to 16.
+        srgb (bool): ``image`` is sRGB-encoded: the samples are decoded to
+            linear light. Defaults to False.
+
+    Returns:
+        tuple: points (n, 2) px and their profile variance σ² (n,) px²; profiles
+        whose ink is not contained in their window are left out.
+    """
+    from .optics import profile_variances
+
+    cen, dirs, half = [], [], []
+    for k in (0, 1):
+        others = families[1 - k]
+        for line in families[k]:
+            length = float(np.hypot(*(line.extent[1] - line.extent[0])))
+            ts = sorted(t for t in _crossing_params(line, others) if 0 < t < length)
+            mids = list(itertools.pairwise(ts))
+            for t0, t1 in mids[:: max(1, len(mids) // per_line)]:
+                if 0.45 * (t1 - t0) >= 4:
+                    cen.append(line.extent[0] + 0.5 * (t0 + t1) * line.direction)
+                    dirs.append(line.direction)
+                    half.append(0.45 * (t1 - t0))
+    if not cen:
+        return np.zeros((0, 2)), np.zeros(0)
+    cen, half = np.array(cen), np.array(half)
+    var = profile_variances(
+        image, cen, np.array(dirs), half, per_px=2.0, step_along_px=1.0, srgb=srgb
+    )
+    # the ink's support (about 2.5 sigma each side) inside 0.8 of the window
+    ok = np.isfinite(var) & (var > 0) & (var < (0.32 * half) ** 2)
+    return cen[ok], var[ok]
+
+
+def blur_field(
+    image: np.ndarray,
+    families,
+    *,
+    srgb: bool = False,
+    rounds: int = 4,
+    tail: float = 1e-3,
+) -> BlurField | None:
+    """The quadratic σ²(x, y) of the strokes' profiles (robust least squares), or
+    None when fewer than 12 profiles could be measured or when it does not vary
+    significantly (F test of the five varying terms against a constant at the
+    false-alarm rate ``tail``: a sharp image's noise makes no field).
+
+    Args:
+        image (ndarray (H, W)): the grey image in linear light, or sRGB-encoded
+            with ``srgb``.
+        families (pair of list[RidgeLine]): the fitted lines.
+        srgb (bool): decode the samples from sRGB. Defaults to False.
+        rounds (int): rejection rounds (3.5 robust sigmas). Defaults to 4.
+        tail (float): the F test's false-alarm rate. Defaults to 1e-3.
+    """
+    from scipy.stats import f as f_dist
+
+    pts, var = profile_samples(image, families, srgb=srgb)
+    if len(var) < 12:
+        return None
+    origin = pts.mean(axis=0)
+    scale = float(max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 1.0))
+    A = _design_rows(pts, origin, scale)
+    keep = np.ones(len(var), dtype=bool)
+    coef = np.zeros(6)
+    for _ in range(rounds):
+        coef = np.linalg.lstsq(A[keep], var[keep], rcond=None)[0]
+        r = var - A @ coef
+        mad = 1.4826 * float(np.median(np.abs(r[keep]))) + 1e-9
+        new = np.abs(r) <= 3.5 * mad
+        if new.sum() < 12 or np.array_equal(new, keep):
+            break
+        keep = new
+    n = int(keep.sum())
+    rss1 = float(np.sum((var[keep] - A[keep] @ coef) ** 2))
+    rss0 = float(np.sum((var[keep] - var[keep].mean()) ** 2))
+    F = ((rss0 - rss1) / 5) / max(rss1 / (n - 6), 1e-300)
+    if F < f_dist.isf(tail, 5, n - 6):
+        return None
+    return BlurField(coef, origin, scale, n)
+
+
+def defocus_corrected(families, field: BlurField) -> tuple[list, list]:
+    """Both families' lines with their ridge points moved by −½ ν·∇σ²
+    (:meth:`BlurField.shift`) and refitted: the moved points become the lines'
+    points, so that later refits (the stroke-centre correction) keep the move."""
+    out = []
+    for fam in families:
+        moved = [
+            replace(ln, points=ln.points - field.shift(ln)[:, None] * ln.normal)
+            for ln in fam
+        ]
+        refits = refit_lines(moved, [ln.points for ln in moved])
+        out.append(
+            [r if r is not None else ln for r, ln in zip(refits, moved, strict=True)]
+        )
+    return out[0], out[1]
+
+
+def max_shift_px(families, field: BlurField) -> float:
+    """The largest defocus shift over the lines' ridge points (px)."""
+    s = [
+        np.abs(field.shift(ln)).max()
+        for fam in families
+        for ln in fam
+        if len(ln.points)
+    ]
+    return float(max(s, default=0.0))
+
+
+def srgb_decoded(grey: np.ndarray) -> np.ndarray:
+    """Grey levels in [0, 1], sRGB-encoded (8-bit photos and renders), to linear
+    light."""
+    from .optics import srgb_to_linear
+
+    return srgb_to_linear(np.asarray(grey, np.float32) * 255.0)
+
+
+def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = None):
+    """The grid's lines with the defocus shift removed, or ``det`` itself when the
+    measured shift stays under :data:`MIN_SHIFT_PX` (a sharp image).
+
+    The blur field is measured in linear light (:func:`srgb_decoded`); where it
+    matters the lines are refined again on the linear image (the shift
+    ½ ν·∇σ² holds for light, not for encoded grey levels), with a profile window
+    of ``half_window_px`` (default: the detection's, at least 8 px), and then
+    corrected (:func:`defocus_corrected`).
+
+    Args:
+        grey (ndarray (H, W) float32): the image as loaded (sRGB-encoded, [0, 1]).
+        det (Detection): the detection of :func:`.detection.detect_grid_lines`.
+
+    Returns:
+        Detection: with corrected families (``rejected`` and the rest kept).
+    """
+    from . import lines as ln
+
+    field = blur_field(grey, det.families, srgb=True)
+    if field is None or max_shift_px(det.families, field) < MIN_SHIFT_PX:
+        return det
+    linear = srgb_decoded(grey)
+    fams = list(det.families)
+    sizes = [len(f) for f in fams]
+    start = np.array([line.extent for fam in fams for line in fam])
+    r = det.refine or {}
+    h = half_window_px or max(8, int(r.get("half_window_px", 8)))
+    fitted = ln.refine_lines(
+        linear,
+        start,
+        half_window_px=h,
+        crossing_lines=det.coarse if det.coarse is not None else start,
+        stroke_width_px=float(r.get("stroke_width_px", 4.0)),
+        passes=1,
+        dark=True,
+    )
+    refined = [
+        [new or old for new, old in zip(fitted[: sizes[0]], fams[0], strict=True)],
+        [new or old for new, old in zip(fitted[sizes[0] :], fams[1], strict=True)],
+    ]
+    field = blur_field(linear, refined) or field
+    return replace(det, families=defocus_corrected(refined, field))

@@ -1,0 +1,152 @@
+"""Defocus that varies across the plate (calib/defocus.py, the aperture renderer in
+calib/degrade.py and calib/synthetic.py): the lopsided profile against its
+derivation, the measured blur field against the lens's, and f under depth of field
+with and without the correction (seeded Monte Carlo)."""
+
+import math
+
+import numpy as np
+import pytest
+from mcstats import coverage_bounds, mean_bound
+
+from focalgrid.calib.camera import blender_intrinsics
+from focalgrid.calib.defocus import blur_field, correct_detection, srgb_decoded
+from focalgrid.calib.degrade import defocus_aperture, linear_to_srgb8
+from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.detection import detect_grid_lines
+from focalgrid.calib.optics import OpticsParams, optics_report, srgb_to_linear
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synthetic import (
+    blur_radius_plane,
+    path_traced,
+    render_design,
+    render_design_defocus,
+)
+
+
+def _vertical_line(x0=100.0, width=4.0, shape=(60, 200)):
+    h, w = shape
+    x = np.arange(w, dtype=float)
+    # exact pixel coverage of a dark bar [x0 - width/2, x0 + width/2]
+    cover = np.clip(
+        np.minimum(x + 0.5, x0 + width / 2) - np.maximum(x - 0.5, x0 - width / 2),
+        0,
+        1,
+    )
+    return np.tile(1.0 - cover, (h, 1)).astype(np.float32)
+
+
+def _ink_moments(img, row=30):
+    ink = 1.0 - img[row].astype(float)
+    x = np.arange(len(ink))
+    m = (ink * x).sum() / ink.sum()
+    return m, (ink * (x - m) ** 2).sum() / ink.sum()
+
+
+@pytest.mark.parametrize("gx", [0.04, -0.04, 0.08])
+def test_lopsided_profile_against_its_derivation(gx):
+    """Through the aperture a stroke's ink centroid moves by R (∂R/∂n) / 4 and its
+    variance grows by R² / 4 (derived in calib/defocus.py's docstring)."""
+    x0, r_at_line = 100.0, 8.0
+    sharp = _vertical_line(x0)
+    plane = (r_at_line - gx * x0, gx, 0.0)
+    blurred = defocus_aperture(sharp, plane, samples=4000)
+    m0, v0 = _ink_moments(sharp)
+    m1, v1 = _ink_moments(blurred)
+    assert m0 == pytest.approx(x0, abs=1e-9)
+    assert m1 - m0 == pytest.approx(r_at_line * gx / 4, rel=0.1)
+    assert v1 - v0 == pytest.approx(r_at_line**2 / 4, rel=0.05)
+    # a uniform blur (no gradient) leaves the centroid where it was
+    flat = defocus_aperture(sharp, (r_at_line, 0.0, 0.0), samples=4000)
+    assert _ink_moments(flat)[0] == pytest.approx(x0, abs=2e-3)
+
+
+def _design(w=960, h=540):
+    cam = blender_intrinsics(35.0, 36.0, w, h).camera()
+    return design_pattern(DesignParams(camera=cam, lens_mm=35.0, sensor_width_mm=36.0))
+
+
+@pytest.fixture(scope="module")
+def defocused():
+    """The default design at 960x540 through f/2.8: the moments of the render."""
+    design = _design()
+    rep = optics_report(design, OpticsParams(f_number=2.8))
+    return design, rep, render_design_defocus(design, rep)
+
+
+def test_blur_radius_plane_is_the_thin_lens(defocused):
+    design, rep, _ = defocused
+    r0, gx, gy = blur_radius_plane(design, rep)
+    # balanced focus: the grid region's far corners blur as much as its near
+    # ones, with the opposite sign, by the report's blur circle
+    R = r0 + design.to_image(design.region_mm) @ [gx, gy]
+    assert R.max() == pytest.approx(-R.min(), rel=1e-6)
+    assert 2 * R.max() == pytest.approx(rep.blur_px_far, rel=1e-6)
+
+
+def test_measured_blur_field_matches_the_lens(defocused):
+    """The fitted σ² field's gradient is the lens's ∇(R²/4) = R ∇R / 2 where the
+    lines are (in linear light, from a noise-free render)."""
+    design, rep, (mean, _) = defocused
+    grey = linear_to_srgb8(mean).astype(np.float32) / 255.0
+    det = detect_grid_lines(grey)
+    field = blur_field(srgb_decoded(grey), det.families)
+    assert field is not None and field.n_samples > 50
+    r0, gx, gy = blur_radius_plane(design, rep)
+    pts = np.concatenate([ln.points for fam in det.families for ln in fam])
+    R = r0 + pts @ [gx, gy]
+    want = R[:, None] * np.array([gx, gy]) / 2
+    got = field.gradient(pts)
+    err = np.linalg.norm(got - want, axis=1)
+    assert np.median(err) < 0.15 * np.median(np.linalg.norm(want, axis=1))
+
+
+def test_sharp_image_is_left_alone():
+    design = _design()
+    grey = render_design(design, noise=0.01, rng=np.random.default_rng(3)).image
+    grey = grey.astype(np.float32) / 255.0
+    det = detect_grid_lines(grey)
+    assert correct_detection(grey, det) is det
+
+
+def test_srgb_round_trip():
+    v = np.arange(256, dtype=np.uint8)
+    assert np.array_equal(linear_to_srgb8(srgb_to_linear(v)), v)
+
+
+@pytest.mark.slow
+def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
+    """Seeded Monte Carlo, f/2.8 on the default design (960x540, a path tracer's
+    noise at 64 rays): without the correction f is biased low beyond what the
+    trials allow; with it the mean error is within that bound of 0 (plus a model
+    allowance of 0.25 σ for the correction's residual, measured 0.1-0.35 σ in
+    benchmarks/defocus.md) and the 95 % interval's coverage is within the binomial
+    bounds for the trial count."""
+    design, _, (mean, second) = defocused
+    f = design.camera.focal_length_px
+    trials = 40
+    z = {False: [], True: []}
+    inside = 0
+    for seed in range(trials):
+        img = path_traced(
+            mean, second, samples=64, rng=np.random.default_rng([28, seed])
+        )
+        for on in (False, True):
+            cal = calibrate(
+                img,
+                CalibrationOptions(
+                    angle_deg=design.alpha_deg,
+                    principal_point=design.camera.principal_point_px,
+                    defocus_correction=on,
+                ),
+            )
+            z[on].append((cal.focal_length_px - f) / cal.std_px)
+            if on:
+                lo, hi = cal.ci_px
+                inside += lo <= f <= hi
+    bound = mean_bound(trials)
+    assert np.mean(z[False]) < -bound  # the bias the correction removes
+    assert abs(np.mean(z[True])) < bound + 0.25
+    lo, hi = coverage_bounds(trials)
+    assert lo <= inside / trials <= hi
+    assert math.isfinite(np.std(z[True]))
