@@ -380,8 +380,9 @@ def profile_variances(
 ) -> np.ndarray:
     """:func:`stroke_profile_variance` of many profiles in one sampling: each
     profile ``per_px`` samples per px of its own window (the same count for all,
-    so the widest sets it), ``step_along_px`` apart along the stroke, its baseline the median of its outer fifths; the ink is not
-    clipped at 0, so zero-mean noise adds nothing to the moments on average.
+    so the widest sets it), ``step_along_px`` apart along the stroke, its baseline
+    the median of its outer fifths; the ink is not clipped at 0, so zero-mean
+    noise adds nothing to the moments on average.
 
     Args:
         image (ndarray (H, W)): the grey image (linear light for blur).

@@ -132,8 +132,8 @@ def run(args) -> dict:
             mean, second = render_design_defocus(design, rep)
             t_render = time.perf_counter() - t1
 
-            def image_of(seed, mean=mean, second=second, n=n):
-                rng = np.random.default_rng([int(n * 10), n_lines, seed])
+            def image_of(seed, mean=mean, second=second, n=n, lines=n_lines):
+                rng = np.random.default_rng([int(n * 10), lines, seed])
                 return path_traced(mean, second, samples=args.rays, rng=rng)
 
             trials = _trials(design, image_of, args.seeds)
@@ -192,10 +192,11 @@ def write_outputs(report: dict, path: Path) -> None:
         "deviation over the mean σ the calibrator reports (1 for an honest σ); "
         "coverage: of the 95 % interval; lines: seeds on which every line of both "
         "families was used; used: the length of the fitted parts over the strokes' "
-        "length in the image (median over seeds); gap/spread: the design's clear gap over the combined "
-        "spread at the worst edge.",
+        "length in the image (median over seeds); gap/spread: the design's clear "
+        "gap over the combined spread at the worst edge.",
         "",
-        "| N | f-number | gap/spread | lines | used | bias before (px) | bias after (px) "
+        "| N | f-number | gap/spread | lines | used | bias before (px) "
+        "| bias after (px) "
         "| mean z before / after | σ (px) | spread/σ before / after "
         "| coverage before / after |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",

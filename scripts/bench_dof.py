@@ -10,6 +10,11 @@ between crossings of every stroke (:func:`calib.optics.measure_defocus_px`).
     .venv/bin/python scripts/bench_dof.py --resolution 960x540 \\
         --f-numbers 2.8,5.6,11 --seeds 4 --out benchmarks/dof.json
 
+Every render is calibrated twice, without and with the defocus correction
+(``CalibrationOptions.defocus_correction``, calib/defocus.py): before and after side
+by side. ``--reuse`` takes the renders already in ``--work`` (same settings) and
+only calibrates and measures again.
+
 Writes the JSON and a Markdown table beside it (``.md``), and a figure (``.png``):
 predicted against measured blur.
 """
@@ -36,8 +41,46 @@ def _grey(path: str) -> np.ndarray:
     return srgb_to_linear(img)
 
 
+def _verified(params, reuse: bool) -> dict:
+    """The verification result of ``params`` (rendered, or read back from its
+    ``out_dir`` with ``reuse``)."""
+    from focalgrid.addon.verify import run_verification
+
+    done = Path(params.out_dir) / "result.json"
+    if reuse and done.is_file():
+        return json.loads(done.read_text())
+    return run_verification(params)
+
+
+def _calibrated(r: dict) -> dict:
+    """f error, σ and whether the interval holds the truth, without ("before")
+    and with ("after") the defocus correction."""
+    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+
+    f = r["true_focal_length_px"]
+    out = {}
+    for key, on in (("before", False), ("after", True)):
+        cal = calibrate(
+            r["render"],
+            CalibrationOptions(
+                angle_deg=r["alpha_deg"],
+                principal_point=tuple(r["principal_point_px"]),
+                confidence=r["confidence"],
+                defocus_correction=on,
+            ),
+        )
+        lo, hi = cal.ci_px
+        out[key] = {
+            "f_px": cal.focal_length_px,
+            "std_px": cal.std_px,
+            "rel_error": cal.focal_length_px / f - 1,
+            "inside": bool(lo <= f <= hi),
+        }
+    return out
+
+
 def run(args) -> dict:
-    from focalgrid.addon.verify import VerifyParams, run_verification
+    from focalgrid.addon.verify import VerifyParams
     from focalgrid.calib.design import Design
     from focalgrid.calib.optics import OpticsParams, measure_defocus_px, optics_report
     from focalgrid.cli.common import parse_resolution
@@ -48,7 +91,7 @@ def run(args) -> dict:
         lens_mm=args.lens, sensor_width_mm=36.0, resolution=res, samples=args.samples
     )
     t0 = time.perf_counter()
-    sharp = run_verification(VerifyParams(**base, out_dir=out / "sharp"))
+    sharp = _verified(VerifyParams(**base, out_dir=out / "sharp"), args.reuse)
     design = Design.load(sharp["design"])
     sharp_img = _grey(sharp["render"])
     rows = []
@@ -59,14 +102,16 @@ def run(args) -> dict:
         for seed in range(args.seeds):
             done = i * args.seeds + seed
             print(f"[{done + 1}/{total}] f/{n:g} seed {seed}", file=sys.stderr)
-            r = run_verification(
+            r = _verified(
                 VerifyParams(
                     **base,
                     seed=seed,
                     f_number=n,
                     out_dir=out / f"f{n:g}_seed{seed}",
-                )
+                ),
+                args.reuse,
             )
+            cal = _calibrated(r)
             pts = measure_defocus_px(_grey(r["render"]), sharp_img, design, report=rep)
             pred = np.array([p["predicted_px"] for p in pts])
             meas = np.array([p["measured_px"] for p in pts])
@@ -79,15 +124,7 @@ def run(args) -> dict:
                     "f_number": n,
                     "seed": seed,
                     "true_f_px": r["true_focal_length_px"],
-                    "f_px": r.get("focal_length_px"),
-                    "std_px": r.get("std_px"),
-                    "ci_px": r.get("ci_px"),
-                    "inside": r.get("inside"),
-                    "rel_error": (
-                        r["focal_length_px"] / r["true_focal_length_px"] - 1
-                        if "focal_length_px" in r
-                        else None
-                    ),
+                    **cal,
                     "predicted_blur_px_near": float(np.median(pred[near])),
                     "predicted_blur_px_far": float(np.median(pred[far])),
                     "measured_blur_px_near": float(np.median(meas[near])),
@@ -99,8 +136,10 @@ def run(args) -> dict:
                     "points": pts,
                 }
             )
+    sharp_cal = _calibrated(sharp)
     return {
-        "schema": "focalgrid.bench_dof/1",
+        "schema": "focalgrid.bench_dof/2",
+        "sharp": sharp_cal,
         "resolution": list(res),
         "lens_mm": args.lens,
         "samples": args.samples,
@@ -133,19 +172,28 @@ def write_outputs(report: dict, path: Path) -> None:
         "pinhole render) at the midpoints between crossings; near and far: the "
         "nearest and farthest tenth of those points (median); measured/predicted: "
         "the median ratio where the prediction is >= 2 px. Cycles renders no "
-        "diffraction.",
+        "diffraction. before / after: calibrated without / with the defocus "
+        "correction (calib/defocus.py), the same render.",
         "",
-        "| f-number | seed | f error | σ (px) | truth inside | blur near pred/meas "
-        "| blur far pred/meas | measured / predicted |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| f-number | seed | f error before | f error after | σ after (px) "
+        "| inside before / after | blur near pred/meas | blur far pred/meas "
+        "| measured / predicted |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    s0 = report["sharp"]
+    lines.insert(
+        -3,
+        f"The pinhole (sharp) render: f error {100 * s0['before']['rel_error']:+.4f} "
+        f"% / {100 * s0['after']['rel_error']:+.4f} % (before / after).\n",
+    )
+    yes = {True: "yes", False: "no"}
     for r in report["rows"]:
-        err = "–" if r["rel_error"] is None else f"{100 * r['rel_error']:+.4f} %"
-        std = "–" if r["std_px"] is None else f"{r['std_px']:.3f}"
+        b, a = r["before"], r["after"]
         ratio = r["measured_over_predicted"]
         lines.append(
-            f"| f/{r['f_number']:g} | {r['seed']} | {err} | {std} | "
-            f"{'yes' if r['inside'] else 'no'} | "
+            f"| f/{r['f_number']:g} | {r['seed']} | {100 * b['rel_error']:+.4f} % | "
+            f"{100 * a['rel_error']:+.4f} % | {a['std_px']:.3f} | "
+            f"{yes[b['inside']]} / {yes[a['inside']]} | "
             f"{r['predicted_blur_px_near']:.1f} / {r['measured_blur_px_near']:.1f} | "
             f"{r['predicted_blur_px_far']:.1f} / {r['measured_blur_px_far']:.1f} | "
             f"{'–' if ratio is None else f'{ratio:.2f}'} |"
@@ -184,6 +232,11 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=32)
     p.add_argument("--work", default="/tmp/focalgrid-bench-dof")
     p.add_argument("--out", type=Path, default=Path("benchmarks/dof.json"))
+    p.add_argument(
+        "--reuse",
+        action="store_true",
+        help="take the renders already in --work; only calibrate and measure",
+    )
     args = p.parse_args(argv)
     report = run(args)
     write_outputs(report, args.out)
