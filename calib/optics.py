@@ -453,7 +453,9 @@ def measure_defocus_px(
 
     Returns:
         list[dict]: ``depth_mm``, ``predicted_px`` (defocus only; Cycles renders no
-        diffraction), ``measured_px`` per sampled point.
+        diffraction), ``measured_px`` and ``contained`` (whether the blurred
+        profile fits in its window, so that the measurement holds) per sampled
+        point.
     """
     segs = design.image_segments_px()
     out = []
@@ -482,6 +484,10 @@ def measure_defocus_px(
                         "depth_mm": depth,
                         "predicted_px": float(pred),
                         "measured_px": 4.0 * math.sqrt(max(v1 - v0, 0.0)),
+                        # the ink (about 2.5 sigma each side) inside 0.8 of the
+                        # window: else the blur is wider than the gap to the
+                        # next stroke and cannot be measured there
+                        "contained": bool(v1 < (0.32 * half) ** 2),
                     }
                 )
     return out

@@ -41,6 +41,10 @@ def _grey(path: str) -> np.ndarray:
     return srgb_to_linear(img)
 
 
+def _median(v: np.ndarray) -> float | None:
+    return float(np.median(v)) if len(v) else None
+
+
 def _verified(params, reuse: bool) -> dict:
     """The verification result of ``params`` (rendered, or read back from its
     ``out_dir`` with ``reuse``)."""
@@ -115,7 +119,9 @@ def run(args) -> dict:
             pts = measure_defocus_px(_grey(r["render"]), sharp_img, design, report=rep)
             pred = np.array([p["predicted_px"] for p in pts])
             meas = np.array([p["measured_px"] for p in pts])
-            big = pred >= 2.0  # where the blur is above the pixel's own spread
+            ok = np.array([p["contained"] for p in pts])
+            # where the blur is above the pixel's own spread, and measurable
+            big = (pred >= 2.0) & ok
             depth = np.array([p["depth_mm"] for p in pts])
             near = depth <= np.percentile(depth, 10)
             far = depth >= np.percentile(depth, 90)
@@ -127,8 +133,10 @@ def run(args) -> dict:
                     **cal,
                     "predicted_blur_px_near": float(np.median(pred[near])),
                     "predicted_blur_px_far": float(np.median(pred[far])),
-                    "measured_blur_px_near": float(np.median(meas[near])),
-                    "measured_blur_px_far": float(np.median(meas[far])),
+                    "measured_blur_px_near": _median(meas[near & ok]),
+                    "measured_blur_px_far": _median(meas[far & ok]),
+                    "measurable_near": f"{int((near & ok).sum())}/{int(near.sum())}",
+                    "measurable_far": f"{int((far & ok).sum())}/{int(far.sum())}",
                     "cycles_fstop": r["optics"]["cycles_fstop"],
                     "measured_over_predicted": float(np.median(meas[big] / pred[big]))
                     if big.any()
@@ -143,9 +151,14 @@ def run(args) -> dict:
         "resolution": list(res),
         "lens_mm": args.lens,
         "samples": args.samples,
+        "renders_reused": bool(args.reuse),
         "seconds": round(time.perf_counter() - t0, 1),
         "rows": rows,
     }
+
+
+def _num(v: float | None) -> str:
+    return "–" if v is None else f"{v:.1f}"
 
 
 def write_outputs(report: dict, path: Path) -> None:
@@ -171,9 +184,11 @@ def write_outputs(report: dict, path: Path) -> None:
         "(thin lens) and measured (stroke profiles in linear light against a "
         "pinhole render) at the midpoints between crossings; near and far: the "
         "nearest and farthest tenth of those points (median); measured/predicted: "
-        "the median ratio where the prediction is >= 2 px. Cycles renders no "
-        "diffraction. before / after: calibrated without / with the defocus "
-        "correction (calib/defocus.py), the same render.",
+        "the median ratio where the prediction is >= 2 px. Only profiles that fit "
+        "in their window (between the neighbouring strokes) are measured: "
+        "(k/n) is how many of the nearest or farthest points could be. Cycles "
+        "renders no diffraction. before / after: calibrated without / with the "
+        "defocus correction (calib/defocus.py), the same render.",
         "",
         "| f-number | seed | f error before | f error after | σ after (px) "
         "| inside before / after | blur near pred/meas | blur far pred/meas "
@@ -182,9 +197,9 @@ def write_outputs(report: dict, path: Path) -> None:
     ]
     s0 = report["sharp"]
     lines.insert(
-        -3,
-        f"The pinhole (sharp) render: f error {100 * s0['before']['rel_error']:+.4f} "
-        f"% / {100 * s0['after']['rel_error']:+.4f} % (before / after).\n",
+        -2,
+        f"The pinhole (sharp) render: f error {100 * s0['before']['rel_error']:+.4f}"
+        f" % / {100 * s0['after']['rel_error']:+.4f} % (before / after).\n",
     )
     yes = {True: "yes", False: "no"}
     for r in report["rows"]:
@@ -194,11 +209,18 @@ def write_outputs(report: dict, path: Path) -> None:
             f"| f/{r['f_number']:g} | {r['seed']} | {100 * b['rel_error']:+.4f} % | "
             f"{100 * a['rel_error']:+.4f} % | {a['std_px']:.3f} | "
             f"{yes[b['inside']]} / {yes[a['inside']]} | "
-            f"{r['predicted_blur_px_near']:.1f} / {r['measured_blur_px_near']:.1f} | "
-            f"{r['predicted_blur_px_far']:.1f} / {r['measured_blur_px_far']:.1f} | "
+            f"{r['predicted_blur_px_near']:.1f} / "
+            f"{_num(r['measured_blur_px_near'])} ({r['measurable_near']}) | "
+            f"{r['predicted_blur_px_far']:.1f} / "
+            f"{_num(r['measured_blur_px_far'])} ({r['measurable_far']}) | "
             f"{'–' if ratio is None else f'{ratio:.2f}'} |"
         )
-    lines.append(f"\n{report['seconds']:.0f} s in all.")
+    again = " (calibration and measurement of renders made before)"
+    lines.append(
+        f"\n{report['seconds']:.0f} s in all"
+        + (again if report.get("renders_reused") else "")
+        + "."
+    )
     path.with_suffix(".md").write_text("\n".join(lines) + "\n")
     import matplotlib
 

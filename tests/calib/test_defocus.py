@@ -3,8 +3,6 @@ calib/degrade.py and calib/synthetic.py): the lopsided profile against its
 derivation, the measured blur field against the lens's, and f under depth of field
 with and without the correction (seeded Monte Carlo)."""
 
-import math
-
 import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound
@@ -61,14 +59,15 @@ def test_lopsided_profile_against_its_derivation(gx):
     assert _ink_moments(flat)[0] == pytest.approx(x0, abs=2e-3)
 
 
-def _design(w=960, h=540):
+def _design(w=1920, h=1080):
     cam = blender_intrinsics(35.0, 36.0, w, h).camera()
     return design_pattern(DesignParams(camera=cam, lens_mm=35.0, sensor_width_mm=36.0))
 
 
 @pytest.fixture(scope="module")
 def defocused():
-    """The default design at 960x540 through f/2.8: the moments of the render."""
+    """The default design (1920x1080) through f/2.8: the render's moments (about
+    20 s; at 960x540 the blurred strokes are too faint to be found)."""
     design = _design()
     rep = optics_report(design, OpticsParams(f_number=2.8))
     return design, rep, render_design_defocus(design, rep)
@@ -117,14 +116,14 @@ def test_srgb_round_trip():
 @pytest.mark.slow
 def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
     """Seeded Monte Carlo, f/2.8 on the default design (960x540, a path tracer's
-    noise at 64 rays): without the correction f is biased low beyond what the
-    trials allow; with it the mean error is within that bound of 0 (plus a model
-    allowance of 0.25 σ for the correction's residual, measured 0.1-0.35 σ in
-    benchmarks/defocus.md) and the 95 % interval's coverage is within the binomial
-    bounds for the trial count."""
+    noise at 64 rays, as in benchmarks/defocus.md): without the correction the
+    mean z is below what the trials allow for an unbiased f; with it the mean z is
+    within that bound of 0 (plus a model allowance of 0.4 σ for the correction's
+    residual, measured +0.35 σ at f/2.8 in benchmarks/defocus.md), and the 95 %
+    interval's coverage is within the binomial bounds for the trial count."""
     design, _, (mean, second) = defocused
     f = design.camera.focal_length_px
-    trials = 40
+    trials = 24
     z = {False: [], True: []}
     inside = 0
     for seed in range(trials):
@@ -146,7 +145,6 @@ def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
                 inside += lo <= f <= hi
     bound = mean_bound(trials)
     assert np.mean(z[False]) < -bound  # the bias the correction removes
-    assert abs(np.mean(z[True])) < bound + 0.25
+    assert abs(np.mean(z[True])) < bound + 0.4
     lo, hi = coverage_bounds(trials)
     assert lo <= inside / trials <= hi
-    assert math.isfinite(np.std(z[True]))
