@@ -335,38 +335,6 @@ def _sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
     )
 
 
-def stroke_profile_variance(
-    image: np.ndarray,
-    centre_px: np.ndarray,
-    direction: np.ndarray,
-    *,
-    half_width_px: float,
-    half_length_px: float = 3.0,
-) -> float:
-    """Second central moment (px²) of the ink across a stroke: the grey-level dip
-    perpendicular to the stroke at ``centre_px``, averaged over ±``half_length_px``
-    along it, its baseline taken from the window's outer fifth on each side
-    (:func:`profile_variances` for one profile).
-
-    A stroke of width w imaged through a defocus disc of diameter c (and the pixel)
-    has variance w²/12 + c²/16 + …, so the difference between a defocused and a
-    sharp render of the same stroke gives c = 4 √(Δvar).
-
-    Raises:
-        InputError: if the window holds no dip.
-    """
-    v = profile_variances(
-        image,
-        np.reshape(centre_px, (1, 2)),
-        np.reshape(direction, (1, 2)),
-        np.array([half_width_px]),
-        half_length_px=half_length_px,
-    )[0]
-    if not np.isfinite(v):
-        raise InputError("no stroke at the sampled position")
-    return float(v)
-
-
 def profile_variances(
     image: np.ndarray,
     centres_px: np.ndarray,
@@ -377,12 +345,18 @@ def profile_variances(
     per_px: float = 4.0,
     step_along_px: float = 0.5,
     srgb: bool = False,
-) -> np.ndarray:
-    """:func:`stroke_profile_variance` of many profiles in one sampling: each
-    profile ``per_px`` samples per px of its own window (the same count for all,
-    so the widest sets it), ``step_along_px`` apart along the stroke, its baseline
-    the median of its outer fifths; the ink is not clipped at 0, so zero-mean
-    noise adds nothing to the moments on average.
+    with_ink: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Second central moments (px²) of the ink across strokes: the grey-level dip
+    perpendicular to each stroke at its centre, averaged along it; all profiles in
+    one sampling, each ``per_px`` samples per px of its own window (the same
+    count for all, so the widest sets it), ``step_along_px`` apart along the
+    stroke, its baseline the median of its outer fifths; the ink is not clipped
+    at 0, so zero-mean noise adds nothing to the moments on average.
+
+    A stroke of width w imaged through a defocus disc of diameter c (and the pixel)
+    has variance w²/12 + c²/16 + …, so the difference between a defocused and a
+    sharp render of the same stroke gives c = 4 √(Δvar).
 
     Args:
         image (ndarray (H, W)): the grey image (linear light for blur).
@@ -395,9 +369,12 @@ def profile_variances(
         srgb (bool): ``image`` holds sRGB-encoded levels in [0, 1]: the samples
             are decoded to linear light (:func:`srgb_to_linear`). Defaults to
             False.
+        with_ink (bool): also return each profile's ink (the dip's area, grey
+            level × px). Defaults to False.
 
     Returns:
-        ndarray (P,): variances (px²); NaN where the window holds no dip.
+        ndarray (P,): variances (px²); NaN where the window holds no dip (and the
+        ink, with ``with_ink``).
     """
     c = np.asarray(centres_px, float).reshape(-1, 2)
     u = np.asarray(directions, float).reshape(-1, 2)
@@ -425,7 +402,10 @@ def profile_variances(
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = (ink * s).sum(axis=1) / tot
         var = (ink * (s - mean[:, None]) ** 2).sum(axis=1) / tot
-    return np.where(tot > 0, var, np.nan)
+    var = np.where(tot > 0, var, np.nan)
+    if with_ink:
+        return var, tot * (2 * half / (S - 1))
+    return var
 
 
 def srgb_to_linear(image: np.ndarray) -> np.ndarray:
@@ -467,10 +447,18 @@ def measure_defocus_px(
                 t = 0.5 * (t0 + t1)
                 c = a + t * (b - a)
                 half = 0.45 * (t1 - t0) * float(np.hypot(*(b - a)))
-                try:
-                    v1 = stroke_profile_variance(blurred, c, b - a, half_width_px=half)
-                    v0 = stroke_profile_variance(sharp, c, b - a, half_width_px=half)
-                except InputError:
+                (v1, ink1), (v0, ink0) = (
+                    profile_variances(
+                        img,
+                        c[None],
+                        (b - a)[None],
+                        np.array([half]),
+                        with_ink=True,
+                    )
+                    for img in (blurred, sharp)
+                )
+                v1, v0, ink1, ink0 = (float(v[0]) for v in (v1, v0, ink1, ink0))
+                if not (np.isfinite(v1) and np.isfinite(v0)):
                     continue
                 depth = _image_point_depth_mm(design, c)
                 pred = blur_circle_mm(
@@ -484,10 +472,11 @@ def measure_defocus_px(
                         "depth_mm": depth,
                         "predicted_px": float(pred),
                         "measured_px": 4.0 * math.sqrt(max(v1 - v0, 0.0)),
-                        # the ink (about 2.5 sigma each side) inside 0.8 of the
-                        # window: else the blur is wider than the gap to the
-                        # next stroke and cannot be measured there
-                        "contained": bool(v1 < (0.32 * half) ** 2),
+                        # blur adds light, not ink: the window holds the blurred
+                        # stroke when it holds (about) all of the sharp one's ink;
+                        # else the blur is wider than the gap to the next stroke
+                        # and cannot be measured there
+                        "contained": bool(ink1 >= 0.95 * ink0),
                     }
                 )
     return out
