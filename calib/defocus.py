@@ -216,7 +216,7 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     The blur field is measured in linear light (:func:`srgb_decoded`); where it
     matters the lines are refined again on the linear image (the shift
     ½ ν·∇σ² holds for light, not for encoded grey levels), with a profile window
-    of ``half_window_px`` (default: the detection's, at least 8 px), and then
+    of ``half_window_px`` (default: the detection's), and then
     corrected (:func:`defocus_corrected`).
 
     Args:
@@ -236,7 +236,8 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     sizes = [len(f) for f in fams]
     start = np.array([line.extent for fam in fams for line in fam])
     r = det.refine or {}
-    h = half_window_px or max(8, int(r.get("half_window_px", 8)))
+    # the detection's window: a wider one reaches the next stroke of a dense grid
+    h = half_window_px or int(r.get("half_window_px", 6))
     fitted = ln.refine_lines(
         linear,
         start,
