@@ -17,8 +17,11 @@ disc and the Airy disc are not Gaussian).
 
 "Resolvable" here means: the clear gap between neighbouring strokes in the image is
 at least :data:`RESOLVABLE_GAP_FACTOR` times the combined spread at the worst
-(near or far) edge. The factor is provisional: it is meant to be set by measuring
-the calibrator on depth-of-field renders, which has not been done yet.
+(near or far) edge, which is where the calibrator fits the strokes over (about)
+their whole length. The factor is measured (``scripts/bench_defocus.py``,
+docs/optics.md); below it the calibrator keeps to the sharper part of each stroke,
+f stays unbiased and inside its interval down to a gap of about 0.3 spreads, but
+σ_f grows.
 """
 
 from __future__ import annotations
@@ -34,9 +37,11 @@ from .errors import InputError
 #: Default wavelength (nm): the middle of the visible band (green).
 WAVELENGTH_NM = 550.0
 
-#: Clear gap between strokes, in units of the combined spread, below which the
-#: strokes are taken to merge (provisional, not yet measured on renders).
-RESOLVABLE_GAP_FACTOR = 1.0
+#: Clear gap between strokes, in units of the combined spread, from which the
+#: calibrator fits 90 % of the strokes' length or more: measured on a calibrated
+#: model of depth-of-field renders (benchmarks/defocus.md: gap/spread 1.0 with
+#: 31 lines, 1.6 with 21).
+RESOLVABLE_GAP_FACTOR = 1.5
 
 #: The f-numbers searched for the resolvable range.
 F_NUMBER_RANGE = (1.0, 64.0)
@@ -260,8 +265,9 @@ def optics_report(design, params: OpticsParams) -> OpticsReport:
         )
     elif n < rng[0]:
         advice.append(
-            f"stop down to f/{rng[0]:.1f} or beyond (depth of field), or move back "
-            "with a larger plate"
+            f"stop down to f/{rng[0]:.1f} or beyond (depth of field), move back "
+            "with a larger plate, or use fewer lines and wider strokes "
+            "(--optimize-for-optics)"
         )
     elif n > rng[1]:
         advice.append(
@@ -304,7 +310,8 @@ def summary_lines(report: OpticsReport) -> list[str]:
         top = "" if hi < F_NUMBER_RANGE[1] else " and beyond"
         lines.append(
             f"            resolvable from f/{lo:.1f} to f/{hi:.1f}{top} at this focus"
-            f" (gap ≥ {RESOLVABLE_GAP_FACTOR:g}× spread, a provisional criterion)"
+            f" (gap ≥ {RESOLVABLE_GAP_FACTOR:g}× spread: the strokes fitted along"
+            " their whole length)"
         )
     lines += [f"            {a}" for a in r.advice]
     return lines
