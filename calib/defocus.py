@@ -32,6 +32,11 @@ from .lines import RidgeLine, refit_lines
 #: left alone (sharp images stay bit for bit as they were).
 MIN_SHIFT_PX = 0.005
 
+#: The profile half-window (px) of the refit on the linear image, where the
+#: strokes are far enough apart (a narrower one shifts the ridge of a stroke
+#: blurred in linear light: +0.05 px of f at f/11 with the detection's 6 px).
+REFINE_HALF_WINDOW_PX = 8
+
 
 @dataclass(frozen=True)
 class BlurField:
@@ -209,6 +214,29 @@ def srgb_decoded(grey: np.ndarray) -> np.ndarray:
     return srgb_to_linear(np.asarray(grey, np.float32) * 255.0)
 
 
+def _refine_window(families, detected: int) -> int:
+    """:data:`REFINE_HALF_WINDOW_PX`, kept 2 px inside half the spacing to the
+    nearest stroke of the same family (a 31-line grid: the detection's window)."""
+    gaps = [
+        min(abs(b.normal @ (a.midpoint - b.midpoint)) for b in fam if b is not a)
+        for fam in families
+        if len(fam) > 1
+        for a in fam
+    ]
+    room = int(np.percentile(gaps, 10) / 2 - 2) if gaps else detected
+    return max(detected, min(REFINE_HALF_WINDOW_PX, room))
+
+
+def _keep_width(new: RidgeLine | None, old: RidgeLine) -> RidgeLine:
+    """The line refined on the linear image with the width measured on the
+    encoded one: a blurred profile's equivalent width (area / peak) grows with the
+    blur in linear light, and the stroke-centre correction needs the stroke's
+    edges (:func:`.detection.centre_line_points`)."""
+    if new is None:
+        return old
+    return replace(new, width_px=old.width_px, width_slope=old.width_slope)
+
+
 def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = None):
     """The grid's lines with the defocus shift removed, or ``det`` itself when the
     measured shift stays under :data:`MIN_SHIFT_PX` (a sharp image).
@@ -216,7 +244,7 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     The blur field is measured in linear light (:func:`srgb_decoded`); where it
     matters the lines are refined again on the linear image (the shift
     ½ ν·∇σ² holds for light, not for encoded grey levels), with a profile window
-    of ``half_window_px`` (default: the detection's), and then
+    of ``half_window_px`` (default: :func:`_refine_window`), and then
     corrected (:func:`defocus_corrected`).
 
     Args:
@@ -237,7 +265,7 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     start = np.array([line.extent for fam in fams for line in fam])
     r = det.refine or {}
     # the detection's window: a wider one reaches the next stroke of a dense grid
-    h = half_window_px or int(r.get("half_window_px", 6))
+    h = half_window_px or _refine_window(fams, int(r.get("half_window_px", 6)))
     fitted = ln.refine_lines(
         linear,
         start,
@@ -248,8 +276,14 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
         dark=True,
     )
     refined = [
-        [new or old for new, old in zip(fitted[: sizes[0]], fams[0], strict=True)],
-        [new or old for new, old in zip(fitted[sizes[0] :], fams[1], strict=True)],
+        [
+            _keep_width(new, old)
+            for new, old in zip(fitted[: sizes[0]], fams[0], strict=True)
+        ],
+        [
+            _keep_width(new, old)
+            for new, old in zip(fitted[sizes[0] :], fams[1], strict=True)
+        ],
     ]
     field = blur_field(linear, refined) or field
     return replace(det, families=defocus_corrected(refined, field))
