@@ -119,7 +119,7 @@ def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
     noise at 64 rays, as in benchmarks/defocus.md): without the correction the
     mean z is below what the trials allow for an unbiased f; with it the mean z is
     within that bound of 0 (plus a model allowance of 0.4 σ for the correction's
-    residual, measured +0.35 σ at f/2.8 in benchmarks/defocus.md), and the 95 %
+    residual, measured +0.39 σ at f/2.8 in benchmarks/defocus.md), and the 95 %
     interval's coverage is within the binomial bounds for the trial count."""
     design, _, (mean, second) = defocused
     f = design.camera.focal_length_px
