@@ -17,8 +17,11 @@ disc and the Airy disc are not Gaussian).
 
 "Resolvable" here means: the clear gap between neighbouring strokes in the image is
 at least :data:`RESOLVABLE_GAP_FACTOR` times the combined spread at the worst
-(near or far) edge. The factor is provisional: it is meant to be set by measuring
-the calibrator on depth-of-field renders, which has not been done yet.
+(near or far) edge, which is where the calibrator fits the strokes over (about)
+their whole length. The factor is measured (``scripts/bench_defocus.py``,
+docs/optics.md); below it the calibrator keeps to the sharper part of each stroke,
+f stays unbiased and inside its interval down to a gap of about 0.3 spreads, but
+σ_f grows.
 """
 
 from __future__ import annotations
@@ -34,9 +37,11 @@ from .errors import InputError
 #: Default wavelength (nm): the middle of the visible band (green).
 WAVELENGTH_NM = 550.0
 
-#: Clear gap between strokes, in units of the combined spread, below which the
-#: strokes are taken to merge (provisional, not yet measured on renders).
-RESOLVABLE_GAP_FACTOR = 1.0
+#: Clear gap between strokes, in units of the combined spread, from which the
+#: calibrator fits 90 % of the strokes' length or more: measured on a calibrated
+#: model of depth-of-field renders (benchmarks/defocus.md: gap/spread 1.0 with
+#: 31 lines, 1.6 with 21).
+RESOLVABLE_GAP_FACTOR = 1.5
 
 #: The f-numbers searched for the resolvable range.
 F_NUMBER_RANGE = (1.0, 64.0)
@@ -260,8 +265,9 @@ def optics_report(design, params: OpticsParams) -> OpticsReport:
         )
     elif n < rng[0]:
         advice.append(
-            f"stop down to f/{rng[0]:.1f} or beyond (depth of field), or move back "
-            "with a larger plate"
+            f"stop down to f/{rng[0]:.1f} or beyond (depth of field), move back "
+            "with a larger plate, or use fewer lines and wider strokes "
+            "(--optimize-for-optics)"
         )
     elif n > rng[1]:
         advice.append(
@@ -304,7 +310,8 @@ def summary_lines(report: OpticsReport) -> list[str]:
         top = "" if hi < F_NUMBER_RANGE[1] else " and beyond"
         lines.append(
             f"            resolvable from f/{lo:.1f} to f/{hi:.1f}{top} at this focus"
-            f" (gap ≥ {RESOLVABLE_GAP_FACTOR:g}× spread, a provisional criterion)"
+            f" (gap ≥ {RESOLVABLE_GAP_FACTOR:g}× spread: the strokes fitted along"
+            " their whole length)"
         )
     lines += [f"            {a}" for a in r.advice]
     return lines
@@ -335,35 +342,77 @@ def _sample(img: np.ndarray, pts: np.ndarray) -> np.ndarray:
     )
 
 
-def stroke_profile_variance(
+def profile_variances(
     image: np.ndarray,
-    centre_px: np.ndarray,
-    direction: np.ndarray,
+    centres_px: np.ndarray,
+    directions: np.ndarray,
+    half_widths_px: np.ndarray,
     *,
-    half_width_px: float,
     half_length_px: float = 3.0,
-) -> float:
-    """Second central moment (px²) of the ink across a stroke: the grey-level dip
-    perpendicular to the stroke at ``centre_px``, averaged over ±``half_length_px``
-    along it, its baseline taken from the window's outer fifth on each side.
+    per_px: float = 4.0,
+    step_along_px: float = 0.5,
+    srgb: bool = False,
+    with_ink: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Second central moments (px²) of the ink across strokes: the grey-level dip
+    perpendicular to each stroke at its centre, averaged along it; all profiles in
+    one sampling, each ``per_px`` samples per px of its own window (the same
+    count for all, so the widest sets it), ``step_along_px`` apart along the
+    stroke, its baseline the median of its outer fifths; the ink is not clipped
+    at 0, so zero-mean noise adds nothing to the moments on average.
 
     A stroke of width w imaged through a defocus disc of diameter c (and the pixel)
     has variance w²/12 + c²/16 + …, so the difference between a defocused and a
     sharp render of the same stroke gives c = 4 √(Δvar).
+
+    Args:
+        image (ndarray (H, W)): the grey image (linear light for blur).
+        centres_px (ndarray (P, 2)): points on the strokes.
+        directions (ndarray (P, 2)): the strokes' directions there.
+        half_widths_px (ndarray (P,)): the windows' half-widths across.
+        half_length_px (float): averaged over this along the stroke. Defaults to 3.
+        per_px (float): samples per px across. Defaults to 4.
+        step_along_px (float): sample spacing along. Defaults to 0.5.
+        srgb (bool): ``image`` holds sRGB-encoded levels in [0, 1]: the samples
+            are decoded to linear light (:func:`srgb_to_linear`). Defaults to
+            False.
+        with_ink (bool): also return each profile's ink (the dip's area, grey
+            level × px). Defaults to False.
+
+    Returns:
+        ndarray (P,): variances (px²); NaN where the window holds no dip (and the
+        ink, with ``with_ink``).
     """
-    u = np.asarray(direction, float) / np.hypot(*direction)
-    n = np.array([-u[1], u[0]])
-    s = np.arange(-half_width_px, half_width_px + 0.25, 0.25)
-    t = np.arange(-half_length_px, half_length_px + 0.5, 0.5)
-    pts = centre_px + s[None, :, None] * n + t[:, None, None] * u
-    prof = _sample(np.asarray(image, np.float32), pts).mean(axis=0)
-    k = max(2, len(s) // 5)
-    base = 0.5 * (np.median(prof[:k]) + np.median(prof[-k:]))
-    ink = np.clip(base - prof, 0.0, None)
-    if ink.sum() <= 0:
-        raise InputError("no stroke at the sampled position")
-    mean = float((ink * s).sum() / ink.sum())
-    return float((ink * (s - mean) ** 2).sum() / ink.sum())
+    c = np.asarray(centres_px, float).reshape(-1, 2)
+    u = np.asarray(directions, float).reshape(-1, 2)
+    u = u / np.hypot(u[:, 0], u[:, 1])[:, None]
+    nrm = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    half = np.asarray(half_widths_px, float).reshape(-1)
+    m = max(2, math.ceil(per_px * half.max()))
+    x = np.linspace(-1.0, 1.0, 2 * m + 1, dtype=np.float32)
+    t = np.arange(-half_length_px, half_length_px + 1e-9, step_along_px)
+    s = half[:, None].astype(np.float32) * x[None, :]  # (P, S)
+    # (P, T, S, 2): centre + s normal + t direction
+    pts = (c[:, None, :] + t[None, :, None] * u[:, None, :]).astype(np.float32)
+    pts = pts[:, :, None, :] + s[:, None, :, None] * nrm[:, None, None, :].astype(
+        np.float32
+    )
+    P, T, S = pts.shape[:3]
+    prof = _sample(np.asarray(image, np.float32), pts.reshape(P * T, S, 2))
+    if srgb:
+        prof = srgb_to_linear(prof * np.float32(255.0))
+    prof = prof.reshape(P, T, S).mean(axis=1)
+    k = max(2, S // 5)
+    base = 0.5 * (np.median(prof[:, :k], axis=1) + np.median(prof[:, -k:], axis=1))
+    ink = base[:, None] - prof
+    tot = ink.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = (ink * s).sum(axis=1) / tot
+        var = (ink * (s - mean[:, None]) ** 2).sum(axis=1) / tot
+    var = np.where(tot > 0, var, np.nan)
+    if with_ink:
+        return var, tot * (2 * half / (S - 1))
+    return var
 
 
 def srgb_to_linear(image: np.ndarray) -> np.ndarray:
@@ -391,7 +440,9 @@ def measure_defocus_px(
 
     Returns:
         list[dict]: ``depth_mm``, ``predicted_px`` (defocus only; Cycles renders no
-        diffraction), ``measured_px`` per sampled point.
+        diffraction), ``measured_px`` and ``contained`` (whether the blurred
+        profile fits in its window, so that the measurement holds) per sampled
+        point.
     """
     segs = design.image_segments_px()
     out = []
@@ -403,10 +454,18 @@ def measure_defocus_px(
                 t = 0.5 * (t0 + t1)
                 c = a + t * (b - a)
                 half = 0.45 * (t1 - t0) * float(np.hypot(*(b - a)))
-                try:
-                    v1 = stroke_profile_variance(blurred, c, b - a, half_width_px=half)
-                    v0 = stroke_profile_variance(sharp, c, b - a, half_width_px=half)
-                except InputError:
+                (v1, ink1), (v0, ink0) = (
+                    profile_variances(
+                        img,
+                        c[None],
+                        (b - a)[None],
+                        np.array([half]),
+                        with_ink=True,
+                    )
+                    for img in (blurred, sharp)
+                )
+                v1, v0, ink1, ink0 = (float(v[0]) for v in (v1, v0, ink1, ink0))
+                if not (np.isfinite(v1) and np.isfinite(v0)):
                     continue
                 depth = _image_point_depth_mm(design, c)
                 pred = blur_circle_mm(
@@ -420,6 +479,11 @@ def measure_defocus_px(
                         "depth_mm": depth,
                         "predicted_px": float(pred),
                         "measured_px": 4.0 * math.sqrt(max(v1 - v0, 0.0)),
+                        # blur adds light, not ink: the window holds the blurred
+                        # stroke when it holds (about) all of the sharp one's ink;
+                        # else the blur is wider than the gap to the next stroke
+                        # and cannot be measured there
+                        "contained": bool(ink1 >= 0.95 * ink0),
                     }
                 )
     return out
@@ -436,3 +500,104 @@ def _crossings(a: np.ndarray, b: np.ndarray, others: np.ndarray) -> list[float]:
             w = p - a
             ts.append(float((w[0] * e[1] - w[1] * e[0]) / den))
     return ts
+
+
+def optimize_for_optics(params, optics: OpticsParams):
+    """The design of ``params`` with its number of lines and stroke width chosen
+    for the lens: strokes widened to the combined spread (when it is wider than
+    ``params.stroke_width_px``), then the most lines (odd, at most as many as the
+    design would have without the optics, or ``params.lines_per_family``) whose
+    clear gap stays at least :data:`RESOLVABLE_GAP_FACTOR` times the spread at the
+    worst edge. The depths, and so the spread, do not depend on either.
+
+    Args:
+        params (DesignParams): the camera and wishes (``lines_per_family``: an
+            upper bound, or None).
+        optics (OpticsParams): the lens set-up.
+
+    Returns:
+        Design: with ``extra["optics_optimization"]``: ``spread_px``,
+        ``stroke_width_px`` and ``lines_per_family`` before and after,
+        ``clear_gap_px`` after, ``changed`` (list of what changed).
+
+    Raises:
+        InputError: when not even 3 lines keep the strokes apart (with what to
+            change).
+    """
+    from dataclasses import replace
+
+    from .design import design_pattern
+
+    optics.check()
+    base = design_pattern(params)
+    spread = optics_report(base, optics).spread_px
+    width = max(float(params.stroke_width_px), round(spread, 1))
+    need = RESOLVABLE_GAP_FACTOR * spread
+    best = None
+    for n in range(3, base.lines_per_family + 1, 2):
+        try:
+            d = design_pattern(
+                replace(params, lines_per_family=n, stroke_width_px=width)
+            )
+        except InputError:
+            break
+        if clear_gap_px(d) < need:
+            break
+        best = d
+    if best is None:
+        rng = resolvable_f_numbers(base, optics)
+        hint = (
+            f"stop down to f/{rng[0]:.1f}, " if rng and optics.f_number < rng[0] else ""
+        )
+        raise InputError(
+            f"even 3 lines of {width:g} px would merge at f/{optics.f_number:g} "
+            f"(spread {spread:.1f} px): {hint}move back with a larger plate "
+            "(--plate-width-mm) or use a longer frame"
+        )
+    changed = [
+        name
+        for name, a, b in (
+            ("lines_per_family", base.lines_per_family, best.lines_per_family),
+            ("stroke_width_px", base.stroke_width_px, best.stroke_width_px),
+        )
+        if a != b
+    ]
+    record = {
+        "f_number": float(optics.f_number),
+        "spread_px": float(spread),
+        "resolvable_gap_factor": RESOLVABLE_GAP_FACTOR,
+        "lines_per_family_before": int(base.lines_per_family),
+        "stroke_width_px_before": float(base.stroke_width_px),
+        "lines_per_family": int(best.lines_per_family),
+        "stroke_width_px": float(best.stroke_width_px),
+        "clear_gap_px": float(clear_gap_px(best)),
+        "changed": changed,
+    }
+    return replace(best, extra={**best.extra, "optics_optimization": record})
+
+
+def optimization_lines(design) -> list[str]:
+    """The design summary's line on what ``--optimize-for-optics`` changed."""
+    r = design.extra.get("optics_optimization")
+    if not r:
+        return []
+    if not r["changed"]:
+        return [
+            f"optimized   for f/{r['f_number']:g}: nothing to change ("
+            f"{r['lines_per_family']} lines of {r['stroke_width_px']:g} px keep a "
+            f"{r['clear_gap_px']:.1f} px gap ≥ {r['resolvable_gap_factor']:g}× the "
+            f"{r['spread_px']:.1f} px spread)"
+        ]
+    what = []
+    if "lines_per_family" in r["changed"]:
+        what.append(f"lines {r['lines_per_family_before']} -> {r['lines_per_family']}")
+    if "stroke_width_px" in r["changed"]:
+        what.append(
+            f"stroke width {r['stroke_width_px_before']:g} -> "
+            f"{r['stroke_width_px']:g} px"
+        )
+    return [
+        f"optimized   for f/{r['f_number']:g} (spread {r['spread_px']:.1f} px): "
+        f"{', '.join(what)}; clear gap {r['clear_gap_px']:.1f} px ≥ "
+        f"{r['resolvable_gap_factor']:g}× the spread"
+    ]
