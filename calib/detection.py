@@ -23,6 +23,14 @@ import numpy as np
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
 
+#: The full-resolution refinement's passes before its last (which samples the
+#: strokes every 2 px on a lattice tied to the image) sample every this many px
+#: and are repeated until no line moves more than :data:`SETTLE_PX`: so the last
+#: pass starts from the same line, to ~1e-5 px, from a Hough line or from the
+#: previous video frame's (:func:`prior_lines`).
+SETTLE_STEP_PX = 8.0
+SETTLE_PX = 2e-4
+
 #: Lines to start from instead of searching the image (:func:`prior_lines`).
 _PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
     "focalgrid_prior_lines", default=None
@@ -43,6 +51,24 @@ def prior_lines(lines) -> Iterator[None]:
         yield
     finally:
         _PRIOR_LINES.reset(token)
+
+
+#: Where :func:`detect_lines` records its fitted lines (:func:`recorded_lines`).
+_RECORD: ContextVar[list | None] = ContextVar("focalgrid_recorded_lines", default=None)
+
+
+@contextmanager
+def recorded_lines() -> Iterator[list]:
+    """Within the block, every :func:`detect_lines` appends to the yielded list
+    its fitted lines' extents per family (a pair of ndarrays (n, 2, 2), pixels),
+    before the solver drops any: what the streaming mode of :mod:`.video` starts
+    the next frame from."""
+    box: list = []
+    token = _RECORD.set(box)
+    try:
+        yield box
+    finally:
+        _RECORD.reset(token)
 
 
 @dataclass(frozen=True)
@@ -164,7 +190,6 @@ def detect_lines(
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     start = coarse[used]
-    passes = 2
     if scale != 1.0 and fine_response_small is not None:
         # centre the lines on the reduced image first (cheap), then one full pass
         pre = ln.refine_lines(
@@ -183,16 +208,21 @@ def detect_lines(
                 for k, p in enumerate(pre)
             ]
         )
-        passes = 1
     fitted = ln.refine_lines(
         fine_response,
         start,
         half_window_px=half,
-        crossing_lines=coarse,
+        crossing_lines=np.zeros((0, 2, 2)),
         stroke_width_px=width0 + crossing_margin_px,
-        passes=passes,
+        passes=2,
         recentre=recentre,
         dark=fine_dark,
+        settle_step_px=SETTLE_STEP_PX,
+        settle_px=SETTLE_PX,
+        max_settle=6,
+        mask_own=True,
+        width_margin_px=crossing_margin_px,
+        max_grow=2,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
@@ -205,6 +235,11 @@ def detect_lines(
             keep = ln.drop_duplicates(lines, distance_px=max(2.0, 0.75 * width))
             lines = [lines[k] for k in keep]
         fams.append(lines)
+    box = _RECORD.get()
+    if box is not None:
+        box.append(
+            tuple(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams)
+        )
     refine_kw = {
         "response": fine_response,
         "dark": fine_dark,

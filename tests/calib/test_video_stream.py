@@ -1,18 +1,17 @@
 """The streaming mode of calib/video.py (``calibrate_frames(stream=True)``) on a
 short synthetic zoom (640x360, lens 35 -> 36.4 mm, noise): every frame found, the
-same lines as the single-image path (to the one the robust solver may drop),
-each streamed f inside its own interval and close to the single-image f on the
-same frame; ignored where it does not apply (lens distortion); a lost frame
-makes the next one a full detection; and ``detection.prior_lines`` leaves
-detection unchanged outside its block.
+same lines as the single-image path, each streamed f inside its own interval and
+equal to the single-image f on the same frame within 0.1 sigma (the issue's
+goal); ignored where it does not apply (lens distortion); a lost frame makes the
+next one a full detection; and ``detection.prior_lines`` leaves detection
+unchanged outside its block.
 
-The issue's goal is agreement within 0.1 sigma. What the streamed answer reaches
-is agreement within the single-image path's own scatter over where its profiles
-are sampled: the streamed refinement starts from other lines than the Hough
-search's, so its profiles sit at other places along and across each stroke and
-see other pixels' noise (a ~1 sigma difference; the single-image path moves by as
-much when started from its own fitted lines). The 0.1 sigma test is kept as an
-expected failure that documents this."""
+The agreement holds because the refinement samples the strokes on a lattice tied
+to the image (every 2 px from the foot of the perpendicular from the image
+centre), settles each line across the whole image before its last pass, and
+masks crossings with the lines' current fits: so the previous frame's lines and
+this frame's Hough lines lead to the same last pass.
+"""
 
 from __future__ import annotations
 
@@ -63,9 +62,8 @@ def test_stream_finds_every_frame_with_the_same_lines(zoom):
     _, truth, _, single, streamed = zoom
     assert all(r.calibration is not None for r in streamed)
     for a, b in zip(single, streamed, strict=True):
-        # the robust solver may drop a line in one path and keep it in the other
-        na, nb = a.calibration.n_lines, b.calibration.n_lines
-        assert all(abs(x - y) <= 1 for x, y in zip(na, nb, strict=True))
+        # the families may come out in either order
+        assert sorted(a.calibration.n_lines) == sorted(b.calibration.n_lines)
     inside = [
         r.calibration.ci95_px[0] <= f <= r.calibration.ci95_px[1]
         for r, f in zip(streamed, truth, strict=True)
@@ -73,20 +71,29 @@ def test_stream_finds_every_frame_with_the_same_lines(zoom):
     assert np.mean(inside) >= 0.75
 
 
-def test_stream_agrees_with_single_within_its_sampling_scatter(zoom):
+def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
     _, _, _, single, streamed = zoom
     dev = _dev(single, streamed)
     assert dev[0] == 0.0  # the first frame is a full detection
-    assert np.all(np.abs(dev) < 2.5)
-    assert np.sqrt(np.mean(dev**2)) < 1.5
+    assert np.all(np.abs(dev) <= 0.1), dev
 
 
-@pytest.mark.xfail(
-    reason="the goal of 0.1 sigma: see the module docstring", strict=False
-)
-def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
-    _, _, _, single, streamed = zoom
-    assert np.all(np.abs(_dev(single, streamed)) <= 0.1)
+def test_stream_tracks_the_previous_frames_lines(zoom):
+    """The streamed frames really start from the previous frame: without the
+    image-tied lattice a restart moves f by ~1 sigma, so 0.1 sigma agreement
+    is not the same computation run twice; here the streamed detection is fed
+    lines moved by 2 px and still lands on the single-image lines."""
+    frames, _, opts, single, _ = zoom
+    from focalgrid.calib.detection import recorded_lines
+
+    img = frames[5][2]
+    with recorded_lines() as box:
+        calibrate(frames[4][2], opts)
+    moved = np.concatenate(box[-1]) + np.array([2.0, -1.0])
+    with prior_lines(moved):
+        cal = calibrate(img, opts)
+    ref = single[5].calibration
+    assert abs(cal.focal_length_px - ref.focal_length_px) <= 0.1 * ref.std_px
 
 
 def test_lost_frame_then_full_detection(zoom):
