@@ -60,9 +60,9 @@ _RECORD: ContextVar[list | None] = ContextVar("focalgrid_recorded_lines", defaul
 @contextmanager
 def recorded_lines() -> Iterator[list]:
     """Within the block, every :func:`detect_lines` appends to the yielded list
-    its fitted lines' extents per family (a pair of ndarrays (n, 2, 2), pixels),
-    before the solver drops any: what the streaming mode of :mod:`.video` starts
-    the next frame from."""
+    its fitted lines' extents per family and the coarse lines that belong to
+    neither (three ndarrays (n, 2, 2), pixels), before the solver drops any: what
+    the streaming mode of :mod:`.video` starts the next frame from."""
     box: list = []
     token = _RECORD.set(box)
     try:
@@ -176,10 +176,16 @@ def detect_lines(
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     coarse = _PRIOR_LINES.get()
     if coarse is None or len(coarse) == 0:
-        resp = coarse_response(small, scale)
+        # the search on a copy of at most ~1000 px (the refinement settles the
+        # lines wherever they start): 3840x2160 is searched at 960x540
+        tiny, s_det = small, scale
+        while max(tiny.shape) > 1100:
+            tiny = cv2.resize(tiny, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+            s_det *= 0.5
+        resp = coarse_response(tiny, s_det)
         thr = ln.stroke_threshold(resp)
         coarse = ln.coarse_lines(
-            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
+            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=s_det
         )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
@@ -190,17 +196,26 @@ def detect_lines(
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     start = coarse[used]
+    # what else crosses the strokes (masked at its coarse place; the strokes'
+    # own crossings follow their fits)
+    others = coarse[split.rejected].reshape(-1, 2, 2)
+    # the passes before the last settle each line across the whole image until
+    # it stops moving (see SETTLE_PX); on a reduced copy of large frames
+    settle = {"settle_px": SETTLE_PX, "max_settle": 6, "mask_own": True}
+    passes, w_mask = 2, width0
     if scale != 1.0 and fine_response_small is not None:
-        # centre the lines on the reduced image first (cheap), then one full pass
         pre = ln.refine_lines(
             fine_response_small(small),
             (start + 0.5) * scale - 0.5,
             half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
-            crossing_lines=(coarse + 0.5) * scale - 0.5,
+            crossing_lines=(others + 0.5) * scale - 0.5,
             stroke_width_px=(width0 + crossing_margin_px) * scale,
-            passes=1,
-            step_px=4.0,
+            passes=2,
+            step_px=SETTLE_STEP_PX * scale,
+            settle_step_px=SETTLE_STEP_PX * scale,
+            width_margin_px=crossing_margin_px * scale,
             dark=fine_dark,
+            **{**settle, "settle_px": SETTLE_PX * scale},
         )
         start = np.array(
             [
@@ -208,26 +223,37 @@ def detect_lines(
                 for k, p in enumerate(pre)
             ]
         )
+        # coarse pieces of one stroke have settled onto the same line: refine it once
+        keep = _distinct(pre, [len(f) for f in split.families])
+        used, start = used[keep], start[keep]
+        # masks and trimming by the settled strokes' width, not the coarse guess
+        w_pre = [p.width_px for p in pre if p is not None]
+        if w_pre:
+            w_mask = float(np.median(w_pre)) / scale
+        # (searched 50 px past the reduced copy's ends: its trimmed ends fall
+        # short of the full-resolution stroke's; the other lines' crossings are
+        # left to the robust fit there, since their coarse places are not the
+        # image's: a video frame's are the previous frame's)
+        passes, settle = 1, {"mask_own": True, "extend_px": 50.0}
     fitted = ln.refine_lines(
         fine_response,
         start,
         half_window_px=half,
-        crossing_lines=np.zeros((0, 2, 2)),
-        stroke_width_px=width0 + crossing_margin_px,
-        passes=2,
+        crossing_lines=others if passes > 1 else np.zeros((0, 2, 2)),
+        stroke_width_px=w_mask + crossing_margin_px,
+        passes=passes,
         recentre=recentre,
         dark=fine_dark,
         settle_step_px=SETTLE_STEP_PX,
-        settle_px=SETTLE_PX,
-        max_settle=6,
-        mask_own=True,
         width_margin_px=crossing_margin_px,
         max_grow=2,
+        **settle,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
     rejected = [coarse[i] for i in split.rejected]
     for idx in split.families:
+        idx = [i for i in idx if i in by_index]
         lines = [by_index[i] for i in idx if by_index[i] is not None]
         rejected += [coarse[i] for i in idx if by_index[i] is None]
         if lines:
@@ -238,7 +264,7 @@ def detect_lines(
     box = _RECORD.get()
     if box is not None:
         box.append(
-            tuple(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams)
+            (*(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams), others)
         )
     refine_kw = {
         "response": fine_response,
@@ -255,6 +281,26 @@ def detect_lines(
         split=split,
         refine=refine_kw,
     )
+
+
+def _distinct(settled: list, sizes: list[int]) -> np.ndarray:
+    """Which of the settled lines (families one after the other, ``sizes`` of
+    them each) to refine further: one per stroke (:func:`.lines.drop_duplicates`
+    within each family), and those that failed to settle."""
+    from . import lines as ln
+
+    keep = np.ones(len(settled), dtype=bool)
+    lo = 0
+    for n in sizes:
+        ids = [k for k in range(lo, lo + n) if settled[k] is not None]
+        if ids:
+            group = [settled[k] for k in ids]
+            width = float(np.median([x.width_px for x in group]))
+            kept = ln.drop_duplicates(group, distance_px=max(1.0, 0.75 * width))
+            keep[ids] = False
+            keep[[ids[j] for j in kept]] = True
+        lo += n
+    return keep
 
 
 def resplit_undistorted(

@@ -398,6 +398,8 @@ def refine_lines(
     final = passes <= 1
     while True:
         step = step_px if final else settle_step
+        if final and grow == 0:
+            final_in = cur.copy()  # what the last pass starts from
         d = cur[:, 1] - cur[:, 0]
         length = np.linalg.norm(d, axis=1)
         alive &= length > 1e-6
@@ -514,6 +516,9 @@ def refine_lines(
             # a stroke reaches the end of its samples: lengthen it, sample again
             # (so that the used part is the stroke's, not the start's)
             grow += 1
+            # the others start again where the last pass started
+            same = ~np.any(ends & alive[:, None], axis=1)
+            cur[same] = final_in[same]
             back = np.einsum("ij,ij->i", cur[:, 1] - cur[:, 0], t_l) < 0
             cur[back] = cur[back, ::-1]  # (first end, second end) along t_l
             # (to the image's edge: one more pass finds where the stroke ends)
