@@ -78,21 +78,26 @@ def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
     assert np.all(np.abs(dev) <= 0.1), dev
 
 
-def test_stream_tracks_the_previous_frames_lines(zoom):
-    """The streamed frames really start from the previous frame: without the
-    image-tied lattice a restart moves f by ~1 sigma, so 0.1 sigma agreement
-    is not the same computation run twice; here the streamed detection is fed
-    lines moved by 2 px and still lands on the single-image lines."""
-    frames, _, opts, single, _ = zoom
+def test_stream_starts_from_given_lines_without_the_search(zoom, monkeypatch):
+    """The agreement is not the same computation run twice: from the previous
+    frame's lines moved by (2, -1) px, with the Hough search made to fail, the
+    refinement still lands on this frame's single-image answer."""
+    from focalgrid.calib import lines as ln
     from focalgrid.calib.detection import recorded_lines
 
-    img = frames[5][2]
+    frames, _, opts, single, _ = zoom
     with recorded_lines() as box:
         calibrate(frames[4][2], opts)
     moved = np.concatenate(box[-1]) + np.array([2.0, -1.0])
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the Hough search ran")
+
+    monkeypatch.setattr(ln, "coarse_lines", no_search)
     with prior_lines(moved):
-        cal = calibrate(img, opts)
+        cal = calibrate(frames[5][2], opts)
     ref = single[5].calibration
+    assert sorted(cal.n_lines) == sorted(ref.n_lines)
     assert abs(cal.focal_length_px - ref.focal_length_px) <= 0.1 * ref.std_px
 
 
