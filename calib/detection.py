@@ -211,11 +211,11 @@ def detect_lines(
             crossing_lines=(others + 0.5) * scale - 0.5,
             stroke_width_px=(width0 + crossing_margin_px) * scale,
             passes=2,
-            step_px=SETTLE_STEP_PX * scale,
-            settle_step_px=SETTLE_STEP_PX * scale,
+            settle_step_px=2 * SETTLE_STEP_PX * scale,
             width_margin_px=crossing_margin_px * scale,
             dark=fine_dark,
-            **{**settle, "settle_px": SETTLE_PX * scale},
+            last_pass=False,
+            **{**settle, "settle_px": 2 * SETTLE_PX * scale},
         )
         start = np.array(
             [

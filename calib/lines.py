@@ -325,6 +325,7 @@ def refine_lines(
     settle_step_px: float | None = None,
     settle_px: float = math.inf,
     max_settle: int = 0,
+    last_pass: bool = True,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -370,6 +371,9 @@ def refine_lines(
             the last pass starts from (nearly) the same line whatever the start.
             Defaults to inf (exactly ``passes - 1`` of them).
         max_settle (int): see ``settle_px``. Defaults to 0.
+        last_pass (bool): False: stop once settled and return the last settling
+            pass's fits (sampled every ``settle_step_px`` across the image).
+            Defaults to True.
 
     The profiles sit on a lattice tied to the image: every ``step_px`` along the
     line from the foot of the perpendicular from the image centre, so that two
@@ -511,6 +515,8 @@ def refine_lines(
             final = settled >= passes - 1 and (
                 moved <= settle_px or settled >= passes - 1 + max_settle
             )
+            if final and not last_pass:
+                break
             continue
         if grow < max_grow and np.any(ends & alive[:, None]):
             # a stroke reaches the end of its samples: lengthen it, sample again
@@ -532,7 +538,7 @@ def refine_lines(
     out: list[RidgeLine | None] = [None] * L
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
-    density = 1.0 / step_px
+    density = 1.0 / step
     wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
     # directions pointing right (mostly horizontal lines) or down
     tx, ty = tdir[:, 0], tdir[:, 1]
@@ -553,7 +559,7 @@ def refine_lines(
     wdev = w_k.astype(float) - runs_k.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
     wslope = runs_k.sum((u - runs_k.spread(ubar)) * wdev) / uvar
-    index = np.round(s_k / step_px).astype(int)
+    index = np.round(s_k / step).astype(int)
     bounds = np.append(first, len(g_k))
     for k in range(len(first)):
         i = int(g_k[first[k]])
