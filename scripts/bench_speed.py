@@ -8,7 +8,8 @@ The subprocesses alternate round by round, so the shared machine's load changes
 hit both alike. Every measurement runs with cv2.setNumThreads(1) and
 OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal design
 (noise 0.02, blur 0.5 px) through a lens ramping by 0.2 mm per frame; the stills
-are the first frame of each sequence, plus the Blender renders given with --still.
+are the first frame of each sequence, the 3840x2160 one also as a BGR image, plus
+the Blender renders given with --still.
 Each image is decoded once and handed to ``calibrate`` as its 8-bit array (as a
 video's frames are), so the time includes the conversion to grey, not the PNG
 decoding.
@@ -122,6 +123,12 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
             paths.append(str(p))
         stills[f"{w}x{h} synthetic"] = paths[0]
         videos[f"{w}x{h}"] = paths
+    # a colour frame (as a video or a render hands it over): the grey conversion
+    w, h = SIZES[-1]
+    bgr = tmp / f"{w}x{h}_bgr.png"
+    grey = cv2.imread(stills[f"{w}x{h} synthetic"], cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(bgr), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    stills[f"{w}x{h} synthetic, BGR"] = str(bgr)
     return stills, videos, alpha
 
 
@@ -215,14 +222,15 @@ def main() -> None:
         "",
         "## One still: calibrate() time against resolution",
         "",
-        "| image | before (ms) | after (ms) | f before (px) | f after (px) |",
-        "| --- | --- | --- | --- | --- |",
+        "| image | before (ms) | after (ms) | f before (px) | f after (px) | "
+        "(f after - f before) / sigma |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for name in stills:
         b, a = res["before"][name], res["after"][name]
         lines.append(
             f"| {name} | {1e3 * _med(b['s']):.0f} | {1e3 * _med(a['s']):.0f} | "
-            f"{b['f']:.6f} | {a['f']:.6f} |"
+            f"{b['f']:.6f} | {a['f']:.6f} | {(a['f'] - b['f']) / b['std']:+.2f} |"
         )
     lines += [
         "",
