@@ -204,32 +204,17 @@ def detect_lines(
     settle = {"settle_px": SETTLE_PX, "max_settle": 6, "mask_own": True}
     passes, w_mask = 2, width0
     if scale != 1.0 and fine_response_small is not None:
-        pre = ln.refine_lines(
+        start, keep, w_mask = _settle_reduced(
             fine_response_small(small),
-            (start + 0.5) * scale - 0.5,
-            half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
-            crossing_lines=(others + 0.5) * scale - 0.5,
-            stroke_width_px=(width0 + crossing_margin_px) * scale,
-            passes=2,
-            settle_step_px=2 * SETTLE_STEP_PX * scale,
-            width_margin_px=crossing_margin_px * scale,
+            start,
+            scale,
+            width0=width0,
+            others=others,
+            sizes=[len(f) for f in split.families],
+            margin_px=crossing_margin_px,
             dark=fine_dark,
-            last_pass=False,
-            **{**settle, "settle_px": 2 * SETTLE_PX * scale},
         )
-        start = np.array(
-            [
-                start[k] if p is None else (p.extent + 0.5) / scale - 0.5
-                for k, p in enumerate(pre)
-            ]
-        )
-        # coarse pieces of one stroke have settled onto the same line: refine it once
-        keep = _distinct(pre, [len(f) for f in split.families])
         used, start = used[keep], start[keep]
-        # masks and trimming by the settled strokes' width, not the coarse guess
-        w_pre = [p.width_px for p in pre if p is not None]
-        if w_pre:
-            w_mask = float(np.median(w_pre)) / scale
         # (searched 50 px past the reduced copy's ends: its trimmed ends fall
         # short of the full-resolution stroke's; the other lines' crossings are
         # left to the robust fit there, since their coarse places are not the
@@ -281,6 +266,42 @@ def detect_lines(
         split=split,
         refine=refine_kw,
     )
+
+
+def _settle_reduced(response, start, scale, *, width0, others, sizes, margin_px, dark):
+    """The lines settled on the reduced copy (every 16 full-frame px across the
+    image, until they move less than 4e-4 px): (their extents in full-frame
+    pixels, ndarray (L, 2, 2); which to refine further, one per stroke; the
+    settled strokes' median width in full-frame pixels, for the masks and the
+    trimming). A line that fails keeps its start."""
+    from . import lines as ln
+
+    pre = ln.refine_lines(
+        response,
+        (start + 0.5) * scale - 0.5,
+        half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
+        crossing_lines=(others + 0.5) * scale - 0.5,
+        stroke_width_px=(width0 + margin_px) * scale,
+        passes=2,
+        settle_step_px=2 * SETTLE_STEP_PX * scale,
+        settle_px=2 * SETTLE_PX * scale,
+        max_settle=6,
+        mask_own=True,
+        width_margin_px=margin_px * scale,
+        dark=dark,
+        last_pass=False,
+    )
+    out = np.array(
+        [
+            start[k] if p is None else (p.extent + 0.5) / scale - 0.5
+            for k, p in enumerate(pre)
+        ]
+    )
+    # coarse pieces of one stroke have settled onto the same line: refine it once
+    keep = _distinct(pre, sizes)
+    widths = [p.width_px for p in pre if p is not None]
+    w_mask = float(np.median(widths)) / scale if widths else width0
+    return out, keep, w_mask
 
 
 def _distinct(settled: list, sizes: list[int]) -> np.ndarray:

@@ -89,3 +89,63 @@ def test_dark_profiles_equal_the_inverted_image():
     assert inv is not None and dark is not None
     assert np.array_equal(inv.index, dark.index)
     assert np.max(np.abs(inv.points - dark.points)) < 1e-4
+
+
+def _noisy_strokes(seed=3):
+    """Two crossing dark strokes on a noisy plate, ending inside the image."""
+    rng = np.random.default_rng(seed)
+    H, W = 300, 400
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    grey = np.full((H, W), 0.9)
+    ends = [
+        np.array([[40.0, 250.0], [360.0, 40.0]]),
+        np.array([[60.0, 30.0], [330.0, 280.0]]),
+    ]
+    for a, b in ends:
+        t = (b - a) / np.linalg.norm(b - a)
+        dist = (xx - a[0]) * -t[1] + (yy - a[1]) * t[0]
+        along = (xx - a[0]) * t[0] + (yy - a[1]) * t[1]
+        on = (along > 0) & (along < np.linalg.norm(b - a))
+        grey -= 0.7 * np.exp(-0.5 * (dist / 1.5) ** 2) * on
+    grey += rng.normal(0, 0.03, (H, W))
+    return grey.astype(np.float32), np.array(ends)
+
+
+def _settled(grey, coarse):
+    return ln.refine_lines(
+        grey,
+        coarse,
+        passes=2,
+        dark=True,
+        settle_step_px=8.0,
+        settle_px=2e-4,
+        max_settle=6,
+        mask_own=True,
+        max_grow=2,
+    )
+
+
+def test_settled_fit_does_not_depend_on_the_start():
+    """The profiles sit on a lattice tied to the image and each line settles
+    across the whole image before the last pass: starts a pixel off, shorter or
+    reversed give the same points and the same line (noise and all), where one
+    plain pass from each start samples other places."""
+    grey, ends = _noisy_strokes()
+    starts = [
+        ends + np.array([0.8, -0.6]),
+        ends[:, ::-1] - np.array([0.5, 0.9]),  # reversed, shifted
+        ends[:, :1] + (ends[:, 1:] - ends[:, :1]) * np.array([[0.2], [0.7]]),  # shorter
+    ]
+    fits = [_settled(grey, s) for s in starts]
+    plain = [ln.refine_lines(grey, s, passes=2, dark=True) for s in starts]
+    for k in range(2):
+        ref = fits[0][k]
+        assert ref is not None
+        nrm = ref.normal
+        for fit in fits[1:]:
+            assert np.array_equal(fit[k].points.shape, ref.points.shape)
+            assert np.max(np.abs(fit[k].points - ref.points)) < 1e-5
+            assert abs((fit[k].midpoint - ref.midpoint) @ nrm) < 1e-6
+        # without settling the starts leave their mark (the test can tell)
+        offs = [abs((p[k].midpoint - ref.midpoint) @ nrm) for p in plain]
+        assert max(offs) > 1e-4
