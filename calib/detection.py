@@ -23,11 +23,12 @@ import numpy as np
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
 
-#: The full-resolution refinement's passes before its last (which samples the
-#: strokes every 2 px on a lattice tied to the image) sample every this many px
-#: and are repeated until no line moves more than :data:`SETTLE_PX`: so the last
-#: pass starts from the same line, to ~1e-5 px, from a Hough line or from the
-#: previous video frame's (:func:`prior_lines`).
+#: Before the last refinement pass (which samples the strokes every 2 px on a
+#: lattice tied to the image), each line settles: sampled every this many px (of
+#: the image, or of its half-size copy above 1000 px) across the whole image and
+#: refitted until no line moves more than :data:`SETTLE_PX` (same pixels), so the
+#: last pass starts from the same line, to ~1e-5 px, from a Hough line or from
+#: the previous video frame's (:func:`prior_lines`).
 SETTLE_STEP_PX = 8.0
 SETTLE_PX = 2e-4
 
@@ -60,9 +61,9 @@ _RECORD: ContextVar[list | None] = ContextVar("focalgrid_recorded_lines", defaul
 @contextmanager
 def recorded_lines() -> Iterator[list]:
     """Within the block, every :func:`detect_lines` appends to the yielded list
-    its fitted lines' extents per family and the coarse lines that belong to
-    neither (three ndarrays (n, 2, 2), pixels), before the solver drops any: what
-    the streaming mode of :mod:`.video` starts the next frame from."""
+    its fitted lines' extents per family (two ndarrays (n, 2, 2), pixels), before
+    the solver drops any: what the streaming mode of :mod:`.video` starts the next
+    frame from."""
     box: list = []
     token = _RECORD.set(box)
     try:
@@ -196,43 +197,38 @@ def detect_lines(
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     start = coarse[used]
-    # what else crosses the strokes (masked at its coarse place; the strokes'
-    # own crossings follow their fits)
-    others = coarse[split.rejected].reshape(-1, 2, 2)
-    # the passes before the last settle each line across the whole image until
-    # it stops moving (see SETTLE_PX); on a reduced copy of large frames
-    settle = {"settle_px": SETTLE_PX, "max_settle": 6, "mask_own": True}
-    passes, w_mask = 2, width0
-    if scale != 1.0 and fine_response_small is not None:
-        start, keep, w_mask = _settle_reduced(
-            fine_response_small(small),
-            start,
-            scale,
-            width0=width0,
-            others=others,
-            sizes=[len(f) for f in split.families],
-            margin_px=crossing_margin_px,
-            dark=fine_dark,
-        )
-        used, start = used[keep], start[keep]
-        # (searched 50 px past the reduced copy's ends: its trimmed ends fall
-        # short of the full-resolution stroke's; the other lines' crossings are
-        # left to the robust fit there, since their coarse places are not the
-        # image's: a video frame's are the previous frame's)
-        passes, settle = 1, {"mask_own": True, "extend_px": 50.0}
+    # each line settles across the whole image until it stops moving (on the
+    # reduced copy of large frames), once per stroke; then one last pass on the
+    # full image, searched 50 px past the settled ends (a reduced copy's trimmed
+    # ends fall short of the full-resolution stroke's)
+    reduced = scale != 1.0 and fine_response_small is not None
+    start, keep, w_mask = _settle(
+        fine_response_small(small) if reduced else fine_response,
+        start,
+        scale if reduced else 1.0,
+        half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)) if reduced else half,
+        width0=width0,
+        sizes=[len(f) for f in split.families],
+        margin_px=crossing_margin_px,
+        dark=fine_dark,
+    )
+    used, start = used[keep], start[keep]
     fitted = ln.refine_lines(
         fine_response,
         start,
         half_window_px=half,
-        crossing_lines=others if passes > 1 else np.zeros((0, 2, 2)),
         stroke_width_px=w_mask + crossing_margin_px,
-        passes=passes,
+        passes=1,
+        extend_px=50.0,
         recentre=recentre,
         dark=fine_dark,
-        settle_step_px=SETTLE_STEP_PX,
+        # only the strokes' own crossings are masked, where their fits put them:
+        # the coarse lines of neither family sit where the search (in a stream,
+        # an earlier frame) put them; what they cross is left to the robust fit
+        crossing_lines=np.zeros((0, 2, 2)),
+        mask_own=True,
         width_margin_px=crossing_margin_px,
         max_grow=2,
-        **settle,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
@@ -249,7 +245,7 @@ def detect_lines(
     box = _RECORD.get()
     if box is not None:
         box.append(
-            (*(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams), others)
+            tuple(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams)
         )
     refine_kw = {
         "response": fine_response,
@@ -268,23 +264,24 @@ def detect_lines(
     )
 
 
-def _settle_reduced(response, start, scale, *, width0, others, sizes, margin_px, dark):
-    """The lines settled on the reduced copy (every 16 full-frame px across the
-    image, until they move less than 4e-4 px): (their extents in full-frame
-    pixels, ndarray (L, 2, 2); which to refine further, one per stroke; the
-    settled strokes' median width in full-frame pixels, for the masks and the
-    trimming). A line that fails keeps its start."""
+def _settle(response, start, scale, *, half_window_px, width0, sizes, margin_px, dark):
+    """The lines settled on ``response`` (the image, or its copy reduced by
+    ``scale``): sampled every :data:`SETTLE_STEP_PX` of it across the whole
+    image until no line moves more than :data:`SETTLE_PX` of it. Returns (their
+    extents in full-frame pixels, ndarray (L, 2, 2); which to refine further, one
+    per stroke; the settled strokes' median width in full-frame pixels, for the
+    masks and the trimming). A line that fails keeps its start."""
     from . import lines as ln
 
     pre = ln.refine_lines(
         response,
         (start + 0.5) * scale - 0.5,
-        half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
-        crossing_lines=(others + 0.5) * scale - 0.5,
+        half_window_px=half_window_px,
+        crossing_lines=np.zeros((0, 2, 2)),
         stroke_width_px=(width0 + margin_px) * scale,
         passes=2,
-        settle_step_px=2 * SETTLE_STEP_PX * scale,
-        settle_px=2 * SETTLE_PX * scale,
+        settle_step_px=SETTLE_STEP_PX,
+        settle_px=SETTLE_PX,
         max_settle=6,
         mask_own=True,
         width_margin_px=margin_px * scale,

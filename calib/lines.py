@@ -354,9 +354,11 @@ def refine_lines(
         mask_own (bool): also mask the lines' crossings with each other at their
             current estimates (every pass), so that the masks, like the sampling
             lattice, follow the image rather than the starting lines; then
-            ``crossing_lines`` need only hold the other lines; and from the
-            second pass on, masks and trimming use the median measured width
-            (plus ``width_margin_px``) instead of ``stroke_width_px``. Defaults to
+            ``crossing_lines`` need only hold the other lines, and are masked
+            only before the last pass (their places are the caller's, not the
+            image's: the robust fit copes with them there); and from the second
+            pass on, masks and trimming use the median measured width (plus
+            ``width_margin_px``) instead of ``stroke_width_px``. Defaults to
             False.
         width_margin_px (float): see ``mask_own``. Defaults to 0.
         max_grow (int): passes added, at most, while a stroke's strong samples
@@ -433,8 +435,10 @@ def refine_lines(
         others, bounded = crossing_lines, None
         if mask_own:
             # the lines' own crossings wherever they fall (not only within the
-            # other's current extent, which would couple the lines' extents)
-            others = np.concatenate([cur[alive], crossing_lines.reshape(-1, 2, 2)])
+            # other's current extent, which would couple the lines' extents);
+            # the given ones only before the last pass (see mask_own)
+            given = crossing_lines.reshape(-1, 2, 2)[: 0 if final else None]
+            others = np.concatenate([cur[alive], given])
             bounded = np.arange(len(others)) >= int(alive.sum())
         s_c, margin, valid = _crossings(cur, t_l, others, h, width, bounded)
         if valid.any():

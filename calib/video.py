@@ -187,9 +187,9 @@ def streamable(options) -> bool:
 
 def _calibrate_streamed(image, options, prev):
     """``image`` calibrated from ``prev`` (the last frame's detected lines per
-    family and the lines of neither, :func:`.detection.recorded_lines`):
-    (calibration, its detected lines), or (None, None) when that loses
-    the pattern or a line (the caller then detects from scratch)."""
+    family, :func:`.detection.recorded_lines`): (calibration, its detected
+    lines), or (None, None) when that loses the pattern or a line (the caller
+    then detects from scratch)."""
     from .detection import prior_lines, recorded_lines
     from .pipeline import calibrate
 
@@ -201,9 +201,7 @@ def _calibrate_streamed(image, options, prev):
     found = box[-1] if box else None
     if found is None or any(
         a < b
-        for a, b in zip(
-            sorted(map(len, found[:2])), sorted(map(len, prev[:2])), strict=True
-        )
+        for a, b in zip(sorted(map(len, found)), sorted(map(len, prev)), strict=True)
     ):
         return None, None
     return cal, found
