@@ -199,8 +199,8 @@ def detect_lines(
     start = coarse[used]
     # each line settles across the whole image until it stops moving (on the
     # reduced copy of large frames), once per stroke; then one last pass on the
-    # full image, searched 50 px past the settled ends (a reduced copy's trimmed
-    # ends fall short of the full-resolution stroke's)
+    # full image, also across the whole image (a reduced copy's ends are not the
+    # full-resolution stroke's)
     reduced = scale != 1.0 and fine_response_small is not None
     start, keep, w_mask = _settle(
         fine_response_small(small) if reduced else fine_response,
@@ -219,7 +219,7 @@ def detect_lines(
         half_window_px=half,
         stroke_width_px=w_mask + crossing_margin_px,
         passes=1,
-        extend_px=50.0,
+        whole_line=True,
         recentre=recentre,
         dark=fine_dark,
         # only the strokes' own crossings are masked, where their fits put them:
@@ -228,7 +228,6 @@ def detect_lines(
         crossing_lines=np.zeros((0, 2, 2)),
         mask_own=True,
         width_margin_px=crossing_margin_px,
-        max_grow=2,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []

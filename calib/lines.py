@@ -326,6 +326,7 @@ def refine_lines(
     settle_px: float = math.inf,
     max_settle: int = 0,
     last_pass: bool = True,
+    whole_line: bool = False,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -376,6 +377,10 @@ def refine_lines(
         last_pass (bool): False: stop once settled and return the last settling
             pass's fits (sampled every ``settle_step_px`` across the image).
             Defaults to True.
+        whole_line (bool): every pass samples the line across the whole image
+            (the stroke is then its longest run of strong profiles), not only
+            ``extend_px`` past its ends; no pass needs to grow it. Defaults to
+            False.
 
     The profiles sit on a lattice tied to the image: every ``step_px`` along the
     line from the foot of the perpendicular from the image centre, so that two
@@ -411,9 +416,10 @@ def refine_lines(
         alive &= length > 1e-6
         t_l = d / np.maximum(length, 1e-12)[:, None]
         own_ends = cur.copy()
-        if not final and settle_px < math.inf:
-            # settling: the whole line across the image, so that where the
-            # stroke is found does not depend on the extent it started from
+        if whole_line or (not final and settle_px < math.inf):
+            # the whole line across the image (always when settling), so that
+            # where the stroke is found does not depend on the extent it
+            # started from
             cur[:, 0] -= _to_border(cur[:, 0], -t_l, (W, H), h)[:, None] * t_l
             cur[:, 1] += _to_border(cur[:, 1], t_l, (W, H), h)[:, None] * t_l
             length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
@@ -449,11 +455,17 @@ def refine_lines(
         inside &= runs.spread(alive)
         if not inside.any():
             return [None] * L
-        # profiles as columns (2h + 1, P): one affine warp per line
-        prof = _line_strips(response, cur, t_l, n_i, h, step, extend_px)
-        prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
+        if final:
+            # profiles as columns (2h + 1, P): one affine warp per line
+            prof = _line_strips(response, cur, t_l, n_i, h, step, extend_px)
+            prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
         gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        if not final:
+            # settling: few profiles per line, one remap for all of them
+            mx = (base[None, :, 0] + offs[:, None] * nu[None, :, 0]).astype(np.float32)
+            my = (base[None, :, 1] + offs[:, None] * nu[None, :, 1]).astype(np.float32)
+            prof = _remap(response, mx, my)
         wts, tot, ok, centre = _profile_centroids(prof, offs, dark)
         peak = wts.max(axis=0)
         if recentre and final:
