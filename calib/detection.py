@@ -198,7 +198,7 @@ def detect_lines(
     used = np.concatenate(split.families)
     start = coarse[used]
     # each line settles across the whole image until it stops moving (on the
-    # reduced copy of large frames), once per stroke; then one last pass on the
+    # reduced copy of large frames), once per stroke; then the last pass on the
     # full image, also across the whole image (a reduced copy's ends are not the
     # full-resolution stroke's)
     reduced = scale != 1.0 and fine_response_small is not None
@@ -218,7 +218,11 @@ def detect_lines(
         start,
         half_window_px=half,
         stroke_width_px=w_mask + crossing_margin_px,
-        passes=1,
+        # after a reduced copy's settling, one pass every 8 px on the image
+        # itself first: the last pass keeps ~15 % of its start's offset, and the
+        # copy's settled lines are off by its own (blurrier) centroids
+        passes=2 if reduced else 1,
+        settle_step_px=SETTLE_STEP_PX,
         whole_line=True,
         recentre=recentre,
         dark=fine_dark,
