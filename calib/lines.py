@@ -321,7 +321,6 @@ def refine_lines(
     dark: bool = False,
     mask_own: bool = False,
     width_margin_px: float = 0.0,
-    max_grow: int = 0,
     settle_step_px: float | None = None,
     settle_px: float = math.inf,
     max_settle: int = 0,
@@ -362,10 +361,6 @@ def refine_lines(
             ``width_margin_px``) instead of ``stroke_width_px``. Defaults to
             False.
         width_margin_px (float): see ``mask_own``. Defaults to 0.
-        max_grow (int): passes added, at most, while a stroke's strong samples
-            reach the end of its sampled range inside the image (such ends are
-            then lengthened to the image's edge), so that the used part is the
-            stroke's whole length, not the start's. Defaults to 0.
         settle_step_px (float | None): profile spacing of the passes before the
             last (they only move the line; the last pass's samples make the
             fit). Defaults to ``step_px``.
@@ -379,8 +374,7 @@ def refine_lines(
             Defaults to True.
         whole_line (bool): every pass samples the line across the whole image
             (the stroke is then its longest run of strong profiles), not only
-            ``extend_px`` past its ends; no pass needs to grow it. Defaults to
-            False.
+            ``extend_px`` past its ends. Defaults to False.
 
     The profiles sit on a lattice tied to the image: every ``step_px`` along the
     line from the foot of the perpendicular from the image centre, so that two
@@ -404,13 +398,10 @@ def refine_lines(
     width = stroke_width_px
     settle_step = step_px if settle_step_px is None else float(settle_step_px)
     ref = np.array([(W - 1) / 2.0, (H - 1) / 2.0])
-    grow = 0
     settled = 0  # passes before the last one done
     final = passes <= 1
     while True:
         step = step_px if final else settle_step
-        if final and grow == 0:
-            final_in = cur.copy()  # what the last pass starts from
         d = cur[:, 1] - cur[:, 0]
         length = np.linalg.norm(d, axis=1)
         alive &= length > 1e-6
@@ -493,7 +484,6 @@ def refine_lines(
         # the stroke is the longest run of strong samples; trim its ends
         lo, hi = _stroke_span(strong, s, gid, L, max(1, math.ceil(6.0 / step)))
         lo, hi = lo[runs.ids], hi[runs.ids]
-        ends = _open_ends(runs, lo, hi, n_i, cur[:, 0], t_l, (W, H), h, step, extend_px)
         lo = np.repeat(lo, runs.sizes)
         hi = np.repeat(hi, runs.sizes)
         trim = 1.5 * width + 2
@@ -533,21 +523,6 @@ def refine_lines(
             )
             if final and not last_pass:
                 break
-            continue
-        if grow < max_grow and np.any(ends & alive[:, None]):
-            # a stroke reaches the end of its samples: lengthen it, sample again
-            # (so that the used part is the stroke's, not the start's)
-            grow += 1
-            # the others start again where the last pass started
-            same = ~np.any(ends & alive[:, None], axis=1)
-            cur[same] = final_in[same]
-            back = np.einsum("ij,ij->i", cur[:, 1] - cur[:, 0], t_l) < 0
-            cur[back] = cur[back, ::-1]  # (first end, second end) along t_l
-            # (to the image's edge: one more pass finds where the stroke ends)
-            g0 = (ends[:, 0] & alive) * _to_border(cur[:, 0], -t_l, (W, H), h)
-            g1 = (ends[:, 1] & alive) * _to_border(cur[:, 1], t_l, (W, H), h)
-            cur[:, 0] -= g0[:, None] * t_l
-            cur[:, 1] += g1[:, None] * t_l
             continue
         break
     # final RidgeLines from the last pass's robust fits
@@ -635,30 +610,6 @@ def _moved(lines, a, t) -> float:
     d = lines - a[:, None, :]
     r = d[..., 0] * t[:, None, 1] - d[..., 1] * t[:, None, 0]
     return float(np.max(np.abs(r)))
-
-
-def _open_ends(runs, lo, hi, n_i, start, t_l, size, h, step, extend):
-    """(L, 2) bool: whether a line's strong samples reach the first / last of its
-    samples while that end lies inside the image (the stroke may go on)."""
-    W, H = size
-    out = np.zeros((len(n_i), 2), dtype=bool)
-    ids = runs.ids
-    s_last = (n_i[ids] - 1) * step - extend
-    reach = (
-        (-extend - step, lo <= -extend + step),
-        (s_last + step, hi >= s_last - step),
-    )
-    for k, (beyond, hit) in enumerate(reach):
-        # the next lattice point past the end: is it still in the image?
-        q = start[ids] + np.reshape(beyond, (-1, 1)) * t_l[ids]
-        inimg = (
-            (q[:, 0] > h)
-            & (q[:, 0] < W - 1 - h)
-            & (q[:, 1] > h)
-            & (q[:, 1] < H - 1 - h)
-        )
-        out[ids, k] = hit & inimg
-    return out
 
 
 def _to_border(p, t, size, h):

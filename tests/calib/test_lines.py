@@ -121,7 +121,7 @@ def _settled(grey, coarse):
         settle_px=2e-4,
         max_settle=6,
         mask_own=True,
-        max_grow=2,
+        whole_line=True,
     )
 
 
