@@ -270,7 +270,8 @@ def detect_lines(
 def _settle(response, start, scale, *, half_window_px, width0, sizes, margin_px, dark):
     """The lines settled on ``response`` (the image, or its copy reduced by
     ``scale``): sampled every :data:`SETTLE_STEP_PX` of it across the whole
-    image until no line moves more than :data:`SETTLE_PX` of it. Returns (their
+    image until no line moves more than :data:`SETTLE_PX` of it (10 times that
+    on a reduced copy, whose lines two passes on the image follow). Returns (their
     extents in full-frame pixels, ndarray (L, 2, 2); which to refine further, one
     per stroke; the settled strokes' median width in full-frame pixels, for the
     masks and the trimming). A line that fails keeps its start."""
@@ -284,7 +285,7 @@ def _settle(response, start, scale, *, half_window_px, width0, sizes, margin_px,
         stroke_width_px=(width0 + margin_px) * scale,
         passes=2,
         settle_step_px=SETTLE_STEP_PX,
-        settle_px=SETTLE_PX,
+        settle_px=SETTLE_PX * (10.0 if scale < 1 else 1.0),
         max_settle=6,
         mask_own=True,
         width_margin_px=margin_px * scale,
