@@ -26,9 +26,10 @@ from .lines import RidgeLine
 #: Before the last refinement pass (which samples the strokes every 2 px on a
 #: lattice tied to the image), each line settles: sampled every this many px (of
 #: the image, or of its half-size copy above 1000 px) across the whole image and
-#: refitted until no line moves more than :data:`SETTLE_PX` (same pixels), so the
-#: last pass starts from the same line, to ~1e-5 px, from a Hough line or from
-#: the previous video frame's (:func:`prior_lines`).
+#: refitted until no line moves more than :data:`SETTLE_PX` (same pixels; 10 times
+#: that on the copy, which one pass on the image follows), so the last pass starts
+#: from the same line, to ~1e-5 px, from a Hough line or from the previous video
+#: frame's (:func:`prior_lines`).
 SETTLE_STEP_PX = 8.0
 SETTLE_PX = 2e-4
 
