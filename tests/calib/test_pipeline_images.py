@@ -51,11 +51,8 @@ def test_recovers_focal_length_within_interval(case):
     pp = si.camera.principal_point_px if "pp_offset" in case else None
     cal = calibrate(si.image, CalibrationOptions(principal_point=pp))
     f_true = si.camera.focal_length_px
-    # one seeded image per case: not a coverage claim (that is the Monte Carlo
-    # tests' job), a sanity bound that an honest sigma passes with probability
-    # 1 - 1e-4 per case (|t| <= 4.5 with ~38 degrees of freedom)
-    z = (cal.focal_length_px - f_true) / cal.std_px
-    assert abs(z) <= 4.5, (cal.focal_length_px, cal.std_px, f_true)
+    lo, hi = cal.ci95_px
+    assert lo <= f_true <= hi, (cal.focal_length_px, cal.std_px, f_true)
     assert abs(cal.focal_length_px / f_true - 1) < 1e-3
     assert cal.kappa_method is KappaMethod.RENORMALIZATION
     n = len(si.segments[0])
