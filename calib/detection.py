@@ -23,16 +23,6 @@ import numpy as np
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
 
-#: Before the last refinement pass (which samples the strokes every 2 px on a
-#: lattice tied to the image), each line settles: sampled every this many px (of
-#: the image, or of its half-size copy above 1000 px) across the whole image and
-#: refitted until no line moves more than :data:`SETTLE_PX` (same pixels; 10 times
-#: that on the copy, which one pass on the image follows), so the last pass starts
-#: from the same line, to ~1e-5 px, from a Hough line or from the previous video
-#: frame's (:func:`prior_lines`).
-SETTLE_STEP_PX = 8.0
-SETTLE_PX = 2e-4
-
 #: Lines to start from instead of searching the image (:func:`prior_lines`).
 _PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
     "focalgrid_prior_lines", default=None
@@ -53,24 +43,6 @@ def prior_lines(lines) -> Iterator[None]:
         yield
     finally:
         _PRIOR_LINES.reset(token)
-
-
-#: Where :func:`detect_lines` records its fitted lines (:func:`recorded_lines`).
-_RECORD: ContextVar[list | None] = ContextVar("focalgrid_recorded_lines", default=None)
-
-
-@contextmanager
-def recorded_lines() -> Iterator[list]:
-    """Within the block, every :func:`detect_lines` appends to the yielded list
-    its fitted lines' extents per family (two ndarrays (n, 2, 2), pixels), before
-    the solver drops any: what the streaming mode of :mod:`.video` starts the next
-    frame from."""
-    box: list = []
-    token = _RECORD.set(box)
-    try:
-        yield box
-    finally:
-        _RECORD.reset(token)
 
 
 @dataclass(frozen=True)
@@ -178,16 +150,10 @@ def detect_lines(
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     coarse = _PRIOR_LINES.get()
     if coarse is None or len(coarse) == 0:
-        # the search on a copy of at most ~1000 px (the refinement settles the
-        # lines wherever they start): 3840x2160 is searched at 960x540
-        tiny, s_det = small, scale
-        while max(tiny.shape) > 1100:
-            tiny = cv2.resize(tiny, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
-            s_det *= 0.5
-        resp = coarse_response(tiny, s_det)
+        resp = coarse_response(small, scale)
         thr = ln.stroke_threshold(resp)
         coarse = ln.coarse_lines(
-            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=s_det
+            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
         )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
@@ -198,47 +164,40 @@ def detect_lines(
     half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
     start = coarse[used]
-    # each line settles across the whole image until it stops moving (on the
-    # reduced copy of large frames), once per stroke; then the last pass on the
-    # full image, also across the whole image (a reduced copy's ends are not the
-    # full-resolution stroke's)
-    reduced = scale != 1.0 and fine_response_small is not None
-    start, keep, w_mask = _settle(
-        fine_response_small(small) if reduced else fine_response,
-        start,
-        scale if reduced else 1.0,
-        half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)) if reduced else half,
-        width0=width0,
-        sizes=[len(f) for f in split.families],
-        margin_px=crossing_margin_px,
-        dark=fine_dark,
-    )
-    used, start = used[keep], start[keep]
+    passes = 2
+    if scale != 1.0 and fine_response_small is not None:
+        # centre the lines on the reduced image first (cheap), then one full pass
+        pre = ln.refine_lines(
+            fine_response_small(small),
+            (start + 0.5) * scale - 0.5,
+            half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
+            crossing_lines=(coarse + 0.5) * scale - 0.5,
+            stroke_width_px=(width0 + crossing_margin_px) * scale,
+            passes=1,
+            step_px=4.0,
+            dark=fine_dark,
+        )
+        start = np.array(
+            [
+                start[k] if p is None else (p.extent + 0.5) / scale - 0.5
+                for k, p in enumerate(pre)
+            ]
+        )
+        passes = 1
     fitted = ln.refine_lines(
         fine_response,
         start,
         half_window_px=half,
-        stroke_width_px=w_mask + crossing_margin_px,
-        # after a reduced copy's settling, one pass every 8 px on the image
-        # itself first: the last pass keeps ~15 % of its start's offset, and the
-        # copy's settled lines are off by its own (blurrier) centroids
-        passes=2 if reduced else 1,
-        settle_step_px=SETTLE_STEP_PX,
-        whole_line=True,
+        crossing_lines=coarse,
+        stroke_width_px=width0 + crossing_margin_px,
+        passes=passes,
         recentre=recentre,
         dark=fine_dark,
-        # only the strokes' own crossings are masked, where their fits put them:
-        # the coarse lines of neither family sit where the search (in a stream,
-        # an earlier frame) put them; what they cross is left to the robust fit
-        crossing_lines=np.zeros((0, 2, 2)),
-        mask_own=True,
-        width_margin_px=crossing_margin_px,
     )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
     rejected = [coarse[i] for i in split.rejected]
     for idx in split.families:
-        idx = [i for i in idx if i in by_index]
         lines = [by_index[i] for i in idx if by_index[i] is not None]
         rejected += [coarse[i] for i in idx if by_index[i] is None]
         if lines:
@@ -246,11 +205,6 @@ def detect_lines(
             keep = ln.drop_duplicates(lines, distance_px=max(2.0, 0.75 * width))
             lines = [lines[k] for k in keep]
         fams.append(lines)
-    box = _RECORD.get()
-    if box is not None:
-        box.append(
-            tuple(np.array([x.extent for x in f]).reshape(-1, 2, 2) for f in fams)
-        )
     refine_kw = {
         "response": fine_response,
         "dark": fine_dark,
@@ -266,64 +220,6 @@ def detect_lines(
         split=split,
         refine=refine_kw,
     )
-
-
-def _settle(response, start, scale, *, half_window_px, width0, sizes, margin_px, dark):
-    """The lines settled on ``response`` (the image, or its copy reduced by
-    ``scale``): sampled every :data:`SETTLE_STEP_PX` of it across the whole
-    image until no line moves more than :data:`SETTLE_PX` of it (10 times that
-    on a reduced copy, whose lines two passes on the image follow). Returns (their
-    extents in full-frame pixels, ndarray (L, 2, 2); which to refine further, one
-    per stroke; the settled strokes' median width in full-frame pixels, for the
-    masks and the trimming). A line that fails keeps its start."""
-    from . import lines as ln
-
-    pre = ln.refine_lines(
-        response,
-        (start + 0.5) * scale - 0.5,
-        half_window_px=half_window_px,
-        crossing_lines=np.zeros((0, 2, 2)),
-        stroke_width_px=(width0 + margin_px) * scale,
-        passes=2,
-        settle_step_px=SETTLE_STEP_PX,
-        settle_px=SETTLE_PX * (10.0 if scale < 1 else 1.0),
-        max_settle=6,
-        mask_own=True,
-        width_margin_px=margin_px * scale,
-        dark=dark,
-        last_pass=False,
-    )
-    out = np.array(
-        [
-            start[k] if p is None else (p.extent + 0.5) / scale - 0.5
-            for k, p in enumerate(pre)
-        ]
-    )
-    # coarse pieces of one stroke have settled onto the same line: refine it once
-    keep = _distinct(pre, sizes)
-    widths = [p.width_px for p in pre if p is not None]
-    w_mask = float(np.median(widths)) / scale if widths else width0
-    return out, keep, w_mask
-
-
-def _distinct(settled: list, sizes: list[int]) -> np.ndarray:
-    """Which of the settled lines (families one after the other, ``sizes`` of
-    them each) to refine further: one per stroke (:func:`.lines.drop_duplicates`
-    within each family), and those that failed to settle."""
-    from . import lines as ln
-
-    keep = np.ones(len(settled), dtype=bool)
-    lo = 0
-    for n in sizes:
-        ids = [k for k in range(lo, lo + n) if settled[k] is not None]
-        if ids:
-            group = [settled[k] for k in ids]
-            width = float(np.median([x.width_px for x in group]))
-            kept = ln.drop_duplicates(group, distance_px=max(1.0, 0.75 * width))
-            keep[ids] = False
-            keep[[ids[j] for j in kept]] = True
-        lo += n
-    return keep
 
 
 def resplit_undistorted(

@@ -319,13 +319,6 @@ def refine_lines(
     extend_px: float = 20.0,
     recentre: bool = False,
     dark: bool = False,
-    mask_own: bool = False,
-    width_margin_px: float = 0.0,
-    settle_step_px: float | None = None,
-    settle_px: float = math.inf,
-    max_settle: int = 0,
-    last_pass: bool = True,
-    whole_line: bool = False,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -351,35 +344,6 @@ def refine_lines(
         dark (bool): the strokes are the response's minima (e.g. the grey image
             itself): the profiles are negated, which after the baseline removal
             equals sampling 1 - response. Defaults to False.
-        mask_own (bool): also mask the lines' crossings with each other at their
-            current estimates (every pass), so that the masks, like the sampling
-            lattice, follow the image rather than the starting lines; then
-            ``crossing_lines`` need only hold the other lines, and are masked
-            only before the last pass (their places are the caller's, not the
-            image's: the robust fit copes with them there); and from the second
-            pass on, masks and trimming use the median measured width (plus
-            ``width_margin_px``) instead of ``stroke_width_px``. Defaults to
-            False.
-        width_margin_px (float): see ``mask_own``. Defaults to 0.
-        settle_step_px (float | None): profile spacing of the passes before the
-            last (they only move the line; the last pass's samples make the
-            fit). Defaults to ``step_px``.
-        settle_px (float): those passes are repeated, up to ``max_settle`` more
-            than ``passes - 1``, until no line's end moves more than this, so that
-            the last pass starts from (nearly) the same line whatever the start.
-            Defaults to inf (exactly ``passes - 1`` of them).
-        max_settle (int): see ``settle_px``. Defaults to 0.
-        last_pass (bool): False: stop once settled and return the last settling
-            pass's fits (sampled every ``settle_step_px`` across the image).
-            Defaults to True.
-        whole_line (bool): every pass samples the line across the whole image
-            (the stroke is then its longest run of strong profiles), not only
-            ``extend_px`` past its ends. Defaults to False.
-
-    The profiles sit on a lattice tied to the image: every ``step_px`` along the
-    line from the foot of the perpendicular from the image centre, so that two
-    starts that converge to the same line sample the same places (and give the
-    same fit), whatever their extents.
 
     Returns:
         list: one :class:`RidgeLine` per input line (None where fitting failed).
@@ -395,32 +359,19 @@ def refine_lines(
     offs = np.arange(-h, h + 1, dtype=np.float32)
     cur = lines.copy()
     alive = np.ones(L, dtype=bool)
-    width = stroke_width_px
-    settle_step = step_px if settle_step_px is None else float(settle_step_px)
-    ref = np.array([(W - 1) / 2.0, (H - 1) / 2.0])
-    settled = 0  # passes before the last one done
-    final = passes <= 1
-    while True:
-        step = step_px if final else settle_step
+    trim = 1.5 * stroke_width_px + 2
+    for _ in range(passes):
         d = cur[:, 1] - cur[:, 0]
         length = np.linalg.norm(d, axis=1)
         alive &= length > 1e-6
         t_l = d / np.maximum(length, 1e-12)[:, None]
-        own_ends = cur.copy()
-        if whole_line or (not final and settle_px < math.inf):
-            # the whole line across the image (always when settling), so that
-            # where the stroke is found does not depend on the extent it
-            # started from
-            cur[:, 0] -= _to_border(cur[:, 0], -t_l, (W, H), h)[:, None] * t_l
-            cur[:, 1] += _to_border(cur[:, 1], t_l, (W, H), h)[:, None] * t_l
-            length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
-        cur[:, 0], n_i = _lattice(cur, t_l, length, ref, step, extend_px)
-        n_i = np.where(alive, n_i, 0)
+        n_i = np.where(alive, np.floor((length + 2 * extend_px) / step_px) + 1, 0)
+        n_i = n_i.astype(int)
         gid = np.repeat(np.arange(L), n_i)
         if len(gid) == 0:
             return [None] * L
         start = np.cumsum(n_i) - n_i
-        s = (np.arange(len(gid)) - start[gid]) * step - extend_px
+        s = (np.arange(len(gid)) - start[gid]) * step_px - extend_px
         t = t_l[gid]
         base = cur[gid, 0] + s[:, None] * t
         inside = (
@@ -429,37 +380,23 @@ def refine_lines(
             & (base[:, 1] > h)
             & (base[:, 1] < H - 1 - h)
         )
-        others, bounded = crossing_lines, None
-        if mask_own:
-            # the lines' own crossings wherever they fall (not only within the
-            # other's current extent, which would couple the lines' extents);
-            # the given ones only before the last pass (see mask_own)
-            given = crossing_lines.reshape(-1, 2, 2)[: 0 if final else None]
-            others = np.concatenate([cur[alive], given])
-            bounded = np.arange(len(others)) >= int(alive.sum())
-        s_c, margin, valid = _crossings(cur, t_l, others, h, width, bounded)
+        s_c, margin, valid = _crossings(cur, t_l, crossing_lines, h, stroke_width_px)
         if valid.any():
-            near = _near_crossings(s_c, margin, valid, n_i, start, step, extend_px)
+            near = _near_crossings(s_c, margin, valid, n_i, start, step_px, extend_px)
             inside &= ~near
         runs = _Runs(gid, L)
         alive &= runs.sum(inside.astype(float)) >= 5
         inside &= runs.spread(alive)
         if not inside.any():
             return [None] * L
-        if final:
-            # profiles as columns (2h + 1, P): one affine warp per line
-            prof = _line_strips(response, cur, t_l, n_i, h, step, extend_px)
-            prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
+        # profiles as columns (2h + 1, P): one affine warp per line
+        prof = _line_strips(response, cur, t_l, n_i, h, step_px, extend_px)
+        prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
         gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        if not final:
-            # settling: few profiles per line, one remap for all of them
-            mx = (base[None, :, 0] + offs[:, None] * nu[None, :, 0]).astype(np.float32)
-            my = (base[None, :, 1] + offs[:, None] * nu[None, :, 1]).astype(np.float32)
-            prof = _remap(response, mx, my)
         wts, tot, ok, centre = _profile_centroids(prof, offs, dark)
         peak = wts.max(axis=0)
-        if recentre and final:
+        if recentre and _ == passes - 1:
             shift = np.clip(centre, -(h - 1), h - 1)
             o = offs[:, None] + shift[None, :]
             mx = (base[None, :, 0] + o * nu[None, :, 0]).astype(np.float32)
@@ -468,25 +405,14 @@ def refine_lines(
             centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
         runs = _Runs(gid, L)
-        # the mean peak over the line's own part (not the extension beyond its
-        # ends, where what lies past a stroke's end would pull it)
-        s_own = np.einsum("ijk,ik->ij", own_ends - cur[:, None, 0], t_l)
-        own = (s >= s_own.min(axis=1)[gid]) & (s <= s_own.max(axis=1)[gid])
-        own = own.astype(float)
-        n_own = runs.sum(own)
-        med = np.where(
-            n_own > 0,
-            runs.sum(own * peak) / np.maximum(n_own, 1),
-            runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1),
-        )
+        med = runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1)
         # strong samples: peak above 40 % of the line's mean peak, centred
         strong = ok & (peak > 0.4 * runs.spread(med)) & (np.abs(centre) < h - 1)
-        # the stroke is the longest run of strong samples; trim its ends
-        lo, hi = _stroke_span(strong, s, gid, L, max(1, math.ceil(6.0 / step)))
-        lo, hi = lo[runs.ids], hi[runs.ids]
+        # the stroke is the span of strong samples; trim its ends
+        lo = np.minimum.reduceat(np.where(strong, s, np.inf), runs.starts)
+        hi = np.maximum.reduceat(np.where(strong, s, -np.inf), runs.starts)
         lo = np.repeat(lo, runs.sizes)
         hi = np.repeat(hi, runs.sizes)
-        trim = 1.5 * width + 2
         use = strong & (s >= lo + trim) & (s <= hi - trim)
         pts = base[use] + centre[use, None] * nu[use]
         g_u = gid[use]
@@ -497,10 +423,6 @@ def refine_lines(
             return [None] * L
         runs_k = _Runs(g_k, L)
         counts = runs_k.count()
-        if mask_own and np.any(alive & (counts > 0)):
-            # the next pass's masks and trim: the strokes' measured width
-            wl = runs_k.sum(eq_width[use][keep].astype(float)) / np.maximum(counts, 1)
-            width = float(np.median(wl[alive & (counts > 0)])) + width_margin_px
         alive &= counts >= 5
         # re-centre on the fitted lines (g_k is sorted: one run per line)
         dq = p_k - runs_k.spread(cen)
@@ -512,24 +434,13 @@ def refine_lines(
         umax = np.maximum.reduceat(u, first)
         upd = alive[ids]
         ids, umin, umax = ids[upd], umin[upd], umax[upd]
-        old_a, old_t = cur[:, 0].copy(), t_l
         cur[ids, 0] = cen[ids] + umin[:, None] * tdir[ids]
         cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
-        if not final:
-            settled += 1
-            moved = _moved(cur[alive], old_a[alive], old_t[alive])
-            final = settled >= passes - 1 and (
-                moved <= settle_px or settled >= passes - 1 + max_settle
-            )
-            if final and not last_pass:
-                break
-            continue
-        break
     # final RidgeLines from the last pass's robust fits
     out: list[RidgeLine | None] = [None] * L
     s_k = s[use][keep]
     w_k = eq_width[use][keep]
-    density = 1.0 / step
+    density = 1.0 / step_px
     wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
     # directions pointing right (mostly horizontal lines) or down
     tx, ty = tdir[:, 0], tdir[:, 1]
@@ -550,7 +461,7 @@ def refine_lines(
     wdev = w_k.astype(float) - runs_k.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
     wslope = runs_k.sum((u - runs_k.spread(ubar)) * wdev) / uvar
-    index = np.round(s_k / step).astype(int)
+    index = np.round(s_k / step_px).astype(int)
     bounds = np.append(first, len(g_k))
     for k in range(len(first)):
         i = int(g_k[first[k]])
@@ -572,71 +483,6 @@ def refine_lines(
             width_slope=float(wslope[i]) if np.isfinite(wslope[i]) else 0.0,
         )
     return out
-
-
-def _stroke_span(strong, s, gid, n, gap):
-    """Per line (n,), where its stroke starts and ends (s of its first and last
-    strong sample, inf / -inf if none): the run of strong samples with the most
-    of them, a run ending where ``gap`` or more sampled, weak ones follow (so
-    that something strong beyond a gap past the stroke's end, which a longer
-    sampled range may reach, does not lengthen it)."""
-    lo = np.full(n, np.inf)
-    hi = np.full(n, -np.inf)
-    si = np.flatnonzero(strong)
-    if len(si) == 0:
-        return lo, hi
-    g = gid[si]
-    new = np.ones(len(si), dtype=bool)
-    new[1:] = (g[1:] != g[:-1]) | (np.diff(si) > gap)
-    seg = np.cumsum(new) - 1
-    count = np.bincount(seg)
-    seg_line = g[new]
-    order = np.lexsort((-count, seg_line))  # per line, the largest run first
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = seg_line[order][1:] != seg_line[order][:-1]
-    best = np.zeros(len(count), dtype=bool)
-    best[order[first]] = True
-    on = best[seg]
-    np.minimum.at(lo, g[on], s[si][on])
-    np.maximum.at(hi, g[on], s[si][on])
-    return lo, hi
-
-
-def _moved(lines, a, t) -> float:
-    """Largest normal distance of the ends of ``lines`` (n, 2, 2) from the lines
-    through a (n, 2) along t (n, 2): how far a pass moved them (px)."""
-    if len(lines) == 0:
-        return 0.0
-    d = lines - a[:, None, :]
-    r = d[..., 0] * t[:, None, 1] - d[..., 1] * t[:, None, 0]
-    return float(np.max(np.abs(r)))
-
-
-def _to_border(p, t, size, h):
-    """(L,) distance from points p (L, 2) along directions t (L, 2) to the edge
-    of the image's sampled part (h px inside the frame), 0 where already out."""
-    W, H = size
-    lo = np.array([h, h], dtype=float)
-    hi = np.array([W - 1 - h, H - 1 - h], dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.where(t > 0, (hi - p) / t, np.where(t < 0, (lo - p) / t, np.inf))
-    return np.clip(np.min(d, axis=1), 0, None)
-
-
-def _lattice(cur, t_l, length, ref, step, extend):
-    """Where each line's profiles go: the points foot + k step t (foot: of the
-    perpendicular from ``ref``, k integer) from ``extend`` before the line's first
-    end to ``extend`` past its second; returned as the start a (L, 2) such that
-    the samples are a + (j step - extend) t, j = 0 .. n - 1, and their count n
-    (L,). The set does not change when the line's direction is reversed."""
-    a = cur[:, 0]
-    s_a = np.einsum("ij,ij->i", a - ref, t_l)  # a = foot + s_a t
-    foot = a - s_a[:, None] * t_l
-    k0 = np.ceil((s_a - extend) / step - 1e-9)
-    k1 = np.floor((s_a + length + extend) / step + 1e-9)
-    n = np.maximum(k1 - k0 + 1, 0).astype(int)
-    start = foot + (k0 * step + extend)[:, None] * t_l
-    return start, n
 
 
 def _line_strips(response, cur, t_l, n_i, h, step, extend):
@@ -870,12 +716,10 @@ def _near_crossings(s_c, margin, valid, n_i, start, step, extend):
     return np.cumsum(diff[:-1]) > 0
 
 
-def _crossings(lines, t_l, others, h, width, bounded=None):
+def _crossings(lines, t_l, others, h, width):
     """Crossings of every line a + s t with the ``others``: positions s_c (L, K)
     along the line, mask half-widths (L, K) and which are real (L, K). Lines
-    within 5 degrees of parallel (the line itself included) are ignored; a
-    crossing counts within the other line's extent (plus a margin) only, unless
-    ``bounded`` (K,) is given and False for that line."""
+    within 5 degrees of parallel (the line itself included) are ignored."""
     a = lines[:, 0]
     p = others[:, 0]
     d = others[:, 1] - others[:, 0]
@@ -892,10 +736,7 @@ def _crossings(lines, t_l, others, h, width, bounded=None):
         sing, 0.087
     )
     # only crossings within the other line's extent (plus a margin)
-    within = (v_c > -margin - 2 * width) & (v_c < ln[None, :] + margin + 2 * width)
-    if bounded is not None:
-        within |= ~bounded[None, :]
-    valid &= within
+    valid &= (v_c > -margin - 2 * width) & (v_c < ln[None, :] + margin + 2 * width)
     return s_c, margin, valid
 
 

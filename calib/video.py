@@ -143,28 +143,25 @@ def calibrate_frames(
     Returns:
         list[FrameResult]: one per frame, lost frames included.
     """
-    from .detection import recorded_lines
     from .pipeline import calibrate
 
     lost = (PatternNotFoundError, NotObservableError)
     stream = stream and streamable(options)
     out = []
-    prev = None  # the last frame's detected lines, for the streaming mode
+    prev = None  # the last calibration, for the streaming mode
     for k, t, image in frames:
         label = labels(k) if labels else f"frame {k}"
         cal = None
         if stream and prev is not None:
-            cal, prev = _calibrate_streamed(image, options, prev)
+            cal = _calibrate_streamed(image, options, prev)
         if cal is None:
             try:
-                with recorded_lines() as box:
-                    cal = calibrate(image, options)
-                prev = box[-1] if box else None
+                cal = calibrate(image, options)
             except lost as exc:
                 res = FrameResult(k, t, None, str(exc), label)
-                prev = None
         if cal is not None:
             res = FrameResult(k, t, cal, None, label)
+        prev = cal
         out.append(res)
         if progress is not None:
             progress(len(out), res)
@@ -186,25 +183,20 @@ def streamable(options) -> bool:
 
 
 def _calibrate_streamed(image, options, prev):
-    """``image`` calibrated from ``prev`` (the last frame's detected lines per
-    family, :func:`.detection.recorded_lines`): (calibration, its detected
-    lines), or (None, None) when that loses the pattern or a line (the caller
-    then detects from scratch)."""
-    from .detection import prior_lines, recorded_lines
+    """``image`` calibrated from ``prev``'s segments, or None when that loses the
+    pattern or a line (the caller then detects from scratch)."""
+    from .detection import prior_lines
     from .pipeline import calibrate
 
+    segs = [np.asarray(s).reshape(-1, 2, 2) for s in prev.segments]
     try:
-        with prior_lines(np.concatenate(prev)), recorded_lines() as box:
+        with prior_lines(np.concatenate(segs)):
             cal = calibrate(image, options)
     except (PatternNotFoundError, NotObservableError):
-        return None, None
-    found = box[-1] if box else None
-    if found is None or any(
-        a < b
-        for a, b in zip(sorted(map(len, found)), sorted(map(len, prev)), strict=True)
-    ):
-        return None, None
-    return cal, found
+        return None
+    if any(n < len(s) for n, s in zip(cal.n_lines, segs, strict=True)):
+        return None
+    return cal
 
 
 def per_frame_csv(results: Iterable[FrameResult]) -> str:

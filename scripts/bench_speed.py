@@ -5,13 +5,10 @@ side by side in one run, single thread; write benchmarks/speed.{json,md}.
 "before" is the code at ``git merge-base HEAD main``, exported with ``git archive``
 and timed in a subprocess of its own; "after" is this tree, also in a subprocess.
 The subprocesses alternate round by round, so the shared machine's load changes
-hit both alike; the CPU time of the worker (time.process_time) is reported beside
-the wall-clock time, being less sensitive to the other jobs. Every measurement
-runs with cv2.setNumThreads(1) and
+hit both alike. Every measurement runs with cv2.setNumThreads(1) and
 OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal design
 (noise 0.02, blur 0.5 px) through a lens ramping by 0.2 mm per frame; the stills
-are the first frame of each sequence, the 3840x2160 one also as a BGR image, plus
-the Blender renders given with --still.
+are the first frame of each sequence, plus the Blender renders given with --still.
 Each image is decoded once and handed to ``calibrate`` as its 8-bit array (as a
 video's frames are), so the time includes the conversion to grey, not the PNG
 decoding.
@@ -60,21 +57,20 @@ for line in sys.stdin:
     o = CalibrationOptions(angle_deg=job["angle"])
     if "still" in job:
         im = img(job["still"])
-        t, c = time.perf_counter(), time.process_time()
+        t = time.perf_counter()
         cal = calibrate(im, o)
-        dt, dc = time.perf_counter() - t, time.process_time() - c
-        ans = {"s": dt, "cpu": dc, "f": cal.focal_length_px, "std": cal.std_px}
+        dt = time.perf_counter() - t
+        ans = {"s": dt, "f": cal.focal_length_px, "std": cal.std_px}
     elif job["stream"] and not hasattr(video, "streamable"):
         ans = None
     else:
         frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
         kw = {"stream": True} if job["stream"] else {}
-        t, c = time.perf_counter(), time.process_time()
+        t = time.perf_counter()
         res = video.calibrate_frames(frames, o, **kw)
-        dt, dc = time.perf_counter() - t, time.process_time() - c
+        dt = time.perf_counter() - t
         ans = {
             "s": dt / len(frames),
-            "cpu": dc / len(frames),
             "f": [r.calibration.focal_length_px for r in res],
             "std": [r.calibration.std_px for r in res],
         }
@@ -126,12 +122,6 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
             paths.append(str(p))
         stills[f"{w}x{h} synthetic"] = paths[0]
         videos[f"{w}x{h}"] = paths
-    # a colour frame (as a video or a render hands it over): the grey conversion
-    w, h = SIZES[-1]
-    bgr = tmp / f"{w}x{h}_bgr.png"
-    grey = cv2.imread(stills[f"{w}x{h} synthetic"], cv2.IMREAD_UNCHANGED)
-    cv2.imwrite(str(bgr), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
-    stills[f"{w}x{h} synthetic, BGR"] = str(bgr)
     return stills, videos, alpha
 
 
@@ -205,9 +195,8 @@ def main() -> None:
                         ans = workers[which]({**job, "angle": alpha})
                         if ans is None:
                             continue
-                        slot = res[which].setdefault(name, {**ans, "s": [], "cpu": []})
+                        slot = res[which].setdefault(name, {**ans, "s": []})
                         slot["s"].append(ans["s"])
-                        slot["cpu"].append(ans["cpu"])
         finally:
             for w in workers.values():
                 w.close()
@@ -226,16 +215,14 @@ def main() -> None:
         "",
         "## One still: calibrate() time against resolution",
         "",
-        "| image | before (ms) | after (ms) | before CPU (ms) | after CPU (ms) | "
-        "f before (px) | f after (px) | (f after - f before) / sigma |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| image | before (ms) | after (ms) | f before (px) | f after (px) |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for name in stills:
         b, a = res["before"][name], res["after"][name]
         lines.append(
             f"| {name} | {1e3 * _med(b['s']):.0f} | {1e3 * _med(a['s']):.0f} | "
-            f"{1e3 * _med(b['cpu']):.0f} | {1e3 * _med(a['cpu']):.0f} | "
-            f"{b['f']:.6f} | {a['f']:.6f} | {(a['f'] - b['f']) / b['std']:+.2f} |"
+            f"{b['f']:.6f} | {a['f']:.6f} |"
         )
     lines += [
         "",
@@ -243,9 +230,8 @@ def main() -> None:
         f"{35 + 0.2 * (args.frames - 1):.1f} mm",
         "",
         "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
-        "fps | streamed (ms/frame) | fps | CPU ms/frame: single before, after, "
-        "streamed | max abs(f_stream - f_single) / sigma |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "fps | streamed (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in videos:
         s = res["after"][name + ":single"]
@@ -264,12 +250,10 @@ def main() -> None:
                 "max_dev_sigma": dev,
             }
         )
-        cpu = [_med(x["cpu"]) for x in (res["before"][name + ":single"], s, st)]
-        res["rows"][-1]["cpu_s"] = cpu
         lines.append(
             f"| {name} | {1e3 * tb:.0f} | {1e3 * ts:.0f} | {1 / ts:.1f} | "
             f"{1e3 * tt:.0f} | "
-            f"{1 / tt:.1f} | {', '.join(f'{1e3 * c:.0f}' for c in cpu)} | {dev:.2f} |"
+            f"{1 / tt:.1f} | {dev:.2f} |"
         )
     out = Path(args.out)
     (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
