@@ -406,10 +406,24 @@ def fuse_views(
             message names the degeneracy).
     """
     views = list(views)
+    _check_views(views, estimate_principal_point)
+    fit = _JointFit(views, estimate_principal_point)
+    theta, iterations = fit.solve(max_iterations)
+    g, var, jac = fit.evaluate(theta)
+    w = 1.0 / var
+    normal = _normal_matrix(jac, w)
+    _check_observable(views, normal, g, float(theta[0]), estimate_principal_point)
+    cov, dof, std = _covariance(views, normal, jac, w, var)
+    test = _chi2_test(g, w, jac, np.array([v.dof for v in views]))
+    return _joint_result(views, theta, (cov, dof, std), test, confidence, iterations)
+
+
+def _check_views(views: list[ViewObservation], estimate_principal_point: bool):
+    """Refuse no views, a view without a finite f or sigma, and views that cannot
+    carry a principal point (of different sizes, or fewer than three)."""
     n = len(views)
     if n == 0:
         raise InputError("no views to fuse")
-    p = 3 if estimate_principal_point else 1
     for v in views:
         if not (
             math.isfinite(v.focal_px)
@@ -422,66 +436,107 @@ def fuse_views(
                 f"f is not observable from the view {v.label or views.index(v)}: "
                 "it has no finite f or sigma of its own"
             )
-    if estimate_principal_point:
-        sizes = {v.image_size for v in views}
-        if len(sizes) > 1:
-            raise InputError(
-                f"the principal point is estimated for views of one size; got {sizes}"
-            )
-        if n < 3:
-            raise NotObservableError(
-                f"the principal point cannot be estimated from {n} view"
-                f"{'s' if n > 1 else ''}: each view's two vanishing points give one "
-                "constraint on (f, cx, cy), so at least 3 views with differently "
-                "oriented plates are needed (roll the camera about its axis, or turn "
-                "the rig, between views)"
-            )
-    fs = np.array([v.focal_px for v in views])
-    ws = 1.0 / np.array([v.std_px for v in views]) ** 2
-    f0 = float(np.sum(ws * fs) / np.sum(ws))
-    c0 = np.mean([v.principal_point for v in views], axis=0)
-    theta = np.array([f0, *c0]) if estimate_principal_point else np.array([f0])
+    if not estimate_principal_point:
+        return
+    sizes = {v.image_size for v in views}
+    if len(sizes) > 1:
+        raise InputError(
+            f"the principal point is estimated for views of one size; got {sizes}"
+        )
+    if n < 3:
+        raise NotObservableError(
+            f"the principal point cannot be estimated from {n} view"
+            f"{'s' if n > 1 else ''}: each view's two vanishing points give one "
+            "constraint on (f, cx, cy), so at least 3 views with differently "
+            "oriented plates are needed (roll the camera about its axis, or turn "
+            "the rig, between views)"
+        )
 
-    def evaluate(th):
-        g, var, jac = np.empty(n), np.empty(n), np.empty((n, p))
-        for i, v in enumerate(views):
-            c = th[1:3] if estimate_principal_point else v.principal_point
+
+def _normal_matrix(jac: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """J^T W J."""
+    return jac.T @ (w[:, None] * jac)
+
+
+class _JointFit:
+    """The weighted least squares of the views' constraints in theta = (f) or
+    (f, cx, cy), minimised by Gauss-Newton with step halving."""
+
+    def __init__(self, views: list[ViewObservation], estimate_principal_point: bool):
+        self.views = views
+        self.estimate_pp = estimate_principal_point
+        self.p = 3 if estimate_principal_point else 1
+
+    def start(self) -> np.ndarray:
+        """The inverse-variance weighted mean of the views' f (and their mean
+        principal point)."""
+        fs = np.array([v.focal_px for v in self.views])
+        ws = 1.0 / np.array([v.std_px for v in self.views]) ** 2
+        f0 = float(np.sum(ws * fs) / np.sum(ws))
+        c0 = np.mean([v.principal_point for v in self.views], axis=0)
+        return np.array([f0, *c0]) if self.estimate_pp else np.array([f0])
+
+    def evaluate(self, th):
+        """Every view's g, V[g] and dg/dtheta at ``th``."""
+        n = len(self.views)
+        g, var, jac = np.empty(n), np.empty(n), np.empty((n, self.p))
+        for i, v in enumerate(self.views):
+            c = th[1:3] if self.estimate_pp else v.principal_point
             g[i], var[i], grad = v.constraint(float(th[0]), c)
-            jac[i] = grad[:p]
+            jac[i] = grad[: self.p]
         return g, var, jac
 
-    def cost(th):
+    def cost(self, th) -> float:
+        """sum g^2 / V[g] (inf for a non-positive f)."""
         if not th[0] > 0:
             return math.inf
-        g, var, _ = evaluate(th)
+        g, var, _ = self.evaluate(th)
         return float(np.sum(g * g / var))
 
-    it = 0
-    s_now = cost(theta)
-    for it in range(1, max_iterations + 1):  # noqa: B007
-        g, var, jac = evaluate(theta)
+    def gauss_newton_step(self, theta):
+        """The Gauss-Newton step at ``theta`` (None when the normal matrix is
+        singular)."""
+        g, var, jac = self.evaluate(theta)
         w = 1.0 / var
-        normal = jac.T @ (w[:, None] * jac)
         try:
-            step = -np.linalg.solve(normal, jac.T @ (w * g))
+            return -np.linalg.solve(_normal_matrix(jac, w), jac.T @ (w * g))
         except np.linalg.LinAlgError:
-            break
+            return None
+
+    def line_search(self, theta, step, s_now):
+        """(lambda, theta + lambda step, its cost) for the first lambda = 1, 1/2,
+        ... that does not raise the cost (None below 1e-6)."""
         lam = 1.0
         while lam > 1e-6:
             trial = theta + lam * step
-            s_try = cost(trial)
+            s_try = self.cost(trial)
             if s_try <= s_now * (1 + 1e-12):
-                break
+                return lam, trial, s_try
             lam *= 0.5
-        else:
-            break
-        theta, s_now = trial, s_try
-        if np.max(np.abs(lam * step)) <= 1e-10 * theta[0]:
-            break
-    g, var, jac = evaluate(theta)
-    w = 1.0 / var
-    normal = jac.T @ (w[:, None] * jac)
-    f_hat = float(theta[0])
+        return None
+
+    def solve(self, max_iterations: int) -> tuple[np.ndarray, int]:
+        """theta_hat and the number of steps taken."""
+        theta = self.start()
+        it = 0
+        s_now = self.cost(theta)
+        for it in range(1, max_iterations + 1):  # noqa: B007
+            step = self.gauss_newton_step(theta)
+            if step is None:
+                break
+            found = self.line_search(theta, step, s_now)
+            if found is None:
+                break
+            lam, theta, s_now = found
+            if np.max(np.abs(lam * step)) <= 1e-10 * theta[0]:
+                break
+        return theta, it
+
+
+def _check_observable(views, normal, g, f_hat: float, estimate_principal_point):
+    """Refuse a joint estimate that is not finite, or a principal point whose
+    weakest direction is looser than MAX_PRINCIPAL_POINT_RELATIVE_STD f."""
+    p = normal.shape[0]
     if not (np.all(np.isfinite(normal)) and np.all(np.isfinite(g)) and f_hat > 0):
         raise NotObservableError(
             _degeneracy(views, math.inf, np.full(p, math.nan), f_hat)
@@ -494,21 +549,20 @@ def fuse_views(
         math.isfinite(weakest) and weakest < MAX_PRINCIPAL_POINT_RELATIVE_STD * f_hat
     ):
         raise NotObservableError(_degeneracy(views, weakest, vec_n[:, 0], f_hat))
+
+
+def _covariance(views, normal, jac, w, var) -> tuple[np.ndarray, list[float], float]:
+    """The covariance of theta_hat (Meier's factor applied), each parameter's
+    degrees of freedom (Welch-Satterthwaite) and sigma_f with the part common to
+    all views."""
+    p = normal.shape[0]
     cov = np.linalg.inv(normal)
     # theta_hat - theta = -B g to first order: B's rows give each view's share
     b = cov @ (jac.T * w)
     shares = b * b * var  # (p, n): view i's part of Var[theta_k]
     nu = np.array([v.dof for v in views])
     dof = [_satterthwaite(shares[k], nu) for k in range(p)]
-    # weights from estimated variances: the weighted estimate varies more than
-    # (J^T W J)^-1 says (Meier 1953: 1 + 4 sum s (1 - s) / nu for the weighted
-    # mean, s = each view's share); applied per parameter with its shares
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = shares / shares.sum(axis=1, keepdims=True)
-        meier = 1.0 + 4.0 * np.sum(
-            np.where(np.isfinite(nu), frac * (1 - frac) / nu, 0.0), axis=1
-        )
-    meier = np.where(np.isfinite(meier), meier, 1.0)
+    meier = _meier_factor(shares, nu)
     scale = np.sqrt(meier)
     cov = cov * np.outer(scale, scale)
     shares = shares * meier[:, None]
@@ -522,6 +576,27 @@ def fuse_views(
     if common > 0:
         den = float(np.sum(shares[0] ** 2 / nu)) + common**4 / float(np.min(nu))
         dof[0] = (var_f + common**2) ** 2 / den if den > 0 else math.inf
+    return cov, dof, std
+
+
+def _meier_factor(shares: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """Per parameter, 1 + 4 sum s (1 - s) / nu (s: each view's share).
+
+    The weights come from estimated variances, so the weighted estimate varies
+    more than (J^T W J)^-1 says (Meier 1953, for the weighted mean); applied per
+    parameter with its shares; 1 where it is not finite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = shares / shares.sum(axis=1, keepdims=True)
+        meier = 1.0 + 4.0 * np.sum(
+            np.where(np.isfinite(nu), frac * (1 - frac) / nu, 0.0), axis=1
+        )
+    return np.where(np.isfinite(meier), meier, 1.0)
+
+
+def _chi2_test(g, w, jac, nu) -> tuple[float, int, float | None, list, list[int]]:
+    """chi^2, its degrees of freedom, its p-value, each view's deleted residual
+    and the flagged views (the last three only with dof > 0)."""
+    n, p = jac.shape
     e = g * np.sqrt(w)
     chi2_val = float(np.sum(e * e))
     chi2_dof = n - p
@@ -533,6 +608,17 @@ def fuse_views(
 
         p_value = float(chi2_dist.sf(chi2_val, chi2_dof))
         residuals, flagged = _flag_views(g, w, jac, nu)
+    return chi2_val, chi2_dof, p_value, residuals, flagged
+
+
+def _joint_result(
+    views, theta, uncertainty, test, confidence: float, iterations: int
+) -> JointCalibration:
+    """The :class:`JointCalibration` (refused when sigma_f is too large)."""
+    cov, dof, std = uncertainty
+    chi2_val, chi2_dof, p_value, residuals, flagged = test
+    f_hat = float(theta[0])
+    estimate_principal_point = len(theta) == 3
     z = quantile(confidence, dof[0])
     pp_std = pp_dof = None
     pp = tuple(float(c) for c in views[0].principal_point)
@@ -551,7 +637,7 @@ def fuse_views(
         dof=float(dof[0]),
         confidence=float(confidence),
         ci_px=(f_hat - z * std, f_hat + z * std),
-        n_views=n,
+        n_views=len(views),
         chi2=chi2_val,
         chi2_dof=chi2_dof,
         p_value=p_value,
@@ -565,7 +651,7 @@ def fuse_views(
         view_focal_px=[float(v.focal_px) for v in views],
         view_std_px=[float(v.std_px) for v in views],
         principal_point_dof=pp_dof,
-        iterations=it,
+        iterations=iterations,
     )
 
 
