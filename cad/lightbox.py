@@ -198,6 +198,10 @@ class _EdgeCuts:
         if s1 - s0 > 1e-9:
             self.cuts.setdefault((panel, edge), []).append((s0, s1))
 
+    def of(self, panel: str) -> dict[int, list[tuple[float, float]]]:
+        """The panel's intervals, by edge."""
+        return {e: iv for (p, e), iv in self.cuts.items() if p == panel}
+
 
 def _edge_param(T, base, edge, origin, direction):
     """Map for panel edge ``edge``: world param p ↦ edge param s, and its length."""
@@ -290,6 +294,104 @@ def build_light_box(
         InputError: on a thickness the joints or the box cannot take, a bad kerf,
             or an inconsistent light box.
     """
+    box = _BoxSize.of(design, material_mm, kerf_mm)
+    frames = _panel_frames(box)
+    joints, cuts = _finger_joints(box, frames)
+    panels = {
+        name: Panel(name, _walk(base, cuts.of(name), box.t), [], [], T, base)
+        for name, (T, base) in frames.items()
+    }
+    _cut_window(panels["TOP"], design, box, frames["TOP"][0])
+    slot = _cut_diffuser_slot(panels, box, diffuser_mm)
+    zc = _cut_cable_hole(panels["BACK"], box)
+    panels["LIP"] = _lip(box)
+    return LightBoxGeometry(
+        panels=panels,
+        joints=joints,
+        material_mm=box.t,
+        beta_deg=math.degrees(box.beta),
+        diffuser_mm=(box.W, float(slot[3] - slot[2] - 1.0)),
+        info=_info(box, slot, zc, joints),
+    )
+
+
+def _rect(a0: float, a1: float, b0: float, b1: float) -> np.ndarray:
+    """The rectangle [a0, a1] x [b0, b1] (CCW)."""
+    return np.array([[a0, b0], [a1, b0], [a1, b1], [a0, b1]], dtype=float)
+
+
+@dataclass(frozen=True)
+class _BoxSize:
+    """The box's checked dimensions (mm) and what follows from them.
+
+    Attributes:
+        t, k: material thickness and kerf.
+        W, D, Hf, Hb: outer width, depth, front and back height.
+        beta, sb, cb: the top's incline (radians), its sine and cosine.
+        u, nrm: up the slope and the top's normal (toward the camera and up).
+        L_top: the top panel's length along the slope (it ends where its
+            underside meets y = D).
+        h_front, h_back: the front and back panels' heights.
+        top0: the top panel's origin (underside, front edge).
+    """
+
+    t: float
+    k: float
+    W: float
+    D: float
+    Hf: float
+    Hb: float
+    beta: float
+    sb: float
+    cb: float
+    u: np.ndarray
+    nrm: np.ndarray
+    L_top: float
+    h_front: float
+    h_back: float
+    top0: np.ndarray
+
+    @property
+    def half(self) -> float:
+        return self.W / 2.0
+
+    @classmethod
+    def of(cls, design, material_mm: float, kerf_mm: float) -> _BoxSize:
+        """The design's light box in ``material_mm`` sheet, checked."""
+        t, k = _check_material(material_mm, kerf_mm)
+        lb = design.light_box
+        W, D = float(lb.width_mm), float(lb.depth_mm)
+        Hf, Hb = float(lb.front_height_mm), float(lb.back_height_mm)
+        beta = math.radians(float(lb.incline_deg))
+        if not (W > 0 and D > 0 and Hf > 0 and Hb > Hf and 0 < beta < math.pi / 2):
+            raise InputError("the design's light box has impossible dimensions")
+        if abs((Hb - Hf) - D / math.tan(beta)) > 1e-3 * max(1.0, Hb):
+            raise InputError(
+                "the design's light box is inconsistent: back − front height must "
+                "be depth × cot(incline)"
+            )
+        sb, cb = math.sin(beta), math.cos(beta)
+        if min(W, D, Hf) < 8 * t:
+            raise InputError(
+                f"{t:g} mm material is too thick for a {W:.0f} × {D:.0f} × "
+                f"{Hf:.0f} mm box"
+            )
+        nrm = np.array([0.0, -cb, sb])
+        L = D / sb  # slope length of the top face
+        top0 = np.array([0.0, 0.0, Hf]) - t * nrm
+        return cls(
+            t, k, W, D, Hf, Hb, beta, sb, cb,
+            u=np.array([0.0, sb, cb]),
+            nrm=nrm,
+            L_top=L - t * cb / sb,
+            h_front=Hf - t * sb,  # the top panel's front underside edge rests on it
+            h_back=float(top0[2] + (D - t - top0[1]) / sb * cb),  # at y = D − t
+            top0=top0,
+        )  # fmt: skip
+
+
+def _check_material(material_mm: float, kerf_mm: float) -> tuple[float, float]:
+    """(t, k) as floats: a positive thickness, a kerf below half of it."""
     t = float(material_mm)
     k = float(kerf_mm)
     if not (math.isfinite(t) and t > 0):
@@ -298,154 +400,127 @@ def build_light_box(
         raise InputError(
             f"kerf must be between 0 and half the material thickness, got {k:g} mm"
         )
-    lb = design.light_box
-    W, D = float(lb.width_mm), float(lb.depth_mm)
-    Hf, Hb = float(lb.front_height_mm), float(lb.back_height_mm)
-    beta = math.radians(float(lb.incline_deg))
-    if not (W > 0 and D > 0 and Hf > 0 and Hb > Hf and 0 < beta < math.pi / 2):
-        raise InputError("the design's light box has impossible dimensions")
-    if abs((Hb - Hf) - D / math.tan(beta)) > 1e-3 * max(1.0, Hb):
-        raise InputError(
-            "the design's light box is inconsistent: back − front height must be "
-            "depth × cot(incline)"
-        )
-    sb, cb = math.sin(beta), math.cos(beta)
-    if min(W, D, Hf) < 8 * t:
-        raise InputError(
-            f"{t:g} mm material is too thick for a {W:.0f} × {D:.0f} × {Hf:.0f} mm box"
-        )
-    u = np.array([0.0, sb, cb])  # up the slope (world)
-    nrm = np.array([0.0, -cb, sb])  # top normal, toward the camera and up
-    L = D / sb  # slope length of the top face
-    L_top = L - t * cb / sb  # the top panel ends where its underside meets y = D
-    h_front = Hf - t * sb  # the top panel's front underside edge rests on it
-    top0 = np.array([0.0, 0.0, Hf]) - t * nrm  # top panel origin (underside, front)
-    h_back = float(top0[2] + (D - t - top0[1]) / sb * cb)  # underside at y = D − t
+    return t, k
 
-    # --------------------------------------------------------------- the panels
-    half = W / 2.0
-    rect = lambda a0, a1, b0, b1: np.array(  # noqa: E731
-        [[a0, b0], [a1, b0], [a1, b1], [a0, b1]], dtype=float
-    )
-    trap = np.array([[0.0, 0.0], [D, 0.0], [D, Hb], [0.0, Hf]])
-    frames = {
-        "BOTTOM": (_frame([1, 0, 0], [0, 1, 0], [0, 0, 0]), rect(-half, half, 0, D)),
+
+def _panel_frames(box: _BoxSize) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every jointed panel's frame (T_world_panel) and convex base outline."""
+    t, D, half = box.t, box.D, box.half
+    trap = np.array([[0.0, 0.0], [D, 0.0], [D, box.Hb], [0.0, box.Hf]])
+    return {
+        "BOTTOM": (_frame([1, 0, 0], [0, 1, 0], [0, 0, 0]), _rect(-half, half, 0, D)),
         "FRONT": (
             _frame([1, 0, 0], [0, 0, 1], [0, t, 0]),
-            rect(-half, half, 0, h_front),
+            _rect(-half, half, 0, box.h_front),
         ),
         "BACK": (
             _frame([-1, 0, 0], [0, 0, 1], [0, D - t, 0]),
-            rect(-half, half, 0, h_back),
+            _rect(-half, half, 0, box.h_back),
         ),
         "SIDE L": (_frame([0, 1, 0], [0, 0, 1], [-half, 0, 0]), trap),
         "SIDE R": (_frame([0, 1, 0], [0, 0, 1], [half - t, 0, 0]), trap),
-        "TOP": (_frame([1, 0, 0], u, top0), rect(-half, half, 0, L_top)),
+        "TOP": (_frame([1, 0, 0], box.u, box.top0), _rect(-half, half, 0, box.L_top)),
     }
 
-    # --------------------------------------------------------------- the joints
+
+def _joint_specs(box: _BoxSize) -> list[tuple]:
+    """Per joint: a, edge of a, b, edge of b, origin, direction, range, end
+    owners, cross."""
+    t, W, D, Hf, half = box.t, box.W, box.D, box.Hf, box.half
+    hf, hb, u, nrm, top = box.h_front, box.h_back, box.u, box.nrm, box.L_top
     ex, ey, ez = np.eye(3)
-    specs = [
-        # a, edge of a, b, edge of b, origin, direction, range, end owners, cross
+    return [
         ("BOTTOM", 0, "FRONT", 0, [-half, 0, 0], ex, (t, W - t), ("", ""), (ey, ez)),
         ("BOTTOM", 2, "BACK", 0, [-half, D, 0], ex, (t, W - t), ("", ""), (-ey, ez)),
         ("BOTTOM", 3, "SIDE L", 0, [-half, 0, 0], ey, (t, D - t), ("", ""), (ex, ez)),
         ("BOTTOM", 1, "SIDE R", 0, [half, 0, 0], ey, (t, D - t), ("", ""), (-ex, ez)),
-        ("SIDE L", 3, "FRONT", 3, [-half, 0, 0], ez, (t, h_front), ("", "A"), (ex, ey)),
-        ("SIDE R", 3, "FRONT", 1, [half, 0, 0], ez, (t, h_front), ("", "A"), (-ex, ey)),
-        ("SIDE L", 1, "BACK", 1, [-half, D, 0], ez, (t, h_back), ("", "A"), (ex, -ey)),
-        ("SIDE R", 1, "BACK", 3, [half, D, 0], ez, (t, h_back), ("", "A"), (-ex, -ey)),
-        (
-            "SIDE L",
-            2,
-            "TOP",
-            3,
-            [-half, 0, Hf],
-            u,
-            (2 * t, L_top - 2 * t),
-            ("A", "A"),
-            (ex, -nrm),
-        ),
-        (
-            "SIDE R",
-            2,
-            "TOP",
-            1,
-            [half, 0, Hf],
-            u,
-            (2 * t, L_top - 2 * t),
-            ("A", "A"),
-            (-ex, -nrm),
-        ),
-    ]
+        ("SIDE L", 3, "FRONT", 3, [-half, 0, 0], ez, (t, hf), ("", "A"), (ex, ey)),
+        ("SIDE R", 3, "FRONT", 1, [half, 0, 0], ez, (t, hf), ("", "A"), (-ex, ey)),
+        ("SIDE L", 1, "BACK", 1, [-half, D, 0], ez, (t, hb), ("", "A"), (ex, -ey)),
+        ("SIDE R", 1, "BACK", 3, [half, D, 0], ez, (t, hb), ("", "A"), (-ex, -ey)),
+        ("SIDE L", 2, "TOP", 3, [-half, 0, Hf], u, (2 * t, top - 2 * t), ("A", "A"),
+         (ex, -nrm)),
+        ("SIDE R", 2, "TOP", 1, [half, 0, Hf], u, (2 * t, top - 2 * t), ("A", "A"),
+         (-ex, -nrm)),
+    ]  # fmt: skip
+
+
+def _finger_joints(box: _BoxSize, frames) -> tuple[list[Joint], _EdgeCuts]:
+    """Every finger joint, and the inset intervals they cut into the panels'
+    edges."""
     cuts = _EdgeCuts()
-    joints = []
-    for a, ea, b, eb, origin, direction, (r0, r1), owners, cross in specs:
-        origin = np.asarray(origin, dtype=float)
-        what = f"{a.lower()}-{b.lower()}"
-        n = _finger_count(r1 - r0, t, what)
-        if k >= (r1 - r0) / n / 2:
-            raise InputError(f"kerf {k:g} mm is too wide for the {what} fingers")
-        edges = np.linspace(r0, r1, n + 1)
-        segs = tuple(
-            Segment(float(edges[i]), float(edges[i + 1]), a if i % 2 == 0 else b)
-            for i in range(n)
-        )
-        for name, e, other in ((a, ea, b), (b, eb, a)):
-            T, base = frames[name]
-            to_s, length = _edge_param(T, base, e, origin, direction)
-            for seg in segs:
-                if seg.owner == other:
-                    s0, s1 = sorted((to_s(seg.start), to_s(seg.end)))
-                    cuts.add(name, e, s0, s1)
-            # the edge outside the range: cut away unless this panel owns it
-            for end, (lo, hi) in enumerate(((-1e9, r0), (r1, 1e9))):
-                owner = owners[end]
-                mine = (owner == "A" and name == a) or (owner == "B" and name == b)
-                if not mine:
-                    s0, s1 = sorted((to_s(lo), to_s(hi)))
-                    cuts.add(name, e, max(s0, 0.0), min(s1, length))
-        joints.append(
-            Joint(
-                a,
-                b,
-                origin,
-                np.asarray(direction, float),
-                segs,
-                (np.asarray(cross[0], float) * t, np.asarray(cross[1], float) * t),
-            )
-        )
+    joints = [_finger_joint(spec, box, frames, cuts) for spec in _joint_specs(box)]
+    return joints, cuts
 
-    panels: dict[str, Panel] = {}
-    for name, (T, base) in frames.items():
-        edge_cuts = {e: iv for (p, e), iv in cuts.cuts.items() if p == name}
-        outline = _walk(base, edge_cuts, t)
-        panels[name] = Panel(name, outline, [], [], T, base)
 
-    # ------------------------------------------------ window, diffuser slot, cable
+def _finger_joint(spec, box: _BoxSize, frames, cuts: _EdgeCuts) -> Joint:
+    """One joint's fingers; the other panel's fingers (and the edge beyond the
+    range, unless the panel owns that end) cut from each panel's edge."""
+    a, ea, b, eb, origin, direction, (r0, r1), owners, cross = spec
+    t, k = box.t, box.k
+    origin = np.asarray(origin, dtype=float)
+    what = f"{a.lower()}-{b.lower()}"
+    n = _finger_count(r1 - r0, t, what)
+    if k >= (r1 - r0) / n / 2:
+        raise InputError(f"kerf {k:g} mm is too wide for the {what} fingers")
+    edges = np.linspace(r0, r1, n + 1)
+    segs = tuple(
+        Segment(float(edges[i]), float(edges[i + 1]), a if i % 2 == 0 else b)
+        for i in range(n)
+    )
+    for name, e, other in ((a, ea, b), (b, eb, a)):
+        T, base = frames[name]
+        to_s, length = _edge_param(T, base, e, origin, direction)
+        for seg in segs:
+            if seg.owner == other:
+                s0, s1 = sorted((to_s(seg.start), to_s(seg.end)))
+                cuts.add(name, e, s0, s1)
+        # the edge outside the range: cut away unless this panel owns it
+        for end, (lo, hi) in enumerate(((-1e9, r0), (r1, 1e9))):
+            owner = owners[end]
+            mine = (owner == "A" and name == a) or (owner == "B" and name == b)
+            if not mine:
+                s0, s1 = sorted((to_s(lo), to_s(hi)))
+                cuts.add(name, e, max(s0, 0.0), min(s1, length))
+    return Joint(
+        a,
+        b,
+        origin,
+        np.asarray(direction, float),
+        segs,
+        (np.asarray(cross[0], float) * t, np.asarray(cross[1], float) * t),
+    )
+
+
+def _cut_window(top: Panel, design, box: _BoxSize, T_top: np.ndarray) -> None:
+    """The top panel's window: the grid region under the plate, kept clear of
+    the side fingers (depth t) with a rim at either end."""
+    t, half = box.t, box.half
     T_wp = np.asarray(design.T_world_plate, dtype=float)
     thk = float(design.plate.thickness_mm)
     region = np.asarray(design.region_mm, dtype=float)
     under = np.column_stack([region, np.full(len(region), -thk), np.ones(len(region))])
     world = (under @ T_wp.T)[:, :3]
-    T_top = frames["TOP"][0]
     loc = (world - T_top[:3, 3]) @ T_top[:3, :3]  # rows: (a, b, w)
-    # keep clear of the side fingers (depth t) and leave a rim at either end
-    safe = rect(-half + 2 * t, half - 2 * t, t + 1.0, L_top - t - 1.0)
+    safe = _rect(-half + 2 * t, half - 2 * t, t + 1.0, box.L_top - t - 1.0)
     window = clip_convex(ccw(loc[:, :2]), safe)
     if len(window) < 3 or signed_area(window) < 0.25 * signed_area(ccw(loc[:, :2])):
         raise InputError(
             "the grid region does not fit in the light box's top panel "
             "(is the design's light box the plate's?)"
         )
-    panels["TOP"].holes.append(cw(simplify(window)))
+    top.holes.append(cw(simplify(window)))
 
-    # Diffuser slot in both sides: depth d1..d2 below the top face, parallel to it.
+
+def _cut_diffuser_slot(panels, box: _BoxSize, diffuser_mm: float) -> tuple:
+    """The diffuser slot in both sides: depth d1..d2 below the top face, parallel
+    to it, from s_a to s_b along the slope; returns (d1, d2, s_a, s_b)."""
+    t, sb, cb, Hf = box.t, box.sb, box.cb, box.Hf
     d1 = t + DIFFUSER_GAP_MM
     d2 = d1 + diffuser_mm + DIFFUSER_CLEARANCE_MM
     lo = 2 * t + 2.0  # keep clear of the front/back/bottom fingers
     s_a = max((lo - d1 * cb) / sb, (lo + d2 * sb - Hf) / cb, 2 * t)
-    s_b = min((D - lo - d2 * cb) / sb, L_top - 2 * t)
+    s_b = min((box.D - lo - d2 * cb) / sb, box.L_top - 2 * t)
     if s_b - s_a < 20.0:
         raise InputError("the light box is too small for the diffuser slot")
     top_line0 = np.array([0.0, Hf])  # side panel coords (a = y, b = z)
@@ -458,50 +533,59 @@ def build_light_box(
     )
     for side in ("SIDE L", "SIDE R"):
         panels[side].holes.append(cw(slot))
+    return d1, d2, s_a, s_b
 
+
+def _cut_cable_hole(back: Panel, box: _BoxSize) -> float:
+    """The LED cable's hole in the back panel; returns its centre's height."""
     r = CABLE_HOLE_MM / 2.0
-    zc = t + CABLE_HOLE_HEIGHT_MM
-    if zc + r > h_back - 2 * t:
+    zc = box.t + CABLE_HOLE_HEIGHT_MM
+    if zc + r > box.h_back - 2 * box.t:
         raise InputError("the back panel is too low for the cable hole")
-    panels["BACK"].circles.append(Circle((0.0, zc), r))
+    back.circles.append(Circle((0.0, zc), r))
+    return zc
 
-    # A lip glued on the front face, flush with the top face's front edge, stops
-    # the plate's near bottom edge from sliding down the slope. (Any higher and it
-    # would cut into the plate: the plate's end face leans over the front face.)
-    lip_top = Hf
-    panels["LIP"] = Panel(
+
+def _lip(box: _BoxSize) -> Panel:
+    """A lip glued on the front face, flush with the top face's front edge: it
+    stops the plate's near bottom edge from sliding down the slope. (Any higher
+    and it would cut into the plate: the plate's end face leans over the front
+    face.)"""
+    half = box.half
+    return Panel(
         "LIP",
-        rect(-half, half, 0.0, LIP_HEIGHT_MM),
+        _rect(-half, half, 0.0, LIP_HEIGHT_MM),
         [],
         [],
-        _frame([1, 0, 0], [0, 0, 1], [0.0, 0.0, lip_top - LIP_HEIGHT_MM]),
-        rect(-half, half, 0.0, LIP_HEIGHT_MM),
+        _frame([1, 0, 0], [0, 0, 1], [0.0, 0.0, box.Hf - LIP_HEIGHT_MM]),
+        _rect(-half, half, 0.0, LIP_HEIGHT_MM),
     )
 
-    info = {
-        "outer_mm": {"width": W, "depth": D, "front_height": Hf, "back_height": Hb},
-        "material_mm": t,
-        "kerf_mm": k,
-        "incline_deg": math.degrees(beta),
-        "top_panel_length_mm": L_top,
-        "front_panel_height_mm": h_front,
-        "back_panel_height_mm": h_back,
+
+def _info(box: _BoxSize, slot: tuple, zc: float, joints: list[Joint]) -> dict:
+    """The box's dimensions for the manifest."""
+    d1, d2, s_a, s_b = slot
+    return {
+        "outer_mm": {
+            "width": box.W,
+            "depth": box.D,
+            "front_height": box.Hf,
+            "back_height": box.Hb,
+        },
+        "material_mm": box.t,
+        "kerf_mm": box.k,
+        "incline_deg": math.degrees(box.beta),
+        "top_panel_length_mm": box.L_top,
+        "front_panel_height_mm": box.h_front,
+        "back_panel_height_mm": box.h_back,
         "diffuser_slot": {
             "below_top_face_mm": [d1, d2],
             "along_slope_mm": [s_a, s_b],
         },
         "cable_hole_mm": {"diameter": CABLE_HOLE_MM, "centre_height": zc},
-        "lip_top_mm": lip_top,
+        "lip_top_mm": box.Hf,
         "fingers": {f"{j.a}-{j.b}": len(j.segments) for j in joints},
     }
-    return LightBoxGeometry(
-        panels=panels,
-        joints=joints,
-        material_mm=t,
-        beta_deg=math.degrees(beta),
-        diffuser_mm=(W, float(s_b - s_a - 1.0)),
-        info=info,
-    )
 
 
 def diffuser_panel(geom: LightBoxGeometry) -> Panel:
