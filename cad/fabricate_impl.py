@@ -34,7 +34,9 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..calib.errors import InputError
 from .options import (
@@ -46,6 +48,13 @@ from .options import (
     parse_page,
     parse_sheet,
 )
+
+if TYPE_CHECKING:
+    from ..calib.design import Design, MakerLimits
+    from .lightbox import LightBoxGeometry, Panel
+
+STEP, STL, MF3 = Format.STEP, Format.STL, Format.THREE_MF
+SVG, DXF, PDF = Format.SVG, Format.DXF, Format.PDF
 
 STL_TOLERANCE_MM = 0.005
 STL_ANGULAR_TOLERANCE = 0.1
@@ -163,58 +172,135 @@ def fabricate(
         InputError: on bad input (no file is written then).
     """
     t_start = time.perf_counter()
+    report = progress or (lambda f, m: None)
+    job = _Job(
+        *_checked_inputs(design, formats, page, sheet_mm, limits, adapt),
+        material_mm=material_mm,
+        kerf_mm=kerf_mm,
+        bed=None if bed_mm is None else parse_bed(bed_mm),
+        assembly=assembly,
+    )
+    job.lay_out(svg_tiles, report)
+    out_dir = Path(out_dir)
+    wanted = job.file_names()
+    _check_out_dir(out_dir, wanted, overwrite)
+    tmp = _staging_dir(out_dir)
+    try:
+        timings = _Writer(job, tmp).write_all(report)
+        job.write_records(tmp, wanted[:-1], timings)
+        written = _move_into_place(tmp, out_dir, wanted, report)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    report(1.0, f"done in {time.perf_counter() - t_start:.1f} s")
+    return written
+
+
+def _checked_inputs(design, formats, page, sheet_mm, limits, adapt) -> tuple:
+    """(design, formats, page, sheet, limits, adapted): the inputs parsed and
+    checked, the design fitted to the process's ``limits`` (if any)."""
     fmts = parse_formats(formats)
     page = parse_page(page)
     sheet = parse_sheet(sheet_mm)
-    report = progress or (lambda f, m: None)
     design = _as_design(design)
     _check_design(design)
     adapted = False
     if limits is not None:
         from ..calib.design import fit_to_limits
 
-        fitted = fit_to_limits(design, limits, adapt)
-        adapted = fitted.extra["fabrication"]["adapted"] is not None
-        design = fitted
+        design = fit_to_limits(design, limits, adapt)
+        adapted = design.extra["fabrication"]["adapted"] is not None
     elif adapt is not None:
         raise InputError("--adapt needs --process fdm, laser or print")
-    bed = None if bed_mm is None else parse_bed(bed_mm)
+    return design, fmts, page, sheet, limits, adapted
 
-    from . import printable
-    from .lightbox import build_light_box, diffuser_panel, nest
 
-    report(0.0, "laying out the light box")
-    box = build_light_box(design, material_mm=material_mm, kerf_mm=kerf_mm)
-    drawn = {n: p.compensated(kerf_mm) for n, p in box.panels.items()}
-    placements = nest(list(drawn.values()), sheet)
-    diffuser = diffuser_panel(box).compensated(kerf_mm)
-    diffuser_place = nest([diffuser], sheet)
-    n_sheets = 1 + max(p.sheet for p in placements)
+@dataclass
+class _Job:
+    """What :func:`fabricate` makes: the checked inputs, then (:meth:`lay_out`)
+    everything laid out before a file is written."""
 
-    split = None
-    if bed is not None:
-        from . import bedsplit, solids
+    design: Design
+    fmts: list[Format]
+    page: Page
+    sheet: tuple[float, float]
+    limits: MakerLimits | None
+    adapted: bool
+    material_mm: float
+    kerf_mm: float
+    bed: tuple[float, float] | None
+    assembly: bool
+    #: set by :meth:`lay_out`
+    box: LightBoxGeometry | None = None
+    drawn: dict = field(default_factory=dict)
+    placements: list = field(default_factory=list)
+    diffuser: Panel | None = None
+    diffuser_place: list = field(default_factory=list)
+    n_sheets: int = 0
+    split: tuple | None = None
+    drawing: object = None
+    tiles: list = field(default_factory=list)
 
-        report(0.02, f"splitting the printed light box for a {bed[0]:g}x{bed[1]:g} bed")
-        one_piece = solids.printable_box(design)
-        split = (one_piece, *bedsplit.split_box(one_piece, bed))
-    drawing = printable.layout(design)
-    tiles = printable.svg_tiles(drawing, page) if svg_tiles else []
+    def wants(self, *fmts: Format) -> bool:
+        """Whether any of ``fmts`` is to be written."""
+        return any(f in self.fmts for f in fmts)
 
-    names = output_names(fmts, page, n_sheets)
-    wanted = [n for f in fmts for n in names[f]]
-    if split is not None:
-        n_parts = len(split[2])
-        for ext, fmt in (("step", Format.STEP), ("stl", Format.STL)):
-            if fmt in fmts:
-                wanted += [f"lightbox_part{i + 1}.{ext}" for i in range(n_parts)]
-    wanted += [f"pattern_{page.value}_{name}.svg" for name, _ in tiles]
-    if assembly:
-        wanted.append("assembly.pdf")
-    if adapted:
-        wanted.append("design_adapted.json")
-    wanted.append("fabrication.json")
-    out_dir = Path(out_dir)
+    def lay_out(self, svg_tiles: bool, report) -> None:
+        """The laser-cut box's panels (kerf-compensated) nested on the sheets and
+        the diffuser on its own, the printed box split for the bed, the printable
+        pattern and its tiles."""
+        from . import printable
+        from .lightbox import build_light_box, diffuser_panel, nest
+
+        report(0.0, "laying out the light box")
+        k = self.kerf_mm
+        self.box = build_light_box(self.design, material_mm=self.material_mm, kerf_mm=k)
+        self.drawn = {n: p.compensated(k) for n, p in self.box.panels.items()}
+        self.placements = nest(list(self.drawn.values()), self.sheet)
+        self.diffuser = diffuser_panel(self.box).compensated(k)
+        self.diffuser_place = nest([self.diffuser], self.sheet)
+        self.n_sheets = 1 + max(p.sheet for p in self.placements)
+        if self.bed is not None:
+            from . import bedsplit, solids
+
+            bed = self.bed
+            report(
+                0.02, f"splitting the printed light box for a {bed[0]:g}x{bed[1]:g} bed"
+            )
+            one_piece = solids.printable_box(self.design)
+            self.split = (one_piece, *bedsplit.split_box(one_piece, bed))
+        self.drawing = printable.layout(self.design)
+        self.tiles = printable.svg_tiles(self.drawing, self.page) if svg_tiles else []
+
+    def file_names(self) -> list[str]:
+        """Every file to write, ``fabrication.json`` last."""
+        names = output_names(self.fmts, self.page, self.n_sheets)
+        wanted = [n for f in self.fmts for n in names[f]]
+        if self.split is not None:
+            n_parts = len(self.split[2])
+            for ext, fmt in (("step", Format.STEP), ("stl", Format.STL)):
+                if fmt in self.fmts:
+                    wanted += [f"lightbox_part{i + 1}.{ext}" for i in range(n_parts)]
+        wanted += [f"pattern_{self.page.value}_{name}.svg" for name, _ in self.tiles]
+        if self.assembly:
+            wanted.append("assembly.pdf")
+        if self.adapted:
+            wanted.append("design_adapted.json")
+        wanted.append("fabrication.json")
+        return wanted
+
+    def write_records(self, tmp: Path, files: list[str], timings: dict) -> None:
+        """``design_adapted.json`` (if the design changed) and
+        ``fabrication.json`` listing ``files``."""
+        if self.adapted:
+            self.design.save(tmp / "design_adapted.json")
+        (tmp / "fabrication.json").write_text(
+            json.dumps(_manifest(self, files, timings), indent=2), encoding="utf-8"
+        )
+
+
+def _check_out_dir(out_dir: Path, wanted: list[str], overwrite: bool) -> None:
+    """Refuse an ``out_dir`` that is a file, or (without ``overwrite``) one that
+    holds a file to write."""
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir} exists and is not a directory")
     if not overwrite:
@@ -223,256 +309,255 @@ def fabricate(
             raise InputError(
                 f"{out_dir / clash[0]} exists (use --overwrite to replace it)"
             )
+
+
+def _staging_dir(out_dir: Path) -> Path:
+    """A fresh temporary directory next to ``out_dir``."""
     try:
         parent = out_dir.absolute().parent
         parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".focalgrid-fabricate-", dir=parent))
+        return Path(tempfile.mkdtemp(prefix=".focalgrid-fabricate-", dir=parent))
     except OSError as exc:
         raise InputError(f"cannot write into {out_dir}: {exc}") from exc
 
-    timings: dict[str, float] = {}
-    try:
 
-        def step(fraction: float, message: str, key: str, fn):
-            report(fraction, message)
-            t0 = time.perf_counter()
-            fn()
-            timings[key] = round(time.perf_counter() - t0, 3)
-
-        need_solids = {Format.STEP, Format.STL, Format.THREE_MF} & set(fmts)
-        parts = {}
-        if need_solids:
-            from . import solids
-
-            def make_plate():
-                parts["plate"], parts["strokes"] = solids.plate_parts(design)
-                if Format.STEP in fmts or Format.STL in fmts:
-                    parts["box"] = (
-                        split[0] if split is not None else solids.printable_box(design)
-                    )
-
-            step(0.05, "building the pattern plate", "solids", make_plate)
-        if Format.STEP in fmts:
-            from build123d import Unit, export_step
-
-            from . import solids
-
-            def write_step():
-                asm = solids.plate_assembly(parts["plate"], parts["strokes"])
-                _ok(
-                    export_step(
-                        asm, tmp / "plate.step", unit=Unit.MM, write_pcurves=False
-                    )
-                )
-                _ok(
-                    export_step(
-                        parts["box"], tmp / "lightbox_printed.step", unit=Unit.MM
-                    )
-                )
-                rig = solids.rig(design, parts["plate"], parts["strokes"], parts["box"])
-                _ok(
-                    export_step(
-                        rig, tmp / "rig.step", unit=Unit.MM, write_pcurves=False
-                    )
-                )
-
-            step(0.3, "writing STEP", "step", write_step)
-        if Format.STL in fmts:
-            from build123d import export_stl
-
-            def write_stl():
-                for name, key in (
-                    ("plate_body.stl", "plate"),
-                    ("plate_strokes.stl", "strokes"),
-                    ("lightbox_printed.stl", "box"),
-                ):
-                    _ok(
-                        export_stl(
-                            parts[key],
-                            tmp / name,
-                            tolerance=STL_TOLERANCE_MM,
-                            angular_tolerance=STL_ANGULAR_TOLERANCE,
-                        )
-                    )
-
-            step(0.55, "writing STL", "stl", write_stl)
-        if split is not None and (Format.STEP in fmts or Format.STL in fmts):
-
-            def write_split():
-                from build123d import Unit, export_step, export_stl
-
-                for i, part in enumerate(split[2]):
-                    if Format.STEP in fmts:
-                        _ok(
-                            export_step(
-                                part, tmp / f"lightbox_part{i + 1}.step", unit=Unit.MM
-                            )
-                        )
-                    if Format.STL in fmts:
-                        _ok(
-                            export_stl(
-                                part,
-                                tmp / f"lightbox_part{i + 1}.stl",
-                                tolerance=STL_TOLERANCE_MM,
-                                angular_tolerance=STL_ANGULAR_TOLERANCE,
-                            )
-                        )
-
-            step(0.6, "writing the light box's parts", "split", write_split)
-        if Format.THREE_MF in fmts:
-            from build123d import Mesher, Unit
-
-            def write_3mf():
-                m = Mesher(unit=Unit.MM)
-                for key in ("plate", "strokes"):
-                    m.add_shape(
-                        parts[key],
-                        linear_deflection=STL_TOLERANCE_MM,
-                        angular_deflection=STL_ANGULAR_TOLERANCE,
-                        part_number=key,
-                    )
-                # lib3mf sets the process's locale to "C" (ASCII) and leaves it:
-                # put it back, or every later subprocess decodes UTF-8 as ASCII
-                saved = locale.setlocale(locale.LC_ALL)
-                try:
-                    m.write(str(tmp / "plate.3mf"))
-                finally:
-                    locale.setlocale(locale.LC_ALL, saved)
-
-            step(0.65, "writing 3MF", "3mf", write_3mf)
-        if Format.SVG in fmts:
-            step(
-                0.8,
-                "writing the printable pattern (SVG)",
-                "pattern_svg",
-                lambda: (tmp / "pattern.svg").write_text(
-                    printable.svg_text(drawing), encoding="utf-8"
-                ),
-            )
-        if Format.PDF in fmts:
-
-            def write_pdf():
-                printable.write_pdf_full(drawing, tmp / "pattern.pdf")
-                printable.write_pdf_tiles(
-                    drawing, tmp / f"pattern_{page.value}.pdf", page
-                )
-
-            step(0.85, "writing the printable pattern (PDF)", "pattern_pdf", write_pdf)
-        if tiles:
-
-            def write_svg_tiles():
-                for name, text in tiles:
-                    (tmp / f"pattern_{page.value}_{name}.svg").write_text(
-                        text, encoding="utf-8"
-                    )
-
-            step(
-                0.87, "tiling the printable pattern (SVG)", "svg_tiles", write_svg_tiles
-            )
-        if assembly:
-            from . import assembly as assembly_sheet
-
-            step(
-                0.9,
-                "drawing the assembly sheet",
-                "assembly",
-                lambda: assembly_sheet.write_assembly_pdf(
-                    design,
-                    tmp / "assembly.pdf",
-                    panels=box,
-                    diffuser_mm=box.diffuser_mm,
-                    split=None if split is None else split[1:],
-                ),
-            )
-        if Format.SVG in fmts or Format.DXF in fmts:
-            from . import cutsheet
-
-            def write_sheets():
-                labels = {n: cutsheet.place_label(p, n) for n, p in drawn.items()}
-                for i in range(n_sheets):
-                    cut, eng = cutsheet.sheet_shapes(drawn, placements, labels, i)
-                    if Format.SVG in fmts:
-                        cutsheet.write_svg(
-                            cut, eng, sheet, tmp / f"lightbox_sheet{i + 1}.svg"
-                        )
-                    if Format.DXF in fmts:
-                        cutsheet.write_dxf(cut, eng, tmp / f"lightbox_sheet{i + 1}.dxf")
-                parts = {"DIFFUSER": diffuser}
-                lab = {"DIFFUSER": cutsheet.place_label(diffuser, "DIFFUSER")}
-                cut, eng = cutsheet.sheet_shapes(parts, diffuser_place, lab, 0)
-                if Format.SVG in fmts:
-                    cutsheet.write_svg(cut, eng, sheet, tmp / "lightbox_diffuser.svg")
-                if Format.DXF in fmts:
-                    cutsheet.write_dxf(cut, eng, tmp / "lightbox_diffuser.dxf")
-
-            step(0.92, "writing the laser-cut sheets", "cut_sheets", write_sheets)
-
-        if adapted:
-            design.save(tmp / "design_adapted.json")
-        manifest = {
-            "schema": "focalgrid.fabrication/1",
-            "units": "mm",
-            "formats": [f.value for f in fmts],
-            "files": wanted[:-1],
-            "design": {
-                "alpha_deg": design.alpha_deg,
-                "beta_deg": design.beta_deg,
-                "lines_per_family": design.lines_per_family,
-                "plate_mm": [
-                    design.plate.width_mm,
-                    design.plate.length_mm,
-                    design.plate.thickness_mm,
-                ],
-            },
-            "plate": {
-                "stroke_depth_mm": _stroke_depth(design),
-                "narrowest_stroke_mm": min(
-                    min(st.width0_mm, st.width1_mm)
-                    for fam in design.families
-                    for st in fam.strokes
-                ),
-                "widest_stroke_mm": max(
-                    max(st.width0_mm, st.width1_mm)
-                    for fam in design.families
-                    for st in fam.strokes
-                ),
-            },
-            "light_box": box.info,
-            "diffuser_sheet_mm": list(box.diffuser_mm),
-            "sheet_mm": list(sheet),
-            "sheets": n_sheets,
-            "placements": [
-                {
-                    "panel": p.name,
-                    "sheet": p.sheet + 1,
-                    "rotated": p.rotated,
-                    "offset_mm": list(p.offset),
-                }
-                for p in placements
-            ],
-            "page": page.value,
-            "seconds": timings,
-        }
-        if limits is not None:
-            manifest["process"] = design.extra["fabrication"]
-        if split is not None:
-            manifest["printed_parts"] = split_info(split)
-        (tmp / "fabrication.json").write_text(
-            json.dumps(manifest, indent=2), encoding="utf-8"
-        )
-        missing = [n for n in wanted if not (tmp / n).is_file()]
-        if missing:  # pragma: no cover - an exporter silently wrote nothing
-            raise RuntimeError(f"exporters did not write {missing}")
-        report(0.98, "moving the files into place")
-        out_dir.mkdir(exist_ok=True)
-        written = []
-        for n in wanted:
-            os.replace(tmp / n, out_dir / n)
-            written.append(out_dir / n)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    report(1.0, f"done in {time.perf_counter() - t_start:.1f} s")
+def _move_into_place(tmp: Path, out_dir: Path, wanted: list[str], report):
+    """Move every file of ``wanted`` from ``tmp`` into ``out_dir``."""
+    missing = [n for n in wanted if not (tmp / n).is_file()]
+    if missing:  # pragma: no cover - an exporter silently wrote nothing
+        raise RuntimeError(f"exporters did not write {missing}")
+    report(0.98, "moving the files into place")
+    out_dir.mkdir(exist_ok=True)
+    written = []
+    for n in wanted:
+        os.replace(tmp / n, out_dir / n)
+        written.append(out_dir / n)
     return written
+
+
+class _Writer:
+    """Writes a laid-out :class:`_Job`'s files into ``tmp``, one method per step
+    (:meth:`write_all` runs them in order, timing each)."""
+
+    def __init__(self, job: _Job, tmp: Path):
+        self.job = job
+        self.tmp = tmp
+        self.parts: dict = {}
+
+    def steps(self) -> list[tuple[bool, float, str, str, Callable[[], None]]]:
+        """(wanted, progress fraction, message, timing key, method) per step."""
+        job = self.job
+        return [
+            (job.wants(STEP, STL, MF3), 0.05, "building the pattern plate", "solids",
+             self.make_solids),
+            (job.wants(STEP), 0.3, "writing STEP", "step", self.write_step),
+            (job.wants(STL), 0.55, "writing STL", "stl", self.write_stl),
+            (job.split is not None and job.wants(STEP, STL), 0.6,
+             "writing the light box's parts", "split", self.write_split),
+            (job.wants(MF3), 0.65, "writing 3MF", "3mf", self.write_3mf),
+            (job.wants(SVG), 0.8, "writing the printable pattern (SVG)",
+             "pattern_svg", self.write_pattern_svg),
+            (job.wants(PDF), 0.85, "writing the printable pattern (PDF)",
+             "pattern_pdf", self.write_pattern_pdf),
+            (bool(job.tiles), 0.87, "tiling the printable pattern (SVG)",
+             "svg_tiles", self.write_svg_tiles),
+            (job.assembly, 0.9, "drawing the assembly sheet", "assembly",
+             self.write_assembly),
+            (job.wants(SVG, DXF), 0.92, "writing the laser-cut sheets",
+             "cut_sheets", self.write_cut_sheets),
+        ]  # fmt: skip
+
+    def write_all(self, report) -> dict[str, float]:
+        """Run every wanted step; returns each one's seconds."""
+        timings: dict[str, float] = {}
+        for wanted, fraction, message, key, method in self.steps():
+            if wanted:
+                report(fraction, message)
+                t0 = time.perf_counter()
+                method()
+                timings[key] = round(time.perf_counter() - t0, 3)
+        return timings
+
+    def make_solids(self) -> None:
+        from . import solids
+
+        job, parts = self.job, self.parts
+        parts["plate"], parts["strokes"] = solids.plate_parts(job.design)
+        if job.wants(STEP, STL):
+            parts["box"] = (
+                job.split[0]
+                if job.split is not None
+                else solids.printable_box(job.design)
+            )
+
+    def write_step(self) -> None:
+        from . import solids
+
+        p, tmp = self.parts, self.tmp
+        asm = solids.plate_assembly(p["plate"], p["strokes"])
+        _export_step(asm, tmp / "plate.step", write_pcurves=False)
+        _export_step(p["box"], tmp / "lightbox_printed.step")
+        rig = solids.rig(self.job.design, p["plate"], p["strokes"], p["box"])
+        _export_step(rig, tmp / "rig.step", write_pcurves=False)
+
+    def write_stl(self) -> None:
+        for name, key in (
+            ("plate_body.stl", "plate"),
+            ("plate_strokes.stl", "strokes"),
+            ("lightbox_printed.stl", "box"),
+        ):
+            _export_stl(self.parts[key], self.tmp / name)
+
+    def write_split(self) -> None:
+        for i, part in enumerate(self.job.split[2]):
+            if self.job.wants(STEP):
+                _export_step(part, self.tmp / f"lightbox_part{i + 1}.step")
+            if self.job.wants(STL):
+                _export_stl(part, self.tmp / f"lightbox_part{i + 1}.stl")
+
+    def write_3mf(self) -> None:
+        from build123d import Mesher, Unit
+
+        m = Mesher(unit=Unit.MM)
+        for key in ("plate", "strokes"):
+            m.add_shape(
+                self.parts[key],
+                linear_deflection=STL_TOLERANCE_MM,
+                angular_deflection=STL_ANGULAR_TOLERANCE,
+                part_number=key,
+            )
+        # lib3mf sets the process's locale to "C" (ASCII) and leaves it:
+        # put it back, or every later subprocess decodes UTF-8 as ASCII
+        saved = locale.setlocale(locale.LC_ALL)
+        try:
+            m.write(str(self.tmp / "plate.3mf"))
+        finally:
+            locale.setlocale(locale.LC_ALL, saved)
+
+    def write_pattern_svg(self) -> None:
+        from . import printable
+
+        text = printable.svg_text(self.job.drawing)
+        (self.tmp / "pattern.svg").write_text(text, encoding="utf-8")
+
+    def write_pattern_pdf(self) -> None:
+        from . import printable
+
+        job = self.job
+        printable.write_pdf_full(job.drawing, self.tmp / "pattern.pdf")
+        printable.write_pdf_tiles(
+            job.drawing, self.tmp / f"pattern_{job.page.value}.pdf", job.page
+        )
+
+    def write_svg_tiles(self) -> None:
+        for name, text in self.job.tiles:
+            path = self.tmp / f"pattern_{self.job.page.value}_{name}.svg"
+            path.write_text(text, encoding="utf-8")
+
+    def write_assembly(self) -> None:
+        from . import assembly as assembly_sheet
+
+        job = self.job
+        assembly_sheet.write_assembly_pdf(
+            job.design,
+            self.tmp / "assembly.pdf",
+            panels=job.box,
+            diffuser_mm=job.box.diffuser_mm,
+            split=None if job.split is None else job.split[1:],
+        )
+
+    def write_cut_sheets(self) -> None:
+        """The box's panels sheet by sheet, then the diffuser on its own."""
+        from . import cutsheet
+
+        job = self.job
+        labels = {n: cutsheet.place_label(p, n) for n, p in job.drawn.items()}
+        for i in range(job.n_sheets):
+            cut, eng = cutsheet.sheet_shapes(job.drawn, job.placements, labels, i)
+            self._write_sheet(cut, eng, f"lightbox_sheet{i + 1}")
+        parts = {"DIFFUSER": job.diffuser}
+        lab = {"DIFFUSER": cutsheet.place_label(job.diffuser, "DIFFUSER")}
+        cut, eng = cutsheet.sheet_shapes(parts, job.diffuser_place, lab, 0)
+        self._write_sheet(cut, eng, "lightbox_diffuser")
+
+    def _write_sheet(self, cut, eng, stem: str) -> None:
+        from . import cutsheet
+
+        if self.job.wants(SVG):
+            cutsheet.write_svg(cut, eng, self.job.sheet, self.tmp / f"{stem}.svg")
+        if self.job.wants(DXF):
+            cutsheet.write_dxf(cut, eng, self.tmp / f"{stem}.dxf")
+
+
+def _export_step(shape, path: Path, **kwargs) -> None:
+    from build123d import Unit, export_step
+
+    _ok(export_step(shape, path, unit=Unit.MM, **kwargs))
+
+
+def _export_stl(shape, path: Path) -> None:
+    from build123d import export_stl
+
+    _ok(
+        export_stl(
+            shape,
+            path,
+            tolerance=STL_TOLERANCE_MM,
+            angular_tolerance=STL_ANGULAR_TOLERANCE,
+        )
+    )
+
+
+def _manifest(job: _Job, files: list[str], timings: dict) -> dict:
+    """``fabrication.json``: parameters, dimensions, the files."""
+    design, box = job.design, job.box
+    manifest = {
+        "schema": "focalgrid.fabrication/1",
+        "units": "mm",
+        "formats": [f.value for f in job.fmts],
+        "files": files,
+        "design": {
+            "alpha_deg": design.alpha_deg,
+            "beta_deg": design.beta_deg,
+            "lines_per_family": design.lines_per_family,
+            "plate_mm": [
+                design.plate.width_mm,
+                design.plate.length_mm,
+                design.plate.thickness_mm,
+            ],
+        },
+        "plate": _plate_info(design),
+        "light_box": box.info,
+        "diffuser_sheet_mm": list(box.diffuser_mm),
+        "sheet_mm": list(job.sheet),
+        "sheets": job.n_sheets,
+        "placements": [
+            {
+                "panel": p.name,
+                "sheet": p.sheet + 1,
+                "rotated": p.rotated,
+                "offset_mm": list(p.offset),
+            }
+            for p in job.placements
+        ],
+        "page": job.page.value,
+        "seconds": timings,
+    }
+    if job.limits is not None:
+        manifest["process"] = design.extra["fabrication"]
+    if job.split is not None:
+        manifest["printed_parts"] = split_info(job.split)
+    return manifest
+
+
+def _plate_info(design) -> dict:
+    """The plate's stroke depth and its narrowest and widest stroke (mm)."""
+    strokes = [st for fam in design.families for st in fam.strokes]
+    return {
+        "stroke_depth_mm": _stroke_depth(design),
+        "narrowest_stroke_mm": min(min(st.width0_mm, st.width1_mm) for st in strokes),
+        "widest_stroke_mm": max(max(st.width0_mm, st.width1_mm) for st in strokes),
+    }
 
 
 def split_info(split) -> dict:
