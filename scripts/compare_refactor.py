@@ -104,25 +104,26 @@ VIEW_SETS = {"rolled": ("0,60,120", 11), "same_roll": ("30,30,30", 21)}
 
 
 def make_inputs(folder: Path) -> None:
-    """The design files and the shifted views both captures read."""
+    """The design files, the shifted views and a camera file (``focalgrid lens``
+    on the real photos) both captures read; files already there are kept."""
     folder.mkdir(parents=True, exist_ok=True)
     for name, extra in DESIGNS.items():
-        r = _run(["design", *extra, "--out", str(folder / f"design_{name}.json")])
-        if r["returncode"]:
-            raise SystemExit(f"design {name} failed: {r}")
+        path = folder / f"design_{name}.json"
+        if (
+            not path.exists()
+            and _run(["design", *extra, "--out", str(path)])["returncode"]
+        ):
+            raise SystemExit(f"design {name} failed")
     for name, (rolls, seed) in VIEW_SETS.items():
-        subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                SHIFTED,
-                str(ROOT / "tests"),
-                str(folder / name),
-                rolls,
-                str(seed),
-            ],
-            check=True,
-        )
+        if not list(folder.glob(f"{name}_*.png")):
+            args = [str(ROOT / "tests"), str(folder / name), rolls, str(seed)]
+            subprocess.run([sys.executable, "-c", SHIFTED, *args], check=True)
+    camera = folder / "camera.json"
+    if not camera.exists():
+        photos = sorted(map(str, PHOTOS.glob("left*.jpg")))
+        r = _run(["lens", *photos, "--board", "9x6", "-o", str(camera)])
+        if r["returncode"]:
+            raise SystemExit(f"lens failed: {r}")
     print(f"inputs written to {folder}", file=sys.stderr)
 
 
@@ -337,6 +338,7 @@ def calibrate_cases(inputs: Path) -> dict[str, list[str]]:
     rolled = sorted(map(str, inputs.glob("rolled_*.png")))
     same = sorted(map(str, inputs.glob("same_roll_*.png")))
     photos = sorted(map(str, PHOTOS.glob("left*.jpg")))
+    camera = inputs / "camera.json"
     tilted = [str(PHOTOS / f"left{k}.jpg") for k in "02 05 06 08 09 11 13".split()]
     dist = f"--distortion={REF_DISTORTION}"
     board = ["--board", "9x6", "--angle", "90", dist]
@@ -355,6 +357,21 @@ def calibrate_cases(inputs: Path) -> dict[str, list[str]]:
         "photos_tilted_reference": [*tilted, *board, *pp],
         "photos_all_reference": [*photos, *board, *pp],
         "photos_tilted_pp": [*tilted, *board, *estimate],
+        "photos_tilted_camera_file": [
+            *tilted,
+            *("--board", "9x6", "--angle", "90", "--camera-file", str(camera)),
+        ],
+        "photos_tilted_edges_camera_file": [
+            *tilted,
+            *(
+                "--target",
+                "checkerboard",
+                "--angle",
+                "90",
+                "--camera-file",
+                str(camera),
+            ),
+        ],
         "photos_tilted_edges": [
             *tilted,
             *("--target", "checkerboard", "--angle", "90", dist, *pp),
