@@ -71,8 +71,9 @@ def focalgrid() -> str:
     return str(exe) if exe.exists() else "focalgrid"
 
 
-def run(args: list[str], *, cwd: Path | None = None) -> dict:
-    """Run ``focalgrid ARGS``; returns exit code, JSON (if any) and stderr."""
+def run(args: list[str], *, cwd: Path | None = None, stderr=None) -> dict:
+    """Run ``focalgrid ARGS``; returns exit code, JSON (if any) and stderr (its
+    last line on failure; or ``stderr(text)`` of every run when given)."""
     t0 = time.perf_counter()
     p = subprocess.run(
         [focalgrid(), *args],
@@ -86,7 +87,9 @@ def run(args: list[str], *, cwd: Path | None = None) -> dict:
         out["json"] = json.loads(p.stdout) if p.stdout.strip() else None
     except json.JSONDecodeError:
         out["stdout"] = p.stdout
-    if p.returncode != 0:
+    if stderr is not None:
+        out["stderr"] = stderr(p.stderr)
+    elif p.returncode != 0:
         out["stderr"] = p.stderr.strip().splitlines()[-1:] if p.stderr else []
     print(
         f"  [{time.perf_counter() - t0:5.1f} s] rc={p.returncode} "
@@ -335,20 +338,30 @@ def compare(before: Path, after: Path, rtol: float) -> tuple[int, list[str]]:
     return n, diffs
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def step_parser(description: str, inputs_help: str):
+    """The parser of the three steps, and its capture and compare sub-parsers (for
+    a script's own flags)."""
+    p = argparse.ArgumentParser(description=description)
     sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("inputs", help="render the inputs once")
-    s.add_argument("--inputs", type=Path, required=True)
-    s = sub.add_parser("capture", help="record the outputs")
-    s.add_argument("--inputs", type=Path, required=True)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--no-study", action="store_true", help="leave out study --quick")
-    s = sub.add_parser("compare", help="compare two captures")
-    s.add_argument("before", type=Path)
-    s.add_argument("after", type=Path)
-    s.add_argument("--rtol", type=float, default=1e-9)
-    s.add_argument("--out", type=Path, default=None, help="write the result here")
+    folder = "folder of the inputs"
+    s = sub.add_parser("inputs", help=inputs_help)
+    s.add_argument("--inputs", type=Path, required=True, help=folder)
+    cap = sub.add_parser("capture", help="record the outputs")
+    cap.add_argument("--inputs", type=Path, required=True, help=folder)
+    cap.add_argument("--out", type=Path, required=True, help="the capture (JSON)")
+    cmp = sub.add_parser("compare", help="compare two captures")
+    cmp.add_argument("before", type=Path, help="capture of the old code")
+    cmp.add_argument("after", type=Path, help="capture of the new code")
+    cmp.add_argument("--out", type=Path, default=None, help="write the result here")
+    return p, cap, cmp
+
+
+def main(argv=None) -> int:
+    p, cap, cmp = step_parser(__doc__.split("\n\n")[0], "render the inputs once")
+    cap.add_argument("--no-study", action="store_true", help="leave out study --quick")
+    cmp.add_argument(
+        "--rtol", type=float, default=1e-9, help="relative tolerance (default 1e-9)"
+    )
     args = p.parse_args(argv)
     if args.step == "inputs":
         make_inputs(args.inputs)
@@ -364,11 +377,16 @@ def main(argv=None) -> int:
         f"differences: {len(diffs)}",
         *diffs,
     ]
+    return write_result(lines, args.out, bool(diffs))
+
+
+def write_result(lines: list[str], out: Path | None, failed: bool) -> int:
+    """Print the result (and write it to ``out``); the exit code."""
     text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
+    if out:
+        out.write_text(text)
     print(text, end="")
-    return 1 if diffs else 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

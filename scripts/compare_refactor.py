@@ -24,22 +24,26 @@ records the JSON. ``--only fabricate|calibrate`` captures one half.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import io
 import json
-import os
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 import zipfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from compare_outputs import REF_DISTORTION, REF_PP, _walk, focalgrid
+from compare_outputs import (
+    REF_DISTORTION,
+    REF_PP,
+    _walk,
+    run,
+    step_parser,
+    write_result,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 PHOTOS = ROOT.parent / "shared" / "data" / "opencv-left"
@@ -132,25 +136,9 @@ def make_inputs(folder: Path) -> None:
 
 def _run(args: list[str], *, cwd: Path | None = None) -> dict:
     """``focalgrid ARGS``: exit code, stdout (JSON if it is) and stderr (masked)."""
-    t0 = time.perf_counter()
-    p = subprocess.run(
-        [focalgrid(), *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env={**os.environ, "PYTHONUTF8": "1"},
-    )
-    out: dict = {"args": args, "returncode": p.returncode}
-    try:
-        out["json"] = json.loads(p.stdout) if p.stdout.strip() else None
-    except json.JSONDecodeError:
-        out["stdout"] = p.stdout.splitlines()
-    out["stderr"] = _mask_stderr(p.stderr)
-    print(
-        f"  [{time.perf_counter() - t0:5.1f} s] rc={p.returncode} "
-        f"focalgrid {' '.join(args)[:110]}",
-        file=sys.stderr,
-    )
+    out = run(args, cwd=cwd, stderr=_mask_stderr)
+    if "stdout" in out:  # not JSON: line by line
+        out["stdout"] = out["stdout"].splitlines()
     return out
 
 
@@ -456,19 +444,14 @@ def compare(before: dict, after: dict) -> tuple[int, list[str]]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="step", required=True)
-    s = sub.add_parser("inputs", help="write the designs and shifted views once")
-    s.add_argument("--inputs", type=Path, required=True)
-    s = sub.add_parser("capture", help="record the outputs")
-    s.add_argument("--inputs", type=Path, required=True)
-    s.add_argument("--out", type=Path, required=True)
-    s.add_argument("--only", choices=("fabricate", "calibrate"), default=None)
-    s.add_argument("--keep", type=Path, default=None, help="copy the files here too")
-    s = sub.add_parser("compare", help="compare two captures at tolerance 0")
-    s.add_argument("before", type=Path)
-    s.add_argument("after", type=Path)
-    s.add_argument("--out", type=Path, default=None, help="write the result here")
+    p, cap, _ = step_parser(__doc__.split("\n\n")[0], "write the designs, views, once")
+    cap.add_argument(
+        "--only",
+        choices=("fabricate", "calibrate"),
+        default=None,
+        help="capture one half (default both)",
+    )
+    cap.add_argument("--keep", type=Path, default=None, help="copy the files here too")
     args = p.parse_args(argv)
     if args.step == "inputs":
         make_inputs(args.inputs)
@@ -490,11 +473,7 @@ def main(argv=None) -> int:
         *diffs,
         f"files whose bytes differ as written (masked fields only): {len(raw)}",
     ]
-    text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 1 if diffs else 0
+    return write_result(lines, args.out, bool(diffs))
 
 
 if __name__ == "__main__":
