@@ -378,7 +378,8 @@ def capture_calibrate(inputs: Path) -> dict:
         frames = {"frames": [], "frames_constant": ["--constant-focal"]}
         for name, extra in frames.items():
             print(f"calibrate {name}", file=sys.stderr)
-            r = _run(["calibrate", *rolled, "--per-frame", str(csv), *extra, "--json"])
+            args = ["calibrate", *rolled, "--per-frame", csv.name, *extra, "--json"]
+            r = _run(args, cwd=Path(tmp))
             r["per_frame_csv"] = csv.read_text().splitlines() if csv.exists() else None
             data[name] = r
     return data
