@@ -16,10 +16,12 @@ capture, with the new tree's for the "after" one):
 format, ``--process``, ``--adapt``, ``--bed``, ``--svg-tiles``, ``--assembly``,
 ``--overwrite`` and refused input) and records its exit code, stdout, stderr and
 every file written: its SHA-256 as written and with the fields that differ run to
-run masked (:data:`MASKS`). It runs multi-view ``focalgrid calibrate --json``
-(:func:`calibrate_cases`: synthetic shifted views with a fixed and an estimated
-principal point, refusals, frames with ``--per-frame`` and the real photos) and
-records the JSON. ``--only fabricate|calibrate`` captures one half.
+run masked (:data:`MASKS`, plus the order of the STEP colour blocks and of the DXF
+CLASSES records, which change run to run; tracebacks by their last line). It
+runs multi-view ``focalgrid calibrate --json`` (:func:`calibrate_cases`: synthetic
+shifted views with a fixed and an estimated principal point, refusals, frames with
+``--per-frame``, the real photos) and records the JSON. ``--only fabricate`` or
+``--only calibrate`` captures one half.
 """
 
 from __future__ import annotations
@@ -80,6 +82,9 @@ STDERR_MASKS = [
     (re.compile(r"done in [0-9.]+ s"), "done in <t> s"),
 ]
 STDERR_DROP = re.compile(r"^Fontconfig ")
+#: A traceback is compared by its last line (the exception): its frames name the
+#: tree's files and line numbers, which a refactoring moves.
+TRACEBACK = "Traceback (most recent call last):"
 
 
 # --- inputs ---
@@ -144,6 +149,9 @@ def _run(args: list[str], *, cwd: Path | None = None) -> dict:
 
 def _mask_stderr(text: str) -> list[str]:
     lines = []
+    head, tb, rest = text.partition(TRACEBACK)
+    if tb:
+        text = head + tb + " ...\n" + rest.strip().splitlines()[-1]
     for line in text.splitlines():
         if STDERR_DROP.match(line):
             continue
@@ -163,6 +171,8 @@ def mask_bytes(name: str, data: bytes) -> bytes:
     suffix = Path(name).suffix
     if suffix == ".step":
         return _canonical_step(_sub(suffix, data))
+    if suffix == ".dxf":
+        return _sorted_dxf_classes(_sub(suffix, data))
     if suffix == ".3mf":
         with zipfile.ZipFile(io.BytesIO(data)) as z:
             members = [(i.filename, z.read(i)) for i in z.infolist()]
@@ -215,6 +225,16 @@ def _relative(block: list[str]) -> str:
     return re.sub(r"#(\d+)", rel, "".join(block))
 
 
+def _sorted_dxf_classes(data: bytes) -> bytes:
+    """The DXF file with the records of its CLASSES section sorted: ezdxf writes
+    them in an order that changes from run to run (a set)."""
+    m = re.search(rb"\n *2\r?\nCLASSES\r?\n(.*?)( *0\r?\nENDSEC)", data, re.S)
+    if not m:
+        return data
+    records = re.split(rb"(?= *0\r?\nCLASS\r?\n)", m.group(1))
+    return data[: m.start(1)] + b"".join(sorted(records)) + data[m.end(1) :]
+
+
 def _sub(suffix: str, data: bytes) -> bytes:
     for pat, rep in MASKS.get(suffix, []):
         data = re.sub(pat, rep, data)
@@ -241,7 +261,11 @@ def file_record(path: Path) -> dict:
 #: solids, so that the capture takes minutes, not an hour.
 FABRICATE_CASES: dict[str, tuple[str, str]] = {
     "default_all": ("default", ""),
-    "18mm_4k_all_options": ("18mm_4k", "--material-mm 4 --kerf-mm 0.2 --sheet 800x500"),
+    # all formats but 3MF (its mesh is refused for this design: see alpha_beta)
+    "18mm_4k_options": (
+        "18mm_4k",
+        "--formats step,stl,svg,dxf,pdf --material-mm 4 --kerf-mm 0.2 --sheet 800x500",
+    ),
     "distance_2d_letter": ("distance", "--formats svg,dxf,pdf --page letter"),
     "alpha_beta_3mf_svg": ("alpha_beta", "--formats 3mf,svg"),
     "bed_default": ("default", "--bed --formats step,stl"),
@@ -262,7 +286,11 @@ FABRICATE_CASES: dict[str, tuple[str, str]] = {
     "refuse_adapt_alone": ("default", "--adapt plate --formats svg"),
     "refuse_material_thick": ("default", "--material-mm 30 --formats svg"),
     "refuse_kerf": ("default", "--kerf-mm 2 --formats svg"),
-    "refuse_kerf_fingers": ("default", "--material-mm 1 --kerf-mm 0.45"),
+    "thin_material_wide_kerf": (
+        "default",
+        "--material-mm 1 --kerf-mm 0.45 --formats dxf",
+    ),
+    "thick_material": ("default", "--material-mm 7 --formats svg"),
     "refuse_sheet": ("default", "--sheet 100x100 --formats dxf"),
     "refuse_bed": ("default", "--bed 20x20 --formats stl"),
     "refuse_format": ("default", "--formats svg,obj"),
@@ -428,10 +456,16 @@ def raw_differences(before: dict, after: dict, path: str = "") -> list[str]:
     return out
 
 
+#: A file's hash and size as written (differ when a masked field does).
+AS_WRITTEN = {"sha256", "bytes"}
+
+
 def _without_raw_hashes(node):
     """The capture without the as-written hashes (their masked twins stay)."""
     if isinstance(node, dict):
-        return {k: _without_raw_hashes(v) for k, v in node.items() if k != "sha256"}
+        return {
+            k: _without_raw_hashes(v) for k, v in node.items() if k not in AS_WRITTEN
+        }
     if isinstance(node, list):
         return [_without_raw_hashes(v) for v in node]
     return node

@@ -113,3 +113,25 @@ def test_manifest_timings_are_dropped_not_the_dimensions():
 def test_other_formats_are_compared_as_written():
     a = b'<svg width="320mm"><polygon points="160.1467,196.4963"/></svg>'
     assert mask_bytes("pattern.svg", a) == a
+
+
+def _dxf(classes: list[str], x: str = "302.15") -> bytes:
+    records = "".join(
+        f"  0\nCLASS\n  1\n{name}\n  2\nAcDb{name.title()}\n 90\n0\n"
+        for name in classes
+    )
+    return (
+        f"  0\nSECTION\n  2\nCLASSES\n{records}  0\nENDSEC\n"
+        f"  0\nSECTION\n  2\nENTITIES\n  0\nLINE\n 10\n{x}\n  0\nENDSEC\n"
+    ).encode()
+
+
+def test_dxf_class_order_is_masked_not_the_classes():
+    a = _dxf(["ACDBPLACEHOLDER", "LAYOUT"])
+    b = _dxf(["LAYOUT", "ACDBPLACEHOLDER"])
+    assert a != b
+    assert mask_bytes("s.dxf", a) == mask_bytes("s.dxf", b)
+    assert mask_bytes("s.dxf", a) != mask_bytes("s.dxf", _dxf(["LAYOUT", "MESH"]))
+    assert mask_bytes("s.dxf", a) != mask_bytes("s.dxf", _dxf(["LAYOUT"]))
+    moved = _dxf(["LAYOUT", "ACDBPLACEHOLDER"], x="302.16")
+    assert mask_bytes("s.dxf", a) != mask_bytes("s.dxf", moved)
