@@ -14,7 +14,7 @@ from ..progress import bar as progress_bar
 from ..renderer import Renderer
 from ..renders import render_optics
 from ..stats import summarise
-from ..trials import run_trials
+from ..trials import calibrate_fn, focalgrid_trial, run_trials
 
 #: k1's goal on the clean render (relative error, %).
 GOAL_K1_ERROR_PCT = 5.0
@@ -92,6 +92,45 @@ def _clean(res: dict) -> dict:
     return out
 
 
+def recalibrated(res: dict, grid: dict, k1: float | None) -> dict:
+    """The clean render's verification with its calibration redone by today's
+    calibrator (the cached one was made when the render was, perhaps by older
+    code); the rest of the verification (truth, optics) is kept."""
+    if "focal_length_px" not in res:
+        return res
+    rec = focalgrid_trial(
+        calibrate_fn(),
+        grid["render"],
+        alpha_deg=grid["alpha_deg"],
+        principal_point=grid["principal_point"],
+        estimate_distortion=grid.get("estimate_distortion"),
+        reference_focal_px=grid["f_true"],
+    )
+    if not rec["ok"]:
+        return {k: v for k, v in res.items() if k != "focal_length_px"} | {
+            "study_error": rec["error"]
+        }
+    out = dict(res)
+    out.update(
+        focal_length_px=rec["f"],
+        std_px=rec["std"],
+        ci95_px=[rec["lo"], rec["hi"]],
+        inside=rec["lo"] <= grid["f_true"] <= rec["hi"],
+    )
+    if k1 is not None and "k1" in rec:
+        lens = {
+            k: v
+            for k, v in (res.get("lens_distortion") or {}).items()
+            if k not in ("k1_std", "k2_std")  # the first calibration's
+        }
+        out["lens_distortion"] = {
+            **lens,
+            "k1_estimated": rec["k1"],
+            "k1_error_pct": 100 * (rec["k1"] - k1) / abs(k1),
+        }
+    return out
+
+
 def _k1_trials(records: list[dict], k1: float) -> dict:
     """The trials' k1 estimates against the truth."""
     import numpy as np
@@ -159,6 +198,7 @@ def stage_optics(cfg: StudyConfig, renderer: Renderer) -> OpticsResult:
             k1=c.get("k1"),
             k2=c.get("k2", 0.0),
         )
+        res = recalibrated(res, grid, c.get("k1"))
         bar.update(1)
         bar.set_postfix_str(label)
         t = run_trials(
