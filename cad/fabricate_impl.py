@@ -28,7 +28,6 @@ moved in only when all of it succeeded, so a failure leaves nothing half-done.
 from __future__ import annotations
 
 import json
-import locale
 import os
 import shutil
 import tempfile
@@ -416,23 +415,15 @@ class _Writer:
                 _export_stl(part, self.tmp / f"lightbox_part{i + 1}.stl")
 
     def write_3mf(self) -> None:
-        from build123d import Mesher, Unit
+        from .mesh3mf import write_3mf
 
-        m = Mesher(unit=Unit.MM)
-        for key in ("plate", "strokes"):
-            m.add_shape(
-                self.parts[key],
-                linear_deflection=STL_TOLERANCE_MM,
-                angular_deflection=STL_ANGULAR_TOLERANCE,
-                part_number=key,
-            )
-        # lib3mf sets the process's locale to "C" (ASCII) and leaves it:
-        # put it back, or every later subprocess decodes UTF-8 as ASCII
-        saved = locale.setlocale(locale.LC_ALL)
-        try:
-            m.write(str(self.tmp / "plate.3mf"))
-        finally:
-            locale.setlocale(locale.LC_ALL, saved)
+        bodies = {key: self.parts[key] for key in ("plate", "strokes")}
+        write_3mf(
+            bodies,
+            self.tmp / "plate.3mf",
+            linear=STL_TOLERANCE_MM,
+            angular=STL_ANGULAR_TOLERANCE,
+        )
 
     def write_pattern_svg(self) -> None:
         from . import printable
