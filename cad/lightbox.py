@@ -398,7 +398,8 @@ def _check_material(material_mm: float, kerf_mm: float) -> tuple[float, float]:
         raise InputError(f"material thickness must be positive, got {t:g} mm")
     if not (math.isfinite(k) and 0 <= k < t / 2):
         raise InputError(
-            f"kerf must be between 0 and half the material thickness, got {k:g} mm"
+            f"kerf must be at least 0 and below half the material thickness "
+            f"({t / 2:g} mm for {t:g} mm material), got {k:g} mm"
         )
     return t, k
 
@@ -461,8 +462,11 @@ def _finger_joint(spec, box: _BoxSize, frames, cuts: _EdgeCuts) -> Joint:
     origin = np.asarray(origin, dtype=float)
     what = f"{a.lower()}-{b.lower()}"
     n = _finger_count(r1 - r0, t, what)
-    if k >= (r1 - r0) / n / 2:
-        raise InputError(f"kerf {k:g} mm is too wide for the {what} fingers")
+    # No "kerf too wide for the fingers" check here: it could never fire. A kerf
+    # must leave a compensated slot (finger − kerf) open, i.e. k < finger / 2;
+    # _finger_count guarantees finger ≥ MIN_FINGER_RATIO·t = 1.5 t and
+    # _check_material refuses k ≥ t/2 < 0.75 t ≤ finger / 2. So the real limit
+    # is _check_material's (kerf below half the material), stated there.
     edges = np.linspace(r0, r1, n + 1)
     segs = tuple(
         Segment(float(edges[i]), float(edges[i + 1]), a if i % 2 == 0 else b)

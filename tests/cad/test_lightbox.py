@@ -274,3 +274,18 @@ def test_a_panel_larger_than_the_sheet_is_refused(box):
 def test_bad_material_or_kerf_is_refused(design, material, kerf, match):
     with pytest.raises(InputError, match=match):
         build_light_box(design, material_mm=material, kerf_mm=kerf)
+
+
+@pytest.mark.parametrize("material", [1.0, 3.0, 6.0])
+def test_the_kerf_limit_is_half_the_material(design, material):
+    """The one kerf limit: below half the material (fingers are ≥ 1.5 material
+    thicknesses wide, so no finger check can be stricter). Just below it the box
+    is built and every compensated slot stays open; at it, one line refuses."""
+    below = material / 2 * (1 - 1e-6)
+    box = build_light_box(design, material_mm=material, kerf_mm=below)
+    fingers = [s.end - s.start for j in box.joints for s in j.segments]
+    assert min(fingers) >= 1.5 * material - 1e-9
+    with pytest.raises(InputError) as exc:
+        build_light_box(design, material_mm=material, kerf_mm=material / 2)
+    msg = str(exc.value)
+    assert "\n" not in msg and f"below half the material thickness ({material / 2:g} mm" in msg
