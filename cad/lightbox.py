@@ -458,7 +458,7 @@ def _finger_joint(spec, box: _BoxSize, frames, cuts: _EdgeCuts) -> Joint:
     """One joint's fingers; the other panel's fingers (and the edge beyond the
     range, unless the panel owns that end) cut from each panel's edge."""
     a, ea, b, eb, origin, direction, (r0, r1), owners, cross = spec
-    t, k = box.t, box.k
+    t = box.t
     origin = np.asarray(origin, dtype=float)
     what = f"{a.lower()}-{b.lower()}"
     n = _finger_count(r1 - r0, t, what)

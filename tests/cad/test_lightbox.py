@@ -288,4 +288,7 @@ def test_the_kerf_limit_is_half_the_material(design, material):
     with pytest.raises(InputError) as exc:
         build_light_box(design, material_mm=material, kerf_mm=material / 2)
     msg = str(exc.value)
-    assert "\n" not in msg and f"below half the material thickness ({material / 2:g} mm" in msg
+    assert (
+        "\n" not in msg
+        and f"below half the material thickness ({material / 2:g} mm" in msg
+    )

@@ -32,7 +32,9 @@ CUBE_T = np.array(
 
 
 def _volume(v, f) -> float:
-    return float(np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6)
+    return float(
+        np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6
+    )
 
 
 def _assert_closed(f) -> None:
@@ -86,7 +88,10 @@ def _meshes(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         if mesh is None:
             continue
         v = [[float(p.get(k)) for k in "xyz"] for p in mesh.find("m:vertices", ns)]
-        f = [[int(t.get(k)) for k in ("v1", "v2", "v3")] for t in mesh.find("m:triangles", ns)]
+        f = [
+            [int(t.get(k)) for k in ("v1", "v2", "v3")]
+            for t in mesh.find("m:triangles", ns)
+        ]
         out[obj.get("name")] = (np.array(v), np.array(f))
     return out
 

@@ -48,6 +48,7 @@ def test_cad_package_import_stays_light():
     code = (
         "import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
         "import focalgrid.cad.fabricate_impl, focalgrid.cad.solids, "
+        "focalgrid.cad.mesh3mf, "
         "focalgrid.cad.cutsheet, focalgrid.cad.printable, focalgrid.cad.lightbox, "
         "focalgrid.cli.fabricate"
     )
@@ -173,3 +174,28 @@ def test_library_accepts_enums_and_strings(design, tmp_path):
     with pytest.raises(InputError, match="page"):
         cad.fabricate(design, tmp_path / "b", formats=["svg"], page="a3")
     assert _nothing_in(tmp_path / "b")
+
+
+def test_cli_a_plate_that_cannot_be_meshed_closed_exits_2(
+    design_file, tmp_path, capsys, monkeypatch
+):
+    """If a body's 3MF mesh keeps a hole that is not one flat missing patch (here
+    a box with two adjacent faces gone, put in place of the plate), fabricate
+    says so in one line, exits 2 and writes nothing."""
+    from build123d import Box, Shell
+
+    from focalgrid.cad import solids
+
+    # keep the faces whose centre is not at z = +5 (top) or y = +5 (a side)
+    kept = [f for f in Box(10, 10, 10).faces() if max(f.center().Y, f.center().Z) < 4]
+    assert len(kept) == 4
+    shell = Shell(kept)
+    monkeypatch.setattr(solids, "plate_parts", lambda design: (shell, shell))
+    out = tmp_path / "out"
+    rc = main(["fabricate", "--design", str(design_file), "--out", str(out),
+               "--formats", "3mf", "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "cannot write a closed 3MF mesh" in err and "not flat" in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert _nothing_in(out) and _no_temp_left(tmp_path)
