@@ -126,7 +126,7 @@ def recalibrated(res: dict, grid: dict, k1: float | None) -> dict:
         out["lens_distortion"] = {
             **lens,
             "k1_estimated": rec["k1"],
-            "k1_error_pct": 100 * (rec["k1"] - k1) / abs(k1),
+            "k1_error_pct": 100 * (rec["k1"] - k1) / k1,  # as addon.verify
         }
     return out
 
