@@ -3,12 +3,23 @@ calib/degrade.py and calib/synthetic.py): the lopsided profile against its
 derivation, the measured blur field against the lens's, and f under depth of field
 with and without the correction (seeded Monte Carlo)."""
 
+import itertools
+
 import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound
 
+from focalgrid.calib import defocus
 from focalgrid.calib.camera import blender_intrinsics
-from focalgrid.calib.defocus import blur_field, correct_detection, srgb_decoded
+from focalgrid.calib.defocus import (
+    SCREEN_TAIL,
+    blur_field,
+    blur_varies,
+    correct_detection,
+    fit_blur_field,
+    profile_samples,
+    srgb_decoded,
+)
 from focalgrid.calib.degrade import defocus_aperture, linear_to_srgb8
 from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.detection import detect_grid_lines
@@ -100,12 +111,88 @@ def test_measured_blur_field_matches_the_lens(defocused):
     assert np.median(err) < 0.15 * np.median(np.linalg.norm(want, axis=1))
 
 
-def test_sharp_image_is_left_alone():
+def test_sharp_image_is_left_alone(monkeypatch):
+    """The screen finds no varying blur, and the full measurement (the screen
+    bypassed) would not have found any either: skipping it changes nothing."""
     design = _design()
     grey = render_design(design, noise=0.01, rng=np.random.default_rng(3)).image
     grey = grey.astype(np.float32) / 255.0
     det = detect_grid_lines(grey)
+    assert not blur_varies(grey, det.families)
     assert correct_detection(grey, det) is det
+    monkeypatch.setattr(defocus, "blur_varies", lambda *a, **k: True)
+    assert correct_detection(grey, det) is det
+
+
+def test_screen_passes_a_blur_gradient_and_then_changes_nothing(defocused, monkeypatch):
+    """On f/2.8 (noise-free render) the screen sees the gradient, and the
+    correction is the full one's, bit for bit."""
+    _, _, (mean, _) = defocused
+    grey = linear_to_srgb8(mean).astype(np.float32) / 255.0
+    det = detect_grid_lines(grey)
+    assert blur_varies(grey, det.families)
+    got = correct_detection(grey, det)
+    monkeypatch.setattr(defocus, "blur_varies", lambda *a, **k: True)
+    want = correct_detection(grey, det)
+    assert got is not det
+    for fg, fw in zip(got.families, want.families, strict=True):
+        for a, b in zip(fg, fw, strict=True):
+            assert np.array_equal(a.points, b.points)
+            assert np.array_equal(a.extent, b.extent)
+
+
+def _midpoints_one_by_one(families, per_line):
+    """The profile positions line by line, crossing by crossing (the loop that
+    :func:`.defocus._midpoints` vectorises)."""
+    out = []
+    for k in (0, 1):
+        for line in families[k]:
+            length = float(np.hypot(*(line.extent[1] - line.extent[0])))
+            ts = []
+            for o in families[1 - k]:
+                d, e = line.direction, o.direction
+                den = d[0] * e[1] - d[1] * e[0]
+                if abs(den) > 1e-9:
+                    w = o.midpoint - line.extent[0]
+                    ts.append(float((w[0] * e[1] - w[1] * e[0]) / den))
+            mids = list(itertools.pairwise(sorted(t for t in ts if 0 < t < length)))
+            for t0, t1 in mids[:: max(1, len(mids) // per_line)]:
+                if 0.45 * (t1 - t0) >= 4:
+                    out.append(line.extent[0] + 0.5 * (t0 + t1) * line.direction)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("per_line", [16, 3])
+def test_profile_positions_match_the_line_by_line_loop(per_line, monkeypatch):
+    design = _design(960, 540)
+    grey = render_design(design, noise=0.01, rng=np.random.default_rng(5)).image
+    det = detect_grid_lines(grey.astype(np.float32) / 255.0)
+    seen = {}
+
+    def spy(image, centres, *args, **kw):
+        seen["c"] = centres
+        return np.full(len(centres), 1.0)
+
+    monkeypatch.setattr("focalgrid.calib.optics.profile_variances", spy)
+    profile_samples(grey, det.families, per_line=per_line)
+    want = _midpoints_one_by_one(det.families, per_line)
+    assert len(want) > 50
+    assert np.array_equal(seen["c"], want)
+
+
+def test_screen_false_alarm_rate():
+    """Seeded Monte Carlo: σ² that does not vary (white noise at about the
+    screen's count of profiles) passes the screen's F test at its nominal rate,
+    within the binomial bounds of the trial count (both sides)."""
+    rng = np.random.default_rng(11)
+    trials = 4000
+    hits = 0
+    for _ in range(trials):
+        pts = rng.uniform([0, 0], [1920, 1080], size=(70, 2))
+        var = 3.0 + 0.3 * rng.standard_normal(70)
+        hits += fit_blur_field(pts, var, tail=SCREEN_TAIL) is not None
+    lo, hi = coverage_bounds(trials, 1 - SCREEN_TAIL)
+    assert lo <= 1 - hits / trials <= hi
 
 
 def test_srgb_round_trip():
