@@ -51,7 +51,8 @@ from focalgrid.calib import video
 images = {}
 def load(p):
     if p not in images:
-        images[p] = np.load(p) if p.endswith(".npy") else cv2.imread(p, cv2.IMREAD_UNCHANGED)
+        npy = p.endswith(".npy")
+        images[p] = np.load(p) if npy else cv2.imread(p, cv2.IMREAD_UNCHANGED)
     return images[p]
 for line in sys.stdin:
     job = json.loads(line)
@@ -69,8 +70,8 @@ for line in sys.stdin:
             f, n = calibrate(load(job["image"]), o).focal_length_px, 1
         except Exception as exc:  # a failed detection is a result too
             f, n = repr(exc), 1
-    ans = {"s": (time.perf_counter() - t0) / n, "cpu": (time.process_time() - c0) / n, "f": f}
-    print(json.dumps(ans), flush=True)
+    s, c = time.perf_counter() - t0, time.process_time() - c0
+    print(json.dumps({"s": s / n, "cpu": c / n, "f": f}), flush=True)
 """
 
 
@@ -196,6 +197,13 @@ def _timed(workers: dict, jobs: dict, rounds: int) -> dict:
     return out
 
 
+def _results(workers: dict, job: dict) -> dict:
+    """f with the correction on both sides, and without it (after)."""
+    out = {side: _ask(w, {**job, "on": True})["f"] for side, w in workers.items()}
+    off = _ask(workers["after"], {**job, "on": False})["f"]
+    return {**out, "off": off, "truth": job["truth"]}
+
+
 def _cost(samples: dict) -> dict:
     med = {
         k: {m: statistics.median(a[m] for a in v) for m in ("s", "cpu")}
@@ -253,15 +261,7 @@ def main() -> None:
         try:
             timed = _timed(workers, cost_jobs, args.rounds)
             results = {
-                name: {
-                    side: _ask(w, {**job, "on": True})["f"]
-                    for side, w in workers.items()
-                }
-                | {
-                    "off": _ask(workers["after"], {**job, "on": False})["f"],
-                    "truth": job["truth"],
-                }
-                for name, job in result_jobs.items()
+                name: _results(workers, job) for name, job in result_jobs.items()
             }
         finally:
             for w in workers.values():
