@@ -171,13 +171,18 @@ def _model(tmp: Path, f_numbers, seeds: int) -> dict:
     return out
 
 
+def _git(*args: str) -> bytes:
+    return subprocess.run(
+        ["git", *args], cwd=ROOT, capture_output=True, check=True
+    ).stdout
+
+
 def _export(ref: str, tmp: Path) -> Path:
     pkg = tmp / "before" / "focalgrid"
     pkg.mkdir(parents=True)
-    tar = subprocess.run(
-        ["git", "archive", ref], cwd=ROOT, capture_output=True, check=True
-    ).stdout
-    subprocess.run(["tar", "-x", "-C", str(pkg)], input=tar, check=True)
+    subprocess.run(
+        ["tar", "-x", "-C", str(pkg)], input=_git("archive", ref), check=True
+    )
     return pkg.parent
 
 
@@ -236,13 +241,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     t_start = time.perf_counter()
-    before = subprocess.run(
-        ["git", "rev-parse", args.before],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+    before = _git("rev-parse", args.before).decode().strip()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         after = tmp / "after"
