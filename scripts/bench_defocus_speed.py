@@ -210,17 +210,25 @@ def _results(workers: dict, job: dict) -> dict:
 
 
 def _cost(samples: dict) -> dict:
-    med = {
-        k: {m: statistics.median(a[m] for a in v) for m in ("s", "cpu")}
-        for k, v in samples.items()
-    }
+    """Medians of the times off and on, and of the differences on − off paired
+    round by round (the two ran back to back, so the load changes cancel)."""
+    on, off = samples["on"], samples["off"]
+
+    def med(key, runs):
+        return 1e3 * statistics.median(a[key] for a in runs)
+
+    def added(key):
+        return 1e3 * statistics.median(
+            a[key] - b[key] for a, b in zip(on, off, strict=True)
+        )
+
     return {
-        "off_ms": 1e3 * med["off"]["s"],
-        "on_ms": 1e3 * med["on"]["s"],
-        "added_ms": 1e3 * (med["on"]["s"] - med["off"]["s"]),
-        "added_cpu_ms": 1e3 * (med["on"]["cpu"] - med["off"]["cpu"]),
-        "f_on": samples["on"][0]["f"],
-        "f_off": samples["off"][0]["f"],
+        "off_ms": med("s", off),
+        "on_ms": med("s", on),
+        "added_ms": added("s"),
+        "added_cpu_ms": added("cpu"),
+        "f_on": on[0]["f"],
+        "f_off": off[0]["f"],
     }
 
 
@@ -294,7 +302,8 @@ def _markdown(rep: dict) -> str:
         f"before = {rep['before_commit'][:10]}, after = this tree; one core "
         "(cv2.setNumThreads(1), OMP/OPENBLAS/MKL 1), two worker processes driven "
         f"alternately; medians of {rep['rounds']} rounds, each image calibrated "
-        "with the correction off and on in turn. Load average "
+        "with the correction off and on in turn (added: the median of those "
+        "pairs' differences). Load average "
         f"{rep['load_average_1min']:.1f} at the end (2 CPUs shared with other "
         f"jobs). {rep['seconds']:.0f} s in all.",
         "",
