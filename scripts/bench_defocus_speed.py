@@ -60,6 +60,19 @@ for line in sys.stdin:
     o = CalibrationOptions(angle_deg=job["angle"], principal_point=pp,
                            defocus_correction=job["on"])
     t0, c0 = time.perf_counter(), time.process_time()
+    if "reps" in job:  # the correction's own time, on the detection
+        from focalgrid.calib.defocus import correct_detection
+        from focalgrid.calib.pipeline import _detect, load_image
+        grey = load_image(load(job["image"]))
+        det = _detect(grey, o)
+        ts = []
+        for _ in range(job["reps"]):
+            t = time.perf_counter()
+            correct_detection(grey, det)
+            ts.append(time.perf_counter() - t)
+        print(json.dumps({"min": min(ts), "median": sorted(ts)[len(ts) // 2]}))
+        sys.stdout.flush()
+        continue
     if "frames" in job:
         frames = [(k, None, load(p)) for k, p in enumerate(job["frames"])]
         res = video.calibrate_frames(frames, o, stream=True)
@@ -267,6 +280,13 @@ def main() -> None:
         }
         try:
             timed = _timed(workers, cost_jobs, args.rounds)
+            own = {
+                name: {
+                    side: _ask(w, {**job, "on": True, "reps": 20})
+                    for side, w in workers.items()
+                }
+                for name, job in stills.items()
+            }
             results = {
                 name: _results(workers, job) for name, job in result_jobs.items()
             }
@@ -282,6 +302,7 @@ def main() -> None:
         "cost": {
             side: {name: _cost(v) for name, v in timed[side].items()} for side in timed
         },
+        "correct_detection": own,
         "results": results,
         "seconds": time.perf_counter() - t_start,
     }
@@ -321,6 +342,18 @@ def _markdown(rep: dict) -> str:
             f"{x['added_cpu_ms']:+.1f} / {y['added_cpu_ms']:+.1f} | "
             f"{'yes' if y['f_on'] == y['f_off'] else 'NO'} |"
         )
+    lines += [
+        "",
+        "`correct_detection` alone on the same sharp images' detections (20 "
+        "calls in a row, ms): before min / median → after min / median: "
+        + "; ".join(
+            f"{name}: {1e3 * c['before']['min']:.1f} / "
+            f"{1e3 * c['before']['median']:.1f} → {1e3 * c['after']['min']:.1f} / "
+            f"{1e3 * c['after']['median']:.1f}"
+            for name, c in rep["correct_detection"].items()
+        )
+        + ".",
+    ]
     v = a["1920x1080 streamed video"]
     lines += [
         "",
