@@ -311,7 +311,8 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     """The grid's lines with the defocus shift removed, or ``det`` itself when the
     measured shift stays under :data:`MIN_SHIFT_PX` (a sharp image), or when the
     screen (:func:`blur_varies`) finds no blur varying at all, which on a sharp
-    1920×1080 image costs about 2 ms instead of the full measurement's 18.
+    image costs about 2 ms instead of the full measurement's 20 (1920×1080) to
+    50 (3840×2160; benchmarks/defocus_speed.md).
 
     The blur field is measured in linear light (:func:`srgb_decoded`); where it
     matters the lines are refined again on the linear image (the shift
