@@ -235,7 +235,7 @@ def blur_varies(grey: np.ndarray, families, *, srgb: bool = True) -> bool:
     does not, the full measurement is skipped; when it does, the full one decides
     as before (so its false-alarm rate stays 1e-3 and sharp images keep their
     result bit for bit either way)."""
-    step = -(-max(len(f) for f in families) // SCREEN_LINES)
+    step = max(1, -(-max(len(f) for f in families) // SCREEN_LINES))
     field = blur_field(
         grey,
         families,

@@ -180,6 +180,14 @@ def test_profile_positions_match_the_line_by_line_loop(per_line, monkeypatch):
     assert np.array_equal(seen["c"], want)
 
 
+def test_no_lines_no_field():
+    """A detection that lost its lines (a video frame without the grid) is left
+    as it is, by the screen and by the full measurement alike."""
+    grey = np.full((540, 960), 0.5, np.float32)
+    assert not blur_varies(grey, ([], []))
+    assert blur_field(grey, ([], [])) is None
+
+
 def test_screen_false_alarm_rate():
     """Seeded Monte Carlo: σ² that does not vary (white noise at about the
     screen's count of profiles) passes the screen's F test at its nominal rate,
