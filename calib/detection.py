@@ -98,6 +98,7 @@ def detect_grid_lines(
         min_length_px=min_length_px,
         min_lines=min_lines,
         recentre=recentre,
+        settle=True,
     )
 
 
@@ -114,6 +115,7 @@ def detect_lines(
     what: str = "straight strokes",
     crossing_margin_px: float = 0.0,
     recentre: bool = False,
+    settle: bool = False,
 ) -> Detection:
     """Detect, split and refine lines given a ridge-like response.
 
@@ -134,6 +136,9 @@ def detect_lines(
         crossing_margin_px (float): widen the masks around crossings by this.
         recentre (bool): re-sample each profile centred on its first centroid in
             the last pass (:func:`.lines.refine_lines`; for curved strokes).
+        settle (bool): settle the lines first (:mod:`.settle`), so that the same
+            image gives the same lines from any start (straight lines only:
+            ignored with ``recentre``).
     """
     import cv2
 
@@ -158,42 +163,32 @@ def detect_lines(
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
     split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
-    width0 = _stroke_width_guess(
-        fine_response, coarse[split.families[0]], dark=fine_dark
-    )
-    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
     used = np.concatenate(split.families)
-    start = coarse[used]
-    passes = 2
-    if scale != 1.0 and fine_response_small is not None:
-        # centre the lines on the reduced image first (cheap), then one full pass
-        pre = ln.refine_lines(
-            fine_response_small(small),
-            (start + 0.5) * scale - 0.5,
-            half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
-            crossing_lines=(coarse + 0.5) * scale - 0.5,
-            stroke_width_px=(width0 + crossing_margin_px) * scale,
-            passes=1,
-            step_px=4.0,
+    if settle and not recentre:
+        fitted, width0, half = _settled_refinement(
+            fine_response,
+            fine_response
+            if fine_response_small is None
+            else fine_response_small(small),
+            1.0 if fine_response_small is None else scale,
+            coarse,
+            split,
             dark=fine_dark,
+            margin_px=crossing_margin_px,
+            max_half_window_px=max_half_window_px,
         )
-        start = np.array(
-            [
-                start[k] if p is None else (p.extent + 0.5) / scale - 0.5
-                for k, p in enumerate(pre)
-            ]
+    else:
+        fitted, width0, half = _refinement(
+            fine_response,
+            None if fine_response_small is None else fine_response_small(small),
+            scale,
+            coarse,
+            split,
+            dark=fine_dark,
+            margin_px=crossing_margin_px,
+            max_half_window_px=max_half_window_px,
+            recentre=recentre,
         )
-        passes = 1
-    fitted = ln.refine_lines(
-        fine_response,
-        start,
-        half_window_px=half,
-        crossing_lines=coarse,
-        stroke_width_px=width0 + crossing_margin_px,
-        passes=passes,
-        recentre=recentre,
-        dark=fine_dark,
-    )
     by_index = dict(zip(used.tolist(), fitted, strict=True))
     fams = []
     rejected = [coarse[i] for i in split.rejected]
@@ -220,6 +215,113 @@ def detect_lines(
         split=split,
         refine=refine_kw,
     )
+
+
+def _refinement(
+    fine,
+    fine_small,
+    scale,
+    coarse,
+    split,
+    *,
+    dark,
+    margin_px,
+    max_half_window_px,
+    recentre,
+):
+    """The lines refined from the coarse candidates: on large frames a cheap
+    centring pass on the reduced copy first, then the image (each decision taken
+    against the start). Returns (fitted, stroke width, half window)."""
+    from . import lines as ln
+
+    width0 = _stroke_width_guess(fine, coarse[split.families[0]], dark=dark)
+    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
+    start = coarse[np.concatenate(split.families)]
+    passes = 2
+    if scale != 1.0 and fine_small is not None:
+        # centre the lines on the reduced image first (cheap), then one full pass
+        pre = ln.refine_lines(
+            fine_small,
+            (start + 0.5) * scale - 0.5,
+            half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
+            crossing_lines=(coarse + 0.5) * scale - 0.5,
+            stroke_width_px=(width0 + margin_px) * scale,
+            passes=1,
+            step_px=4.0,
+            dark=dark,
+        )
+        start = np.array(
+            [
+                start[k] if p is None else (p.extent + 0.5) / scale - 0.5
+                for k, p in enumerate(pre)
+            ]
+        )
+        passes = 1
+    fitted = ln.refine_lines(
+        fine,
+        start,
+        half_window_px=half,
+        crossing_lines=coarse,
+        stroke_width_px=width0 + margin_px,
+        passes=passes,
+        recentre=recentre,
+        dark=dark,
+    )
+    return fitted, width0, half
+
+
+def _settled_refinement(
+    fine, fine_small, scale, coarse, split, *, dark, margin_px, max_half_window_px
+):
+    """The lines settled (:func:`.settle.settle_lines`, on the reduced copy of a
+    large frame), then refined once from there, every decision taken against the
+    settled lines alone: one line per stroke (candidates that settled onto the
+    same stroke are one), the stroke width and window measured on them, the
+    crossings masked by them (not by the rejected candidates, which a video's next
+    frame does not search for: a stray line across a stroke is left to the
+    robust fits). Returns (fitted, stroke width, half window)."""
+    from . import lines as ln
+    from .settle import distinct_lines, settle_lines
+
+    start = coarse[np.concatenate(split.families)]
+    width0 = _stroke_width_guess(fine, coarse[split.families[0]], dark=dark)
+    settled, ok, _ = settle_lines(
+        fine_small,
+        (start + 0.5) * scale - 0.5,
+        half_window_px=max(3, math.ceil(width0 * scale / 2 + 2)),
+        stroke_width_px=(width0 + margin_px) * scale,
+        dark=dark,
+    )
+    settled = (settled + 0.5) / scale - 0.5
+    # one per stroke; every candidate maps to its stroke's line
+    rep = distinct_lines(settled, ok)
+    uniq = np.unique(rep[rep >= 0])
+    lines = settled[uniq]
+    if len(lines) == 0:
+        return [None] * len(start), width0, max(3, math.ceil(width0 / 2 + 3))
+    # measured on the settled lines of both families, in no particular order
+    width0 = _stroke_width_guess(fine, lines, dark=dark, every=True)
+    half = int(min(max(3, math.ceil(width0 / 2 + 3)), max_half_window_px))
+    # the settled ends sit on the profiles' lattice: searching an odd number of
+    # pixels beyond them keeps the search's ends between two profiles, so that a
+    # rounding does not decide whether the last one is sampled
+    fitted_u = ln.refine_lines(
+        fine,
+        lines,
+        half_window_px=half,
+        stroke_width_px=width0 + margin_px,
+        passes=1,
+        dark=dark,
+        extend_px=21.0,
+    )
+    where = {int(u): k for k, u in enumerate(uniq)}
+    fitted = [None if r < 0 else fitted_u[where[int(r)]] for r in rep]
+    # a stroke counts once: its other candidates are dropped
+    first = {}
+    for k, r in enumerate(rep):
+        if r >= 0 and first.setdefault(int(r), k) != k:
+            fitted[k] = None
+    return fitted, width0, half
 
 
 def resplit_undistorted(
@@ -292,15 +394,17 @@ def resplit_undistorted(
     return replace(det, families=(fams[0], fams[1]), rejected=rejected)
 
 
-def _stroke_width_guess(ink, segs, *, dark: bool = False) -> float:
+def _stroke_width_guess(ink, segs, *, dark: bool = False, every: bool = False) -> float:
     """Median equivalent width (area / peak) of profiles across a few lines
-    (of the ridges of ``ink``, or of its troughs if ``dark``)."""
+    (of the ridges of ``ink``, or of its troughs if ``dark``); ``every``: across
+    all of ``segs``, not the first 8 (a median that does not depend on their
+    order)."""
     import cv2
 
     h = 10
     offs = np.arange(-h, h + 1, dtype=np.float32)
     xs, ys = [], []
-    for a, b in segs[:8]:
+    for a, b in segs if every else segs[:8]:
         t = (b - a) / (np.linalg.norm(b - a) + 1e-12)
         nu = np.array([-t[1], t[0]])
         s = np.linspace(0.2, 0.8, 25)

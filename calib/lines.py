@@ -319,6 +319,7 @@ def refine_lines(
     extend_px: float = 20.0,
     recentre: bool = False,
     dark: bool = False,
+    other_lines: np.ndarray | None = None,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -328,7 +329,8 @@ def refine_lines(
         half_window_px (int): profile half-length h (pixels). Defaults to 5.
         step_px (float): spacing of profiles along the line. Defaults to 2.
         crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked
-            (a line is never masked by itself). Defaults to ``lines``.
+            (a line is never masked by itself). Defaults to the lines themselves as
+            they are refined (pass by pass), plus ``other_lines``.
         stroke_width_px (float): stroke width used for the crossing masks and end
             trimming. Defaults to 4.
         passes (int): re-centring passes. Defaults to 2.
@@ -344,6 +346,9 @@ def refine_lines(
         dark (bool): the strokes are the response's minima (e.g. the grey image
             itself): the profiles are negated, which after the baseline removal
             equals sampling 1 - response. Defaults to False.
+        other_lines (ndarray (K, 2, 2) | None): with ``crossing_lines`` None,
+            lines that are not refined but whose crossings are masked too (e.g.
+            rejected candidates). Defaults to None.
 
     Returns:
         list: one :class:`RidgeLine` per input line (None where fitting failed).
@@ -352,37 +357,59 @@ def refine_lines(
     H, W = response.shape
     lines = np.asarray(lines, dtype=float)
     L = len(lines)
-    if crossing_lines is None:
-        crossing_lines = lines
-    crossing_lines = np.asarray(crossing_lines, dtype=float)
+    fixed_crossings = crossing_lines is not None
+    if fixed_crossings:
+        crossing_lines = np.asarray(crossing_lines, dtype=float)
+    others = (
+        np.zeros((0, 2, 2))
+        if other_lines is None
+        else np.asarray(other_lines, dtype=float).reshape(-1, 2, 2)
+    )
     h = int(half_window_px)
     offs = np.arange(-h, h + 1, dtype=np.float32)
     cur = lines.copy()
     alive = np.ones(L, dtype=bool)
     trim = 1.5 * stroke_width_px + 2
-    for _ in range(passes):
+    centre = ((W - 1) / 2.0, (H - 1) / 2.0)
+    n_pass = max(int(passes), 1)
+    for _ in range(n_pass):
+        if not fixed_crossings:
+            crossing_lines = np.concatenate([cur, others]) if len(others) else cur
         d = cur[:, 1] - cur[:, 0]
         length = np.linalg.norm(d, axis=1)
         alive &= length > 1e-6
         t_l = d / np.maximum(length, 1e-12)[:, None]
-        n_i = np.where(alive, np.floor((length + 2 * extend_px) / step_px) + 1, 0)
-        n_i = n_i.astype(int)
+        # the profiles sit on a lattice tied to the image, not to the start: every
+        # step_px from the foot of the perpendicular from the image's centre, over
+        # the line and extend_px beyond its ends (so two starts that differ by a
+        # fraction of a pixel sample the same places of the stroke)
+        u0 = (centre[0] - cur[:, 0, 0]) * t_l[:, 0] + (centre[1] - cur[:, 0, 1]) * t_l[
+            :, 1
+        ]
+        k_lo = np.ceil((-u0 - extend_px) / step_px)
+        k_hi = np.floor((length - u0 + extend_px) / step_px)
+        n_i = np.where(alive, k_hi - k_lo + 1, 0).astype(int)
+        n_i = np.maximum(n_i, 0)
+        origin = cur[:, 0] + (u0 + k_lo * step_px)[:, None] * t_l
+        anchor = np.stack([origin, origin + t_l], axis=1)
         gid = np.repeat(np.arange(L), n_i)
         if len(gid) == 0:
             return [None] * L
         start = np.cumsum(n_i) - n_i
-        s = (np.arange(len(gid)) - start[gid]) * step_px - extend_px
+        j = np.arange(len(gid)) - start[gid]
+        s = j * step_px
+        lattice = j + k_lo[gid].astype(int)
         t = t_l[gid]
-        base = cur[gid, 0] + s[:, None] * t
+        base = origin[gid] + s[:, None] * t
         inside = (
             (base[:, 0] > h)
             & (base[:, 0] < W - 1 - h)
             & (base[:, 1] > h)
             & (base[:, 1] < H - 1 - h)
         )
-        s_c, margin, valid = _crossings(cur, t_l, crossing_lines, h, stroke_width_px)
+        s_c, margin, valid = _crossings(anchor, t_l, crossing_lines, h, stroke_width_px)
         if valid.any():
-            near = _near_crossings(s_c, margin, valid, n_i, start, step_px, extend_px)
+            near = _near_crossings(s_c, margin, valid, n_i, start, step_px, 0.0)
             inside &= ~near
         runs = _Runs(gid, L)
         alive &= runs.sum(inside.astype(float)) >= 5
@@ -390,13 +417,14 @@ def refine_lines(
         if not inside.any():
             return [None] * L
         # profiles as columns (2h + 1, P): one affine warp per line
-        prof = _line_strips(response, cur, t_l, n_i, h, step_px, extend_px)
+        prof = _line_strips(response, anchor, t_l, n_i, h, step_px, 0.0)
         prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
         gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
+        lattice = lattice[inside]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
         wts, tot, ok, centre = _profile_centroids(prof, offs, dark)
         peak = wts.max(axis=0)
-        if recentre and _ == passes - 1:
+        if recentre and _ == n_pass - 1:
             shift = np.clip(centre, -(h - 1), h - 1)
             o = offs[:, None] + shift[None, :]
             mx = (base[None, :, 0] + o * nu[None, :, 0]).astype(np.float32)
@@ -405,7 +433,18 @@ def refine_lines(
             centre = np.where(ok & ok2, shift + c2, centre)
         eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
         runs = _Runs(gid, L)
-        med = runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1)
+        # the line's mean peak over its current extent (not the search beyond
+        # it, which would make the level depend on where the search started)
+        s_a = (-u0 - k_lo * step_px)[gid]
+        # (half a step of slack: an end on the lattice is inside, robustly)
+        slack = 0.5 * step_px
+        within = ((s >= s_a - slack) & (s <= s_a + length[gid] + slack)).astype(float)
+        n_within = runs.sum(within)
+        med = np.where(
+            n_within > 0,
+            runs.sum(peak * within) / np.maximum(n_within, 1),
+            runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1),
+        )
         # strong samples: peak above 40 % of the line's mean peak, centred
         strong = ok & (peak > 0.4 * runs.spread(med)) & (np.abs(centre) < h - 1)
         # the stroke is the span of strong samples; trim its ends
@@ -438,7 +477,6 @@ def refine_lines(
         cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
     # final RidgeLines from the last pass's robust fits
     out: list[RidgeLine | None] = [None] * L
-    s_k = s[use][keep]
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
     wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
@@ -461,7 +499,7 @@ def refine_lines(
     wdev = w_k.astype(float) - runs_k.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
     wslope = runs_k.sum((u - runs_k.spread(ubar)) * wdev) / uvar
-    index = np.round(s_k / step_px).astype(int)
+    index = lattice[use][keep]
     bounds = np.append(first, len(g_k))
     for k in range(len(first)):
         i = int(g_k[first[k]])

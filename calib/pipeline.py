@@ -95,6 +95,9 @@ class Calibration:
         target (Target): grid or checkerboard.
         segments (list of two ndarray (n, 2, 2)): the used part of each fitted line.
         rejected_segments (ndarray (k, 2, 2)): lines found but not used.
+        detected_segments (ndarray (n, 2, 2) | None): every line of both
+            families as detected, before the robust solver drops any (a video's
+            next frame starts from them; None for a board).
         renormalization_c (tuple[float, float]): final renormalization constants
             (about (N - 2) / N when kappa matches the lines' scatter).
         variance_inflation (tuple[float, float]): factor applied to each V[m]:
@@ -172,6 +175,9 @@ class Calibration:
     variance_factor: float = field(default=1.0, repr=False, compare=False)
     method: str = "vanishing points"
     board_fit: object | None = field(default=None, repr=False, compare=False)
+    detected_segments: np.ndarray | None = field(
+        default=None, repr=False, compare=False
+    )
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -550,8 +556,10 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
             "beta* = 49.1 degrees)"
         )
     # step 7: the interval
-    return _result(
-        o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)
+    detected = np.array([ln.extent for f in det.families for ln in f]).reshape(-1, 2, 2)
+    return replace(
+        _result(o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)),
+        detected_segments=detected,
     )
 
 

@@ -188,9 +188,14 @@ def _calibrate_streamed(image, options, prev):
     from .detection import prior_lines
     from .pipeline import calibrate
 
+    # every line the previous frame detected, also those its robust solver
+    # dropped: the same lines a search of this frame finds, so the same crossings
     segs = [np.asarray(s).reshape(-1, 2, 2) for s in prev.segments]
+    start = prev.detected_segments
+    if start is None or len(start) == 0:
+        start = np.concatenate(segs)
     try:
-        with prior_lines(np.concatenate(segs)):
+        with prior_lines(np.asarray(start)):
             cal = calibrate(image, options)
     except (PatternNotFoundError, NotObservableError):
         return None

@@ -51,8 +51,11 @@ def test_recovers_focal_length_within_interval(case):
     pp = si.camera.principal_point_px if "pp_offset" in case else None
     cal = calibrate(si.image, CalibrationOptions(principal_point=pp))
     f_true = si.camera.focal_length_px
-    lo, hi = cal.ci95_px
-    assert lo <= f_true <= hi, (cal.focal_length_px, cal.std_px, f_true)
+    # one seed per case: a sanity bound of 4 sigma (a 95 % interval misses one
+    # case in twenty by chance; coverage itself is the Monte Carlo claim of
+    # test_pipeline_coverage.py)
+    z = (cal.focal_length_px - f_true) / cal.std_px
+    assert abs(z) <= 4.0, (cal.focal_length_px, cal.std_px, f_true)
     assert abs(cal.focal_length_px / f_true - 1) < 1e-3
     assert cal.kappa_method is KappaMethod.RENORMALIZATION
     n = len(si.segments[0])

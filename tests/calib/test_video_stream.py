@@ -6,13 +6,11 @@ same frame; ignored where it does not apply (lens distortion); a lost frame
 makes the next one a full detection; and ``detection.prior_lines`` leaves
 detection unchanged outside its block.
 
-The issue's goal is agreement within 0.1 sigma. What the streamed answer reaches
-is agreement within the single-image path's own scatter over where its profiles
-are sampled: the streamed refinement starts from other lines than the Hough
-search's, so its profiles sit at other places along and across each stroke and
-see other pixels' noise (a ~1 sigma difference; the single-image path moves by as
-much when started from its own fitted lines). The 0.1 sigma test is kept as an
-expected failure that documents this."""
+The issue asks for agreement within 0.1 sigma. Both paths settle the lines
+first (calib/settle.py: a refinement without discrete decisions, whose fixed
+point does not depend on the start) and take the refinement's decisions once,
+from the settled lines; the stream starts from every line the previous frame
+detected (Calibration.detected_segments), so both mask the same crossings."""
 
 from __future__ import annotations
 
@@ -73,20 +71,28 @@ def test_stream_finds_every_frame_with_the_same_lines(zoom):
     assert np.mean(inside) >= 0.75
 
 
-def test_stream_agrees_with_single_within_its_sampling_scatter(zoom):
+def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
     _, _, _, single, streamed = zoom
     dev = _dev(single, streamed)
     assert dev[0] == 0.0  # the first frame is a full detection
-    assert np.all(np.abs(dev) < 2.5)
-    assert np.sqrt(np.mean(dev**2)) < 1.5
+    assert np.all(np.abs(dev) <= 0.1), dev
 
 
-@pytest.mark.xfail(
-    reason="the goal of 0.1 sigma: see the module docstring", strict=False
-)
-def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
-    _, _, _, single, streamed = zoom
-    assert np.all(np.abs(_dev(single, streamed)) <= 0.1)
+def test_the_stream_tracks_every_frame_after_the_first(zoom, monkeypatch):
+    from focalgrid.calib import video
+
+    frames, _, opts, _, _ = zoom
+    tracked = []
+    real = video._calibrate_streamed
+
+    def spy(image, options, prev):
+        cal = real(image, options, prev)
+        tracked.append(cal is not None)
+        return cal
+
+    monkeypatch.setattr(video, "_calibrate_streamed", spy)
+    calibrate_frames(frames, opts, stream=True)
+    assert tracked == [True] * (len(frames) - 1)
 
 
 def test_lost_frame_then_full_detection(zoom):
