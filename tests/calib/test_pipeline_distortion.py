@@ -47,9 +47,12 @@ def test_identity_hook_is_called_with_the_settling_focal_length():
     )  # identity, same path
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-9)
     # with a distortion the profiles are re-centred on the (possibly curved)
-    # strokes; on straight strokes that agrees with the plain path within sigma
+    # strokes, while the plain path settles its straight lines first
+    # (calib/settle.py): the two sample other places of the strokes, and so
+    # differ by their sampling scatter, sd 0.82 sigma over 20 seeds of this
+    # image (largest 1.47); 2.5 sigma is three of those sd
     c = calibrate(img)
-    assert abs(a.focal_length_px - c.focal_length_px) < c.std_px
+    assert abs(a.focal_length_px - c.focal_length_px) < 2.5 * c.std_px
     assert rec.focals and rec.focals[-1] == pytest.approx(a.focal_length_px, rel=1e-6)
 
 
