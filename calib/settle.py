@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lines import _crossings, _line_strips, _profile_centroids, _Runs
+from .lines import _crossings, _profile_centroids, _remap, _Runs
 
 __all__ = ["SETTLED_PX", "distinct_lines", "settle_lines"]
 
-#: Settling stops when no line moves by more than this (pixels of the image
-#: settled on) anywhere along its stroke between two passes.
-SETTLED_PX = 1e-5
+#: A line has settled when it moves by no more than this (pixels of the image
+#: settled on) anywhere along its stroke between two passes; its later passes
+#: are skipped. Above the float32 profiles' floor: a settled line at 1920x1080
+#: still moves by ~1.5e-5 px from pass to pass.
+SETTLED_PX = 5e-5
 #: A line still moving by more than this after the last pass has not settled.
 UNSETTLED_PX = 1e-2
 #: A profile's weight rises from 0 to 1 as its peak goes from LOW to HIGH times
@@ -39,6 +41,19 @@ UNSETTLED_PX = 1e-2
 PEAK_LOW, PEAK_HIGH = 0.25, 0.55
 #: Tukey's biweight cut, in robust sigmas of the line's offsets.
 BIWEIGHT_CUT = 4.5
+
+
+def _profiles(response, origin, t, gid, s, offs):
+    """Every line's profiles, (2h + 1, P): profile p at origin + s t of its line,
+    pixel o at offset offs[o] along the normal; one bilinear remap for all lines
+    (a warp per line costs ~40 us of set-up each, 7 ms a frame at 1080p)."""
+    base = origin[gid] + s[:, None] * t[gid]
+    nx = (-t[gid, 1]).astype(np.float32)
+    ny = t[gid, 0].astype(np.float32)
+    o = offs[:, None]
+    mx = base[None, :, 0].astype(np.float32) + o * nx[None, :]
+    my = base[None, :, 1].astype(np.float32) + o * ny[None, :]
+    return _remap(response, mx, my)
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -206,7 +221,7 @@ def settle_lines(
         gid = np.repeat(np.arange(L), n_i)
         start = np.cumsum(n_i) - n_i
         s = (np.arange(len(gid)) - start[gid]) * step_px
-        prof = _line_strips(response, anchor, t, n_i, h, step_px, 0.0)
+        prof = _profiles(response, origin, t, gid, s, offs)
         wts, _, ok, c = _profile_centroids(prof, offs, dark)
         peak = np.where(ok, wts.max(axis=0), 0.0).astype(float)
         runs = _Runs(gid, L)
