@@ -403,19 +403,21 @@ def _stroke_width_guess(ink, segs, *, dark: bool = False, every: bool = False) -
 
     h = 10
     offs = np.arange(-h, h + 1, dtype=np.float32)
-    xs, ys = [], []
-    for a, b in segs if every else segs[:8]:
-        t = (b - a) / (np.linalg.norm(b - a) + 1e-12)
-        nu = np.array([-t[1], t[0]])
-        s = np.linspace(0.2, 0.8, 25)
-        base = a + s[:, None] * (b - a)
-        xy = base[:, None, :] + offs[None, :, None] * nu
-        xs.append(xy[..., 0])
-        ys.append(xy[..., 1])
+    segs = np.asarray(segs, dtype=float).reshape(-1, 2, 2)
+    if not every:
+        segs = segs[:8]
+    a, b = segs[:, 0], segs[:, 1]
+    d = b - a
+    t = d / (np.linalg.norm(d, axis=1) + 1e-12)[:, None]
+    nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    s = np.linspace(0.2, 0.8, 25)
+    base = a[:, None, :] + s[None, :, None] * d[:, None, :]  # (L, 25, 2)
+    xy = base[:, :, None, :] + offs[None, None, :, None] * nu[:, None, None, :]
+    xy = xy.reshape(-1, 2 * h + 1, 2)
     prof = cv2.remap(
         ink,
-        np.concatenate(xs).astype(np.float32),
-        np.concatenate(ys).astype(np.float32),
+        np.ascontiguousarray(xy[..., 0], dtype=np.float32),
+        np.ascontiguousarray(xy[..., 1], dtype=np.float32),
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
