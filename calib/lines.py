@@ -830,45 +830,49 @@ def refit_lines(
             out[i] = ln.refit(points[i])
     if not robust:
         return out
-    pts_l, img_l, idx_l, gid_l = [], [], [], []
-    for k, i in enumerate(robust):
-        p = np.asarray(points[i], dtype=float)
-        fin = np.all(np.isfinite(p), axis=1)
-        pts_l.append(p[fin])
-        img_l.append(lines[i].points[fin])
-        idx_l.append(lines[i].index[fin])
-        gid_l.append(np.full(int(fin.sum()), k))
-    pts = np.concatenate(pts_l)
-    img = np.concatenate(img_l)
-    idx = np.concatenate(idx_l)
-    gid = np.concatenate(gid_l)
+    counts = np.array([len(points[i]) for i in robust])
+    pts = np.concatenate([np.asarray(points[i], dtype=float) for i in robust])
+    img = np.concatenate([np.asarray(lines[i].points, dtype=float) for i in robust])
+    idx = np.concatenate([np.asarray(lines[i].index) for i in robust])
+    gid = np.repeat(np.arange(len(robust)), counts)
+    fin = np.all(np.isfinite(pts), axis=1)
+    pts, img, idx, gid = pts[fin], img[fin], idx[fin], gid[fin]
     n = len(robust)
     keep, cen, tdir = _fit_groups(pts, gid, n)
     g_k, p_k, i_k, x_k = gid[keep], pts[keep], img[keep], idx[keep]
+    runs = _Runs(g_k, n)
+    size = runs.count()
+    # directions pointing right (mostly horizontal lines) or down
+    tx, ty = tdir[:, 0], tdir[:, 1]
+    flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
+        (np.abs(tx) < np.abs(ty)) & (ty < 0)
+    )
+    tdir = np.where(flip[:, None], -tdir, tdir)
+    d = p_k - runs.spread(cen)
+    tg = runs.spread(tdir)
+    u = d[:, 0] * tg[:, 0] + d[:, 1] * tg[:, 1]
+    r = d[:, 1] * tg[:, 0] - d[:, 0] * tg[:, 1]
+    ubar = runs.sum(u) / np.maximum(size, 1)
+    m2 = runs.sum((u - runs.spread(ubar)) ** 2)
+    umin = np.full(n, np.nan)
+    umax = np.full(n, np.nan)
+    if len(g_k):
+        umin[runs.ids] = np.minimum.reduceat(u, runs.starts)
+        umax[runs.ids] = np.maximum.reduceat(u, runs.starts)
     bounds = np.searchsorted(g_k, np.arange(n + 1))
     for k, i in enumerate(robust):
-        sl = slice(bounds[k], bounds[k + 1])
-        q = p_k[sl]
-        if len(q) < 5:
+        if size[k] < 5:
             continue
+        sl = slice(bounds[k], bounds[k + 1])
         c, t = cen[k], tdir[k]
-        if (abs(t[0]) >= abs(t[1]) and t[0] < 0) or (
-            abs(t[0]) < abs(t[1]) and t[1] < 0
-        ):
-            t = -t
-        d = q - c
-        u = d @ t
-        r = d[:, 1] * t[0] - d[:, 0] * t[1]
-        m2 = float(np.sum((u - u.mean()) ** 2))
-        rho = lines[i].density
         out[i] = replace(
             lines[i],
             midpoint=c.copy(),
             direction=t.copy(),
-            length=float((12.0 * m2 / rho) ** (1.0 / 3.0)),
-            extent=np.array([c + u.min() * t, c + u.max() * t]),
+            length=float((12.0 * m2[k] / lines[i].density) ** (1.0 / 3.0)),
+            extent=np.array([c + umin[k] * t, c + umax[k] * t]),
             points=i_k[sl],
             index=x_k[sl],
-            residuals=r,
+            residuals=r[sl],
         )
     return out

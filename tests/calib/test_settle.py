@@ -50,7 +50,7 @@ def test_starts_a_pixel_apart_settle_onto_the_same_lines(scene):
 
 
 def test_a_start_off_every_stroke_does_not_settle(scene):
-    grey, lines = scene
+    grey, _ = scene
     far = np.array([[[5.0, 5.0], [6.0, 300.0]]])  # along the frame's edge
     _, ok, _ = settle_lines(grey, far, half_window_px=4, stroke_width_px=3.0, dark=True)
     assert not ok.any()
@@ -58,8 +58,8 @@ def test_a_start_off_every_stroke_does_not_settle(scene):
 
 def test_distinct_lines_maps_duplicates_to_the_first():
     a = np.array([[0.0, 0.0], [100.0, 0.0]])
-    b = a + [0.0, 0.2]  # the same stroke
-    c = a + [0.0, 5.0]  # another
+    b = a + np.array([0.0, 0.2])  # the same stroke
+    c = a + np.array([0.0, 5.0])  # another
     rep = distinct_lines(np.array([a, b, c, b]), np.array([True, True, True, False]))
     assert rep.tolist() == [0, 0, 2, -1]
 

@@ -119,8 +119,9 @@ def test_zoom_sequence_frames_disagree(tmp_path, capsys):
 
 def test_stream_sequence(tmp_path, capsys):
     """``--stream`` on a 6-frame zoom (35 -> 40 mm): every frame found, inside its
-    interval in >= 5 of 6, within 2.5 sigma of the single-image f; a note when it
-    cannot apply (distortion estimated)."""
+    interval in >= 4 of 6 (if each 95 % interval holds, fewer has probability
+    0.2 %), within 0.1 sigma of the single-image f; a note when it cannot apply
+    (distortion estimated)."""
     design = _design()
     truth = []
     for k, lens in enumerate(np.linspace(35.0, 40.0, 6)):
@@ -148,11 +149,11 @@ def test_stream_sequence(tmp_path, capsys):
         float(r["lo_px"]) <= t <= float(r["hi_px"])
         for r, t in zip(stream, truth, strict=True)
     ]
-    assert sum(inside) >= 5
+    assert sum(inside) >= 4
     for a, b in zip(single, stream, strict=True):
         dev = (float(b["focal_length_px"]) - float(a["focal_length_px"])) / float(
             a["std_px"]
         )
-        assert abs(dev) < 2.5
+        assert abs(dev) <= 0.1
     assert main(["calibrate", pattern, "--stream", "--constant-focal"]) == 0
     assert "note: --stream applies" in capsys.readouterr().err
