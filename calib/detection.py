@@ -23,6 +23,10 @@ import numpy as np
 from .errors import PatternNotFoundError
 from .lines import RidgeLine
 
+#: The Hough search runs on the reduced copy halved until its long side is at most
+#: this (pixels): 1920x1080 at 960x540, 3840x2160 at 960x540.
+SEARCH_MAX_PX = 1100
+
 #: Lines to start from instead of searching the image (:func:`prior_lines`).
 _PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
     "focalgrid_prior_lines", default=None
@@ -150,10 +154,16 @@ def detect_lines(
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     coarse = _PRIOR_LINES.get()
     if coarse is None or len(coarse) == 0:
-        resp = coarse_response(small, scale)
+        # the search on a copy of at most ~SEARCH_MAX_PX (3840x2160: 960x540); the
+        # centring pass below stays on the 0.5 copy
+        tiny, s_det = small, scale
+        while max(tiny.shape) > SEARCH_MAX_PX:
+            tiny = cv2.resize(tiny, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+            s_det *= 0.5
+        resp = coarse_response(tiny, s_det)
         thr = ln.stroke_threshold(resp)
         coarse = ln.coarse_lines(
-            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=scale
+            resp, thr, min_length_px=min_length_px, work_scale=1.0, response_scale=s_det
         )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
