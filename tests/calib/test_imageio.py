@@ -31,7 +31,7 @@ def test_uint8_is_the_division_bit_for_bit(shape):
         np.testing.assert_allclose(got, _reference(img), rtol=0, atol=2e-7)
     strided = img[::2, ::3]
     np.testing.assert_allclose(to_grey(strided), _reference(strided), rtol=0, atol=2e-7)
-    full = np.full((64, 64) + shape[2:], 255, np.uint8)
+    full = np.full((64, 64, *shape[2:]), 255, np.uint8)
     assert to_grey(full).max() == np.float32(1.0)
 
 
