@@ -11,7 +11,9 @@ OMP/OPENBLAS/MKL threads 1. The frames are synthetic renders of the optimal desi
 are the first frame of each sequence, plus the Blender renders given with --still.
 Each image is decoded once and handed to ``calibrate`` as its 8-bit array (as a
 video's frames are), so the time includes the conversion to grey, not the PNG
-decoding.
+decoding. Every time is measured twice: wall clock (time.perf_counter) and the
+worker's CPU time (time.process_time); on a shared machine the wall time grows
+with the load, the CPU time much less, so the two side by side show the load.
 
 Usage: .venv/bin/python scripts/bench_speed.py [--rounds N] [--frames N]
     [--still WxH=PATH ...] [--out DIR]
@@ -57,20 +59,21 @@ for line in sys.stdin:
     o = CalibrationOptions(angle_deg=job["angle"])
     if "still" in job:
         im = img(job["still"])
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         cal = calibrate(im, o)
-        dt = time.perf_counter() - t
-        ans = {"s": dt, "f": cal.focal_length_px, "std": cal.std_px}
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        ans = {"s": dt, "cpu": dc, "f": cal.focal_length_px, "std": cal.std_px}
     elif job["stream"] and not hasattr(video, "streamable"):
         ans = None
     else:
         frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
         kw = {"stream": True} if job["stream"] else {}
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = video.calibrate_frames(frames, o, **kw)
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, time.process_time() - c
         ans = {
             "s": dt / len(frames),
+            "cpu": dc / len(frames),
             "f": [r.calibration.focal_length_px for r in res],
             "std": [r.calibration.std_px for r in res],
         }
@@ -125,34 +128,96 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
     return stills, videos, alpha
 
 
-def _run(pythonpath: str, job: dict) -> dict:
-    env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
-    out = subprocess.run(
-        [sys.executable, "-c", WORKER, json.dumps(job)],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def _med(v) -> float:
     return statistics.median(v)
 
 
+def _ms(slot: dict, key: str = "s") -> str:
+    return f"{1e3 * _med(slot[key]):.0f}"
+
+
+def _still_table(res: dict, stills: dict) -> list[str]:
+    """The stills' rows: wall and CPU time before/after, f and its change in sigma."""
+    lines = [
+        "## One still: calibrate() time against resolution",
+        "",
+        "| image | wall before (ms) | wall after (ms) | CPU before (ms) | "
+        "CPU after (ms) | f before (px) | f after (px) | sigma (px) | "
+        "(f after - f before) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in stills:
+        b, a = res["before"][name], res["after"][name]
+        lines.append(
+            f"| {name} | {_ms(b)} | {_ms(a)} | {_ms(b, 'cpu')} | {_ms(a, 'cpu')} | "
+            f"{b['f']:.6f} | {a['f']:.6f} | {b['std']:.4f} | "
+            f"{(a['f'] - b['f']) / b['std']:+.2f} |"
+        )
+    return lines
+
+
+def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
+    """The videos' rows: single-image before/after and streamed, wall and CPU."""
+    lines = [
+        f"## Video: {n_frames} frames, lens 35 -> {35 + 0.2 * (n_frames - 1):.1f} mm",
+        "",
+        "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
+        "CPU before / after (ms/frame) | fps | streamed (ms/frame) | "
+        "streamed CPU (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in videos:
+        b = res["before"][name + ":single"]
+        s = res["after"][name + ":single"]
+        st = res["after"][name + ":stream"]
+        ts, tt = _med(s["s"]), _med(st["s"])
+        dev = max(
+            abs(a - c) / sd for a, c, sd in zip(st["f"], s["f"], s["std"], strict=True)
+        )
+        res["rows"].append(
+            {
+                "size": name,
+                "single_before_s": _med(b["s"]),
+                "single_s": ts,
+                "stream_s": tt,
+                "single_before_cpu_s": _med(b["cpu"]),
+                "single_cpu_s": _med(s["cpu"]),
+                "stream_cpu_s": _med(st["cpu"]),
+                "max_dev_sigma": dev,
+            }
+        )
+        lines.append(
+            f"| {name} | {_ms(b)} | {_ms(s)} | {_ms(b, 'cpu')} / {_ms(s, 'cpu')} | "
+            f"{1 / ts:.1f} | {_ms(st)} | {_ms(st, 'cpu')} | {1 / tt:.1f} | {dev:.2f} |"
+        )
+    return lines
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--frames", type=int, default=8)
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    ap.add_argument(
+        "--rounds", type=int, default=5, help="timed runs per job and side (5)"
+    )
+    ap.add_argument(
+        "--frames", type=int, default=8, help="frames per synthetic video (8)"
+    )
     ap.add_argument(
         "--still",
         action="append",
         default=[],
         help="NAME=PATH of a Blender render to time as a still (angle: the design's)",
     )
-    ap.add_argument("--out", default=str(ROOT / "benchmarks"))
+    ap.add_argument(
+        "--out",
+        default=str(ROOT / "benchmarks"),
+        help="folder for speed.json and speed.md (default benchmarks/)",
+    )
     args = ap.parse_args()
+    if args.rounds < 1 or args.frames < 1:
+        ap.error("--rounds and --frames must be at least 1")
+    for spec in args.still:
+        if "=" not in spec or not Path(spec.split("=", 1)[1]).is_file():
+            ap.error(f"--still wants NAME=PATH of an existing image, got {spec!r}")
     base = subprocess.run(
         ["git", "merge-base", "HEAD", "main"],
         cwd=ROOT,
@@ -189,14 +254,16 @@ def main() -> None:
                     w({**job, "angle": alpha})
             # rounds; in each, every job once on each side, the order alternating
             for r in range(args.rounds):
+                print(f"round {r + 1}/{args.rounds}", file=sys.stderr, flush=True)
                 for name, job in jobs.items():
                     order = list(workers) if r % 2 == 0 else list(workers)[::-1]
                     for which in order:
                         ans = workers[which]({**job, "angle": alpha})
                         if ans is None:
                             continue
-                        slot = res[which].setdefault(name, {**ans, "s": []})
+                        slot = res[which].setdefault(name, {**ans, "s": [], "cpu": []})
                         slot["s"].append(ans["s"])
+                        slot["cpu"].append(ans["cpu"])
         finally:
             for w in workers.values():
                 w.close()
@@ -211,50 +278,14 @@ def main() -> None:
         f"of {args.rounds} runs, before and after alternating job by job (two "
         "worker processes, the order swapped every round) in one run. "
         f"before = {base[:10]} (git merge-base HEAD main), after = this "
-        f"tree. Python {platform.python_version()}.",
+        f"tree. Python {platform.python_version()}. Wall = time.perf_counter, "
+        "CPU = the worker's time.process_time: on the shared machine the wall time "
+        "grows with the load, the CPU time much less.",
         "",
-        "## One still: calibrate() time against resolution",
+        *_still_table(res, stills),
         "",
-        "| image | before (ms) | after (ms) | f before (px) | f after (px) |",
-        "| --- | --- | --- | --- | --- |",
+        *_video_table(res, videos, args.frames),
     ]
-    for name in stills:
-        b, a = res["before"][name], res["after"][name]
-        lines.append(
-            f"| {name} | {1e3 * _med(b['s']):.0f} | {1e3 * _med(a['s']):.0f} | "
-            f"{b['f']:.6f} | {a['f']:.6f} |"
-        )
-    lines += [
-        "",
-        f"## Video: {args.frames} frames, lens 35 -> "
-        f"{35 + 0.2 * (args.frames - 1):.1f} mm",
-        "",
-        "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
-        "fps | streamed (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for name in videos:
-        s = res["after"][name + ":single"]
-        st = res["after"][name + ":stream"]
-        ts, tt = _med(s["s"]), _med(st["s"])
-        tb = _med(res["before"][name + ":single"]["s"])
-        dev = max(
-            abs(a - b) / sd for a, b, sd in zip(st["f"], s["f"], s["std"], strict=True)
-        )
-        res["rows"].append(
-            {
-                "size": name,
-                "single_before_s": tb,
-                "single_s": ts,
-                "stream_s": tt,
-                "max_dev_sigma": dev,
-            }
-        )
-        lines.append(
-            f"| {name} | {1e3 * tb:.0f} | {1e3 * ts:.0f} | {1 / ts:.1f} | "
-            f"{1e3 * tt:.0f} | "
-            f"{1 / tt:.1f} | {dev:.2f} |"
-        )
     out = Path(args.out)
     (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
     (out / "speed.md").write_text("\n".join(lines) + "\n")
