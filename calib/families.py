@@ -3,10 +3,11 @@
 Every pair of lines proposes a vanishing point (their intersection, in homogeneous
 coordinates so that points at infinity are fine); a line supports it if its
 direction points at it within a tolerance set by its length. The pair with the
-largest supported length wins (all pairs are tried: the search is deterministic),
-the supporters are refitted and re-collected, removed, and the search repeated for
-the second family. What is left (plate border, light box, clutter) is rejected.
-The split depends on no image direction, so any camera roll works.
+largest supported length wins (all pairs of the :data:`MAX_PAIR_LINES` longest
+lines are tried: the search is deterministic), the supporters are refitted and
+re-collected, removed, and the search repeated for the second family. What is
+left (plate border, light box, clutter) is rejected. The split depends on no image
+direction, so any camera roll works.
 """
 
 from __future__ import annotations
@@ -17,6 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import PatternNotFoundError
+
+#: Vanishing points are proposed by the pairs of at most this many of the longest
+#: remaining lines (every line still votes). A 4K frame's coarse search gives about
+#: 100 lines, whose 4950 pairs times 100 votes took 8 ms; 48 lines give 1128 pairs.
+#: Fewer lines than this: every pair, as before.
+MAX_PAIR_LINES = 48
 
 
 @dataclass(frozen=True)
@@ -105,8 +112,12 @@ def split_families(
         idx = remaining
         if len(idx) < min_lines:
             break
-        ii, jj = np.triu_indices(len(idx), 1)
-        vp = np.cross(n[idx[ii]], n[idx[jj]])
+        cand = idx
+        if len(idx) > MAX_PAIR_LINES:  # the longest, in their order in idx
+            top = np.argsort(-length[idx], kind="stable")[:MAX_PAIR_LINES]
+            cand = idx[np.sort(top)]
+        ii, jj = np.triu_indices(len(cand), 1)
+        vp = np.cross(n[cand[ii]], n[cand[jj]])
         vp /= np.maximum(np.linalg.norm(vp, axis=1, keepdims=True), 1e-300)
         best_score, best = -1.0, None
         chunk = 4096

@@ -120,3 +120,22 @@ def test_interval_holds_at_4k_monte_carlo():
     assert clo <= inside / n <= chi, (inside, np.round(z, 2))
     slo, shi = std_ratio_bounds(n)
     assert slo <= float(np.std(z, ddof=1)) <= shi, np.round(z, 2)
+
+
+def test_split_from_the_longest_lines_pairs_equals_all_pairs(still_4k, monkeypatch):
+    """split_families proposes vanishing points from the pairs of the
+    MAX_PAIR_LINES longest lines only: on a 4K still's ~100 coarse lines (more
+    than that) the split is the one every pair gives."""
+    from focalgrid.calib import families as fm
+
+    _, si = still_4k
+    coarse = detection.detect_grid_lines(si.image.astype(np.float32) / 255.0).coarse
+    assert len(coarse) > fm.MAX_PAIR_LINES
+    size = si.image.shape[::-1]
+    fast = fm.split_families(coarse, image_size=size)
+    monkeypatch.setattr(fm, "MAX_PAIR_LINES", 10**6)
+    full = fm.split_families(coarse, image_size=size)
+    for a, b in zip(fast.families, full.families, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(fast.rejected, full.rejected)
+    np.testing.assert_allclose(fast.vanishing_h, full.vanishing_h)
