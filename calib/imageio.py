@@ -74,13 +74,16 @@ def _grey_from_bgr8(img: np.ndarray) -> np.ndarray:
     """8-bit BGR(A) to float32 grey in [0, 1] without a float colour copy: the
     channels weighted straight into float32 (OpenCV's 0.114 B + 0.587 G + 0.299 R,
     each over 255). Within 2e-7 of dividing by 255 and then cvtColor (at most 1.5
-    float32 steps, rounding), with 255 still exactly 1; 9 instead of 22 ms on a
-    3840x2160 frame (one core)."""
+    float32 steps, rounding), with 255 still exactly 1; about half the time on a
+    3840x2160 frame (10 against 21 ms at best, one core, in calibrate())."""
     import cv2
 
     b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
-    grey = cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dtype=cv2.CV_32F)
-    return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dtype=cv2.CV_32F)
+    # allocated by numpy, which asks for huge pages on large arrays: the later
+    # full-resolution sampling from it is then faster than from OpenCV's buffer
+    grey = np.empty(img.shape[:2], np.float32)
+    cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
+    return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
 
 
 def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
