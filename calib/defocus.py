@@ -345,7 +345,8 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
         linear,
         start,
         half_window_px=h,
-        crossing_lines=det.coarse if det.coarse is not None else start,
+        # crossings masked by the fitted lines themselves, not by the search's
+        # candidates (which a streamed video frame does not have)
         stroke_width_px=float(r.get("stroke_width_px", 4.0)),
         passes=1,
         dark=True,
