@@ -218,24 +218,14 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
         return np.clip(img, 0, 255).astype(np.uint8)
 
     grid_d = distort(sy.render_design(design, supersample=2).image)
-    board_d = distort(
-        sy.render_checkerboard(
-            cam,
-            rows=8,
-            cols=10,
-            square_mm=25.0,
-            beta_deg=50.0,
-            distance_mm=400.0,
-            board_yaw_deg=25.0,
-            supersample=3,
-        ).image
-    )
-    board_kw = {"board": (9, 7), "angle_deg": 90.0}
     cases = [
         ("optimal grid, undistorted render", clean, {}),
         ("optimal grid, k1 = -0.2, 30 % gradient", grid_d, {}),
-        ("checkerboard 9x7 --board, k1 = -0.2, 30 % gradient", board_d, board_kw),
     ]
+    # (a distorted single view of a checkerboard with --board is refused with and
+    # without the estimate: one view of a 9x7 board does not pin the distortion
+    # down for an honest interval, and its corners contradict a pinhole; so it is
+    # not timed)
     rows = []
     for name, img, kw in cases:
         off_w, off_c, off = _time(
@@ -283,7 +273,9 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
         f"run, median of {repeats} (scripts/bench_calibrate.py; {os.cpu_count()} "
         f"CPUs, load average {os.getloadavg()[0]:.1f}); true f = "
         f"{cam.focal_length_px:.3f} px, true k1 = -0.2 where distorted. "
-        "Goal: on ≤ 3× off.",
+        "Goal: on ≤ 3× off. A distorted single checkerboard view with `--board` "
+        "is not timed: it is refused both ways (its corners contradict a pinhole, "
+        "and one view does not pin the distortion down for an honest interval).",
         "",
         "| image | off: wall / CPU (s) | on: wall / CPU (s) | on / off (wall, CPU) "
         "| f off (px) | f on (px), k1 |",
