@@ -480,21 +480,7 @@ def refine_lines(
     w_k = eq_width[use][keep]
     density = 1.0 / step_px
     wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
-    # directions pointing right (mostly horizontal lines) or down
-    tx, ty = tdir[:, 0], tdir[:, 1]
-    flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
-        (np.abs(tx) < np.abs(ty)) & (ty < 0)
-    )
-    tdir = np.where(flip[:, None], -tdir, tdir)
-    tg = runs_k.spread(tdir)
-    u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
-    r = dq[:, 1] * tg[:, 0] - dq[:, 0] * tg[:, 1]
-    ubar = runs_k.sum(u) / np.maximum(counts, 1)
-    m2 = runs_k.sum((u - runs_k.spread(ubar)) ** 2)
-    umin = np.full(L, np.nan)
-    umax = np.full(L, np.nan)
-    umin[g_k[first]] = np.minimum.reduceat(u, first)
-    umax[g_k[first]] = np.maximum.reduceat(u, first)
+    tdir, u, r, ubar, m2, umin, umax = _oriented_moments(dq, tdir, runs_k)
     length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
     wdev = w_k.astype(float) - runs_k.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
@@ -521,6 +507,29 @@ def refine_lines(
             width_slope=float(wslope[i]) if np.isfinite(wslope[i]) else 0.0,
         )
     return out
+
+
+def _oriented_moments(dq, tdir, runs):
+    """Per group (line) of points: its direction turned to point right (mostly
+    horizontal lines) or down; per point the coordinates along (u) and across (r)
+    it from the offsets ``dq`` of the group's centroid; per group the mean of u,
+    the second moment of u about it, and u's range (NaN for empty groups)."""
+    tx, ty = tdir[:, 0], tdir[:, 1]
+    flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
+        (np.abs(tx) < np.abs(ty)) & (ty < 0)
+    )
+    tdir = np.where(flip[:, None], -tdir, tdir)
+    tg = runs.spread(tdir)
+    u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
+    r = dq[:, 1] * tg[:, 0] - dq[:, 0] * tg[:, 1]
+    ubar = runs.sum(u) / np.maximum(runs.count(), 1)
+    m2 = runs.sum((u - runs.spread(ubar)) ** 2)
+    umin = np.full(runs.n, np.nan)
+    umax = np.full(runs.n, np.nan)
+    if len(u):
+        umin[runs.ids] = np.minimum.reduceat(u, runs.starts)
+        umax[runs.ids] = np.maximum.reduceat(u, runs.starts)
+    return tdir, u, r, ubar, m2, umin, umax
 
 
 def _line_strips(response, cur, t_l, n_i, h, step, extend):
@@ -842,23 +851,8 @@ def refit_lines(
     g_k, p_k, i_k, x_k = gid[keep], pts[keep], img[keep], idx[keep]
     runs = _Runs(g_k, n)
     size = runs.count()
-    # directions pointing right (mostly horizontal lines) or down
-    tx, ty = tdir[:, 0], tdir[:, 1]
-    flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
-        (np.abs(tx) < np.abs(ty)) & (ty < 0)
-    )
-    tdir = np.where(flip[:, None], -tdir, tdir)
     d = p_k - runs.spread(cen)
-    tg = runs.spread(tdir)
-    u = d[:, 0] * tg[:, 0] + d[:, 1] * tg[:, 1]
-    r = d[:, 1] * tg[:, 0] - d[:, 0] * tg[:, 1]
-    ubar = runs.sum(u) / np.maximum(size, 1)
-    m2 = runs.sum((u - runs.spread(ubar)) ** 2)
-    umin = np.full(n, np.nan)
-    umax = np.full(n, np.nan)
-    if len(g_k):
-        umin[runs.ids] = np.minimum.reduceat(u, runs.starts)
-        umax[runs.ids] = np.maximum.reduceat(u, runs.starts)
+    tdir, _, r, _, m2, umin, umax = _oriented_moments(d, tdir, runs)
     bounds = np.searchsorted(g_k, np.arange(n + 1))
     for k, i in enumerate(robust):
         if size[k] < 5:
