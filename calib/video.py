@@ -122,14 +122,14 @@ def calibrate_frames(
 ) -> list[FrameResult]:
     """Calibrate each frame with ``options``.
 
-    With ``stream``, a frame after a calibrated one starts from that frame's fitted
-    segments (:func:`.detection.prior_lines`: no Hough search, only the
-    refinement around the strokes' last places). A streamed frame that loses the
-    pattern or a line of either family is calibrated again from scratch, as is
-    every frame after a lost one; so a stream never reports fewer lines than a
-    full detection would have kept from the previous frame. Streaming applies to
-    the stroke grid without lens distortion (:func:`streamable`); otherwise it is
-    ignored.
+    With ``stream``, a frame after a calibrated one starts from every line that
+    frame detected (:func:`.detection.prior_lines`: no Hough search; the lines are
+    settled and refined as after one, so the answer is the single image's). A
+    streamed frame that loses the pattern or one of the detected lines is
+    calibrated again from scratch, as is every frame after a lost one; so a
+    stream never keeps fewer lines than a full detection of the previous frame.
+    Streaming applies to the stroke grid without lens distortion
+    (:func:`streamable`); otherwise it is ignored.
 
     Args:
         frames (Iterable): (index, time s or None, image array or path).
@@ -199,7 +199,10 @@ def _calibrate_streamed(image, options, prev):
             cal = calibrate(image, options)
     except (PatternNotFoundError, NotObservableError):
         return None
-    if any(n < len(s) for n, s in zip(cal.n_lines, segs, strict=True)):
+    # a stroke lost by the tracking (not a line the robust solver drops, as it
+    # would from a search too): detect this frame afresh
+    found = cal.detected_segments
+    if found is None or len(found) < len(start):
         return None
     return cal
 

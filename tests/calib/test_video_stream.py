@@ -123,3 +123,37 @@ def test_prior_lines_only_inside_its_block(zoom):
         abs(a - b) <= 1 for a, b in zip(inside.n_lines, cal.n_lines, strict=True)
     )
     assert calibrate(img, opts).focal_length_px == cal.focal_length_px
+
+
+def test_a_line_the_solver_drops_is_not_a_lost_line(monkeypatch):
+    """Frames 4-5 of a 1920x1080 zoom (seeded): on frame 5 the robust solver drops
+    a line, as it does after a search; the stream keeps tracking (it falls back to a
+    search only when a detected line is lost) and still gives the search's f."""
+    from focalgrid.calib import video
+
+    w, h = 1920, 1080
+    d = design_pattern(DesignParams(camera=Camera(35 / 36 * w, w, h)))
+    frames = []
+    for k in (4, 5):
+        cam = Camera((35 + 0.2 * k) / 36 * w, w, h)
+        si = sy.render_design(
+            d, camera=cam, noise=0.02, blur_px=0.5, rng=np.random.default_rng(k)
+        )
+        frames.append((k, None, si.image))
+    opts = CalibrationOptions(angle_deg=d.alpha_deg)
+    single = calibrate_frames(frames, opts)
+    tracked = []
+    real = video._calibrate_streamed
+
+    def spy(image, options, prev):
+        cal = real(image, options, prev)
+        tracked.append(cal is not None)
+        return cal
+
+    monkeypatch.setattr(video, "_calibrate_streamed", spy)
+    streamed = calibrate_frames(frames, opts, stream=True)
+    assert tracked == [True]
+    cal = streamed[1].calibration
+    # the solver dropped a line of the 42 detected
+    assert sum(cal.n_lines) < len(cal.detected_segments)
+    assert abs(_dev(single, streamed)[1]) <= 0.1
