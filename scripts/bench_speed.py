@@ -163,16 +163,20 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
         "",
         "| size | single-image before (ms/frame) | single-image after (ms/frame) | "
         "CPU before / after (ms/frame) | fps | streamed (ms/frame) | "
-        "streamed CPU (ms/frame) | fps | max abs(f_stream - f_single) / sigma |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "streamed CPU (ms/frame) | fps | max abs(f_stream - f_single) / sigma | "
+        "streamed before: CPU (ms/frame), max abs(f_stream - f_single) / sigma |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in videos:
         b = res["before"][name + ":single"]
         s = res["after"][name + ":single"]
         st = res["after"][name + ":stream"]
         ts, tt = _med(s["s"]), _med(st["s"])
-        dev = max(
-            abs(a - c) / sd for a, c, sd in zip(st["f"], s["f"], s["std"], strict=True)
+        dev = _max_dev(st, s)
+        # the code before streams too (it has had streaming since issue 16 began)
+        sb = res["before"].get(name + ":stream")
+        before_stream = (
+            "–" if sb is None else f"{_ms(sb, 'cpu')}, {_max_dev(sb, b):.2f}"
         )
         res["rows"].append(
             {
@@ -184,13 +188,24 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
                 "single_cpu_s": _med(s["cpu"]),
                 "stream_cpu_s": _med(st["cpu"]),
                 "max_dev_sigma": dev,
+                "stream_before_cpu_s": None if sb is None else _med(sb["cpu"]),
+                "max_dev_sigma_before": None if sb is None else _max_dev(sb, b),
             }
         )
         lines.append(
             f"| {name} | {_ms(b)} | {_ms(s)} | {_ms(b, 'cpu')} / {_ms(s, 'cpu')} | "
-            f"{1 / ts:.1f} | {_ms(st)} | {_ms(st, 'cpu')} | {1 / tt:.1f} | {dev:.2f} |"
+            f"{1 / ts:.1f} | {_ms(st)} | {_ms(st, 'cpu')} | {1 / tt:.1f} | {dev:.2f} | "
+            f"{before_stream} |"
         )
     return lines
+
+
+def _max_dev(stream: dict, single: dict) -> float:
+    """The largest |f_stream - f_single| / sigma_single over a video's frames."""
+    return max(
+        abs(a - c) / sd
+        for a, c, sd in zip(stream["f"], single["f"], single["std"], strict=True)
+    )
 
 
 def main() -> None:
