@@ -78,10 +78,11 @@ def test_stream_agrees_with_single_within_a_tenth_of_sigma(zoom):
     assert np.all(np.abs(dev) <= 0.1), dev
 
 
-def test_the_stream_tracks_every_frame_after_the_first(zoom, monkeypatch):
+def _tracking(monkeypatch) -> list[bool]:
+    """Per streamed frame (after the first), whether the stream tracked it (True)
+    or fell back to a search (False), filled in as calibrate_frames runs."""
     from focalgrid.calib import video
 
-    frames, _, opts, _, _ = zoom
     tracked = []
     real = video._calibrate_streamed
 
@@ -91,6 +92,12 @@ def test_the_stream_tracks_every_frame_after_the_first(zoom, monkeypatch):
         return cal
 
     monkeypatch.setattr(video, "_calibrate_streamed", spy)
+    return tracked
+
+
+def test_the_stream_tracks_every_frame_after_the_first(zoom, monkeypatch):
+    frames, _, opts, _, _ = zoom
+    tracked = _tracking(monkeypatch)
     calibrate_frames(frames, opts, stream=True)
     assert tracked == [True] * (len(frames) - 1)
 
@@ -129,8 +136,6 @@ def test_a_line_the_solver_drops_is_not_a_lost_line(monkeypatch):
     """Frames 4-5 of a 1920x1080 zoom (seeded): on frame 5 the robust solver drops
     a line, as it does after a search; the stream keeps tracking (it falls back to a
     search only when a detected line is lost) and still gives the search's f."""
-    from focalgrid.calib import video
-
     w, h = 1920, 1080
     d = design_pattern(DesignParams(camera=Camera(35 / 36 * w, w, h)))
     frames = []
@@ -142,15 +147,7 @@ def test_a_line_the_solver_drops_is_not_a_lost_line(monkeypatch):
         frames.append((k, None, si.image))
     opts = CalibrationOptions(angle_deg=d.alpha_deg)
     single = calibrate_frames(frames, opts)
-    tracked = []
-    real = video._calibrate_streamed
-
-    def spy(image, options, prev):
-        cal = real(image, options, prev)
-        tracked.append(cal is not None)
-        return cal
-
-    monkeypatch.setattr(video, "_calibrate_streamed", spy)
+    tracked = _tracking(monkeypatch)
     streamed = calibrate_frames(frames, opts, stream=True)
     assert tracked == [True]
     cal = streamed[1].calibration
