@@ -375,22 +375,11 @@ def refine_lines(
     for _ in range(n_pass):
         if not fixed_crossings:
             crossing_lines = np.concatenate([cur, others]) if len(others) else cur
-        d = cur[:, 1] - cur[:, 0]
-        length = np.linalg.norm(d, axis=1)
+        length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
         alive &= length > 1e-6
-        t_l = d / np.maximum(length, 1e-12)[:, None]
-        # the profiles sit on a lattice tied to the image, not to the start: every
-        # step_px from the foot of the perpendicular from the image's centre, over
-        # the line and extend_px beyond its ends (so two starts that differ by a
-        # fraction of a pixel sample the same places of the stroke)
-        u0 = (centre[0] - cur[:, 0, 0]) * t_l[:, 0] + (centre[1] - cur[:, 0, 1]) * t_l[
-            :, 1
-        ]
-        k_lo = np.ceil((-u0 - extend_px) / step_px)
-        k_hi = np.floor((length - u0 + extend_px) / step_px)
-        n_i = np.where(alive, k_hi - k_lo + 1, 0).astype(int)
-        n_i = np.maximum(n_i, 0)
-        origin = cur[:, 0] + (u0 + k_lo * step_px)[:, None] * t_l
+        t_l, u0, k_lo, n_i, origin = _lattice(
+            cur, length, alive, centre, step_px, extend_px
+        )
         anchor = np.stack([origin, origin + t_l], axis=1)
         gid = np.repeat(np.arange(L), n_i)
         if len(gid) == 0:
@@ -476,16 +465,35 @@ def refine_lines(
         cur[ids, 0] = cen[ids] + umin[:, None] * tdir[ids]
         cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
     # final RidgeLines from the last pass's robust fits
+    return _ridge_lines(
+        runs_k,
+        g_k,
+        p_k,
+        dq,
+        cen,
+        tdir,
+        eq_width[use][keep],
+        lattice[use][keep],
+        alive,
+        1.0 / step_px,
+    )
+
+
+def _ridge_lines(runs, g_k, p_k, dq, cen, tdir, w_k, index, alive, density):
+    """The live lines' :class:`RidgeLine` from the last pass's robust fits: the
+    kept points ``p_k`` (sorted by line ``g_k``, offsets ``dq`` from their line's
+    centroid ``cen``, directions ``tdir``), the profiles' equivalent widths
+    ``w_k`` and lattice numbers ``index``; None for the others."""
+    L = runs.n
     out: list[RidgeLine | None] = [None] * L
-    w_k = eq_width[use][keep]
-    density = 1.0 / step_px
-    wmed = runs_k.sum(w_k.astype(float)) / np.maximum(counts, 1)
-    tdir, u, r, ubar, m2, umin, umax = _oriented_moments(dq, tdir, runs_k)
+    counts = runs.count()
+    wmed = runs.sum(w_k.astype(float)) / np.maximum(counts, 1)
+    tdir, u, r, ubar, m2, umin, umax = _oriented_moments(dq, tdir, runs)
     length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
-    wdev = w_k.astype(float) - runs_k.spread(wmed)
+    wdev = w_k.astype(float) - runs.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
-    wslope = runs_k.sum((u - runs_k.spread(ubar)) * wdev) / uvar
-    index = lattice[use][keep]
+    wslope = runs.sum((u - runs.spread(ubar)) * wdev) / uvar
+    first = runs.starts
     bounds = np.append(first, len(g_k))
     for k in range(len(first)):
         i = int(g_k[first[k]])
@@ -530,6 +538,27 @@ def _oriented_moments(dq, tdir, runs):
         umin[runs.ids] = np.minimum.reduceat(u, runs.starts)
         umax[runs.ids] = np.maximum.reduceat(u, runs.starts)
     return tdir, u, r, ubar, m2, umin, umax
+
+
+def _lattice(cur, length, alive, centre, step, extend):
+    """Where each line's profiles sit: on a lattice tied to the image, not to the
+    start, every ``step`` px from the foot of the perpendicular from the image's
+    ``centre``, over the line and ``extend`` px beyond its ends (so two starts a
+    fraction of a pixel apart sample the same places of the stroke).
+
+    Returns:
+        tuple: unit directions (L, 2); the line's first end along it from the
+        foot, negated (u0, so the foot is at cur[:, 0] + u0 t); the first
+        profile's lattice number k_lo (float); the profile counts (0 for dead
+        lines); the first profiles' positions (L, 2).
+    """
+    t_l = (cur[:, 1] - cur[:, 0]) / np.maximum(length, 1e-12)[:, None]
+    u0 = (centre[0] - cur[:, 0, 0]) * t_l[:, 0] + (centre[1] - cur[:, 0, 1]) * t_l[:, 1]
+    k_lo = np.ceil((-u0 - extend) / step)
+    k_hi = np.floor((length - u0 + extend) / step)
+    n_i = np.maximum(np.where(alive, k_hi - k_lo + 1, 0).astype(int), 0)
+    origin = cur[:, 0] + (u0 + k_lo * step)[:, None] * t_l
+    return t_l, u0, k_lo, n_i, origin
 
 
 def _line_strips(response, cur, t_l, n_i, h, step, extend):
