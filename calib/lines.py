@@ -319,7 +319,6 @@ def refine_lines(
     extend_px: float = 20.0,
     recentre: bool = False,
     dark: bool = False,
-    other_lines: np.ndarray | None = None,
 ) -> list[RidgeLine | None]:
     """Sub-pixel lines from weighted centroids of perpendicular profiles.
 
@@ -330,7 +329,7 @@ def refine_lines(
         step_px (float): spacing of profiles along the line. Defaults to 2.
         crossing_lines (ndarray (K, 2, 2) | None): lines whose crossings are masked
             (a line is never masked by itself). Defaults to the lines themselves as
-            they are refined (pass by pass), plus ``other_lines``.
+            they are refined (pass by pass).
         stroke_width_px (float): stroke width used for the crossing masks and end
             trimming. Defaults to 4.
         passes (int): re-centring passes. Defaults to 2.
@@ -346,9 +345,6 @@ def refine_lines(
         dark (bool): the strokes are the response's minima (e.g. the grey image
             itself): the profiles are negated, which after the baseline removal
             equals sampling 1 - response. Defaults to False.
-        other_lines (ndarray (K, 2, 2) | None): with ``crossing_lines`` None,
-            lines that are not refined but whose crossings are masked too (e.g.
-            rejected candidates). Defaults to None.
 
     Returns:
         list: one :class:`RidgeLine` per input line (None where fitting failed).
@@ -360,11 +356,6 @@ def refine_lines(
     fixed_crossings = crossing_lines is not None
     if fixed_crossings:
         crossing_lines = np.asarray(crossing_lines, dtype=float)
-    others = (
-        np.zeros((0, 2, 2))
-        if other_lines is None
-        else np.asarray(other_lines, dtype=float).reshape(-1, 2, 2)
-    )
     h = int(half_window_px)
     offs = np.arange(-h, h + 1, dtype=np.float32)
     cur = lines.copy()
@@ -374,7 +365,7 @@ def refine_lines(
     n_pass = max(int(passes), 1)
     for _ in range(n_pass):
         if not fixed_crossings:
-            crossing_lines = np.concatenate([cur, others]) if len(others) else cur
+            crossing_lines = cur
         length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
         alive &= length > 1e-6
         t_l, u0, k_lo, n_i, origin = _lattice(

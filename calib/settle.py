@@ -163,7 +163,6 @@ def settle_lines(
     stroke_width_px: float,
     step_px: float = 4.0,
     dark: bool = False,
-    other_lines: np.ndarray | None = None,
     max_passes: int = 10,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Move lines onto the strokes' fixed point (see the module docstring).
@@ -177,8 +176,6 @@ def settle_lines(
         stroke_width_px (float): stroke width, for the crossings' masks.
         step_px (float): profile spacing. Defaults to 4.
         dark (bool): the strokes are the response's minima. Defaults to False.
-        other_lines (ndarray (K, 2, 2) | None): further lines whose crossings are
-            down-weighted (the lines themselves always are). Defaults to None.
         max_passes (int): cap of the passes. Defaults to 10.
 
     Returns:
@@ -190,11 +187,6 @@ def settle_lines(
     L = len(cur)
     h = int(half_window_px)
     offs = np.arange(-h, h + 1, dtype=np.float32)
-    others = (
-        np.zeros((0, 2, 2))
-        if other_lines is None
-        else np.asarray(other_lines, dtype=float).reshape(-1, 2, 2)
-    )
     centre = np.array([(W - 1) / 2.0, (H - 1) / 2.0])
     alive = np.ones(L, dtype=bool)
     # lines still moving; a line that has settled stays where it is (and still
@@ -229,7 +221,7 @@ def settle_lines(
         lvl = runs.spread(np.where(level > 0, level, np.inf))
         w = _smoothstep((peak / lvl - PEAK_LOW) / (PEAK_HIGH - PEAK_LOW))
         w *= _smoothstep(h - 1.0 - np.abs(c))
-        crossing = np.concatenate([cur[alive], others]) if len(others) else cur[alive]
+        crossing = cur[alive]
         w_x = _crossing_weights(
             n_i, start, step_px, anchor, t, crossing, h, stroke_width_px
         )
