@@ -124,9 +124,9 @@ class Calibration:
             from the vanishing points and f.
         board (tuple[int, int] | None): inner corners (cols, rows) when the
             checkerboard's corners were used.
-        tracks (list of two lists of ndarray (k, 2)): per used line, its image
-            points thinned to <= 40 (pixels; curved where the lens distorts), for
-            the overlay.
+        tracks (list of two lists of ndarray (k, 2)): with a lens distortion,
+            per used line its image points thinned to <= 40 (pixels; curved), for
+            the overlay; empty for a pinhole, whose lines are ``segments``.
         budget (UncertaintyBudget | None): sigma's parts as :mod:`.budget` gave
             them (``std_px``, ``std_lines_px``, ... repeat them).
         vanishing (tuple[VanishingPoint, VanishingPoint] | None): the solver's
@@ -615,7 +615,11 @@ def _result(
         std_camera_px=budget.std_camera_px,
         tilt_deg=tilt,
         board=o.board,
-        tracks=[[_track(ln) for ln in f] for f in fams],
+        # (only a distorted image's lines are curved: the overlay draws the
+        # others as their segments)
+        tracks=[]
+        if distortion is None
+        else [[_track(ln) for ln in f] for f in fams],
         budget=budget,
         vanishing=tuple(est.vanishing),
         variance_factor=float(sol.variance_factor),

@@ -47,12 +47,12 @@ def _profiles(response, origin, t, gid, s, offs):
     """Every line's profiles, (2h + 1, P): profile p at origin + s t of its line,
     pixel o at offset offs[o] along the normal; one bilinear remap for all lines
     (a warp per line costs ~40 us of set-up each, 7 ms a frame at 1080p)."""
-    base = origin[gid] + s[:, None] * t[gid]
-    nx = (-t[gid, 1]).astype(np.float32)
-    ny = t[gid, 0].astype(np.float32)
     o = offs[:, None]
-    mx = base[None, :, 0].astype(np.float32) + o * nx[None, :]
-    my = base[None, :, 1].astype(np.float32) + o * ny[None, :]
+    tx, ty = t[gid, 0], t[gid, 1]
+    bx = (origin[gid, 0] + s * tx).astype(np.float32)
+    by = (origin[gid, 1] + s * ty).astype(np.float32)
+    mx = bx[None, :] - o * ty.astype(np.float32)[None, :]
+    my = by[None, :] + o * tx.astype(np.float32)[None, :]
     return _remap(response, mx, my)
 
 
