@@ -59,8 +59,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Output has Greek letters and ±; never crash on an ASCII-only terminal.
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="backslashreplace")
-    from .common import join_negative_values
+    from .common import join_negative_values, keep_freed_memory
 
+    # a run of the command is a process of its own: reuse freed memory
+    keep_freed_memory()
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(join_negative_values(parser, argv))

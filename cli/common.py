@@ -277,3 +277,39 @@ def join_negative_values(
         out.append(a)
         i += 1
     return out
+
+
+#: glibc's mallopt parameters and the values :func:`keep_freed_memory` sets:
+#: freed memory is kept until 1 GiB is free at the top of the heap, and blocks
+#: up to 32 MiB (glibc's largest threshold) come from the heap, not a fresh map.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_TRIM_BYTES, _MMAP_BYTES = 1 << 30, 1 << 25
+
+
+def keep_freed_memory() -> bool:
+    """Have this process's allocator keep the memory it frees (glibc on Linux
+    only; elsewhere nothing changes). Returns whether it was set.
+
+    By default glibc hands large freed blocks back to the kernel and maps each
+    large block afresh, so a calibration's numpy temporaries (several MB each,
+    allocated and freed every frame) are faulted in page by page again on every
+    frame of a video: about a sixth of a streamed 1920x1080 frame's time on the
+    machines measured (``benchmarks/speed.md``). Kept, they are reused. The
+    price is that the process holds on to its peak memory (a few hundred MB on
+    4K frames) until it exits, which suits a command that runs and ends; a
+    long-lived host (Blender) is left to its own settings."""
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    trim = mallopt(_M_TRIM_THRESHOLD, _TRIM_BYTES)
+    mmap = mallopt(_M_MMAP_THRESHOLD, _MMAP_BYTES)
+    return bool(trim and mmap)
+

@@ -43,9 +43,13 @@ THREADS = {
 #: per line on stdin (a still, or a video in one mode), runs it once and answers
 #: one line of JSON. Two workers (before, after) are driven alternately.
 WORKER = r"""
-import json, sys, time
+import json, os, sys, time
 import cv2
 cv2.setNumThreads(1)
+if os.environ.get("BENCH_AS_CLI"):
+    # as the focalgrid command runs (cli.main): the allocator keeps freed memory
+    from focalgrid.cli.common import keep_freed_memory
+    assert keep_freed_memory()
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib import video
 cache = {}
@@ -82,8 +86,11 @@ for line in sys.stdin:
 
 
 class _Worker:
-    def __init__(self, pythonpath: str):
+    def __init__(self, pythonpath: str, *, as_cli: bool = False):
         env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
+        env.pop("BENCH_AS_CLI", None)
+        if as_cli:
+            env["BENCH_AS_CLI"] = "1"
         self.p = subprocess.Popen(
             [sys.executable, "-c", WORKER],
             env=env,
@@ -146,12 +153,17 @@ def _still_table(res: dict, stills: dict) -> list[str]:
         "(f after - f before) / sigma |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    cli = res.get("cli")
+    if cli:
+        lines[2] += " CPU after, as the command line (ms) |"
+        lines[3] += " --- |"
     for name in stills:
         b, a = res["before"][name], res["after"][name]
         lines.append(
             f"| {name} | {_ms(b)} | {_ms(a)} | {_ms(b, 'cpu')} | {_ms(a, 'cpu')} | "
             f"{b['f']:.6f} | {a['f']:.6f} | {b['std']:.4f} | "
             f"{(a['f'] - b['f']) / b['std']:+.2f} |"
+            + (f" {_ms(cli[name], 'cpu')} |" if cli else "")
         )
     return lines
 
@@ -167,6 +179,10 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
         "streamed before: CPU (ms/frame), max abs(f_stream - f_single) / sigma |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    cli = res.get("cli")
+    if cli:
+        lines[2] += " streamed as the command line: CPU (ms/frame), fps |"
+        lines[3] += " --- |"
     for name in videos:
         b = res["before"][name + ":single"]
         s = res["after"][name + ":single"]
@@ -192,10 +208,15 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
                 "max_dev_sigma_before": None if sb is None else _max_dev(sb, b),
             }
         )
+        sc = cli[name + ":stream"] if cli else None
+        if sc:
+            res["rows"][-1]["stream_cli_cpu_s"] = _med(sc["cpu"])
+            res["rows"][-1]["stream_cli_s"] = _med(sc["s"])
         lines.append(
             f"| {name} | {_ms(b)} | {_ms(s)} | {_ms(b, 'cpu')} / {_ms(s, 'cpu')} | "
             f"{1 / ts:.1f} | {_ms(st)} | {_ms(st, 'cpu')} | {1 / tt:.1f} | {dev:.2f} | "
             f"{before_stream} |"
+            + (f" {_ms(sc, 'cpu')}, {1 / _med(sc['s']):.1f} |" if sc else "")
         )
     return lines
 
@@ -226,6 +247,12 @@ def main() -> None:
         "--out",
         default=str(ROOT / "benchmarks"),
         help="folder for speed.json and speed.md (default benchmarks/)",
+    )
+    ap.add_argument(
+        "--as-cli",
+        action="store_true",
+        help="also time this tree as the focalgrid command runs it (its allocator "
+        "keeps freed memory: cli.common.keep_freed_memory), in a third worker",
     )
     args = ap.parse_args()
     if args.rounds < 1 or args.frames < 1:
@@ -260,6 +287,8 @@ def main() -> None:
             jobs[name + ":single"] = {"frames": paths, "stream": False}
             jobs[name + ":stream"] = {"frames": paths, "stream": True}
         workers = {"before": _Worker(str(old.parent)), "after": _Worker(str(new_path))}
+        if args.as_cli:
+            workers["cli"] = _Worker(str(new_path), as_cli=True)
         res: dict = {"before_commit": base, "rows": []}
         for which in workers:
             res[which] = {}
@@ -271,7 +300,9 @@ def main() -> None:
             for r in range(args.rounds):
                 print(f"round {r + 1}/{args.rounds}", file=sys.stderr, flush=True)
                 for name, job in jobs.items():
-                    order = list(workers) if r % 2 == 0 else list(workers)[::-1]
+                    order = list(workers)[r % len(workers) :] + list(workers)[
+                        : r % len(workers)
+                    ]
                     for which in order:
                         ans = workers[which]({**job, "angle": alpha})
                         if ans is None:
@@ -290,12 +321,20 @@ def main() -> None:
         "One core (cv2.setNumThreads(1), OMP/OPENBLAS/MKL threads 1), "
         f"{os.cpu_count()} CPUs shared with other jobs, load average {load:.1f} "
         "at the end; medians "
-        f"of {args.rounds} runs, before and after alternating job by job (two "
-        "worker processes, the order swapped every round) in one run. "
+        f"of {args.rounds} runs, before and after alternating job by job (a "
+        "worker process each, the order rotated every round) in one run. "
         f"before = {base[:10]} (git merge-base HEAD main), after = this "
         f"tree. Python {platform.python_version()}. Wall = time.perf_counter, "
         "CPU = the worker's time.process_time: on the shared machine the wall time "
-        "grows with the load, the CPU time much less.",
+        "grows with the load, the CPU time much less."
+        + (
+            " 'As the command line': this tree in a third worker that first "
+            "calls cli.common.keep_freed_memory(), as every focalgrid command does "
+            "(glibc keeps freed memory for reuse; the other two workers run with "
+            "the allocator's defaults, as calib does inside any host)."
+            if args.as_cli
+            else ""
+        ),
         "",
         *_still_table(res, stills),
         "",
