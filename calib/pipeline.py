@@ -617,9 +617,7 @@ def _result(
         board=o.board,
         # (only a distorted image's lines are curved: the overlay draws the
         # others as their segments)
-        tracks=[]
-        if distortion is None
-        else [[_track(ln) for ln in f] for f in fams],
+        tracks=[] if distortion is None else [[_track(ln) for ln in f] for f in fams],
         budget=budget,
         vanishing=tuple(est.vanishing),
         variance_factor=float(sol.variance_factor),

@@ -312,4 +312,3 @@ def keep_freed_memory() -> bool:
     trim = mallopt(_M_TRIM_THRESHOLD, _TRIM_BYTES)
     mmap = mallopt(_M_MMAP_THRESHOLD, _MMAP_BYTES)
     return bool(trim and mmap)
-

@@ -300,9 +300,10 @@ def main() -> None:
             for r in range(args.rounds):
                 print(f"round {r + 1}/{args.rounds}", file=sys.stderr, flush=True)
                 for name, job in jobs.items():
-                    order = list(workers)[r % len(workers) :] + list(workers)[
-                        : r % len(workers)
-                    ]
+                    order = (
+                        list(workers)[r % len(workers) :]
+                        + list(workers)[: r % len(workers)]
+                    )
                     for which in order:
                         ans = workers[which]({**job, "angle": alpha})
                         if ans is None:
