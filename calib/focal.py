@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nvector import CovarianceModel, line_covariances, segment_nvectors
+from .nvector import CovarianceModel, LineGeometry
 from .vanishing import VanishingPoint, renormalize
 
 
@@ -273,18 +273,25 @@ def estimate_focal(
         FocalEstimate: f_hat, V[f], the vanishing points and the iteration count.
     """
     f = np.asarray(initial_focal_px, dtype=float).copy()
-    kappa = np.asarray(kappa, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)[..., None, None]
+    # both families as one batch (axis -2 of the lines: family), what does not
+    # depend on f computed once
+    both, mask, counts = _stack_families(families)
+    lines = LineGeometry(
+        both.midpoints,
+        both.directions,
+        principal_point,
+        both.lengths,
+        both.offset_lengths,
+    )
     it = 0
     converged = np.zeros(f.shape, dtype=bool)
-    vps = None
+    vp = None
     for it in range(1, max_iterations + 1):  # noqa: B007
-        vps = tuple(
-            _fit_family(
-                fam, f, principal_point, kappa, covariance_model, vps and vps[k]
-            )
-            for k, fam in enumerate(families)
+        vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+        f_new = focal_from_vanishing_points(
+            vp.m[..., 0, :], vp.m[..., 1, :], f, angle_rad
         )
-        f_new = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
         bad = ~np.isfinite(f_new)
         f_new = np.where(bad, f, f_new)
         step = np.abs(f_new - f) / np.maximum(f, 1e-12)
@@ -293,10 +300,8 @@ def estimate_focal(
         if np.all(converged | bad):
             break
     # the covariances and V[f] at the settled f
-    vps = tuple(
-        _fit_family(fam, f, principal_point, kappa, covariance_model, vps and vps[k])
-        for k, fam in enumerate(families)
-    )
+    vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+    vps = tuple(_family(vp, k, n) for k, n in enumerate(counts))
     f_final = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
     var = focal_variance(vps[0].m, vps[0].cov, vps[1].m, vps[1].cov, f, angle_rad)
     return FocalEstimate(
@@ -308,23 +313,70 @@ def estimate_focal(
     )
 
 
-def _fit_family(
-    fam: LineSet, f, principal_point, kappa, model, start=None
-) -> VanishingPoint:
-    fb = np.asarray(f, dtype=float)[..., None]
-    kb = np.asarray(kappa, dtype=float)[..., None]
-    n = segment_nvectors(fam.midpoints, fam.directions, fb, principal_point)
-    cov = line_covariances(
-        fam.midpoints,
-        fam.directions,
-        fam.lengths,
-        fb,
-        principal_point,
-        kb,
-        model=model,
-        offset_lengths_px=fam.offset_lengths,
+def _stack_families(
+    families: tuple[LineSet, LineSet],
+) -> tuple[LineSet, np.ndarray | None, tuple[int, int]]:
+    """Both families as one :class:`LineSet` with a family axis before the
+    lines' (the shorter one padded with copies of its first line, masked out).
+
+    Returns:
+        tuple: the stacked lines (..., 2, N), their mask (None if all are
+        real lines) and each family's number of lines.
+    """
+    counts = tuple(np.shape(fam.lengths)[-1] for fam in families)
+    size = max(counts)
+    batch = np.broadcast_shapes(*(np.shape(fam.lengths)[:-1] for fam in families))
+
+    def stacked(parts, tail=()):
+        out = []
+        for x, n in zip(parts, counts, strict=True):
+            x = np.broadcast_to(np.asarray(x), (*batch, n, *tail))
+            if n < size:
+                pick = np.concatenate([np.arange(n), np.zeros(size - n, dtype=int)])
+                x = np.take(x, pick, axis=len(batch))
+            out.append(x)
+        return np.stack(out, axis=len(batch))
+
+    masks = [
+        np.ones(np.shape(fam.lengths), dtype=bool) if fam.mask is None else fam.mask
+        for fam in families
+    ]
+    mask = stacked(masks) & (np.arange(size) < np.array(counts)[:, None])
+    both = LineSet(
+        stacked([fam.midpoints for fam in families], (2,)),
+        stacked([fam.directions for fam in families], (2,)),
+        stacked([fam.lengths for fam in families]),
+        offset_lengths=stacked(
+            [
+                fam.lengths if fam.offset_lengths is None else fam.offset_lengths
+                for fam in families
+            ]
+        ),
     )
-    return renormalize(n, cov, mask=fam.mask, start=start or None)
+    return both, (None if mask.all() else mask), counts
+
+
+def _fit_lines(
+    lines: LineGeometry, mask, f, kappa, model, start=None
+) -> VanishingPoint:
+    """Steps 2-4 of the appendix at the tentative f: the lines' N-vectors, their
+    V[n] (eq. 2) and the vanishing point by renormalization, for each family
+    (axis -2 of ``lines``) at once; f (...) and kappa (..., 1, 1)."""
+    fb = np.asarray(f, dtype=float)[..., None, None]
+    n = lines.nvectors(fb)
+    cov = lines.covariances(fb, kappa, model)
+    return renormalize(n, cov, mask=mask, start=start)
+
+
+def _family(vp: VanishingPoint, k: int, count: int) -> VanishingPoint:
+    """Family ``k``'s vanishing point of a stacked fit (its ``count`` lines)."""
+    return VanishingPoint(
+        m=vp.m[..., k, :],
+        cov=vp.cov[..., k, :, :],
+        c=vp.c[..., k],
+        weights=vp.weights[..., k, :count],
+        iterations=vp.iterations,
+    )
 
 
 def predict_focal_std(
@@ -354,10 +406,11 @@ def predict_focal_std(
         float: the predicted standard deviation of f_hat (pixels).
     """
     fams = [LineSet.from_segments(np.asarray(s, dtype=float)) for s in segments]
-    vps = [
-        _fit_family(fam, focal_length_px, principal_point, kappa, covariance_model)
-        for fam in fams
-    ]
+    both, mask, counts = _stack_families(fams)
+    lines = LineGeometry(both.midpoints, both.directions, principal_point, both.lengths)
+    kb = np.asarray(kappa, dtype=float)[..., None, None]
+    vp = _fit_lines(lines, mask, focal_length_px, kb, covariance_model)
+    vps = [_family(vp, k, n) for k, n in enumerate(counts)]
     var = focal_variance(
         vps[0].m,
         vps[0].cov,

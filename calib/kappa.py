@@ -84,22 +84,7 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
         from .errors import PatternNotFoundError
 
         raise PatternNotFoundError("no line has enough points to estimate kappa")
-    pos = [ln.index - ln.index.min() for ln in lines]
-    width = max(int(p.max()) + 1 for p in pos) + max_lag
-    # residuals by sample number (0 where there is none) and which are there
-    full = np.zeros((len(lines), width))
-    have = np.zeros((len(lines), width))
-    for k, (p, ln) in enumerate(zip(pos, lines, strict=True)):
-        full[k, p] = ln.residuals
-        have[k, p] = 1.0
-    cov = np.zeros((len(lines), max_lag + 1))
-    for k in range(max_lag + 1):
-        # mean product of the pairs k samples apart that are both there
-        # (plain sums: einsum's result depends on the arrays' memory alignment)
-        pairs = (have[:, : width - k] * have[:, k:]).sum(axis=1)
-        cov[:, k] = (full[:, : width - k] * full[:, k:]).sum(axis=1) / np.maximum(
-            pairs, 1
-        )
+    cov = _autocovariances(lines, max_lag)
     n = np.array([len(ln.residuals) for ln in lines], dtype=float)
     cov *= (n / np.maximum(n - 2, 1))[:, None]  # 2 dof per fitted line
     long_run = np.maximum(cov[:, 0] + 2.0 * cov[:, 1:].sum(axis=1), cov[:, 0])
@@ -112,6 +97,46 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     kappa = float(np.mean(k_line[ok]))
     eps = math.sqrt(2.0 * float(np.mean(cov[ok, 0])))
     return KappaEstimate(kappa, eps, float(np.mean(rho)), KappaMethod.RESIDUAL)
+
+
+def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
+    """Per line, the mean product of the residuals k = 0..max_lag samples apart
+    over the pairs that are both there (missing samples: gaps at crossings).
+
+    Returns:
+        ndarray (L, max_lag + 1): c_k per line.
+    """
+    counts = np.array([len(ln.residuals) for ln in lines])
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    index = np.concatenate([ln.index for ln in lines])
+    lo = np.minimum.reduceat(index, first)
+    width = int((np.maximum.reduceat(index, first) - lo).max()) + 1 + max_lag
+    # residuals by sample number, one row per line (0 where there is none),
+    # and which are there
+    at = index + np.repeat(np.arange(len(lines)) * width - lo, counts)
+    full = np.zeros((len(lines), width))
+    have = np.zeros((len(lines), width), dtype=bool)
+    full.reshape(-1)[at] = np.concatenate([ln.residuals for ln in lines])
+    have.reshape(-1)[at] = True
+    # the products k samples apart as one contiguous pass over the rows laid end
+    # to end (a row's last max_lag samples are empty, so no product spans two
+    # lines), then summed over each row's first width - k samples
+    flat, present = full.reshape(-1), have.reshape(-1).view(np.uint8)
+    product = np.zeros_like(flat)
+    both = np.zeros_like(present)
+    cov = np.zeros((len(lines), max_lag + 1))
+    for k in range(max_lag + 1):
+        end = flat.size - k
+        np.multiply(flat[:end], flat[k:], out=product[:end])
+        np.bitwise_and(present[:end], present[k:], out=both[:end])
+        # plain row sums (einsum's result depends on the arrays' memory
+        # alignment); the pair counts are integers
+        sums = product.reshape(full.shape)[:, : width - k].sum(axis=1)
+        pairs = np.add.reduce(
+            both.reshape(full.shape)[:, : width - k], axis=1, dtype=np.int64
+        )
+        cov[:, k] = sums / np.maximum(pairs, 1)
+    return cov
 
 
 def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:

@@ -70,6 +70,8 @@ def renormalize(
     else:
         c = np.zeros(n.shape[:-2])
         w = use.copy()
+    # a fit of the batch that has settled keeps its c and W (as if alone)
+    done = np.zeros(c.shape, dtype=bool)
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007
         big_n = np.einsum(
@@ -81,9 +83,13 @@ def renormalize(
         mvm = np.where(use > 0, mvm, 1.0)
         mvm = np.maximum(mvm, 1e-300)
         dc = lam[..., 0] / np.sum(w * mvm, axis=-1)
-        c = c + dc
-        w = use / mvm
-        if np.all(np.abs(dc) <= tolerance * np.maximum(np.abs(c), 1e-3)):
+        if done.ndim:
+            c = np.where(done, c, c + dc)
+            w = np.where(done[..., None], w, use / mvm)
+        else:
+            c, w = c + dc, use / mvm
+        done = done | (np.abs(dc) <= tolerance * np.maximum(np.abs(c), 1e-3))
+        if np.all(done):
             break
     big_n = np.einsum("...a,...aij->...ij", w, nn - c[..., None, None, None] * cov_n)
     lam, vec = np.linalg.eigh(big_n)

@@ -14,7 +14,8 @@ from focalgrid.calib.focal import (
     focal_variance,
     predict_focal_std,
 )
-from focalgrid.calib.nvector import point_nvectors
+from focalgrid.calib.nvector import line_covariances, point_nvectors, segment_nvectors
+from focalgrid.calib.vanishing import renormalize
 
 ALPHA = math.radians(66.42182152)
 
@@ -84,3 +85,33 @@ def test_predict_focal_std_scales_with_sqrt_kappa_and_estimate_is_exact():
         )
         assert float(est.focal_length_px) == pytest.approx(1000.0, rel=1e-9)
         assert float(est.std_px) == pytest.approx(s1, rel=1e-6)
+
+
+def test_families_of_different_sizes_are_fitted_as_if_alone():
+    # estimate_focal fits both families as one padded batch: each family's
+    # vanishing point must be the one renormalization gives it alone
+    cam = Camera(1000.0, 1280, 960)
+    segs = sy.lattice_segments(
+        cam,
+        alpha_rad=ALPHA,
+        beta_rad=math.radians(49.1066053),
+        n_lines=9,
+        spacing=40.0,
+        length=400.0,
+        distance=1000.0,
+    )
+    rng = np.random.default_rng(4)
+    noisy = [s + rng.normal(0, 0.3, s.shape) for s in (segs[0][:6], segs[1])]
+    fams = tuple(LineSet.from_segments(s) for s in noisy)
+    pp = cam.principal_point_px
+    est = estimate_focal(
+        fams, angle_rad=ALPHA, principal_point=pp, kappa=0.2, initial_focal_px=900.0
+    )
+    f = float(est.focal_length_px)
+    assert [len(vp.weights) for vp in est.vanishing] == [6, 9]
+    for fam, vp in zip(fams, est.vanishing, strict=True):
+        n = segment_nvectors(fam.midpoints, fam.directions, f, pp)
+        V = line_covariances(fam.midpoints, fam.directions, fam.lengths, f, pp, 0.2)
+        alone = renormalize(n, V)
+        np.testing.assert_allclose(vp.m, alone.m, atol=1e-9)
+        assert float(vp.c) == pytest.approx(float(alone.c), rel=1e-4)
