@@ -63,11 +63,9 @@ def focal_from_vanishing_points(
         )
         bad = ~(roots > 0) | ~np.isfinite(cos_fit)
         err = np.where(bad, np.inf, np.abs(cos_fit - ca))
-        pick = np.argmin(err, axis=-1)
-        s = np.take_along_axis(roots, pick[..., None], axis=-1)[..., 0]
-        ok = np.take_along_axis(err, pick[..., None], axis=-1)[..., 0] < 1e-6 + 1e-3 * (
-            abs(ca) < 1e-9
-        )
+        second = err[..., 1] < err[..., 0]  # the root that fits the angle
+        s = np.where(second, roots[..., 1], roots[..., 0])
+        ok = np.where(second, err[..., 1], err[..., 0]) < 1e-6 + 1e-3 * (abs(ca) < 1e-9)
     if abs(ca) < 1e-12:  # double root s = -A / T
         with np.errstate(divide="ignore", invalid="ignore"):
             s = -a / t
@@ -330,18 +328,22 @@ def _stack_families(
     def stacked(parts, tail=()):
         out = []
         for x, n in zip(parts, counts, strict=True):
-            x = np.broadcast_to(np.asarray(x), (*batch, n, *tail))
+            x = np.asarray(x)
+            if x.shape != (*batch, n, *tail):
+                x = np.broadcast_to(x, (*batch, n, *tail))
             if n < size:
                 pick = np.concatenate([np.arange(n), np.zeros(size - n, dtype=int)])
                 x = np.take(x, pick, axis=len(batch))
             out.append(x)
         return np.stack(out, axis=len(batch))
 
-    masks = [
-        np.ones(np.shape(fam.lengths), dtype=bool) if fam.mask is None else fam.mask
-        for fam in families
-    ]
-    mask = stacked(masks) & (np.arange(size) < np.array(counts)[:, None])
+    mask = None
+    if any(fam.mask is not None for fam in families) or counts[0] != counts[1]:
+        masks = [
+            np.ones(np.shape(fam.lengths), dtype=bool) if fam.mask is None else fam.mask
+            for fam in families
+        ]
+        mask = stacked(masks) & (np.arange(size) < np.array(counts)[:, None])
     both = LineSet(
         stacked([fam.midpoints for fam in families], (2,)),
         stacked([fam.directions for fam in families], (2,)),
@@ -353,7 +355,7 @@ def _stack_families(
             ]
         ),
     )
-    return both, (None if mask.all() else mask), counts
+    return both, (None if mask is None or mask.all() else mask), counts
 
 
 def _fit_lines(

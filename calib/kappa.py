@@ -115,27 +115,26 @@ def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
     # and which are there
     at = index + np.repeat(np.arange(len(lines)) * width - lo, counts)
     full = np.zeros((len(lines), width))
-    have = np.zeros((len(lines), width), dtype=bool)
-    full.reshape(-1)[at] = np.concatenate([ln.residuals for ln in lines])
-    have.reshape(-1)[at] = True
+    flat = full.reshape(-1)
+    residuals = np.concatenate([ln.residuals for ln in lines])
+    flat[at] = residuals
+    # which are there, 0 / 1 in float32 (whose sums stay exact integers): the
+    # nonzero samples and the residuals that are 0
+    present = (flat != 0).astype(np.float32)
+    present[at[residuals == 0]] = 1.0
     # the products k samples apart as one contiguous pass over the rows laid end
     # to end (a row's last max_lag samples are empty, so no product spans two
     # lines), then summed over each row's first width - k samples
-    flat, present = full.reshape(-1), have.reshape(-1).view(np.uint8)
-    product = np.zeros_like(flat)
-    both = np.zeros_like(present)
+    product, both = np.zeros_like(flat), np.zeros_like(present)
     cov = np.zeros((len(lines), max_lag + 1))
     for k in range(max_lag + 1):
         end = flat.size - k
         np.multiply(flat[:end], flat[k:], out=product[:end])
-        np.bitwise_and(present[:end], present[k:], out=both[:end])
-        # plain row sums (einsum's result depends on the arrays' memory
-        # alignment); the pair counts are integers
+        np.multiply(present[:end], present[k:], out=both[:end])
+        # (plain row sums: einsum's result depends on the arrays' memory alignment)
         sums = product.reshape(full.shape)[:, : width - k].sum(axis=1)
-        pairs = np.add.reduce(
-            both.reshape(full.shape)[:, : width - k], axis=1, dtype=np.int64
-        )
-        cov[:, k] = sums / np.maximum(pairs, 1)
+        pairs = both.reshape(full.shape)[:, : width - k].sum(axis=1)
+        cov[:, k] = sums / np.maximum(pairs.astype(float), 1)
     return cov
 
 

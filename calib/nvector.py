@@ -35,6 +35,8 @@ def normalize(v: np.ndarray) -> np.ndarray:
     """N[v]: scale the last axis to unit length (zero vectors stay zero)."""
     v = np.asarray(v, dtype=float)
     norm = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+    if np.all(norm > 0):
+        return v / norm
     return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
 
 

@@ -80,7 +80,8 @@ def renormalize(
         lam, vec = np.linalg.eigh(big_n)
         m = vec[..., :, 0]
         mvm = np.einsum("...i,...aij,...j->...a", m, cov_n, m)
-        mvm = np.where(use > 0, mvm, 1.0)
+        if mask is not None:
+            mvm = np.where(use > 0, mvm, 1.0)
         mvm = np.maximum(mvm, 1e-300)
         dc = lam[..., 0] / np.sum(w * mvm, axis=-1)
         if done.ndim:

@@ -49,6 +49,7 @@ def test_autocovariances_follow_their_definition_across_gaps():
         _line(rng, 60, gaps=[(3, 4)], start=-20),
         _line(rng, 12, gaps=[(2, 9)]),
     ]
+    lines[1].residuals[3] = 0.0  # a residual of 0 is a sample that is there
     np.testing.assert_allclose(
         _autocovariances(lines, 6),
         _autocovariances_by_line(lines, 6),
