@@ -103,38 +103,43 @@ def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
     """Per line, the mean product of the residuals k = 0..max_lag samples apart
     over the pairs that are both there (missing samples: gaps at crossings).
 
+    The residuals are laid out by sample number, one row per line (0 where there
+    is none); the rows end to end, every product k samples apart is one
+    contiguous pass (a row's last max_lag samples are empty, so no product spans
+    two lines), summed over each row's first width - k samples. The rows are
+    filled line by line: gathering all the lines' samples first costs more (large
+    fresh arrays) than the loop.
+
     Returns:
         ndarray (L, max_lag + 1): c_k per line.
     """
-    counts = np.array([len(ln.residuals) for ln in lines])
-    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
-    index = np.concatenate([ln.index for ln in lines])
-    lo = np.minimum.reduceat(index, first)
-    width = int((np.maximum.reduceat(index, first) - lo).max()) + 1 + max_lag
-    # residuals by sample number, one row per line (0 where there is none),
-    # and which are there
-    at = index + np.repeat(np.arange(len(lines)) * width - lo, counts)
+    lo = [int(ln.index.min()) for ln in lines]
+    width = max(int(ln.index.max()) - a for ln, a in zip(lines, lo, strict=True))
+    width += 1 + max_lag
     full = np.zeros((len(lines), width))
-    flat = full.reshape(-1)
-    residuals = np.concatenate([ln.residuals for ln in lines])
-    flat[at] = residuals
-    # which are there, 0 / 1 in float32 (whose sums stay exact integers): the
-    # nonzero samples and the residuals that are 0
-    present = (flat != 0).astype(np.float32)
-    present[at[residuals == 0]] = 1.0
-    # the products k samples apart as one contiguous pass over the rows laid end
-    # to end (a row's last max_lag samples are empty, so no product spans two
-    # lines), then summed over each row's first width - k samples
-    product, both = np.zeros_like(flat), np.zeros_like(present)
+    for row, ln, a in zip(full, lines, lo, strict=True):
+        row[ln.index - a] = ln.residuals
+    # which samples are there: the nonzero ones and the residuals that are 0
+    have = full != 0
+    for row, ln, a in zip(have, lines, lo, strict=True):
+        if not ln.residuals.all():
+            row[ln.index - a] = True
+    flat, present = full.reshape(-1), have.reshape(-1).view(np.uint8)
+    product = np.empty_like(flat)
+    both = product.view(np.uint8)[: flat.size]
+    pairs = np.zeros((len(lines), max_lag + 1))
+    for k in range(max_lag + 1):
+        end = flat.size - k
+        np.bitwise_and(present[:end], present[k:], out=both[:end])
+        rows = both.reshape(full.shape)[:, : width - k]
+        pairs[:, k] = np.add.reduce(rows, axis=1, dtype=np.int64)
     cov = np.zeros((len(lines), max_lag + 1))
     for k in range(max_lag + 1):
         end = flat.size - k
         np.multiply(flat[:end], flat[k:], out=product[:end])
-        np.multiply(present[:end], present[k:], out=both[:end])
         # (plain row sums: einsum's result depends on the arrays' memory alignment)
         sums = product.reshape(full.shape)[:, : width - k].sum(axis=1)
-        pairs = both.reshape(full.shape)[:, : width - k].sum(axis=1)
-        cov[:, k] = sums / np.maximum(pairs.astype(float), 1)
+        cov[:, k] = sums / np.maximum(pairs[:, k], 1)
     return cov
 
 
