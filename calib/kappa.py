@@ -99,16 +99,19 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     return KappaEstimate(kappa, eps, float(np.mean(rho)), KappaMethod.RESIDUAL)
 
 
+#: Bytes of residual rows handled at once by :func:`_autocovariances`: below
+#: malloc's threshold for fresh pages, so that a block's arrays reuse memory
+#: (page faults cost more than the loop over blocks).
+_BLOCK_BYTES = 96 * 1024
+
+
 def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
     """Per line, the mean product of the residuals k = 0..max_lag samples apart
     over the pairs that are both there (missing samples: gaps at crossings).
 
     The residuals are laid out by sample number, one row per line (0 where there
-    is none); the rows end to end, every product k samples apart is one
-    contiguous pass (a row's last max_lag samples are empty, so no product spans
-    two lines), summed over each row's first width - k samples. The rows are
-    filled line by line: gathering all the lines' samples first costs more (large
-    fresh arrays) than the loop.
+    is none), all rows as wide as the longest line plus max_lag, in blocks of
+    lines of :data:`_BLOCK_BYTES`.
 
     Returns:
         ndarray (L, max_lag + 1): c_k per line.
@@ -116,6 +119,20 @@ def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
     lo = [int(ln.index.min()) for ln in lines]
     width = max(int(ln.index.max()) - a for ln, a in zip(lines, lo, strict=True))
     width += 1 + max_lag
+    step = max(1, _BLOCK_BYTES // (8 * width))
+    return np.concatenate(
+        [
+            _lagged_means(lines[i : i + step], lo[i : i + step], width, max_lag)
+            for i in range(0, len(lines), step)
+        ]
+    )
+
+
+def _lagged_means(lines, lo, width: int, max_lag: int) -> np.ndarray:
+    """:func:`_autocovariances` of a block of lines, rows ``width`` wide from
+    sample ``lo``. The rows end to end, every product k samples apart is one
+    contiguous pass (a row's last max_lag samples are empty, so no product spans
+    two lines), summed over each row's first width - k samples."""
     full = np.zeros((len(lines), width))
     for row, ln, a in zip(full, lines, lo, strict=True):
         row[ln.index - a] = ln.residuals
