@@ -371,54 +371,43 @@ def refine_lines(
         t_l, u0, k_lo, n_i, origin = _lattice(
             cur, length, alive, centre, step_px, extend_px
         )
+        if not n_i.any():
+            return [None] * L
         anchor = np.stack([origin, origin + t_l], axis=1)
-        gid = np.repeat(np.arange(L), n_i)
-        if len(gid) == 0:
-            return [None] * L
-        start = np.cumsum(n_i) - n_i
-        j = np.arange(len(gid)) - start[gid]
-        s = j * step_px
-        lattice = j + k_lo[gid].astype(int)
-        t = t_l[gid]
-        base = origin[gid] + s[:, None] * t
-        inside = (
-            (base[:, 0] > h)
-            & (base[:, 0] < W - 1 - h)
-            & (base[:, 1] > h)
-            & (base[:, 1] < H - 1 - h)
-        )
         s_c, margin, valid = _crossings(anchor, t_l, crossing_lines, h, stroke_width_px)
-        if valid.any():
-            near = _near_crossings(s_c, margin, valid, n_i, start, step_px, 0.0)
-            inside &= ~near
-        runs = _Runs(gid, L)
-        alive &= runs.sum(inside.astype(float)) >= 5
-        inside &= runs.spread(alive)
-        if not inside.any():
+        j, bx, by, n_in = _inside_samples(
+            origin, t_l, n_i, (W, H), h, step_px, (s_c, margin, valid)
+        )
+        alive &= n_in > 0
+        if not alive.any():
             return [None] * L
-        # profiles as columns (2h + 1, P): one affine warp per line
-        prof = _line_strips(response, anchor, t_l, n_i, h, step_px, 0.0)
-        prof = np.compress(inside, prof, axis=1)  # C order: fast column sums
-        gid, s, t, base = gid[inside], s[inside], t[inside], base[inside]
-        lattice = lattice[inside]
-        nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
-        wts, tot, ok, centre = _profile_centroids(prof, offs, dark)
-        peak = wts.max(axis=0)
+        # profiles as columns (2h + 1, P), each line's up to its last inside one
+        last = np.cumsum(n_in) - 1
+        width = np.where(n_in > 0, j[np.maximum(last, 0)] + 1, 0)
+        col = np.repeat(np.cumsum(width) - width, n_in) + j
+        prof = _line_strips(response, anchor, t_l, width, h, step_px, 0.0)
+        tot, peak, ok, centre = (
+            v[col] for v in _column_centroids(prof, offs, dark)
+        )
+        del prof
+        runs = _Runs.of_counts(n_in)
+        s = j * step_px
+        nux = np.repeat(-t_l[:, 1], n_in)
+        nuy = np.repeat(t_l[:, 0], n_in)
         if recentre and _ == n_pass - 1:
             shift = np.clip(centre, -(h - 1), h - 1)
             o = offs[:, None] + shift[None, :]
-            mx = (base[None, :, 0] + o * nu[None, :, 0]).astype(np.float32)
-            my = (base[None, :, 1] + o * nu[None, :, 1]).astype(np.float32)
+            mx = (bx[None, :] + o * nux[None, :]).astype(np.float32)
+            my = (by[None, :] + o * nuy[None, :]).astype(np.float32)
             _, _, ok2, c2 = _profile_centroids(_remap(response, mx, my), offs, dark)
             centre = np.where(ok & ok2, shift + c2, centre)
-        eq_width = np.where(ok, tot / np.where(ok, peak, 1), 0.0)
-        runs = _Runs(gid, L)
         # the line's mean peak over its current extent (not the search beyond
         # it, which would make the level depend on where the search started)
-        s_a = (-u0 - k_lo * step_px)[gid]
+        s_a = np.repeat(-u0 - k_lo * step_px, n_in)
         # (half a step of slack: an end on the lattice is inside, robustly)
         slack = 0.5 * step_px
-        within = ((s >= s_a - slack) & (s <= s_a + length[gid] + slack)).astype(float)
+        within = (s >= s_a - slack) & (s <= s_a + np.repeat(length, n_in) + slack)
+        within = within.astype(float)
         n_within = runs.sum(within)
         med = np.where(
             n_within > 0,
@@ -426,101 +415,109 @@ def refine_lines(
             runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1),
         )
         # strong samples: peak above 40 % of the line's mean peak, centred
-        strong = ok & (peak > 0.4 * runs.spread(med)) & (np.abs(centre) < h - 1)
+        strong = ok & (peak > runs.spread(0.4 * med)) & (np.abs(centre) < h - 1)
         # the stroke is the span of strong samples; trim its ends
         lo = np.minimum.reduceat(np.where(strong, s, np.inf), runs.starts)
         hi = np.maximum.reduceat(np.where(strong, s, -np.inf), runs.starts)
-        lo = np.repeat(lo, runs.sizes)
-        hi = np.repeat(hi, runs.sizes)
-        use = strong & (s >= lo + trim) & (s <= hi - trim)
-        pts = base[use] + centre[use, None] * nu[use]
-        g_u = gid[use]
-        keep, cen, tdir = _fit_groups(pts, g_u, L)
-        g_k = g_u[keep]
-        p_k = pts[keep]
+        use = strong
+        use &= s >= np.repeat(lo + trim, runs.sizes)
+        use &= s <= np.repeat(hi - trim, runs.sizes)
+        iu = np.flatnonzero(use)
+        n_u = runs.count(use)
+        c_u = centre[iu].astype(float)
+        x = bx[iu] + c_u * nux[iu]
+        y = by[iu] + c_u * nuy[iu]
+        g_u = np.repeat(np.arange(L), n_u)
+        keep, cen, tdir = _fit_groups(x, y, g_u, L)
+        ik = iu[keep]
+        g_k, x, y = g_u[keep], x[keep], y[keep]
         if len(g_k) == 0:
             return [None] * L
         runs_k = _Runs(g_k, L)
-        counts = runs_k.count()
-        alive &= counts >= 5
+        alive &= runs_k.count() >= 5
         # re-centre on the fitted lines (g_k is sorted: one run per line)
-        dq = p_k - runs_k.spread(cen)
-        tg = runs_k.spread(tdir)
-        u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
-        first = runs_k.starts
+        dqx = x - runs_k.spread(cen[:, 0])
+        dqy = y - runs_k.spread(cen[:, 1])
+        u = dqx * runs_k.spread(tdir[:, 0]) + dqy * runs_k.spread(tdir[:, 1])
         ids = runs_k.ids
-        umin = np.minimum.reduceat(u, first)
-        umax = np.maximum.reduceat(u, first)
+        umin = np.minimum.reduceat(u, runs_k.starts)
+        umax = np.maximum.reduceat(u, runs_k.starts)
         upd = alive[ids]
         ids, umin, umax = ids[upd], umin[upd], umax[upd]
         cur[ids, 0] = cen[ids] + umin[:, None] * tdir[ids]
         cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
     # final RidgeLines from the last pass's robust fits
+    ok_k, peak_k = ok[ik], peak[ik]
+    eq_width = np.where(ok_k, tot[ik] / np.where(ok_k, peak_k, 1), 0.0)
     return _ridge_lines(
         runs_k,
-        g_k,
-        p_k,
-        dq,
+        np.stack([x, y], axis=1),
+        (dqx, dqy),
         cen,
         tdir,
-        eq_width[use][keep],
-        lattice[use][keep],
+        eq_width,
+        j[ik] + np.repeat(k_lo.astype(int), n_in)[ik],
         alive,
         1.0 / step_px,
     )
 
 
-def _ridge_lines(runs, g_k, p_k, dq, cen, tdir, w_k, index, alive, density):
+def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):
     """The live lines' :class:`RidgeLine` from the last pass's robust fits: the
-    kept points ``p_k`` (sorted by line ``g_k``, offsets ``dq`` from their line's
-    centroid ``cen``, directions ``tdir``), the profiles' equivalent widths
-    ``w_k`` and lattice numbers ``index``; None for the others."""
-    L = runs.n
-    out: list[RidgeLine | None] = [None] * L
-    counts = runs.count()
-    wmed = runs.sum(w_k.astype(float)) / np.maximum(counts, 1)
+    kept points ``p_k`` (n, 2) in ``runs`` (one run per line), their offsets
+    ``dq`` (x and y) from their line's centroid ``cen``, directions ``tdir``, the
+    profiles' equivalent widths ``w_k`` and lattice numbers ``index``; None for
+    the others."""
+    out: list[RidgeLine | None] = [None] * runs.n
+    wmed = runs.sum(w_k.astype(float)) / np.maximum(runs.count(), 1)
     tdir, u, r, ubar, m2, umin, umax = _oriented_moments(dq, tdir, runs)
     length_w = (12.0 * m2 / density) ** (1.0 / 3.0)
     wdev = w_k.astype(float) - runs.spread(wmed)
     uvar = np.where(m2 > 0, m2, np.inf)
     wslope = runs.sum((u - runs.spread(ubar)) * wdev) / uvar
-    first = runs.starts
-    bounds = np.append(first, len(g_k))
-    for k in range(len(first)):
-        i = int(g_k[first[k]])
+    wslope = np.where(np.isfinite(wslope), wslope, 0.0)
+    ends = _extents(cen, tdir, umin, umax)
+    for i, a, n in zip(runs.ids.tolist(), runs.starts.tolist(), runs.sizes.tolist()):
         if not alive[i]:
             continue
-        sl = slice(bounds[k], bounds[k + 1])
-        c = cen[i].copy()
-        ti = tdir[i].copy()
+        sl = slice(a, a + n)
         out[i] = RidgeLine(
-            midpoint=c,
-            direction=ti,
+            midpoint=cen[i].copy(),
+            direction=tdir[i].copy(),
             length=float(length_w[i]),
-            extent=np.array([c + umin[i] * ti, c + umax[i] * ti]),
+            extent=ends[i],
             points=p_k[sl],
             index=index[sl],
             residuals=r[sl],
             width_px=float(wmed[i]),
             density=density,
-            width_slope=float(wslope[i]) if np.isfinite(wslope[i]) else 0.0,
+            width_slope=float(wslope[i]),
         )
     return out
+
+
+def _extents(cen, tdir, umin, umax):
+    """End points (n, 2, 2) c + umin t and c + umax t per line."""
+    return np.stack(
+        [cen + umin[:, None] * tdir, cen + umax[:, None] * tdir], axis=1
+    )
 
 
 def _oriented_moments(dq, tdir, runs):
     """Per group (line) of points: its direction turned to point right (mostly
     horizontal lines) or down; per point the coordinates along (u) and across (r)
-    it from the offsets ``dq`` of the group's centroid; per group the mean of u,
-    the second moment of u about it, and u's range (NaN for empty groups)."""
+    it from the offsets ``dq`` (x and y) of the group's centroid; per group the
+    mean of u, the second moment of u about it, and u's range (NaN for empty
+    groups)."""
     tx, ty = tdir[:, 0], tdir[:, 1]
     flip = ((np.abs(tx) >= np.abs(ty)) & (tx < 0)) | (
         (np.abs(tx) < np.abs(ty)) & (ty < 0)
     )
     tdir = np.where(flip[:, None], -tdir, tdir)
-    tg = runs.spread(tdir)
-    u = dq[:, 0] * tg[:, 0] + dq[:, 1] * tg[:, 1]
-    r = dq[:, 1] * tg[:, 0] - dq[:, 0] * tg[:, 1]
+    dqx, dqy = dq
+    tgx, tgy = runs.spread(tdir[:, 0]), runs.spread(tdir[:, 1])
+    u = dqx * tgx + dqy * tgy
+    r = dqy * tgx - dqx * tgy
     ubar = runs.sum(u) / np.maximum(runs.count(), 1)
     m2 = runs.sum((u - runs.spread(ubar)) ** 2)
     umin = np.full(runs.n, np.nan)
@@ -561,11 +558,13 @@ def _line_strips(response, cur, t_l, n_i, h, step, extend):
     the response is 0.
 
     Returns:
-        ndarray (2h + 1, sum(n_i)) float32: the lines' columns one after another.
+        ndarray (2h + 1, sum(n_i)) float32: the lines' columns one after another
+        (each warp writes into its block of the one array).
     """
     import cv2
 
-    strips = []
+    out = np.empty((2 * h + 1, int(np.sum(n_i))), dtype=np.float32)
+    ends = np.cumsum(n_i)
     for i in np.flatnonzero(n_i):
         t0, t1 = float(t_l[i, 0]), float(t_l[i, 1])
         a0, a1 = float(cur[i, 0, 0]), float(cur[i, 0, 1])
@@ -575,17 +574,76 @@ def _line_strips(response, cur, t_l, n_i, h, step, extend):
                 [step * t1, t0, a1 - extend * t1 - h * t0],
             ]
         )
-        strips.append(
-            cv2.warpAffine(
-                response,
-                M,
-                (int(n_i[i]), 2 * h + 1),
-                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=0.0,
-            )
+        cv2.warpAffine(
+            response,
+            M,
+            (int(n_i[i]), 2 * h + 1),
+            dst=out[:, ends[i] - n_i[i] : ends[i]],
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0.0,
         )
-    return np.concatenate(strips, axis=1)
+    return out
+
+
+def _inside_samples(origin, t_l, n_i, size, h, step, crossings, min_count=5):
+    """The profiles (line after line, j = 0..n_i - 1 at origin + j step t) whose
+    window lies inside the image and away from the crossings (:func:`_crossings`'
+    ``(s_c, margin, valid)``, positions from ``origin``), of the lines with at
+    least ``min_count`` of them.
+
+    Returns:
+        tuple: their numbers j, positions x and y (float64, as ``origin + j step
+        t`` per coordinate), and the counts per line (0 for the dropped lines).
+    """
+    W, H = size
+    start = np.cumsum(n_i) - n_i
+    j = np.arange(int(n_i.sum()))
+    j -= np.repeat(start, n_i)
+    s = j * step
+    bx = s * np.repeat(t_l[:, 0], n_i)
+    bx += np.repeat(origin[:, 0], n_i)
+    by = s * np.repeat(t_l[:, 1], n_i)
+    by += np.repeat(origin[:, 1], n_i)
+    inside = bx > h
+    inside &= bx < W - 1 - h
+    inside &= by > h
+    inside &= by < H - 1 - h
+    if crossings[2].any():
+        inside &= ~_near_crossings(*crossings, n_i, start, step, 0.0)
+    counts = _Runs.of_counts(n_i).count(inside)
+    inside &= np.repeat(counts >= min_count, n_i)
+    sel = np.flatnonzero(inside)
+    return j[sel], bx[sel], by[sel], np.where(counts >= min_count, counts, 0)
+
+
+def _column_centroids(prof, offs, dark=False):
+    """Per column of the profiles (2h + 1, P): the total and peak of the weights,
+    whether the total is positive and the centroid offset, bit for bit those of
+    :func:`_profile_centroids` (the same float32 sums row after row), without
+    its (2h + 1, P) arrays of weights."""
+    if dark:
+        lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+    else:
+        lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+    w = np.empty_like(lvl)
+    wo = np.empty_like(lvl)
+    for k in range(len(prof)):
+        if dark:
+            np.subtract(lvl, prof[k], out=w)
+        else:
+            np.subtract(prof[k], lvl, out=w)
+        np.maximum(w, 0.0, out=w)
+        if k == 0:
+            tot, peak, mom = w.copy(), w.copy(), w * offs[0]
+            continue
+        tot += w
+        np.maximum(peak, w, out=peak)
+        np.multiply(w, offs[k], out=wo)
+        mom += wo
+    ok = tot > 0
+    centre = np.where(ok, mom / np.where(ok, tot, 1), 0.0)
+    return tot, peak, ok, centre
 
 
 def _remap(response, mx, my):
@@ -653,29 +711,44 @@ class _Runs:
         """Per group (n,) -> per point."""
         return np.repeat(v[self.ids], self.sizes, axis=0)
 
-    def count(self) -> np.ndarray:
-        """(n,) points per group."""
+    @classmethod
+    def of_counts(cls, counts: np.ndarray) -> _Runs:
+        """The runs of ``np.repeat(np.arange(n), counts)``, without building it."""
+        runs = cls.__new__(cls)
+        runs.n = len(counts)
+        runs.ids = np.flatnonzero(counts)
+        runs.sizes = counts[runs.ids]
+        runs.starts = np.cumsum(runs.sizes) - runs.sizes
+        return runs
+
+    def count(self, mask: np.ndarray | None = None) -> np.ndarray:
+        """(n,) points per group (those where ``mask`` is true, if given)."""
         out = np.zeros(self.n, dtype=int)
-        out[self.ids] = self.sizes
+        if mask is None:
+            out[self.ids] = self.sizes
+        elif len(self.starts):
+            c = np.cumsum(mask)
+            out[self.ids] = c[self.starts + self.sizes - 1] - c[self.starts] + mask[self.starts]
         return out
 
 
-def _fit_groups(pts: np.ndarray, gid: np.ndarray, n: int, *, rounds: int = 4):
-    """Total least squares per group with 3.5-sigma clipping (vectorised).
+def _fit_groups(x, y, gid: np.ndarray, n: int, *, rounds: int = 4):
+    """Total least squares per group with 3.5-sigma clipping (vectorised), of the
+    points (x, y) (float64 (m,) each) in groups ``gid``.
 
     Returns:
         tuple: (keep mask, centroids (n, 2), directions (n, 2)).
     """
     if len(gid) > 1 and not bool(np.all(gid[1:] >= gid[:-1])):
         order = np.argsort(gid, kind="stable")
-        keep_s, cen, tdir = _fit_groups(pts[order], gid[order], n, rounds=rounds)
+        keep_s, cen, tdir = _fit_groups(
+            x[order], y[order], gid[order], n, rounds=rounds
+        )
         keep = np.empty_like(keep_s)
         keep[order] = keep_s
         return keep, cen, tdir
     runs = _Runs(gid, n)
-    x = np.ascontiguousarray(pts[:, 0], dtype=float)
-    y = np.ascontiguousarray(pts[:, 1], dtype=float)
-    keep = np.ones(len(pts), dtype=bool)
+    keep = np.ones(len(x), dtype=bool)
     cen = np.zeros((n, 2))
     tdir = np.tile([1.0, 0.0], (n, 1))
     for _ in range(rounds + 1):
@@ -861,30 +934,39 @@ def refit_lines(
         return out
     counts = np.array([len(points[i]) for i in robust])
     pts = np.concatenate([np.asarray(points[i], dtype=float) for i in robust])
-    img = np.concatenate([np.asarray(lines[i].points, dtype=float) for i in robust])
-    idx = np.concatenate([np.asarray(lines[i].index) for i in robust])
-    gid = np.repeat(np.arange(len(robust)), counts)
-    fin = np.all(np.isfinite(pts), axis=1)
-    pts, img, idx, gid = pts[fin], img[fin], idx[fin], gid[fin]
+    x, y = pts[:, 0], pts[:, 1]
+    fin = np.isfinite(x) & np.isfinite(y)
     n = len(robust)
-    keep, cen, tdir = _fit_groups(pts, gid, n)
-    g_k, p_k, i_k, x_k = gid[keep], pts[keep], img[keep], idx[keep]
-    runs = _Runs(g_k, n)
+    gid = np.repeat(np.arange(n), counts)
+    sel = np.flatnonzero(fin)
+    if len(sel) < len(fin):
+        x, y, gid = x[sel], y[sel], gid[sel]
+    keep, cen, tdir = _fit_groups(
+        np.ascontiguousarray(x), np.ascontiguousarray(y), gid, n
+    )
+    ik = sel[keep]
+    runs = _Runs(gid[keep], n)
     size = runs.count()
-    d = p_k - runs.spread(cen)
-    tdir, _, r, _, m2, umin, umax = _oriented_moments(d, tdir, runs)
-    bounds = np.searchsorted(g_k, np.arange(n + 1))
+    dq = (x[keep] - runs.spread(cen[:, 0]), y[keep] - runs.spread(cen[:, 1]))
+    tdir, _, r, _, m2, umin, umax = _oriented_moments(dq, tdir, runs)
+    ends = _extents(cen, tdir, umin, umax)
+    i_k = np.take(
+        np.concatenate([np.asarray(lines[i].points, dtype=float) for i in robust]),
+        ik,
+        axis=0,
+    )
+    x_k = np.concatenate([np.asarray(lines[i].index) for i in robust])[ik]
+    bounds = np.searchsorted(gid[keep], np.arange(n + 1))
     for k, i in enumerate(robust):
         if size[k] < 5:
             continue
         sl = slice(bounds[k], bounds[k + 1])
-        c, t = cen[k], tdir[k]
         out[i] = replace(
             lines[i],
-            midpoint=c.copy(),
-            direction=t.copy(),
+            midpoint=cen[k].copy(),
+            direction=tdir[k].copy(),
             length=float((12.0 * m2[k] / lines[i].density) ** (1.0 / 3.0)),
-            extent=np.array([c + umin[k] * t, c + umax[k] * t]),
+            extent=ends[k],
             points=i_k[sl],
             index=x_k[sl],
             residuals=r[sl],
