@@ -509,10 +509,12 @@ def centroid_corrected(
 ) -> list[RidgeLine]:
     """One family's lines refitted (vectorised) to :func:`centre_line_points`;
     the stored points stay the image's, a line that cannot be refitted stays."""
-    from .lines import refit_lines
+    from .lines import refit_lines_flat
 
-    moved = _centre_line_points_many(lines, perpendicular_vp)
-    refits = refit_lines(lines, moved)
+    if not lines:
+        return []
+    x, y, p = _centre_line_xy(lines, perpendicular_vp)
+    refits = refit_lines_flat(lines, x, y, p)
     return [r if r is not None else ln for r, ln in zip(refits, lines, strict=True)]
 
 
@@ -522,9 +524,17 @@ def _centre_line_points_many(
     """:func:`centre_line_points` for all of a family's lines in one pass: the same
     arithmetic per point (the 2-vector products written out), bit for bit the
     same points, without the per-line array overhead."""
-    L = len(lines)
-    if L == 0:
+    if not lines:
         return []
+    x, y, _ = _centre_line_xy(lines, perpendicular_vp)
+    n_i = [len(ln.points) for ln in lines]
+    return np.split(np.stack([x, y], axis=1), np.cumsum(n_i)[:-1])
+
+
+def _centre_line_xy(lines, perpendicular_vp):
+    """The moved points of :func:`_centre_line_points_many`, all lines' one
+    after another: x and y (float64 (N,)), and the lines' points (N, 2)."""
+    L = len(lines)
     vp = np.asarray(perpendicular_vp, dtype=float)
     pts = [np.asarray(ln.points, dtype=float).reshape(-1, 2) for ln in lines]
     n_i = np.array([len(p) for p in pts])
@@ -544,15 +554,23 @@ def _centre_line_points_many(
     )
     c_perp = np.cross(apex, vp)
     ok = np.all(np.isfinite(c_perp), axis=1)
-    p = np.concatenate(pts)
-    g = np.repeat(np.arange(L), n_i)
-    dp = p - mid[g]
-    w = w0[g] + slope[g] * (dp[:, 0] * dirn[g, 0] + dp[:, 1] * dirn[g, 1])
     den = nrm[:, 0] * c_perp[:, 0] + nrm[:, 1] * c_perp[:, 1]
-    cg = c_perp[g]
+    p = np.concatenate(pts)
+    px, py = p[:, 0], p[:, 1]
+
+    def per_point(v):
+        return np.repeat(v, n_i)
+
+    w = per_point(w0) + per_point(slope) * (
+        (px - per_point(mid[:, 0])) * per_point(dirn[:, 0])
+        + (py - per_point(mid[:, 1])) * per_point(dirn[:, 1])
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = -(p[:, 0] * cg[:, 0] + p[:, 1] * cg[:, 1] + cg[:, 2]) / den[g]
+        t = -(
+            px * per_point(c_perp[:, 0])
+            + py * per_point(c_perp[:, 1])
+            + per_point(c_perp[:, 2])
+        ) / per_point(den)
         shift = w * w / (4.0 * t)
-    shift = np.where(np.isfinite(shift) & ok[g], shift, 0.0)
-    moved = p + shift[:, None] * nrm[g]
-    return np.split(moved, np.cumsum(n_i)[:-1])
+    shift = np.where(np.isfinite(shift) & per_point(ok), shift, 0.0)
+    return px + shift * per_point(nrm[:, 0]), py + shift * per_point(nrm[:, 1]), p

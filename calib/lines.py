@@ -751,25 +751,35 @@ def _fit_groups(x, y, gid: np.ndarray, n: int, *, rounds: int = 4):
     keep = np.ones(len(x), dtype=bool)
     cen = np.zeros((n, 2))
     tdir = np.tile([1.0, 0.0], (n, 1))
+    # weights w = keep (0 or 1); while every point is kept they are left out of
+    # the products (1 * v == v)
+    w = None
     for _ in range(rounds + 1):
-        w = keep.astype(float)
-        cnt = np.maximum(runs.sum(w), 1)
-        cx = runs.sum(w * x) / cnt
-        cy = runs.sum(w * y) / cnt
+        if w is None:
+            cnt = np.maximum(runs.count().astype(float), 1)
+            cx = runs.sum(x) / cnt
+            cy = runs.sum(y) / cnt
+        else:
+            cnt = np.maximum(runs.sum(w), 1)
+            cx = runs.sum(w * x) / cnt
+            cy = runs.sum(w * y) / cnt
         qx, qy = x - runs.spread(cx), y - runs.spread(cy)
-        wqx, wqy = w * qx, w * qy
+        wqx, wqy = (qx, qy) if w is None else (w * qx, w * qy)
         sxx = runs.sum(wqx * qx)
         syy = runs.sum(wqy * qy)
         sxy = runs.sum(wqx * qy)
         ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)
         tdir = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         cen = np.stack([cx, cy], axis=1)
-        r = qy * runs.spread(tdir[:, 0]) - qx * runs.spread(tdir[:, 1])
-        rms = np.sqrt(runs.sum(w * r * r) / cnt)
+        r = qy * runs.spread(tdir[:, 0])
+        r -= qx * runs.spread(tdir[:, 1])
+        wr = r if w is None else w * r
+        rms = np.sqrt(runs.sum(wr * r) / cnt)
         new = np.abs(r) <= runs.spread(np.maximum(3.5 * rms, 0.02))
         if np.array_equal(new, keep):
             break
         keep = new
+        w = keep.astype(float)
     return keep, cen, tdir
 
 
@@ -925,18 +935,49 @@ def refit_lines(
         list: the refitted lines (the stored points stay the image's); None where
         fewer than 5 points are left.
     """
+    if not lines:
+        return []
+    pts = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in points])
+    return refit_lines_flat(lines, pts[:, 0], pts[:, 1])
+
+
+def refit_lines_flat(
+    lines: list[RidgeLine], x: np.ndarray, y: np.ndarray, image_points=None
+) -> list[RidgeLine | None]:
+    """:func:`refit_lines` with the transformed points of all lines one after
+    another (line i's ``len(lines[i].points)`` rows): x and y (float64 (N,)), and
+    optionally the lines' own points concatenated the same way (N, 2), if the
+    caller has them."""
+    counts = np.array([len(ln.points) for ln in lines])
+    ends = np.cumsum(counts)
     out: list[RidgeLine | None] = [None] * len(lines)
-    robust = [i for i, ln in enumerate(lines) if ln.robust]
-    for i, ln in enumerate(lines):
-        if not ln.robust:
-            out[i] = ln.refit(points[i])
-    if not robust:
+    robust = np.array([ln.robust for ln in lines])
+    for i in np.flatnonzero(~robust):
+        sl = slice(ends[i] - counts[i], ends[i])
+        out[i] = lines[i].refit(np.stack([x[sl], y[sl]], axis=1))
+    if not robust.any():
         return out
-    counts = np.array([len(points[i]) for i in robust])
-    pts = np.concatenate([np.asarray(points[i], dtype=float) for i in robust])
-    x, y = pts[:, 0], pts[:, 1]
+    if not robust.all():
+        on = np.repeat(robust, counts)
+        x, y, counts = x[on], y[on], counts[robust]
+        image_points = None
+    _refit_robust(
+        [ln for ln, r in zip(lines, robust, strict=True) if r],
+        x,
+        y,
+        counts,
+        image_points,
+        [i for i in range(len(lines)) if robust[i]],
+        out,
+    )
+    return out
+
+
+def _refit_robust(lines, x, y, counts, image_points, where, out):
+    """The robust lines' vectorised refits into ``out[where[k]]`` (see
+    :func:`refit_lines_flat`)."""
+    n = len(lines)
     fin = np.isfinite(x) & np.isfinite(y)
-    n = len(robust)
     gid = np.repeat(np.arange(n), counts)
     sel = np.flatnonzero(fin)
     if len(sel) < len(fin):
@@ -950,25 +991,24 @@ def refit_lines(
     dq = (x[keep] - runs.spread(cen[:, 0]), y[keep] - runs.spread(cen[:, 1]))
     tdir, _, r, _, m2, umin, umax = _oriented_moments(dq, tdir, runs)
     ends = _extents(cen, tdir, umin, umax)
-    i_k = np.take(
-        np.concatenate([np.asarray(lines[i].points, dtype=float) for i in robust]),
-        ik,
-        axis=0,
-    )
-    x_k = np.concatenate([np.asarray(lines[i].index) for i in robust])[ik]
+    if image_points is None:
+        image_points = np.concatenate(
+            [np.asarray(ln.points, dtype=float).reshape(-1, 2) for ln in lines]
+        )
+    i_k = np.take(image_points, ik, axis=0)
+    x_k = np.concatenate([np.asarray(ln.index) for ln in lines])[ik]
     bounds = np.searchsorted(gid[keep], np.arange(n + 1))
-    for k, i in enumerate(robust):
+    for k, i in enumerate(where):
         if size[k] < 5:
             continue
         sl = slice(bounds[k], bounds[k + 1])
         out[i] = replace(
-            lines[i],
+            lines[k],
             midpoint=cen[k].copy(),
             direction=tdir[k].copy(),
-            length=float((12.0 * m2[k] / lines[i].density) ** (1.0 / 3.0)),
+            length=float((12.0 * m2[k] / lines[k].density) ** (1.0 / 3.0)),
             extent=ends[k],
             points=i_k[sl],
             index=x_k[sl],
             residuals=r[sl],
         )
-    return out
