@@ -385,11 +385,12 @@ def refine_lines(
         last = np.cumsum(n_in) - 1
         width = np.where(n_in > 0, j[np.maximum(last, 0)] + 1, 0)
         col = np.repeat(np.cumsum(width) - width, n_in) + j
-        prof = _line_strips(response, anchor, t_l, width, h, step_px, 0.0)
         tot, peak, ok, centre = (
-            v[col] for v in _column_centroids(prof, offs, dark)
+            v[col]
+            for v in _strip_centroids(
+                response, anchor, t_l, width, h, step_px, offs, dark
+            )
         )
-        del prof
         runs = _Runs.of_counts(n_in)
         s = j * step_px
         nux = np.repeat(-t_l[:, 1], n_in)
@@ -549,7 +550,7 @@ def _lattice(cur, length, alive, centre, step, extend):
     return t_l, u0, k_lo, n_i, origin
 
 
-def _line_strips(response, cur, t_l, n_i, h, step, extend):
+def _line_strips(response, cur, t_l, n_i, h, step, extend, out=None):
     """Every line's profiles, sampled bilinearly by one affine warp per line.
 
     Column j of line i is the profile at a + s t (s = j step - extend, a the line's
@@ -559,11 +560,12 @@ def _line_strips(response, cur, t_l, n_i, h, step, extend):
 
     Returns:
         ndarray (2h + 1, sum(n_i)) float32: the lines' columns one after another
-        (each warp writes into its block of the one array).
+        (each warp writes into its block of the one array; ``out`` if given).
     """
     import cv2
 
-    out = np.empty((2 * h + 1, int(np.sum(n_i))), dtype=np.float32)
+    if out is None:
+        out = np.empty((2 * h + 1, int(np.sum(n_i))), dtype=np.float32)
     ends = np.cumsum(n_i)
     for i in np.flatnonzero(n_i):
         t0, t1 = float(t_l[i, 0]), float(t_l[i, 1])
@@ -617,30 +619,49 @@ def _inside_samples(origin, t_l, n_i, size, h, step, crossings, min_count=5):
     return j[sel], bx[sel], by[sel], np.where(counts >= min_count, counts, 0)
 
 
+def _strip_centroids(response, cur, t_l, n_i, h, step, offs, dark, chunk=8192):
+    """:func:`_column_centroids` of the :func:`_line_strips` (extend 0), a few
+    lines at a time (about ``chunk`` columns, sampled into one reused buffer and
+    reduced while it is in the cache).
+
+    Returns:
+        tuple: per column (sum(n_i),) the total and peak weight (float32), whether
+        the total is positive, and the centroid offset (float32).
+    """
+    ends = np.cumsum(n_i)
+    cols = int(ends[-1]) if len(ends) else 0
+    out = (np.empty(cols, np.float32), np.empty(cols, np.float32))
+    out += (np.empty(cols, bool), np.empty(cols, np.float32))
+    buf = np.empty((2 * h + 1) * max(chunk, int(np.max(n_i, initial=0))), np.float32)
+    i0 = 0
+    while i0 < len(n_i):
+        c0 = ends[i0] - n_i[i0]
+        i1 = max(int(np.searchsorted(ends, c0 + chunk, side="right")), i0 + 1)
+        c1 = int(ends[i1 - 1])
+        prof = buf[: (2 * h + 1) * (c1 - c0)].reshape(2 * h + 1, c1 - c0)
+        _line_strips(response, cur[i0:i1], t_l[i0:i1], n_i[i0:i1], h, step, 0.0, prof)
+        for v, r in zip(out, _column_centroids(prof, offs, dark), strict=True):
+            v[c0:c1] = r
+        i0 = i1
+    return out
+
+
 def _column_centroids(prof, offs, dark=False):
     """Per column of the profiles (2h + 1, P): the total and peak of the weights,
     whether the total is positive and the centroid offset, bit for bit those of
-    :func:`_profile_centroids` (the same float32 sums row after row), without
-    its (2h + 1, P) arrays of weights."""
+    :func:`_profile_centroids` (the same float32 sums over the rows), computed in
+    place: ``prof`` is overwritten."""
     if dark:
         lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
+        np.subtract(lvl[None, :], prof, out=prof)
     else:
         lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-    w = np.empty_like(lvl)
-    wo = np.empty_like(lvl)
-    for k in range(len(prof)):
-        if dark:
-            np.subtract(lvl, prof[k], out=w)
-        else:
-            np.subtract(prof[k], lvl, out=w)
-        np.maximum(w, 0.0, out=w)
-        if k == 0:
-            tot, peak, mom = w.copy(), w.copy(), w * offs[0]
-            continue
-        tot += w
-        np.maximum(peak, w, out=peak)
-        np.multiply(w, offs[k], out=wo)
-        mom += wo
+        np.subtract(prof, lvl[None, :], out=prof)
+    np.maximum(prof, 0.0, out=prof)
+    tot = prof.sum(axis=0)
+    peak = prof.max(axis=0)
+    # (not offs @ wts: BLAS results depend on the arrays' memory alignment)
+    mom = np.multiply(prof, offs[:, None], out=prof).sum(axis=0)
     ok = tot > 0
     centre = np.where(ok, mom / np.where(ok, tot, 1), 0.0)
     return tot, peak, ok, centre
