@@ -1,5 +1,7 @@
 """The vectorised pieces of calib.lines against their plain definitions."""
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -89,3 +91,108 @@ def test_dark_profiles_equal_the_inverted_image():
     assert inv is not None and dark is not None
     assert np.array_equal(inv.index, dark.index)
     assert np.max(np.abs(inv.points - dark.points)) < 1e-4
+
+
+@pytest.mark.parametrize("dark", [False, True])
+def test_column_and_strip_centroids_equal_the_profile_centroids(dark):
+    rng = np.random.default_rng(3)
+    img = cv2.GaussianBlur(rng.random((300, 400)).astype(np.float32), (0, 0), 1.5)
+    cur = np.array(
+        [
+            [[30.5, 40.2], [350.0, 260.7]],
+            [[380.0, 20.0], [25.3, 280.1]],
+            [[10.0, 150.0], [390.0, 151.0]],
+        ]
+    )
+    d = cur[:, 1] - cur[:, 0]
+    t_l = d / np.linalg.norm(d, axis=1)[:, None]
+    h, step = 5, 2.0
+    n_i = np.array([150, 0, 190])
+    offs = np.arange(-h, h + 1, dtype=np.float32)
+    prof = ln._line_strips(img, cur, t_l, n_i, h, step, 0.0)
+    wts, tot, ok, centre = ln._profile_centroids(prof, offs, dark)
+    want = (tot, wts.max(axis=0), ok, centre)
+    got = ln._column_centroids(prof.copy(), offs, dark)
+    for g, w in zip(got, want, strict=True):
+        assert g.dtype == w.dtype and np.array_equal(g, w)
+    # a few lines at a time, into one buffer: the same columns
+    for chunk in (1, 100, 10**6):
+        got = ln._strip_centroids(img, cur, t_l, n_i, h, step, offs, dark, chunk)
+        for g, w in zip(got, want, strict=True):
+            assert g.dtype == w.dtype and np.array_equal(g, w)
+
+
+def test_runs_of_counts_and_masked_counts():
+    rng = np.random.default_rng(4)
+    counts = rng.integers(0, 5, 30)
+    counts[:3] = 0
+    gid = np.repeat(np.arange(30), counts)
+    a, b = ln._Runs(gid, 30), ln._Runs.of_counts(counts)
+    for name in ("n", "starts", "ids", "sizes"):
+        assert np.array_equal(getattr(a, name), getattr(b, name))
+    mask = rng.random(len(gid)) < 0.5
+    assert np.array_equal(b.count(mask), np.bincount(gid[mask], minlength=30))
+    assert np.array_equal(b.count(), counts)
+
+
+def test_inside_samples_are_the_inside_profiles():
+    rng = np.random.default_rng(5)
+    L = 12
+    origin = rng.uniform(-50, 450, (L, 2))
+    ang = rng.uniform(0, 2 * np.pi, L)
+    t_l = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    n_i = rng.integers(0, 200, L)
+    n_i[0] = 0
+    h, step, size = 5, 2.0, (400, 300)
+    s_c = rng.uniform(0, 400, (L, 3))
+    margin = rng.uniform(1, 20, (L, 3))
+    valid = rng.random((L, 3)) < 0.5
+    j, bx, by, n_in = ln._inside_samples(
+        origin, t_l, n_i, size, h, step, (s_c, margin, valid)
+    )
+    # the plain definition, sample by sample
+    gid = np.repeat(np.arange(L), n_i)
+    jj = np.arange(len(gid)) - (np.cumsum(n_i) - n_i)[gid]
+    base = origin[gid] + (jj * step)[:, None] * t_l[gid]
+    inside = np.all((base > h) & (base < np.array(size) - 1 - h), axis=1)
+    inside &= ~np.any(
+        valid[gid] & (np.abs((jj * step)[:, None] - s_c[gid]) < margin[gid]), axis=1
+    )
+    cnt = np.bincount(gid[inside], minlength=L)
+    inside &= (cnt >= 5)[gid]
+    assert np.array_equal(n_in, np.where(cnt >= 5, cnt, 0))
+    assert np.array_equal(j, jj[inside])
+    assert np.array_equal(bx, base[inside, 0]) and np.array_equal(by, base[inside, 1])
+
+
+def test_refit_lines_flat_equals_refit_lines():
+    H, W = 300, 400
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    ink = np.zeros((H, W), np.float32)
+    ends = [((20.0, 30.0), (380.0, 90.0)), ((50.0, 280.0), (350.0, 20.0))]
+    for a, b in ends:
+        a, b = np.array(a), np.array(b)
+        t = (b - a) / np.linalg.norm(b - a)
+        dist = (xx - a[0]) * -t[1] + (yy - a[1]) * t[0]
+        ink += np.exp(-0.5 * (dist / 1.2) ** 2).astype(np.float32)
+    lines = ln.refine_lines(ink, np.array(ends) + 0.5, passes=2)
+    assert all(x is not None for x in lines)
+    rng = np.random.default_rng(6)
+    moved = [x.points + rng.normal(0, 0.05, x.points.shape) for x in lines]
+    moved[1][::7] = np.nan
+    want = ln.refit_lines(lines, moved)
+    flat = np.concatenate(moved)
+    for img in (None, np.concatenate([x.points for x in lines])):
+        got = ln.refit_lines_flat(lines, flat[:, 0].copy(), flat[:, 1].copy(), img)
+        for g, w in zip(got, want, strict=True):
+            for f in ("midpoint", "direction", "extent", "points", "index"):
+                assert np.array_equal(getattr(g, f), getattr(w, f))
+            assert g.length == w.length
+    # the refit points are the unmoved image's, NaN rows dropped
+    assert len(want[1].points) < len(lines[1].points)
+    # a non-robust line (a checkerboard's corner row) is refitted on its own
+    mixed = [replace(lines[0], robust=False), lines[1]]
+    got = ln.refit_lines_flat(mixed, flat[:, 0].copy(), flat[:, 1].copy())
+    alone = mixed[0].refit(moved[0])
+    assert np.array_equal(got[0].midpoint, alone.midpoint)
+    assert np.array_equal(got[1].midpoint, want[1].midpoint)
