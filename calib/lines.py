@@ -151,10 +151,14 @@ def ridge_mask(response: np.ndarray, threshold: float) -> np.ndarray:
     across the stroke horizontally or vertically (uint8 0/255)."""
     import cv2
 
-    dh = cv2.dilate(response, np.ones((1, 3), np.uint8))
-    dv = cv2.dilate(response, np.ones((3, 1), np.uint8))
-    ridge = ((response >= dh) | (response >= dv)) & (response > threshold)
-    return ridge.astype(np.uint8) * 255
+    # r >= dh or r >= dv  <=>  r >= min(dh, dv)
+    lower = cv2.dilate(response, np.ones((1, 3), np.uint8))
+    np.minimum(lower, cv2.dilate(response, np.ones((3, 1), np.uint8)), out=lower)
+    ridge = np.greater_equal(response, lower)
+    ridge &= response > threshold
+    out = ridge.view(np.uint8)
+    out *= 255
+    return out
 
 
 def coarse_lines(
