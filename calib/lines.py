@@ -7,8 +7,9 @@
    probabilistic Hough transform; its many short pieces are merged into whole
    lines.
 3. :func:`refine_lines`: for each line, profiles of the response are sampled
-   perpendicular to it every ``step`` pixels (one bilinear ``cv2.remap`` for all
-   lines); the grey-level weighted centroid of each profile is a ridge point. Profiles
+   perpendicular to it every ``step`` pixels (one bilinear affine warp per line,
+   a few lines at a time into one buffer); the grey-level weighted centroid of
+   each profile is a ridge point. Profiles
    near crossings with other lines are masked, the stroke's ends trimmed, and a total
    least-squares line is fitted with robust rejection; the window is re-centred on
    the fitted line and the whole repeated.
@@ -482,7 +483,10 @@ def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):
     wslope = runs.sum((u - runs.spread(ubar)) * wdev) / uvar
     wslope = np.where(np.isfinite(wslope), wslope, 0.0)
     ends = _extents(cen, tdir, umin, umax)
-    for i, a, n in zip(runs.ids.tolist(), runs.starts.tolist(), runs.sizes.tolist()):
+    rows = zip(
+        runs.ids.tolist(), runs.starts.tolist(), runs.sizes.tolist(), strict=True
+    )
+    for i, a, n in rows:
         if not alive[i]:
             continue
         sl = slice(a, a + n)
@@ -503,9 +507,7 @@ def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):
 
 def _extents(cen, tdir, umin, umax):
     """End points (n, 2, 2) c + umin t and c + umax t per line."""
-    return np.stack(
-        [cen + umin[:, None] * tdir, cen + umax[:, None] * tdir], axis=1
-    )
+    return np.stack([cen + umin[:, None] * tdir, cen + umax[:, None] * tdir], axis=1)
 
 
 def _oriented_moments(dq, tdir, runs):
@@ -753,7 +755,9 @@ class _Runs:
             out[self.ids] = self.sizes
         elif len(self.starts):
             c = np.cumsum(mask)
-            out[self.ids] = c[self.starts + self.sizes - 1] - c[self.starts] + mask[self.starts]
+            # (the cumulative count at each run's end, less that before its start)
+            out[self.ids] = c[self.starts + self.sizes - 1] - c[self.starts]
+            out[self.ids] += mask[self.starts]
         return out
 
 
