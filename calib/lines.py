@@ -9,10 +9,10 @@
 3. :func:`refine_lines`: for each line, profiles of the response are sampled
    perpendicular to it every ``step`` pixels (one bilinear affine warp per line,
    a few lines at a time into one buffer); the grey-level weighted centroid of
-   each profile is a ridge point. Profiles
-   near crossings with other lines are masked, the stroke's ends trimmed, and a total
-   least-squares line is fitted with robust rejection; the window is re-centred on
-   the fitted line and the whole repeated.
+   each profile is a ridge point. Profiles near crossings with other lines are
+   masked, the stroke's ends trimmed, and a total least-squares line is fitted
+   with robust rejection; the window is re-centred on the fitted line and the
+   whole repeated.
 
 Every fitted line keeps its ridge points, so that a lens distortion model can be
 applied to them and the line refitted (:meth:`RidgeLine.refit`).
