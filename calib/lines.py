@@ -434,7 +434,7 @@ def refine_lines(
         x = bx[iu] + c_u * nux[iu]
         y = by[iu] + c_u * nuy[iu]
         g_u = np.repeat(np.arange(L), n_u)
-        keep, cen, tdir = _fit_groups(x, y, g_u, L)
+        keep, cen, tdir = _fit_groups(x, y, g_u, L, runs=_Runs.of_counts(n_u))
         ik = iu[keep]
         g_k, x, y = g_u[keep], x[keep], y[keep]
         if len(g_k) == 0:
@@ -483,6 +483,7 @@ def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):
     wslope = runs.sum((u - runs.spread(ubar)) * wdev) / uvar
     wslope = np.where(np.isfinite(wslope), wslope, 0.0)
     ends = _extents(cen, tdir, umin, umax)
+    length_w, wmed, wslope = length_w.tolist(), wmed.tolist(), wslope.tolist()
     rows = zip(
         runs.ids.tolist(), runs.starts.tolist(), runs.sizes.tolist(), strict=True
     )
@@ -493,14 +494,14 @@ def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):
         out[i] = RidgeLine(
             midpoint=cen[i].copy(),
             direction=tdir[i].copy(),
-            length=float(length_w[i]),
+            length=length_w[i],
             extent=ends[i],
             points=p_k[sl],
             index=index[sl],
             residuals=r[sl],
-            width_px=float(wmed[i]),
+            width_px=wmed[i],
             density=density,
-            width_slope=float(wslope[i]),
+            width_slope=wslope[i],
         )
     return out
 
@@ -761,14 +762,15 @@ class _Runs:
         return out
 
 
-def _fit_groups(x, y, gid: np.ndarray, n: int, *, rounds: int = 4):
+def _fit_groups(x, y, gid: np.ndarray, n: int, *, rounds: int = 4, runs=None):
     """Total least squares per group with 3.5-sigma clipping (vectorised), of the
-    points (x, y) (float64 (m,) each) in groups ``gid``.
+    points (x, y) (float64 (m,) each) in groups ``gid`` (or, if the groups are
+    sorted, their :class:`_Runs` ``runs``).
 
     Returns:
         tuple: (keep mask, centroids (n, 2), directions (n, 2)).
     """
-    if len(gid) > 1 and not bool(np.all(gid[1:] >= gid[:-1])):
+    if runs is None and len(gid) > 1 and not bool(np.all(gid[1:] >= gid[:-1])):
         order = np.argsort(gid, kind="stable")
         keep_s, cen, tdir = _fit_groups(
             x[order], y[order], gid[order], n, rounds=rounds
@@ -776,7 +778,8 @@ def _fit_groups(x, y, gid: np.ndarray, n: int, *, rounds: int = 4):
         keep = np.empty_like(keep_s)
         keep[order] = keep_s
         return keep, cen, tdir
-    runs = _Runs(gid, n)
+    if runs is None:
+        runs = _Runs(gid, n)
     keep = np.ones(len(x), dtype=bool)
     cen = np.zeros((n, 2))
     tdir = np.tile([1.0, 0.0], (n, 1))
@@ -1009,10 +1012,11 @@ def _refit_robust(lines, x, y, counts, image_points, where, out):
     fin = np.isfinite(x) & np.isfinite(y)
     gid = np.repeat(np.arange(n), counts)
     sel = np.flatnonzero(fin)
+    runs = _Runs.of_counts(counts)
     if len(sel) < len(fin):
-        x, y, gid = x[sel], y[sel], gid[sel]
+        x, y, gid, runs = x[sel], y[sel], gid[sel], None
     keep, cen, tdir = _fit_groups(
-        np.ascontiguousarray(x), np.ascontiguousarray(y), gid, n
+        np.ascontiguousarray(x), np.ascontiguousarray(y), gid, n, runs=runs
     )
     ik = sel[keep]
     runs = _Runs(gid[keep], n)
