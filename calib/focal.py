@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nvector import CovarianceModel, line_covariances, segment_nvectors
+from .nvector import CovarianceModel, LineGeometry
 from .vanishing import VanishingPoint, renormalize
 
 
@@ -63,11 +63,9 @@ def focal_from_vanishing_points(
         )
         bad = ~(roots > 0) | ~np.isfinite(cos_fit)
         err = np.where(bad, np.inf, np.abs(cos_fit - ca))
-        pick = np.argmin(err, axis=-1)
-        s = np.take_along_axis(roots, pick[..., None], axis=-1)[..., 0]
-        ok = np.take_along_axis(err, pick[..., None], axis=-1)[..., 0] < 1e-6 + 1e-3 * (
-            abs(ca) < 1e-9
-        )
+        second = err[..., 1] < err[..., 0]  # the root that fits the angle
+        s = np.where(second, roots[..., 1], roots[..., 0])
+        ok = np.where(second, err[..., 1], err[..., 0]) < 1e-6 + 1e-3 * (abs(ca) < 1e-9)
     if abs(ca) < 1e-12:  # double root s = -A / T
         with np.errstate(divide="ignore", invalid="ignore"):
             s = -a / t
@@ -228,7 +226,7 @@ class FocalEstimate:
         focal_length_px (ndarray (...)): f_hat.
         variance_px2 (ndarray (...)): V[f] by eq. 14.
         vanishing (tuple[VanishingPoint, VanishingPoint]): both vanishing points,
-            defined with the final f.
+            defined with the last tentative f (within the tolerance of f_hat).
         iterations (int): iterations of f <- f_hat.
         converged (ndarray (...) of bool): whether f settled.
     """
@@ -273,58 +271,115 @@ def estimate_focal(
         FocalEstimate: f_hat, V[f], the vanishing points and the iteration count.
     """
     f = np.asarray(initial_focal_px, dtype=float).copy()
-    kappa = np.asarray(kappa, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)[..., None, None]
+    # both families as one batch (axis -2 of the lines: family), what does not
+    # depend on f computed once
+    both, mask, counts = _stack_families(families)
+    lines = LineGeometry(
+        both.midpoints,
+        both.directions,
+        principal_point,
+        both.lengths,
+        both.offset_lengths,
+    )
     it = 0
     converged = np.zeros(f.shape, dtype=bool)
-    vps = None
+    vp = None
     for it in range(1, max_iterations + 1):  # noqa: B007
-        vps = tuple(
-            _fit_family(
-                fam, f, principal_point, kappa, covariance_model, vps and vps[k]
-            )
-            for k, fam in enumerate(families)
+        vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+        f_hat = focal_from_vanishing_points(
+            vp.m[..., 0, :], vp.m[..., 1, :], f, angle_rad
         )
-        f_new = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
-        bad = ~np.isfinite(f_new)
-        f_new = np.where(bad, f, f_new)
-        step = np.abs(f_new - f) / np.maximum(f, 1e-12)
+        bad = ~np.isfinite(f_hat)
+        step = np.abs(f_hat - f) / np.maximum(f, 1e-12)
         converged = (step <= tolerance) & ~bad
-        f = f_new
         if np.all(converged | bad):
-            break
-    # the covariances and V[f] at the settled f
-    vps = tuple(
-        _fit_family(fam, f, principal_point, kappa, covariance_model, vps and vps[k])
-        for k, fam in enumerate(families)
-    )
-    f_final = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
+            break  # settled: the fit at f is the one at f_hat to the tolerance
+        f = np.where(bad, f, f_hat)
+    else:  # not settled: the covariances at the last f
+        vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+        f_hat = focal_from_vanishing_points(
+            vp.m[..., 0, :], vp.m[..., 1, :], f, angle_rad
+        )
+    vps = tuple(_family(vp, k, n) for k, n in enumerate(counts))
     var = focal_variance(vps[0].m, vps[0].cov, vps[1].m, vps[1].cov, f, angle_rad)
     return FocalEstimate(
-        focal_length_px=f_final,
+        focal_length_px=f_hat,
         variance_px2=var,
         vanishing=vps,
         iterations=it,
-        converged=converged & np.isfinite(f_final),
+        converged=converged & np.isfinite(f_hat),
     )
 
 
-def _fit_family(
-    fam: LineSet, f, principal_point, kappa, model, start=None
+def _stack_families(
+    families: tuple[LineSet, LineSet],
+) -> tuple[LineSet, np.ndarray | None, tuple[int, int]]:
+    """Both families as one :class:`LineSet` with a family axis before the
+    lines' (the shorter one padded with copies of its first line, masked out).
+
+    Returns:
+        tuple: the stacked lines (..., 2, N), their mask (None if all are
+        real lines) and each family's number of lines.
+    """
+    counts = tuple(np.shape(fam.lengths)[-1] for fam in families)
+    size = max(counts)
+    batch = np.broadcast_shapes(*(np.shape(fam.lengths)[:-1] for fam in families))
+
+    def stacked(parts, tail=()):
+        out = []
+        for x, n in zip(parts, counts, strict=True):
+            x = np.asarray(x)
+            if x.shape != (*batch, n, *tail):
+                x = np.broadcast_to(x, (*batch, n, *tail))
+            if n < size:
+                pick = np.concatenate([np.arange(n), np.zeros(size - n, dtype=int)])
+                x = np.take(x, pick, axis=len(batch))
+            out.append(x)
+        return np.stack(out, axis=len(batch))
+
+    mask = None
+    if any(fam.mask is not None for fam in families) or counts[0] != counts[1]:
+        masks = [
+            np.ones(np.shape(fam.lengths), dtype=bool) if fam.mask is None else fam.mask
+            for fam in families
+        ]
+        mask = stacked(masks) & (np.arange(size) < np.array(counts)[:, None])
+    both = LineSet(
+        stacked([fam.midpoints for fam in families], (2,)),
+        stacked([fam.directions for fam in families], (2,)),
+        stacked([fam.lengths for fam in families]),
+        offset_lengths=stacked(
+            [
+                fam.lengths if fam.offset_lengths is None else fam.offset_lengths
+                for fam in families
+            ]
+        ),
+    )
+    return both, (None if mask is None or mask.all() else mask), counts
+
+
+def _fit_lines(
+    lines: LineGeometry, mask, f, kappa, model, start=None
 ) -> VanishingPoint:
-    fb = np.asarray(f, dtype=float)[..., None]
-    kb = np.asarray(kappa, dtype=float)[..., None]
-    n = segment_nvectors(fam.midpoints, fam.directions, fb, principal_point)
-    cov = line_covariances(
-        fam.midpoints,
-        fam.directions,
-        fam.lengths,
-        fb,
-        principal_point,
-        kb,
-        model=model,
-        offset_lengths_px=fam.offset_lengths,
+    """Steps 2-4 of the appendix at the tentative f: the lines' N-vectors, their
+    V[n] (eq. 2) and the vanishing point by renormalization, for each family
+    (axis -2 of ``lines``) at once; f (...) and kappa (..., 1, 1)."""
+    fb = np.asarray(f, dtype=float)[..., None, None]
+    n = lines.nvectors(fb)
+    cov = lines.covariances(fb, kappa, model)
+    return renormalize(n, cov, mask=mask, start=start)
+
+
+def _family(vp: VanishingPoint, k: int, count: int) -> VanishingPoint:
+    """Family ``k``'s vanishing point of a stacked fit (its ``count`` lines)."""
+    return VanishingPoint(
+        m=vp.m[..., k, :],
+        cov=vp.cov[..., k, :, :],
+        c=vp.c[..., k],
+        weights=vp.weights[..., k, :count],
+        iterations=vp.iterations,
     )
-    return renormalize(n, cov, mask=fam.mask, start=start or None)
 
 
 def predict_focal_std(
@@ -354,10 +409,11 @@ def predict_focal_std(
         float: the predicted standard deviation of f_hat (pixels).
     """
     fams = [LineSet.from_segments(np.asarray(s, dtype=float)) for s in segments]
-    vps = [
-        _fit_family(fam, focal_length_px, principal_point, kappa, covariance_model)
-        for fam in fams
-    ]
+    both, mask, counts = _stack_families(fams)
+    lines = LineGeometry(both.midpoints, both.directions, principal_point, both.lengths)
+    kb = np.asarray(kappa, dtype=float)[..., None, None]
+    vp = _fit_lines(lines, mask, focal_length_px, kb, covariance_model)
+    vps = [_family(vp, k, n) for k, n in enumerate(counts)]
     var = focal_variance(
         vps[0].m,
         vps[0].cov,

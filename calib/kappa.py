@@ -84,22 +84,7 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
         from .errors import PatternNotFoundError
 
         raise PatternNotFoundError("no line has enough points to estimate kappa")
-    pos = [ln.index - ln.index.min() for ln in lines]
-    width = max(int(p.max()) + 1 for p in pos) + max_lag
-    # residuals by sample number (0 where there is none) and which are there
-    full = np.zeros((len(lines), width))
-    have = np.zeros((len(lines), width))
-    for k, (p, ln) in enumerate(zip(pos, lines, strict=True)):
-        full[k, p] = ln.residuals
-        have[k, p] = 1.0
-    cov = np.zeros((len(lines), max_lag + 1))
-    for k in range(max_lag + 1):
-        # mean product of the pairs k samples apart that are both there
-        # (plain sums: einsum's result depends on the arrays' memory alignment)
-        pairs = (have[:, : width - k] * have[:, k:]).sum(axis=1)
-        cov[:, k] = (full[:, : width - k] * full[:, k:]).sum(axis=1) / np.maximum(
-            pairs, 1
-        )
+    cov = _autocovariances(lines, max_lag)
     n = np.array([len(ln.residuals) for ln in lines], dtype=float)
     cov *= (n / np.maximum(n - 2, 1))[:, None]  # 2 dof per fitted line
     long_run = np.maximum(cov[:, 0] + 2.0 * cov[:, 1:].sum(axis=1), cov[:, 0])
@@ -112,6 +97,67 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     kappa = float(np.mean(k_line[ok]))
     eps = math.sqrt(2.0 * float(np.mean(cov[ok, 0])))
     return KappaEstimate(kappa, eps, float(np.mean(rho)), KappaMethod.RESIDUAL)
+
+
+#: Bytes of residual rows handled at once by :func:`_autocovariances`: below
+#: malloc's threshold for fresh pages, so that a block's arrays reuse memory
+#: (page faults cost more than the loop over blocks).
+_BLOCK_BYTES = 96 * 1024
+
+
+def _autocovariances(lines: list[RidgeLine], max_lag: int) -> np.ndarray:
+    """Per line, the mean product of the residuals k = 0..max_lag samples apart
+    over the pairs that are both there (missing samples: gaps at crossings).
+
+    The residuals are laid out by sample number, one row per line (0 where there
+    is none), all rows as wide as the longest line plus max_lag, in blocks of
+    lines of :data:`_BLOCK_BYTES`.
+
+    Returns:
+        ndarray (L, max_lag + 1): c_k per line.
+    """
+    lo = [int(ln.index.min()) for ln in lines]
+    width = max(int(ln.index.max()) - a for ln, a in zip(lines, lo, strict=True))
+    width += 1 + max_lag
+    step = max(1, _BLOCK_BYTES // (8 * width))
+    return np.concatenate(
+        [
+            _lagged_means(lines[i : i + step], lo[i : i + step], width, max_lag)
+            for i in range(0, len(lines), step)
+        ]
+    )
+
+
+def _lagged_means(lines, lo, width: int, max_lag: int) -> np.ndarray:
+    """:func:`_autocovariances` of a block of lines, rows ``width`` wide from
+    sample ``lo``. The rows end to end, every product k samples apart is one
+    contiguous pass (a row's last max_lag samples are empty, so no product spans
+    two lines), summed over each row's first width - k samples."""
+    full = np.zeros((len(lines), width))
+    for row, ln, a in zip(full, lines, lo, strict=True):
+        row[ln.index - a] = ln.residuals
+    # which samples are there: the nonzero ones and the residuals that are 0
+    have = full != 0
+    for row, ln, a in zip(have, lines, lo, strict=True):
+        if not ln.residuals.all():
+            row[ln.index - a] = True
+    flat, present = full.reshape(-1), have.reshape(-1).view(np.uint8)
+    product = np.empty_like(flat)
+    both = product.view(np.uint8)[: flat.size]
+    pairs = np.zeros((len(lines), max_lag + 1))
+    for k in range(max_lag + 1):
+        end = flat.size - k
+        np.bitwise_and(present[:end], present[k:], out=both[:end])
+        rows = both.reshape(full.shape)[:, : width - k]
+        pairs[:, k] = np.add.reduce(rows, axis=1, dtype=np.int64)
+    cov = np.zeros((len(lines), max_lag + 1))
+    for k in range(max_lag + 1):
+        end = flat.size - k
+        np.multiply(flat[:end], flat[k:], out=product[:end])
+        # (plain row sums: einsum's result depends on the arrays' memory alignment)
+        sums = product.reshape(full.shape)[:, : width - k].sum(axis=1)
+        cov[:, k] = sums / np.maximum(pairs[:, k], 1)
+    return cov
 
 
 def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:
