@@ -149,15 +149,14 @@ def _lagged_means(lines, lo, width: int, max_lag: int) -> np.ndarray:
         end = flat.size - k
         np.bitwise_and(present[:end], present[k:], out=both[:end])
         rows = both.reshape(full.shape)[:, : width - k]
-        pairs[:, k] = np.add.reduce(rows, axis=1, dtype=np.int64)
-    cov = np.zeros((len(lines), max_lag + 1))
+        pairs[:, k] = np.add.reduce(rows, axis=1, dtype=np.int32)
+    sums = np.zeros((len(lines), max_lag + 1))
     for k in range(max_lag + 1):
         end = flat.size - k
         np.multiply(flat[:end], flat[k:], out=product[:end])
         # (plain row sums: einsum's result depends on the arrays' memory alignment)
-        sums = product.reshape(full.shape)[:, : width - k].sum(axis=1)
-        cov[:, k] = sums / np.maximum(pairs[:, k], 1)
-    return cov
+        sums[:, k] = product.reshape(full.shape)[:, : width - k].sum(axis=1)
+    return sums / np.maximum(pairs, 1)
 
 
 def estimate_kappa(lines: list[RidgeLine], method: KappaMethod) -> KappaEstimate:
