@@ -48,17 +48,22 @@ def test_optimal_pose_vanishing_points_and_eq14_symmetry():
     assert v > 0 and np.isfinite(v)
 
 
-def test_predict_focal_std_scales_with_sqrt_kappa_and_estimate_is_exact():
-    cam = Camera(1000.0, 1280, 960)
-    segs = sy.lattice_segments(
+def _lattice(cam, spacing, length):
+    """9 lines a family at the optimal pose, 1000 px away."""
+    return sy.lattice_segments(
         cam,
         alpha_rad=ALPHA,
         beta_rad=math.radians(49.1066053),
         n_lines=9,
-        spacing=30,
-        length=240,
+        spacing=spacing,
+        length=length,
         distance=1000,
     )
+
+
+def test_predict_focal_std_scales_with_sqrt_kappa_and_estimate_is_exact():
+    cam = Camera(1000.0, 1280, 960)
+    segs = _lattice(cam, 30, 240)
     s1 = predict_focal_std(
         segs,
         focal_length_px=1000.0,
@@ -91,15 +96,7 @@ def test_families_of_different_sizes_are_fitted_as_if_alone():
     # estimate_focal fits both families as one padded batch: each family's
     # vanishing point must be the one renormalization gives it alone
     cam = Camera(1000.0, 1280, 960)
-    segs = sy.lattice_segments(
-        cam,
-        alpha_rad=ALPHA,
-        beta_rad=math.radians(49.1066053),
-        n_lines=9,
-        spacing=40.0,
-        length=400.0,
-        distance=1000.0,
-    )
+    segs = _lattice(cam, 40.0, 400.0)
     rng = np.random.default_rng(4)
     noisy = [s + rng.normal(0, 0.3, s.shape) for s in (segs[0][:6], segs[1])]
     fams = tuple(LineSet.from_segments(s) for s in noisy)
