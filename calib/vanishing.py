@@ -52,8 +52,7 @@ def renormalize(
             batches). Defaults to all.
         max_iterations (int): renormalization iterations at most. Defaults to 30.
         tolerance (float): stop when the change of c relative to max(c, 1e-3)
-            drops below this (c carries ~1e-6 of eigenvalue round-off, so a
-            tighter tolerance only spends iterations). Defaults to 1e-5.
+            drops below this. Defaults to 1e-5.
         start (VanishingPoint | None): warm start from a previous solution's c and
             weights (same lines, slightly different V[n]). Defaults to c = 0, W = 1.
 
@@ -63,7 +62,16 @@ def renormalize(
     n = np.asarray(n, dtype=float)
     cov_n = np.asarray(cov_n, dtype=float)
     use = np.ones(n.shape[:-1]) if mask is None else np.asarray(mask, dtype=float)
-    nn = n[..., :, None] * n[..., None, :]
+    lead = n.shape[:-1]
+    # per line, the entries of n n^T and of V[n] side by side: the moment matrix
+    # M = sum_a W_a (n_a n_a^T - c V[n_a]) is one product with the weights
+    rows = np.concatenate(
+        [
+            (n[..., :, None] * n[..., None, :]).reshape(*lead, 9),
+            cov_n.reshape(*lead, 9),
+        ],
+        axis=-1,
+    )
     if start is not None and np.shape(start.weights) == use.shape:
         c = np.array(start.c, dtype=float)
         w = np.asarray(start.weights, dtype=float) * use
@@ -74,16 +82,17 @@ def renormalize(
     done = np.zeros(c.shape, dtype=bool)
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007
-        big_n = np.einsum(
-            "...a,...aij->...ij", w, nn - c[..., None, None, None] * cov_n
-        )
-        lam, vec = np.linalg.eigh(big_n)
-        m = vec[..., :, 0]
-        mvm = np.einsum("...i,...aij,...j->...a", m, cov_n, m)
+        m = np.linalg.eigh(_moment(w, rows, c))[1][..., :, 0]
+        mvm = (rows[..., 9:] @ _outer9(m))[..., 0]  # (m, V[n_a] m)
         if mask is not None:
             mvm = np.where(use > 0, mvm, 1.0)
         mvm = np.maximum(mvm, 1e-300)
-        dc = lam[..., 0] / np.sum(w * mvm, axis=-1)
+        # M's smallest eigenvalue (m, M m) summed line by line: the terms are
+        # small, so it keeps its digits (an eigenvalue solver's is off by
+        # ~1e-16 of the largest one, much of the smallest)
+        nm = (n @ m[..., :, None])[..., 0]
+        lam = np.sum(w * (nm * nm - c[..., None] * mvm), axis=-1)
+        dc = lam / np.sum(w * mvm, axis=-1)
         if done.ndim:
             c = np.where(done, c, c + dc)
             w = np.where(done[..., None], w, use / mvm)
@@ -92,7 +101,7 @@ def renormalize(
         done = done | (np.abs(dc) <= tolerance * np.maximum(np.abs(c), 1e-3))
         if np.all(done):
             break
-    big_n = np.einsum("...a,...aij->...ij", w, nn - c[..., None, None, None] * cov_n)
+    big_n = _moment(w, rows, c)
     lam, vec = np.linalg.eigh(big_n)
     m = vec[..., :, 0]
     m = np.where(m[..., 2:3] < 0, -m, m)
@@ -103,6 +112,17 @@ def renormalize(
         v[..., :, None] * v[..., None, :]
     ) / lam_v[..., None, None]
     return VanishingPoint(m=m, cov=cov, c=c, weights=w, iterations=it)
+
+
+def _moment(w: np.ndarray, rows: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """sum_a W_a (n_a n_a^T - c V[n_a]) (..., 3, 3) from the rows (..., N, 18)."""
+    s = (w[..., None, :] @ rows)[..., 0, :]
+    return (s[..., :9] - c[..., None] * s[..., 9:]).reshape(*s.shape[:-1], 3, 3)
+
+
+def _outer9(m: np.ndarray) -> np.ndarray:
+    """m m^T as a column of its 9 entries (..., 9, 1)."""
+    return (m[..., :, None] * m[..., None, :]).reshape(*m.shape[:-1], 9, 1)
 
 
 def vanishing_point_px(m: np.ndarray, focal_length_px, principal_point) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Renormalization (appendix 4.1-4.6) and V[m] (eq. 8)."""
 
 import numpy as np
+import pytest
 
 from focalgrid.calib.nvector import (
     CovarianceModel,
@@ -60,3 +61,23 @@ def test_batched_noisy_vanishing_points_scatter_as_predicted():
     assert abs(e @ emp @ e / ev[2] - 1) < 0.1
     # c estimates the noise level: E[c] = (N - 2) / N for N lines, 2 dof fitted
     assert abs(np.mean(res.c) - 7 / 9) < 0.03
+
+
+def test_c_is_not_swamped_by_eigenvalue_round_off():
+    # M's smallest eigenvalue is ~1e-10 of its largest for long, sharp lines; c
+    # comes from it, so it must not move with a round-off change of the inputs
+    rng = np.random.default_rng(2)
+    vp = np.array([900.0, -600.0])
+    kappa, w = 0.01, 1500.0
+    sd = np.sqrt(6 * kappa / w**3)
+    sd_offset = np.sqrt(kappa / (2 * w))
+    mids, dirs, lens = _family(vp, rng, n=40, noise=sd, offset=sd_offset, trials=1)
+    mids, dirs, lens = mids[0], dirs[0], np.full(40, w)
+    n = segment_nvectors(mids, dirs, F, PP)
+    V = line_covariances(mids, dirs, lens, F, PP, kappa)
+    c = float(renormalize(n, V).c)
+    for _ in range(5):
+        tiny = 1 + 1e-15 * rng.standard_normal(40)
+        assert float(renormalize(n, V * tiny[:, None, None]).c) == pytest.approx(
+            c, rel=1e-9
+        )
