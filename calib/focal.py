@@ -226,7 +226,7 @@ class FocalEstimate:
         focal_length_px (ndarray (...)): f_hat.
         variance_px2 (ndarray (...)): V[f] by eq. 14.
         vanishing (tuple[VanishingPoint, VanishingPoint]): both vanishing points,
-            defined with the final f.
+            defined with the last tentative f (within the tolerance of f_hat).
         iterations (int): iterations of f <- f_hat.
         converged (ndarray (...) of bool): whether f settled.
     """
@@ -287,27 +287,28 @@ def estimate_focal(
     vp = None
     for it in range(1, max_iterations + 1):  # noqa: B007
         vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
-        f_new = focal_from_vanishing_points(
+        f_hat = focal_from_vanishing_points(
             vp.m[..., 0, :], vp.m[..., 1, :], f, angle_rad
         )
-        bad = ~np.isfinite(f_new)
-        f_new = np.where(bad, f, f_new)
-        step = np.abs(f_new - f) / np.maximum(f, 1e-12)
+        bad = ~np.isfinite(f_hat)
+        step = np.abs(f_hat - f) / np.maximum(f, 1e-12)
         converged = (step <= tolerance) & ~bad
-        f = f_new
         if np.all(converged | bad):
-            break
-    # the covariances and V[f] at the settled f
-    vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+            break  # settled: the fit at f is the one at f_hat to the tolerance
+        f = np.where(bad, f, f_hat)
+    else:  # not settled: the covariances at the last f
+        vp = _fit_lines(lines, mask, f, kappa, covariance_model, vp)
+        f_hat = focal_from_vanishing_points(
+            vp.m[..., 0, :], vp.m[..., 1, :], f, angle_rad
+        )
     vps = tuple(_family(vp, k, n) for k, n in enumerate(counts))
-    f_final = focal_from_vanishing_points(vps[0].m, vps[1].m, f, angle_rad)
     var = focal_variance(vps[0].m, vps[0].cov, vps[1].m, vps[1].cov, f, angle_rad)
     return FocalEstimate(
-        focal_length_px=f_final,
+        focal_length_px=f_hat,
         variance_px2=var,
         vanishing=vps,
         iterations=it,
-        converged=converged & np.isfinite(f_final),
+        converged=converged & np.isfinite(f_hat),
     )
 
 
