@@ -27,26 +27,54 @@ from .lines import RidgeLine
 #: this (pixels): 1920x1080 at 960x540, 3840x2160 at 960x540.
 SEARCH_MAX_PX = 1100
 
-#: Lines to start from instead of searching the image (:func:`prior_lines`).
-_PRIOR_LINES: ContextVar[np.ndarray | None] = ContextVar(
+#: Lines to start from instead of searching the image, and each one's family
+#: (-1 unknown) or None (:func:`prior_lines`).
+_PRIOR_LINES: ContextVar[tuple[np.ndarray, np.ndarray | None] | None] = ContextVar(
     "focalgrid_prior_lines", default=None
 )
 
 
 @contextmanager
-def prior_lines(lines) -> Iterator[None]:
+def prior_lines(lines, families=None) -> Iterator[None]:
     """Within the block, :func:`detect_lines` takes ``lines`` (ndarray (L, 2, 2),
     full-image pixels, e.g. the previous video frame's fitted segments) as its
     coarse lines: the reduced image's response, threshold and Hough search are
     skipped and only the refinement around these lines runs (the streaming mode
-    of :mod:`.video`). Outside the block detection is unchanged."""
+    of :mod:`.video`). With ``families`` (two arrays of indices into ``lines``)
+    the split into families is only confirmed
+    (:func:`.families.confirm_split`), and searched for when that fails.
+    Outside the block detection is unchanged."""
     arr = np.asarray(lines, dtype=float).reshape(-1, 2, 2)
     lens = np.linalg.norm(arr[:, 1] - arr[:, 0], axis=-1)
-    token = _PRIOR_LINES.set(arr[np.argsort(-lens, kind="stable")])
+    order = np.argsort(-lens, kind="stable")
+    labels = None
+    if families is not None:
+        labels = np.full(len(arr), -1)
+        for k, idx in enumerate(families):
+            labels[np.asarray(idx, dtype=int)] = k
+        labels = labels[order]
+    token = _PRIOR_LINES.set((arr[order], labels))
     try:
         yield
     finally:
         _PRIOR_LINES.reset(token)
+
+
+def _split(coarse: np.ndarray, labels, image_size, min_lines: int):
+    """The families of the coarse lines: the prior split confirmed if there is
+    one, else searched."""
+    from . import families as fam_mod
+
+    if labels is not None:
+        split = fam_mod.confirm_split(
+            coarse,
+            (np.flatnonzero(labels == 0), np.flatnonzero(labels == 1)),
+            image_size=image_size,
+            min_lines=min_lines,
+        )
+        if split is not None:
+            return split
+    return fam_mod.split_families(coarse, image_size=image_size, min_lines=min_lines)
 
 
 @dataclass(frozen=True)
@@ -146,7 +174,6 @@ def detect_lines(
     """
     import cv2
 
-    from . import families as fam_mod
     from . import lines as ln
 
     H, W = grey.shape
@@ -157,8 +184,9 @@ def detect_lines(
     small = grey
     if scale != 1.0:
         small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    coarse = _PRIOR_LINES.get()
+    coarse, labels = _PRIOR_LINES.get() or (None, None)
     if coarse is None or len(coarse) == 0:
+        labels = None
         # the search on a copy of at most ~SEARCH_MAX_PX (3840x2160: 960x540); the
         # centring pass below stays on the 0.5 copy
         tiny, s_det = small, scale
@@ -172,7 +200,7 @@ def detect_lines(
         )
     if len(coarse) == 0:
         raise PatternNotFoundError(f"no {what} found in the image")
-    split = fam_mod.split_families(coarse, image_size=(W, H), min_lines=min_lines)
+    split = _split(coarse, labels, (W, H), min_lines)
     used = np.concatenate(split.families)
     if settle and not recentre:
         fitted, width0, half = _settled_refinement(

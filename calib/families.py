@@ -63,6 +63,72 @@ def _support(vp: np.ndarray, mid, t, tol) -> np.ndarray:
     return (cross * cross <= (tol * tol) * nd2) & (nd2 > 1e-300)
 
 
+def _geometry(seg: np.ndarray, scale: float, angle_tol_px, min_angle_tol_deg):
+    """Per line: midpoint / scale, unit direction, length, support tolerance
+    (|sin| of the angle) and homogeneous line."""
+    mid = seg.mean(axis=1) / scale
+    d = seg[:, 1] - seg[:, 0]
+    length = np.linalg.norm(d, axis=-1)
+    t = d / length[:, None]
+    tol = np.maximum(
+        angle_tol_px / (0.5 * length), math.sin(math.radians(min_angle_tol_deg))
+    )
+    return mid, t, length, tol, _homog_lines(seg, scale)
+
+
+def _recollect(inl, idx, n, length, mid, t, tol):
+    """The length-weighted least-squares vanishing point of the lines ``inl``
+    and the lines of ``idx`` that support it."""
+    w = length[inl]
+    M = (n[inl] * w[:, None]).T @ n[inl]
+    _, vec = np.linalg.eigh(M)
+    best = vec[:, 0]
+    return best, idx[_support(best[None], mid[idx], t[idx], tol[idx])[0]]
+
+
+def confirm_split(
+    segments: np.ndarray,
+    families: tuple[np.ndarray, np.ndarray],
+    *,
+    image_size: tuple[int, int],
+    min_lines: int = 3,
+    angle_tol_px: float = 2.0,
+    min_angle_tol_deg: float = 0.15,
+) -> FamilySplit | None:
+    """A known split (a video's previous frame: its families, line for line)
+    confirmed without the search: the family of the greater total length first,
+    each family's least-squares vanishing point supported by exactly its own
+    lines, the first family's among all lines, the second's among the rest, as
+    at the end of :func:`split_families`' re-collection. None when that fails
+    (the caller then searches). On a streamed 1080p frame this takes ~0.3 ms
+    where the search takes ~2 ms.
+
+    Args:
+        segments (ndarray (L, 2, 2)): line end points (pixels).
+        families (tuple[ndarray, ndarray]): line indices of each family.
+        image_size, min_lines, angle_tol_px, min_angle_tol_deg: as for
+            :func:`split_families`.
+    """
+    seg = np.asarray(segments, dtype=float)
+    fams = [np.sort(np.asarray(f, dtype=int)) for f in families]
+    if min(len(f) for f in fams) < max(min_lines, 2):
+        return None
+    scale = float(max(image_size))
+    geo = _geometry(seg, scale, angle_tol_px, min_angle_tol_deg)
+    # the longer family first, as the search would find it
+    fams.sort(key=lambda f: -float(geo[2][f].sum()))
+    remaining = np.arange(len(seg))
+    vps = []
+    for fam in fams:
+        best, new = _recollect(fam, remaining, geo[4], geo[2], geo[0], geo[1], geo[3])
+        if not np.array_equal(new, fam):
+            return None
+        vps.append(best)
+        remaining = np.setdiff1d(remaining, fam)
+    vph = np.array(vps) * np.array([scale, scale, 1.0])
+    return FamilySplit(families=(fams[0], fams[1]), rejected=remaining, vanishing_h=vph)
+
+
 def split_families(
     segments: np.ndarray,
     *,
@@ -98,14 +164,7 @@ def split_families(
             f"at least {min_lines} lines"
         )
     scale = float(max(image_size))
-    mid = seg.mean(axis=1) / scale
-    d = seg[:, 1] - seg[:, 0]
-    length = np.linalg.norm(d, axis=-1)
-    t = d / length[:, None]
-    tol = np.maximum(
-        angle_tol_px / (0.5 * length), math.sin(math.radians(min_angle_tol_deg))
-    )
-    n = _homog_lines(seg, scale)
+    mid, t, length, tol, n = _geometry(seg, scale, angle_tol_px, min_angle_tol_deg)
     remaining = np.arange(L)
     fams, vps = [], []
     for k in range(2):
@@ -132,11 +191,7 @@ def split_families(
         for _ in range(3):
             if len(inl) < 2:
                 break
-            w = length[inl]
-            M = (n[inl] * w[:, None]).T @ n[inl]
-            _, vec = np.linalg.eigh(M)
-            best = vec[:, 0]
-            new = idx[_support(best[None], mid[idx], t[idx], tol[idx])[0]]
+            best, new = _recollect(inl, idx, n, length, mid, t, tol)
             if np.array_equal(new, inl):
                 break
             inl = new

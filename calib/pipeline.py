@@ -98,6 +98,9 @@ class Calibration:
         detected_segments (ndarray (n, 2, 2) | None): every line of both
             families as detected, before the robust solver drops any (a video's
             next frame starts from them; None for a board).
+        detected_family_sizes (tuple[int, int] | None): how many of
+            ``detected_segments`` belong to the first family (they come first)
+            and to the second.
         renormalization_c (tuple[float, float]): final renormalization constants
             (about (N - 2) / N when kappa matches the lines' scatter).
         variance_inflation (tuple[float, float]): factor applied to each V[m]:
@@ -176,6 +179,9 @@ class Calibration:
     method: str = "vanishing points"
     board_fit: object | None = field(default=None, repr=False, compare=False)
     detected_segments: np.ndarray | None = field(
+        default=None, repr=False, compare=False
+    )
+    detected_family_sizes: tuple[int, int] | None = field(
         default=None, repr=False, compare=False
     )
 
@@ -560,6 +566,7 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     return replace(
         _result(o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)),
         detected_segments=detected,
+        detected_family_sizes=(len(det.families[0]), len(det.families[1])),
     )
 
 

@@ -191,11 +191,15 @@ def _calibrate_streamed(image, options, prev):
     # every line the previous frame detected, also those its robust solver
     # dropped: the same lines a search of this frame finds, so the same crossings
     segs = [np.asarray(s).reshape(-1, 2, 2) for s in prev.segments]
-    start = prev.detected_segments
+    start, sizes = prev.detected_segments, prev.detected_family_sizes
     if start is None or len(start) == 0:
-        start = np.concatenate(segs)
+        start, sizes = np.concatenate(segs), tuple(len(s) for s in segs)
+    # and its families, line for line: the split is then only confirmed
+    families = None
+    if sizes is not None and sum(sizes) == len(start):
+        families = (np.arange(sizes[0]), np.arange(sizes[0], len(start)))
     try:
-        with prior_lines(np.asarray(start)):
+        with prior_lines(np.asarray(start), families):
             cal = calibrate(image, options)
     except (PatternNotFoundError, NotObservableError):
         return None

@@ -102,6 +102,28 @@ def test_the_stream_tracks_every_frame_after_the_first(zoom, monkeypatch):
     assert tracked == [True] * (len(frames) - 1)
 
 
+def test_the_stream_confirms_the_families_instead_of_searching(zoom, monkeypatch):
+    """After the first frame the previous frame's families are only confirmed
+    (families.confirm_split), never searched for, and each frame reports how
+    many of its detected lines are of each family."""
+    from focalgrid.calib import families
+
+    frames, _, opts, _, streamed = zoom
+    for r in streamed:
+        c = r.calibration
+        assert sum(c.detected_family_sizes) == len(c.detected_segments)
+    searched = []
+    real = families.split_families
+
+    def spy(*a, **k):
+        searched.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(families, "split_families", spy)
+    calibrate_frames(frames, opts, stream=True)
+    assert len(searched) == 1  # the first frame's
+
+
 def test_lost_frame_then_full_detection(zoom):
     frames, _, opts, single, _ = zoom
     blank = (99, None, np.full((H, W), 90, np.uint8))
