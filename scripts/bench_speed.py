@@ -72,12 +72,18 @@ for line in sys.stdin:
     else:
         frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
         kw = {"stream": True} if job["stream"] else {}
+        marks = []
+        def done(k, r):
+            marks.append(time.process_time())
         t, c = time.perf_counter(), time.process_time()
-        res = video.calibrate_frames(frames, o, **kw)
+        res = video.calibrate_frames(frames, o, progress=done, **kw)
         dt, dc = time.perf_counter() - t, time.process_time() - c
+        # the frames after the first (a stream's steady state): CPU per frame
+        rest = (marks[-1] - marks[0]) / max(len(marks) - 1, 1)
         ans = {
             "s": dt / len(frames),
             "cpu": dc / len(frames),
+            "cpu_rest": rest,
             "f": [r.calibration.focal_length_px for r in res],
             "std": [r.calibration.std_px for r in res],
         }
@@ -221,6 +227,35 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
     return lines
 
 
+def _steady_table(res: dict, videos: dict) -> list[str]:
+    """Streamed frames after the first (a long video's steady state: the first
+    frame is a full detection): CPU per frame, median and best of the rounds."""
+    sides = [w for w in ("before", "after", "cli") if w in res]
+    names = {"before": "before", "after": "after", "cli": "after, as the command line"}
+    head = " | ".join(f"{names[w]}: CPU median / best (ms), fps" for w in sides)
+    lines = [
+        "## Streamed: the frames after the first (steady state)",
+        "",
+        f"| size | {head} |",
+        "| --- |" + " --- |" * len(sides),
+    ]
+    for name in videos:
+        cells = []
+        for w in sides:
+            v = res[w].get(name + ":stream", {}).get("cpu_rest") or []
+            if not v:
+                cells.append("–")
+                continue
+            med = _med(v)
+            cells.append(f"{1e3 * med:.1f} / {1e3 * min(v):.1f}, {1 / med:.1f}")
+            for row in res["rows"]:
+                if row["size"] == name:
+                    row[f"steady_{w}_cpu_s"] = med
+                    row[f"steady_{w}_best_cpu_s"] = min(v)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _max_dev(stream: dict, single: dict) -> float:
     """The largest |f_stream - f_single| / sigma_single over a video's frames."""
     return max(
@@ -308,9 +343,12 @@ def main() -> None:
                         ans = workers[which]({**job, "angle": alpha})
                         if ans is None:
                             continue
-                        slot = res[which].setdefault(name, {**ans, "s": [], "cpu": []})
-                        slot["s"].append(ans["s"])
-                        slot["cpu"].append(ans["cpu"])
+                        slot = res[which].setdefault(
+                            name, {**ans, "s": [], "cpu": [], "cpu_rest": []}
+                        )
+                        for key in ("s", "cpu", "cpu_rest"):
+                            if key in ans:
+                                slot[key].append(ans[key])
         finally:
             for w in workers.values():
                 w.close()
@@ -340,6 +378,8 @@ def main() -> None:
         *_still_table(res, stills),
         "",
         *_video_table(res, videos, args.frames),
+        "",
+        *_steady_table(res, videos),
     ]
     out = Path(args.out)
     (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
