@@ -289,6 +289,11 @@ def main() -> None:
         help="also time this tree as the focalgrid command runs it (its allocator "
         "keeps freed memory: cli.common.keep_freed_memory), in a third worker",
     )
+    ap.add_argument(
+        "--before",
+        default=None,
+        help="the commit to time as 'before' (default: git merge-base HEAD main)",
+    )
     args = ap.parse_args()
     if args.rounds < 1 or args.frames < 1:
         ap.error("--rounds and --frames must be at least 1")
@@ -296,7 +301,9 @@ def main() -> None:
         if "=" not in spec or not Path(spec.split("=", 1)[1]).is_file():
             ap.error(f"--still wants NAME=PATH of an existing image, got {spec!r}")
     base = subprocess.run(
-        ["git", "merge-base", "HEAD", "main"],
+        ["git", "rev-parse", args.before]
+        if args.before
+        else ["git", "merge-base", "HEAD", "main"],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -354,6 +361,9 @@ def main() -> None:
                 w.close()
     load = os.getloadavg()[0]
     res["load_average_1min"] = load
+    how_before = (
+        f"--before {args.before}" if args.before else "git merge-base HEAD main"
+    )
     lines = [
         "# speed benchmark (scripts/bench_speed.py)",
         "",
@@ -362,7 +372,7 @@ def main() -> None:
         "at the end; medians "
         f"of {args.rounds} runs, before and after alternating job by job (a "
         "worker process each, the order rotated every round) in one run. "
-        f"before = {base[:10]} (git merge-base HEAD main), after = this "
+        f"before = {base[:10]} ({how_before}), after = this "
         f"tree. Python {platform.python_version()}. Wall = time.perf_counter, "
         "CPU = the worker's time.process_time: on the shared machine the wall time "
         "grows with the load, the CPU time much less."
