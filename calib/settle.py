@@ -100,7 +100,12 @@ def _crossing_weights(n_i, start, step, anchor, t, crossing, h, width):
     pair = np.repeat(np.arange(len(ll)), cnt)
     j = j_lo[pair] + (np.arange(len(pair)) - np.repeat(np.cumsum(cnt) - cnt, cnt))
     dist = np.abs(j * step - c[pair]) - margin[ll, kk][pair]
-    np.minimum.at(w, start[ll][pair] + j.astype(int), _smoothstep(dist / 2.0))
+    # per profile the least weight of the crossings near it (w starts at 1)
+    idx = start[ll][pair] + j.astype(int)
+    order = np.argsort(idx, kind="stable")
+    idx, val = idx[order], _smoothstep(dist / 2.0)[order]
+    first = np.flatnonzero(np.concatenate(([True], idx[1:] != idx[:-1])))
+    w[idx[first]] = np.minimum.reduceat(val, first)
     return w
 
 
@@ -113,7 +118,9 @@ def _runs_of(on, gid):
         brk[1:] = (gid[1:] != gid[:-1]) | (on[1:] != on[:-1])
     run = np.cumsum(brk) - 1
     first = np.flatnonzero(brk)
-    size = np.diff(first, append=n)
+    size = np.empty_like(first)
+    size[:-1] = first[1:] - first[:-1]
+    size[-1:] = n - first[-1:]
     return run, first, size, on[first], gid[first]
 
 
@@ -132,7 +139,9 @@ def _longest_runs(on, gid, L, *, bridge: int = 3):
     best = np.full(L, -1)
     # per line the first of its longest runs (runs are in order: keep the first max)
     order = np.lexsort((np.arange(len(first))[::-1], score, rgid))
-    last_of_line = np.r_[rgid[order][1:] != rgid[order][:-1], True]
+    ro = rgid[order]
+    last_of_line = np.ones(len(ro), dtype=bool)
+    last_of_line[:-1] = ro[1:] != ro[:-1]
     pick = order[last_of_line]
     best[rgid[pick]] = np.where(score[pick] > 0, pick, -1)
     return (run == best[gid]) & on
@@ -242,8 +251,11 @@ def settle_lines(
         s_lo = np.full(L, np.nan)
         s_hi = np.full(L, np.nan)
         if used.any():
-            np.fmin.at(s_lo, gid[used], s[used])
-            np.fmax.at(s_hi, gid[used], s[used])
+            # per line the first and last used profile (s rises along a line)
+            g_u, s_u = gid[used], s[used]
+            edge = g_u[1:] != g_u[:-1]
+            s_lo[g_u[np.r_[True, edge]]] = s_u[np.r_[True, edge]]
+            s_hi[g_u[np.r_[edge, True]]] = s_u[np.r_[edge, True]]
         nu = np.stack([-t[:, 1], t[:, 0]], axis=1)
         ends = np.stack([s_lo, s_hi], axis=1)  # (L, 2)
         off = a[:, None] + b[:, None] * ends
