@@ -149,6 +149,16 @@ def _ms(slot: dict, key: str = "s") -> str:
     return f"{1e3 * _med(slot[key]):.0f}"
 
 
+def _cli_column(res: dict, lines: list[str], header: str) -> dict | None:
+    """The third worker's results, if it ran, with its column added to the
+    table's header (lines 2 and 3)."""
+    cli = res.get("cli")
+    if cli:
+        lines[2] += f" {header} |"
+        lines[3] += " --- |"
+    return cli
+
+
 def _still_table(res: dict, stills: dict) -> list[str]:
     """The stills' rows: wall and CPU time before/after, f and its change in sigma."""
     lines = [
@@ -159,10 +169,7 @@ def _still_table(res: dict, stills: dict) -> list[str]:
         "(f after - f before) / sigma |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    cli = res.get("cli")
-    if cli:
-        lines[2] += " CPU after, as the command line (ms) |"
-        lines[3] += " --- |"
+    cli = _cli_column(res, lines, "CPU after, as the command line (ms)")
     for name in stills:
         b, a = res["before"][name], res["after"][name]
         lines.append(
@@ -185,10 +192,7 @@ def _video_table(res: dict, videos: dict, n_frames: int) -> list[str]:
         "streamed before: CPU (ms/frame), max abs(f_stream - f_single) / sigma |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    cli = res.get("cli")
-    if cli:
-        lines[2] += " streamed as the command line: CPU (ms/frame), fps |"
-        lines[3] += " --- |"
+    cli = _cli_column(res, lines, "streamed as the command line: CPU (ms/frame), fps")
     for name in videos:
         b = res["before"][name + ":single"]
         s = res["after"][name + ":single"]
