@@ -656,22 +656,35 @@ def _strip_centroids(response, cur, t_l, n_i, h, step, offs, dark, chunk=8192):
 def _column_centroids(prof, offs, dark=False):
     """Per column of the profiles (2h + 1, P): the total and peak of the weights,
     whether the total is positive and the centroid offset, bit for bit those of
-    :func:`_profile_centroids` (the same float32 sums over the rows), computed in
-    place: ``prof`` is overwritten."""
+    :func:`_profile_centroids`, computed in place: ``prof`` is overwritten."""
+    wts = _weights(prof, dark, out=prof)
+    peak = wts.max(axis=0)
+    tot, ok, centre = _weighted_offsets(wts, offs, out=wts)
+    return tot, peak, ok, centre
+
+
+def _weights(prof, dark, out=None):
+    """The profiles' baseline-subtracted weights, clipped at 0 (of the troughs
+    with ``dark``, without negating the profiles first); into ``out`` if given."""
     if dark:
         lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-        np.subtract(lvl[None, :], prof, out=prof)
+        wts = np.subtract(lvl[None, :], prof, out=out)
     else:
         lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-        np.subtract(prof, lvl[None, :], out=prof)
-    np.maximum(prof, 0.0, out=prof)
-    tot = prof.sum(axis=0)
-    peak = prof.max(axis=0)
+        wts = np.subtract(prof, lvl[None, :], out=out)
+    return np.maximum(wts, 0.0, out=wts)
+
+
+def _weighted_offsets(wts, offs, out=None):
+    """Per column: the weights' sum (float32 sums over the rows), whether it is
+    positive, and the weighted mean offset; the products go to ``out`` if given
+    (which may be ``wts``)."""
+    tot = wts.sum(axis=0)
     # (not offs @ wts: BLAS results depend on the arrays' memory alignment)
-    mom = np.multiply(prof, offs[:, None], out=prof).sum(axis=0)
+    mom = np.multiply(wts, offs[:, None], out=out).sum(axis=0)
     ok = tot > 0
     centre = np.where(ok, mom / np.where(ok, tot, 1), 0.0)
-    return tot, peak, ok, centre
+    return tot, ok, centre
 
 
 def _remap(response, mx, my):
@@ -698,17 +711,8 @@ def _profile_centroids(prof, offs, dark=False):
     """Profiles as columns (2h + 1, P): baseline-subtracted weights, their sums,
     which are positive, and the weighted centroid offsets (P,). ``dark``: of the
     negated profiles (troughs), without negating them first."""
-    if dark:
-        lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-        wts = np.maximum(lvl[None, :] - prof, 0.0)
-    else:
-        lvl = np.minimum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
-        wts = np.maximum(prof - lvl[None, :], 0.0)
-    tot = wts.sum(axis=0)
-    ok = tot > 0
-    # (not offs @ wts: BLAS results depend on the arrays' memory alignment)
-    mom = (wts * offs[:, None]).sum(axis=0)
-    centre = np.where(ok, mom / np.where(ok, tot, 1), 0.0)
+    wts = _weights(prof, dark)
+    tot, ok, centre = _weighted_offsets(wts, offs)
     return wts, tot, ok, centre
 
 
