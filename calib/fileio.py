@@ -12,15 +12,17 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from .errors import InputError
+
+T = TypeVar("T", int, float)
 
 #: Characters accepted between the two numbers of a pair ("9x6", "1920×1080").
 PAIR_SEPARATORS = ("×", "*", ",")
 
 
-def parse_pair[T: (int, float)](
+def parse_pair(
     value: str | tuple | list, kind: Callable[[Any], T], message: str
 ) -> tuple[T, T]:
     """Two numbers from ``"WxH"`` (also ``W×H``, ``W*H``, ``W,H``) or a pair.
