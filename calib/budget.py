@@ -11,7 +11,7 @@ V[f] (eq. 14) has up to three parts, added as variances:
   the distortion and its focal length (first-order, central differences at half a
   standard deviation), its degrees of freedom combined by Welch-Satterthwaite.
 
-The interval is f_hat -+ t sigma with Student's t quantile (:func:`quantile`).
+The interval is f_hat -+ t sigma with Student's t quantile (:func:`.stats.quantile`).
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from statistics import NormalDist
 
 import numpy as np
 
 from .errors import InputError, NotObservableError
 from .focal import FocalEstimate, focal_variance, renormalized_std
+from .stats import propagate_variance
 
 #: The largest sigma_f / f for which an answer is still given.
 MAX_RELATIVE_STD = 0.1
@@ -54,25 +54,6 @@ class UncertaintyBudget:
     std_camera_px: float = 0.0
     dof: float = math.inf
     variance_inflation: tuple[float, float] = (1.0, 1.0)
-
-
-def quantile(confidence: float, dof: float) -> float:
-    """Two-sided quantile: Student's t with ``dof`` degrees of freedom (normal
-    for dof = inf).
-
-    Args:
-        confidence (float): the interval's level, in (0, 1).
-        dof (float): degrees of freedom (inf: the normal quantile; below 1: 1).
-
-    Returns:
-        float: z such that f_hat -+ z sigma covers with ``confidence``.
-    """
-    p = 0.5 + confidence / 2
-    if not math.isfinite(dof):
-        return NormalDist().inv_cdf(p)
-    from scipy.stats import t
-
-    return float(t.ppf(p, max(dof, 1.0)))
 
 
 def variance_inflation(
@@ -166,7 +147,7 @@ def distortion_std(
     Returns:
         float: the standard deviation (pixels; inf if not finite).
     """
-    from .distortion import focal_variance_from_distortion
+    from .plumbline import focal_variance_from_distortion
 
     var_d = focal_variance_from_distortion(
         focal_of, distortion, focal_at_estimate=focal_px
@@ -203,7 +184,7 @@ def camera_variance(
     Raises:
         InputError: if the covariance is not 8 x 8.
     """
-    from .distortion import COEFFICIENT_NAMES, propagate_variance
+    from .distortion import COEFFICIENT_NAMES
 
     cov = np.array(unc.cov, dtype=float)
     if cov.shape != (8, 8):

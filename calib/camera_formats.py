@@ -216,7 +216,7 @@ class CameraModel:
     def from_lens(cls, lens, *, confidence: float = 0.95) -> CameraModel:
         """The camera of a :class:`~.lens.LensCalibration` (jackknife covariance,
         n - 1 degrees of freedom; f's interval a Student t one)."""
-        from .budget import quantile
+        from .stats import quantile
 
         n = len(lens.views)
         unc = CameraUncertainty(

@@ -18,7 +18,7 @@ import numpy as np
 
 from .detection import Detection, detect_lines
 from .errors import InputError
-from .lines import RidgeLine, _fit_points
+from .lines import RidgeLine, fit_points
 
 
 def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
@@ -129,7 +129,7 @@ def corner_line(points: np.ndarray) -> RidgeLine:
     n = len(p)
     step = float(np.mean(np.linalg.norm(np.diff(p, axis=0), axis=1)))
     density = 1.0 / max(step, 1e-9)
-    fit = _fit_points(p, np.arange(n), density, robust=False, min_points=2)
+    fit = fit_points(p, np.arange(n), density, robust=False, min_points=2)
     if fit is None:
         raise InputError(f"a corner line needs at least 2 corners, got {n}")
     return RidgeLine(

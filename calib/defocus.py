@@ -25,7 +25,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .imageio import srgb_to_linear
 from .lines import RidgeLine, refit_lines
+from .profiles import profile_variances
 
 #: Profiles whose blur shifts the ridge by less than this (px) everywhere are
 #: left alone (sharp images stay bit for bit as they were).
@@ -121,7 +123,7 @@ def profile_samples(
     srgb: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Second moments of the strokes' profiles at midpoints between crossings
-    (:func:`.optics.profile_variances`, window ±0.45 of the crossings' spacing).
+    (:func:`.profiles.profile_variances`, window ±0.45 of the crossings' spacing).
 
     Args:
         image (ndarray (H, W)): the grey image (linear light).
@@ -137,7 +139,6 @@ def profile_samples(
         tuple: points (n, 2) px and their profile variance σ² (n,) px²; profiles
         whose ink is not contained in their window are left out.
     """
-    from .optics import profile_variances
 
     cen, dirs, half = [], [], []
     for k in (0, 1):
@@ -279,7 +280,6 @@ def max_shift_px(families, field: BlurField) -> float:
 def srgb_decoded(grey: np.ndarray) -> np.ndarray:
     """Grey levels in [0, 1], sRGB-encoded (8-bit photos and renders), to linear
     light."""
-    from .optics import srgb_to_linear
 
     return srgb_to_linear(np.asarray(grey, np.float32) * 255.0)
 

@@ -239,11 +239,3 @@ def defocus_aperture(
     if acc2 is None:
         return acc / n
     return acc / n, acc2 / n
-
-
-def linear_to_srgb8(linear: np.ndarray) -> np.ndarray:
-    """Linear light in [0, 1] to 8-bit sRGB-encoded grey levels (what a render
-    saved with Blender's Standard view transform holds)."""
-    v = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    s = np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
-    return np.clip(np.rint(255.0 * s), 0, 255).astype(np.uint8)

@@ -1,5 +1,6 @@
 """Image loading for the calibrator: any 8/16-bit or float grey/RGB/RGBA image that
-OpenCV reads, as a float32 grey array in [0, 1]."""
+OpenCV reads, as a float32 grey array in [0, 1]; and the sRGB transfer curve both ways
+(blur adds light, not encoded values)."""
 
 from __future__ import annotations
 
@@ -117,3 +118,20 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     if img is None:
         raise InputError(f"{path} is not an image OpenCV can read")
     return to_grey(img)
+
+
+def srgb_to_linear(image: np.ndarray) -> np.ndarray:
+    """8-bit sRGB-encoded grey levels (a render saved with Blender's Standard view
+    transform) to linear light in [0, 1]: blur adds light, not encoded values."""
+    v = np.asarray(image, dtype=np.float32) / 255.0
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(
+        np.float32
+    )
+
+
+def linear_to_srgb8(linear: np.ndarray) -> np.ndarray:
+    """Linear light in [0, 1] to 8-bit sRGB-encoded grey levels (what a render
+    saved with Blender's Standard view transform holds)."""
+    v = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    s = np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
+    return np.clip(np.rint(255.0 * s), 0, 255).astype(np.uint8)

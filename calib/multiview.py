@@ -45,8 +45,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .budget import MAX_RELATIVE_STD, quantile
+from .budget import MAX_RELATIVE_STD
 from .errors import InputError, NotObservableError
+from .stats import quantile
 
 __all__ = [
     "JointCalibration",

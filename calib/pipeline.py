@@ -32,7 +32,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .budget import MAX_RELATIVE_STD, UncertaintyBudget, quantile, uncertainty_budget
+from .budget import MAX_RELATIVE_STD, UncertaintyBudget, uncertainty_budget
 from .camera import image_centre
 from .detection import (
     Detection,
@@ -48,6 +48,7 @@ from .kappa import KappaEstimate, KappaMethod, estimate_kappa
 from .lines import RidgeLine
 from .nvector import CovarianceModel
 from .solver import FocalSolution, FocalSolver, SolverOptions
+from .stats import quantile
 from .theory import ALPHA_STAR_DEG
 from .vanishing import vanishing_point_px
 
@@ -674,7 +675,7 @@ def _plumb_line(fams, pp, f0: float, model, start=None, *, quick: bool = False):
     """The plumb-line estimate from the lines' points (``start``: warm start, the
     previous estimate with the same normaliser f0; ``quick``: a coarse estimate
     from 2000 points, enough to re-split the lines)."""
-    from .distortion import estimate_radial_distortion
+    from .plumbline import estimate_radial_distortion
 
     return estimate_radial_distortion(
         [ln.points for fam in fams for ln in fam],

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lines import _crossings, _profile_centroids, _remap, _Runs
+from .sampling import Runs, crossings, profile_centroids, remap_response
 
 __all__ = ["SETTLED_PX", "distinct_lines", "settle_lines"]
 
@@ -53,7 +53,7 @@ def _profiles(response, origin, t, gid, s, offs):
     by = (origin[gid, 1] + s * ty).astype(np.float32)
     mx = bx[None, :] - o * ty.astype(np.float32)[None, :]
     my = by[None, :] + o * tx.astype(np.float32)[None, :]
-    return _remap(response, mx, my)
+    return remap_response(response, mx, my)
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -85,8 +85,8 @@ def _span_in_image(foot, t, W, H, margin):
 
 def _crossing_weights(n_i, start, step, anchor, t, crossing, h, width):
     """Per profile, a weight falling smoothly to 0 within a crossing's mask (the
-    half-widths of :func:`.lines._crossings`, plus a 2-pixel ramp)."""
-    s_c, margin, valid = _crossings(anchor, t, crossing, h, width)
+    half-widths of :func:`.sampling.crossings`, plus a 2-pixel ramp)."""
+    s_c, margin, valid = crossings(anchor, t, crossing, h, width)
     w = np.ones(int(n_i.sum()))
     ll, kk = np.nonzero(valid & (n_i > 0)[:, None])
     if len(ll) == 0:
@@ -223,9 +223,9 @@ def settle_lines(
         start = np.cumsum(n_i) - n_i
         s = (np.arange(len(gid)) - start[gid]) * step_px
         prof = _profiles(response, origin, t, gid, s, offs)
-        wts, _, ok, c = _profile_centroids(prof, offs, dark)
+        wts, _, ok, c = profile_centroids(prof, offs, dark)
         peak = np.where(ok, wts.max(axis=0), 0.0).astype(float)
-        runs = _Runs(gid, L)
+        runs = Runs(gid, L)
         level = runs.sum(peak * peak) / np.maximum(runs.sum(peak), 1e-30)
         lvl = runs.spread(np.where(level > 0, level, np.inf))
         w = _smoothstep((peak / lvl - PEAK_LOW) / (PEAK_HIGH - PEAK_LOW))

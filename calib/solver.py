@@ -6,7 +6,7 @@ principal point and a lens distortion: the lines are undistorted and refitted
 (:mod:`.kappa`), and :func:`.focal.estimate_focal` gives f by eq. 12 and V[f] by
 eq. 14, iterated on the tentative f. A distortion normalised by the tentative f
 (no ``reference_focal_px``) makes f the solution of f = F(f)
-(:func:`.distortion.solve_focal_fixed_point`), its variance scaled by
+(:func:`.plumbline.solve_focal_fixed_point`), its variance scaled by
 1 / (1 - F')^2. :meth:`FocalSolver.solve_robust` also peels off, one per family
 and round, lines inconsistent with their family's vanishing point.
 """
@@ -172,8 +172,8 @@ class FocalSolver:
         return est, sets, kest, lines
 
     def _solve(self, fams, pp, f0, distortion) -> FocalSolution:
-        from .distortion import solve_focal_fixed_point
         from .lines import refit_lines
+        from .plumbline import solve_focal_fixed_point
 
         if distortion is None:
             est, sets, kest, lines = self._fit(fams, pp, f0)

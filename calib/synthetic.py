@@ -18,6 +18,7 @@ import numpy as np
 
 from .camera import Camera
 from .focal import LineSet
+from .imageio import linear_to_srgb8
 
 
 def plate_axes(beta_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -652,7 +653,6 @@ def path_traced(
     Returns:
         ndarray (H, W) uint8.
     """
-    from .degrade import linear_to_srgb8
 
     var = np.clip(second - mean * mean, 0.0, None) / float(samples) + noise * noise
     img = mean + np.sqrt(var) * rng.standard_normal(mean.shape, np.float32)

@@ -33,7 +33,7 @@ import numpy as np
 def _grey(path: str) -> np.ndarray:
     import cv2
 
-    from focalgrid.calib.optics import srgb_to_linear
+    from focalgrid.calib.imageio import srgb_to_linear
 
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:

@@ -12,7 +12,7 @@ pytestmark = pytest.mark.blender
 
 
 def _grey(path):
-    from focalgrid.calib.optics import srgb_to_linear
+    from focalgrid.calib.imageio import srgb_to_linear
 
     return srgb_to_linear(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
 

@@ -1,20 +1,17 @@
 """Uncertainty budget (calib/budget.py): the lines', the distortion's and the
-camera file's parts of sigma_f, the degrees of freedom and the quantile."""
+camera file's parts of sigma_f and the degrees of freedom."""
 
 import math
-from statistics import NormalDist
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from scipy.stats import t as student_t
 
 from focalgrid.calib import synthetic as sy
 from focalgrid.calib.budget import (
     MAX_RELATIVE_STD,
     UncertaintyBudget,
     camera_variance,
-    quantile,
     uncertainty_budget,
     variance_inflation,
 )
@@ -29,14 +26,6 @@ from focalgrid.calib.solver import FocalSolver, SolverOptions
 
 W, H = 960, 540
 PP = ((W - 1) / 2, (H - 1) / 2)
-
-
-def test_quantile_is_student_t_or_normal():
-    assert quantile(0.95, math.inf) == NormalDist().inv_cdf(0.975)
-    assert quantile(0.95, 10.0) == pytest.approx(student_t.ppf(0.975, 10))
-    assert quantile(0.90, 4.0) == pytest.approx(student_t.ppf(0.95, 4))
-    # fewer than one degree of freedom counts as one
-    assert quantile(0.95, 0.3) == quantile(0.95, 1.0) > 12.0
 
 
 def test_variance_inflation_only_where_significant():

@@ -114,7 +114,7 @@ def test_board_fit_coverage(pose, cell):
         fit = fit_board(c, (9, 7), PP_HD, cell=cell, f0=1920.0)
         z.append((fit.focal_length_px - F_HD) / fit.std_px)
     z = np.array(z)
-    from focalgrid.calib.budget import quantile
+    from focalgrid.calib.stats import quantile
 
     covered = float(np.mean(np.abs(z) <= quantile(0.95, 5.0)))
     assert covered >= coverage_bounds(n)[0]

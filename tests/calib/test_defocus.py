@@ -20,10 +20,11 @@ from focalgrid.calib.defocus import (
     profile_samples,
     srgb_decoded,
 )
-from focalgrid.calib.degrade import defocus_aperture, linear_to_srgb8
+from focalgrid.calib.degrade import defocus_aperture
 from focalgrid.calib.design import DesignParams, design_pattern
 from focalgrid.calib.detection import detect_grid_lines
-from focalgrid.calib.optics import OpticsParams, optics_report, srgb_to_linear
+from focalgrid.calib.imageio import linear_to_srgb8, srgb_to_linear
+from focalgrid.calib.optics import OpticsParams, optics_report
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synthetic import (
     blur_radius_plane,
@@ -173,7 +174,7 @@ def test_profile_positions_match_the_line_by_line_loop(per_line, monkeypatch):
         seen["c"] = centres
         return np.full(len(centres), 1.0)
 
-    monkeypatch.setattr("focalgrid.calib.optics.profile_variances", spy)
+    monkeypatch.setattr("focalgrid.calib.defocus.profile_variances", spy)
     profile_samples(grey, det.families, per_line=per_line)
     want = _midpoints_one_by_one(det.families, per_line)
     assert len(want) > 50

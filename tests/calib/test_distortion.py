@@ -9,15 +9,14 @@ import numpy as np
 import pytest
 from mcstats import mean_bound, std_ratio_bounds, within
 
-from focalgrid.calib.distortion import (
-    Distortion,
-    DistortionModel,
+from focalgrid.calib.distortion import Distortion, DistortionModel
+from focalgrid.calib.errors import InputError, NotObservableError
+from focalgrid.calib.plumbline import (
     estimate_radial_distortion,
     focal_variance_from_distortion,
     plumb_line_residuals,
     solve_focal_fixed_point,
 )
-from focalgrid.calib.errors import InputError, NotObservableError
 
 
 # A test-side helper (the product does not need it).

@@ -54,7 +54,7 @@ def _stroke_points(design, dist, rng, *, occlude=0.2, noise=0.2, step=3.0):
 @pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
 def test_plumb_line_recovers_k1_from_occluded_stroke_points(design, k1):
     """Exact stroke centre points, 20 % of every stroke hidden, 0.2 px noise."""
-    from focalgrid.calib.distortion import estimate_radial_distortion
+    from focalgrid.calib.plumbline import estimate_radial_distortion
 
     rng = np.random.default_rng(int(1000 * (k1 + 1)))
     truth = Distortion(k1, reference_focal_px=F_TRUE)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from focalgrid.calib import lines as ln
+from focalgrid.calib import sampling as sp
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -29,7 +30,7 @@ def test_near_crossings_matches_the_pairwise_test(seed):
         want = np.any(
             valid[gid] & (np.abs(s[:, None] - s_c[gid]) < margin[gid]), axis=1
         )
-        got = ln._near_crossings(s_c, margin, valid, n_i, start, step, ext)
+        got = sp.near_crossings(s_c, margin, valid, n_i, start, step, ext)
         assert np.array_equal(got, want)
 
 
@@ -41,7 +42,7 @@ def test_line_strips_sample_the_profile_points():
     t_l = d / np.linalg.norm(d, axis=1)[:, None]
     h, step, ext = 5, 2.0, 20.0
     n_i = np.array([150, 170])
-    got = ln._line_strips(img, cur, t_l, n_i, h, step, ext)
+    got = sp.line_strips(img, cur, t_l, n_i, h, step, ext)
     assert got.shape == (2 * h + 1, n_i.sum())
     gid = np.repeat([0, 1], n_i)
     s = np.r_[np.arange(n_i[0]), np.arange(n_i[1])] * step - ext
@@ -109,15 +110,15 @@ def test_column_and_strip_centroids_equal_the_profile_centroids(dark):
     h, step = 5, 2.0
     n_i = np.array([150, 0, 190])
     offs = np.arange(-h, h + 1, dtype=np.float32)
-    prof = ln._line_strips(img, cur, t_l, n_i, h, step, 0.0)
-    wts, tot, ok, centre = ln._profile_centroids(prof, offs, dark)
+    prof = sp.line_strips(img, cur, t_l, n_i, h, step, 0.0)
+    wts, tot, ok, centre = sp.profile_centroids(prof, offs, dark)
     want = (tot, wts.max(axis=0), ok, centre)
-    got = ln._column_centroids(prof.copy(), offs, dark)
+    got = sp.column_centroids(prof.copy(), offs, dark)
     for g, w in zip(got, want, strict=True):
         assert g.dtype == w.dtype and np.array_equal(g, w)
     # a few lines at a time, into one buffer: the same columns
     for chunk in (1, 100, 10**6):
-        got = ln._strip_centroids(img, cur, t_l, n_i, h, step, offs, dark, chunk)
+        got = sp.strip_centroids(img, cur, t_l, n_i, h, step, offs, dark, chunk)
         for g, w in zip(got, want, strict=True):
             assert g.dtype == w.dtype and np.array_equal(g, w)
 
@@ -127,7 +128,7 @@ def test_runs_of_counts_and_masked_counts():
     counts = rng.integers(0, 5, 30)
     counts[:3] = 0
     gid = np.repeat(np.arange(30), counts)
-    a, b = ln._Runs(gid, 30), ln._Runs.of_counts(counts)
+    a, b = sp.Runs(gid, 30), sp.Runs.of_counts(counts)
     for name in ("n", "starts", "ids", "sizes"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
     mask = rng.random(len(gid)) < 0.5
@@ -147,7 +148,7 @@ def test_inside_samples_are_the_inside_profiles():
     s_c = rng.uniform(0, 400, (L, 3))
     margin = rng.uniform(1, 20, (L, 3))
     valid = rng.random((L, 3)) < 0.5
-    j, bx, by, n_in = ln._inside_samples(
+    j, bx, by, n_in = sp.inside_samples(
         origin, t_l, n_i, size, h, step, (s_c, margin, valid)
     )
     # the plain definition, sample by sample
