@@ -17,7 +17,7 @@ from pathlib import Path
 import bpy
 from bpy.props import StringProperty
 
-from ..calib.errors import FocalgridError
+from ..calib.core import FocalgridError
 from . import ids
 
 #: Files the browser shows by default.
@@ -117,7 +117,7 @@ class FOCALGRID_OT_import_camera(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        from ..calib.camera_formats import blender_settings, read_camera
+        from ..calib.camera import blender_settings, read_camera
 
         if not self.filepath:
             self.report({"ERROR"}, "choose a camera file")

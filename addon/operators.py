@@ -11,7 +11,7 @@ from pathlib import Path
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 
-from ..calib.errors import FocalgridError
+from ..calib.core import FocalgridError
 from . import ids
 
 _PKG = __package__.rsplit(".", 1)[0]  # focalgrid, or bl_ext.<repo>.focalgrid
@@ -58,7 +58,7 @@ def _output_dir(path: str) -> Path:
 
 def _current_design(context):
     """The design of the current rig, or one computed from the panel's settings."""
-    from ..calib.design import Design, design_pattern
+    from ..calib.pattern import Design, design_pattern
     from . import props, scene
 
     text = scene.rig_design_json(context.scene)
@@ -94,7 +94,7 @@ class FOCALGRID_OT_generate_rig(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}  # noqa: RUF012
 
     def execute(self, context):
-        from ..calib.design import design_pattern
+        from ..calib.pattern import design_pattern
         from . import props, scene
         from .verify_job import restore_struct, snapshot_struct
 
@@ -150,7 +150,7 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
 
     def _job(self, context):
         """The :class:`.verify_job.VerifyJob` for the panel's settings."""
-        from ..calib.design import Design
+        from ..calib.pattern import Design
         from . import props, render, scene
         from .verify_job import VerifyJob
 
@@ -419,7 +419,7 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
 
     def _photo_setup(self):
         """The photo's set-up from the lens options (the CLI's min-tilt rule)."""
-        from ..calib.distortion import Distortion, DistortionModel
+        from ..calib.camera import Distortion, DistortionModel
         from ..calib.photo import DistortionSetup, PhotoSetup
 
         mode = self.lens_distortion
@@ -514,7 +514,7 @@ def photo_camera_settings(result: dict, sensor_width_mm: float | None) -> dict:
     """
     import numpy as np
 
-    from ..calib.camera_formats import CameraModel, blender_settings
+    from ..calib.camera import CameraModel, blender_settings
 
     f = float(result["focal_length_px"])
     cx, cy = (float(v) for v in result["principal_point_px"])

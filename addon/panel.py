@@ -20,7 +20,7 @@ class FOCALGRID_PT_main(_Base, bpy.types.Panel):
     bl_label = "focalgrid"
 
     def draw(self, context):
-        from ..calib.errors import FocalgridError
+        from ..calib.core import FocalgridError
         from . import scene
 
         layout = self.layout
@@ -78,7 +78,7 @@ _FEATURE_PROP = {"FDM": "nozzle_mm", "LASER": "kerf_mm", "PRINT": "dpi"}
 def process_box(layout, p) -> None:
     """How the plate is made: the process, its smallest feature and what to do
     when a stroke is narrower."""
-    from ..calib.errors import FocalgridError
+    from ..calib.core import FocalgridError
     from . import props
 
     box = layout.box()

@@ -12,7 +12,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from ..calib.theory import ALPHA_STAR_DEG, BETA_STAR_DEG
+from ..calib.estimate import ALPHA_STAR_DEG, BETA_STAR_DEG
 
 _ENGINES = [
     ("CYCLES", "Cycles", "Cycles on the CPU (dependable, also headless)"),
@@ -281,7 +281,7 @@ def store_result(props: FocalgridProperties, result: dict, *, source: str) -> No
 
 def maker_limits(props: FocalgridProperties):
     """The :class:`calib.design.MakerLimits` of the panel's process (None: any)."""
-    from ..calib.design import MakerLimits
+    from ..calib.pattern import MakerLimits
 
     if props.process == "NONE":
         return None
@@ -295,7 +295,7 @@ def maker_limits(props: FocalgridProperties):
 
 def lens_model(props: FocalgridProperties):
     """The :class:`calib.lensrender.LensModel` of the panel (None: a pinhole)."""
-    from ..calib.lensrender import LensModel
+    from ..calib.synth import LensModel
 
     if not props.use_distortion:
         return None

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import bpy
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 
 
 class Engine(StrEnum):

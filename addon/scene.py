@@ -20,7 +20,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ..calib.camera import BlenderIntrinsics, SensorFit, blender_intrinsics
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from . import ids
 
 #: Blender units (metres) per millimetre: the add-on's one unit conversion.
@@ -86,7 +86,7 @@ def set_depth_of_field(
         dict | None: the design's optics block (:class:`calib.optics.OpticsReport`)
         for that set-up, plus ``cycles_fstop``, or None when depth of field is off.
     """
-    from ..calib.optics import OpticsParams, optics_report
+    from ..calib.pattern import OpticsParams, optics_report
 
     dof = camera_obj.data.dof
     if f_number is None:
@@ -466,8 +466,8 @@ def design_params_for_scene(
         adapt (calib.design.Adapt | str | None): what to enlarge when a stroke is
             too narrow for ``limits``. Defaults to None (refuse).
     """
-    from ..calib.design import Adapt, DesignParams
-    from ..calib.theory import ALPHA_STAR_DEG
+    from ..calib.estimate import ALPHA_STAR_DEG
+    from ..calib.pattern import Adapt, DesignParams
 
     cam = scene_camera(scene)
     intr = scene_intrinsics(scene, cam)

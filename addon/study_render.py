@@ -130,7 +130,7 @@ class BlenderRenderer:
     ) -> dict:
         """The focalgrid rig for one camera and pattern (see
         :meth:`study.Renderer.render_grid`)."""
-        from ..calib.design import design_pattern, pose_matrix
+        from ..calib.pattern import design_pattern, pose_matrix
         from . import render as rnd
         from . import scene as rig
         from .verify import setup_scene

@@ -93,8 +93,8 @@ class VerifyParams:
         Raises:
             InputError: k2 without k1, or a coefficient out of range.
         """
-        from ..calib.errors import InputError
-        from ..calib.lensrender import LensModel
+        from ..calib.core import InputError
+        from ..calib.synth import LensModel
 
         if self.k1 is None:
             if self.k2:
@@ -114,7 +114,7 @@ def setup_scene(params: VerifyParams, *, reset: bool = True):
     """
     import bpy
 
-    from ..calib.errors import InputError
+    from ..calib.core import InputError
     from . import scene as rig
 
     if reset:
@@ -263,7 +263,7 @@ def apply_lens_to_render(result: dict) -> None:
     """With a lens (``result["lens_distortion"]``), the wide pinhole render
     remapped through it into ``result["render"]`` (pure, no ``bpy``; timed in
     ``lens_seconds``)."""
-    from ..calib.lensrender import LensModel, SourceFrame, render_through_lens
+    from ..calib.synth import LensModel, SourceFrame, render_through_lens
 
     lens = result.get("lens_distortion")
     if lens is None:
@@ -321,7 +321,7 @@ def finish_result(result: dict, cal, scene, out: Path) -> dict:
     """``result`` completed with the calibration ``cal`` and its comparison with
     the truth; the overlay and ``result.json`` written to ``out``."""
     from ..calib.camera import lens_mm_from_focal_px
-    from ..calib.fileio import json_default
+    from ..calib.core import json_default
     from ..calib.overlay import write_overlay
     from . import scene as rig
 
@@ -387,7 +387,7 @@ def run_verification(
         dict: see :func:`render_and_calibrate`, plus ``design_seconds`` and
         ``params``.
     """
-    from ..calib.design import design_pattern
+    from ..calib.pattern import design_pattern
     from . import render as rnd
     from . import scene as rig
 
@@ -431,7 +431,7 @@ def run_verification(
     }
     if optics is not None:
         result["optics"] = optics
-    from ..calib.fileio import json_default
+    from ..calib.core import json_default
 
     Path(result["result"]).write_text(
         json.dumps(result, indent=2, default=json_default)

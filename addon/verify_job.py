@@ -32,7 +32,7 @@ from pathlib import Path
 
 import bpy
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 
 #: The job's steps, in order.
 STEPS = ("prepare", "render", "calibrate", "finish")
@@ -258,7 +258,7 @@ class VerifyJob:
     def _lens_frame(self, truth):
         """The wide render of :func:`calib.lensrender.source_frame` for the
         camera ``truth`` (None without a lens)."""
-        from ..calib.lensrender import source_frame
+        from ..calib.synth import source_frame
 
         if self.lens is None:
             return None

@@ -31,7 +31,7 @@ from pathlib import Path
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..calib.errors import FocalgridError, InputError
+from ..calib.core import FocalgridError, InputError
 from . import ids
 
 #: Image endings taken as the frames of a numbered sequence.
@@ -359,7 +359,7 @@ class FOCALGRID_OT_keyframe_lens(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def _setup(self):
-        from ..calib.distortion import DistortionModel
+        from ..calib.camera import DistortionModel
         from ..calib.photo import DistortionSetup, PhotoSetup
 
         if self.lens_distortion == "NONE":

@@ -2,7 +2,7 @@
 
 ``fabricate`` makes the pattern plate (STEP/STL/3MF), the 1:1 printable pattern
 (SVG/PDF), the laser-cut light box (SVG/DXF cut sheets) and the 3D-printable light
-box and rig (STEP/STL) from a :class:`focalgrid.calib.design.Design`. This module
+box and rig (STEP/STL) from a :class:`focalgrid.calib.pattern.Design`. This module
 stays light: build123d is imported only when :func:`fabricate` runs.
 """
 
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 from .options import ALL_FORMATS, Format, Page
 
 if TYPE_CHECKING:
-    from ..calib.design import Design, MakerLimits
+    from ..calib.pattern import Design, MakerLimits
 
 __all__ = ["ALL_FORMATS", "Format", "Page", "fabricate"]
 

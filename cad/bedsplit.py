@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from .poly import offset_right
 
 #: Dovetail: width at the cut line (neck), at its end (head), and its depth (mm).

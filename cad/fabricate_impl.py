@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from .options import (
     ALL_FORMATS,
     Format,
@@ -49,7 +49,7 @@ from .options import (
 )
 
 if TYPE_CHECKING:
-    from ..calib.design import Design, MakerLimits
+    from ..calib.pattern import Design, MakerLimits
     from .lightbox import LightBoxGeometry, Panel
 
 STEP, STL, MF3 = Format.STEP, Format.STL, Format.THREE_MF
@@ -60,7 +60,7 @@ STL_ANGULAR_TOLERANCE = 0.1
 
 
 def _as_design(design):
-    from ..calib.design import Design
+    from ..calib.pattern import Design
 
     if isinstance(design, Design):
         return design
@@ -150,7 +150,7 @@ def fabricate(
         page (Page | str): paper for the tiled PDF (and SVG). Defaults to A4.
         limits (MakerLimits | None): the process the plate is made with: its
             narrowest stroke must be at least the smallest feature
-            (:func:`focalgrid.calib.design.fit_to_limits`). Defaults to None.
+            (:func:`focalgrid.calib.pattern.design.fit_to_limits`). Defaults to None.
         adapt (str | None): "plate" or "strokes" re-derives a design whose
             strokes are too narrow (written as ``design_adapted.json``); None
             refuses. Defaults to None.
@@ -204,7 +204,7 @@ def _checked_inputs(design, formats, page, sheet_mm, limits, adapt) -> tuple:
     _check_design(design)
     adapted = False
     if limits is not None:
-        from ..calib.design import fit_to_limits
+        from ..calib.pattern import fit_to_limits
 
         design = fit_to_limits(design, limits, adapt)
         adapted = design.extra["fabrication"]["adapted"] is not None

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from .poly import ccw, clip_convex, cw, offset_right, signed_area, simplify
 
 #: Finger width aimed at, as a multiple of the material thickness.

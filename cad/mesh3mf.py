@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 
 #: A hole loop is closed only if its vertices lie within this distance (mm) of
 #: its mean plane: a hole that is not flat is not a missing planar triangle.

@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterable
 from enum import StrEnum
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 
 
 class Format(StrEnum):
@@ -71,7 +71,7 @@ def parse_sheet(sheet: str | tuple[float, float] | list[float]) -> tuple[float, 
     Raises:
         InputError: if it is not two positive numbers.
     """
-    from ..calib.fileio import parse_pair
+    from ..calib.core import parse_pair
 
     w, h = parse_pair(
         sheet, float, f"sheet size must look like 600x400 (mm), got {sheet!r}"
@@ -87,7 +87,7 @@ def parse_bed(bed: str | tuple[float, float] | list[float]) -> tuple[float, floa
     Raises:
         InputError: if it is not two positive numbers.
     """
-    from ..calib.fileio import parse_pair
+    from ..calib.core import parse_pair
 
     w, h = parse_pair(bed, float, f"bed size must look like 220x220 (mm), got {bed!r}")
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):

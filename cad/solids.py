@@ -31,7 +31,7 @@ from build123d import (
     extrude,
 )
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from .poly import ccw, offset_right
 
 #: Colours written to STEP and 3MF: white plate, black strokes, grey box.

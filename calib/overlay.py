@@ -8,8 +8,7 @@ import os
 
 import numpy as np
 
-from .errors import InputError
-from .imageio import load_image
+from .core import InputError, load_image
 
 #: BGR colours of the two families, the rejects and the principal point.
 FAMILY_COLOURS = ((40, 40, 230), (230, 120, 20))

@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
 
-from .distortion import COEFFICIENT_NAMES, Distortion, DistortionModel
-from .errors import InputError
+from .camera import COEFFICIENT_NAMES, Distortion, DistortionModel
+from .core import InputError
 from .pipeline import CalibrationOptions, Target, calibrate
 
 #: The min-tilt default when a lens distortion is removed (degrees): its model and
@@ -119,7 +119,7 @@ def photo_options(
         InputError: an unreadable camera or principal-point file or value, or a
             camera file for another image size.
     """
-    from .intrinsics_io import (
+    from .camera import (
         parse_principal_point,
         principal_point_uncertainty,
         read_camera_file,

@@ -32,25 +32,39 @@ from enum import StrEnum
 
 import numpy as np
 
-from .budget import MAX_RELATIVE_STD, UncertaintyBudget, uncertainty_budget
 from .camera import image_centre
-from .detection import (
+from .core import (
+    InputError,
+    NotObservableError,
+    PatternNotFoundError,
+    load_image,
+    quantile,
+)
+from .estimate import (
+    ALPHA_STAR_DEG,
+    MAX_RELATIVE_STD,
+    CovarianceModel,
+    FocalEstimate,
+    FocalSolution,
+    FocalSolver,
+    KappaEstimate,
+    KappaMethod,
+    SolverOptions,
+    UncertaintyBudget,
+    estimate_kappa,
+    family_variance_shares,
+    observability_denominator,
+    uncertainty_budget,
+    vanishing_point_px,
+)
+from .grid import (
     Detection,
+    RidgeLine,
     centroid_corrected,
     detect_grid_lines,
     perpendicular_vanishing_points,
     resplit_undistorted,
 )
-from .errors import InputError, NotObservableError, PatternNotFoundError
-from .focal import FocalEstimate, family_variance_shares, observability_denominator
-from .imageio import load_image
-from .kappa import KappaEstimate, KappaMethod, estimate_kappa
-from .lines import RidgeLine
-from .nvector import CovarianceModel
-from .solver import FocalSolution, FocalSolver, SolverOptions
-from .stats import quantile
-from .theory import ALPHA_STAR_DEG
-from .vanishing import vanishing_point_px
 
 __all__ = [
     "MAX_RELATIVE_STD",
@@ -366,7 +380,7 @@ class CalibrationOptions:
             InputError: a bad angle, confidence, principal point, enum value or
                 board, or both a distortion and its estimate.
         """
-        from .distortion import DistortionModel
+        from .camera import DistortionModel
 
         angle_deg = _number(self.angle_deg, "the angle")
         if not (0.0 < angle_deg < 180.0) or not math.isfinite(angle_deg):
@@ -399,7 +413,7 @@ class CalibrationOptions:
             target = Target.CHECKERBOARD
         cell = self.cell
         if cell is not None:
-            from .fileio import parse_pair
+            from .core import parse_pair
 
             cell = parse_pair(
                 cell, float, f"cell size must be W,H (e.g. 25,20), got {cell!r}"
@@ -491,7 +505,7 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     # steps 2-3: the lines of both families
     det = _detect(grey, o)
     if o.defocus_correction and _pinhole_grid(o):
-        from .defocus import correct_detection
+        from .grid import correct_detection
 
         det = correct_detection(grey, det)
     for k, lines in enumerate(det.families):
@@ -675,7 +689,7 @@ def _plumb_line(fams, pp, f0: float, model, start=None, *, quick: bool = False):
     """The plumb-line estimate from the lines' points (``start``: warm start, the
     previous estimate with the same normaliser f0; ``quick``: a coarse estimate
     from 2000 points, enough to re-split the lines)."""
-    from .plumbline import estimate_radial_distortion
+    from .estimate import estimate_radial_distortion
 
     return estimate_radial_distortion(
         [ln.points for fam in fams for ln in fam],
@@ -839,9 +853,13 @@ def _calibrate_board(
 ) -> Calibration:
     """A board of known size (``found``: its size found in the image): every
     corner at once (:mod:`.board`), not two families of lines."""
-    from .board import fit_board, focal_only, vanishing_points_px
-    from .budget import camera_variance
-    from .checkerboard import find_board_corners
+    from .checkerboard import (
+        find_board_corners,
+        fit_board,
+        focal_only,
+        vanishing_points_px,
+    )
+    from .estimate import camera_variance
 
     H, W = grey.shape
     pp = o.principal_point

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, NotObservableError, PatternNotFoundError
+from .core import InputError, NotObservableError, PatternNotFoundError
 
 __all__ = [
     "CSV_HEADER",
@@ -185,7 +185,7 @@ def streamable(options) -> bool:
 def _calibrate_streamed(image, options, prev):
     """``image`` calibrated from ``prev``'s segments, or None when that loses the
     pattern or a line (the caller then detects from scratch)."""
-    from .detection import prior_lines
+    from .grid import prior_lines
     from .pipeline import calibrate
 
     # every line the previous frame detected, also those its robust solver

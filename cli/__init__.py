@@ -19,7 +19,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from ..calib.errors import FocalgridError
+from ..calib.core import FocalgridError
 
 #: Subcommand name -> its module in this package.
 COMMANDS: dict[str, str] = {

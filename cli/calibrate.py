@@ -25,7 +25,7 @@ HELP = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the subcommand's options."""
-    from ..calib.theory import ALPHA_STAR_DEG
+    from ..calib.estimate import ALPHA_STAR_DEG
 
     parser.add_argument(
         "image",
@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         from .calibrate_views import run_views
 
         if getattr(args, "export", None):
-            from ..calib.errors import InputError
+            from ..calib.core import InputError
 
             raise InputError("--export writes one image's camera; give one image")
 
@@ -200,7 +200,7 @@ def _write_exports(exports: list, cal, options) -> list[str]:
     """Write the calibrated camera to every ``--export``; the report's lines."""
     if not exports:
         return []
-    from ..calib.camera_formats import CameraModel
+    from ..calib.camera import CameraModel
     from .exporting import write_exports
 
     model = CameraModel.from_calibration(
@@ -214,7 +214,7 @@ def _photo_size(image, setup) -> tuple[int, int] | None:
     size against), else None."""
     if setup.camera_file is None:
         return None
-    from ..calib.imageio import load_image
+    from ..calib.core import load_image
 
     h, w = load_image(image).shape[:2]
     return (int(w), int(h))
@@ -243,7 +243,7 @@ def expand_images(patterns: list[str] | str) -> list[str]:
     import os
     import re
 
-    from ..calib.errors import InputError
+    from ..calib.core import InputError
 
     if isinstance(patterns, str):
         patterns = [patterns]
@@ -392,7 +392,7 @@ class DistortionOptions:
 def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--distortion``, ``--camera-file``, ``--no-camera-uncertainty`` and
     ``--estimate-distortion`` / ``--no-estimate-distortion`` to a parser."""
-    from ..calib.distortion import DistortionModel
+    from ..calib.camera import DistortionModel
 
     parser.add_argument(
         "--distortion",
@@ -453,8 +453,8 @@ def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):
     Raises:
         InputError: conflicting options, or an unreadable value.
     """
-    from ..calib.distortion import Distortion, DistortionModel
-    from ..calib.errors import InputError
+    from ..calib.camera import Distortion, DistortionModel
+    from ..calib.core import InputError
     from ..calib.photo import DistortionSetup, PhotoSetup
 
     text = getattr(args, "distortion", None)

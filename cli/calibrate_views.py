@@ -25,7 +25,7 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
         tuple: (list of (path, Calibration), list of (path, reason) left out,
         (pp source, distortion option, camera uncertainty) labels).
     """
-    from ..calib.errors import NotObservableError, PatternNotFoundError
+    from ..calib.core import NotObservableError, PatternNotFoundError
     from ..calib.pipeline import calibrate
     from .calibrate import view_options
 
@@ -48,8 +48,8 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
 def run_views(args: argparse.Namespace, images: list[str]) -> int:
     """Each view's result, then the joint one (text, or one ``--json`` object
     ``{"views": [...], "excluded": [...], "joint": {...}}``)."""
-    from ..calib.errors import InputError, NotObservableError, PatternNotFoundError
-    from ..calib.multiview import ViewObservation, fuse_views
+    from ..calib.core import InputError, NotObservableError, PatternNotFoundError
+    from ..calib.estimate import ViewObservation, fuse_views
     from .calibrate import _frames, print_view, view_json
 
     if args.overlay:
@@ -163,9 +163,8 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
     """A video (one file) or an image sequence (several): each frame's f (the
     ``--per-frame`` table), the frames fused into one f and whether they agree
     with it; ``--constant-focal`` reports the fused f alone."""
-    from ..calib.errors import InputError, PatternNotFoundError
-    from ..calib.fileio import write_text_atomic
-    from ..calib.multiview import ViewObservation, fuse_views
+    from ..calib.core import InputError, PatternNotFoundError, write_text_atomic
+    from ..calib.estimate import ViewObservation, fuse_views
     from ..calib.video import (
         calibrate_frames,
         is_video,

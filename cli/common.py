@@ -9,12 +9,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
-    from ..calib.fileio import parse_pair
+    from ..calib.core import parse_pair
 
     w, h = parse_pair(
         str(text), int, f"resolution must look like 1920x1080, got {text!r}"
@@ -140,8 +140,8 @@ def add_process_arguments(p: argparse.ArgumentParser, *, kerf: bool = True) -> N
 
 
 def limits_from_args(args: argparse.Namespace):
-    """The :class:`~focalgrid.calib.design.MakerLimits` of the flags, or None."""
-    from ..calib.design import MakerLimits
+    """The :class:`~..calib.pattern.MakerLimits` of the flags, or None."""
+    from ..calib.pattern import MakerLimits
 
     if args.process is None:
         if args.adapt is not None:

@@ -46,8 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Design and plot, then verify by rendering; returns verify's exit status."""
     from ..calib.camera import Camera, SensorFit, blender_intrinsics
-    from ..calib.design import DesignParams, design_pattern
-    from ..calib.plots import plot_design
+    from ..calib.pattern import DesignParams, design_pattern, plot_design
     from .common import parse_resolution
     from .design import summary_lines
 

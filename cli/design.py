@@ -136,8 +136,8 @@ def add_optics_arguments(p: argparse.ArgumentParser) -> None:
 def optics_params(args: argparse.Namespace):
     """The :class:`calib.optics.OpticsParams` of ``--f-number`` and its options,
     checked, or None without ``--f-number`` (the other optics options need it)."""
-    from ..calib.errors import InputError
-    from ..calib.optics import OpticsParams
+    from ..calib.core import InputError
+    from ..calib.pattern import OpticsParams
 
     if args.f_number is None:
         given = [
@@ -161,7 +161,7 @@ def optics_params(args: argparse.Namespace):
 def optics_of(design, args: argparse.Namespace):
     """The design's :class:`calib.optics.OpticsReport` for ``--f-number``, or None
     (the optics options need ``--f-number``)."""
-    from ..calib.optics import optics_report
+    from ..calib.pattern import optics_report
 
     params = optics_params(args)
     return None if params is None else optics_report(design, params)
@@ -171,7 +171,7 @@ def predicted_std(design, kappa: float) -> float | None:
     """√V[f] (px) of the design's ideal image lines for an assumed κ, or None if the
     calibrator's estimator is not available."""
     try:
-        from ..calib.focal import predict_focal_std
+        from ..calib.estimate import predict_focal_std
     except ImportError:
         return None
     cam = design.camera
@@ -188,7 +188,7 @@ def predicted_std(design, kappa: float) -> float | None:
 
 def summary_lines(design, kappa: float | None = None) -> list[str]:
     """A readable summary of a design."""
-    from ..calib.design import plate_to_image
+    from ..calib.pattern import plate_to_image
 
     cam, pl, box = design.camera, design.plate, design.light_box
     rg = design.region_mm
@@ -260,8 +260,8 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Design, print the summary, write the JSON and plot."""
-    from ..calib.design import DesignParams, design_pattern
-    from ..calib.theory import ALPHA_STAR_DEG
+    from ..calib.estimate import ALPHA_STAR_DEG
+    from ..calib.pattern import DesignParams, design_pattern
 
     cam, lens, sensor = camera_from_args(args)
     params = DesignParams(
@@ -280,7 +280,7 @@ def run(args: argparse.Namespace) -> int:
         adapt=args.adapt,
     )
     if getattr(args, "optimize_for_optics", False):
-        from ..calib.optics import optimize_for_optics
+        from ..calib.pattern import optimize_for_optics
 
         design = optimize_for_optics(params, optics_params(args))
     else:
@@ -295,19 +295,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         lines = summary_lines(design, args.kappa)
         if optics is not None:
-            from ..calib.optics import optimization_lines
-            from ..calib.optics import summary_lines as optics_lines
+            from ..calib.pattern import optimization_lines
+            from ..calib.pattern import summary_lines as optics_lines
 
             lines += optics_lines(optics) + optimization_lines(design)
         print("\n".join(lines))
     if args.out is not None:
-        from ..calib.fileio import write_text_atomic
+        from ..calib.core import write_text_atomic
 
         write_text_atomic(args.out, text)
         if not args.json:
             print(f"wrote {args.out}")
     if args.plot is not None:
-        from ..calib.plots import plot_design
+        from ..calib.pattern import plot_design
 
         plot_design(design, args.plot)
         if not args.json:

@@ -1,6 +1,6 @@
 """``--export FORMAT=PATH`` (repeatable), shared by ``focalgrid calibrate`` and
 ``focalgrid lens``: the camera written in the formats of
-:mod:`focalgrid.calib.camera_formats`.
+:mod:`focalgrid.calib.camera.writers`.
 
 Every value is checked before the work starts (format, folder, writability), and
 all files are written together after it, so a bad value writes nothing.
@@ -40,7 +40,7 @@ def check_exports(args: argparse.Namespace) -> list:
     values = getattr(args, "export", None)
     if not values:
         return []
-    from ..calib.camera_formats import check_exports as check
+    from ..calib.camera import check_exports as check
 
     return check(values)
 
@@ -54,7 +54,7 @@ def write_exports(model, exports: list) -> list[str]:
     """
     if not exports:
         return []
-    from ..calib.camera_formats import write_exports as write
+    from ..calib.camera import write_exports as write
 
     write(model, exports)
     return [f"exported       {e.format}: {e.path}" for e in exports]

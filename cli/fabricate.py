@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the design, fabricate, list the files."""
     from ..cad import fabricate
     from ..cad.options import parse_formats, parse_sheet
-    from ..calib.design import Design
+    from ..calib.pattern import Design
 
     formats = parse_formats(args.formats)
     sheet = parse_sheet(args.sheet)

@@ -57,9 +57,8 @@ def _progress(done: int, total: int, what: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the summary and write the camera file."""
-    from ..calib.errors import InputError
-    from ..calib.fileio import write_json_atomic
-    from ..calib.lens import calibrate_lens
+    from ..calib.checkerboard import calibrate_lens
+    from ..calib.core import InputError, write_json_atomic
 
     if args.out is not None and not Path(args.out).parent.is_dir():
         raise InputError(f"the folder of {args.out} does not exist")
@@ -90,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"{'':<6}{'value':>12} {'std jackknife':>14} {'std formal':>11}")
     units = ("px", "px", "px", "", "", "", "", "")
-    from ..calib.intrinsics_io import PARAMETERS
+    from ..calib.camera import PARAMETERS
 
     for name, v, a, b, u in zip(PARAMETERS, p, sj, sf, units, strict=True):
         fmt = ".3f" if u else ".5f"
@@ -132,7 +131,7 @@ def _write_exports(exports: list, cal) -> list[str]:
     """Write the lens calibration's camera to every ``--export``."""
     if not exports:
         return []
-    from ..calib.camera_formats import CameraModel
+    from ..calib.camera import CameraModel
     from .exporting import write_exports
 
     return write_exports(CameraModel.from_lens(cal), exports)

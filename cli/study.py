@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..calib.errors import InputError
+from ..calib.core import InputError
 from .common import forward_argv, run_in_blender
 
 HELP = "run the verification study (renders, Monte Carlo, OpenCV baseline, report)"

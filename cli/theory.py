@@ -22,9 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary; optionally write the figures."""
-    from ..calib import theory
+    from ..calib.estimate import optimal_grid_summary
 
-    s = theory.summary()
+    s = optimal_grid_summary()
     if args.json:
         print(json.dumps(s, indent=2))
     else:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
             f"(standard deviation ratio {s['std_ratio']:.4f})"
         )
     if args.plot is not None:
-        from ..calib.plots import plot_theory_figures
+        from ..calib.pattern import plot_theory_figures
 
         paths = plot_theory_figures(args.plot)
         if not args.json:

@@ -255,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = run_verification(params, progress=report)
     if args.json:
-        from ..calib.fileio import json_default
+        from ..calib.core import json_default
 
         print(json.dumps(result, indent=2, default=json_default))
     else:

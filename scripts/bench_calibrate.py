@@ -57,9 +57,9 @@ def _time_alternately(fns, repeats: int) -> list[tuple[float, float, object]]:
 def main() -> None:
     import cv2
 
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.design import DesignParams, default_camera, design_pattern
+    from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
     from focalgrid.calib.pipeline import calibrate
+    from focalgrid.calib.synth import synthetic as sy
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
@@ -192,11 +192,11 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
     """Seconds per 1920x1080 image, distortion estimation off vs on, same run."""
     import cv2
 
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.degrade import gradient_field
-    from focalgrid.calib.design import DesignParams, default_camera, design_pattern
-    from focalgrid.calib.distortion import Distortion
+    from focalgrid.calib.camera import Distortion
+    from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib.synth import gradient_field
+    from focalgrid.calib.synth import synthetic as sy
 
     cam, _, _ = default_camera()
     pp = cam.principal_point_px

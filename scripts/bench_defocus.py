@@ -1,6 +1,6 @@
 """Benchmark (not a test): the calibrator under depth of field, on a calibrated
 synthetic model of the Cycles renders, many seeds per f-number, with and without
-the defocus correction (calib/defocus.py), side by side in one run.
+the defocus correction (calib/grid/defocus.py), side by side in one run.
 
 The model (:func:`calib.synthetic.render_design_defocus`): the design's exact
 projection in linear light seen from every point of the aperture (what a ray
@@ -35,8 +35,8 @@ import numpy as np
 
 
 def _design(args, lines: int | None):
-    from focalgrid.calib.camera import blender_intrinsics
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.camera.model import blender_intrinsics
+    from focalgrid.calib.pattern import DesignParams, design_pattern
     from focalgrid.cli.common import parse_resolution
 
     w, h = parse_resolution(args.resolution)
@@ -53,7 +53,7 @@ def _design(args, lines: int | None):
 
 
 def _trials(design, image_of, seeds: int) -> list[dict]:
-    from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.core import FocalgridError
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     f = design.camera.focal_length_px
@@ -117,8 +117,8 @@ def summarise(trials: list[dict], key: str, lines: int, f_px: float) -> dict:
 
 
 def run(args) -> dict:
-    from focalgrid.calib.optics import OpticsParams, optics_report
-    from focalgrid.calib.synthetic import path_traced, render_design_defocus
+    from focalgrid.calib.pattern import OpticsParams, optics_report
+    from focalgrid.calib.synth import path_traced, render_design_defocus
 
     rows = []
     t0 = time.perf_counter()
@@ -187,7 +187,8 @@ def write_outputs(report: dict, path: Path) -> None:
         f"{report['resolution']}, {report['rays']} rays per pixel)",
         "",
         "Made by `scripts/bench_defocus.py` (its docstring describes the model). "
-        "before / after: without / with the defocus correction (calib/defocus.py). "
+        "before / after: without / with the defocus correction "
+        "(calib/grid/defocus.py). "
         "bias: mean f error ± its standard error; spread/σ: the errors' standard "
         "deviation over the mean σ the calibrator reports (1 for an honest σ); "
         "coverage: of the 95 % interval; lines: seeds on which every line of both "

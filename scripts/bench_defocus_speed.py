@@ -1,4 +1,4 @@
-"""Benchmark (not a test): what the defocus correction (calib/defocus.py) costs and
+"""Benchmark (not a test): what the defocus correction (calib/grid/defocus.py) costs and
 what it gives, before and after a change, side by side in one run; writes
 benchmarks/defocus_speed.{json,md}.
 
@@ -61,7 +61,7 @@ for line in sys.stdin:
                            defocus_correction=job["on"])
     t0, c0 = time.perf_counter(), time.process_time()
     if "reps" in job:  # the correction's own time, on the detection
-        from focalgrid.calib.defocus import correct_detection
+        from focalgrid.calib.grid.defocus import correct_detection
         from focalgrid.calib.pipeline import _detect, load_image
         grey = load_image(load(job["image"]))
         det = _detect(grey, o)
@@ -111,9 +111,9 @@ def _sharp(tmp: Path, frames: int) -> tuple[dict, dict]:
     """The sharp stills and the 1920x1080 video (PNG paths), as bench_speed's."""
     import cv2
 
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.camera import Camera
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern import DesignParams, design_pattern
+    from focalgrid.calib.synth import synthetic as sy
 
     stills, video = {}, {}
     for w, h in SIZES:
@@ -148,10 +148,14 @@ def _dof(work: Path) -> dict:
 
 def _model(tmp: Path, f_numbers, seeds: int) -> dict:
     """The synthetic aperture model's images (bench_defocus.py's), as .npy."""
-    from focalgrid.calib.camera import blender_intrinsics
-    from focalgrid.calib.design import DesignParams, design_pattern
-    from focalgrid.calib.optics import OpticsParams, optics_report
-    from focalgrid.calib.synthetic import path_traced, render_design_defocus
+    from focalgrid.calib.camera.model import blender_intrinsics
+    from focalgrid.calib.pattern import (
+        DesignParams,
+        OpticsParams,
+        design_pattern,
+        optics_report,
+    )
+    from focalgrid.calib.synth import path_traced, render_design_defocus
 
     cam = blender_intrinsics(35.0, 36.0, 1920, 1080).camera()
     out = {}

@@ -11,9 +11,9 @@ between crossings of every stroke (:func:`calib.optics.measure_defocus_px`).
         --f-numbers 2.8,5.6,11 --seeds 4 --out benchmarks/dof.json
 
 Every render is calibrated twice, without and with the defocus correction
-(``CalibrationOptions.defocus_correction``, calib/defocus.py): before and after side
-by side. ``--reuse`` takes the renders already in ``--work`` (same settings) and
-only calibrates and measures again.
+(``CalibrationOptions.defocus_correction``, calib/grid/defocus.py): before and
+after side by side. ``--reuse`` takes the renders already in ``--work`` (same
+settings) and only calibrates and measures again.
 
 Writes the JSON and a Markdown table beside it (``.md``), and a figure (``.png``):
 predicted against measured blur.
@@ -33,7 +33,7 @@ import numpy as np
 def _grey(path: str) -> np.ndarray:
     import cv2
 
-    from focalgrid.calib.imageio import srgb_to_linear
+    from focalgrid.calib.core import srgb_to_linear
 
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:
@@ -85,8 +85,12 @@ def _calibrated(r: dict) -> dict:
 
 def run(args) -> dict:
     from focalgrid.addon.verify import VerifyParams
-    from focalgrid.calib.design import Design
-    from focalgrid.calib.optics import OpticsParams, measure_defocus_px, optics_report
+    from focalgrid.calib.pattern import (
+        Design,
+        OpticsParams,
+        measure_defocus_px,
+        optics_report,
+    )
     from focalgrid.cli.common import parse_resolution
 
     res = parse_resolution(args.resolution)
@@ -188,7 +192,7 @@ def write_outputs(report: dict, path: Path) -> None:
         "in their window (between the neighbouring strokes) are measured: "
         "(k/n) is how many of the nearest or farthest points could be. Cycles "
         "renders no diffraction. before / after: calibrated without / with the "
-        "defocus correction (calib/defocus.py), the same render.",
+        "defocus correction (calib/grid/defocus.py), the same render.",
         "",
         "| f-number | seed | f error before | f error after | σ after (px) "
         "| inside before / after | blur near pred/meas | blur far pred/meas "

@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def default_design():
-    from focalgrid.calib.design import DesignParams, default_camera, design_pattern
+    from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
 
     cam, lens, sensor = default_camera()
     return design_pattern(

@@ -39,10 +39,10 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def image_study(trials: int, seed: int = 1000) -> list[dict]:
     """Per condition and kappa rule: coverage and z spread over ``trials``."""
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.camera import Camera
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern import DesignParams, design_pattern
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib.synth import synthetic as sy
 
     cam = Camera(35.0 / 36.0 * 800, 800, 450)
     design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
@@ -94,8 +94,8 @@ def line_study(trials: int, seed: int = 7) -> list[dict]:
     one rescaled by renormalization's noise level (Student t)."""
     from scipy.stats import t as student_t
 
-    from focalgrid.calib.focal import renormalized_std
-    from focalgrid.calib.synthetic import optimal_grid_trials
+    from focalgrid.calib.estimate import renormalized_std
+    from focalgrid.calib.synth import optimal_grid_trials
 
     alpha = math.radians(66.42182152)
     n_lines = 11

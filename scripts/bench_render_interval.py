@@ -100,7 +100,7 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=16)
     ap.add_argument("--sizes", default="270x480,540x960")
     a = ap.parse_args()
-    from focalgrid.calib.fileio import parse_pair
+    from focalgrid.calib.core import parse_pair
 
     t0 = time.perf_counter()
     results = [

@@ -119,9 +119,9 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
     import cv2
     import numpy as np
 
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.camera import Camera
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern import DesignParams, design_pattern
+    from focalgrid.calib.synth import synthetic as sy
 
     stills, videos, alpha = {}, {}, None
     for w, h in SIZES:

@@ -239,10 +239,10 @@ SYNTHETIC_BOARD = """
 import sys, cv2, numpy as np
 try:
     from focalgrid.calib.synth import render_checkerboard
-    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.camera.model import Camera
 except ImportError:
-    from focalgrid.calib.synthetic import render_checkerboard
-    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.synth.synthetic import render_checkerboard
+    from focalgrid.calib.camera.model import Camera
 sc = render_checkerboard(Camera(900.0, 960, 720), rows=7, cols=9, square_mm=25.0,
     distance_mm=450.0, noise=0.02, blur_px=0.5, rng=np.random.default_rng(1),
     angle_deg=90.0, beta_deg=45.0, board_yaw_deg=30.0, roll_deg=0.0)

@@ -28,11 +28,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from focalgrid.calib.distortion import (
-    Distortion,
-    DistortionModel,
-)
-from focalgrid.calib.errors import NotObservableError, PatternNotFoundError
+from focalgrid.calib.camera import Distortion, DistortionModel
+from focalgrid.calib.core import NotObservableError, PatternNotFoundError
 
 #: The README's reference calibration (12 views, OpenCV calibrateCamera).
 REFERENCE_F = 536.45
@@ -185,9 +182,10 @@ LENS_LOO = "camera file with its covariance, leave-one-out (the other 11 views)"
 
 
 def camera_file_kwargs(lens) -> dict:
-    """``calibrate()`` arguments from a :class:`~focalgrid.calib.lens.
-    LensCalibration`, as ``--camera-file`` reads them from its JSON."""
-    from focalgrid.calib.intrinsics_io import CameraUncertainty
+    """``calibrate()`` arguments from a
+    :class:`~focalgrid.calib.checkerboard.LensCalibration`, as ``--camera-file``
+    reads them from its JSON."""
+    from focalgrid.calib.camera import CameraUncertainty
 
     K = lens.camera_matrix
     n = len(lens.views)
@@ -205,7 +203,7 @@ def camera_file_kwargs(lens) -> dict:
 def lens_modes(data: Path) -> dict:
     """:data:`LENS_ALL` and :data:`LENS_LOO`: per view, the ``calibrate()``
     arguments (the lens calibrations run once here)."""
-    from focalgrid.calib.lens import calibrate_lens
+    from focalgrid.calib.checkerboard import calibrate_lens
 
     paths = sorted(data.glob("left*.jpg"))
     every = camera_file_kwargs(calibrate_lens(paths, PATTERN))

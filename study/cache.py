@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..calib.fileio import write_json_atomic
+from ..calib.core import write_json_atomic
 
 #: Bump to invalidate every cached render and Monte Carlo result.
 CACHE_VERSION = 1

@@ -22,8 +22,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..calib.camera import Camera
-from ..calib.design import pose_matrix
-from ..calib.errors import InputError
+from ..calib.core import InputError
+from ..calib.pattern import pose_matrix
 
 #: Maps the camera frame (x right, y down, z forward) to the world frame used for
 #: the chessboard scene (x right, y forward, z up), camera at the world origin.

@@ -183,7 +183,7 @@ def noise_conditions(quick: bool) -> list:
     Returns:
         list[Degradation]: the conditions, in the report's order.
     """
-    from ..calib.degrade import Degradation as D
+    from ..calib.synth import Degradation as D
 
     if quick:
         return [

@@ -137,7 +137,7 @@ def _eq31_curve(ax, b, fx: list[dict], beta_star_deg: float) -> None:
     """eq. 31's σ(β) for the fixed pattern, scaled to its measured std at β*."""
     import numpy as np
 
-    from ..calib.theory import ALPHA_STAR, theta_for_beta, variance_eq31
+    from ..calib.estimate import ALPHA_STAR, theta_for_beta, variance_eq31
 
     ref = [r for r in fx if abs(r["beta_deg"] - beta_star_deg) < 1e-3]
     if not ref:

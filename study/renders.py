@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import asdict
 from pathlib import Path
 
-from ..calib.fileio import read_json
+from ..calib.core import read_json
 from .cache import config_key, write_json
 from .chessboard import ChessboardParams
 from .config import CameraSpec, StudyConfig

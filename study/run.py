@@ -42,7 +42,7 @@ import time
 from dataclasses import asdict
 from typing import Any
 
-from ..calib.fileio import read_json
+from ..calib.core import read_json
 from .cache import (
     CACHED_TRIALS,
     cache_provenance,
@@ -100,7 +100,7 @@ def _keep_previous(report: dict, previous: dict, cfg: StudyConfig) -> None:
 def _run_stage(report: dict, name: str, cfg: StudyConfig, renderer: Renderer):
     """Run one stage into ``report`` (its section, or its error), with its
     time and provenance."""
-    from ..calib.errors import FocalgridError
+    from ..calib.core import FocalgridError
 
     ts = time.perf_counter()
     CACHED_TRIALS.clear()

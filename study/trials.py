@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from ..calib.fileio import read_json
+from ..calib.core import read_json
 from .cache import (
     CACHED_TRIALS,
     calibrator_fingerprint,
@@ -58,7 +58,7 @@ def focalgrid_trial(
         ``error`` (the message) when the calibrator failed; ``k1``, ``k2`` when
         the distortion was estimated.
     """
-    from ..calib.errors import FocalgridError
+    from ..calib.core import FocalgridError
     from ..calib.pipeline import CalibrationOptions
 
     t0 = time.perf_counter()
@@ -107,7 +107,7 @@ def load_grey(path: str):
     """
     import cv2
 
-    from ..calib.errors import InputError
+    from ..calib.core import InputError
 
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if img is None:
@@ -196,7 +196,7 @@ def run_trials(
         dict: ``focalgrid`` and/or ``opencv``: lists of trial records; ``made``:
         when, at which commit and in how many seconds they were run.
     """
-    from ..calib.degrade import degrade, trial_rng
+    from ..calib.synth import degrade, trial_rng
 
     grids = [grid] if isinstance(grid, dict) else list(grid or [])
     spec = _mc_spec(cfg, label, degradation, trials, grids, board, grid)

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera, blender_intrinsics
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera, blender_intrinsics
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 
 
 def shifted_renders(rolls, *, seed: int) -> tuple[Camera, list[np.ndarray]]:

@@ -221,7 +221,11 @@ def test_calib_and_cad_import_without_bpy():
             for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
                 importlib.import_module(m.name)
                 names.append(m.name)
-        from focalgrid.calib.design import DesignParams, design_pattern, default_camera
+        from focalgrid.calib.pattern.design import (
+            DesignParams,
+            default_camera,
+            design_pattern,
+        )
         design_pattern(DesignParams(camera=default_camera()[0]))
         assert not any(k.startswith("focalgrid.addon") for k in sys.modules), "addon"
         assert not any(k.startswith("focalgrid.cli") for k in sys.modules), "cli"

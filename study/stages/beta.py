@@ -95,7 +95,7 @@ def redesigned_fit(rows: list[dict]) -> dict:
 
 
 def _beta_row(beta: float, trials: dict) -> dict:
-    from ...calib.theory import ALPHA_STAR, theta_for_beta, variance_eq31
+    from ...calib.estimate import ALPHA_STAR, theta_for_beta, variance_eq31
 
     th = theta_for_beta(ALPHA_STAR, math.radians(beta))
     return {
@@ -107,8 +107,8 @@ def _beta_row(beta: float, trials: dict) -> dict:
 
 def stage_beta(cfg: StudyConfig, renderer: Renderer) -> BetaResult:
     """The optimal grid at several plate inclinations (same distance and N)."""
-    from ...calib.degrade import Degradation
-    from ...calib.theory import BETA_STAR_DEG
+    from ...calib.estimate import BETA_STAR_DEG
+    from ...calib.synth import Degradation
 
     cam = cfg.cameras[0]
     base = render_grid(cfg, renderer, cam)

@@ -85,10 +85,10 @@ def claim_ratios(o: dict, s: dict) -> dict:
 
 def stage_claim(cfg: StudyConfig, renderer: Renderer) -> ClaimResult:
     """Optimal grid against the square grid, each at its own optimal β."""
-    from ...calib.degrade import Degradation
-    from ...calib.theory import summary
+    from ...calib.estimate import optimal_grid_summary
+    from ...calib.synth import Degradation
 
-    th = summary()
+    th = optimal_grid_summary()
     cam = cfg.cameras[0]
     bar = progress_bar(2 + 2 * cfg.claim_trials, "optimal vs square grid")
     opt = render_grid(cfg, renderer, cam)  # α*, β*, automatic N, the default plate

@@ -8,7 +8,7 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ...calib.fileio import read_json
+from ...calib.core import read_json
 from ..cache import calibrator_fingerprint, config_key, write_json
 from ..config import GOAL_LENS_ERROR_PCT, CameraSpec, StudyConfig
 from ..progress import bar as progress_bar
@@ -90,7 +90,7 @@ def lens_row(cam: CameraSpec, res: dict) -> dict:
 def _verify_camera(cfg: StudyConfig, renderer: Renderer, cam: CameraSpec):
     """One camera's cached verification result, and the calibrator's absence
     (an exception to raise after the other cameras) or None."""
-    from ...calib.errors import FocalgridError
+    from ...calib.core import FocalgridError
 
     spec = {"kind": "verify", "camera": asdict(cam), "samples": cfg.samples}
     folder = cfg.cache_dir / config_key(spec)
@@ -280,7 +280,7 @@ def calibrate_cached(res: dict, folder: Path) -> dict:
         principal_point=res["principal_point_px"],
     )
     if not rec["ok"]:
-        from ...calib.errors import PatternNotFoundError
+        from ...calib.core import PatternNotFoundError
 
         raise PatternNotFoundError(f"{res['render']}: {rec['error']}")
     f_true = res["true_focal_length_px"]

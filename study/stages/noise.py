@@ -102,7 +102,7 @@ def condition_row(degradation, trials: dict, *, with_opencv: bool) -> dict:
 def _opencv_prestudy(cfg: StudyConfig, renderer: Renderer, cam, grid: dict):
     """The chessboard at each tilt of ``cfg.tilts_deg``; the best one's render
     (or None) and the ``opencv`` section."""
-    from ...calib.degrade import Degradation
+    from ...calib.synth import Degradation
 
     width = float(grid["plate_mm"][0])  # the focalgrid plate's width
     bar = progress_bar(

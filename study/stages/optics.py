@@ -180,7 +180,7 @@ def optics_row(c: dict, res: dict, trials: dict) -> dict:
 
 def stage_optics(cfg: StudyConfig, renderer: Renderer) -> OpticsResult:
     """Every condition rendered once (cached), verified, then Monte Carlo'd."""
-    from ...calib.degrade import Degradation
+    from ...calib.synth import Degradation
 
     cam = cfg.cameras[0]
     d = Degradation(noise_frac=cfg.optics_noise)

@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from focalgrid.calib.camera_formats import CameraModel, format_camera
+from focalgrid.calib.camera.camerafile import CameraModel
+from focalgrid.calib.camera.writers import format_camera
 
 pytestmark = pytest.mark.blender
 
@@ -50,7 +51,7 @@ def shifted_portrait_render(tmp_path_factory):
     sc = bpy.context.scene
     bi = scene.scene_intrinsics(sc)
     K = np.array([[bi.fx, 0, bi.cx], [0, bi.fy, bi.cy], [0, 0, 1]])
-    from focalgrid.calib.design import Design
+    from focalgrid.calib.pattern.design import Design
 
     design = Design.from_json(scene.rig_design_json(sc))
     return {

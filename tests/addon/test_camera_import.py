@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from focalgrid.calib.camera_formats import FORMATS, CameraModel, format_camera
+from focalgrid.calib.camera.camerafile import CameraModel
+from focalgrid.calib.camera.writers import FORMATS, format_camera
 
 pytestmark = pytest.mark.blender
 

@@ -77,7 +77,7 @@ def test_render_matches_blender_intrinsics(case, tmp_path):
     import bpy
 
     from focalgrid.addon import render, scene
-    from focalgrid.calib.camera import blender_intrinsics
+    from focalgrid.calib.camera.model import blender_intrinsics
 
     c = CASES[case]
     bpy.ops.wm.read_homefile(use_empty=True)

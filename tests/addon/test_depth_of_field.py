@@ -1,6 +1,6 @@
 """Depth of field in Blender: the rig's camera gets a real lens's f-stop and focus
 from the design, renders through it, and the design's predicted defocus blur is what
-the render shows (calib/optics.py, addon/scene.set_depth_of_field)."""
+the render shows (calib/pattern/optics.py, addon/scene.set_depth_of_field)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ pytestmark = pytest.mark.blender
 
 
 def _grey(path):
-    from focalgrid.calib.imageio import srgb_to_linear
+    from focalgrid.calib.core.imageio import srgb_to_linear
 
     return srgb_to_linear(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
 
@@ -22,8 +22,8 @@ def test_render_through_the_lens_matches_the_predicted_blur(tmp_path):
     import bpy
 
     from focalgrid.addon.verify import VerifyParams, run_verification
-    from focalgrid.calib.design import Design
-    from focalgrid.calib.optics import (
+    from focalgrid.calib.pattern.design import Design
+    from focalgrid.calib.pattern.optics import (
         OpticsParams,
         balanced_focus_mm,
         measure_defocus_px,

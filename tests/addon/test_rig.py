@@ -46,7 +46,7 @@ def _setup_camera(bpy, *, lens=35.0, res=(640, 360), shift=(0.0, 0.0)):
 
 def _design(bpy):
     from focalgrid.addon import scene
-    from focalgrid.calib.design import Design
+    from focalgrid.calib.pattern.design import Design
 
     return Design.from_json(scene.rig_design_json(bpy.context.scene))
 
@@ -72,7 +72,7 @@ def test_generate_rig_geometry_and_camera_pose(focalgrid_addon):
     import bpy
 
     from focalgrid.addon import ids, scene
-    from focalgrid.calib.camera import blender_intrinsics
+    from focalgrid.calib.camera.model import blender_intrinsics
 
     sc, cam = _setup_camera(bpy, lens=35.0, res=(640, 360), shift=(0.04, -0.03))
     assert bpy.ops.focalgrid.generate_rig() == {"FINISHED"}

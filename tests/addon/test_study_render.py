@@ -12,8 +12,8 @@ import sys
 import numpy as np
 import pytest
 
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
 from focalgrid.cli import study as study_cmd
 
 

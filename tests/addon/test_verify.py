@@ -243,7 +243,7 @@ def test_calibrate_image_operator(focalgrid_addon, tmp_path):
     import bpy
 
     from focalgrid.addon.verify import VerifyParams, run_verification
-    from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.core.errors import FocalgridError
 
     params = VerifyParams(
         lens_mm=40.0, resolution=(480, 270), samples=8, out_dir=tmp_path

@@ -59,7 +59,7 @@ def test_a_lens_that_folds_over_is_refused_and_nothing_is_rendered(tmp_path):
     import bpy
 
     from focalgrid.addon.verify import VerifyParams, run_verification
-    from focalgrid.calib.errors import InputError
+    from focalgrid.calib.core.errors import InputError
 
     n_objects = len(bpy.data.objects)
     with pytest.raises(InputError, match="k1"):

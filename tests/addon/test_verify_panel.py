@@ -20,7 +20,7 @@ def _scene(bpy, res=(480, 270)):
 
 def _rig_design(bpy):
     from focalgrid.addon import scene
-    from focalgrid.calib.design import Design
+    from focalgrid.calib.pattern.design import Design
 
     return Design.from_json(scene.rig_design_json(bpy.context.scene))
 
@@ -57,7 +57,7 @@ def test_process_adapts_the_plate_to_its_smallest_feature(
     p = sc.focalgrid
     bpy.ops.focalgrid.generate_rig()
     plain = _rig_design(bpy)
-    from focalgrid.calib.design import narrowest_stroke_mm
+    from focalgrid.calib.pattern.design import narrowest_stroke_mm
 
     assert narrowest_stroke_mm(plain) < feature  # so that it must adapt
     p.process, p.adapt = process, "PLATE"

@@ -14,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.core.errors import InputError
 from focalgrid.calib.video import CSV_HEADER, read_per_frame_csv
 
 pytestmark = pytest.mark.blender
@@ -143,9 +143,9 @@ VIDEO_SIZE = (480, 270)
 def _zoom_frames():
     """The zoom's frames (BGR uint8), a pinhole whose f follows LENSES; LOST
     frames show the plate's border only (no strokes)."""
-    from focalgrid.calib import synthetic as sy
-    from focalgrid.calib.camera import Camera
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern.design import DesignParams, design_pattern
+    from focalgrid.calib.synth import synthetic as sy
 
     w, h = VIDEO_SIZE
     design = design_pattern(
@@ -276,7 +276,8 @@ def _bad_input(tmp_path, zoom_inputs, case: str) -> tuple[str, dict]:
         writer.release()
         return str(path), {}
     if case == "camera-file":
-        from focalgrid.calib.camera_formats import CameraModel, format_camera
+        from focalgrid.calib.camera.camerafile import CameraModel
+        from focalgrid.calib.camera.writers import format_camera
 
         path = tmp_path / "other.yml"
         K = np.array([[700.0, 0, 319.5], [0, 700.0, 239.5], [0, 0, 1]])

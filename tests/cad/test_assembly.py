@@ -10,7 +10,7 @@ import pytest
 
 from focalgrid.cad import fabricate
 from focalgrid.cad.assembly import PAGE_MM
-from focalgrid.calib.design import DesignParams, default_camera, design_pattern
+from focalgrid.calib.pattern.design import DesignParams, default_camera, design_pattern
 
 pypdfium2 = pytest.importorskip("pypdfium2")
 pytest.importorskip("build123d")
@@ -94,7 +94,7 @@ def test_writing_3mf_leaves_the_locale_alone(tmp_path):
     text=True decodes UTF-8 as ASCII)."""
     import locale
 
-    from focalgrid.calib.camera import Camera
+    from focalgrid.calib.camera.model import Camera
 
     before = locale.setlocale(locale.LC_ALL)
     small = design_pattern(

@@ -17,8 +17,8 @@ from focalgrid.cad.bedsplit import (
     plan_split,
 )
 from focalgrid.cad.poly import point_in_polygon
-from focalgrid.calib.design import DesignParams, default_camera, design_pattern
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import DesignParams, default_camera, design_pattern
 
 build123d = pytest.importorskip("build123d")
 

@@ -14,8 +14,8 @@ from focalgrid.cad import Format, fabricate
 from focalgrid.cad.options import Page
 from focalgrid.cad.poly import point_in_polygon, polygons_meet
 from focalgrid.cad.printable import layout, tiling
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
 build123d = pytest.importorskip("build123d")
 

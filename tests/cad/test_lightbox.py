@@ -9,9 +9,9 @@ import pytest
 
 from focalgrid.cad.lightbox import build_light_box, nest
 from focalgrid.cad.poly import is_simple, point_in_polygon, polygons_meet, signed_area
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
 KERF = 0.15
 

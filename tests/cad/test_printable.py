@@ -17,8 +17,8 @@ from focalgrid.cad.printable import (
     svg_text,
     tiling,
 )
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
 
 @settings(max_examples=60, deadline=None)

@@ -20,8 +20,8 @@ from focalgrid.cad.printable import (
     tiling,
     write_pdf_tiles,
 )
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
 NS = {"s": "http://www.w3.org/2000/svg"}
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from focalgrid.cad import mesh3mf
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.core.errors import InputError
 from focalgrid.cli import main
 
 pytest.importorskip("build123d")
@@ -110,7 +110,7 @@ def test_designs_whose_mesh_had_holes_export_a_closed_3mf(tmp_path, flags, capsy
     invalid", exit 1): now exit 0 and a closed mesh with the solid's volume
     (~60 s and ~200 s on the shared machine)."""
     from focalgrid.cad import solids
-    from focalgrid.calib.design import Design
+    from focalgrid.calib.pattern.design import Design
 
     d = tmp_path / "d.json"
     assert main(["design", *flags, "--out", str(d)]) == 0

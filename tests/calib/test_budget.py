@@ -1,4 +1,4 @@
-"""Uncertainty budget (calib/budget.py): the lines', the distortion's and the
+"""Uncertainty budget (calib/estimate/budget.py): the lines', the distortion's and the
 camera file's parts of sigma_f and the degrees of freedom."""
 
 import math
@@ -7,22 +7,22 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.budget import (
+from focalgrid.calib.camera.camerafile import PARAMETERS, CameraUncertainty
+from focalgrid.calib.camera.distortion import Distortion
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError, NotObservableError
+from focalgrid.calib.core.imageio import load_image
+from focalgrid.calib.estimate.budget import (
     MAX_RELATIVE_STD,
     UncertaintyBudget,
     camera_variance,
     uncertainty_budget,
     variance_inflation,
 )
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import detect_grid_lines
-from focalgrid.calib.distortion import Distortion
-from focalgrid.calib.errors import InputError, NotObservableError
-from focalgrid.calib.imageio import load_image
-from focalgrid.calib.intrinsics_io import PARAMETERS, CameraUncertainty
-from focalgrid.calib.solver import FocalSolver, SolverOptions
+from focalgrid.calib.estimate.solver import FocalSolver, SolverOptions
+from focalgrid.calib.grid.detection import detect_grid_lines
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540
 PP = ((W - 1) / 2, (H - 1) / 2)

@@ -15,20 +15,20 @@ import pytest
 from mcstats import coverage_bounds, within
 from scipy.stats import t as student_t
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import (
-    centroid_corrected,
-    perpendicular_vanishing_points,
-)
-from focalgrid.calib.focal import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.estimate.focal import (
     family_variance_shares,
     renormalized_std,
     satterthwaite_dof,
 )
-from focalgrid.calib.lines import RidgeLine
+from focalgrid.calib.grid.detection import (
+    centroid_corrected,
+    perpendicular_vanishing_points,
+)
+from focalgrid.calib.grid.lines import RidgeLine
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
 
 def _h(p):

@@ -1,4 +1,4 @@
-"""Camera files out and in (calib/camera_formats.py): round trips for every format,
+"""Camera files out and in (calib/camera/writers.py): round trips for every format,
 and each file read by a reader that is not focalgrid's (cv2.FileStorage, a
 cameras.txt parser written from COLMAP's documentation and pycolmap when it is
 installed, a strict YAML reader checked against ROS's camera_info fields)."""
@@ -13,29 +13,31 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib.camera import blender_intrinsics
-from focalgrid.calib.camera_formats import (
+from focalgrid.calib.camera.camerafile import (
     BLENDER_SCHEMA,
     CAMERA_SCHEMA,
-    FORMATS,
+    PARAMETERS,
     CameraModel,
+    CameraUncertainty,
+)
+from focalgrid.calib.camera.distortion import Distortion
+from focalgrid.calib.camera.model import blender_intrinsics
+from focalgrid.calib.camera.readers import (
+    parse_simple_yaml,
+    read_camera,
+    read_camera_file,
+)
+from focalgrid.calib.camera.writers import (
+    FORMATS,
     Export,
     blender_settings,
     check_exports,
     colmap_model,
     equivalent_35mm,
     format_camera,
-    parse_simple_yaml,
-    read_camera,
     write_exports,
 )
-from focalgrid.calib.distortion import Distortion
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.intrinsics_io import (
-    PARAMETERS,
-    CameraUncertainty,
-    read_camera_file,
-)
+from focalgrid.calib.core.errors import InputError
 
 NAMES = {
     "opencv": "camera.yml",

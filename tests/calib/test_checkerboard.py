@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
+from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.pipeline import CalibrationOptions, Target, calibrate
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
 CAM = Camera(900.0, 960, 720)
@@ -79,7 +79,7 @@ def _projected_corners(rng, yaw_deg, *, beta_deg=45.0, cell=(1.0, 1.0), noise=0.
     """Exactly projected 9x7 inner corners plus isotropic noise (pixels)."""
     import math
 
-    from focalgrid.calib.board import board_points
+    from focalgrid.calib.checkerboard.board import board_points
 
     X = board_points((9, 7), cell)
     X = X - X.mean(axis=0)
@@ -105,7 +105,7 @@ def test_board_fit_coverage(pose, cell):
     design: the spread of z is about 0.8, not 1 (allowance: floor 0.6)."""
     from mcstats import coverage_bounds, std_ratio_bounds
 
-    from focalgrid.calib.board import fit_board
+    from focalgrid.calib.checkerboard.board import fit_board
 
     n = 60
     z = []
@@ -114,7 +114,7 @@ def test_board_fit_coverage(pose, cell):
         fit = fit_board(c, (9, 7), PP_HD, cell=cell, f0=1920.0)
         z.append((fit.focal_length_px - F_HD) / fit.std_px)
     z = np.array(z)
-    from focalgrid.calib.stats import quantile
+    from focalgrid.calib.core.stats import quantile
 
     covered = float(np.mean(np.abs(z) <= quantile(0.95, 5.0)))
     assert covered >= coverage_bounds(n)[0]
@@ -125,7 +125,7 @@ def test_board_fit_coverage(pose, cell):
 def test_board_fit_wrong_aspect_is_biased():
     """--cell matters: corners of a 25 x 20 mm board fitted as square cells give
     an f far outside the interval (so the cell test above can fail)."""
-    from focalgrid.calib.board import fit_board
+    from focalgrid.calib.checkerboard.board import fit_board
 
     c = _projected_corners(np.random.default_rng(3), 0.0, cell=(25.0, 20.0))
     fit = fit_board(c, (9, 7), PP_HD, f0=1920.0)
@@ -152,7 +152,7 @@ def _opencv_one_view(corners, board):
     distortion, on the same corners."""
     import cv2
 
-    from focalgrid.calib.board import board_points
+    from focalgrid.calib.checkerboard.board import board_points
 
     X = board_points(board).astype(np.float32)
     K = np.array([[1500.0, 0, PP_HD[0]], [0, 1500.0, PP_HD[1]], [0, 0, 1]])
@@ -177,8 +177,8 @@ def test_issue13_render_poses(pose):
     45 degrees): f within 0.05 % and inside its interval, for three seeds a pose,
     with --board and without it (the size found); the same f as OpenCV's one-view
     calibrateCamera on the same corners."""
-    from focalgrid.calib.checkerboard import find_board_corners
-    from focalgrid.calib.imageio import load_image
+    from focalgrid.calib.checkerboard.corners import find_board_corners
+    from focalgrid.calib.core.imageio import load_image
 
     for seed in range(3):
         sc = _hd_board(seed, POSES[pose])
@@ -200,9 +200,9 @@ def test_issue13_render_poses(pose):
 def test_pinhole_contradicted_is_refused():
     """Corners of a distorting lens (k1 = -0.2) taken as a pinhole: refused with
     what to supply, not a biased f."""
-    from focalgrid.calib.board import fit_board
-    from focalgrid.calib.distortion import Distortion
-    from focalgrid.calib.errors import NotObservableError
+    from focalgrid.calib.camera.distortion import Distortion
+    from focalgrid.calib.checkerboard.board import fit_board
+    from focalgrid.calib.core.errors import NotObservableError
 
     c = _projected_corners(np.random.default_rng(5), 30.0)
     c = Distortion(-0.2).distort_points(c, F_HD, PP_HD)

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, std_ratio_bounds
 
-from focalgrid.calib import detection
-from focalgrid.calib import lines as ln
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.grid import detection
+from focalgrid.calib.grid import lines as ln
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
 
 def _still(w, h, seed, *, f_mm=35.0, roll_deg=5.0, clutter=2):
@@ -126,7 +126,7 @@ def test_split_from_the_longest_lines_pairs_equals_all_pairs(still_4k, monkeypat
     """split_families proposes vanishing points from the pairs of the
     MAX_PAIR_LINES longest lines only: on a 4K still's ~100 coarse lines (more
     than that) the split is the one every pair gives."""
-    from focalgrid.calib import families as fm
+    from focalgrid.calib.grid import families as fm
 
     _, si = still_4k
     coarse = detection.detect_grid_lines(si.image.astype(np.float32) / 255.0).coarse

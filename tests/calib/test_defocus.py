@@ -1,5 +1,5 @@
-"""Defocus that varies across the plate (calib/defocus.py, the aperture renderer in
-calib/degrade.py and calib/synthetic.py): the lopsided profile against its
+"""Defocus that varies across the plate (calib/grid/defocus.py, the aperture renderer in
+calib/synth/degrade.py and calib/synth/synthetic.py): the lopsided profile against its
 derivation, the measured blur field against the lens's, and f under depth of field
 with and without the correction (seeded Monte Carlo)."""
 
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound
 
-from focalgrid.calib import defocus
-from focalgrid.calib.camera import blender_intrinsics
-from focalgrid.calib.defocus import (
+from focalgrid.calib.camera.model import blender_intrinsics
+from focalgrid.calib.core.imageio import linear_to_srgb8, srgb_to_linear
+from focalgrid.calib.grid import defocus
+from focalgrid.calib.grid.defocus import (
     SCREEN_TAIL,
     blur_field,
     blur_varies,
@@ -20,13 +21,12 @@ from focalgrid.calib.defocus import (
     profile_samples,
     srgb_decoded,
 )
-from focalgrid.calib.degrade import defocus_aperture
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import detect_grid_lines
-from focalgrid.calib.imageio import linear_to_srgb8, srgb_to_linear
-from focalgrid.calib.optics import OpticsParams, optics_report
+from focalgrid.calib.grid.detection import detect_grid_lines
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.pattern.optics import OpticsParams, optics_report
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
-from focalgrid.calib.synthetic import (
+from focalgrid.calib.synth.degrade import defocus_aperture
+from focalgrid.calib.synth.synthetic import (
     blur_radius_plane,
     path_traced,
     render_design,
@@ -56,7 +56,7 @@ def _ink_moments(img, row=30):
 @pytest.mark.parametrize("gx", [0.04, -0.04, 0.08])
 def test_lopsided_profile_against_its_derivation(gx):
     """Through the aperture a stroke's ink centroid moves by R (∂R/∂n) / 4 and its
-    variance grows by R² / 4 (derived in calib/defocus.py's docstring)."""
+    variance grows by R² / 4 (derived in calib/grid/defocus.py's docstring)."""
     x0, r_at_line = 100.0, 8.0
     sharp = _vertical_line(x0)
     plane = (r_at_line - gx * x0, gx, 0.0)
@@ -174,7 +174,7 @@ def test_profile_positions_match_the_line_by_line_loop(per_line, monkeypatch):
         seen["c"] = centres
         return np.full(len(centres), 1.0)
 
-    monkeypatch.setattr("focalgrid.calib.defocus.profile_variances", spy)
+    monkeypatch.setattr("focalgrid.calib.grid.defocus.profile_variances", spy)
     profile_samples(grey, det.families, per_line=per_line)
     want = _midpoints_one_by_one(det.families, per_line)
     assert len(want) > 50

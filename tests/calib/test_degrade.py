@@ -1,4 +1,4 @@
-"""The study's image degradations (calib/degrade.py)."""
+"""The study's image degradations (calib/synth/degrade.py)."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from focalgrid.calib.degrade import (
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.synth.degrade import (
     Degradation,
     degrade,
     gradient_field,
     to_grey_float,
     trial_rng,
 )
-from focalgrid.calib.errors import InputError
 
 
 def _edge_image(h: int = 120, w: int = 160) -> np.ndarray:

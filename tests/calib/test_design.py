@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from clirun import run_cli
 
-from focalgrid.calib import theory
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.estimate import theory
+from focalgrid.calib.pattern.design import (
     SCHEMA,
     Design,
     DesignParams,
@@ -20,7 +21,6 @@ from focalgrid.calib.design import (
     pose_matrix,
     trapezoid_eq62_64,
 )
-from focalgrid.calib.errors import InputError
 
 CAMERAS = {
     "35mm-1080p": Camera(1866.67, 1920, 1080),

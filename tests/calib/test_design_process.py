@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from focalgrid.calib.design import (
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import (
     Adapt,
     Design,
     DesignParams,
@@ -19,7 +20,6 @@ from focalgrid.calib.design import (
     narrowest_stroke_mm,
     params_of,
 )
-from focalgrid.calib.errors import InputError
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Detection stage (calib/detection.py): image -> fitted lines of both families."""
+"""Detection stage (calib/grid/detection.py): image -> fitted lines of both families."""
 
 import dataclasses
 import subprocess
@@ -7,17 +7,17 @@ import sys
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import PatternNotFoundError
+from focalgrid.calib.core.imageio import load_image
+from focalgrid.calib.grid.detection import (
     Detection,
     centre_line_points,
     detect_grid_lines,
     resplit_undistorted,
 )
-from focalgrid.calib.errors import PatternNotFoundError
-from focalgrid.calib.imageio import load_image
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540
 
@@ -74,8 +74,8 @@ def test_centre_line_points_moves_points_along_the_normal_only(render):
 
 def test_checkerboard_imports_detection_not_the_pipeline():
     code = (
-        "import sys, focalgrid.calib.checkerboard as c; "
-        "assert 'focalgrid.calib.detection' in sys.modules; "
+        "import sys, focalgrid.calib.checkerboard.corners as c; "
+        "assert 'focalgrid.calib.grid.detection' in sys.modules; "
         "assert 'focalgrid.calib.pipeline' not in sys.modules, 'pipeline'; "
         "assert c.detect_checkerboard_lines.__annotations__['return'] == 'Detection'"
     )
@@ -85,7 +85,7 @@ def test_checkerboard_imports_detection_not_the_pipeline():
 def test_centre_correction_batched_is_per_line_bit_for_bit():
     """detection._centre_line_points_many (what centroid_corrected uses) gives the
     points of centre_line_points line by line, exactly."""
-    from focalgrid.calib.detection import (
+    from focalgrid.calib.grid.detection import (
         _centre_line_points_many,
         centre_line_points,
         detect_grid_lines,

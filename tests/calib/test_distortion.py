@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from mcstats import mean_bound, std_ratio_bounds, within
 
-from focalgrid.calib.distortion import Distortion, DistortionModel
-from focalgrid.calib.errors import InputError, NotObservableError
-from focalgrid.calib.plumbline import (
+from focalgrid.calib.camera.distortion import Distortion, DistortionModel
+from focalgrid.calib.core.errors import InputError, NotObservableError
+from focalgrid.calib.estimate.plumbline import (
     estimate_radial_distortion,
     focal_variance_from_distortion,
     plumb_line_residuals,

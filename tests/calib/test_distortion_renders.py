@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.degrade import gradient_field
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.distortion import Distortion
-from focalgrid.calib.synthetic import render_checkerboard
+from focalgrid.calib.camera.distortion import Distortion
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth.degrade import gradient_field
+from focalgrid.calib.synth.synthetic import render_checkerboard
 
 F_TRUE = 35.0 / 36.0 * 1920
 CAM = Camera(F_TRUE, 1920, 1080)
@@ -54,7 +54,7 @@ def _stroke_points(design, dist, rng, *, occlude=0.2, noise=0.2, step=3.0):
 @pytest.mark.parametrize("k1", [-0.3, -0.1, 0.1])
 def test_plumb_line_recovers_k1_from_occluded_stroke_points(design, k1):
     """Exact stroke centre points, 20 % of every stroke hidden, 0.2 px noise."""
-    from focalgrid.calib.plumbline import estimate_radial_distortion
+    from focalgrid.calib.estimate.plumbline import estimate_radial_distortion
 
     rng = np.random.default_rng(int(1000 * (k1 + 1)))
     truth = Distortion(k1, reference_focal_px=F_TRUE)
@@ -98,7 +98,7 @@ def test_distorted_checkerboard_render(k1):
     (OpenCV's convention, normalised by the tentative f), f inside its interval."""
     import re
 
-    from focalgrid.calib.errors import NotObservableError
+    from focalgrid.calib.core.errors import NotObservableError
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     gray = _board_image(k1, np.random.default_rng(11))
@@ -115,7 +115,7 @@ def test_distorted_checkerboard_render(k1):
 
 @pytest.fixture(scope="module")
 def grid_render(design):
-    from focalgrid.calib.synthetic import render_design
+    from focalgrid.calib.synth.synthetic import render_design
 
     return render_design(design, supersample=2).image.astype(np.float32)
 
@@ -198,7 +198,7 @@ def test_cluttered_distorted_grid_photo_like():
     30 % gradient, a hand and a clip, 5 px motion blur, noise and JPEG. k1 within
     10 % and f inside its interval; the rejects are reported."""
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
-    from focalgrid.calib.synthetic import render_design
+    from focalgrid.calib.synth.synthetic import render_design
 
     w, h = 1280, 720
     f_true = 35.0 / 36.0 * w

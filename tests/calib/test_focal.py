@@ -5,17 +5,21 @@ import math
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.focal import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.estimate.focal import (
     LineSet,
     estimate_focal,
     focal_from_vanishing_points,
     focal_variance,
     predict_focal_std,
 )
-from focalgrid.calib.nvector import line_covariances, point_nvectors, segment_nvectors
-from focalgrid.calib.vanishing import renormalize
+from focalgrid.calib.estimate.nvector import (
+    line_covariances,
+    point_nvectors,
+    segment_nvectors,
+)
+from focalgrid.calib.estimate.vanishing import renormalize
+from focalgrid.calib.synth import synthetic as sy
 
 ALPHA = math.radians(66.42182152)
 

@@ -14,10 +14,10 @@ from mcstats import (
     within,
 )
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.focal import estimate_focal, predict_focal_std
-from focalgrid.calib.nvector import CovarianceModel
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.estimate.focal import estimate_focal, predict_focal_std
+from focalgrid.calib.estimate.nvector import CovarianceModel
+from focalgrid.calib.synth import synthetic as sy
 
 ALPHA_STAR = math.radians(66.42182152)
 THETA_STAR = math.radians(50.76847951)

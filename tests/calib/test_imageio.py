@@ -1,4 +1,4 @@
-"""calib/imageio.py: 8-bit images become float32 grey with the values of dividing
+"""calib/core/imageio.py: 8-bit images become float32 grey with the values of dividing
 by 255 (grey bit for bit; BGR, BGRA within 2e-7; strided); float images are
 clipped, and their NaN and inf replaced (only then is the replacing pass run)."""
 
@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib.imageio import to_grey
+from focalgrid.calib.core.imageio import to_grey
 
 
 def _reference(img: np.ndarray) -> np.ndarray:

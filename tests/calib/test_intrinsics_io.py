@@ -9,18 +9,15 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.intrinsics_io import (
-    load_camera_file,
-    parse_principal_point,
-)
+from focalgrid.calib.camera.readers import load_camera_file, parse_principal_point
+from focalgrid.calib.core.errors import InputError
 
 
 # A test-side helper (the product does not need it).
 def distortion_from_file(path: str | Path):
     """The file's distortion as a :class:`~.distortion.Distortion`, normalised by
     the file's focal length (fx; OpenCV's definition), or None if it has none."""
-    from focalgrid.calib.distortion import Distortion
+    from focalgrid.calib.camera.distortion import Distortion
 
     K, dist, _ = load_camera_file(path)
     if dist is None:
@@ -127,7 +124,7 @@ def test_bad_files(tmp_path):
 def test_cli_distortion_options(tmp_path):
     import argparse
 
-    from focalgrid.calib.distortion import DistortionModel
+    from focalgrid.calib.camera.distortion import DistortionModel
     from focalgrid.cli.calibrate import (
         add_distortion_arguments,
         distortion_options,

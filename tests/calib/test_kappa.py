@@ -1,10 +1,10 @@
-"""kappa from the ridge residuals (calib/kappa.py)."""
+"""kappa from the ridge residuals (calib/estimate/kappa.py)."""
 
 import numpy as np
 import pytest
 
-from focalgrid.calib.kappa import _autocovariances, residual_kappa
-from focalgrid.calib.lines import RidgeLine
+from focalgrid.calib.estimate.kappa import _autocovariances, residual_kappa
+from focalgrid.calib.grid.lines import RidgeLine
 
 
 def _line(rng, n, gaps=(), start=0, density=1.0, corr=0.0):

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from mcstats import std_ratio_bounds, within
 
-from focalgrid.calib.distortion import Distortion
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.intrinsics_io import (
-    PARAMETERS,
-    CameraUncertainty,
-    read_camera_file,
+from focalgrid.calib.camera.camerafile import PARAMETERS, CameraUncertainty
+from focalgrid.calib.camera.distortion import Distortion
+from focalgrid.calib.camera.readers import read_camera_file
+from focalgrid.calib.checkerboard.lens_calibration import (
+    _object_points,
+    calibrate_lens_corners,
 )
-from focalgrid.calib.lens import _object_points, calibrate_lens_corners
+from focalgrid.calib.core.errors import InputError
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.cli import main
 
@@ -70,7 +70,8 @@ def test_fix_k3_holds_k3_at_zero_outside_both_covariances(tmp_path):
     """``fix_k3`` (CALIB_FIX_K3): k3 = 0 exactly, no variance, one more residual
     degree of freedom; the lens (whose k3 is 0) still recovered; and the camera
     now fits Kalibr's radtan, read back as written."""
-    from focalgrid.calib.camera_formats import CameraModel, format_camera
+    from focalgrid.calib.camera.camerafile import CameraModel
+    from focalgrid.calib.camera.writers import format_camera
 
     rng = np.random.default_rng(11)
     noisy = [v + rng.normal(0, 0.1, v.shape) for v in _views(rng)]

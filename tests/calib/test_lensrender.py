@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.lensrender import LensModel, apply_lens, source_frame
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
-from focalgrid.calib.synthetic import render_design
+from focalgrid.calib.synth.lensrender import LensModel, apply_lens, source_frame
+from focalgrid.calib.synth.synthetic import render_design
 
 W, H = 960, 540
 F = 35.0 / 36.0 * W

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib import lines as ln
-from focalgrid.calib import sampling as sp
+from focalgrid.calib.grid import lines as ln
+from focalgrid.calib.grid import sampling as sp
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -9,12 +9,16 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.errors import NotObservableError
-from focalgrid.calib.focal import FocalEstimate, estimate_focal, renormalized_std
-from focalgrid.calib.multiview import ViewObservation, fuse_views
-from focalgrid.calib.vanishing import VanishingPoint
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import NotObservableError
+from focalgrid.calib.estimate.focal import (
+    FocalEstimate,
+    estimate_focal,
+    renormalized_std,
+)
+from focalgrid.calib.estimate.multiview import ViewObservation, fuse_views
+from focalgrid.calib.estimate.vanishing import VanishingPoint
+from focalgrid.calib.synth import synthetic as sy
 
 ALPHA = math.radians(90.0)
 CAM = Camera(1000.0, 1280, 960)
@@ -263,7 +267,7 @@ def test_a_view_without_a_finite_answer_is_refused():
 
 
 def test_one_calibration_fused_is_that_calibration():
-    from focalgrid.calib.design import DesignParams, design_pattern
+    from focalgrid.calib.pattern.design import DesignParams, design_pattern
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     cam = Camera(35.0 / 36.0 * 640, 640, 360)

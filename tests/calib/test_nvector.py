@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from focalgrid.calib.nvector import (
+from focalgrid.calib.estimate.nvector import (
     CovarianceModel,
     line_covariances,
     point_nvectors,

@@ -1,15 +1,15 @@
-"""Depth of field and diffraction of the design (calib/optics.py), against the thin
-lens by hand and the numbers issue 14 measured on the default design."""
+"""Depth of field and diffraction of the design (calib/pattern/optics.py), against
+the thin lens by hand and the numbers issue 14 measured on the default design."""
 
 import math
 
 import pytest
 from clirun import run_cli
 
-from focalgrid.calib.camera import blender_intrinsics
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.optics import (
+from focalgrid.calib.camera.model import blender_intrinsics
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.pattern.optics import (
     RESOLVABLE_GAP_FACTOR,
     OpticsParams,
     airy_diameter_mm,
@@ -123,7 +123,7 @@ def test_optimize_for_optics_fits_the_spread():
     not; a sharp enough lens keeps the default number of lines."""
     from dataclasses import replace
 
-    from focalgrid.calib.optics import optimize_for_optics
+    from focalgrid.calib.pattern.optics import optimize_for_optics
 
     cam = blender_intrinsics(35.0, 36.0, 1920, 1080).camera()
     params = DesignParams(camera=cam, lens_mm=35.0, sensor_width_mm=36.0)

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from focalgrid.calib.distortion import Distortion, DistortionModel
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.camera.distortion import Distortion, DistortionModel
+from focalgrid.calib.core.errors import InputError
 from focalgrid.calib.photo import (
     MIN_TILT_WITH_DISTORTION_DEG,
     DistortionSetup,

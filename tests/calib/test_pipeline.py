@@ -10,19 +10,14 @@ import numpy as np
 import pytest
 
 import focalgrid.calib as calib
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.errors import InputError
-from focalgrid.calib.kappa import KappaMethod
-from focalgrid.calib.nvector import CovarianceModel
-from focalgrid.calib.pipeline import (
-    Calibration,
-    CalibrationOptions,
-    Target,
-    calibrate,
-)
-from focalgrid.calib.theory import ALPHA_STAR_DEG
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.estimate.kappa import KappaMethod
+from focalgrid.calib.estimate.nvector import CovarianceModel
+from focalgrid.calib.estimate.theory import ALPHA_STAR_DEG
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.pipeline import Calibration, CalibrationOptions, Target, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.kappa import KappaMethod
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.estimate.kappa import KappaMethod
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
 CAM = Camera(35.0 / 36.0 * 800, 800, 450)
 TRIALS = 40

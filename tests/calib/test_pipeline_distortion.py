@@ -5,12 +5,12 @@ distortion; ignoring it biases f, passing it recovers f."""
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
-distortion = pytest.importorskip("focalgrid.calib.distortion")
+distortion = pytest.importorskip("focalgrid.calib.camera.distortion")
 
 
 class _Recorder:
@@ -48,7 +48,7 @@ def test_identity_hook_is_called_with_the_settling_focal_length():
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-9)
     # with a distortion the profiles are re-centred on the (possibly curved)
     # strokes, while the plain path settles its straight lines first
-    # (calib/settle.py): the two sample other places of the strokes, and so
+    # (calib/grid/fixed_point.py): the two sample other places of the strokes, and so
     # differ by their sampling scatter, sd 0.82 sigma over 20 seeds of this
     # image (largest 1.47); 2.5 sigma is three of those sd
     c = calibrate(img)
@@ -247,7 +247,7 @@ def test_blender_photo_calibration_distortion_option(
 
 
 def test_distortion_option_errors(barrel_png):
-    from focalgrid.calib.errors import InputError, PatternNotFoundError
+    from focalgrid.calib.core.errors import InputError, PatternNotFoundError
 
     path, _, dist = barrel_png
     with pytest.raises(InputError, match="not both"):

@@ -8,16 +8,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern, pose_matrix
-from focalgrid.calib.errors import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import (
     FocalgridError,
     InputError,
     NotObservableError,
     PatternNotFoundError,
 )
+from focalgrid.calib.pattern.design import DesignParams, design_pattern, pose_matrix
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
 W, H = 640, 480

@@ -9,15 +9,11 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import (
-    Calibration,
-    CalibrationOptions,
-    KappaMethod,
-    calibrate,
-)
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.estimate.kappa import KappaMethod
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.pipeline import Calibration, CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
 W, H = 960, 540

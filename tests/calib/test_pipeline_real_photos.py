@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from focalgrid.calib.distortion import Distortion
+from focalgrid.calib.camera.distortion import Distortion
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT.parent / "shared/data/opencv-left"
@@ -259,7 +259,7 @@ def test_markdown_table(table, tmp_path):
 def test_edge_method_never_crashes():
     """Without --board (the board-size-free edge method) every view gives a
     result or the project's own error; left13 used to crash in kappa."""
-    from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.core.errors import FocalgridError
     from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     rp = _script()
@@ -342,7 +342,7 @@ def test_calibrate_photo_board_as_the_blender_operator():
     Checkerboard field): the board with the reference distortion within 1.5 %
     inside its interval, also with the size found ('auto'); the operator's
     default (k1 estimated) refused with what to supply."""
-    from focalgrid.calib.errors import FocalgridError
+    from focalgrid.calib.core.errors import FocalgridError
     from focalgrid.calib.photo import DistortionSetup, PhotoSetup, calibrate_photo
 
     rp = _script()
@@ -395,8 +395,8 @@ def test_cli_without_board_finds_the_size(capsys):
 def test_board_size_found_on_every_view():
     """Without --board the size is found, 9x6, on all twelve photos, the same
     every run (OpenCV's RNG seeded)."""
-    from focalgrid.calib.checkerboard import find_board_size
-    from focalgrid.calib.imageio import load_image
+    from focalgrid.calib.checkerboard.corners import find_board_size
+    from focalgrid.calib.core.imageio import load_image
 
     for view in (*STRONG, *WEAK):
         g = load_image(DATA / f"{view}.jpg")

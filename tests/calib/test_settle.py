@@ -1,16 +1,16 @@
-"""calib/settle.py: starts a pixel apart settle onto the same lines, so that the
-refinement's decisions (calib/lines.py) are the same from a Hough search as from a
-video's previous frame; duplicates of one stroke are one line."""
+"""calib/grid/fixed_point.py: starts a pixel apart settle onto the same lines, so
+that the refinement's decisions (calib/grid/lines.py) are the same from a Hough
+search as from a video's previous frame; duplicates of one stroke are one line."""
 
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import detect_grid_lines, prior_lines
-from focalgrid.calib.imageio import load_image
-from focalgrid.calib.settle import SETTLED_PX, distinct_lines, settle_lines
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.imageio import load_image
+from focalgrid.calib.grid.detection import detect_grid_lines, prior_lines
+from focalgrid.calib.grid.fixed_point import SETTLED_PX, distinct_lines, settle_lines
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 
 W, H = 640, 360
 

@@ -1,4 +1,4 @@
-"""Focal solver (calib/solver.py): f and V[f] for a principal point and a
+"""Focal solver (calib/estimate/solver.py): f and V[f] for a principal point and a
 distortion, and the outlier rounds."""
 
 import dataclasses
@@ -7,19 +7,19 @@ import math
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import detect_grid_lines
-from focalgrid.calib.imageio import load_image
-from focalgrid.calib.kappa import KappaMethod
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
-from focalgrid.calib.solver import (
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.imageio import load_image
+from focalgrid.calib.estimate.kappa import KappaMethod
+from focalgrid.calib.estimate.solver import (
     FocalSolver,
     SolverOptions,
     line_sets,
     outlying_lines,
 )
+from focalgrid.calib.grid.detection import detect_grid_lines
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540
 PP = ((W - 1) / 2, (H - 1) / 2)

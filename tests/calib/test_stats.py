@@ -1,4 +1,4 @@
-"""calib/stats.py: the interval's quantile and first-order propagation."""
+"""calib/core/stats.py: the interval's quantile and first-order propagation."""
 
 import math
 from statistics import NormalDist
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
-from focalgrid.calib.stats import propagate_variance, quantile
+from focalgrid.calib.core.stats import propagate_variance, quantile
 
 
 def test_quantile_is_student_t_or_normal():

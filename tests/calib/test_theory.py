@@ -9,7 +9,7 @@ import pytest
 from clirun import run_cli
 from scipy.optimize import minimize
 
-from focalgrid.calib import theory
+from focalgrid.calib.estimate import theory
 
 TOL = 1e-8  # the paper prints 8-10 digits, truncated
 
@@ -40,7 +40,7 @@ def test_theorem1_at_alpha_star_agrees_with_theorem2():
 
 
 def test_square_grid_numbers():
-    s = theory.summary()
+    s = theory.optimal_grid_summary()
     assert s["square_theta_deg"] == pytest.approx(58.6106, abs=1e-4)
     assert s["square_beta_deg"] == pytest.approx(47.4422, abs=1e-4)
     assert s["std_ratio"] == pytest.approx(0.8843, abs=1e-4)

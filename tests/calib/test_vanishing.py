@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from focalgrid.calib.nvector import (
+from focalgrid.calib.estimate.nvector import (
     CovarianceModel,
     line_covariances,
     point_nvectors,
     segment_nvectors,
 )
-from focalgrid.calib.vanishing import renormalize, vanishing_point_px
+from focalgrid.calib.estimate.vanishing import renormalize, vanishing_point_px
 
 PP = (639.5, 479.5)
 F = 900.0

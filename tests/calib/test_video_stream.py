@@ -7,7 +7,7 @@ makes the next one a full detection; and ``detection.prior_lines`` leaves
 detection unchanged outside its block.
 
 The issue asks for agreement within 0.1 sigma. Both paths settle the lines
-first (calib/settle.py: a refinement without discrete decisions, whose fixed
+first (calib/grid/fixed_point.py: a refinement without discrete decisions, whose fixed
 point does not depend on the start) and take the refinement's decisions once,
 from the settled lines; the stream starts from every line the previous frame
 detected (Calibration.detected_segments), so both mask the same crossings."""
@@ -17,11 +17,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.detection import prior_lines
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.grid.detection import prior_lines
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.calib.video import calibrate_frames, streamable
 
 W, H = 640, 360
@@ -106,7 +106,7 @@ def test_the_stream_confirms_the_families_instead_of_searching(zoom, monkeypatch
     """After the first frame the previous frame's families are only confirmed
     (families.confirm_split), never searched for, and each frame reports how
     many of its detected lines are of each family."""
-    from focalgrid.calib import families
+    from focalgrid.calib.grid import families
 
     frames, _, opts, _, streamed = zoom
     for r in streamed:
@@ -135,7 +135,7 @@ def test_lost_frame_then_full_detection(zoom):
 
 
 def test_streaming_ignored_with_lens_distortion():
-    from focalgrid.calib.distortion import DistortionModel
+    from focalgrid.calib.camera.distortion import DistortionModel
 
     assert streamable(CalibrationOptions())
     assert not streamable(CalibrationOptions(estimate_distortion=DistortionModel.K1))

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.calib.video import CSV_HEADER
 from focalgrid.cli import main
 

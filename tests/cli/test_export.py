@@ -11,11 +11,12 @@ import cv2
 import numpy as np
 import pytest
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.camera_formats import FORMATS, CameraModel, format_camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.intrinsics_io import read_camera_file
+from focalgrid.calib.camera.camerafile import CameraModel
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.camera.readers import read_camera_file
+from focalgrid.calib.camera.writers import FORMATS, format_camera
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import exporting, main
 
 W, H = 640, 480

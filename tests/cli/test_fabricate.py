@@ -8,9 +8,9 @@ import pytest
 
 import focalgrid.cad as cad
 from focalgrid.cad import printable
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.design import DesignParams, design_pattern
-from focalgrid.calib.errors import InputError
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.core.errors import InputError
+from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.cli import main
 
 

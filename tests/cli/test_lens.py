@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from clirun import run_cli
 
-from focalgrid.calib import synthetic as sy
-from focalgrid.calib.camera import Camera
-from focalgrid.calib.intrinsics_io import PARAMETERS, read_camera_file
+from focalgrid.calib.camera.camerafile import PARAMETERS
+from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.camera.readers import read_camera_file
+from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
 F_TRUE = 600.0

@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from focalgrid.calib.design import Design
+from focalgrid.calib.pattern.design import Design
 from focalgrid.cli import main
 
 

@@ -12,13 +12,13 @@ def synthetic_verify_optics(
     cam, out_dir: Path, *, samples: int, f_number, k1, k2
 ) -> dict:
     """:meth:`focalgrid.study.Renderer.verify_optics` drawn with
-    calib/synthetic.py: the design exactly projected into the wide supersampled
-    frame and remapped through (k1, k2) by calib/lensrender.py; the depth of
+    calib/synth/synthetic.py: the design exactly projected into the wide supersampled
+    frame and remapped through (k1, k2) by calib/synth/lensrender.py; the depth of
     field as a Gaussian blur of 4 / N px (a stand-in, not Blender's optics)."""
-    from focalgrid.calib.camera import Camera, blender_intrinsics
-    from focalgrid.calib.design import DesignParams, design_pattern
-    from focalgrid.calib.lensrender import LensModel, apply_lens, source_frame
-    from focalgrid.calib.synthetic import render_design
+    from focalgrid.calib.camera.model import Camera, blender_intrinsics
+    from focalgrid.calib.pattern.design import DesignParams, design_pattern
+    from focalgrid.calib.synth.lensrender import LensModel, apply_lens, source_frame
+    from focalgrid.calib.synth.synthetic import render_design
     from focalgrid.study.trials import calibrate_fn, focalgrid_trial
 
     w, h = cam.resolution

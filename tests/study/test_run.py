@@ -1,5 +1,5 @@
 """study/run.py: the whole study without Blender, through a renderer that draws
-the patterns with calib/synthetic.py (no light box, no Cycles noise)."""
+the patterns with calib/synth/synthetic.py (no light box, no Cycles noise)."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ class SyntheticRenderer:
         return None
 
     def _design(self, cam: CameraSpec, **kw):
-        from focalgrid.calib.camera import blender_intrinsics
-        from focalgrid.calib.design import DesignParams, design_pattern
+        from focalgrid.calib.camera.model import blender_intrinsics
+        from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
         w, h = cam.resolution
         camera = blender_intrinsics(
@@ -36,7 +36,7 @@ class SyntheticRenderer:
         return design_pattern(DesignParams(camera=camera, **given))
 
     def _draw(self, design, out_dir: Path) -> str:
-        from focalgrid.calib.synthetic import render_design
+        from focalgrid.calib.synth.synthetic import render_design
 
         self.renders += 1
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -58,7 +58,7 @@ class SyntheticRenderer:
         return calibrate_cached(res, out_dir)
 
     def render_grid(self, cam, out_dir: Path, *, samples, seed, tilt_deg, **kw):
-        from focalgrid.calib.design import pose_matrix
+        from focalgrid.calib.pattern.design import pose_matrix
 
         d = self._design(cam, **kw)
         if tilt_deg is not None:

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .distortion import Distortion
-from .errors import InputError
+from ..camera import Distortion
+from ..core import InputError
 
 #: Rows of the supersampled output handled per chunk (bounds the memory).
 _CHUNK_ROWS = 256

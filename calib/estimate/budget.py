@@ -22,9 +22,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import InputError, NotObservableError
+from ..core import InputError, NotObservableError, propagate_variance
 from .focal import FocalEstimate, focal_variance, renormalized_std
-from .stats import propagate_variance
 
 #: The largest sigma_f / f for which an answer is still given.
 MAX_RELATIVE_STD = 0.1
@@ -184,7 +183,7 @@ def camera_variance(
     Raises:
         InputError: if the covariance is not 8 x 8.
     """
-    from .distortion import COEFFICIENT_NAMES
+    from ..camera import COEFFICIENT_NAMES
 
     cov = np.array(unc.cov, dtype=float)
     if cov.shape != (8, 8):

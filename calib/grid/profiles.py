@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .imageio import srgb_to_linear
+from ..core import srgb_to_linear
 
 
 def sample_image(img: np.ndarray, pts: np.ndarray) -> np.ndarray:

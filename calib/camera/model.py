@@ -20,7 +20,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .errors import InputError
+from ..core import InputError
 
 
 class SensorFit(StrEnum):

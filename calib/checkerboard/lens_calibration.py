@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, PatternNotFoundError
-from .intrinsics_io import PARAMETERS
+from ..camera import PARAMETERS
+from ..core import InputError, PatternNotFoundError
 
 #: Fewest views with the board found for a lens calibration (five distortion
 #: coefficients, f and the principal point need several poses; the jackknife
@@ -211,8 +211,8 @@ def calibrate_lens(
         InputError: unreadable photos, photos of different sizes, or fewer than
             :data:`MIN_VIEWS` views with the board found.
     """
-    from .checkerboard import find_board_corners, parse_board
-    from .imageio import load_image
+    from ..core import load_image
+    from .corners import find_board_corners, parse_board
 
     board = parse_board(board)
     paths = [Path(p) for p in images]

@@ -39,7 +39,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .errors import InputError
+from ..core import InputError
 
 #: Names of the five coefficients, in OpenCV's order.
 COEFFICIENT_NAMES: tuple[str, ...] = ("k1", "k2", "p1", "p2", "k3")

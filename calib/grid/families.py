@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import PatternNotFoundError
+from ..core import PatternNotFoundError
 
 #: Vanishing points are proposed by the pairs of at most this many of the longest
 #: remaining lines (every line still votes). A 4K frame's coarse search gives about

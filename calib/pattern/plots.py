@@ -6,8 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import theory
-from .errors import InputError
+from ..core import InputError
+from ..estimate import (
+    ALPHA_STAR,
+    ALPHA_STAR_DEG,
+    THETA_STAR_DEG,
+    inverse_variance_grid,
+    normalised_variance,
+    variance_curve,
+)
 
 
 def _pyplot():
@@ -42,17 +49,16 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     written = []
 
     alphas = np.radians(np.linspace(5.0, 175.0, 341))
-    v = theory.variance_curve(alphas)
+    v = variance_curve(alphas)
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     ax.plot(np.degrees(alphas), v, color="C0", lw=2)
     ax.axhline(1.0, color="0.6", lw=0.8, ls=":")
     ax.plot(
-        [theory.ALPHA_STAR_DEG],
-        [theory.normalised_variance(theory.ALPHA_STAR)],
+        [ALPHA_STAR_DEG],
+        [normalised_variance(ALPHA_STAR)],
         "o",
         color="C3",
-        label=f"α* = {theory.ALPHA_STAR_DEG:.2f}°, V = "
-        f"{theory.normalised_variance(theory.ALPHA_STAR):.4f}",
+        label=f"α* = {ALPHA_STAR_DEG:.2f}°, V = {normalised_variance(ALPHA_STAR):.4f}",
     )
     ax.plot([90.0], [1.0], "s", color="0.3", label="square grid, V = 1")
     ax.set_ylim(0, 4)
@@ -70,15 +76,15 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     plt.close(fig)
 
     th = np.radians(np.linspace(1.0, 89.0, 177))
-    grid = theory.inverse_variance_grid(th, th, theory.ALPHA_STAR)
+    grid = inverse_variance_grid(th, th, ALPHA_STAR)
     fig, ax = plt.subplots(figsize=(5.6, 5.0), dpi=120)
     levels = np.linspace(0.1, 1.0, 10)
     cs = ax.contour(np.degrees(th), np.degrees(th), grid, levels=levels, cmap="viridis")
     ax.clabel(cs, fmt="%.1f", fontsize=8)
-    ax.plot([theory.THETA_STAR_DEG], [theory.THETA_STAR_DEG], "+", color="C3", ms=12)
+    ax.plot([THETA_STAR_DEG], [THETA_STAR_DEG], "+", color="C3", ms=12)
     ax.annotate(
-        f"θ = θ' = {theory.THETA_STAR_DEG:.2f}°",
-        (theory.THETA_STAR_DEG, theory.THETA_STAR_DEG),
+        f"θ = θ' = {THETA_STAR_DEG:.2f}°",
+        (THETA_STAR_DEG, THETA_STAR_DEG),
         textcoords="offset points",
         xytext=(-40, -60),
         color="C3",
@@ -86,9 +92,7 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     )
     ax.set_xlabel("θ (degrees)")
     ax.set_ylabel("θ' (degrees)")
-    ax.set_title(
-        f"Figure 8b: 1/V(θ, θ', α*) (max = 1), α* = {theory.ALPHA_STAR_DEG:.2f}°"
-    )
+    ax.set_title(f"Figure 8b: 1/V(θ, θ', α*) (max = 1), α* = {ALPHA_STAR_DEG:.2f}°")
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import PatternNotFoundError
+from ..core import PatternNotFoundError
 from .lines import RidgeLine
 
 #: The Hough search runs on the reduced copy halved until its long side is at most
@@ -319,7 +319,7 @@ def _settled_refinement(
     frame does not search for: a stray line across a stroke is left to the
     robust fits). Returns (fitted, stroke width, half window)."""
     from . import lines as ln
-    from .settle import distinct_lines, settle_lines
+    from .fixed_point import distinct_lines, settle_lines
 
     start = coarse[np.concatenate(split.families)]
     width0 = _stroke_width_guess(fine, coarse[split.families[0]], dark=dark)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .imageio import srgb_to_linear
+from ..core import srgb_to_linear
 from .lines import RidgeLine, refit_lines
 from .profiles import profile_variances
 

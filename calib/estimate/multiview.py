@@ -45,9 +45,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import InputError, NotObservableError, quantile
 from .budget import MAX_RELATIVE_STD
-from .errors import InputError, NotObservableError
-from .stats import quantile
 
 __all__ = [
     "JointCalibration",

@@ -32,8 +32,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .profiles import profile_variances
+from ..core import InputError
+from ..grid import profile_variances
 
 #: Default wavelength (nm): the middle of the visible band (green).
 WAVELENGTH_NM = 550.0

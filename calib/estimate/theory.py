@@ -158,7 +158,7 @@ def normalised_variance(alpha: float) -> float:
     return variance_at_optimum(alpha) / variance_at_optimum(math.pi / 2.0)
 
 
-def summary() -> dict[str, float]:
+def optimal_grid_summary() -> dict[str, float]:
     """The optimal pattern and the square-grid comparison (the ``theory`` command).
 
     Returns:

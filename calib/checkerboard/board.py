@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import InputError, NotObservableError
+from ..core import InputError, NotObservableError
 
 #: The jackknife groups: corner rows and corner columns.
 GROUPS = ("rows", "cols")
@@ -90,7 +90,7 @@ def board_points(board: tuple[int, int], cell: tuple[float, float] = (1.0, 1.0))
 def _n_free(estimate) -> int:
     if estimate is None:
         return 0
-    from .distortion import DistortionModel
+    from ..camera import DistortionModel
 
     return 2 if DistortionModel(estimate) is DistortionModel.K1K2 else 1
 
@@ -100,7 +100,7 @@ def _lens(p: np.ndarray, distortion, estimate):
     seven of f and the pose)."""
     if estimate is None:
         return distortion
-    from .distortion import Distortion, DistortionModel
+    from ..camera import Distortion, DistortionModel
 
     model = DistortionModel(estimate)
     if model is DistortionModel.DIVISION:
@@ -299,7 +299,7 @@ def _check_pinhole(c, X, pp, x0, f: float, board) -> None:
     differs from 0 by more than :data:`ESTIMATED_DISTORTION_MAX_Z` standard
     errors (a distorting lens taken as a pinhole biases f by tens of per cent with
     an interval that does not show it)."""
-    from .distortion import DistortionModel
+    from ..camera import DistortionModel
 
     k = DistortionModel.K1
     sol = _least_squares(c, X, pp, None, k, np.r_[x0, 0.0])

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
-from .focal import LineSet
-from .imageio import linear_to_srgb8
+from ..camera import Camera
+from ..core import linear_to_srgb8
+from ..estimate import LineSet
 
 
 def plate_axes(beta_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -176,7 +176,7 @@ def optimal_grid_trials(
     Returns:
         tuple[FocalEstimate, Camera]: the batched estimate and the camera.
     """
-    from .focal import estimate_focal
+    from ..estimate import estimate_focal
 
     alpha = math.radians(66.42182152)
     cam = camera or Camera(1000.0, 1280, 960)
@@ -349,7 +349,7 @@ def render_design(
     clutter: int = 0,
     **kwargs,
 ) -> SyntheticImage:
-    """Render a :class:`~focalgrid.calib.design.Design` (white plate, black strokes).
+    """Render a :class:`~..pattern.Design` (white plate, black strokes).
 
     Args:
         design (Design): the pattern (``stroke_polygons()``, ``T_cam_plate``,
@@ -461,7 +461,7 @@ def render_checkerboard(
     Returns:
         SyntheticImage: with the corner-line families as ``segments``.
     """
-    from .design import pose_matrix
+    from ..pattern import pose_matrix
 
     T = pose_matrix(math.radians(beta_deg), distance_mm)
     yaw = math.radians(board_yaw_deg)

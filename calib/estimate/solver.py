@@ -19,10 +19,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import NotObservableError
+from ..core import NotObservableError
+from ..grid import RidgeLine
 from .focal import FocalEstimate, LineSet, estimate_focal
 from .kappa import KappaEstimate, KappaMethod, estimate_kappa
-from .lines import RidgeLine
 from .nvector import CovarianceModel, segment_nvectors
 
 #: Families of lines: one list of fitted lines per family.
@@ -172,7 +172,7 @@ class FocalSolver:
         return est, sets, kest, lines
 
     def _solve(self, fams, pp, f0, distortion) -> FocalSolution:
-        from .lines import refit_lines
+        from ..grid import refit_lines
         from .plumbline import solve_focal_fixed_point
 
         if distortion is None:

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import theory
-from .camera import Camera
-from .errors import InputError
+from ..camera import Camera
+from ..core import InputError
+from ..estimate import ALPHA_STAR_DEG, optimal_beta
 
 SCHEMA = "focalgrid.design/1"
 
@@ -401,7 +401,7 @@ class DesignParams:
     """
 
     camera: Camera
-    alpha_deg: float = theory.ALPHA_STAR_DEG
+    alpha_deg: float = ALPHA_STAR_DEG
     beta_deg: float | None = None
     lines_per_family: int | None = None
     stroke_width_px: float = 4.0
@@ -595,7 +595,7 @@ class Design:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the JSON atomically (temporary file + rename)."""
-        from .fileio import write_text_atomic
+        from ..core import write_text_atomic
 
         return write_text_atomic(path, self.to_json())
 
@@ -623,7 +623,7 @@ def _check(params: DesignParams) -> tuple[float, float]:
         raise InputError(f"α must be between 0° and 180°, got {alpha_deg:g}°")
     alpha = math.radians(alpha_deg)
     beta = (
-        theory.optimal_beta(alpha)
+        optimal_beta(alpha)
         if params.beta_deg is None
         else math.radians(float(params.beta_deg))
     )

@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .detection import Detection, detect_lines
-from .errors import InputError
-from .lines import RidgeLine, fit_points
+from ..core import InputError
+from ..grid import Detection, RidgeLine, detect_lines, fit_points
 
 
 def edge_response(grey: np.ndarray, *, sigma_px: float = 1.0) -> np.ndarray:
@@ -72,7 +71,7 @@ def parse_board(board) -> tuple[int, int]:
     Raises:
         InputError: if it is not two integers >= 3.
     """
-    from .fileio import parse_pair
+    from ..core import parse_pair
 
     cols, rows = parse_pair(
         board,
@@ -102,7 +101,7 @@ def find_board_corners(grey: np.ndarray, board: tuple[int, int]) -> np.ndarray:
     """
     import cv2
 
-    from .errors import PatternNotFoundError
+    from ..core import PatternNotFoundError
 
     g8 = np.clip(np.round(grey * 255.0), 0, 255).astype(np.uint8)
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE

@@ -25,7 +25,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from .lines import RidgeLine
+from ..grid import RidgeLine
 
 
 class KappaMethod(StrEnum):
@@ -81,7 +81,7 @@ def residual_kappa(lines: list[RidgeLine], *, max_lag: int = 6) -> KappaEstimate
     """
     lines = [ln for ln in lines if len(ln.residuals) >= 3]
     if not lines:
-        from .errors import PatternNotFoundError
+        from ..core import PatternNotFoundError
 
         raise PatternNotFoundError("no line has enough points to estimate kappa")
     cov = _autocovariances(lines, max_lag)

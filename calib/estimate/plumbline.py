@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .distortion import (
+from ..camera import (
     COEFFICIENT_NAMES,
     FREE_COEFFICIENTS,
     Distortion,
@@ -27,8 +27,7 @@ from .distortion import (
     division_undistort,
     undistort_normalised,
 )
-from .errors import InputError, NotObservableError
-from .stats import propagate_variance
+from ..core import InputError, NotObservableError, propagate_variance
 
 
 # ----------------------------------------------------------------- plumb line

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import PatternNotFoundError
+from ..core import PatternNotFoundError
 from .sampling import (
     Runs,
     crossings,

@@ -33,13 +33,24 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..core import InputError
+from .camerafile import (
+    BLENDER_SCHEMA,
+    CAMERA_SCHEMA,
+    COLMAP_OFFSET_PX,
+    COLMAP_PARAMS,
+    PARAMETERS,
+    CameraFile,
+    CameraModel,
+    CameraUncertainty,
+)
 from .distortion import COEFFICIENT_NAMES
-from .errors import InputError
 
 _K_KEYS = (
     "camera_matrix",
@@ -63,68 +74,6 @@ _W_KEYS = ("image_width", "width", "imageWidth")
 _H_KEYS = ("image_height", "height", "imageHeight")
 _SIZE_KEYS = ("image_size", "imageSize", "size", "resolution")
 _STD_KEYS = ("std_deviations_intrinsics", "stdDeviationsIntrinsics")
-#: The calibration parameters a camera file's covariance may cover, in this order:
-#: the focal length its distortion is normalised by, the principal point and
-#: OpenCV's five distortion coefficients.
-PARAMETERS: tuple[str, ...] = ("f", "cx", "cy", *COEFFICIENT_NAMES)
-
-
-@dataclass(frozen=True)
-class CameraUncertainty:
-    """Covariance of a previous calibration's parameters (:data:`PARAMETERS`).
-
-    Attributes:
-        cov (ndarray (8, 8)): covariance over f (px), cx, cy (px) and k1, k2, p1,
-            p2, k3; zero rows for parameters the file does not cover.
-        dof (float): degrees of freedom of that estimate (a jackknife over n views:
-            n - 1; inf when taken as known).
-        method (str): how it was obtained, for the report.
-    """
-
-    cov: np.ndarray
-    dof: float = math.inf
-    method: str = ""
-
-    def std(self) -> np.ndarray:
-        """Standard deviations in the order of :data:`PARAMETERS`."""
-        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
-
-    def restricted(self, names) -> CameraUncertainty:
-        """A copy covering only the parameters ``names`` (the others exact)."""
-        keep = np.array([n in set(names) for n in PARAMETERS])
-        cov = np.where(np.outer(keep, keep), self.cov, 0.0)
-        return CameraUncertainty(cov, self.dof, self.method)
-
-    def combined(self, other: CameraUncertainty | None) -> CameraUncertainty:
-        """This and ``other`` (of other parameters) as independent: the covariances
-        add, the degrees of freedom are the smaller."""
-        if other is None:
-            return self
-        methods = "; ".join(m for m in (self.method, other.method) if m)
-        return CameraUncertainty(
-            self.cov + other.cov, min(self.dof, other.dof), methods
-        )
-
-    @property
-    def is_zero(self) -> bool:
-        return not np.any(np.diag(self.cov) > 0)
-
-
-@dataclass(frozen=True)
-class CameraFile:
-    """What a calibration file holds (see :func:`read_camera_file`)."""
-
-    K: np.ndarray
-    dist: np.ndarray | None
-    image_size: tuple[int, int] | None
-    uncertainty: CameraUncertainty | None = None
-    #: ``dist`` is the division model's lambda in k1 (``focalgrid.camera/1``'s
-    #: ``"distortion_model": "division"``), not OpenCV's k1.
-    division: bool = False
-
-    @property
-    def principal_point(self) -> tuple[float, float]:
-        return (float(self.K[0, 2]), float(self.K[1, 2]))
 
 
 def _check_cov(c: np.ndarray, path: Path, what: str) -> np.ndarray:
@@ -388,8 +337,6 @@ def read_camera_file(path: str | Path) -> CameraFile:
     if not p.is_file():
         raise InputError(f"camera file not found: {p}")
     text = p.read_text(errors="replace")
-    from .camera_formats import read_other_format
-
     other = read_other_format(p, text)
     if other is not None:
         return other
@@ -462,3 +409,278 @@ def parse_principal_point(text: str) -> tuple[float, float]:
     raise InputError(
         f"--principal-point expects 'cx,cy' (pixels) or a calibration file, got {t!r}"
     )
+
+
+# ---------------------------------------- COLMAP, Kalibr and the Blender JSON
+# ------------------------------------------------------------------ readers
+def _colmap_lines(text: str) -> list[list[str]] | None:
+    rows = [
+        line.split()
+        for line in text.splitlines()
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    if not rows:
+        return None
+    for r in rows:
+        if len(r) < 5 or not r[0].isdigit() or not re.fullmatch(r"[A-Z_]+", r[1]):
+            return None
+    return rows
+
+
+def _read_colmap(rows: list[list[str]], path: Path) -> CameraFile:
+    if len(rows) != 1:
+        raise InputError(
+            f"{path}: a COLMAP cameras.txt with {len(rows)} cameras; focalgrid reads "
+            "one camera per file"
+        )
+    _, name, w, h, *values = rows[0]
+    if name not in COLMAP_PARAMS:
+        raise InputError(
+            f"{path}: COLMAP camera model {name} is not supported (one of "
+            f"{', '.join(COLMAP_PARAMS)})"
+        )
+    names = COLMAP_PARAMS[name]
+    if len(values) != len(names):
+        raise InputError(
+            f"{path}: COLMAP {name} has {len(names)} parameters, got {len(values)}"
+        )
+    try:
+        p = dict(zip(names, (float(v) for v in values), strict=True))
+        size = (int(w), int(h))
+    except ValueError as exc:
+        raise InputError(f"{path}: COLMAP camera line is not numeric") from exc
+    if any(p.get(k, 0.0) != 0 for k in ("k4", "k5", "k6")):
+        raise InputError(
+            f"{path}: FULL_OPENCV with k4-k6 (the rational model) is not supported"
+        )
+    fx = p.get("fx", p.get("f"))
+    fy = p.get("fy", fx)
+    cx, cy = p["cx"] - COLMAP_OFFSET_PX, p["cy"] - COLMAP_OFFSET_PX
+    K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    if not (fx > 0 and fy > 0):
+        raise InputError(f"{path}: COLMAP camera has no positive focal length")
+    dist = None
+    if len(names) > 3 + (name == "PINHOLE"):
+        dist = np.array([p.get(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3")])
+    return CameraFile(K, dist, size, None)
+
+
+def _yaml_scalar(text: str):
+    t = text.strip()
+    if t.startswith("["):
+        try:
+            return json.loads(t)
+        except json.JSONDecodeError:
+            inner = t.strip("[]").strip()
+            return [_yaml_scalar(v) for v in inner.split(",")] if inner else []
+    if len(t) >= 2 and t[0] == t[-1] and t[0] in "'\"":
+        return t[1:-1]
+    low = t.lower()
+    if low in ("null", "~", ""):
+        return None
+    if low in ("true", "false"):
+        return low == "true"
+    try:
+        return int(t)
+    except ValueError:
+        pass
+    try:
+        return float(t)
+    except ValueError:
+        return t
+
+
+def parse_simple_yaml(text: str, path: Path | str = "YAML") -> dict:
+    """A strict reader for the YAML subset camera files use: block maps by
+    indentation, scalars, flow sequences and block sequences of scalars or flow
+    sequences (Kalibr's ``T_cam_imu``). Anything else is an error.
+
+    Raises:
+        InputError: text outside that subset.
+    """
+    lines: list[tuple[int, str]] = []
+    for raw in text.splitlines():
+        s = re.sub(r"(^|\s)#.*$", "", raw).rstrip()
+        if not s.strip() or s.startswith("%") or s.strip() in ("---", "..."):
+            continue
+        if "\t" in s[: len(s) - len(s.lstrip())]:
+            raise InputError(f"{path}: tabs in YAML indentation")
+        lines.append((len(s) - len(s.lstrip(" ")), s.strip()))
+    pos = 0
+
+    def is_item(s: str) -> bool:
+        return s == "-" or s.startswith("- ")
+
+    def block(indent: int):
+        nonlocal pos
+        if is_item(lines[pos][1]):
+            out_list = []
+            while (
+                pos < len(lines) and lines[pos][0] == indent and is_item(lines[pos][1])
+            ):
+                item = lines[pos][1][1:].strip()
+                if re.match(r"^[^\[\"']+:\s", item + " "):
+                    raise InputError(f"{path}: maps inside YAML lists are not read")
+                out_list.append(_yaml_scalar(item))
+                pos += 1
+            return out_list
+        out: dict = {}
+        while pos < len(lines) and lines[pos][0] == indent:
+            s = lines[pos][1]
+            m = re.match(r"^([^:\[\]{}]+?|\"[^\"]*\"|'[^']*'):(\s+(.*))?$", s)
+            if not m or is_item(s):
+                raise InputError(f"{path}: cannot read YAML line {s!r}")
+            key = m.group(1).strip().strip("'\"")
+            rest = (m.group(3) or "").strip()
+            pos += 1
+            if rest and not rest.startswith(("!", "&", "*", "|", ">", "{")):
+                out[key] = _yaml_scalar(rest)
+            elif rest:
+                raise InputError(f"{path}: YAML feature {rest[:1]!r} is not read")
+            elif pos < len(lines) and (
+                lines[pos][0] > indent
+                or (lines[pos][0] == indent and is_item(lines[pos][1]))
+            ):
+                out[key] = block(lines[pos][0])
+            else:
+                out[key] = None
+        return out
+
+    if not lines:
+        raise InputError(f"{path}: empty YAML")
+    result = block(lines[0][0])
+    if pos != len(lines) or not isinstance(result, dict):
+        raise InputError(
+            f"{path}: cannot read YAML line {lines[min(pos, len(lines) - 1)][1]!r}"
+        )
+    return result
+
+
+def _numbers(value, n: int | None, what: str, path: Path) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{path}: {what} is not numeric") from exc
+    if (n is not None and a.size != n) or not np.all(np.isfinite(a)):
+        raise InputError(f"{path}: {what} must be {n} finite numbers")
+    return a
+
+
+def _read_kalibr(data: dict, path: Path) -> CameraFile:
+    cams = sorted(k for k in data if re.fullmatch(r"cam\d+", str(k)))
+    if len(cams) != 1:
+        raise InputError(
+            f"{path}: a Kalibr camchain with {len(cams)} cameras; focalgrid reads "
+            "one camera per file"
+        )
+    cam = data[cams[0]]
+    if not isinstance(cam, dict):
+        raise InputError(f"{path}: {cams[0]} is not a map")
+    if str(cam.get("camera_model", "pinhole")) != "pinhole":
+        raise InputError(
+            f"{path}: Kalibr camera_model {cam.get('camera_model')!r} is not "
+            "supported (pinhole)"
+        )
+    fu, fv, pu, pv = _numbers(cam.get("intrinsics"), 4, "intrinsics", path)
+    model = str(cam.get("distortion_model", "none"))
+    coeffs = cam.get("distortion_coeffs") or []
+    if model == "radtan":
+        d4 = _numbers(coeffs, 4, "radtan distortion_coeffs", path)
+        dist = np.concatenate([d4, [0.0]])
+    elif model == "none":
+        dist = None
+    else:
+        raise InputError(
+            f"{path}: Kalibr distortion_model {model!r} is not supported (radtan)"
+        )
+    w, h = _numbers(cam.get("resolution"), 2, "resolution", path)
+    K = np.array([[fu, 0.0, pu], [0.0, fv, pv], [0.0, 0.0, 1.0]])
+    if not (fu > 0 and fv > 0):
+        raise InputError(f"{path}: Kalibr intrinsics have no positive focal length")
+    return CameraFile(K, dist, (round(w), round(h)), None)
+
+
+def _read_blender(data: dict, path: Path) -> CameraFile:
+    from .model import blender_intrinsics
+
+    try:
+        w, h = (int(v) for v in data["resolution"])
+        ax, ay = (float(v) for v in data.get("pixel_aspect", (1.0, 1.0)))
+        bi = blender_intrinsics(
+            float(data["lens_mm"]),
+            float(data["sensor_width_mm"]),
+            w,
+            h,
+            sensor_height_mm=float(data.get("sensor_height_mm", 24.0)),
+            sensor_fit=str(data.get("sensor_fit", "AUTO")),
+            resolution_percentage=float(data.get("resolution_percentage", 100)),
+            pixel_aspect_x=ax,
+            pixel_aspect_y=ay,
+            shift_x=float(data.get("shift_x", 0.0)),
+            shift_y=float(data.get("shift_y", 0.0)),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{path}: incomplete Blender camera file ({exc})") from exc
+    K = np.array([[bi.fx, 0.0, bi.cx], [0.0, bi.fy, bi.cy], [0.0, 0.0, 1.0]])
+    d = data.get("dist_coeffs")
+    dist = None if d is None else _numbers(d, 5, "dist_coeffs", path)
+    return CameraFile(K, dist, (bi.width_px, bi.height_px), None)
+
+
+def read_other_format(path: Path, text: str) -> CameraFile | None:
+    """A COLMAP cameras.txt, Kalibr camchain or Blender camera JSON, or None when
+    ``text`` is none of those (the OpenCV, ROS and plain JSON readers of
+    :func:`~.intrinsics_io.read_camera_file` then apply)."""
+    stripped = text.lstrip()
+    if stripped.startswith("{"):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError:
+            return None
+        if isinstance(data, dict) and data.get("schema") == BLENDER_SCHEMA:
+            return _read_blender(data, path)
+        return None
+    rows = _colmap_lines(text)
+    if rows is not None:
+        return _read_colmap(rows, path)
+    if re.search(r"(?m)^cam\d+:\s*$", text) and "intrinsics:" in text:
+        return _read_kalibr(parse_simple_yaml(text, path), path)
+    return None
+
+
+def read_camera(path: str | Path) -> CameraModel:
+    """Any camera file :func:`~.intrinsics_io.read_camera_file` reads (every
+    format of :data:`FORMATS`), as a :class:`CameraModel`; a focalgrid JSON's
+    interval and estimated parameters come along."""
+    p = Path(path)
+    cf = read_camera_file(p)
+    model = CameraModel.from_camera_file(cf, source=str(p))
+    try:
+        data = json.loads(p.read_text())
+    except (ValueError, OSError):
+        return model
+    if isinstance(data, dict) and data.get("schema") == BLENDER_SCHEMA:
+        # the sensor across the image's x axis, when the file's fit says it is
+        fit = str(data.get("sensor_fit", "AUTO")).upper()
+        w, h = cf.image_size
+        if fit == "HORIZONTAL" or (fit == "AUTO" and w >= h):
+            return replace(model, sensor_width_mm=float(data["sensor_width_mm"]))
+        return model
+    if isinstance(data, dict) and data.get("schema") == CAMERA_SCHEMA:
+        iv, conf = data.get("interval_px"), data.get("confidence")
+        est = tuple(n for n in data.get("estimated", ()) if n in PARAMETERS)
+        sensor = data.get("sensor_width_mm")
+        sensor = None if sensor is None else float(sensor)
+        return CameraModel(
+            cf.K,
+            cf.dist,
+            cf.image_size,
+            cf.uncertainty,
+            None if iv is None else (float(iv[0]), float(iv[1])),
+            None if conf is None else float(conf),
+            est,
+            model.division,
+            sensor,
+            str(data.get("source", p)),
+        )
+    return model

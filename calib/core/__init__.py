@@ -1,0 +1,37 @@
+"""The ground floor of the calibrator: its error types, file and image I/O
+(atomic writes, ``WxH`` pairs, JSON of numpy values, images as float grey, the sRGB
+curve) and the small statistics the estimators share (the interval's quantile,
+first-order propagation). Uses no other room.
+"""
+
+from __future__ import annotations
+
+from .errors import FocalgridError, InputError, NotObservableError, PatternNotFoundError
+from .fileio import (
+    json_default,
+    parse_pair,
+    read_json,
+    write_json_atomic,
+    write_text_atomic,
+    write_texts_atomic,
+)
+from .imageio import linear_to_srgb8, load_image, srgb_to_linear
+from .stats import propagate_variance, quantile
+
+__all__ = [
+    "FocalgridError",
+    "InputError",
+    "NotObservableError",
+    "PatternNotFoundError",
+    "json_default",
+    "linear_to_srgb8",
+    "load_image",
+    "parse_pair",
+    "propagate_variance",
+    "quantile",
+    "read_json",
+    "srgb_to_linear",
+    "write_json_atomic",
+    "write_text_atomic",
+    "write_texts_atomic",
+]

@@ -1,0 +1,47 @@
+"""The optimal pattern for a camera (section 9): the design and its JSON
+(:mod:`.design`), the lens's depth of field and diffraction (:mod:`.optics`) and the
+figures (:mod:`.plots`). Uses ``core``, ``camera``, ``grid`` and ``estimate``.
+"""
+
+from __future__ import annotations
+
+from .design import (
+    Adapt,
+    Design,
+    DesignParams,
+    MakerLimits,
+    default_camera,
+    design_pattern,
+    fit_to_limits,
+    plate_to_image,
+    pose_matrix,
+)
+from .optics import (
+    OpticsParams,
+    measure_defocus_px,
+    optics_report,
+    optimization_lines,
+    optimize_for_optics,
+    summary_lines,
+)
+from .plots import plot_design, plot_theory_figures
+
+__all__ = [
+    "Adapt",
+    "Design",
+    "DesignParams",
+    "MakerLimits",
+    "OpticsParams",
+    "default_camera",
+    "design_pattern",
+    "fit_to_limits",
+    "measure_defocus_px",
+    "optics_report",
+    "optimization_lines",
+    "optimize_for_optics",
+    "plate_to_image",
+    "plot_design",
+    "plot_theory_figures",
+    "pose_matrix",
+    "summary_lines",
+]
