@@ -213,7 +213,7 @@ class VerifyJob:
     def _prepare(self, blocking: bool) -> None:
         from . import render as rnd
         from . import scene as rig
-        from .verify import result_header
+        from .verify_steps import result_header
 
         self.state = "running"
         sc = self.scene
@@ -330,7 +330,7 @@ class VerifyJob:
         )
 
     def _calibrate(self, blocking: bool) -> None:
-        from .verify import lens_and_calibrate
+        from .verify_steps import lens_and_calibrate
 
         if blocking:
             self._t0 = time.perf_counter()
@@ -357,7 +357,7 @@ class VerifyJob:
         self._advance("writing the overlay")
 
     def _finish(self, blocking: bool) -> None:
-        from .verify import finish_result
+        from .verify_steps import finish_result
 
         finish_result(self.result, self._cal, self.scene, self.out)
         if self.restore_settings:

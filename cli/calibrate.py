@@ -5,17 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-from dataclasses import dataclass
 
-__all__ = [
-    "DistortionOptions",
-    "add_arguments",
-    "add_distortion_arguments",
-    "distortion_options",
-    "photo_setup",
-    "run",
-]
+from .views import expand_images, print_view, view_json, view_options, wants_frames
+
+__all__ = ["add_arguments", "add_distortion_arguments", "run"]
 
 HELP = (
     "recover the focal length (with a confidence interval) from one image, or "
@@ -156,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     from ..calib.pipeline import calibrate
 
     images = expand_images(args.image)
-    if len(images) > 1 or args.principal_point == "estimate" or _frames(args):
+    if len(images) > 1 or args.principal_point == "estimate" or wants_frames(args):
         from .calibrate_views import run_views
 
         if getattr(args, "export", None):
@@ -209,149 +202,6 @@ def _write_exports(exports: list, cal, options) -> list[str]:
     return write_exports(model, exports)
 
 
-def _photo_size(image, setup) -> tuple[int, int] | None:
-    """(W, H) of the photo when a camera file is given (to check the file's image
-    size against), else None."""
-    if setup.camera_file is None:
-        return None
-    from ..calib.core import load_image
-
-    h, w = load_image(image).shape[:2]
-    return (int(w), int(h))
-
-
-def _frames(args: argparse.Namespace) -> bool:
-    """Whether the input is taken as a video's or a sequence's frames."""
-    from ..calib.video import is_video
-
-    return bool(
-        getattr(args, "per_frame", None)
-        or getattr(args, "constant_focal", False)
-        or getattr(args, "stream", False)
-        or (len(args.image) == 1 and is_video(args.image[0]))
-    )
-
-
-def expand_images(patterns: list[str] | str) -> list[str]:
-    """The image paths: each argument as given if it names a file, else its
-    glob matches (sorted; a printf pattern ``frame_%04d.png`` is a glob too).
-
-    Raises:
-        InputError: a pattern that matches nothing.
-    """
-    import glob
-    import os
-    import re
-
-    from ..calib.core import InputError
-
-    if isinstance(patterns, str):
-        patterns = [patterns]
-    out: list[str] = []
-    for p in patterns:
-        numbered = re.sub(r"%0?\d*d", "*", p)  # frame_%04d.png
-        if not os.path.exists(p) and (glob.has_magic(p) or numbered != p):
-            hits = sorted(glob.glob(numbered))
-            if not hits:
-                raise InputError(f"no file matches {p!r}")
-            out.extend(hits)
-        else:
-            out.append(p)
-    return out
-
-
-def view_options(args: argparse.Namespace, image=None):
-    """The :class:`~..pipeline.CalibrationOptions` of one view, and the report's
-    labels: (options, principal point source, distortion option, camera
-    uncertainty)."""
-    from ..calib.photo import photo_options
-    from ..calib.pipeline import CalibrationOptions
-
-    setup, distortion_option = photo_setup(args, estimate_by_default=True)
-    pp_source = "the image centre (default)"
-    if setup.camera_file is not None:
-        pp_source = f"--camera-file {args.camera_file}"
-    if args.principal_point is not None:
-        pp_source = f"--principal-point {args.principal_point}"
-    base = CalibrationOptions(
-        angle_deg=args.angle,
-        target=args.target,
-        confidence=args.confidence,
-        kappa_method=args.kappa,
-        sensor_width_mm=args.sensor_width,
-        board=args.board,
-        cell=getattr(args, "cell", None),
-    )
-    size = None if image is None else _photo_size(image, setup)
-    options = photo_options(setup, base, image_size=size)
-    if setup.camera_file is not None:
-        distortion_option = _camera_file_label(args.camera_file, options)
-    unc = options.camera_uncertainty
-    return options, pp_source, distortion_option, unc
-
-
-def view_json(cal, pp_source: str, distortion_option: str, unc) -> dict:
-    """One view's ``--json`` object."""
-    out = cal.to_dict()
-    out["principal_point_source"] = pp_source
-    out["distortion_option"] = distortion_option
-    out["camera_uncertainty"] = None if unc is None else unc.method or "given"
-    return out
-
-
-def print_view(cal, pp_source: str, unc) -> None:
-    """One view's text report."""
-    lo, hi = cal.ci_px
-    print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
-    how = (
-        f"Student t, {cal.dof:.0f} degrees of freedom"
-        if math.isfinite(cal.dof)
-        else "normal"
-    )
-    print(f"{cal.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px  ({how})")
-    if cal.focal_length_mm is not None:
-        scale = cal.focal_length_mm / cal.focal_length_px
-        print(
-            f"               {cal.focal_length_mm:.4f} mm  "
-            f"[{lo * scale:.4f}, {hi * scale:.4f}] mm"
-        )
-    print(
-        "               f is conditional on the principal point "
-        "({:.2f}, {:.2f}) px from {}".format(*cal.principal_point_px, pp_source)
-    )
-    if cal.distortion is not None:
-        print(f"distortion     {cal.distortion_source}: ", end="")
-        d = cal.distortion
-        given_ref = getattr(d, "reference_focal_px", None) and not d.estimated
-        print(d.describe(None if given_ref else cal.focal_length_px))
-    else:
-        print(f"distortion     {cal.distortion_source} (pinhole)")
-    if cal.distortion is not None or unc is not None:
-        parts = (
-            f"sigma parts    lines {cal.std_lines_px:.3f} px, distortion "
-            f"{cal.std_distortion_px:.3f} px"
-        )
-        if unc is not None:
-            why = f" ({unc.method})" if unc.method else ""
-            parts += f", camera file {cal.std_camera_px:.3f} px{why}"
-        print(parts)
-    if cal.board:
-        print(f"method         {cal.method}")
-    src = "corners" if cal.board else "lines"
-    print(
-        f"{src:<15}{cal.n_lines[0]} + {cal.n_lines[1]} used, "
-        f"{len(cal.rejected_segments)} rejected"
-    )
-    print(
-        f"kappa          {cal.kappa:.4g} ({cal.kappa_method}), "
-        f"epsilon {cal.epsilon_px:.4f} px"
-    )
-    print(f"tilt           {cal.tilt_deg:.1f} deg from fronto-parallel")
-    for k, (x, y) in enumerate(cal.vanishing_points_px):
-        print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
-    print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
-
-
 def add_board_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--cell`` (a checkerboard's cell width and height)."""
     parser.add_argument(
@@ -362,31 +212,6 @@ def add_board_arguments(parser: argparse.ArgumentParser) -> None:
         "matters; default: square cells); with --board, or a board whose size is "
         "found in the image (--target checkerboard --angle 90)",
     )
-
-
-# --------------------------------------------------- the photo set-up's options
-@dataclass(frozen=True)
-class DistortionOptions:
-    """What the distortion options asked for (see :func:`distortion_options`).
-
-    Attributes:
-        distortion (Distortion | None): known distortion (``--distortion`` or
-            ``--camera-file``), None if none.
-        estimate (DistortionModel | None): estimate from the image
-            (``--estimate-distortion``), None if not.
-        principal_point (tuple[float, float] | None): from ``--camera-file`` (the
-            file's cx, cy), None if not given there.
-        source (str): one line for the report, e.g. "given (--distortion)".
-        uncertainty (CameraUncertainty | None): ``--camera-file``'s covariance of
-            f, the principal point and the distortion, if it has one (and
-            ``--no-camera-uncertainty`` is not given).
-    """
-
-    distortion: object | None
-    estimate: object | None
-    principal_point: tuple[float, float] | None
-    source: str
-    uncertainty: object | None = None
 
 
 def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
@@ -433,107 +258,4 @@ def add_distortion_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-estimate-distortion",
         action="store_true",
         help="treat the camera as a pinhole (no distortion)",
-    )
-
-
-def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):
-    """The :class:`~..photo.PhotoSetup` the options describe, and the report's
-    line for the distortion option (a camera file's is settled once it is read,
-    :func:`_camera_file_label`).
-
-    Args:
-        args (argparse.Namespace): parsed arguments (:func:`add_arguments` or
-            :func:`add_distortion_arguments`).
-        estimate_by_default (bool): estimate k1 when nothing else is asked for
-            (recommended for photos; off for renders). Defaults to False.
-
-    Returns:
-        tuple[PhotoSetup, str]: the set-up and the line.
-
-    Raises:
-        InputError: conflicting options, or an unreadable value.
-    """
-    from ..calib.camera import Distortion, DistortionModel
-    from ..calib.core import InputError
-    from ..calib.photo import DistortionSetup, PhotoSetup
-
-    text = getattr(args, "distortion", None)
-    cam_file = getattr(args, "camera_file", None)
-    est = getattr(args, "estimate_distortion", None)
-    off = bool(getattr(args, "no_estimate_distortion", False))
-    given = [n for n, v in (("--distortion", text), ("--camera-file", cam_file)) if v]
-    if len(given) > 1:
-        raise InputError("give --distortion or --camera-file, not both")
-    if given and est:
-        raise InputError(f"{given[0]} and --estimate-distortion exclude each other")
-    if off and (given or est):
-        raise InputError(
-            "--no-estimate-distortion excludes the other distortion options"
-        )
-    min_tilt = getattr(args, "min_tilt", None)
-    common = {
-        "principal_point": getattr(args, "principal_point", None),
-        "min_tilt_deg": None if min_tilt is None else float(min_tilt),
-        "camera_uncertainty": not getattr(args, "no_camera_uncertainty", False),
-    }
-    if cam_file:
-        setup = PhotoSetup(DistortionSetup.CAMERA_FILE, camera_file=cam_file, **common)
-        return setup, f"given ({cam_file})"
-    if text:
-        setup = PhotoSetup(
-            DistortionSetup.GIVEN, coefficients=Distortion.parse(text), **common
-        )
-        return setup, "given (--distortion)"
-    if est:
-        model = DistortionModel(est)
-        return PhotoSetup(DistortionSetup.ESTIMATED, model=model, **common), (
-            f"estimated ({est})"
-        )
-    if estimate_by_default and not off:
-        setup = PhotoSetup(
-            DistortionSetup.ESTIMATED,
-            model=DistortionModel.K1,
-            distortion_required=False,
-            **common,
-        )
-        return setup, "estimated (k1, default)"
-    return PhotoSetup(**common), "none (pinhole)"
-
-
-def _camera_file_label(cam_file, options) -> str:
-    return (
-        f"none in {cam_file}" if options.distortion is None else f"given ({cam_file})"
-    )
-
-
-def distortion_options(
-    args: argparse.Namespace, *, estimate_by_default: bool = False
-) -> DistortionOptions:
-    """The distortion options resolved (:func:`~..photo.photo_options`; the
-    principal point only from ``--camera-file``).
-
-    Args:
-        args (argparse.Namespace): parsed arguments.
-        estimate_by_default (bool): see :func:`photo_setup`. Defaults to False.
-
-    Returns:
-        DistortionOptions: the distortion or the estimate to use.
-
-    Raises:
-        InputError: conflicting options, or an unreadable file / value.
-    """
-    from dataclasses import replace
-
-    from ..calib.photo import photo_options
-
-    setup, source = photo_setup(args, estimate_by_default=estimate_by_default)
-    o = photo_options(replace(setup, principal_point=None))
-    if setup.camera_file is not None:
-        source = _camera_file_label(setup.camera_file, o)
-    return DistortionOptions(
-        o.distortion,
-        o.estimate_distortion,
-        o.principal_point,
-        source,
-        o.camera_uncertainty,
     )

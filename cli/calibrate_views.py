@@ -15,6 +15,8 @@ import math
 import sys
 from copy import copy
 
+from .views import print_view, view_json, view_options, wants_frames
+
 __all__ = ["calibrate_views", "print_joint", "run_frames", "run_views"]
 
 
@@ -27,7 +29,6 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
     """
     from ..calib.core import NotObservableError, PatternNotFoundError
     from ..calib.pipeline import calibrate
-    from .calibrate import view_options
 
     one = copy(args)
     if args.principal_point == "estimate":
@@ -50,11 +51,10 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
     ``{"views": [...], "excluded": [...], "joint": {...}}``)."""
     from ..calib.core import InputError, NotObservableError, PatternNotFoundError
     from ..calib.estimate import ViewObservation, fuse_views
-    from .calibrate import _frames, print_view, view_json
 
     if args.overlay:
         raise InputError("--overlay takes one image")
-    if _frames(args):
+    if wants_frames(args):
         return run_frames(args, images)
     estimate = args.principal_point == "estimate"
     done, left_out, (pp_source, distortion_option, unc) = calibrate_views(args, images)
@@ -165,47 +165,12 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
     with it; ``--constant-focal`` reports the fused f alone."""
     from ..calib.core import InputError, PatternNotFoundError, write_text_atomic
     from ..calib.estimate import ViewObservation, fuse_views
-    from ..calib.video import (
-        calibrate_frames,
-        is_video,
-        per_frame_csv,
-        read_video,
-        streamable,
-        video_frame_count,
-    )
-    from .calibrate import view_options
+    from ..calib.video import calibrate_frames, per_frame_csv, streamable
 
     if args.principal_point == "estimate":
         raise InputError("--principal-point estimate takes still views, not frames")
     options = view_options(args)[0]
-    fps = args.fps
-    if fps is not None and not (math.isfinite(fps) and fps > 0):
-        raise InputError(f"--fps must be positive, got {fps}")
-    if len(images) == 1 and is_video(images[0]):
-        frames = read_video(images[0])
-        total = video_frame_count(images[0])
-        labels = None
-    else:
-        frames = (
-            (k, None if fps is None else k / fps, path) for k, path in enumerate(images)
-        )
-        total = len(images)
-        labels = images.__getitem__
-    lost = [0]
-
-    def progress(done: int, res) -> None:
-        lost[0] += res.calibration is None
-        n = total or done
-        width = 30
-        fill = min(width, round(width * done / n)) if n else width
-        bar = "#" * fill + "." * (width - fill)
-        print(
-            f"\r[{bar}] {done}/{total or '?'} frames, {lost[0]} lost",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
-
+    frames, total, labels = _frame_source(args, images)
     stream = bool(getattr(args, "stream", False))
     if stream and not streamable(options):
         print(
@@ -214,7 +179,7 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
             file=sys.stderr,
         )
     results = calibrate_frames(
-        frames, options, progress=progress, labels=labels, stream=stream
+        frames, options, progress=_frame_progress(total), labels=labels, stream=stream
     )
     print(file=sys.stderr)
     if not results:
@@ -231,27 +196,77 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
         confidence=args.confidence,
     )
     if args.json:
-        frames_out = []
-        for r in results:
-            item = {"frame": r.frame, "time_s": r.time_s, "image": r.label}
-            if r.calibration is None:
-                item["error"] = r.error
-            else:
-                cal = r.calibration
-                item.update(
-                    focal_length_px=float(cal.focal_length_px),
-                    std_px=float(cal.std_px),
-                    ci95_px=[float(v) for v in cal.ci95_px],
-                    n_lines=int(sum(cal.n_lines)),
-                )
-            frames_out.append(item)
-        out = {"joint": joint.to_dict()}
-        if not args.constant_focal:
-            out = {"frames": frames_out, **out}
-        out["lost"] = [r.frame for r in results if r.calibration is None]
-        print(json.dumps(out))
-        return 0
-    if not args.constant_focal:
+        print(json.dumps(_frames_json(results, joint, args.constant_focal)))
+    else:
+        _print_frames(results, joint, args.constant_focal)
+    return 0
+
+
+def _frame_source(args: argparse.Namespace, images: list[str]):
+    """The frames to read (an iterable of (frame, time_s, image)), their count
+    (None when a video does not say) and their labels (None for a video)."""
+    from ..calib.core import InputError
+    from ..calib.video import is_video, read_video, video_frame_count
+
+    fps = args.fps
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"--fps must be positive, got {fps}")
+    if len(images) == 1 and is_video(images[0]):
+        return read_video(images[0]), video_frame_count(images[0]), None
+    frames = (
+        (k, None if fps is None else k / fps, path) for k, path in enumerate(images)
+    )
+    return frames, len(images), images.__getitem__
+
+
+def _frame_progress(total: int | None):
+    """A progress callback (frames done, the frame's result) that draws a bar on
+    stderr with the frames lost so far."""
+    lost = [0]
+
+    def progress(done: int, res) -> None:
+        lost[0] += res.calibration is None
+        n = total or done
+        width = 30
+        fill = min(width, round(width * done / n)) if n else width
+        bar = "#" * fill + "." * (width - fill)
+        print(
+            f"\r[{bar}] {done}/{total or '?'} frames, {lost[0]} lost",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return progress
+
+
+def _frames_json(results, joint, constant_focal: bool) -> dict:
+    """The ``--json`` object of a video or a sequence."""
+    frames_out = []
+    for r in results:
+        item = {"frame": r.frame, "time_s": r.time_s, "image": r.label}
+        if r.calibration is None:
+            item["error"] = r.error
+        else:
+            cal = r.calibration
+            item.update(
+                focal_length_px=float(cal.focal_length_px),
+                std_px=float(cal.std_px),
+                ci95_px=[float(v) for v in cal.ci95_px],
+                n_lines=int(sum(cal.n_lines)),
+            )
+        frames_out.append(item)
+    out = {"joint": joint.to_dict()}
+    if not constant_focal:
+        out = {"frames": frames_out, **out}
+    out["lost"] = [r.frame for r in results if r.calibration is None]
+    return out
+
+
+def _print_frames(results, joint, constant_focal: bool) -> None:
+    """The text report of a video or a sequence: a line a frame (unless
+    ``--constant-focal``), the frames found and lost, and the joint f."""
+    if not constant_focal:
         for r in results:
             t = "" if r.time_s is None else f"  t {r.time_s:8.3f} s"
             if r.calibration is None:
@@ -265,14 +280,12 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
                 f"{sum(cal.n_lines)} lines"
             )
         print()
-    n_lost = len(results) - len(found)
-    print(
-        f"frames         {len(results)}: {len(found)} with the pattern, {n_lost} lost"
-    )
+    n_found = sum(r.calibration is not None for r in results)
+    n_lost = len(results) - n_found
+    print(f"frames         {len(results)}: {n_found} with the pattern, {n_lost} lost")
     if n_lost:
         print(
             "lost           "
             + ", ".join(str(r.frame) for r in results if r.calibration is None)
         )
     print_joint(joint, per_view=False, noun="frame")
-    return 0

@@ -15,7 +15,8 @@ from focalgrid.calib.photo import (
     photo_options,
 )
 from focalgrid.calib.pipeline import CalibrationOptions
-from focalgrid.cli.calibrate import add_arguments, photo_setup
+from focalgrid.cli.calibrate import add_arguments
+from focalgrid.cli.views import photo_setup
 
 PP = (330.5, 241.25)
 
