@@ -852,18 +852,11 @@ def _calibrate_board(
     grey: np.ndarray, o: CalibrationOptions, *, found: bool = False
 ) -> Calibration:
     """A board of known size (``found``: its size found in the image): every
-    corner at once (:mod:`.board`), not two families of lines."""
-    from .checkerboard import (
-        find_board_corners,
-        fit_board,
-        focal_only,
-        vanishing_points_px,
-    )
-    from .estimate import camera_variance
+    corner at once (:mod:`.checkerboard`), not two families of lines."""
+    from .checkerboard import find_board_corners, fit_board
 
     H, W = grey.shape
     pp = o.principal_point
-    cols, rows = o.board
     corners = find_board_corners(grey, o.board)
     f0 = float(o.initial_focal_px) if o.initial_focal_px else float(max(W, H))
     cell = o.cell or (1.0, 1.0)
@@ -876,28 +869,8 @@ def _calibrate_board(
         cell=cell,
         f0=f0,
     )
-    f_hat, std, dof = fit.focal_length_px, fit.std_px, fit.dof
-    std_lines = std
-    std_cam = 0.0
-    if o.camera_uncertainty is not None:
-
-        def focal_at(pp_c, d):
-            return focal_only(corners, o.board, pp_c, d, cell=cell, f0=f_hat)
-
-        var_c = camera_variance(
-            focal_at,
-            o.camera_uncertainty,
-            pp,
-            fit.distortion,
-            given=o.estimate_distortion is None,
-        )
-        std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
-        part = std**2
-        std = math.sqrt(part + var_c)
-        c_dof = float(getattr(o.camera_uncertainty, "dof", math.inf))
-        if var_c > 0:
-            den = part**2 / dof + var_c**2 / c_dof
-            dof = std**4 / den if den > 0 else math.inf
+    budget = _board_budget(corners, fit, o, cell)
+    f_hat, std = fit.focal_length_px, budget.std_px
     if not (math.isfinite(std) and std < MAX_RELATIVE_STD * f_hat):
         raise NotObservableError(
             f"f is not observable from this view (relative uncertainty "
@@ -911,7 +884,40 @@ def _calibrate_board(
             f"{std:.1f} px would understate its error; incline it (ideally by "
             "beta* = 49.1 degrees)"
         )
-    budget = UncertaintyBudget(
+    return _board_result(corners, fit, budget, o, (W, H), found).with_sensor_width(
+        o.sensor_width_mm
+    )
+
+
+def _board_budget(corners, fit, o: CalibrationOptions, cell) -> UncertaintyBudget:
+    """sigma of a board's f: the corners' part (the fit's), and a camera file's
+    part with its degrees of freedom combined by Welch-Satterthwaite."""
+    from .checkerboard import focal_only
+    from .estimate import camera_variance
+
+    f_hat, std, dof = fit.focal_length_px, fit.std_px, fit.dof
+    std_lines = std
+    std_cam = 0.0
+    if o.camera_uncertainty is not None:
+
+        def focal_at(pp_c, d):
+            return focal_only(corners, o.board, pp_c, d, cell=cell, f0=f_hat)
+
+        var_c = camera_variance(
+            focal_at,
+            o.camera_uncertainty,
+            o.principal_point,
+            fit.distortion,
+            given=o.estimate_distortion is None,
+        )
+        std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
+        part = std**2
+        std = math.sqrt(part + var_c)
+        c_dof = float(getattr(o.camera_uncertainty, "dof", math.inf))
+        if var_c > 0:
+            den = part**2 / dof + var_c**2 / c_dof
+            dof = std**4 / den if den > 0 else math.inf
+    return UncertaintyBudget(
         std_px=std,
         std_lines_px=std_lines,
         std_distortion_px=0.0,
@@ -919,6 +925,15 @@ def _calibrate_board(
         dof=float(dof),
         variance_inflation=(1.0, 1.0),
     )
+
+
+def _board_result(corners, fit, budget, o, size, found: bool) -> Calibration:
+    """The :class:`Calibration` of a board's fit: its rows and columns as the two
+    families of lines, for the report and the overlay."""
+    from .checkerboard import vanishing_points_px
+
+    cols, rows = o.board
+    f_hat, std, dof = fit.focal_length_px, budget.std_px, budget.dof
     z = quantile(o.confidence, dof)
     g = corners.reshape(rows, cols, 2)
     lines = [[g[i] for i in range(rows)], [g[:, j] for j in range(cols)]]
@@ -940,19 +955,19 @@ def _calibrate_board(
         epsilon_px=kappa.epsilon_px,
         kappa_estimates={KappaMethod.RESIDUAL.value: kappa.kappa},
         n_lines=(rows, cols),
-        vanishing_points_px=vanishing_points_px(fit, pp),
-        principal_point_px=tuple(pp),
+        vanishing_points_px=vanishing_points_px(fit, o.principal_point),
+        principal_point_px=tuple(o.principal_point),
         angle_deg=90.0,
         iterations=1,
-        image_size=(W, H),
+        image_size=size,
         target=Target.CHECKERBOARD,
         segments=[np.array([[ln[0], ln[-1]] for ln in fam]) for fam in lines],
         rejected_segments=np.zeros((0, 2, 2)),
         dof=float(dof),
         distortion=fit.distortion,
         distortion_source=source,
-        std_lines_px=std_lines,
-        std_camera_px=std_cam,
+        std_lines_px=budget.std_lines_px,
+        std_camera_px=budget.std_camera_px,
         tilt_deg=fit.tilt_deg,
         board=o.board,
         tracks=[[np.asarray(ln) for ln in fam] for fam in lines],
@@ -965,4 +980,4 @@ def _calibrate_board(
             + (", distortion" if o.estimate_distortion is not None else "")
             + f"; sigma {fit.which})"
         ),
-    ).with_sensor_width(o.sensor_width_mm)
+    )

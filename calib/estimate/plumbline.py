@@ -198,22 +198,10 @@ def estimate_radial_distortion(
             constrain the distortion (e.g. all through the principal point), or the
             redundancy is too small.
     """
-    from scipy.optimize import least_squares
-
     model = DistortionModel(str(model))
     free = list(FREE_COEFFICIENTS[model])
     division = model is DistortionModel.DIVISION
-    sets = [np.asarray(p, dtype=float).reshape(-1, 2) for p in point_sets]
-    sets = [p[np.all(np.isfinite(p), axis=1)] for p in sets]
-    total = sum(len(p) for p in sets)
-    if max_points is not None and total > max_points:
-        keep = max_points / total
-        thinned = []
-        for p in sets:
-            n = max(min_points, math.ceil(len(p) * keep))
-            sel = np.unique(np.round(np.linspace(0, len(p) - 1, n)).astype(int))
-            thinned.append(p[sel] if len(p) > n else p)
-        sets = thinned
+    sets = _thinned_sets(point_sets, min_points, max_points)
     c = as_principal_point(principal_point)
     s = float(scale_px)
     if not s > 0:
@@ -225,6 +213,46 @@ def estimate_radial_distortion(
     )
     x0 = base[free]
     for _round in range(4 if reject_outliers else 1):
+        fit = _PlumbFit(sets, min_points, base, free, c, s, division, x0)
+        x0 = fit.res.x
+        if not reject_outliers:
+            break
+        sets, changed = _without_outliers(sets, fit.res.fun, min_points)
+        if not changed:
+            break
+    cov_free = _checked_covariance(fit, free, s, max_relative_std)
+    coef = base.copy()
+    coef[free] = fit.res.x
+    cov = np.zeros((5, 5))
+    cov[np.ix_(free, free)] = cov_free
+    return Distortion(*coef.tolist(), cov=cov, reference_focal_px=s, division=division)
+
+
+def _thinned_sets(point_sets, min_points: int, max_points: int | None) -> list:
+    """The finite points of each set, every set thinned evenly (keeping its ends)
+    so that about ``max_points`` are left in all."""
+    sets = [np.asarray(p, dtype=float).reshape(-1, 2) for p in point_sets]
+    sets = [p[np.all(np.isfinite(p), axis=1)] for p in sets]
+    total = sum(len(p) for p in sets)
+    if max_points is not None and total > max_points:
+        keep = max_points / total
+        thinned = []
+        for p in sets:
+            n = max(min_points, math.ceil(len(p) * keep))
+            sel = np.unique(np.round(np.linspace(0, len(p) - 1, n)).astype(int))
+            thinned.append(p[sel] if len(p) > n else p)
+        sets = thinned
+    return sets
+
+
+class _PlumbFit:
+    """One least-squares fit of the freed coefficients to the sets' straightness
+    (Levenberg-Marquardt from ``x0``): ``res`` (scipy's result), the stacked
+    points, their degrees of freedom and the data's largest normalised radius."""
+
+    def __init__(self, sets, min_points, base, free, c, s, division, x0) -> None:
+        from scipy.optimize import least_squares
+
         pts, idx, n_sets = _stack_sets(sets, min_points)
         dof = len(pts) - 2 * n_sets - len(free)
         if dof < 1:
@@ -241,45 +269,61 @@ def estimate_radial_distortion(
 
         # Jacobian scale: a unit change of k1 moves a point at radius r by s r^3.
         r = np.hypot(*(pts - c).T) / s
-        rmax = float(r.max())
-        res = least_squares(
+        self.rmax = float(r.max())
+        self.res = least_squares(
             fun,
             x0,
             method="lm",
-            x_scale=np.array([rmax ** (-2 * (i + 1)) for i in range(len(free))]),
+            x_scale=np.array([self.rmax ** (-2 * (i + 1)) for i in range(len(free))]),
         )
-        x0 = res.x
-        if not reject_outliers:
-            break
-        # Robust clean-up: points far off their line (a hand's edge, a clip), and
-        # whole sets that are not straight at all (not a physical line).
-        used = [a for a in sets if len(a) >= min_points]
-        per_set = np.split(res.fun, np.cumsum([len(a) for a in used])[:-1])
-        sig = 1.4826 * float(np.median(np.abs(res.fun))) + 1e-12
-        rms = np.array([math.sqrt(float(np.mean(q**2))) for q in per_set])
-        bad_set = rms > max(4.0 * float(np.median(rms)), 3.0 * sig)
-        new_sets = []
-        dropped_pts = 0
-        for a, q, bad in zip(used, per_set, bad_set, strict=True):
-            if bad:
-                continue
-            keep = np.abs(q) <= 5.0 * sig
-            dropped_pts += int((~keep).sum())
-            new_sets.append(a[keep])
-        if not bad_set.any() and dropped_pts == 0:
-            break
-        sets = new_sets
+        self.n_points = len(pts)
+        self.dof = dof
+
+
+def _without_outliers(sets, residuals, min_points: int) -> tuple[list, bool]:
+    """Robust clean-up after a fit: points far off their line (a hand's edge, a
+    clip), and whole sets that are not straight at all (not a physical line).
+
+    Returns:
+        tuple: the sets kept, and whether anything was dropped.
+    """
+    used = [a for a in sets if len(a) >= min_points]
+    per_set = np.split(residuals, np.cumsum([len(a) for a in used])[:-1])
+    sig = 1.4826 * float(np.median(np.abs(residuals))) + 1e-12
+    rms = np.array([math.sqrt(float(np.mean(q**2))) for q in per_set])
+    bad_set = rms > max(4.0 * float(np.median(rms)), 3.0 * sig)
+    new_sets = []
+    dropped_pts = 0
+    for a, q, bad in zip(used, per_set, bad_set, strict=True):
+        if bad:
+            continue
+        keep = np.abs(q) <= 5.0 * sig
+        dropped_pts += int((~keep).sum())
+        new_sets.append(a[keep])
+    if not bad_set.any() and dropped_pts == 0:
+        return sets, False
+    return new_sets, True
+
+
+def _checked_covariance(fit: _PlumbFit, free, s: float, max_relative_std) -> np.ndarray:
+    """cov = sigma^2 (J^T J)^-1 of the freed coefficients, refused when the lines
+    do not see the distortion or leave it undetermined.
+
+    Raises:
+        NotObservableError: see :func:`estimate_radial_distortion`.
+    """
+    res, rmax = fit.res, fit.rmax
     theta = res.x
     J = res.jac
     rss = float(np.sum(res.fun**2))
-    sigma2 = rss / dof
+    sigma2 = rss / fit.dof
     JtJ = J.T @ J
     ev = np.linalg.eigvalsh(JtJ)
     # Displacement (px) at the data's edge per unit coefficient; how much of it
     # shows up as curvature (the Jacobian's size relative to it) says whether the
     # lines see the distortion at all (radial lines through the centre do not).
     g = np.array([s * rmax ** (2 * (i + 1) + 1) for i in range(len(free))])
-    seen = np.sqrt(max(ev.min(), 0.0) / len(pts)) / g.max()
+    seen = np.sqrt(max(ev.min(), 0.0) / fit.n_points) / g.max()
     if not seen > 1e-6:
         raise NotObservableError(
             "the straight lines do not constrain the distortion (nearly radial lines?)"
@@ -294,11 +338,7 @@ def estimate_radial_distortion(
             f"plumb-line distortion is not determined: displacement at the data's "
             f"edge {disp:.2f} ± {disp_std:.2f} px"
         )
-    coef = base.copy()
-    coef[free] = theta
-    cov = np.zeros((5, 5))
-    cov[np.ix_(free, free)] = cov_free
-    return Distortion(*coef.tolist(), cov=cov, reference_focal_px=s, division=division)
+    return cov_free
 
 
 def focal_variance_from_distortion(

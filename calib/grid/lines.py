@@ -202,18 +202,35 @@ def coarse_lines(
     Returns:
         ndarray (L, 2, 2): end points of the merged lines (pixels), longest first.
     """
-    import cv2
-
     if work_scale is None:
         work_scale = 0.5 if max(response.shape) > 1000 else 1.0
+    scale = work_scale * response_scale
+    ml = min_length_px * scale
+    segs = _hough_segments(response, threshold, work_scale, ml)
+    if segs is None:
+        return np.zeros((0, 2, 2))
+    member, cp, ct = _merge_segments(segs, merge_distance_px, merge_angle_deg)
+    out = _cluster_extents(segs, member, cp, ct, ml)
+    if not len(out):
+        return np.zeros((0, 2, 2))
+    # working pixel centres -> full-resolution pixel centres
+    out = (out + 0.5) / scale - 0.5
+    lens = np.linalg.norm(out[:, 1] - out[:, 0], axis=-1)
+    return out[np.argsort(-lens)]
+
+
+def _hough_segments(response, threshold: float, work_scale: float, ml: float):
+    """The probabilistic Hough transform's pieces (n, 2, 2) of the response's
+    ridge at ``work_scale`` (working pixels), longest first; None if none.
+    ``ml`` is the shortest line kept, in working pixels."""
+    import cv2
+
     small = response
     if work_scale != 1.0:
         small = cv2.resize(
             response, None, fx=work_scale, fy=work_scale, interpolation=cv2.INTER_AREA
         )
     ridge = ridge_mask(small, threshold * 0.8)
-    scale = work_scale * response_scale
-    ml = min_length_px * scale
     segs = cv2.HoughLinesP(
         ridge,
         1,
@@ -223,12 +240,23 @@ def coarse_lines(
         maxLineGap=max(3, int(ml / 8)),
     )
     if segs is None:
-        return np.zeros((0, 2, 2))
+        return None
     segs = segs.reshape(-1, 2, 2).astype(float)
+    seg_len = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=-1)
+    return segs[np.argsort(-seg_len)]
+
+
+def _merge_segments(segs, merge_distance_px: float, merge_angle_deg: float):
+    """Greedy merge of the pieces, longest first: each joins the first cluster
+    whose line its ends lie within ``merge_distance_px`` of, at most
+    ``merge_angle_deg`` off its direction (a new cluster otherwise).
+
+    Returns:
+        tuple: per piece its cluster (n,), and per cluster its centroid (c, 2)
+        and direction (c, 2) (the total least-squares line of its end points).
+    """
     d = segs[:, 1] - segs[:, 0]
     seg_len = np.linalg.norm(d, axis=-1)
-    order = np.argsort(-seg_len)
-    segs, d, seg_len = segs[order], d[order], seg_len[order]
     t = d / seg_len[:, None]
     cos_tol = math.cos(math.radians(merge_angle_deg))
     n_seg = len(segs)
@@ -299,8 +327,13 @@ def coarse_lines(
         ct[j] = (tx, ty)
         ctest[j] = (ty, -tx, cx * ty - cy * tx)
         member[i] = j
-    cp = np.array(cp).reshape(-1, 2)
-    ct = np.array(ct).reshape(-1, 2)
+    return member, np.array(cp).reshape(-1, 2), np.array(ct).reshape(-1, 2)
+
+
+def _cluster_extents(segs, member, cp, ct, ml: float) -> np.ndarray:
+    """Each cluster's line over the extent of its pieces' end points (c, 2, 2),
+    of the clusters at least ``ml`` long (working pixels)."""
+    nc = len(cp)
     # extents of each cluster along its line
     ends = segs.reshape(-1, 2)
     mem2 = np.repeat(member, 2)
@@ -310,15 +343,9 @@ def coarse_lines(
     np.minimum.at(lo, mem2, u)
     np.maximum.at(hi, mem2, u)
     good = (hi - lo) >= ml
-    out = np.stack(
+    return np.stack(
         [cp[:nc] + lo[:, None] * ct[:nc], cp[:nc] + hi[:, None] * ct[:nc]], axis=1
     )[good]
-    if not len(out):
-        return np.zeros((0, 2, 2))
-    # working pixel centres -> full-resolution pixel centres
-    out = (out + 0.5) / scale - 0.5
-    lens = np.linalg.norm(out[:, 1] - out[:, 0], axis=-1)
-    return out[np.argsort(-lens)]
 
 
 def refine_lines(
@@ -364,7 +391,6 @@ def refine_lines(
         list: one :class:`RidgeLine` per input line (None where fitting failed).
     """
 
-    H, W = response.shape
     lines = np.asarray(lines, dtype=float)
     L = len(lines)
     fixed_crossings = crossing_lines is not None
@@ -375,108 +401,213 @@ def refine_lines(
     cur = lines.copy()
     alive = np.ones(L, dtype=bool)
     trim = 1.5 * stroke_width_px + 2
-    centre = ((W - 1) / 2.0, (H - 1) / 2.0)
+    H, W = response.shape
+    lattice_centre = ((W - 1) / 2.0, (H - 1) / 2.0)
     n_pass = max(int(passes), 1)
-    for _ in range(n_pass):
+    for k in range(n_pass):
         if not fixed_crossings:
             crossing_lines = cur
-        length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
-        alive &= length > 1e-6
-        t_l, u0, k_lo, n_i, origin = lattice(
-            cur, length, alive, centre, step_px, extend_px
+        prof = _sample_profiles(
+            response,
+            cur,
+            alive,
+            lattice_centre,
+            crossing_lines,
+            h,
+            offs,
+            step_px,
+            extend_px,
+            stroke_width_px,
+            dark,
         )
-        if not n_i.any():
+        if prof is None:
             return [None] * L
-        anchor = np.stack([origin, origin + t_l], axis=1)
-        s_c, margin, valid = crossings(anchor, t_l, crossing_lines, h, stroke_width_px)
-        j, bx, by, n_in = inside_samples(
-            origin, t_l, n_i, (W, H), h, step_px, (s_c, margin, valid)
-        )
-        alive &= n_in > 0
-        if not alive.any():
+        if recentre and k == n_pass - 1:
+            prof.centre = _recentred(response, prof, offs, h, dark)
+        fit = _fit_strokes(prof, L, h, step_px, trim)
+        if fit is None:
             return [None] * L
-        # profiles as columns (2h + 1, P), each line's up to its last inside one
-        last = np.cumsum(n_in) - 1
-        width = np.where(n_in > 0, j[np.maximum(last, 0)] + 1, 0)
-        col = np.repeat(np.cumsum(width) - width, n_in) + j
-        tot, peak, ok, centre = (
-            v[col]
-            for v in strip_centroids(
-                response, anchor, t_l, width, h, step_px, offs, dark
-            )
-        )
-        runs = Runs.of_counts(n_in)
-        s = j * step_px
-        nux = np.repeat(-t_l[:, 1], n_in)
-        nuy = np.repeat(t_l[:, 0], n_in)
-        if recentre and _ == n_pass - 1:
-            shift = np.clip(centre, -(h - 1), h - 1)
-            o = offs[:, None] + shift[None, :]
-            mx = (bx[None, :] + o * nux[None, :]).astype(np.float32)
-            my = (by[None, :] + o * nuy[None, :]).astype(np.float32)
-            _, _, ok2, c2 = profile_centroids(
-                remap_response(response, mx, my), offs, dark
-            )
-            centre = np.where(ok & ok2, shift + c2, centre)
-        # the line's mean peak over its current extent (not the search beyond
-        # it, which would make the level depend on where the search started)
-        s_a = np.repeat(-u0 - k_lo * step_px, n_in)
-        # (half a step of slack: an end on the lattice is inside, robustly)
-        slack = 0.5 * step_px
-        within = (s >= s_a - slack) & (s <= s_a + np.repeat(length, n_in) + slack)
-        within = within.astype(float)
-        n_within = runs.sum(within)
-        med = np.where(
-            n_within > 0,
-            runs.sum(peak * within) / np.maximum(n_within, 1),
-            runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1),
-        )
-        # strong samples: peak above 40 % of the line's mean peak, centred
-        strong = ok & (peak > runs.spread(0.4 * med)) & (np.abs(centre) < h - 1)
-        # the stroke is the span of strong samples; trim its ends
-        lo = np.minimum.reduceat(np.where(strong, s, np.inf), runs.starts)
-        hi = np.maximum.reduceat(np.where(strong, s, -np.inf), runs.starts)
-        use = strong
-        use &= s >= np.repeat(lo + trim, runs.sizes)
-        use &= s <= np.repeat(hi - trim, runs.sizes)
-        iu = np.flatnonzero(use)
-        n_u = runs.count(use)
-        c_u = centre[iu].astype(float)
-        x = bx[iu] + c_u * nux[iu]
-        y = by[iu] + c_u * nuy[iu]
-        g_u = np.repeat(np.arange(L), n_u)
-        keep, cen, tdir = _fit_groups(x, y, g_u, L, runs=Runs.of_counts(n_u))
-        ik = iu[keep]
-        g_k, x, y = g_u[keep], x[keep], y[keep]
-        if len(g_k) == 0:
-            return [None] * L
-        runs_k = Runs(g_k, L)
-        alive &= runs_k.count() >= 5
-        # re-centre on the fitted lines (g_k is sorted: one run per line)
-        dqx = x - runs_k.spread(cen[:, 0])
-        dqy = y - runs_k.spread(cen[:, 1])
-        u = dqx * runs_k.spread(tdir[:, 0]) + dqy * runs_k.spread(tdir[:, 1])
-        ids = runs_k.ids
-        umin = np.minimum.reduceat(u, runs_k.starts)
-        umax = np.maximum.reduceat(u, runs_k.starts)
-        upd = alive[ids]
-        ids, umin, umax = ids[upd], umin[upd], umax[upd]
-        cur[ids, 0] = cen[ids] + umin[:, None] * tdir[ids]
-        cur[ids, 1] = cen[ids] + umax[:, None] * tdir[ids]
+        alive &= fit.runs.count() >= 5
+        _move_to_fits(cur, fit, alive)
+        lattice_centre = prof.centre
     # final RidgeLines from the last pass's robust fits
-    ok_k, peak_k = ok[ik], peak[ik]
-    eq_width = np.where(ok_k, tot[ik] / np.where(ok_k, peak_k, 1), 0.0)
+    ik = fit.ik
+    ok_k, peak_k = prof.ok[ik], prof.peak[ik]
+    eq_width = np.where(ok_k, prof.tot[ik] / np.where(ok_k, peak_k, 1), 0.0)
     return _ridge_lines(
-        runs_k,
-        np.stack([x, y], axis=1),
-        (dqx, dqy),
-        cen,
-        tdir,
+        fit.runs,
+        np.stack([fit.x, fit.y], axis=1),
+        (fit.dqx, fit.dqy),
+        fit.cen,
+        fit.tdir,
         eq_width,
-        j[ik] + np.repeat(k_lo.astype(int), n_in)[ik],
+        prof.j[ik] + np.repeat(prof.k_lo.astype(int), prof.n_in)[ik],
         alive,
         1.0 / step_px,
     )
+
+
+@dataclass
+class _Profiles:
+    """One pass's profiles of every line (:func:`_sample_profiles`): the lines'
+    lattice (directions ``t_l``, ``u0``, ``k_lo``, lengths), per line the profiles
+    inside the image and off the crossings (``n_in``), and per profile its number
+    ``j`` on the lattice, its position (``bx``, ``by``), the normal (``nux``,
+    ``nuy``), its weights' total and peak, whether the total is positive, and the
+    weighted centroid's offset ``centre`` along the normal."""
+
+    t_l: np.ndarray
+    u0: np.ndarray
+    k_lo: np.ndarray
+    length: np.ndarray
+    n_in: np.ndarray
+    j: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    nux: np.ndarray
+    nuy: np.ndarray
+    tot: np.ndarray
+    peak: np.ndarray
+    ok: np.ndarray
+    centre: np.ndarray
+
+
+def _sample_profiles(
+    response,
+    cur,
+    alive,
+    lattice_centre,
+    crossing_lines,
+    h,
+    offs,
+    step_px,
+    extend_px,
+    stroke_width_px,
+    dark,
+) -> _Profiles | None:
+    """The profiles of the lines ``cur`` on a lattice anchored at
+    ``lattice_centre``, their crossings with ``crossing_lines`` masked; lines
+    without a profile are marked dead in ``alive`` (in place). None when no line
+    has one."""
+    H, W = response.shape
+    length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
+    alive &= length > 1e-6
+    t_l, u0, k_lo, n_i, origin = lattice(
+        cur, length, alive, lattice_centre, step_px, extend_px
+    )
+    if not n_i.any():
+        return None
+    anchor = np.stack([origin, origin + t_l], axis=1)
+    s_c, margin, valid = crossings(anchor, t_l, crossing_lines, h, stroke_width_px)
+    j, bx, by, n_in = inside_samples(
+        origin, t_l, n_i, (W, H), h, step_px, (s_c, margin, valid)
+    )
+    alive &= n_in > 0
+    if not alive.any():
+        return None
+    # profiles as columns (2h + 1, P), each line's up to its last inside one
+    last = np.cumsum(n_in) - 1
+    width = np.where(n_in > 0, j[np.maximum(last, 0)] + 1, 0)
+    col = np.repeat(np.cumsum(width) - width, n_in) + j
+    tot, peak, ok, centre = (
+        v[col]
+        for v in strip_centroids(response, anchor, t_l, width, h, step_px, offs, dark)
+    )
+    nux = np.repeat(-t_l[:, 1], n_in)
+    nuy = np.repeat(t_l[:, 0], n_in)
+    return _Profiles(
+        t_l, u0, k_lo, length, n_in, j, bx, by, nux, nuy, tot, peak, ok, centre
+    )
+
+
+def _recentred(response, prof: _Profiles, offs, h: int, dark: bool) -> np.ndarray:
+    """The profiles' centroids sampled a second time in windows centred on their
+    first centroids (``recentre`` of :func:`refine_lines`)."""
+    shift = np.clip(prof.centre, -(h - 1), h - 1)
+    o = offs[:, None] + shift[None, :]
+    mx = (prof.bx[None, :] + o * prof.nux[None, :]).astype(np.float32)
+    my = (prof.by[None, :] + o * prof.nuy[None, :]).astype(np.float32)
+    _, _, ok2, c2 = profile_centroids(remap_response(response, mx, my), offs, dark)
+    return np.where(prof.ok & ok2, shift + c2, prof.centre)
+
+
+@dataclass
+class _StrokeFit:
+    """The robust line fits of one pass (:func:`_fit_strokes`): the profiles used
+    (``ik``), their runs (one per line), ridge points ``x``, ``y``, the lines'
+    centroids and directions, and the points' offsets from their centroid."""
+
+    ik: np.ndarray
+    runs: Runs
+    x: np.ndarray
+    y: np.ndarray
+    cen: np.ndarray
+    tdir: np.ndarray
+    dqx: np.ndarray
+    dqy: np.ndarray
+
+
+def _fit_strokes(
+    prof: _Profiles, L: int, h: int, step_px: float, trim: float
+) -> _StrokeFit | None:
+    """Each line fitted to its strong profiles (peak above 40 % of the line's mean
+    peak over its current extent, centred in the window), the stroke's ends
+    trimmed by ``trim``, by total least squares with clipping. None when no point
+    is left."""
+    runs = Runs.of_counts(prof.n_in)
+    s = prof.j * step_px
+    # the line's mean peak over its current extent (not the search beyond
+    # it, which would make the level depend on where the search started)
+    s_a = np.repeat(-prof.u0 - prof.k_lo * step_px, prof.n_in)
+    # (half a step of slack: an end on the lattice is inside, robustly)
+    slack = 0.5 * step_px
+    within = (s >= s_a - slack) & (s <= s_a + np.repeat(prof.length, prof.n_in) + slack)
+    within = within.astype(float)
+    n_within = runs.sum(within)
+    peak = prof.peak
+    med = np.where(
+        n_within > 0,
+        runs.sum(peak * within) / np.maximum(n_within, 1),
+        runs.sum(peak.astype(float)) / np.maximum(runs.count(), 1),
+    )
+    # strong samples: peak above 40 % of the line's mean peak, centred
+    strong = prof.ok & (peak > runs.spread(0.4 * med)) & (np.abs(prof.centre) < h - 1)
+    # the stroke is the span of strong samples; trim its ends
+    lo = np.minimum.reduceat(np.where(strong, s, np.inf), runs.starts)
+    hi = np.maximum.reduceat(np.where(strong, s, -np.inf), runs.starts)
+    use = strong
+    use &= s >= np.repeat(lo + trim, runs.sizes)
+    use &= s <= np.repeat(hi - trim, runs.sizes)
+    iu = np.flatnonzero(use)
+    n_u = runs.count(use)
+    c_u = prof.centre[iu].astype(float)
+    x = prof.bx[iu] + c_u * prof.nux[iu]
+    y = prof.by[iu] + c_u * prof.nuy[iu]
+    g_u = np.repeat(np.arange(L), n_u)
+    keep, cen, tdir = _fit_groups(x, y, g_u, L, runs=Runs.of_counts(n_u))
+    ik = iu[keep]
+    g_k, x, y = g_u[keep], x[keep], y[keep]
+    if len(g_k) == 0:
+        return None
+    runs_k = Runs(g_k, L)
+    # (g_k is sorted: one run per line)
+    dqx = x - runs_k.spread(cen[:, 0])
+    dqy = y - runs_k.spread(cen[:, 1])
+    return _StrokeFit(ik, runs_k, x, y, cen, tdir, dqx, dqy)
+
+
+def _move_to_fits(cur: np.ndarray, fit: _StrokeFit, alive: np.ndarray) -> None:
+    """Re-centre the live lines ``cur`` (in place) on their fitted lines, over the
+    extent of their points."""
+    runs = fit.runs
+    u = fit.dqx * runs.spread(fit.tdir[:, 0]) + fit.dqy * runs.spread(fit.tdir[:, 1])
+    ids = runs.ids
+    umin = np.minimum.reduceat(u, runs.starts)
+    umax = np.maximum.reduceat(u, runs.starts)
+    upd = alive[ids]
+    ids, umin, umax = ids[upd], umin[upd], umax[upd]
+    cur[ids, 0] = fit.cen[ids] + umin[:, None] * fit.tdir[ids]
+    cur[ids, 1] = fit.cen[ids] + umax[:, None] * fit.tdir[ids]
 
 
 def _ridge_lines(runs, p_k, dq, cen, tdir, w_k, index, alive, density):

@@ -832,8 +832,68 @@ def _design_pattern(params: DesignParams) -> Design:
     """:func:`design_pattern` without the maker's limits."""
     alpha, beta = _check(params)
     cam = params.camera
-    W, H = cam.width_px, cam.height_px
-    margin_px = params.margin_frac * min(W, H)
+    margin_px = params.margin_frac * min(cam.width_px, cam.height_px)
+    corners_px = _frame_corners(cam, beta, margin_px)  # BL, BR, TR, TL
+    y_top, y_bot = corners_px[2, 1], corners_px[0, 1]
+    T1 = pose_matrix(beta, 1.0)  # unit distance; everything scales with it
+    region1 = _unit_region(cam, T1, corners_px)
+    w = float(params.stroke_width_px)
+    n_lines = _lines_per_family(params, cam, T1, alpha, y_bot - y_top, w)
+    # Crossing points: equidistant on the image centre column, back-projected.
+    ys = np.linspace(y_bot, y_top, n_lines)
+    cross_px = np.column_stack([np.full(n_lines, cam.cx), ys])
+    cross1 = image_to_plate(cam, T1, cross_px)
+    cross1[:, 0] = 0.0  # exactly on the centre line (x_cam = 0 ⇔ x_plate = 0)
+    fams1 = _unit_strokes(cam, T1, alpha, region1, cross1, w)
+    border = float(params.border_mm)
+    r = _distance_mm(params, region1, border)
+    region = region1 * r
+    families = tuple(
+        Family(
+            ddeg,
+            tuple(
+                Stroke(tuple(p0 * r), tuple(p1 * r), float(w0 * r), float(w1 * r))
+                for p0, p1, w0, w1 in strokes
+            ),
+        )
+        for ddeg, strokes in fams1
+    )
+    plate = Plate(
+        x_min_mm=float(region[:, 0].min() - border),
+        x_max_mm=float(region[:, 0].max() + border),
+        y_min_mm=float(region[:, 1].min() - border),
+        y_max_mm=float(region[:, 1].max() + border),
+        border_mm=border,
+        thickness_mm=float(params.plate_thickness_mm),
+    )
+    T_world_plate, box = _light_box(plate, beta, r, float(params.box_front_height_mm))
+    return Design(
+        camera=cam,
+        alpha_deg=math.degrees(alpha),
+        beta_deg=math.degrees(beta),
+        lines_per_family=n_lines,
+        stroke_width_px=w,
+        margin_px=margin_px,
+        distance_mm=r,
+        T_cam_plate=pose_matrix(beta, r),
+        T_world_plate=T_world_plate,
+        region_mm=region,
+        crossings_mm=cross1 * r,
+        families=families,
+        plate=plate,
+        light_box=box,
+        lens_mm=params.lens_mm,
+        sensor_width_mm=params.sensor_width_mm,
+    )
+
+
+def _frame_corners(cam: Camera, beta: float, margin_px: float) -> np.ndarray:
+    """The frame's corners less the margin (BL, BR, TR, TL; pixels), checked: the
+    principal point inside them and the top below the plate's horizon.
+
+    Raises:
+        InputError: when the pattern cannot fill the frame.
+    """
     corners_px = cam.frame_corners(margin_px)  # BL, BR, TR, TL
     x_lo, x_hi = corners_px[0, 0], corners_px[1, 0]
     y_top, y_bot = corners_px[2, 1], corners_px[0, 1]
@@ -850,8 +910,16 @@ def _design_pattern(params: DesignParams) -> Design:
             "plate's horizon: the pattern cannot fill the frame (use a smaller β or a "
             "longer lens)"
         )
+    return corners_px
 
-    T1 = pose_matrix(beta, 1.0)  # unit distance; everything scales with it
+
+def _unit_region(cam: Camera, T1: np.ndarray, corners_px: np.ndarray) -> np.ndarray:
+    """The grid region on the plate at unit distance (the frame's corners back-
+    projected), checked for the depth ratio of its far and near edges.
+
+    Raises:
+        InputError: β too steep for the field of view.
+    """
     region1 = image_to_plate(cam, T1, corners_px)
     depth = lambda q: (T1[:3, :2] @ q + T1[:3, 3])[2]  # noqa: E731
     ratio = depth(region1[2]) / depth(region1[0])
@@ -861,11 +929,20 @@ def _design_pattern(params: DesignParams) -> Design:
             f"near edge (at most {MAX_DEPTH_RATIO:g}): β is too steep for this field "
             "of view"
         )
+    return region1
 
-    # Lines per family.
+
+def _lines_per_family(
+    params: DesignParams, cam: Camera, T1: np.ndarray, alpha: float, span, w: float
+) -> int:
+    """The lines per family: as asked, or as many (odd) as keep the strokes
+    :data:`DEFAULT_SPACING_WIDTHS` widths apart over the image ``span``.
+
+    Raises:
+        InputError: not a whole number ≥ 3, or strokes closer than
+            :data:`MIN_GAP_PX` in the image.
+    """
     spacing_factor = _image_spacing_factor(cam, T1, alpha, np.array([cam.cx, cam.cy]))
-    span = y_bot - y_top
-    w = float(params.stroke_width_px)
 
     def perp_spacing(n: int) -> float:
         return span / (n - 1) * spacing_factor
@@ -885,14 +962,17 @@ def _design_pattern(params: DesignParams) -> Design:
             f"apart in the image (at least {MIN_GAP_PX:g} px needed): use fewer lines, "
             "thinner strokes or a larger frame"
         )
+    return n_lines
 
-    # Crossing points: equidistant on the image centre column, back-projected.
-    ys = np.linspace(y_bot, y_top, n_lines)
-    cross_px = np.column_stack([np.full(n_lines, cam.cx), ys])
-    cross1 = image_to_plate(cam, T1, cross_px)
-    cross1[:, 0] = 0.0  # exactly on the centre line (x_cam = 0 ⇔ x_plate = 0)
 
-    # Strokes, at unit distance.
+def _unit_strokes(cam, T1, alpha: float, region1, cross1, w: float) -> list:
+    """Both families' strokes at unit distance: through every crossing point,
+    clipped to the region, their widths graded to ``w`` px in the image; stubs
+    shorter than 2 w in the image are left out.
+
+    Returns:
+        list: per family (direction in degrees, [(p0, p1, w0, w1), ...]).
+    """
     fams1 = []
     for sign in (1, -1):
         d = _family_direction(alpha, sign)
@@ -909,51 +989,45 @@ def _design_pattern(params: DesignParams) -> Design:
             widths = image_width_to_plate(cam, T1, ends, d, w)
             strokes.append((p0, p1, widths[0], widths[1]))
         fams1.append((math.degrees(math.atan2(d[1], d[0])), strokes))
+    return fams1
 
-    # Scale to the requested size.
-    xs = region1[:, 0]
-    border = float(params.border_mm)
+
+def _distance_mm(params: DesignParams, region1: np.ndarray, border: float) -> float:
+    """The camera's distance (mm), which scales the unit design: as asked, or the
+    one that makes the plate :data:`DEFAULT_PLATE_WIDTH_MM` (or the width asked)
+    wide with its borders.
+
+    Raises:
+        InputError: a plate narrower than its two borders.
+    """
     if params.distance_mm is not None:
-        r = float(params.distance_mm)
-    else:
-        pw = (
-            DEFAULT_PLATE_WIDTH_MM
-            if params.plate_width_mm is None
-            else params.plate_width_mm
-        )
-        grid_w = pw - 2.0 * border
-        if grid_w <= 0:
-            raise InputError("the plate is narrower than its two borders")
-        r = grid_w / (xs.max() - xs.min())
-
-    region = region1 * r
-    crossings = cross1 * r
-    families = tuple(
-        Family(
-            ddeg,
-            tuple(
-                Stroke(tuple(p0 * r), tuple(p1 * r), float(w0 * r), float(w1 * r))
-                for p0, p1, w0, w1 in strokes
-            ),
-        )
-        for ddeg, strokes in fams1
+        return float(params.distance_mm)
+    xs = region1[:, 0]
+    pw = (
+        DEFAULT_PLATE_WIDTH_MM
+        if params.plate_width_mm is None
+        else params.plate_width_mm
     )
-    plate = Plate(
-        x_min_mm=float(region[:, 0].min() - border),
-        x_max_mm=float(region[:, 0].max() + border),
-        y_min_mm=float(region[:, 1].min() - border),
-        y_max_mm=float(region[:, 1].max() + border),
-        border_mm=border,
-        thickness_mm=float(params.plate_thickness_mm),
-    )
-    T_cam_plate = pose_matrix(beta, r)
+    grid_w = pw - 2.0 * border
+    if grid_w <= 0:
+        raise InputError("the plate is narrower than its two borders")
+    return grid_w / (xs.max() - xs.min())
 
-    # The light box and the world frame (see docs/conventions.md).
+
+def _light_box(plate: Plate, beta: float, r: float, h_front: float):
+    """The light box under the plate and the plate's pose in the world frame (see
+    docs/conventions.md).
+
+    Returns:
+        tuple: T_world_plate (4, 4) and the :class:`LightBox`.
+
+    Raises:
+        InputError: the camera would be inside the box.
+    """
     cb, sb = math.cos(beta), math.sin(beta)
     x_p = np.array([1.0, 0.0, 0.0])
     y_p = np.array([0.0, sb, cb])
     z_p = np.array([0.0, -cb, sb])
-    h_front = float(params.box_front_height_mm)
     x_mid = 0.5 * (plate.x_min_mm + plate.x_max_mm)
     t = plate.thickness_mm
     origin = np.array([-x_mid, 0.0, h_front]) - plate.y_min_mm * y_p + t * z_p
@@ -975,24 +1049,7 @@ def _design_pattern(params: DesignParams) -> Design:
         camera_height_mm=float(cam_world[2]),
         camera_distance_mm=float(-cam_world[1]),
     )
-    return Design(
-        camera=cam,
-        alpha_deg=math.degrees(alpha),
-        beta_deg=math.degrees(beta),
-        lines_per_family=n_lines,
-        stroke_width_px=w,
-        margin_px=margin_px,
-        distance_mm=r,
-        T_cam_plate=T_cam_plate,
-        T_world_plate=T_world_plate,
-        region_mm=region,
-        crossings_mm=crossings,
-        families=families,
-        plate=plate,
-        light_box=box,
-        lens_mm=params.lens_mm,
-        sensor_width_mm=params.sensor_width_mm,
-    )
+    return T_world_plate, box
 
 
 def default_camera() -> tuple[Camera, float, float]:
