@@ -77,7 +77,7 @@ def fabrication_status() -> str:
     except ImportError as exc:  # pragma: no cover - cad is part of the package
         return f"the fabrication module cannot be imported: {exc}"
     if not callable(getattr(cad, "fabricate", None)) or (
-        importlib.util.find_spec(f"{_PKG}.cad.fabricate_impl") is None
+        importlib.util.find_spec(f"{_PKG}.cad.fabrication") is None
     ):
         return "fabrication export is not part of this build yet"
     if importlib.util.find_spec("build123d") is None:
@@ -296,7 +296,7 @@ class FOCALGRID_OT_export_fabrication(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        from ..cad import fabricate
+        from ..cad import FabricationOptions, fabricate
 
         if not self.directory:
             self.report({"ERROR"}, "choose a folder for the fabrication files")
@@ -308,13 +308,10 @@ class FOCALGRID_OT_export_fabrication(bpy.types.Operator):
         progress = _Progress(context)
         try:
             design = _current_design(context)
-            files = fabricate(
-                design,
-                out,
-                formats=sorted(self.formats),
-                overwrite=self.overwrite,
-                progress=progress,
+            options = FabricationOptions(
+                formats=sorted(self.formats), overwrite=self.overwrite
             )
+            files = fabricate(design, out, options, progress=progress)
         except FocalgridError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -3,7 +3,7 @@
 The only part of the study that needs ``bpy``: it builds the scenes from the
 add-on's own pieces (:func:`addon.verify.setup_scene`,
 :func:`addon.verify.run_verification`, :func:`addon.scene.build_rig`,
-:func:`addon.chessboard.build_chessboard`, :func:`addon.render.render_to_file`)
+:func:`addon.checkerboard.build_checkerboard`, :func:`addon.render.render_to_file`)
 and renders them; the study (``focalgrid.study``) decides what to render, caches
 the results and measures them::
 
@@ -24,7 +24,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ..study.chessboard import ChessboardParams
+from ..study.checkerboard import CheckerboardParams
 from ..study.config import CameraSpec
 from .verify import VerifyParams
 
@@ -171,19 +171,19 @@ class BlenderRenderer:
             "render_seconds": round(time.perf_counter() - t0, 2),
         }
 
-    def render_chessboard(
-        self, cam: CameraSpec, out_dir: Path, *, samples: int, board: ChessboardParams
+    def render_checkerboard(
+        self, cam: CameraSpec, out_dir: Path, *, samples: int, board: CheckerboardParams
     ) -> dict:
-        """The OpenCV baseline's chessboard (see
-        :meth:`study.Renderer.render_chessboard`)."""
+        """The OpenCV baseline's checkerboard (see
+        :meth:`study.Renderer.render_checkerboard`)."""
         from . import render as rnd
         from . import scene as rig
-        from .chessboard import build_chessboard
+        from .checkerboard import build_checkerboard
         from .verify import setup_scene
 
         sc = setup_scene(verify_params(cam, out_dir, samples=samples))
         truth = rig.scene_intrinsics(sc).camera()
-        geo = build_chessboard(sc, truth, board)
+        geo = build_checkerboard(sc, truth, board)
         rnd.configure_render(sc, rnd.RenderParams(samples=samples))
         t0 = time.perf_counter()
         with quiet_stdout():

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 from ..calib.core import InputError
+
+if TYPE_CHECKING:
+    from ..calib.pattern import MakerLimits
 
 
 class Format(StrEnum):
@@ -33,6 +38,46 @@ class Page(StrEnum):
 
 
 ALL_FORMATS: tuple[Format, ...] = tuple(Format)
+
+
+@dataclass(frozen=True)
+class FabricationOptions:
+    """What :func:`focalgrid.cad.fabricate` writes, and for which machine.
+
+    Attributes:
+        formats (Iterable[Format | str]): which formats to write. Defaults to all.
+        material_mm (float): laser-cut sheet thickness. Defaults to 3.
+        kerf_mm (float): laser kerf (width of material the beam removes); outlines
+            are offset by half of it. Defaults to 0.15.
+        sheet_mm (tuple[float, float] | str): laser-cutter sheet (width, height)
+            or "600x400". Defaults to (600, 400).
+        page (Page | str): paper for the tiled PDF (and SVG). Defaults to A4.
+        limits (MakerLimits | None): the process the plate is made with: its
+            narrowest stroke must be at least the smallest feature
+            (:func:`focalgrid.calib.pattern.fit_to_limits`). Defaults to None.
+        adapt (str | None): "plate" or "strokes" re-derives a design whose
+            strokes are too narrow (written as ``design_adapted.json``); None
+            refuses. Defaults to None.
+        bed_mm (tuple[float, float] | str | None): print bed; the printed light
+            box is split into parts that fit it, joined by dovetails
+            (``lightbox_part<i>.step/.stl``). Defaults to None (one piece only).
+        svg_tiles (bool): also write ``pattern_<page>_<tile>.svg``, one per page
+            of the tiled PDF. Defaults to False.
+        assembly (bool): write ``assembly.pdf``. Defaults to False.
+        overwrite (bool): replace existing files. Defaults to False.
+    """
+
+    formats: Iterable[Format | str] = ALL_FORMATS
+    material_mm: float = 3.0
+    kerf_mm: float = 0.15
+    sheet_mm: tuple[float, float] | str = (600.0, 400.0)
+    page: Page | str = Page.A4
+    limits: MakerLimits | None = None
+    adapt: str | None = None
+    bed_mm: tuple[float, float] | str | None = None
+    svg_tiles: bool = False
+    assembly: bool = False
+    overwrite: bool = False
 
 
 def parse_formats(formats: Iterable[Format | str] | str) -> tuple[Format, ...]:

@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=ALPHA_STAR_DEG,
         metavar="DEG",
         help="angle between the two line families on the plate "
-        f"(default alpha* = {ALPHA_STAR_DEG:.8f}; 90 for a chessboard)",
+        f"(default alpha* = {ALPHA_STAR_DEG:.8f}; 90 for a checkerboard)",
     )
     parser.add_argument(
         "--principal-point",

@@ -70,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the design, fabricate, list the files."""
-    from ..cad import fabricate
+    from ..cad import FabricationOptions, fabricate
     from ..cad.options import parse_formats, parse_sheet
     from ..calib.pattern import Design
 
@@ -86,9 +86,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"[{fraction * 100:3.0f}%] {message}", file=sys.stderr)
 
-    files = fabricate(
-        design,
-        args.out,
+    options = FabricationOptions(
         formats=formats,
         material_mm=args.material_mm,
         kerf_mm=args.kerf_mm,
@@ -101,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
         or (limits is not None and limits.process.value == "print"),
         assembly=args.assembly or limits is not None,
         overwrite=args.overwrite,
-        progress=progress,
     )
+    files = fabricate(design, args.out, options, progress=progress)
     if not args.quiet:
         for f in files:
             print(f)

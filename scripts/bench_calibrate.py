@@ -1,6 +1,6 @@
 """Benchmark (not a test): time ``calibrate`` on a 1920x1080 image of the pattern,
 side by side with OpenCV's findChessboardCornersSB + calibrateCamera on a same-size
-chessboard image, and write the numbers to benchmarks/calibrate.{json,md}.
+checkerboard image, and write the numbers to benchmarks/calibrate.{json,md}.
 
 Also (issue 7) the time with lens-distortion estimation off and on, side by side
 in the same run, written to benchmarks/calibrate_distortion.{json,md}.
@@ -115,7 +115,7 @@ def main() -> None:
     def opencv():
         ok, corners = cv2.findChessboardCornersSB(board, pattern)
         if not ok:
-            raise RuntimeError("OpenCV did not find the chessboard")
+            raise RuntimeError("OpenCV did not find the checkerboard")
         K0 = np.array(
             [
                 [1500.0, 0, (cam.width_px - 1) / 2],
@@ -146,7 +146,7 @@ def main() -> None:
             "std_px": cal.std_px,
             "n_lines": list(cal.n_lines),
         },
-        "opencv_chessboard_sb_calibrate_camera": {
+        "opencv_checkerboard_sb_calibrate_camera": {
             "median_wall_s": t_cv,
             "median_cpu_s": c_cv,
             "focal_length_px": f_cv,

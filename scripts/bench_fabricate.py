@@ -122,7 +122,7 @@ def previews(out_dir: Path) -> None:
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from focalgrid.cad import fabricate
+    from focalgrid.cad import FabricationOptions, fabricate
     from focalgrid.cad.lightbox import build_light_box
     from focalgrid.cad.solids import _face, _location, plate_parts, printable_box
 
@@ -130,7 +130,7 @@ def previews(out_dir: Path) -> None:
     design = default_design()
     with tempfile.TemporaryDirectory() as tmp:
         fab = Path(tmp) / "out"
-        fabricate(design, fab, formats=["svg", "dxf", "pdf"])
+        fabricate(design, fab, FabricationOptions(formats=["svg", "dxf", "pdf"]))
         # 1. the 1:1 pattern
         page = pdfium.PdfDocument(fab / "pattern.pdf")[0]
         img = page.render(scale=72 / 72, grayscale=True).to_pil()

@@ -215,16 +215,12 @@ def folder_records(folder: Path) -> dict:
     }
 
 
-# --- inputs (made once, with either tree; both captures read them) ---
+# --- inputs (made once, with this tree; both captures read them) ---
 
 CHECKERBOARD_RENDER = """
 import sys
-try:
-    from focalgrid.addon import checkerboard as cb
-    build, Params = cb.build_checkerboard, cb.CheckerboardParams
-except ImportError:
-    from focalgrid.addon import chessboard as cb
-    build, Params = cb.build_chessboard, cb.ChessboardParams
+from focalgrid.addon import checkerboard as cb
+build, Params = cb.build_checkerboard, cb.CheckerboardParams
 from focalgrid.addon import render as rnd, scene as rig
 from focalgrid.addon.verify import VerifyParams, setup_scene
 sc = setup_scene(VerifyParams(lens_mm=35.0, sensor_width_mm=36.0,
@@ -237,12 +233,8 @@ rnd.render_to_file(sc, sys.argv[1])
 
 SYNTHETIC_BOARD = """
 import sys, cv2, numpy as np
-try:
-    from focalgrid.calib.synth import render_checkerboard
-    from focalgrid.calib.camera.model import Camera
-except ImportError:
-    from focalgrid.calib.synth.synthetic import render_checkerboard
-    from focalgrid.calib.camera.model import Camera
+from focalgrid.calib.camera import Camera
+from focalgrid.calib.synth import render_checkerboard
 sc = render_checkerboard(Camera(900.0, 960, 720), rows=7, cols=9, square_mm=25.0,
     distance_mm=450.0, noise=0.02, blur_px=0.5, rng=np.random.default_rng(1),
     angle_deg=90.0, beta_deg=45.0, board_yaw_deg=30.0, roll_deg=0.0)

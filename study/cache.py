@@ -25,18 +25,18 @@ CACHE_VERSION = 1
 #: The package root (the folder holding ``calib/``).
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Modules of ``calib/`` that are not the calibrator: degradations, figures, the
-#: CLI, the overlay drawing, the synthetic-data generators of tests and
-#: benchmarks, the camera-file readers and the multi-view lens calibration (not
-#: used by the study).
+#: Modules of ``calib/`` (paths below it) that are not the calibrator:
+#: degradations, figures, the photo set-up, the overlay drawing, the
+#: synthetic-data generators of tests and benchmarks, the camera-file readers and
+#: the multi-view lens calibration (not used by the study).
 FINGERPRINT_EXCLUDED = (
-    "degrade.py",
-    "plots.py",
+    "synth/degrade.py",
+    "pattern/plots.py",
     "photo.py",
     "overlay.py",
-    "synthetic.py",
-    "intrinsics_io.py",
-    "lens.py",
+    "synth/synthetic.py",
+    "camera/readers.py",
+    "checkerboard/lens_calibration.py",
 )
 
 #: Provenance (``made``) of the Monte Carlo results taken from the cache by
@@ -58,7 +58,8 @@ def config_key(spec: dict) -> str:
 
 
 def fingerprint_sources(root: Path) -> str:
-    """A hash of the ``*.py`` files in ``root`` but :data:`FINGERPRINT_EXCLUDED`.
+    """A hash of the ``*.py`` files in ``root`` and every folder below it, but
+    :data:`FINGERPRINT_EXCLUDED` (paths relative to ``root``).
 
     Args:
         root (Path): the folder (``calib/``).
@@ -67,9 +68,10 @@ def fingerprint_sources(root: Path) -> str:
         str: 12 hex digits.
     """
     h = hashlib.sha1()
-    for p in sorted(root.glob("*.py")):
-        if p.name not in FINGERPRINT_EXCLUDED:
-            h.update(p.name.encode() + p.read_bytes())
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root).as_posix()
+        if rel not in FINGERPRINT_EXCLUDED and "__pycache__" not in p.parts:
+            h.update(rel.encode() + p.read_bytes())
     return h.hexdigest()[:12]
 
 

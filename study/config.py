@@ -59,7 +59,7 @@ class StudyConfig:
         claim_trials (int): trials per pattern in the claim stage.
         beta_trials (int): trials per β.
         betas_deg (tuple[float, ...]): the β sweep.
-        tilts_deg (tuple[float, ...]): chessboard tilts of the OpenCV pre-study.
+        tilts_deg (tuple[float, ...]): checkerboard tilts of the OpenCV pre-study.
         tilt_trials (int): trials per tilt in the pre-study.
         claim_noise (float): the sensor noise of the claim and β stages.
         render_seeds (int): renders of the noise study's camera, with Cycles seeds

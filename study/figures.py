@@ -121,7 +121,7 @@ def fig_opencv(noise: dict, out_dir: Path) -> list[str]:
         "rms_px",
         1.0,
         "RMS error of f (px)",
-        "OpenCV chessboard",
+        "OpenCV checkerboard",
         "Accuracy, one view each",
     )
     side_by_side(

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Protocol
 
-from .chessboard import ChessboardParams
+from .checkerboard import CheckerboardParams
 from .config import CameraSpec
 
 
@@ -89,10 +89,10 @@ class Renderer(Protocol):
         """
         ...
 
-    def render_chessboard(
-        self, cam: CameraSpec, out_dir: Path, *, samples: int, board: ChessboardParams
+    def render_checkerboard(
+        self, cam: CameraSpec, out_dir: Path, *, samples: int, board: CheckerboardParams
     ) -> dict:
-        """Render the OpenCV baseline's chessboard filling the frame.
+        """Render the OpenCV baseline's checkerboard filling the frame.
 
         Returns:
             dict: ``render``, ``f_true``, ``principal_point``, ``square_mm``,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..calib.core import read_json
 from .cache import config_key, write_json
-from .chessboard import ChessboardParams
+from .checkerboard import CheckerboardParams
 from .config import CameraSpec, StudyConfig
 from .renderer import Renderer
 
@@ -121,7 +121,7 @@ def render_optics(
     return grid, meta["verification"]
 
 
-def render_chessboard(
+def render_checkerboard(
     cfg: StudyConfig,
     renderer: Renderer,
     cam: CameraSpec,
@@ -129,7 +129,7 @@ def render_chessboard(
     width_mm: float,
     tilt_deg: float,
 ) -> dict:
-    """Render (or find in the cache) the chessboard for the OpenCV baseline.
+    """Render (or find in the cache) the checkerboard for the OpenCV baseline.
 
     Args:
         cfg (StudyConfig): the study.
@@ -140,12 +140,12 @@ def render_chessboard(
 
     Returns:
         dict: ``key``, ``spec``, ``render``, ``f_true``, ``principal_point``,
-        ``square_mm``, ``distance_mm``, ``board`` (ChessboardParams as a dict),
+        ``square_mm``, ``distance_mm``, ``board`` (CheckerboardParams as a dict),
         ``render_seconds``.
     """
-    params = ChessboardParams(width_mm=round(float(width_mm), 3), tilt_deg=tilt_deg)
+    params = CheckerboardParams(width_mm=round(float(width_mm), 3), tilt_deg=tilt_deg)
     spec = {
-        "kind": "chessboard",
+        "kind": "checkerboard",
         "camera": asdict(cam),
         "samples": cfg.samples,
         "board": params.to_dict(),
@@ -155,7 +155,7 @@ def render_chessboard(
     meta = read_json(folder / "meta.json")
     if meta and Path(meta["render"]).is_file():
         return meta
-    made = renderer.render_chessboard(cam, folder, samples=cfg.samples, board=params)
+    made = renderer.render_checkerboard(cam, folder, samples=cfg.samples, board=params)
     meta = {"key": key, "spec": spec, **made}
     write_json(folder / "meta.json", meta)
     return meta

@@ -119,7 +119,7 @@ def noise_headline(noise: dict | None) -> list[Row]:
         tr = [c["time_ratio"] for c in oc]
         rows.append(
             (
-                "vs OpenCV chessboard: RMS error ratio",
+                "vs OpenCV checkerboard: RMS error ratio",
                 f"≤ {GOAL_OPENCV_RMS_RATIO} at every level",
                 span(rr),
                 "yes" if max(rr) <= GOAL_OPENCV_RMS_RATIO else "no",
@@ -127,7 +127,7 @@ def noise_headline(noise: dict | None) -> list[Row]:
         )
         rows.append(
             (
-                "vs OpenCV chessboard: time per image ratio",
+                "vs OpenCV checkerboard: time per image ratio",
                 f"≤ {GOAL_OPENCV_TIME_RATIO} at every level",
                 span(tr),
                 "yes" if max(tr) <= GOAL_OPENCV_TIME_RATIO else "no",
@@ -386,10 +386,10 @@ def noise_section(noise: dict) -> list[str]:
 
 
 def _opencv_setup(oc: dict) -> str:
-    """The paragraph on the chessboard, its OpenCV calibration and the tilt."""
+    """The paragraph on the checkerboard, its OpenCV calibration and the tilt."""
     b = oc["board"]
     return (
-        f"Chessboard {b['inner_corners'][0]}×{b['inner_corners'][1]} inner "
+        f"Checkerboard {b['inner_corners'][0]}×{b['inner_corners'][1]} inner "
         f"corners, {b['width_mm']:.1f} mm wide (the focalgrid plate's width), "
         f"squares {oc['square_mm']:.2f} mm, white border one square; at "
         f"{oc['distance_mm']:.0f} mm so that it fills the frame (focalgrid's "
@@ -417,7 +417,7 @@ def opencv_section(noise: dict) -> list[str]:
     if not (oc and "best_tilt_deg" in oc):
         return []
     L = [
-        "## Against OpenCV (one chessboard view)",
+        "## Against OpenCV (one checkerboard view)",
         "",
         _opencv_setup(oc),
         "",

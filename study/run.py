@@ -13,7 +13,7 @@ Stages (:data:`study.config.STAGES`):
     the Monte Carlo on one clean render (35 mm, the first frame): Gaussian noise,
     blur, JPEG and a backlight gradient, seeded; RMS error, mean predicted σ and
     the coverage of the 95 % interval per condition. The OpenCV baseline (a
-    chessboard of the plate's width, rendered with the same camera at its own best
+    checkerboard of the plate's width, rendered with the same camera at its own best
     tilt, found in a small pre-study) is degraded with the *same* random draws and
     timed side by side, trial by trial.
 ``claim``

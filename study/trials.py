@@ -149,9 +149,9 @@ def _grid_record(calibrate, img, grid: dict) -> dict:
 
 
 def _board_record(img, board: dict) -> dict:
-    from .chessboard import ChessboardParams, opencv_calibrate
+    from .checkerboard import CheckerboardParams, opencv_calibrate
 
-    bparams = ChessboardParams(
+    bparams = CheckerboardParams(
         inner_corners=tuple(board["board"]["inner_corners"]),
         width_mm=board["board"]["width_mm"],
         tilt_deg=board["board"]["tilt_deg"],
@@ -177,7 +177,7 @@ def run_trials(
     """Degrade the clean render(s) ``trials`` times and calibrate each.
 
     Trial k of a condition uses the generator ``trial_rng(seed, label, k)`` for
-    the grid and for the chessboard alike (the same noise draws when the frames
+    the grid and for the checkerboard alike (the same noise draws when the frames
     are the same size), and the two calibrations run one after the other.
 
     Args:
@@ -188,7 +188,7 @@ def run_trials(
         grid (dict | list[dict] | None): a :func:`study.renders.render_grid` entry
             to calibrate with focalgrid, or several renders of one scene (other
             seeds): trial k uses entry k mod their number.
-        board (dict | None): a :func:`study.renders.render_chessboard` entry for
+        board (dict | None): a :func:`study.renders.render_checkerboard` entry for
             OpenCV.
         bar: a tqdm bar to advance per trial.
 

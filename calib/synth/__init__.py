@@ -9,7 +9,12 @@ from __future__ import annotations
 
 from .degrade import Degradation, degrade, gradient_field, trial_rng
 from .lensrender import LensModel, SourceFrame, render_through_lens, source_frame
-from .synthetic import optimal_grid_trials, path_traced, render_design_defocus
+from .synthetic import (
+    optimal_grid_trials,
+    path_traced,
+    render_checkerboard,
+    render_design_defocus,
+)
 
 __all__ = [
     "Degradation",
@@ -19,6 +24,7 @@ __all__ = [
     "gradient_field",
     "optimal_grid_trials",
     "path_traced",
+    "render_checkerboard",
     "render_design_defocus",
     "render_through_lens",
     "source_frame",

@@ -3,7 +3,7 @@ typed result whose ``to_dict()`` is its section of ``report.json``."""
 
 from .beta import BetaResult, stage_beta
 from .claim import ClaimResult, stage_claim
-from .lens import LensResult, stage_lens
+from .lens_sweep import LensResult, stage_lens
 from .noise import NoiseResult, stage_noise
 from .optics import OpticsResult, stage_optics
 

@@ -1,5 +1,5 @@
 """The noise study: a Monte Carlo per degradation on the first camera's renders,
-and the OpenCV chessboard baseline degraded with the same random draws (its tilt
+and the OpenCV checkerboard baseline degraded with the same random draws (its tilt
 chosen in a small pre-study)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from ..config import (
 )
 from ..progress import bar as progress_bar
 from ..renderer import Renderer
-from ..renders import render_chessboard, render_grid
+from ..renders import render_checkerboard, render_grid
 from ..stats import summarise
 from ..trials import run_trials
 
@@ -100,7 +100,7 @@ def condition_row(degradation, trials: dict, *, with_opencv: bool) -> dict:
 
 
 def _opencv_prestudy(cfg: StudyConfig, renderer: Renderer, cam, grid: dict):
-    """The chessboard at each tilt of ``cfg.tilts_deg``; the best one's render
+    """The checkerboard at each tilt of ``cfg.tilts_deg``; the best one's render
     (or None) and the ``opencv`` section."""
     from ...calib.synth import Degradation
 
@@ -112,7 +112,7 @@ def _opencv_prestudy(cfg: StudyConfig, renderer: Renderer, cam, grid: dict):
     pre_cond = Degradation(noise_frac=cfg.claim_noise)
     for tilt in cfg.tilts_deg:
         bar.set_postfix_str(f"tilt {tilt:g}°")
-        b = render_chessboard(cfg, renderer, cam, width_mm=width, tilt_deg=tilt)
+        b = render_checkerboard(cfg, renderer, cam, width_mm=width, tilt_deg=tilt)
         bar.update(1)
         t = run_trials(
             cfg, f"tilt-{tilt:g}", pre_cond, cfg.tilt_trials, board=b, bar=bar
@@ -125,7 +125,7 @@ def _opencv_prestudy(cfg: StudyConfig, renderer: Renderer, cam, grid: dict):
     if not usable:
         return None, {"tilt_prestudy": pre, "error": "no tilt was detected"}
     best = min(usable, key=lambda p: p["rms_px"])
-    board = render_chessboard(
+    board = render_checkerboard(
         cfg, renderer, cam, width_mm=width, tilt_deg=best["tilt_deg"]
     )
     return board, {

@@ -1,4 +1,4 @@
-"""The verification study: its command line, the chessboard baseline and the
+"""The verification study: its command line, the checkerboard baseline and the
 ``--quick`` smoke test of the whole path (render → degrade → calibrate → report)."""
 
 from __future__ import annotations
@@ -61,15 +61,15 @@ def test_config_from_args():
     assert main(["study", "--optics-trials", "0"]) == 2
 
 
-def test_chessboard_fills_the_frame():
-    from focalgrid.study.chessboard import (
-        ChessboardParams,
+def test_checkerboard_fills_the_frame():
+    from focalgrid.study.checkerboard import (
+        CheckerboardParams,
         board_geometry,
         object_points,
     )
 
     cam = Camera(933.33, 960, 540)
-    p = ChessboardParams(width_mm=300.0, tilt_deg=45.0)
+    p = CheckerboardParams(width_mm=300.0, tilt_deg=45.0)
     geo = board_geometry(cam, p)
     assert geo.square_mm == pytest.approx(300.0 / 12)
     T = geo.T_cam_board
@@ -88,18 +88,18 @@ def test_chessboard_fills_the_frame():
 
 
 @pytest.mark.blender
-def test_chessboard_render_opencv_recovers_f(tmp_path):
+def test_checkerboard_render_opencv_recovers_f(tmp_path):
     import cv2
 
-    from focalgrid.addon import chessboard as cb
+    from focalgrid.addon import checkerboard as cb
     from focalgrid.addon import render as rnd
     from focalgrid.addon import scene as rig
     from focalgrid.addon.verify import VerifyParams, setup_scene
 
     sc = setup_scene(VerifyParams(lens_mm=35.0, resolution=(640, 360)))
     truth = rig.scene_intrinsics(sc).camera()
-    params = cb.ChessboardParams(width_mm=300.0, tilt_deg=45.0)
-    geo = cb.build_chessboard(sc, truth, params)
+    params = cb.CheckerboardParams(width_mm=300.0, tilt_deg=45.0)
+    geo = cb.build_checkerboard(sc, truth, params)
     rnd.configure_render(sc, rnd.RenderParams(samples=8))
     path = rnd.render_to_file(sc, tmp_path / "board.png")
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)

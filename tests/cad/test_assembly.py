@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from focalgrid.cad import fabricate
+from focalgrid.cad import FabricationOptions, fabricate
 from focalgrid.cad.assembly import PAGE_MM
 from focalgrid.calib.pattern.design import DesignParams, default_camera, design_pattern
 
@@ -34,7 +34,9 @@ def _read(path):
 @pytest.mark.parametrize("bed", ["220x220", None])
 def test_the_sheet_names_and_dimensions_every_part(design, tmp_path, bed):
     out = tmp_path / "out"
-    fabricate(design, out, formats=["pdf"], bed_mm=bed, assembly=True)
+    fabricate(
+        design, out, FabricationOptions(formats=["pdf"], bed_mm=bed, assembly=True)
+    )
     manifest = json.loads((out / "fabrication.json").read_text())
     _, pages, text = _read(out / "assembly.pdf")
     assert len(pages) == 2
@@ -77,7 +79,11 @@ def test_the_sheet_names_and_dimensions_every_part(design, tmp_path, bed):
 
 def test_the_sheet_rasterises_to_drawings(design, tmp_path):
     out = tmp_path / "out"
-    fabricate(design, out, formats=["pdf"], bed_mm="220x220", assembly=True)
+    fabricate(
+        design,
+        out,
+        FabricationOptions(formats=["pdf"], bed_mm="220x220", assembly=True),
+    )
     _doc, pages, _ = _read(out / "assembly.pdf")
     for i, p in enumerate(pages):
         img = np.asarray(p.render(scale=1.0).to_pil().convert("L"), dtype=float)
@@ -100,5 +106,5 @@ def test_writing_3mf_leaves_the_locale_alone(tmp_path):
     small = design_pattern(
         DesignParams(camera=Camera(800, 640, 480), plate_width_mm=120)
     )
-    fabricate(small, tmp_path / "o", formats=["3mf"])
+    fabricate(small, tmp_path / "o", FabricationOptions(formats=["3mf"]))
     assert locale.setlocale(locale.LC_ALL) == before

@@ -61,14 +61,16 @@ def _stl_triangles(path):
 
 @pytest.fixture(scope="module")
 def fab(tmp_path_factory):
-    from focalgrid.cad import fabricate
+    from focalgrid.cad import FabricationOptions, fabricate
 
     cam, lens, sensor = default_camera()
     design = design_pattern(
         DesignParams(camera=cam, lens_mm=lens, sensor_width_mm=sensor)
     )
     out = tmp_path_factory.mktemp("split") / "out"
-    fabricate(design, out, formats=["step", "stl"], bed_mm="220x220")
+    fabricate(
+        design, out, FabricationOptions(formats=["step", "stl"], bed_mm="220x220")
+    )
     return out
 
 

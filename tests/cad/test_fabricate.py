@@ -10,7 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from focalgrid.cad import Format, fabricate
+from focalgrid.cad import FabricationOptions, Format, fabricate
 from focalgrid.cad.options import Page
 from focalgrid.cad.poly import point_in_polygon, polygons_meet
 from focalgrid.cad.printable import layout, tiling
@@ -496,7 +496,9 @@ def test_cut_sheets_have_layers_closed_outlines_on_the_sheet(run):
 
 
 def test_only_the_requested_formats(design, tmp_path):
-    files = fabricate(design, tmp_path / "o", formats=["svg"], sheet_mm="800x600")
+    files = fabricate(
+        design, tmp_path / "o", FabricationOptions(formats=["svg"], sheet_mm="800x600")
+    )
     names = sorted(f.name for f in files)
     assert names == sorted(
         ["pattern.svg", "fabrication.json", "lightbox_diffuser.svg"]

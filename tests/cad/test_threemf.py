@@ -137,7 +137,7 @@ def _raw_triangles(shape) -> np.ndarray:
 
     from build123d import Mesher
 
-    from focalgrid.cad.fabricate_impl import STL_ANGULAR_TOLERANCE, STL_TOLERANCE_MM
+    from focalgrid.cad.fabrication import STL_ANGULAR_TOLERANCE, STL_TOLERANCE_MM
 
     nodes, tris = Mesher._mesh_shape(
         copy.deepcopy(shape), STL_TOLERANCE_MM, STL_ANGULAR_TOLERANCE

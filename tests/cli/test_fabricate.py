@@ -47,7 +47,7 @@ def test_cad_package_import_stays_light():
     # and no cad module needs bpy (pure core, thin Blender shell)
     code = (
         "import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
-        "import focalgrid.cad.fabricate_impl, focalgrid.cad.solids, "
+        "import focalgrid.cad.fabrication, focalgrid.cad.solids, "
         "focalgrid.cad.mesh3mf, "
         "focalgrid.cad.cutsheet, focalgrid.cad.printable, focalgrid.cad.lightbox, "
         "focalgrid.cli.fabricate"
@@ -162,17 +162,21 @@ def test_a_failure_midway_leaves_nothing(design, tmp_path, monkeypatch):
     monkeypatch.setattr(printable, "write_pdf_tiles", boom)
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="disk on fire"):
-        cad.fabricate(design, out, formats=["svg", "pdf"])
+        cad.fabricate(design, out, cad.FabricationOptions(formats=["svg", "pdf"]))
     assert _nothing_in(out) and _no_temp_left(tmp_path)
 
 
 def test_library_accepts_enums_and_strings(design, tmp_path):
     files = cad.fabricate(
-        design, tmp_path / "a", formats=[cad.Format.SVG], page=cad.Page.LETTER
+        design,
+        tmp_path / "a",
+        cad.FabricationOptions(formats=[cad.Format.SVG], page=cad.Page.LETTER),
     )
     assert {f.name for f in files} >= {"pattern.svg", "fabrication.json"}
     with pytest.raises(InputError, match="page"):
-        cad.fabricate(design, tmp_path / "b", formats=["svg"], page="a3")
+        cad.fabricate(
+            design, tmp_path / "b", cad.FabricationOptions(formats=["svg"], page="a3")
+        )
     assert _nothing_in(tmp_path / "b")
 
 

@@ -48,14 +48,24 @@ def test_config_key_is_stable():
 
 
 def test_fingerprint_ignores_the_excluded_modules(tmp_path):
-    (tmp_path / "focal.py").write_text("x = 1\n")
-    (tmp_path / "degrade.py").write_text("y = 1\n")
+    (tmp_path / "estimate").mkdir()
+    (tmp_path / "synth").mkdir()
+    (tmp_path / "estimate" / "focal.py").write_text("x = 1\n")
+    (tmp_path / "synth" / "degrade.py").write_text("y = 1\n")
     a = fingerprint_sources(tmp_path)
-    (tmp_path / "degrade.py").write_text("y = 2\n")
+    (tmp_path / "synth" / "degrade.py").write_text("y = 2\n")
     assert fingerprint_sources(tmp_path) == a
-    (tmp_path / "focal.py").write_text("x = 2\n")
+    # a module in a room below calib/ counts (the glob is recursive)
+    (tmp_path / "estimate" / "focal.py").write_text("x = 2\n")
     assert fingerprint_sources(tmp_path) != a
     assert len(a) == 12
+
+
+def test_fingerprint_excludes_only_modules_that_exist():
+    """Every excluded path names a module of calib/ (a move would otherwise
+    silently start fingerprinting it, or leave a stale name)."""
+    for rel in cache.FINGERPRINT_EXCLUDED:
+        assert (cache.ROOT / "calib" / rel).is_file(), rel
 
 
 def test_calibrator_fingerprint_is_of_calib():

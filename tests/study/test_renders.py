@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from focalgrid.study import make_config
-from focalgrid.study.chessboard import ChessboardParams
-from focalgrid.study.renders import render_chessboard, render_grid
+from focalgrid.study.checkerboard import CheckerboardParams
+from focalgrid.study.renders import render_checkerboard, render_grid
 
 
 class FakeRenderer:
@@ -28,8 +28,8 @@ class FakeRenderer:
         (out_dir / "render.png").write_bytes(b"")
         return {"render": str(out_dir / "render.png"), "f_true": 1.0}
 
-    def render_chessboard(
-        self, cam, out_dir: Path, *, samples: int, board: ChessboardParams
+    def render_checkerboard(
+        self, cam, out_dir: Path, *, samples: int, board: CheckerboardParams
     ) -> dict:
         self.calls.append(("board", cam.label, board))
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -77,11 +77,11 @@ def test_missing_render_is_made_again(tmp_path):
     assert len(fake.calls) == 2
 
 
-def test_chessboard_render_key(tmp_path):
+def test_checkerboard_render_key(tmp_path):
     cfg = make_config(tmp_path, quick=True)
     fake = FakeRenderer()
-    meta = render_chessboard(
+    meta = render_checkerboard(
         cfg, fake, cfg.cameras[0], width_mm=300.0004, tilt_deg=40.0
     )
     assert meta["key"] == "eee1e1995350d65c"
-    assert fake.calls[0][2] == ChessboardParams(width_mm=300.0, tilt_deg=40.0)
+    assert fake.calls[0][2] == CheckerboardParams(width_mm=300.0, tilt_deg=40.0)

@@ -192,8 +192,8 @@ def test_noise_section():
 
 def test_opencv_section():
     L = rp.opencv_section(_noise().to_dict())
-    assert L[0] == "## Against OpenCV (one chessboard view)"
-    assert L[2].startswith("Chessboard 9×6 inner corners, 300.0 mm wide")
+    assert L[0] == "## Against OpenCV (one checkerboard view)"
+    assert L[2].startswith("Checkerboard 9×6 inner corners, 300.0 mm wide")
     assert (
         "40° → RMS 3.000 px, 50° → RMS 2.000 px (1 not found); chosen **50°**" in L[2]
     )
@@ -206,7 +206,7 @@ def test_noise_headline():
     rows = rp.noise_headline(_noise().to_dict())
     assert rows[0][2] == "90-90 %" and rows[0][3] == "yes"
     assert rows[2] == (
-        "vs OpenCV chessboard: RMS error ratio",
+        "vs OpenCV checkerboard: RMS error ratio",
         "≤ 0.5 at every level",
         "0.50",
         "yes",

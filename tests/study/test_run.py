@@ -45,7 +45,7 @@ class SyntheticRenderer:
         return str(path)
 
     def verify_camera(self, cam, out_dir: Path, *, samples: int) -> dict:
-        from focalgrid.study.stages.lens import calibrate_cached
+        from focalgrid.study.stages.lens_sweep import calibrate_cached
 
         d = self._design(cam)
         res = {
@@ -78,7 +78,7 @@ class SyntheticRenderer:
             "plate_mm": [d.plate.width_mm, d.plate.length_mm],
         }
 
-    def render_chessboard(self, cam, out_dir, *, samples, board):
+    def render_checkerboard(self, cam, out_dir, *, samples, board):
         raise AssertionError("opencv is off in this test")
 
 

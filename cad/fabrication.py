@@ -1,4 +1,4 @@
-"""``fabricate``: every fabrication file of a design, written atomically (mm).
+"""The fabrication run: every fabrication file of a design, written atomically (mm).
 
 Files (by format):
 
@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING
 
 from ..calib.core import InputError
 from .options import (
-    ALL_FORMATS,
+    FabricationOptions,
     Format,
     Page,
     parse_bed,
@@ -121,18 +121,8 @@ def output_names(
 def fabricate(
     design,
     out_dir: str | Path,
+    options: FabricationOptions | None = None,
     *,
-    formats: Iterable[Format | str] = ALL_FORMATS,
-    material_mm: float = 3.0,
-    kerf_mm: float = 0.15,
-    sheet_mm: tuple[float, float] | str = (600.0, 400.0),
-    page: Page | str = Page.A4,
-    limits=None,
-    adapt: str | None = None,
-    bed_mm: tuple[float, float] | str | None = None,
-    svg_tiles: bool = False,
-    assembly: bool = False,
-    overwrite: bool = False,
     progress: Callable[[float, str], None] | None = None,
 ) -> list[Path]:
     """Write the fabrication files of ``design`` into ``out_dir``.
@@ -141,26 +131,8 @@ def fabricate(
         design (Design): the pattern design (a dict in the JSON schema or a path to
             a design file are accepted too).
         out_dir (str | Path): output directory (created if missing).
-        formats (Iterable[Format | str]): which formats to write. Defaults to all.
-        material_mm (float): laser-cut sheet thickness. Defaults to 3.
-        kerf_mm (float): laser kerf (width of material the beam removes); outlines
-            are offset by half of it. Defaults to 0.15.
-        sheet_mm (tuple[float, float] | str): laser-cutter sheet (width, height)
-            or "600x400". Defaults to (600, 400).
-        page (Page | str): paper for the tiled PDF (and SVG). Defaults to A4.
-        limits (MakerLimits | None): the process the plate is made with: its
-            narrowest stroke must be at least the smallest feature
-            (:func:`focalgrid.calib.pattern.design.fit_to_limits`). Defaults to None.
-        adapt (str | None): "plate" or "strokes" re-derives a design whose
-            strokes are too narrow (written as ``design_adapted.json``); None
-            refuses. Defaults to None.
-        bed_mm (tuple[float, float] | str | None): print bed; the printed light
-            box is split into parts that fit it, joined by dovetails
-            (``lightbox_part<i>.step/.stl``). Defaults to None (one piece only).
-        svg_tiles (bool): also write ``pattern_<page>_<tile>.svg``, one per page
-            of the tiled PDF. Defaults to False.
-        assembly (bool): write ``assembly.pdf``. Defaults to False.
-        overwrite (bool): replace existing files. Defaults to False.
+        options (FabricationOptions | None): the formats and the machine.
+            Defaults to ``FabricationOptions()`` (every format).
         progress (Callable[[float, str], None] | None): called with a fraction in
             [0, 1] and a message as the work goes on. Defaults to None.
 
@@ -170,19 +142,20 @@ def fabricate(
     Raises:
         InputError: on bad input (no file is written then).
     """
+    o = FabricationOptions() if options is None else options
     t_start = time.perf_counter()
     report = progress or (lambda f, m: None)
     job = _Job(
-        *_checked_inputs(design, formats, page, sheet_mm, limits, adapt),
-        material_mm=material_mm,
-        kerf_mm=kerf_mm,
-        bed=None if bed_mm is None else parse_bed(bed_mm),
-        assembly=assembly,
+        *_checked_inputs(design, o.formats, o.page, o.sheet_mm, o.limits, o.adapt),
+        material_mm=o.material_mm,
+        kerf_mm=o.kerf_mm,
+        bed=None if o.bed_mm is None else parse_bed(o.bed_mm),
+        assembly=o.assembly,
     )
-    job.lay_out(svg_tiles, report)
+    job.lay_out(o.svg_tiles, report)
     out_dir = Path(out_dir)
     wanted = job.file_names()
-    _check_out_dir(out_dir, wanted, overwrite)
+    _check_out_dir(out_dir, wanted, o.overwrite)
     tmp = _staging_dir(out_dir)
     try:
         timings = _Writer(job, tmp).write_all(report)

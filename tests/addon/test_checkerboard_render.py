@@ -1,6 +1,6 @@
 """A checkerboard in the pose people hold it: the Cycles render of issue 13.
 
-The study's chessboard rig (9x6 inner corners, rows horizontal, tilted 45 degrees
+The study's checkerboard rig (9x6 inner corners, rows horizontal, tilted 45 degrees
 back, 35 mm on a 36 mm sensor) is rendered here at 960x540, the pose that the
 two-family method (`--angle 90`) refused, and calibrated with every corner
 (``calib.board``): f within 0.05 % and inside its interval; the rows' vanishing
@@ -21,17 +21,19 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 @pytest.fixture(scope="module")
 def board_render(tmp_path_factory):
     """(render path, true f in px)."""
-    from focalgrid.addon import chessboard as cb
+    from focalgrid.addon import checkerboard as cb
     from focalgrid.addon import render as rnd
     from focalgrid.addon import scene as rig
     from focalgrid.addon.verify import VerifyParams, setup_scene
 
-    out = tmp_path_factory.mktemp("board") / "chessboard_45.png"
+    out = tmp_path_factory.mktemp("board") / "checkerboard_45.png"
     sc = setup_scene(
         VerifyParams(lens_mm=35.0, sensor_width_mm=36.0, resolution=(960, 540))
     )
     truth = rig.scene_intrinsics(sc).camera()
-    cb.build_chessboard(sc, truth, cb.ChessboardParams(width_mm=300.0, tilt_deg=45.0))
+    cb.build_checkerboard(
+        sc, truth, cb.CheckerboardParams(width_mm=300.0, tilt_deg=45.0)
+    )
     rnd.configure_render(sc, rnd.RenderParams(samples=16))
     rnd.render_to_file(sc, str(out))
     return out, truth.focal_length_px

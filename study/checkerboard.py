@@ -1,4 +1,4 @@
-"""A chessboard rig for the OpenCV baseline of the verification study.
+"""A checkerboard rig for the OpenCV baseline of the verification study.
 
 The board is what a user would otherwise print: ``inner_corners`` = (columns, rows)
 inner corners, black squares on a white, emissive (backlit-looking) plate with a
@@ -10,7 +10,7 @@ that the whole board fills the frame less a margin, the best a user could do.
 
 The geometry and the OpenCV calibration (:func:`board_geometry`,
 :func:`object_points`, :func:`opencv_calibrate`) are pure numpy/OpenCV; the board
-is built in Blender by :func:`addon.chessboard.build_chessboard`.
+is built in Blender by :func:`addon.checkerboard.build_checkerboard`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from ..calib.core import InputError
 from ..calib.pattern import pose_matrix
 
 #: Maps the camera frame (x right, y down, z forward) to the world frame used for
-#: the chessboard scene (x right, y forward, z up), camera at the world origin.
+#: the checkerboard scene (x right, y forward, z up), camera at the world origin.
 WORLD_FROM_CAM = np.array(
     [
         [1.0, 0.0, 0.0, 0.0],
@@ -38,8 +38,8 @@ WORLD_FROM_CAM = np.array(
 
 
 @dataclass(frozen=True)
-class ChessboardParams:
-    """The chessboard and its pose.
+class CheckerboardParams:
+    """The checkerboard and its pose.
 
     Args:
         inner_corners (tuple[int, int]): inner corners (columns along the tilt
@@ -84,7 +84,7 @@ class BoardGeometry:
     outer_mm: np.ndarray
 
 
-def _outer_half(params: ChessboardParams) -> tuple[float, float, float]:
+def _outer_half(params: CheckerboardParams) -> tuple[float, float, float]:
     cols, rows = params.inner_corners
     n_x, n_y = (
         cols + 1 + 2 * params.border_squares,
@@ -94,12 +94,12 @@ def _outer_half(params: ChessboardParams) -> tuple[float, float, float]:
     return square, 0.5 * n_x * square, 0.5 * n_y * square
 
 
-def board_geometry(camera: Camera, params: ChessboardParams) -> BoardGeometry:
+def board_geometry(camera: Camera, params: CheckerboardParams) -> BoardGeometry:
     """Place the board so that its image fills the frame less the margin.
 
     Args:
         camera (Camera): the camera.
-        params (ChessboardParams): the board.
+        params (CheckerboardParams): the board.
 
     Returns:
         BoardGeometry: square size, distance and pose.
@@ -109,7 +109,7 @@ def board_geometry(camera: Camera, params: ChessboardParams) -> BoardGeometry:
     """
     cols, rows = params.inner_corners
     if cols < 2 or rows < 2 or int(cols) != cols or int(rows) != rows:
-        raise InputError("a chessboard needs at least 2x2 inner corners")
+        raise InputError("a checkerboard needs at least 2x2 inner corners")
     if not 0.0 <= params.tilt_deg < 85.0:
         raise InputError(f"the tilt must be in [0°, 85°), got {params.tilt_deg:g}°")
     if not params.width_mm > 0:
@@ -134,14 +134,14 @@ def board_geometry(camera: Camera, params: ChessboardParams) -> BoardGeometry:
 
     lo, hi = 1e-3 * params.width_mm, 1e3 * params.width_mm
     if not fits(hi):
-        raise InputError("the chessboard cannot be fitted into the frame")
+        raise InputError("the checkerboard cannot be fitted into the frame")
     for _ in range(80):
         mid = math.sqrt(lo * hi)
         lo, hi = (lo, mid) if fits(mid) else (mid, hi)
     return BoardGeometry(square, hi, pose_matrix(beta, hi), outer)
 
 
-def object_points(params: ChessboardParams, square_mm: float) -> np.ndarray:
+def object_points(params: CheckerboardParams, square_mm: float) -> np.ndarray:
     """The inner corners in board coordinates, row by row (OpenCV's order).
 
     Returns:
@@ -154,7 +154,7 @@ def object_points(params: ChessboardParams, square_mm: float) -> np.ndarray:
     return np.column_stack([x, y, np.zeros_like(x)]).astype(np.float32)
 
 
-def square_polygons(params: ChessboardParams, square_mm: float) -> list[np.ndarray]:
+def square_polygons(params: CheckerboardParams, square_mm: float) -> list[np.ndarray]:
     """The black squares, each ndarray (4, 2) in board mm (counter-clockwise)."""
     cols, rows = params.inner_corners
     nx, ny = cols + 1, rows + 1
@@ -172,7 +172,7 @@ def square_polygons(params: ChessboardParams, square_mm: float) -> list[np.ndarr
 
 def opencv_calibrate(
     image: np.ndarray,
-    params: ChessboardParams,
+    params: CheckerboardParams,
     square_mm: float,
     principal_point: tuple[float, float],
     *,
@@ -184,7 +184,7 @@ def opencv_calibrate(
 
     Args:
         image (ndarray (H, W) uint8): the grey image.
-        params (ChessboardParams): the board (its inner corners).
+        params (CheckerboardParams): the board (its inner corners).
         square_mm (float): side of one square.
         principal_point (tuple[float, float]): (cx, cy), px (fixed).
         initial_focal_px (float | None): the initial guess of f

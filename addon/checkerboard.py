@@ -1,7 +1,7 @@
-"""The chessboard rig of the verification study's OpenCV baseline, in Blender.
+"""The checkerboard rig of the verification study's OpenCV baseline, in Blender.
 
 The board's geometry and its OpenCV calibration are pure numpy/OpenCV and live in
-:mod:`study.chessboard` (re-exported here); only :func:`build_chessboard` needs
+:mod:`study.checkerboard` (re-exported here); only :func:`build_checkerboard` needs
 ``bpy`` (imported there).
 """
 
@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..calib.camera import Camera
-from ..study.chessboard import (  # noqa: F401  (re-exported)
+from ..study.checkerboard import (  # noqa: F401  (re-exported)
     WORLD_FROM_CAM,
     BoardGeometry,
-    ChessboardParams,
+    CheckerboardParams,
     board_geometry,
     object_points,
     opencv_calibrate,
@@ -23,8 +23,10 @@ from ..study.chessboard import (  # noqa: F401  (re-exported)
 # --- Blender -------------------------------------------------------------------
 
 
-def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGeometry:
-    """Build the chessboard rig in ``scene`` and move the scene camera to it.
+def build_checkerboard(
+    scene, camera: Camera, params: CheckerboardParams
+) -> BoardGeometry:
+    """Build the checkerboard rig in ``scene`` and move the scene camera to it.
 
     The previous rig (focalgrid's or this one) is removed first
     (:func:`addon.scene.remove_rig`: the data-blocks made here carry the same tag).
@@ -33,7 +35,7 @@ def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGe
     Args:
         scene (bpy.types.Scene): the scene (its camera is moved).
         camera (Camera): the scene camera's pixel intrinsics.
-        params (ChessboardParams): the board.
+        params (CheckerboardParams): the board.
 
     Returns:
         BoardGeometry: where the board is.
@@ -89,10 +91,10 @@ def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGe
     faces = [[0, 1, 2, 3], [7, 6, 5, 4], [0, 4, 5, 1], [1, 5, 6, 2], [2, 6, 7, 3]]
     faces.append([3, 7, 4, 0])
     mesh_object(
-        "focalgrid_chessboard_plate",
+        "focalgrid_checkerboard_plate",
         verts,
         faces,
-        material("focalgrid_chessboard_white", rig.PLATE_EMISSION_STRENGTH, 1.0),
+        material("focalgrid_checkerboard_white", rig.PLATE_EMISSION_STRENGTH, 1.0),
         T_world_board,
     )
     verts, faces = [], []
@@ -101,10 +103,10 @@ def build_chessboard(scene, camera: Camera, params: ChessboardParams) -> BoardGe
         verts.extend([x, y, rig.STROKE_OFFSET_MM] for x, y in q)
         faces.append([k, k + 1, k + 2, k + 3])
     mesh_object(
-        "focalgrid_chessboard_squares",
+        "focalgrid_checkerboard_squares",
         verts,
         faces,
-        material("focalgrid_chessboard_black", None, 0.0),
+        material("focalgrid_checkerboard_black", None, 0.0),
         T_world_board,
     )
     world = tag(bpy.data.worlds.new(ids.WORLD))
