@@ -463,15 +463,16 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         # everything that can fail runs before the scene is touched
         try:
             progress(0.1, "calibrating")
-            result = calibrate_photo(
+            photo = calibrate_photo(
                 path, self._photo_setup(), alpha_deg=p.alpha_deg, **self._target()
             )
-            settings = photo_camera_settings(result, self.sensor_width or None)
+            settings = photo_camera_settings(photo, self.sensor_width or None)
         except FocalgridError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         finally:
             progress.end()
+        result = photo.to_dict()
         result["lens_mm_recovered"] = settings["lens_mm"]
         if "lens_interval_mm" in settings:
             result["lens_interval_mm"] = settings["lens_interval_mm"]
@@ -493,19 +494,19 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
             if changed:
                 msg += "; changed the scene's " + "; ".join(changed)
         props.store_result(p, result, source=os.path.basename(path))
-        if result["calibration"].get("distortion") and self.match_camera:
+        if photo.calibration.distortion is not None and self.match_camera:
             msg += "; Blender's camera is a pinhole: the lens distortion is not applied"
         self.report({"INFO"}, msg)
         return {"FINISHED"}
 
 
-def photo_camera_settings(result: dict, sensor_width_mm: float | None) -> dict:
+def photo_camera_settings(photo, sensor_width_mm: float | None) -> dict:
     """The Blender camera settings of a :func:`~..calib.photo.calibrate_photo`
     result (f, the principal point it is conditional on, the photo's size, f's
-    interval), by :func:`~..calib.camera_formats.blender_settings`.
+    interval), by :func:`~..calib.camera.blender_settings`.
 
     Args:
-        result (dict): ``calibrate_photo``'s result.
+        photo (PhotoCalibration): ``calibrate_photo``'s result.
         sensor_width_mm (float | None): the sensor across the photo's x axis;
             None: 36 mm along the longer side.
     """
@@ -513,13 +514,13 @@ def photo_camera_settings(result: dict, sensor_width_mm: float | None) -> dict:
 
     from ..calib.camera import CameraModel, blender_settings
 
-    f = float(result["focal_length_px"])
-    cx, cy = (float(v) for v in result["principal_point_px"])
+    f = photo.focal_length_px
+    cx, cy = photo.principal_point_px
     model = CameraModel(
         np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]]),
-        image_size=(int(result["width_px"]), int(result["height_px"])),
-        interval_px=tuple(float(v) for v in result["ci_px"]),
-        confidence=float(result["confidence"]),
+        image_size=(photo.width_px, photo.height_px),
+        interval_px=photo.ci_px,
+        confidence=photo.confidence,
         sensor_width_mm=sensor_width_mm,
         source="focalgrid Calibrate Photo",
     )

@@ -53,7 +53,7 @@ def calibrate_render(result: dict):
     Returns:
         calib.pipeline.Calibration: the calibration.
     """
-    from ..calib.pipeline import CalibrationOptions, calibrate
+    from ..calib import CalibrationOptions, DetectionOptions, LensOptions, calibrate
 
     lens = result.get("lens_distortion")
     return calibrate(
@@ -61,9 +61,9 @@ def calibrate_render(result: dict):
         CalibrationOptions(
             angle_deg=float(result["alpha_deg"]),
             principal_point=tuple(result["principal_point_px"]),
-            target="grid",
             confidence=float(result["confidence"]),
-            estimate_distortion=None if lens is None else lens["estimate"],
+            detection=DetectionOptions(target="grid"),
+            lens=LensOptions(estimate=None if lens is None else lens["estimate"]),
         ),
     )
 

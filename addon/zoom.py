@@ -190,11 +190,13 @@ class FrameJob:
     """
 
     def __init__(self, path: Path, setup, alpha_deg: float, *, stream: bool = True):
+        from ..calib import CalibrationOptions, DetectionOptions
         from ..calib.photo import photo_options
-        from ..calib.pipeline import CalibrationOptions
 
         self.frames, self.total, self.size = open_frames(path)
-        base = CalibrationOptions(angle_deg=float(alpha_deg), target="grid")
+        base = CalibrationOptions(
+            angle_deg=float(alpha_deg), detection=DetectionOptions(target="grid")
+        )
         self.options = photo_options(setup, base, image_size=self.size)
         self.stream = stream
         self.done, self.lost = 0, 0

@@ -1,17 +1,32 @@
 """focalgrid.calib: the paper's maths and the calibrator, pure numpy/OpenCV (no bpy).
 
-Public entry points (imported lazily, so ``import focalgrid.calib`` stays light):
+The public API (imported lazily, so that ``import focalgrid.calib`` stays light)::
 
-- :func:`calibrate` / :class:`CalibrationOptions` / :class:`Calibration` — focal
-  length with a confidence interval from one image of the pattern
-  (``calib.pipeline``; its stages: ``calib.detection``, ``calib.solver``,
-  ``calib.budget``).
-- :class:`PhotoSetup` / :func:`calibrate_photo` — a photo's distortion and
-  principal-point set-up, resolved into the options (``calib.photo``).
-- :func:`design_pattern` / :class:`DesignParams` / :class:`Design` — the optimal
-  pattern for a camera (``calib.design``).
-- :class:`Camera`, :func:`blender_intrinsics` — intrinsics (``calib.camera``).
-- :mod:`theory` — eqs. 31-59 (Theorems 1 and 2).
+    from focalgrid.calib import calibrate, CalibrationOptions
+
+    cal = calibrate("photo.png", CalibrationOptions(angle_deg=66.42))
+    print(cal.focal_length_px, cal.ci95_px)
+
+- :func:`calibrate` — focal length with a confidence interval from one image of
+  the pattern or a checkerboard (:mod:`.pipeline`);
+- :class:`CalibrationOptions` — its settings, one options object per stage:
+  :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`
+  (:mod:`.options`); :class:`Target` says what the image shows;
+- :class:`Calibration` — the result: f, sigma and its parts, the interval, the
+  vanishing points and lines, ``to_dict()`` for JSON (:mod:`.result`);
+- :class:`PhotoSetup`, :func:`photo_options`, :func:`calibrate_photo` and
+  :class:`PhotoCalibration` — a photo's distortion, principal point and camera
+  file resolved into the options (:mod:`.photo`);
+- the errors a caller should catch: :class:`FocalgridError` (the base),
+  :class:`InputError` (bad input: an unreadable image, a bad option),
+  :class:`PatternNotFoundError` (no pattern in the image) and
+  :class:`NotObservableError` (f is not determined by this view).
+
+The rooms below hold the rest, each behind its own door (``__init__``): ``core``
+(errors, file and image I/O), ``camera`` (the camera model, distortion, camera
+files), ``grid`` (line detection and fitting), ``checkerboard``, ``estimate``
+(the paper's estimators), ``pattern`` (the design and its optics) and ``synth``
+(synthetic images). See ``docs/architecture.md``.
 """
 
 from __future__ import annotations
@@ -20,18 +35,20 @@ import importlib
 
 _EXPORTS = {
     "calibrate": ".pipeline",
-    "Calibration": ".pipeline",
-    "CalibrationOptions": ".pipeline",
-    "Target": ".pipeline",
+    "Calibration": ".result",
+    "CalibrationOptions": ".options",
+    "DetectionOptions": ".options",
+    "FocalOptions": ".options",
+    "LensOptions": ".options",
+    "Target": ".options",
     "PhotoSetup": ".photo",
+    "PhotoCalibration": ".photo",
     "calibrate_photo": ".photo",
-    "design_pattern": ".design",
-    "DesignParams": ".design",
-    "Design": ".design",
-    "Camera": ".camera",
-    "blender_intrinsics": ".camera",
-    "FocalgridError": ".errors",
-    "InputError": ".errors",
+    "photo_options": ".photo",
+    "FocalgridError": ".core",
+    "InputError": ".core",
+    "NotObservableError": ".core",
+    "PatternNotFoundError": ".core",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -42,3 +59,7 @@ def __getattr__(name: str):
         module = importlib.import_module(_EXPORTS[name], __name__)
         return getattr(module, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -2,7 +2,7 @@
 
 The command line (``focalgrid calibrate``), the Blender operator (Calibrate Image)
 and :func:`calibrate_photo` all describe a photo with a :class:`PhotoSetup` and
-turn it into :class:`~.pipeline.CalibrationOptions` with :func:`photo_options`,
+turn it into :class:`~.options.CalibrationOptions` with :func:`photo_options`,
 the one place that reads camera files for the calibrator and applies the default
 min-tilt rule (:data:`MIN_TILT_WITH_DISTORTION_DEG`).
 """
@@ -16,7 +16,9 @@ from pathlib import Path
 
 from .camera import COEFFICIENT_NAMES, Distortion, DistortionModel
 from .core import InputError
-from .pipeline import CalibrationOptions, Target, calibrate
+from .options import CalibrationOptions, DetectionOptions, LensOptions, Target
+from .pipeline import calibrate
+from .result import Calibration
 
 #: The min-tilt default when a lens distortion is removed (degrees): its model and
 #: principal-point errors the interval does not carry grow as the view flattens.
@@ -111,9 +113,9 @@ def photo_options(
             camera file's image size against. Defaults to None (not checked).
 
     Returns:
-        CalibrationOptions: ``base`` with ``principal_point``, ``distortion``,
-        ``estimate_distortion``, ``distortion_required``, ``min_tilt_deg`` and
-        ``camera_uncertainty`` replaced.
+        CalibrationOptions: ``base`` with ``principal_point``, the lens options
+        (``lens``: ``distortion``, ``estimate``, ``required``,
+        ``camera_uncertainty``) and ``focal.min_tilt_deg`` replaced.
 
     Raises:
         InputError: an unreadable camera or principal-point file or value, or a
@@ -172,15 +174,98 @@ def photo_options(
     if min_tilt is None:
         removed = distortion is not None or estimate is not None
         min_tilt = MIN_TILT_WITH_DISTORTION_DEG if removed else 0.0
+    base = base if base is not None else CalibrationOptions()
     return replace(
-        base if base is not None else CalibrationOptions(),
+        base,
         principal_point=pp,
-        distortion=distortion,
-        estimate_distortion=estimate,
-        distortion_required=setup.distortion_required,
-        min_tilt_deg=min_tilt,
-        camera_uncertainty=unc,
+        lens=LensOptions(
+            distortion=distortion,
+            estimate=estimate,
+            required=setup.distortion_required,
+            camera_uncertainty=unc,
+        ),
+        focal=replace(base.focal, min_tilt_deg=min_tilt),
     )
+
+
+@dataclass(frozen=True)
+class PhotoCalibration:
+    """The result of :func:`calibrate_photo`: the photo, the options it was
+    calibrated with and the :class:`~.result.Calibration`.
+
+    Attributes:
+        image (str): the photo's path.
+        width_px (int): its width.
+        height_px (int): its height.
+        alpha_deg (float): the angle between the families used (90 for a board).
+        calibration (Calibration): the result (``principal_point_px`` is the one
+            the result is conditional on).
+        options (CalibrationOptions): the options it was calibrated with.
+    """
+
+    image: str
+    width_px: int
+    height_px: int
+    alpha_deg: float
+    calibration: Calibration
+    options: CalibrationOptions
+
+    @property
+    def focal_length_px(self) -> float:
+        return float(self.calibration.focal_length_px)
+
+    @property
+    def std_px(self) -> float:
+        return float(self.calibration.std_px)
+
+    @property
+    def confidence(self) -> float:
+        return float(self.calibration.confidence)
+
+    @property
+    def ci_px(self) -> tuple[float, float]:
+        """f's interval at ``confidence``."""
+        return tuple(float(v) for v in self.calibration.ci_px)
+
+    @property
+    def principal_point_px(self) -> tuple[float, float]:
+        return tuple(float(v) for v in self.calibration.principal_point_px)
+
+    @property
+    def message(self) -> str:
+        """One line for the report (Blender's status bar)."""
+        cal = self.calibration
+        f, (lo, hi), pp = self.focal_length_px, self.ci_px, self.principal_point_px
+        lens_note = ""
+        d = cal.distortion
+        if d is not None:
+            k1 = d.with_reference_focal(f)
+            lens_note = f"; k1 {k1.k1:+.4f} ({cal.distortion_source})"
+        elif self.options.lens.estimate is not None:
+            lens_note = f"; distortion {cal.distortion_source}"
+        return (
+            f"f = {f:.2f} px ± {self.std_px:.2f}, {100 * self.confidence:g} % "
+            f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
+            f"({pp[0]:.1f}, {pp[1]:.1f})"
+            + (f"; {cal.method}" if cal.board is not None else "")
+        )
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary with the calibration's ``to_dict()``."""
+        return {
+            "image": self.image,
+            "width_px": self.width_px,
+            "height_px": self.height_px,
+            "principal_point_px": list(self.principal_point_px),
+            "alpha_deg": self.alpha_deg,
+            "focal_length_px": self.focal_length_px,
+            "std_px": self.std_px,
+            "confidence": self.confidence,
+            "ci_px": list(self.ci_px),
+            "ci95_px": [float(v) for v in self.calibration.ci95_px],
+            "calibration": self.calibration.to_dict(),
+            "message": self.message,
+        }
 
 
 def calibrate_photo(
@@ -192,9 +277,9 @@ def calibrate_photo(
     target: Target | str = Target.GRID,
     board: tuple[int, int] | str | None = None,
     cell: tuple[float, float] | str | None = None,
-) -> dict:
+) -> PhotoCalibration:
     """Calibrate a photo of the stroke grid or of a checkerboard (principal point
-    at the image centre, or as ``setup`` says).
+    at the image centre, or as ``setup`` says); the photo is read once.
 
     Args:
         path (str | Path): the photo.
@@ -211,60 +296,26 @@ def calibrate_photo(
             height (their ratio matters). Defaults to square.
 
     Returns:
-        dict: ``focal_length_px``, ``std_px``, ``ci_px``, ``ci95_px``,
-        ``width_px``, ``height_px``, ``principal_point_px``, ``calibration``
-        (:meth:`~.pipeline.Calibration.to_dict`), ``message``.
+        PhotoCalibration: the photo's size, the angle, the options and the
+        :class:`~.result.Calibration`.
 
     Raises:
         InputError: an unreadable photo or camera file, or a camera file for
             another image size.
         FocalgridError: the calibration failed.
     """
-    import cv2
-
-    from .camera import image_centre
+    from .core import read_image
 
     setup = setup if setup is not None else PhotoSetup()
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(f"cannot read an image from {path}")
+    img = read_image(path)
     h, w = img.shape[:2]
     target = Target(str(target).lower()) if board is None else Target.CHECKERBOARD
     angle = 90.0 if target is Target.CHECKERBOARD else float(alpha_deg)
     base = CalibrationOptions(
-        angle_deg=angle, target=target, confidence=confidence, board=board, cell=cell
+        angle_deg=angle,
+        confidence=confidence,
+        detection=DetectionOptions(target=target, board=board, cell=cell),
     )
     options = photo_options(setup, base, image_size=(w, h))
-    pp = options.principal_point
-    if pp is None:
-        pp = image_centre(w, h)
-        options = replace(options, principal_point=pp)
-    cal = calibrate(str(path), options)
-    lo, hi = (float(v) for v in cal.ci_px)
-    f = float(cal.focal_length_px)
-    lens_note = ""
-    d = cal.distortion
-    if d is not None and hasattr(d, "with_reference_focal"):
-        k1 = d.with_reference_focal(f)
-        lens_note = f"; k1 {k1.k1:+.4f} ({cal.distortion_source})"
-    elif options.estimate_distortion is not None:
-        lens_note = f"; distortion {cal.distortion_source}"
-    return {
-        "image": str(path),
-        "width_px": w,
-        "height_px": h,
-        "principal_point_px": list(pp),
-        "alpha_deg": angle,
-        "focal_length_px": f,
-        "std_px": float(cal.std_px),
-        "confidence": float(confidence),
-        "ci_px": [lo, hi],
-        "ci95_px": [float(v) for v in cal.ci95_px],
-        "calibration": cal.to_dict(),
-        "message": (
-            f"f = {f:.2f} px ± {float(cal.std_px):.2f}, {100 * confidence:g} % "
-            f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
-            f"({pp[0]:.1f}, {pp[1]:.1f})"
-            + (f"; {cal.method}" if cal.board is not None else "")
-        ),
-    }
+    cal = calibrate(img, options)
+    return PhotoCalibration(str(path), int(w), int(h), angle, cal, options)

@@ -4,35 +4,35 @@ The pipeline (Kanatani & Maruyama's appendix, done with sub-pixel line fits), on
 stage a module, each taking a small frozen options object and handing the next a
 dataclass:
 
-1. load the image (:mod:`.imageio`);
-2. find the strokes and fit lines to them (:mod:`.detection`; checkerboards:
-   :mod:`.checkerboard`) ->  :class:`~.detection.Detection`;
+1. load the image (:mod:`.core.imageio`);
+2. find the strokes and fit lines to them (:mod:`.grid.detection`; checkerboards:
+   :mod:`.checkerboard`) ->  :class:`~.grid.Detection`;
 3. split the lines into the two concurrent families, rejecting the rest
-   (:mod:`.families`, called by detection);
+   (:mod:`.grid.families`, called by detection);
 4. remove a given lens distortion, or estimate it from the lines' straightness
-   (:mod:`.distortion`);
-5. kappa (:mod:`.kappa`), N-vectors and V[n] (eq. 2), vanishing points by
+   (:mod:`.estimate.plumbline`);
+5. kappa (:mod:`.estimate.kappa`), N-vectors and V[n] (eq. 2), vanishing points by
    renormalization and V[m] (eq. 8), f by eq. 12 and V[f] by eq. 14, iterated on the
    tentative f; lines inconsistent with their family's vanishing point are dropped
-   and the estimate repeated (:mod:`.solver`) -> :class:`~.solver.FocalSolution`;
-6. sigma's parts and degrees of freedom (:mod:`.budget`) ->
-   :class:`~.budget.UncertaintyBudget`;
-7. the interval f +- t sigma -> :class:`Calibration`.
+   and the estimate repeated (:mod:`.estimate.solver`) ->
+   :class:`~.estimate.FocalSolution`;
+6. sigma's parts and degrees of freedom (:mod:`.estimate.budget`) ->
+   :class:`~.estimate.UncertaintyBudget`;
+7. the interval f +- t sigma -> :class:`~.result.Calibration`.
 
-:class:`CalibrationOptions` holds every setting; :mod:`.photo` resolves a photo's
-set-up (distortion, principal point, camera file) into it.
+:class:`~.options.CalibrationOptions` holds every setting, one options object per
+stage; :mod:`.photo` resolves a photo's set-up (distortion, principal point, camera
+file) into it.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
-from enum import StrEnum
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .camera import image_centre
 from .core import (
     InputError,
     NotObservableError,
@@ -41,9 +41,7 @@ from .core import (
     quantile,
 )
 from .estimate import (
-    ALPHA_STAR_DEG,
     MAX_RELATIVE_STD,
-    CovarianceModel,
     FocalEstimate,
     FocalSolution,
     FocalSolver,
@@ -65,394 +63,13 @@ from .grid import (
     perpendicular_vanishing_points,
     resplit_undistorted,
 )
+from .options import CalibrationOptions, Target
+from .result import Calibration
 
-__all__ = [
-    "MAX_RELATIVE_STD",
-    "MIN_DENOMINATOR",
-    "Calibration",
-    "CalibrationOptions",
-    "KappaMethod",
-    "Target",
-    "calibrate",
-]
+__all__ = ["MIN_DENOMINATOR", "calibrate"]
 
 #: Below this value of |2 m3 m3' - (m3^2 + m3'^2) cos a| f is not observable.
 MIN_DENOMINATOR = 1e-3
-
-
-class Target(StrEnum):
-    """What the image shows."""
-
-    GRID = "grid"
-    CHECKERBOARD = "checkerboard"
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """The result of :func:`calibrate`.
-
-    Attributes:
-        focal_length_px (float): f_hat (pixels).
-        std_px (float): sqrt(V[f]) (pixels).
-        ci_px (tuple[float, float]): f_hat -+ z sigma at ``confidence``.
-        confidence (float): the interval's confidence level.
-        kappa (float): image resolution used in eq. 2.
-        kappa_method (KappaMethod): which rule gave ``kappa``.
-        epsilon_px (float): image accuracy eps of that rule (pixels).
-        kappa_estimates (dict[str, float]): kappa by every rule, for comparison.
-        n_lines (tuple[int, int]): lines used per family.
-        vanishing_points_px (ndarray (2, 2)): the vanishing points (pixels; inf if at
-            infinity).
-        principal_point_px (tuple[float, float]): the principal point used.
-        angle_deg (float): angle between the families in the scene.
-        iterations (int): f <- f_hat iterations.
-        image_size (tuple[int, int]): (W, H).
-        target (Target): grid or checkerboard.
-        segments (list of two ndarray (n, 2, 2)): the used part of each fitted line.
-        rejected_segments (ndarray (k, 2, 2)): lines found but not used.
-        detected_segments (ndarray (n, 2, 2) | None): every line of both
-            families as detected, before the robust solver drops any (a video's
-            next frame starts from them; None for a board).
-        detected_family_sizes (tuple[int, int] | None): how many of
-            ``detected_segments`` belong to the first family (they come first)
-            and to the second.
-        renormalization_c (tuple[float, float]): final renormalization constants
-            (about (N - 2) / N when kappa matches the lines' scatter).
-        variance_inflation (tuple[float, float]): factor applied to each V[m]:
-            with ``RENORMALIZATION``, the family's noise level c N / (N - 2) (the
-            lines' scatter about their vanishing point relative to the residual
-            kappa); with the other rules, that level only where it is
-            significantly (99 %) above 1, else 1.
-        dof (float): degrees of freedom of sigma (Satterthwaite's, from the two
-            families' N - 2 with ``RENORMALIZATION``; inf when kappa is taken as
-            known): the intervals use Student's t quantile.
-        sensor_width_mm (float | None): for ``focal_length_mm``.
-        distortion (Distortion | None): the lens distortion removed from the points
-            (given, or estimated with standard errors), None for a pinhole.
-        distortion_source (str): where it came from ("none", "given",
-            "estimated (k1)", or why an estimate was not possible).
-        std_lines_px (float): the part of ``std_px`` from the lines' noise.
-        std_distortion_px (float): the part from the distortion estimate's
-            uncertainty (0 if given or none).
-        std_camera_px (float): the part from a previous calibration's uncertainty
-            (``camera_uncertainty``: its principal point, distortion and the
-            distortion's focal length; 0 if none); std_px^2 = the sum of the
-            three squares.
-        tilt_deg (float): angle between the plate's normal and the optical axis,
-            from the vanishing points and f.
-        board (tuple[int, int] | None): inner corners (cols, rows) when the
-            checkerboard's corners were used.
-        tracks (list of two lists of ndarray (k, 2)): with a lens distortion,
-            per used line its image points thinned to <= 40 (pixels; curved), for
-            the overlay; empty for a pinhole, whose lines are ``segments``.
-        budget (UncertaintyBudget | None): sigma's parts as :mod:`.budget` gave
-            them (``std_px``, ``std_lines_px``, ... repeat them).
-        vanishing (tuple[VanishingPoint, VanishingPoint] | None): the solver's
-            vanishing points (N-vectors defined with ``focal_length_px`` and
-            ``principal_point_px``) with their V[m] (eq. 8) before the budget's
-            ``variance_inflation``, for :mod:`.multiview`.
-        variance_factor (float): the factor 1 / (1 - F')^2 the lines' V[f] carries
-            when the distortion is normalised by the tentative f (1 else).
-        method (str): how f was estimated ("vanishing points" of two families,
-            or every corner of a board of known size).
-        board_fit (BoardFit | None): with a board, :func:`.board.fit_board`'s
-            result (first-order and jackknife sigma, corner noise, pose).
-    """
-
-    focal_length_px: float
-    std_px: float
-    ci_px: tuple[float, float]
-    confidence: float
-    kappa: float
-    kappa_method: KappaMethod
-    epsilon_px: float
-    kappa_estimates: dict[str, float]
-    n_lines: tuple[int, int]
-    vanishing_points_px: np.ndarray
-    principal_point_px: tuple[float, float]
-    angle_deg: float
-    iterations: int
-    image_size: tuple[int, int]
-    target: Target
-    segments: list[np.ndarray] = field(repr=False)
-    rejected_segments: np.ndarray = field(repr=False)
-    renormalization_c: tuple[float, float] = (float("nan"), float("nan"))
-    variance_inflation: tuple[float, float] = (1.0, 1.0)
-    dof: float = math.inf
-    sensor_width_mm: float | None = None
-    distortion: object | None = field(default=None, repr=False)
-    distortion_source: str = "none"
-    std_lines_px: float = float("nan")
-    std_distortion_px: float = 0.0
-    std_camera_px: float = 0.0
-    tilt_deg: float = float("nan")
-    board: tuple[int, int] | None = None
-    tracks: list = field(default_factory=list, repr=False)
-    budget: UncertaintyBudget | None = field(default=None, repr=False, compare=False)
-    vanishing: tuple | None = field(default=None, repr=False, compare=False)
-    variance_factor: float = field(default=1.0, repr=False, compare=False)
-    method: str = "vanishing points"
-    board_fit: object | None = field(default=None, repr=False, compare=False)
-    detected_segments: np.ndarray | None = field(
-        default=None, repr=False, compare=False
-    )
-    detected_family_sizes: tuple[int, int] | None = field(
-        default=None, repr=False, compare=False
-    )
-
-    @property
-    def ci95_px(self) -> tuple[float, float]:
-        """The 95 % interval f_hat -+ t_0.975(dof) sigma (1.96 sigma for
-        dof = inf)."""
-        z = quantile(0.95, self.dof)
-        return (
-            self.focal_length_px - z * self.std_px,
-            self.focal_length_px + z * self.std_px,
-        )
-
-    @property
-    def focal_length_mm(self) -> float | None:
-        """f in mm when the sensor width is known (sensor spans the frame width)."""
-        if self.sensor_width_mm is None:
-            return None
-        return self.focal_length_px * self.sensor_width_mm / self.image_size[0]
-
-    def with_sensor_width(self, sensor_width_mm: float | None) -> Calibration:
-        """A copy that also reports the focal length in mm."""
-        if sensor_width_mm is not None and not (
-            math.isfinite(sensor_width_mm) and sensor_width_mm > 0
-        ):
-            raise InputError(f"sensor width must be positive, got {sensor_width_mm}")
-        return replace(self, sensor_width_mm=sensor_width_mm)
-
-    def to_dict(self) -> dict:
-        """The ``--json`` object (plain floats and lists)."""
-        vp = [[_num(v) for v in p] for p in np.asarray(self.vanishing_points_px)]
-        out = {
-            "focal_length_px": float(self.focal_length_px),
-            "std_px": float(self.std_px),
-            "ci95_px": [float(v) for v in self.ci95_px],
-            "ci_px": [float(v) for v in self.ci_px],
-            "confidence": float(self.confidence),
-            "kappa": float(self.kappa),
-            "kappa_method": str(self.kappa_method),
-            "kappa_estimates": {k: float(v) for k, v in self.kappa_estimates.items()},
-            "epsilon_px": float(self.epsilon_px),
-            "n_lines": [int(n) for n in self.n_lines],
-            "n_rejected": len(self.rejected_segments),
-            "vanishing_points_px": vp,
-            "principal_point_px": [float(v) for v in self.principal_point_px],
-            "angle_deg": float(self.angle_deg),
-            "iterations": int(self.iterations),
-            "image_size_px": [int(v) for v in self.image_size],
-            "target": str(self.target),
-            "renormalization_c": [float(c) for c in self.renormalization_c],
-            "variance_inflation": [float(v) for v in self.variance_inflation],
-            "dof": _num(self.dof),
-        }
-        out["distortion_source"] = self.distortion_source
-        d = self.distortion
-        out["distortion"] = (
-            d.to_dict(float(self.focal_length_px)) if hasattr(d, "to_dict") else None
-        )
-        out["std_lines_px"] = _num(self.std_lines_px)
-        out["std_distortion_px"] = float(self.std_distortion_px)
-        out["std_camera_px"] = float(self.std_camera_px)
-        out["tilt_deg"] = _num(self.tilt_deg)
-        out["board"] = None if self.board is None else [int(v) for v in self.board]
-        if self.board is not None:
-            out["method"] = self.method
-        out["conditional_on_principal_point"] = True
-        if self.sensor_width_mm is not None:
-            out["sensor_width_mm"] = float(self.sensor_width_mm)
-            out["focal_length_mm"] = float(self.focal_length_mm)
-        return out
-
-
-def _num(v: float) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-@dataclass(frozen=True)
-class CalibrationOptions:
-    """Every setting of :func:`calibrate`.
-
-    f is always conditional on the principal point (given, or the image centre).
-
-    Attributes:
-        angle_deg (float): angle between the two families on the plate, both
-            directions pointing away from the camera (degrees). Defaults to
-            alpha* = 66.42182152.
-        principal_point (tuple[float, float] | None): (cx, cy) pixels. Defaults to
-            the image centre ((W - 1) / 2, (H - 1) / 2).
-        target (Target): ``grid`` (the stroke pattern) or ``checkerboard``.
-            Defaults to grid.
-        confidence (float): level of ``ci_px``. Defaults to 0.95.
-        kappa_method (KappaMethod): how kappa is estimated. Defaults to
-            ``RENORMALIZATION`` (the residual kappa rescaled per family by the
-            lines' scatter about their vanishing point, with a Student t
-            interval; coverage-tested; the paper's half-width rule gives far too
-            wide intervals on clean images).
-        distortion (Distortion | None): known lens distortion with
-            ``undistort_points(points_px (N, 2), focal_length_px, principal_point)
-            -> (N, 2)`` (e.g. :class:`~.distortion.Distortion`), applied to the
-            ridge points before line fitting. If it has no ``reference_focal_px``
-            it is normalised by the tentative f and f solves f = F(f) (the
-            variance scaled by 1 / (1 - F')^2). Defaults to none.
-        estimate_distortion (DistortionModel | None): ``k1``, ``k1k2`` or
-            ``division``: estimate radial distortion from the straightness of the
-            detected lines (plumb-line, re-estimated after outlier lines are
-            dropped); its uncertainty is propagated into the interval. Excludes
-            ``distortion``. Defaults to None.
-        board (tuple[int, int] | None): a checkerboard's inner corners (cols,
-            rows), e.g. (9, 6): the corners are found with OpenCV and their rows
-            and columns are the two families. Implies ``target=checkerboard``.
-            Defaults to None (the board-size-free edge method).
-        min_tilt_deg (float): refuse (NotObservableError) views whose plate is
-            closer than this to fronto-parallel (degrees). Defaults to 0 (only
-            the observability and sigma checks).
-        distortion_required (bool): with ``estimate_distortion``, whether a
-            plumb-line estimate the lines do not determine is an error (True) or
-            the calibration goes on as a pinhole and says so in
-            ``distortion_source`` (False). Defaults to True.
-        covariance_model (CovarianceModel): V[n] model. Defaults to eq. 2.
-        initial_focal_px (float | None): starting f (pixels). Defaults to
-            max(W, H).
-        sensor_width_mm (float | None): report ``focal_length_mm`` too.
-        max_stroke_width_px (float): widest stroke looked for (pixels). Defaults
-            to 10.
-        centroid_correction (bool): move the strokes' ridge points from the
-            midpoints of their images onto the images of their centre lines
-            (:func:`.detection.centroid_corrected`; pattern without distortion
-            only). Defaults to True.
-        defocus_correction (bool): remove the ridge shift that defocus varying
-            across the plate causes (:func:`.defocus.correct_detection`; pattern
-            without distortion only; sharp images are left as they are).
-            Defaults to True.
-        camera_uncertainty (CameraUncertainty | None): the covariance of a
-            previous calibration's f (the normaliser of a given ``distortion``),
-            principal point and distortion coefficients
-            (:class:`~.intrinsics_io.CameraUncertainty`, e.g. from ``focalgrid
-            lens``): propagated into sigma (first order, central differences at
-            half a standard deviation, the lines held fixed) and into the degrees
-            of freedom (Welch-Satterthwaite with the file's ``dof``). Rows that do
-            not apply are ignored: the distortion's when it is estimated from
-            this image (held at its estimate) or absent, f's when the distortion
-            has no ``reference_focal_px``. Defaults to None (taken as exact).
-        cell (tuple[float, float] | str | None): with ``board``, the cells'
-            width and height (e.g. mm; only the aspect matters), "W,H" or a pair.
-            Defaults to None (square cells).
-    """
-
-    angle_deg: float = ALPHA_STAR_DEG
-    principal_point: tuple[float, float] | None = None
-    target: Target | str = Target.GRID
-    confidence: float = 0.95
-    kappa_method: KappaMethod | str = KappaMethod.RENORMALIZATION
-    distortion: object | None = None
-    estimate_distortion: object | None = None
-    board: tuple[int, int] | str | None = None
-    min_tilt_deg: float = 0.0
-    distortion_required: bool = True
-    covariance_model: CovarianceModel | str = CovarianceModel.PAPER
-    initial_focal_px: float | None = None
-    sensor_width_mm: float | None = None
-    max_stroke_width_px: float = 10.0
-    centroid_correction: bool = True
-    defocus_correction: bool = True
-    camera_uncertainty: object | None = None
-    cell: tuple[float, float] | str | None = None
-
-    def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
-        """The options validated and normalised for an image of ``image_size``:
-        numbers as floats, the principal point resolved (the image centre if
-        None), strings as enums, the board parsed (and the target then
-        ``CHECKERBOARD``).
-
-        Args:
-            image_size (tuple[int, int]): (W, H) pixels.
-
-        Returns:
-            CalibrationOptions: a checked copy.
-
-        Raises:
-            InputError: a bad angle, confidence, principal point, enum value or
-                board, or both a distortion and its estimate.
-        """
-        from .camera import DistortionModel
-
-        angle_deg = _number(self.angle_deg, "the angle")
-        if not (0.0 < angle_deg < 180.0) or not math.isfinite(angle_deg):
-            raise InputError(
-                f"the angle between the families must be in (0, 180) degrees, got "
-                f"{angle_deg:g}"
-            )
-        confidence = _number(self.confidence, "confidence")
-        if not (0.0 < confidence < 1.0):
-            raise InputError(f"confidence must be in (0, 1), got {confidence:g}")
-        pp = _principal_point(self.principal_point, image_size)
-        try:
-            target = Target(str(self.target).lower())
-            kappa_method = KappaMethod(str(self.kappa_method).lower())
-            covariance_model = CovarianceModel(str(self.covariance_model).lower())
-            dmodel = (
-                None
-                if self.estimate_distortion is None
-                else DistortionModel(str(self.estimate_distortion).lower())
-            )
-        except ValueError as exc:
-            raise InputError(str(exc)) from exc
-        if dmodel is not None and self.distortion is not None:
-            raise InputError("give a distortion or estimate it, not both")
-        board = self.board
-        if board is not None:
-            from .checkerboard import parse_board
-
-            board = parse_board(board)
-            target = Target.CHECKERBOARD
-        cell = self.cell
-        if cell is not None:
-            from .core import parse_pair
-
-            cell = parse_pair(
-                cell, float, f"cell size must be W,H (e.g. 25,20), got {cell!r}"
-            )
-            if not all(math.isfinite(v) and v > 0 for v in cell):
-                raise InputError(f"cell size must be two positive numbers, got {cell}")
-        return replace(
-            self,
-            cell=cell,
-            angle_deg=angle_deg,
-            confidence=confidence,
-            principal_point=pp,
-            target=target,
-            kappa_method=kappa_method,
-            covariance_model=covariance_model,
-            estimate_distortion=dmodel,
-            board=board,
-        )
-
-
-def _number(value, what: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{what} must be a number, got {value!r}") from exc
-
-
-def _principal_point(principal_point, size: tuple[int, int]) -> tuple[float, float]:
-    if principal_point is None:
-        return image_centre(*size)
-    try:
-        pp = tuple(float(v) for v in principal_point)
-    except (TypeError, ValueError) as exc:
-        raise InputError(
-            f"principal point must be two numbers, got {principal_point!r}"
-        ) from exc
-    if len(pp) != 2 or not all(math.isfinite(v) for v in pp):
-        raise InputError(f"principal point must be two numbers, got {pp}")
-    return pp
 
 
 def calibrate(
@@ -480,15 +97,19 @@ def calibrate(
     grey = load_image(image)
     H, W = grey.shape
     o = (options if options is not None else CalibrationOptions()).check((W, H))
-    if o.board is not None:
+    if o.detection.board is not None:
         return _calibrate_board(grey, o)
-    if o.target is Target.CHECKERBOARD and o.angle_deg == 90.0:
+    if o.detection.target is Target.CHECKERBOARD and o.angle_deg == 90.0:
         # a real board: find its size, so that every corner is used
         from .checkerboard import find_board_size
 
         found = find_board_size(grey)
         if found is not None:
-            return _calibrate_board(grey, replace(o, board=found), found=True)
+            return _calibrate_board(
+                grey,
+                replace(o, detection=replace(o.detection, board=found)),
+                found=True,
+            )
         return replace(
             _calibrate_lines(grey, o),
             method="vanishing points of two families of edges (no corner grid "
@@ -504,7 +125,7 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     pp = o.principal_point
     # steps 2-3: the lines of both families
     det = _detect(grey, o)
-    if o.defocus_correction and _pinhole_grid(o):
+    if o.detection.defocus_correction and _pinhole_grid(o):
         from .grid import correct_detection
 
         det = correct_detection(grey, det)
@@ -515,7 +136,11 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
                 "are needed"
             )
     alpha = math.radians(o.angle_deg)
-    f0 = float(o.initial_focal_px) if o.initial_focal_px else float(max(W, H))
+    f0 = (
+        float(o.focal.initial_focal_px)
+        if o.focal.initial_focal_px
+        else float(max(W, H))
+    )
     if not (math.isfinite(f0) and f0 > 0):
         raise InputError(f"initial focal length must be positive, got {f0}")
     # step 4: the lens
@@ -525,10 +150,10 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     # (the weights of the line fits; RENORMALIZATION rescales afterwards)
     weights_method = (
         KappaMethod.RESIDUAL
-        if o.kappa_method is KappaMethod.RENORMALIZATION
-        else o.kappa_method
+        if o.focal.kappa_method is KappaMethod.RENORMALIZATION
+        else o.focal.kappa_method
     )
-    solver = FocalSolver(SolverOptions(alpha, weights_method, o.covariance_model))
+    solver = FocalSolver(SolverOptions(alpha, weights_method, o.focal.covariance_model))
     refit = None
     if dmodel is not None:
 
@@ -541,9 +166,9 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     sol, fams, distortion = robust.solution, robust.families, robust.distortion
     rejected = [det.rejected, *robust.rejected]
     if (
-        o.centroid_correction
-        and o.target is Target.GRID
-        and o.board is None
+        o.detection.centroid_correction
+        and o.detection.target is Target.GRID
+        and o.detection.board is None
         and distortion is None
     ):
         sol, fams = _centre_strokes(solver, sol, fams, pp)
@@ -557,22 +182,22 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         [len(f) for f in fams],
         alpha,
         sol.variance_factor,
-        renormalize=o.kappa_method is KappaMethod.RENORMALIZATION,
-        always_inflate=o.board is not None,
+        renormalize=o.focal.kappa_method is KappaMethod.RENORMALIZATION,
+        always_inflate=o.detection.board is not None,
         f_ref=f_ref,
         focal_of=None
         if dmodel is None
         else (lambda d: solver.focal_px(fams, pp, f_hat, d)),
         distortion=distortion,
-        camera_uncertainty=o.camera_uncertainty,
+        camera_uncertainty=o.lens.camera_uncertainty,
         focal_at=lambda pp_c, d: solver.focal_px(fams, pp_c, f_hat, d),
         principal_point=pp,
     )
     std = budget.std_px
-    if tilt < float(o.min_tilt_deg):
+    if tilt < float(o.focal.min_tilt_deg):
         raise NotObservableError(
             f"weakly observable: the pattern is {tilt:.1f} degrees from "
-            f"fronto-parallel (< {float(o.min_tilt_deg):g}); f = {f_hat:.1f} +- "
+            f"fronto-parallel (< {float(o.focal.min_tilt_deg):g}); f = {f_hat:.1f} +- "
             f"{std:.1f} px would understate its error; incline it (ideally by "
             "beta* = 49.1 degrees)"
         )
@@ -603,7 +228,7 @@ def _result(
     std = budget.std_px
     alpha = math.radians(o.angle_deg)
     z = quantile(o.confidence, budget.dof)
-    kappa, kappa_all = _kappa_report(sol, o.kappa_method, budget, alpha)
+    kappa, kappa_all = _kappa_report(sol, o.focal.kappa_method, budget, alpha)
     m1, m2 = est.vanishing[0].m, est.vanishing[1].m
     rej = [r for r in rejected if len(r)]
     return Calibration(
@@ -623,7 +248,7 @@ def _result(
         angle_deg=o.angle_deg,
         iterations=int(est.iterations),
         image_size=size,
-        target=o.target,
+        target=o.detection.target,
         segments=[np.array([ln.extent for ln in f]) for f in fams],
         rejected_segments=np.concatenate(rej) if rej else np.zeros((0, 2, 2)),
         renormalization_c=(float(est.vanishing[0].c), float(est.vanishing[1].c)),
@@ -636,7 +261,7 @@ def _result(
         std_distortion_px=budget.std_distortion_px,
         std_camera_px=budget.std_camera_px,
         tilt_deg=tilt,
-        board=o.board,
+        board=o.detection.board,
         # (only a distorted image's lines are curved: the overlay draws the
         # others as their segments)
         tracks=[] if distortion is None else [[_track(ln) for ln in f] for f in fams],
@@ -649,24 +274,24 @@ def _result(
 def _pinhole_grid(o: CalibrationOptions) -> bool:
     """The stroke grid seen through a lens without distortion."""
     return (
-        o.target is Target.GRID
-        and o.board is None
-        and o.distortion is None
-        and o.estimate_distortion is None
+        o.detection.target is Target.GRID
+        and o.detection.board is None
+        and o.lens.distortion is None
+        and o.lens.estimate is None
     )
 
 
 def _detect(grey: np.ndarray, o: CalibrationOptions) -> Detection:
     """Steps 2-3 by the target: a board's corners, the strokes or the edges."""
     # distorted strokes are curved: centre every profile on the stroke itself
-    curved = o.distortion is not None or o.estimate_distortion is not None
-    if o.board is not None:
+    curved = o.lens.distortion is not None or o.lens.estimate is not None
+    if o.detection.board is not None:
         from .checkerboard import detect_board_lines
 
-        return detect_board_lines(grey, o.board)
-    if o.target is Target.GRID:
+        return detect_board_lines(grey, o.detection.board)
+    if o.detection.target is Target.GRID:
         return detect_grid_lines(
-            grey, max_stroke_width_px=o.max_stroke_width_px, recentre=curved
+            grey, max_stroke_width_px=o.detection.max_stroke_width_px, recentre=curved
         )
     from .checkerboard import detect_checkerboard_lines
 
@@ -705,14 +330,14 @@ def _remove_distortion(det: Detection, o: CalibrationOptions, f0: float) -> _Len
     """Step 4: the given distortion, or a plumb-line estimate (re-done once the
     lines the lens bent are re-split), or none."""
     pp = o.principal_point
-    dmodel = o.estimate_distortion
-    distortion = o.distortion
+    dmodel = o.lens.estimate
+    distortion = o.lens.distortion
     source = "none"
     if dmodel is not None:
         try:
             distortion = _plumb_line(det.families, pp, f0, dmodel, quick=True)
         except NotObservableError as exc:
-            if o.distortion_required:
+            if o.lens.required:
                 raise
             source = f"none: not estimated ({exc})"
             dmodel = None
@@ -728,7 +353,7 @@ def _remove_distortion(det: Detection, o: CalibrationOptions, f0: float) -> _Len
             try:
                 distortion = _plumb_line(det.families, pp, f0, dmodel, distortion)
             except NotObservableError as exc:
-                if o.distortion_required:
+                if o.lens.required:
                     raise
                 source = f"none: not estimated ({exc})"
                 dmodel, distortion = None, None
@@ -857,15 +482,19 @@ def _calibrate_board(
 
     H, W = grey.shape
     pp = o.principal_point
-    corners = find_board_corners(grey, o.board)
-    f0 = float(o.initial_focal_px) if o.initial_focal_px else float(max(W, H))
-    cell = o.cell or (1.0, 1.0)
+    corners = find_board_corners(grey, o.detection.board)
+    f0 = (
+        float(o.focal.initial_focal_px)
+        if o.focal.initial_focal_px
+        else float(max(W, H))
+    )
+    cell = o.detection.cell or (1.0, 1.0)
     fit = fit_board(
         corners,
-        o.board,
+        o.detection.board,
         pp,
-        distortion=o.distortion,
-        estimate=o.estimate_distortion,
+        distortion=o.lens.distortion,
+        estimate=o.lens.estimate,
         cell=cell,
         f0=f0,
     )
@@ -877,10 +506,10 @@ def _calibrate_board(
             f"{std / f_hat:.0%}): the board is (nearly) parallel to the image "
             "plane; incline it (ideally by beta* = 49.1 degrees)"
         )
-    if fit.tilt_deg < float(o.min_tilt_deg):
+    if fit.tilt_deg < float(o.focal.min_tilt_deg):
         raise NotObservableError(
             f"weakly observable: the pattern is {fit.tilt_deg:.1f} degrees from "
-            f"fronto-parallel (< {float(o.min_tilt_deg):g}); f = {f_hat:.1f} +- "
+            f"fronto-parallel (< {float(o.focal.min_tilt_deg):g}); f = {f_hat:.1f} +- "
             f"{std:.1f} px would understate its error; incline it (ideally by "
             "beta* = 49.1 degrees)"
         )
@@ -898,22 +527,22 @@ def _board_budget(corners, fit, o: CalibrationOptions, cell) -> UncertaintyBudge
     f_hat, std, dof = fit.focal_length_px, fit.std_px, fit.dof
     std_lines = std
     std_cam = 0.0
-    if o.camera_uncertainty is not None:
+    if o.lens.camera_uncertainty is not None:
 
         def focal_at(pp_c, d):
-            return focal_only(corners, o.board, pp_c, d, cell=cell, f0=f_hat)
+            return focal_only(corners, o.detection.board, pp_c, d, cell=cell, f0=f_hat)
 
         var_c = camera_variance(
             focal_at,
-            o.camera_uncertainty,
+            o.lens.camera_uncertainty,
             o.principal_point,
             fit.distortion,
-            given=o.estimate_distortion is None,
+            given=o.lens.estimate is None,
         )
         std_cam = math.sqrt(var_c) if math.isfinite(var_c) else math.inf
         part = std**2
         std = math.sqrt(part + var_c)
-        c_dof = float(getattr(o.camera_uncertainty, "dof", math.inf))
+        c_dof = float(getattr(o.lens.camera_uncertainty, "dof", math.inf))
         if var_c > 0:
             den = part**2 / dof + var_c**2 / c_dof
             dof = std**4 / den if den > 0 else math.inf
@@ -932,15 +561,15 @@ def _board_result(corners, fit, budget, o, size, found: bool) -> Calibration:
     families of lines, for the report and the overlay."""
     from .checkerboard import vanishing_points_px
 
-    cols, rows = o.board
+    cols, rows = o.detection.board
     f_hat, std, dof = fit.focal_length_px, budget.std_px, budget.dof
     z = quantile(o.confidence, dof)
     g = corners.reshape(rows, cols, 2)
     lines = [[g[i] for i in range(rows)], [g[:, j] for j in range(cols)]]
-    if o.distortion is not None:
+    if o.lens.distortion is not None:
         source = "given"
-    elif o.estimate_distortion is not None:
-        source = f"estimated ({o.estimate_distortion}, with f)"
+    elif o.lens.estimate is not None:
+        source = f"estimated ({o.lens.estimate}, with f)"
     else:
         source = "none"
     var = fit.sigma_px**2
@@ -969,7 +598,7 @@ def _board_result(corners, fit, budget, o, size, found: bool) -> Calibration:
         std_lines_px=budget.std_lines_px,
         std_camera_px=budget.std_camera_px,
         tilt_deg=fit.tilt_deg,
-        board=o.board,
+        board=o.detection.board,
         tracks=[[np.asarray(ln) for ln in fam] for fam in lines],
         budget=budget,
         board_fit=fit,
@@ -977,7 +606,7 @@ def _board_result(corners, fit, budget, o, size, found: bool) -> Calibration:
             f"every corner of the {cols}x{rows} board"
             + (" (size found in the image)" if found else "")
             + " (f, pose"
-            + (", distortion" if o.estimate_distortion is not None else "")
+            + (", distortion" if o.lens.estimate is not None else "")
             + f"; sigma {fit.which})"
         ),
     )

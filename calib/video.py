@@ -172,13 +172,13 @@ def streamable(options) -> bool:
     """Whether :func:`calibrate_frames` can stream with ``options``: the stroke
     grid, no board, and no lens distortion (the fitted segments are then in the
     frame's own pixels)."""
-    from .pipeline import Target
+    from .options import Target
 
+    d = options.detection
     return (
-        getattr(options, "board", None) is None
-        and Target(options.target) is Target.GRID
-        and options.distortion is None
-        and options.estimate_distortion is None
+        d.board is None
+        and Target(d.target) is Target.GRID
+        and not options.lens.removes_distortion
     )
 
 

@@ -146,7 +146,7 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the calibration and print the result (several images: each view's
     and the joint one, :mod:`.calibrate_views`)."""
-    from ..calib.pipeline import calibrate
+    from ..calib import calibrate
 
     images = expand_images(args.image)
     if len(images) > 1 or args.principal_point == "estimate" or wants_frames(args):
@@ -197,7 +197,7 @@ def _write_exports(exports: list, cal, options) -> list[str]:
     from .exporting import write_exports
 
     model = CameraModel.from_calibration(
-        cal, camera_uncertainty=options.camera_uncertainty
+        cal, camera_uncertainty=options.lens.camera_uncertainty
     )
     return write_exports(model, exports)
 

@@ -27,8 +27,8 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
         tuple: (list of (path, Calibration), list of (path, reason) left out,
         (pp source, distortion option, camera uncertainty) labels).
     """
+    from ..calib import calibrate
     from ..calib.core import NotObservableError, PatternNotFoundError
-    from ..calib.pipeline import calibrate
 
     one = copy(args)
     if args.principal_point == "estimate":

@@ -76,8 +76,8 @@ def view_options(args: argparse.Namespace, image=None):
     """The :class:`~..pipeline.CalibrationOptions` of one view, and the report's
     labels: (options, principal point source, distortion option, camera
     uncertainty)."""
+    from ..calib import CalibrationOptions, DetectionOptions, FocalOptions
     from ..calib.photo import photo_options
-    from ..calib.pipeline import CalibrationOptions
 
     setup, distortion_option = photo_setup(args, estimate_by_default=True)
     pp_source = "the image centre (default)"
@@ -87,18 +87,18 @@ def view_options(args: argparse.Namespace, image=None):
         pp_source = f"--principal-point {args.principal_point}"
     base = CalibrationOptions(
         angle_deg=args.angle,
-        target=args.target,
         confidence=args.confidence,
-        kappa_method=args.kappa,
         sensor_width_mm=args.sensor_width,
-        board=args.board,
-        cell=getattr(args, "cell", None),
+        detection=DetectionOptions(
+            target=args.target, board=args.board, cell=getattr(args, "cell", None)
+        ),
+        focal=FocalOptions(kappa_method=args.kappa),
     )
     size = None if image is None else _photo_size(image, setup)
     options = photo_options(setup, base, image_size=size)
     if setup.camera_file is not None:
         distortion_option = camera_file_label(args.camera_file, options)
-    unc = options.camera_uncertainty
+    unc = options.lens.camera_uncertainty
     return options, pp_source, distortion_option, unc
 
 
@@ -230,5 +230,7 @@ def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):
 
 def camera_file_label(cam_file, options) -> str:
     return (
-        f"none in {cam_file}" if options.distortion is None else f"given ({cam_file})"
+        f"none in {cam_file}"
+        if options.lens.distortion is None
+        else f"given ({cam_file})"
     )

@@ -57,8 +57,8 @@ def _time_alternately(fns, repeats: int) -> list[tuple[float, float, object]]:
 def main() -> None:
     import cv2
 
+    from focalgrid.calib import calibrate
     from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
-    from focalgrid.calib.pipeline import calibrate
     from focalgrid.calib.synth import synthetic as sy
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -192,9 +192,9 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
     """Seconds per 1920x1080 image, distortion estimation off vs on, same run."""
     import cv2
 
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
     from focalgrid.calib.camera import Distortion
     from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
     from focalgrid.calib.synth import gradient_field
     from focalgrid.calib.synth import synthetic as sy
 
@@ -219,24 +219,20 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
 
     grid_d = distort(sy.render_design(design, supersample=2).image)
     cases = [
-        ("optimal grid, undistorted render", clean, {}),
-        ("optimal grid, k1 = -0.2, 30 % gradient", grid_d, {}),
+        ("optimal grid, undistorted render", clean),
+        ("optimal grid, k1 = -0.2, 30 % gradient", grid_d),
     ]
     # (a distorted single view of a checkerboard with --board is refused with and
     # without the estimate: one view of a 9x7 board does not pin the distortion
     # down for an honest interval, and its corners contradict a pinhole; so it is
     # not timed)
     rows = []
-    for name, img, kw in cases:
+    estimated = CalibrationOptions(lens=LensOptions(estimate="k1"))
+    for name, img in cases:
         off_w, off_c, off = _time(
-            lambda img=img, kw=kw: calibrate(img, CalibrationOptions(**kw)), repeats
+            lambda img=img: calibrate(img, CalibrationOptions()), repeats
         )
-        on_w, on_c, on = _time(
-            lambda img=img, kw=kw: calibrate(
-                img, CalibrationOptions(estimate_distortion="k1", **kw)
-            ),
-            repeats,
-        )
+        on_w, on_c, on = _time(lambda img=img: calibrate(img, estimated), repeats)
         rows.append(
             {
                 "case": name,

@@ -53,8 +53,8 @@ def _design(args, lines: int | None):
 
 
 def _trials(design, image_of, seeds: int) -> list[dict]:
+    from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
     from focalgrid.calib.core import FocalgridError
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     f = design.camera.focal_length_px
     full = sum(
@@ -70,7 +70,7 @@ def _trials(design, image_of, seeds: int) -> list[dict]:
             opts = CalibrationOptions(
                 angle_deg=design.alpha_deg,
                 principal_point=design.camera.principal_point_px,
-                defocus_correction=on,
+                detection=DetectionOptions(defocus_correction=on),
             )
             try:
                 cal = calibrate(img, opts)

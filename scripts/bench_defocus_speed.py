@@ -46,7 +46,7 @@ WORKER = r"""
 import json, sys, time
 import cv2, numpy as np
 cv2.setNumThreads(1)
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 from focalgrid.calib import video
 images = {}
 def load(p):
@@ -58,13 +58,13 @@ for line in sys.stdin:
     job = json.loads(line)
     pp = tuple(job["pp"]) if job.get("pp") else None
     o = CalibrationOptions(angle_deg=job["angle"], principal_point=pp,
-                           defocus_correction=job["on"])
+                           detection=DetectionOptions(defocus_correction=job["on"]))
     t0, c0 = time.perf_counter(), time.process_time()
     if "reps" in job:  # the correction's own time, on the detection
-        from focalgrid.calib.grid.defocus import correct_detection
-        from focalgrid.calib.pipeline import _detect, load_image
+        from focalgrid.calib.core import load_image
+        from focalgrid.calib.grid import correct_detection, detect_grid_lines
         grey = load_image(load(job["image"]))
-        det = _detect(grey, o)
+        det = detect_grid_lines(grey)
         ts = []
         for _ in range(job["reps"]):
             t = time.perf_counter()

@@ -59,7 +59,7 @@ def _verified(params, reuse: bool) -> dict:
 def _calibrated(r: dict) -> dict:
     """f error, σ and whether the interval holds the truth, without ("before")
     and with ("after") the defocus correction."""
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 
     f = r["true_focal_length_px"]
     out = {}
@@ -70,7 +70,7 @@ def _calibrated(r: dict) -> dict:
                 angle_deg=r["alpha_deg"],
                 principal_point=tuple(r["principal_point_px"]),
                 confidence=r["confidence"],
-                defocus_correction=on,
+                detection=DetectionOptions(defocus_correction=on),
             ),
         )
         lo, hi = cal.ci_px

@@ -39,9 +39,9 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def image_study(trials: int, seed: int = 1000) -> list[dict]:
     """Per condition and kappa rule: coverage and z spread over ``trials``."""
+    from focalgrid.calib import CalibrationOptions, FocalOptions, calibrate
     from focalgrid.calib.camera.model import Camera
     from focalgrid.calib.pattern import DesignParams, design_pattern
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
     from focalgrid.calib.synth import synthetic as sy
 
     cam = Camera(35.0 / 36.0 * 800, 800, 450)
@@ -59,7 +59,10 @@ def image_study(trials: int, seed: int = 1000) -> list[dict]:
                 rng=np.random.default_rng(seed + k),
             )
             default = calibrate(si.image)
-            res = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
+            res = calibrate(
+                si.image,
+                CalibrationOptions(focal=FocalOptions(kappa_method="residual")),
+            )
             err = default.focal_length_px - cam.focal_length_px
             lo, hi = default.ci95_px
             z["renormalization"].append(err / default.std_px)

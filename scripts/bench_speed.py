@@ -50,7 +50,7 @@ if os.environ.get("BENCH_AS_CLI"):
     # as the focalgrid command runs (cli.main): the allocator keeps freed memory
     from focalgrid.cli.common import keep_freed_memory
     assert keep_freed_memory()
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib import CalibrationOptions, calibrate
 from focalgrid.calib import video
 cache = {}
 def img(p):

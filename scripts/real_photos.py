@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from focalgrid.calib import DetectionOptions, FocalOptions, LensOptions
 from focalgrid.calib.camera import Distortion, DistortionModel
 from focalgrid.calib.core import NotObservableError, PatternNotFoundError
 
@@ -95,7 +96,9 @@ def calibrate_view(
     name: str = "",
     mode: str = "",
     min_tilt_deg: float = MIN_TILT_DEG,
-    **kwargs,
+    board: tuple[int, int] | None = PATTERN,
+    principal_point: tuple[float, float] = REFERENCE_PP,
+    lens: LensOptions | None = None,
 ) -> ViewResult:
     """One photo through :func:`focalgrid.calib.pipeline.calibrate` (board 9x6,
     rows at 90 degrees to columns, the reference principal point).
@@ -106,20 +109,25 @@ def calibrate_view(
         mode (str): column name.
         min_tilt_deg (float): views with a smaller recovered tilt are marked
             refused (the numbers are kept for the table). Defaults to the CLI's.
-        **kwargs: passed to ``calibrate`` (``distortion``, ``estimate_distortion``,
-            ``board``).
+        board (tuple[int, int] | None): the board's inner corners (None: the
+            board-size-free edge method). Defaults to :data:`PATTERN`.
+        principal_point (tuple[float, float]): Defaults to the reference.
+        lens (LensOptions | None): the distortion (given or estimated) and a
+            camera file's covariance. Defaults to none (a pinhole).
     """
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, calibrate
 
-    kwargs.setdefault("board", PATTERN)
-    kwargs.setdefault("principal_point", REFERENCE_PP)
     res = ViewResult(name=name, mode=mode)
     t0 = time.perf_counter()
     try:
         cal = calibrate(
             path,
             CalibrationOptions(
-                target="checkerboard", angle_deg=90.0, min_tilt_deg=0.0, **kwargs
+                angle_deg=90.0,
+                principal_point=principal_point,
+                detection=DetectionOptions(target="checkerboard", board=board),
+                lens=lens or LensOptions(),
+                focal=FocalOptions(min_tilt_deg=0.0),
             ),
         )
     except (NotObservableError, PatternNotFoundError) as exc:
@@ -156,20 +164,24 @@ def calibrate_view(
 MODES = {
     "no distortion": {},
     "reference, camera file": {
-        "distortion": Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F)
+        "lens": LensOptions(Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F))
     },
-    "reference, tentative f": {"distortion": Distortion(*REFERENCE_DIST)},
-    "estimated k1": {"estimate_distortion": DistortionModel.K1},
-    "estimated k1, k2": {"estimate_distortion": DistortionModel.K1K2},
-    "estimated (division model)": {"estimate_distortion": DistortionModel.DIVISION},
+    "reference, tentative f": {"lens": LensOptions(Distortion(*REFERENCE_DIST))},
+    "estimated k1": {"lens": LensOptions(estimate=DistortionModel.K1)},
+    "estimated k1, k2": {"lens": LensOptions(estimate=DistortionModel.K1K2)},
+    "estimated (division model)": {
+        "lens": LensOptions(estimate=DistortionModel.DIVISION)
+    },
     # the board-size-free edge method (no --board), for comparison
     "edges (no --board), reference": {
         "board": None,
-        "distortion": Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F),
+        "lens": LensOptions(
+            Distortion(*REFERENCE_DIST, reference_focal_px=REFERENCE_F)
+        ),
     },
     "edges (no --board), estimated k1": {
         "board": None,
-        "estimate_distortion": DistortionModel.K1,
+        "lens": LensOptions(estimate=DistortionModel.K1),
     },
 }
 
@@ -190,13 +202,15 @@ def camera_file_kwargs(lens) -> dict:
     K = lens.camera_matrix
     n = len(lens.views)
     return {
-        "distortion": Distortion.from_coefficients(
-            lens.dist_coeffs, reference_focal_px=float(K[0, 0])
+        "lens": LensOptions(
+            Distortion.from_coefficients(
+                lens.dist_coeffs, reference_focal_px=float(K[0, 0])
+            ),
+            camera_uncertainty=CameraUncertainty(
+                lens.covariance, float(n - 1), f"jackknife over {n} views"
+            ),
         ),
         "principal_point": (float(K[0, 2]), float(K[1, 2])),
-        "camera_uncertainty": CameraUncertainty(
-            lens.covariance, float(n - 1), f"jackknife over {n} views"
-        ),
     }
 
 

@@ -27,7 +27,7 @@ def calibrate_fn():
     """The calibrator's ``calibrate`` function (its sources fingerprinted first, so
     that the cache keys name the code that runs)."""
     calibrator_fingerprint()
-    from ..calib.pipeline import calibrate
+    from ..calib import calibrate
 
     return calibrate
 
@@ -58,8 +58,8 @@ def focalgrid_trial(
         ``error`` (the message) when the calibrator failed; ``k1``, ``k2`` when
         the distortion was estimated.
     """
+    from ..calib import CalibrationOptions, DetectionOptions, LensOptions
     from ..calib.core import FocalgridError
-    from ..calib.pipeline import CalibrationOptions
 
     t0 = time.perf_counter()
     try:
@@ -68,9 +68,9 @@ def focalgrid_trial(
             CalibrationOptions(
                 angle_deg=float(alpha_deg),
                 principal_point=tuple(principal_point),
-                target="grid",
                 confidence=0.95,
-                estimate_distortion=estimate_distortion,
+                detection=DetectionOptions(target="grid"),
+                lens=LensOptions(estimate=estimate_distortion),
             ),
         )
     except FocalgridError as exc:

@@ -11,6 +11,7 @@ comes from the wheel alone.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -56,9 +57,19 @@ def test_pyproject_lists_every_package():
 
 @pytest.mark.slow
 def test_the_wheel_installs_and_imports_every_module(tmp_path):
+    # built from a copy of the project's files (setuptools writes build/ beside
+    # the sources; the checkout stays as it is)
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md", "LICENSE", "__init__.py"):
+        shutil.copy(ROOT / name, src / name)
+    for top in CODE:
+        shutil.copytree(
+            ROOT / top, src / top, ignore=shutil.ignore_patterns("__pycache__")
+        )
     wheels = tmp_path / "wheels"
     r = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", wheels, ROOT],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", wheels, src],
         capture_output=True,
         text=True,
         timeout=600,

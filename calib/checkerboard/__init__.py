@@ -6,7 +6,7 @@ calibration from several photos with OpenCV (:mod:`.lens_calibration`). Uses
 
 from __future__ import annotations
 
-from .board import fit_board, focal_only, vanishing_points_px
+from .board import BoardFit, fit_board, focal_only, vanishing_points_px
 from .corners import (
     detect_board_lines,
     detect_checkerboard_lines,
@@ -17,6 +17,7 @@ from .corners import (
 from .lens_calibration import calibrate_lens
 
 __all__ = [
+    "BoardFit",
     "calibrate_lens",
     "detect_board_lines",
     "detect_checkerboard_lines",

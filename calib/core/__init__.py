@@ -15,7 +15,7 @@ from .fileio import (
     write_text_atomic,
     write_texts_atomic,
 )
-from .imageio import linear_to_srgb8, load_image, srgb_to_linear
+from .imageio import linear_to_srgb8, load_image, read_image, srgb_to_linear
 from .stats import propagate_variance, quantile
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "parse_pair",
     "propagate_variance",
     "quantile",
+    "read_image",
     "read_json",
     "srgb_to_linear",
     "write_json_atomic",

@@ -96,11 +96,21 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     """
     if isinstance(image, np.ndarray):
         return to_grey(image)
-    if not isinstance(image, (str, os.PathLike)):
-        raise InputError(f"expected an image path or array, got {type(image).__name__}")
+    return to_grey(read_image(image))
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """The image file as OpenCV decodes it, unchanged (8/16-bit or float, grey or
+    BGR(A)): what :func:`load_image` turns into grey.
+
+    Raises:
+        InputError: if the file is missing, unreadable or not an image.
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"expected an image path or array, got {type(path).__name__}")
     import cv2
 
-    path = Path(image)
+    path = Path(path)
     if not path.is_file():
         raise InputError(f"no such image file: {path}")
     if path.suffix.lower() == ".exr":
@@ -117,7 +127,7 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
         img = None
     if img is None:
         raise InputError(f"{path} is not an image OpenCV can read")
-    return to_grey(img)
+    return img
 
 
 def srgb_to_linear(image: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ from .theory import (
     variance_curve,
     variance_eq31,
 )
-from .vanishing import vanishing_point_px
+from .vanishing import VanishingPoint, vanishing_point_px
 
 __all__ = [
     "ALPHA_STAR",
@@ -59,6 +59,7 @@ __all__ = [
     "LineSet",
     "SolverOptions",
     "UncertaintyBudget",
+    "VanishingPoint",
     "ViewObservation",
     "camera_variance",
     "estimate_focal",

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -42,7 +42,7 @@ def board_render(tmp_path_factory):
 def test_blender_render_natural_pose(board_render):
     path, f_true = board_render
     assert f_true == pytest.approx(35.0 / 36.0 * 960)
-    cal = calibrate(path, CalibrationOptions(board=(9, 6)))
+    cal = calibrate(path, CalibrationOptions(detection=DetectionOptions(board=(9, 6))))
     lo, hi = cal.ci95_px
     assert lo <= f_true <= hi, (cal.focal_length_px, cal.std_px)
     assert abs(cal.focal_length_px / f_true - 1) < 5e-4
@@ -70,6 +70,6 @@ def test_command_line_takes_the_board(board_render):
         return out
 
     out = cli("--no-estimate-distortion")
-    cal = calibrate(path, CalibrationOptions(board=(9, 6)))
+    cal = calibrate(path, CalibrationOptions(detection=DetectionOptions(board=(9, 6))))
     assert out["focal_length_px"] == pytest.approx(cal.focal_length_px, rel=1e-9)
     cli()

@@ -231,7 +231,7 @@ def test_video_becomes_lens_keys_as_the_command_line_measures(
         if f is not None:
             assert keys[1 + 10 + frame] == pytest.approx(f * mm_per_px, rel=1e-6)
     # and the truth, within four of each frame's sigma (one in ~10^4 per frame)
-    from focalgrid.calib.pipeline import CalibrationOptions
+    from focalgrid.calib import CalibrationOptions
 
     res = calibrate_frames(read_video(video), CalibrationOptions())
     for r in res:

@@ -15,6 +15,7 @@ import pytest
 from mcstats import coverage_bounds, within
 from scipy.stats import t as student_t
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.estimate.focal import (
     family_variance_shares,
@@ -27,7 +28,6 @@ from focalgrid.calib.grid.detection import (
 )
 from focalgrid.calib.grid.lines import RidgeLine
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 
@@ -117,7 +117,10 @@ def test_centre_correction_removes_the_bias_on_noise_free_images():
     cam = Camera(18.0 / 36.0 * 960, 960, 540)
     design = design_pattern(DesignParams(camera=cam, stroke_width_px=6.0))
     si = sy.render_design(design, noise=0.0, supersample=8)
-    off = calibrate(si.image, CalibrationOptions(centroid_correction=False))
+    off = calibrate(
+        si.image,
+        CalibrationOptions(detection=DetectionOptions(centroid_correction=False)),
+    )
     on = calibrate(si.image)
     e_off = off.focal_length_px - cam.focal_length_px
     e_on = on.focal_length_px - cam.focal_length_px

@@ -396,7 +396,7 @@ def test_json_schema_and_the_division_model(tmp_path):
     from focalgrid.calib.photo import DistortionSetup, PhotoSetup, photo_options
 
     o = photo_options(PhotoSetup(DistortionSetup.CAMERA_FILE, camera_file=path))
-    assert o.distortion.division and o.distortion.k1 == -0.2
+    assert o.lens.distortion.division and o.lens.distortion.k1 == -0.2
 
 
 def test_json_keys(tmp_path):

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, Target, calibrate
 from focalgrid.calib.camera.model import Camera
-from focalgrid.calib.pipeline import CalibrationOptions, Target, calibrate
 from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
@@ -38,7 +38,11 @@ def _board(seed, **case):
 def test_checkerboard_focal_length(case):
     sc = _board(1, **case)
     cal = calibrate(
-        sc.image, CalibrationOptions(target="checkerboard", angle_deg=case["angle_deg"])
+        sc.image,
+        CalibrationOptions(
+            angle_deg=case["angle_deg"],
+            detection=DetectionOptions(target="checkerboard"),
+        ),
     )
     assert cal.target is Target.CHECKERBOARD
     lo, hi = cal.ci95_px
@@ -183,8 +187,10 @@ def test_issue13_render_poses(pose):
     for seed in range(3):
         sc = _hd_board(seed, POSES[pose])
         for opts in (
-            CalibrationOptions(board=(9, 7)),
-            CalibrationOptions(target="checkerboard", angle_deg=90.0),
+            CalibrationOptions(detection=DetectionOptions(board=(9, 7))),
+            CalibrationOptions(
+                angle_deg=90.0, detection=DetectionOptions(target="checkerboard")
+            ),
         ):
             cal = calibrate(sc.image, opts)
             assert cal.board == (9, 7) and "every corner" in cal.method

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, std_ratio_bounds
 
+from focalgrid.calib import CalibrationOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.grid import detection
 from focalgrid.calib.grid import lines as ln
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 from focalgrid.calib.camera.model import blender_intrinsics
 from focalgrid.calib.core.imageio import linear_to_srgb8, srgb_to_linear
 from focalgrid.calib.grid import defocus
@@ -24,7 +25,6 @@ from focalgrid.calib.grid.defocus import (
 from focalgrid.calib.grid.detection import detect_grid_lines
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.pattern.optics import OpticsParams, optics_report
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth.degrade import defocus_aperture
 from focalgrid.calib.synth.synthetic import (
     blur_radius_plane,
@@ -232,7 +232,7 @@ def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
                 CalibrationOptions(
                     angle_deg=design.alpha_deg,
                     principal_point=design.camera.principal_point_px,
-                    defocus_correction=on,
+                    detection=DetectionOptions(defocus_correction=on),
                 ),
             )
             z[on].append((cal.focal_length_px - f) / cal.std_px)

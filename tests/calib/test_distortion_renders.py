@@ -98,18 +98,29 @@ def test_distorted_checkerboard_render(k1):
     (OpenCV's convention, normalised by the tentative f), f inside its interval."""
     import re
 
+    from focalgrid.calib import (
+        CalibrationOptions,
+        DetectionOptions,
+        LensOptions,
+        calibrate,
+    )
     from focalgrid.calib.core.errors import NotObservableError
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     gray = _board_image(k1, np.random.default_rng(11))
-    kw = {"board": (9, 7), "angle_deg": 90.0, "principal_point": PP}
+
+    def options(lens):
+        board = DetectionOptions(board=(9, 7))
+        return CalibrationOptions(
+            angle_deg=90.0, principal_point=PP, detection=board, lens=lens
+        )
+
     with pytest.raises(NotObservableError) as exc:
-        calibrate(gray, CalibrationOptions(estimate_distortion="k1", **kw))
+        calibrate(gray, options(LensOptions(estimate="k1")))
     msg = str(exc.value)
     assert "--camera-file" in msg and "--distortion" in msg
     k = float(re.search(r"k1 = ([-+0-9.]+)", msg).group(1))
     assert k == pytest.approx(k1, rel=0.10)
-    given = calibrate(gray, CalibrationOptions(distortion=Distortion(k1), **kw))
+    given = calibrate(gray, options(LensOptions(distortion=Distortion(k1))))
     assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
 
 
@@ -141,12 +152,12 @@ def test_distorted_grid_render_through_the_calibrator(grid_render, k1):
     10 % and f inside its interval (which carries the estimate's uncertainty);
     with the true distortion given, f inside its interval; ignoring the
     distortion is worse."""
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
 
     rng = np.random.default_rng(int(100 * (k1 + 1)))
     truth = Distortion(k1, reference_focal_px=F_TRUE)
     img = _distorted_grid(grid_render, truth, rng)
-    cal = calibrate(img, CalibrationOptions(estimate_distortion="k1"))
+    cal = calibrate(img, CalibrationOptions(lens=LensOptions(estimate="k1")))
     assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * cal.std_px
     assert cal.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(k1, rel=0.10)
     assert cal.std_distortion_px > 0
@@ -154,7 +165,7 @@ def test_distorted_grid_render_through_the_calibrator(grid_render, k1):
         math.hypot(cal.std_lines_px, cal.std_distortion_px)
     )
     assert cal.distortion_source.startswith("estimated")
-    given = calibrate(img, CalibrationOptions(distortion=truth))
+    given = calibrate(img, CalibrationOptions(lens=LensOptions(distortion=truth)))
     assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px
     plain = calibrate(img)
     assert abs(plain.focal_length_px - F_TRUE) > 10 * abs(cal.focal_length_px - F_TRUE)
@@ -165,7 +176,7 @@ def test_grid_interval_with_estimated_k1_monte_carlo(grid_render):
     noise 4/255): with k1 estimated, |f - f_true| / sigma_f behaves like a standard
     normal (most within 1.96, spread about 1) and k1's reported standard error
     matches its spread."""
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
 
     truth = Distortion(-0.1, reference_focal_px=F_TRUE)
     mx, my = truth.undistort_map(1920, 1080, principal_point=PP)
@@ -177,7 +188,7 @@ def test_grid_interval_with_estimated_k1_monte_carlo(grid_render):
         rng = np.random.default_rng(seed)
         noisy = base + rng.normal(0, 4.0, base.shape).astype(np.float32)
         img = np.clip(noisy, 0, 255).astype(np.uint8)
-        cal = calibrate(img, CalibrationOptions(estimate_distortion="k1"))
+        cal = calibrate(img, CalibrationOptions(lens=LensOptions(estimate="k1")))
         z.append((cal.focal_length_px - F_TRUE) / cal.std_px)
         d = cal.distortion.with_reference_focal(F_TRUE)
         k1.append(d.k1)
@@ -197,7 +208,7 @@ def test_cluttered_distorted_grid_photo_like():
     border, a busy room where the plate is not, the light box's own dark edge, a
     30 % gradient, a hand and a clip, 5 px motion blur, noise and JPEG. k1 within
     10 % and f inside its interval; the rejects are reported."""
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
     from focalgrid.calib.synth.synthetic import render_design
 
     w, h = 1280, 720
@@ -231,7 +242,7 @@ def test_cluttered_distorted_grid_photo_like():
     img = np.clip(img, 0, 255).astype(np.uint8)
     _, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
     img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
-    cal = calibrate(img, CalibrationOptions(estimate_distortion="k1"))
+    cal = calibrate(img, CalibrationOptions(lens=LensOptions(estimate="k1")))
     assert abs(cal.focal_length_px - f_true) <= 1.96 * cal.std_px
     k = cal.distortion.with_reference_focal(f_true)
     assert k.k1 == pytest.approx(-0.3, rel=0.10)
@@ -243,16 +254,16 @@ def test_division_model_render_through_the_calibrator(grid_render, lam):
     """The one-parameter division model (``estimate_distortion="division"``): a
     render distorted with a known lambda gives lambda within 10 % and f inside its
     interval; the pixel map is the same whatever normaliser it is written with."""
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
 
     rng = np.random.default_rng(int(100 * (lam + 2)))
     truth = Distortion(lam, reference_focal_px=F_TRUE, division=True)
     img = _distorted_grid(grid_render, truth, rng)
-    cal = calibrate(img, CalibrationOptions(estimate_distortion="division"))
+    cal = calibrate(img, CalibrationOptions(lens=LensOptions(estimate="division")))
     assert cal.distortion.division
     assert abs(cal.focal_length_px - F_TRUE) <= 1.96 * cal.std_px
     assert cal.distortion.with_reference_focal(F_TRUE).k1 == pytest.approx(lam, rel=0.1)
     assert cal.std_distortion_px > 0
     assert cal.to_dict()["distortion"]["model"] == "division"
-    given = calibrate(img, CalibrationOptions(distortion=truth))
+    given = calibrate(img, CalibrationOptions(lens=LensOptions(distortion=truth)))
     assert abs(given.focal_length_px - F_TRUE) <= 1.96 * given.std_px

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.grid.families import confirm_split, split_families
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from mcstats import std_ratio_bounds, within
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, LensOptions, calibrate
 from focalgrid.calib.camera.camerafile import PARAMETERS, CameraUncertainty
 from focalgrid.calib.camera.distortion import Distortion
 from focalgrid.calib.camera.readers import read_camera_file
@@ -19,7 +20,6 @@ from focalgrid.calib.checkerboard.lens_calibration import (
     calibrate_lens_corners,
 )
 from focalgrid.calib.core.errors import InputError
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.cli import main
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "opencv-left"
@@ -315,12 +315,13 @@ def test_camera_covariance_propagation_matches_monte_carlo():
         return calibrate(
             DATA / "left08.jpg",
             CalibrationOptions(
-                target="checkerboard",
                 angle_deg=90.0,
                 principal_point=(t[1], t[2]),
-                board=(9, 6),
-                distortion=Distortion(*t[3:], reference_focal_px=t[0]),
-                camera_uncertainty=unc,
+                detection=DetectionOptions(target="checkerboard", board=(9, 6)),
+                lens=LensOptions(
+                    distortion=Distortion(*t[3:], reference_focal_px=t[0]),
+                    camera_uncertainty=unc,
+                ),
             ),
         )
 

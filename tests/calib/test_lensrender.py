@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.core.errors import InputError
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth.lensrender import LensModel, apply_lens, source_frame
 from focalgrid.calib.synth.synthetic import render_design
 
@@ -114,7 +114,9 @@ def test_calibrator_recovers_f_and_k1_through_the_lens(k1, k2):
     cal = calibrate(
         img,
         CalibrationOptions(
-            angle_deg=design.alpha_deg, principal_point=PP, estimate_distortion="k1k2"
+            angle_deg=design.alpha_deg,
+            principal_point=PP,
+            lens=LensOptions(estimate="k1k2"),
         ),
     )
     lo, hi = cal.ci_px

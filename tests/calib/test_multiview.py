@@ -224,7 +224,7 @@ def test_too_few_views_are_refused(n):
 def _shifted_renders(rolls, seed=0):
     from shifted_views import shifted_renders
 
-    from focalgrid.calib.pipeline import calibrate
+    from focalgrid.calib import calibrate
 
     cam, images = shifted_renders(rolls, seed=seed)
     # calibrated with the (wrong) frame centre, as a user would
@@ -267,15 +267,15 @@ def test_a_view_without_a_finite_answer_is_refused():
 
 
 def test_one_calibration_fused_is_that_calibration():
+    from focalgrid.calib import CalibrationOptions, LensOptions, calibrate
     from focalgrid.calib.pattern.design import DesignParams, design_pattern
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     cam = Camera(35.0 / 36.0 * 640, 640, 360)
     design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
     si = sy.render_design(design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(3))
     # k1 estimated: the lines' part rescaled by 1 / (1 - F')^2, plus the
     # distortion's part
-    cal = calibrate(si.image, CalibrationOptions(estimate_distortion="k1"))
+    cal = calibrate(si.image, CalibrationOptions(lens=LensOptions(estimate="k1")))
     assert cal.std_distortion_px > 0
     j = fuse_views([ViewObservation.from_calibration(cal)])
     assert j.focal_length_px == pytest.approx(cal.focal_length_px, rel=1e-9)

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions
 from focalgrid.calib.camera.distortion import Distortion, DistortionModel
 from focalgrid.calib.core.errors import InputError
 from focalgrid.calib.photo import (
@@ -14,7 +15,6 @@ from focalgrid.calib.photo import (
     PhotoSetup,
     photo_options,
 )
-from focalgrid.calib.pipeline import CalibrationOptions
 from focalgrid.cli.calibrate import add_arguments
 from focalgrid.cli.views import photo_setup
 
@@ -43,28 +43,30 @@ def camera_file(tmp_path):
 
 def test_pinhole_at_the_image_centre():
     o = photo_options(PhotoSetup())
-    assert o.principal_point is None and o.distortion is None
-    assert o.estimate_distortion is None and o.camera_uncertainty is None
-    assert o.min_tilt_deg == 0.0
+    assert o.principal_point is None and o.lens.distortion is None
+    assert o.lens.estimate is None and o.lens.camera_uncertainty is None
+    assert o.focal.min_tilt_deg == 0.0
 
 
 def test_min_tilt_rule_and_an_explicit_value():
     est = photo_options(PhotoSetup(DistortionSetup.ESTIMATED))
-    assert est.estimate_distortion is DistortionModel.K1
-    assert est.min_tilt_deg == MIN_TILT_WITH_DISTORTION_DEG == 20.0
+    assert est.lens.estimate is DistortionModel.K1
+    assert est.focal.min_tilt_deg == MIN_TILT_WITH_DISTORTION_DEG == 20.0
     given = PhotoSetup(DistortionSetup.GIVEN, coefficients=Distortion(-0.1))
-    assert photo_options(given).distortion.k1 == -0.1
-    assert photo_options(given).min_tilt_deg == 20.0
-    assert photo_options(PhotoSetup(min_tilt_deg=5.0)).min_tilt_deg == 5.0
+    assert photo_options(given).lens.distortion.k1 == -0.1
+    assert photo_options(given).focal.min_tilt_deg == 20.0
+    assert photo_options(PhotoSetup(min_tilt_deg=5.0)).focal.min_tilt_deg == 5.0
     kept = photo_options(PhotoSetup(DistortionSetup.ESTIMATED, min_tilt_deg=0.0))
-    assert kept.min_tilt_deg == 0.0
+    assert kept.focal.min_tilt_deg == 0.0
 
 
 def test_other_settings_are_kept():
-    base = CalibrationOptions(angle_deg=90.0, board=(9, 6), confidence=0.9)
+    base = CalibrationOptions(
+        angle_deg=90.0, confidence=0.9, detection=DetectionOptions(board=(9, 6))
+    )
     o = photo_options(PhotoSetup("estimated", model="k1k2"), base)
-    assert (o.angle_deg, o.board, o.confidence) == (90.0, (9, 6), 0.9)
-    assert o.estimate_distortion is DistortionModel.K1K2
+    assert (o.angle_deg, o.detection.board, o.confidence) == (90.0, (9, 6), 0.9)
+    assert o.lens.estimate is DistortionModel.K1K2
 
 
 def test_camera_file(camera_file):
@@ -73,9 +75,11 @@ def test_camera_file(camera_file):
         image_size=(640, 480),
     )
     assert o.principal_point == pytest.approx(PP)
-    assert o.distortion.k1 == -0.15 and o.distortion.reference_focal_px == 700.0
-    assert o.camera_uncertainty.dof == 11
-    assert o.min_tilt_deg == 20.0
+    assert (
+        o.lens.distortion.k1 == -0.15 and o.lens.distortion.reference_focal_px == 700.0
+    )
+    assert o.lens.camera_uncertainty.dof == 11
+    assert o.focal.min_tilt_deg == 20.0
     exact = photo_options(
         PhotoSetup(
             DistortionSetup.CAMERA_FILE,
@@ -83,7 +87,7 @@ def test_camera_file(camera_file):
             camera_uncertainty=False,
         )
     )
-    assert exact.camera_uncertainty is None
+    assert exact.lens.camera_uncertainty is None
     # a given principal point replaces the file's, and its uncertainty
     moved = photo_options(
         PhotoSetup(
@@ -91,7 +95,11 @@ def test_camera_file(camera_file):
         )
     )
     assert moved.principal_point == (1, 2)
-    assert list(moved.camera_uncertainty.std()[1:4]) == [0.0, 0.0, pytest.approx(1e-3)]
+    assert list(moved.lens.camera_uncertainty.std()[1:4]) == [
+        0.0,
+        0.0,
+        pytest.approx(1e-3),
+    ]
     with pytest.raises(InputError, match="640x480 px images, the photo is 64x48"):
         photo_options(
             PhotoSetup(DistortionSetup.CAMERA_FILE, camera_file=camera_file),
@@ -124,7 +132,7 @@ def test_the_command_line_maps_onto_the_same_setup(camera_file):
     )
     setup, _ = _cli(["--no-estimate-distortion", "--principal-point", "1,2"])
     assert photo_options(setup).principal_point == (1.0, 2.0)
-    assert photo_options(setup).min_tilt_deg == 0.0
+    assert photo_options(setup).focal.min_tilt_deg == 0.0
     setup, _ = _cli(["--camera-file", str(camera_file), "--no-camera-uncertainty"])
     assert setup == PhotoSetup(
         DistortionSetup.CAMERA_FILE,

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound, std_ratio_bounds, within
 
+from focalgrid.calib import CalibrationOptions, FocalOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.estimate.kappa import KappaMethod
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 CAM = Camera(35.0 / 36.0 * 800, 800, 450)
@@ -36,7 +36,9 @@ def test_residual_kappa_is_honest_and_half_width_is_pessimistic():
         inside.append(lo <= CAM.focal_length_px <= hi)
         err = cal.focal_length_px - CAM.focal_length_px
         z["renormalization"].append(err / cal.std_px)
-        res = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
+        res = calibrate(
+            si.image, CalibrationOptions(focal=FocalOptions(kappa_method="residual"))
+        )
         assert res.focal_length_px == pytest.approx(cal.focal_length_px, rel=1e-9)
         for method in ("residual", "half-width"):
             # V[f] is proportional to kappa (same lines, same weights up to scale)

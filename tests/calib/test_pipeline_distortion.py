@@ -5,9 +5,9 @@ distortion; ignoring it biases f, passing it recovers f."""
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, LensOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 distortion = pytest.importorskip("focalgrid.calib.camera.distortion")
@@ -41,9 +41,9 @@ def test_identity_hook_is_called_with_the_settling_focal_length():
     d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
     img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(0)).image
     rec = _Recorder()
-    a = calibrate(img, CalibrationOptions(distortion=rec))
+    a = calibrate(img, CalibrationOptions(lens=LensOptions(distortion=rec)))
     b = calibrate(
-        img, CalibrationOptions(distortion=distortion.Distortion())
+        img, CalibrationOptions(lens=LensOptions(distortion=distortion.Distortion()))
     )  # identity, same path
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-9)
     # with a distortion the profiles are re-centred on the (possibly curved)
@@ -68,7 +68,7 @@ def test_known_barrel_distortion_is_removed():
     noisy = np.clip(warped + rng.normal(0, 0.02 * 255, warped.shape), 0, 255)
     img = noisy.round().astype(np.uint8)
     plain = calibrate(img)
-    fixed = calibrate(img, CalibrationOptions(distortion=dist))
+    fixed = calibrate(img, CalibrationOptions(lens=LensOptions(distortion=dist)))
     f = cam.focal_length_px
     assert abs(fixed.focal_length_px / f - 1) < 1e-3
     lo, hi = fixed.ci95_px
@@ -167,7 +167,7 @@ def test_estimated_distortion_on_an_undistorted_image_is_harmless():
     d = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
     img = sy.render_design(d, noise=0.02, rng=np.random.default_rng(5)).image
     plain = calibrate(img)
-    est = calibrate(img, CalibrationOptions(estimate_distortion="k1"))
+    est = calibrate(img, CalibrationOptions(lens=LensOptions(estimate="k1")))
     k1 = est.distortion.with_reference_focal(700.0)
     assert abs(k1.k1) < 4 * k1.std[0] + 1e-3
     assert est.std_px < 2.0 * plain.std_px
@@ -251,14 +251,18 @@ def test_distortion_option_errors(barrel_png):
 
     path, _, dist = barrel_png
     with pytest.raises(InputError, match="not both"):
-        calibrate(path, CalibrationOptions(distortion=dist, estimate_distortion="k1"))
+        calibrate(
+            path, CalibrationOptions(lens=LensOptions(distortion=dist, estimate="k1"))
+        )
     with pytest.raises(InputError):
-        calibrate(path, CalibrationOptions(estimate_distortion="k9"))
+        calibrate(path, CalibrationOptions(lens=LensOptions(estimate="k9")))
     with pytest.raises(InputError, match="3x3"):
-        calibrate(path, CalibrationOptions(board="2x2"))
+        calibrate(path, CalibrationOptions(detection=DetectionOptions(board="2x2")))
     with pytest.raises(InputError, match="COLSxROWS"):
-        calibrate(path, CalibrationOptions(board="nine by six"))
+        calibrate(
+            path, CalibrationOptions(detection=DetectionOptions(board="nine by six"))
+        )
     with pytest.raises(PatternNotFoundError, match="9x6"):
         calibrate(
-            path, CalibrationOptions(board=(9, 6))
+            path, CalibrationOptions(detection=DetectionOptions(board=(9, 6)))
         )  # a stroke grid, not a checkerboard

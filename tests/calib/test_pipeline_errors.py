@@ -8,6 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.core.errors import (
     FocalgridError,
@@ -16,7 +17,6 @@ from focalgrid.calib.core.errors import (
     PatternNotFoundError,
 )
 from focalgrid.calib.pattern.design import DesignParams, design_pattern, pose_matrix
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
@@ -118,7 +118,9 @@ def test_bad_parameters_raise_input_error():
     with pytest.raises(InputError):
         calibrate(img, CalibrationOptions(principal_point=(1.0, float("nan"))))
     with pytest.raises(InputError):
-        calibrate(img, CalibrationOptions(target="hexagons"))
+        calibrate(
+            img, CalibrationOptions(detection=DetectionOptions(target="hexagons"))
+        )
     with pytest.raises(InputError):
         calibrate(12345)
 

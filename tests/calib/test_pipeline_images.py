@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
+from focalgrid.calib import Calibration, CalibrationOptions, FocalOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.estimate.kappa import KappaMethod
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import Calibration, CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
@@ -64,19 +64,25 @@ def test_recovers_focal_length_within_interval(case):
 
 def test_answer_does_not_depend_on_starting_guess_and_16_bit_and_colour():
     si = _image(seed=3, bit_depth=16)
-    a = calibrate(si.image, CalibrationOptions(initial_focal_px=200.0))
-    b = calibrate(si.image, CalibrationOptions(initial_focal_px=20000.0))
+    a = calibrate(
+        si.image, CalibrationOptions(focal=FocalOptions(initial_focal_px=200.0))
+    )
+    b = calibrate(
+        si.image, CalibrationOptions(focal=FocalOptions(initial_focal_px=20000.0))
+    )
     assert a.focal_length_px == pytest.approx(b.focal_length_px, rel=1e-8)
     assert a.iterations >= 1
     rgb = np.repeat(si.image[..., None], 3, axis=2)
-    c = calibrate(rgb, CalibrationOptions(initial_focal_px=900.0))
+    c = calibrate(rgb, CalibrationOptions(focal=FocalOptions(initial_focal_px=900.0)))
     assert c.focal_length_px == pytest.approx(a.focal_length_px, rel=1e-6)
 
 
 def test_half_width_kappa_is_the_pessimistic_rule_and_confidence_scales_interval():
     si = _image(seed=4)
     res = calibrate(si.image)
-    hw = calibrate(si.image, CalibrationOptions(kappa_method="half-width"))
+    hw = calibrate(
+        si.image, CalibrationOptions(focal=FocalOptions(kappa_method="half-width"))
+    )
     assert hw.kappa_method is KappaMethod.HALF_WIDTH
     assert hw.kappa > 10 * res.kappa  # eps = half the stroke width: far too safe
     assert hw.epsilon_px == pytest.approx(1.5, rel=0.25)  # 3 px strokes
@@ -90,9 +96,14 @@ def test_half_width_kappa_is_the_pessimistic_rule_and_confidence_scales_interval
     assert t.ppf(0.975) > 1.96
     # kappa known (the residual rule alone): the normal quantile
     r90 = calibrate(
-        si.image, CalibrationOptions(kappa_method="residual", confidence=0.90)
+        si.image,
+        CalibrationOptions(
+            confidence=0.90, focal=FocalOptions(kappa_method="residual")
+        ),
     )
-    r95 = calibrate(si.image, CalibrationOptions(kappa_method="residual"))
+    r95 = calibrate(
+        si.image, CalibrationOptions(focal=FocalOptions(kappa_method="residual"))
+    )
     assert math.isinf(r95.dof)
     assert (r90.ci_px[1] - r90.ci_px[0]) / (r95.ci_px[1] - r95.ci_px[0]) == (
         pytest.approx(1.6448536 / 1.9599640, rel=1e-6)

@@ -259,24 +259,29 @@ def test_markdown_table(table, tmp_path):
 def test_edge_method_never_crashes():
     """Without --board (the board-size-free edge method) every view gives a
     result or the project's own error; left13 used to crash in kappa."""
+    from focalgrid.calib import (
+        CalibrationOptions,
+        DetectionOptions,
+        LensOptions,
+        calibrate,
+    )
     from focalgrid.calib.core.errors import FocalgridError
-    from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 
     rp = _script()
     for view in ("left06", "left13"):
-        for kw in (
-            {},
-            {"distortion": rp.MODES["reference, camera file"]["distortion"]},
-            {"estimate_distortion": "k1"},
+        for lens in (
+            LensOptions(),
+            rp.MODES["reference, camera file"]["lens"],
+            LensOptions(estimate="k1"),
         ):
             try:
                 cal = calibrate(
                     DATA / f"{view}.jpg",
                     CalibrationOptions(
-                        target="checkerboard",
                         angle_deg=90.0,
                         principal_point=rp.REFERENCE_PP,
-                        **kw,
+                        detection=DetectionOptions(target="checkerboard"),
+                        lens=lens,
                     ),
                 )
             except FocalgridError:
@@ -353,10 +358,11 @@ def test_calibrate_photo_board_as_the_blender_operator():
     )
     for kw in ({"board": "9x6"}, {"target": "checkerboard"}):
         out = calibrate_photo(DATA / "left08.jpg", given, alpha_deg=66.4, **kw)
-        lo, hi = out["ci95_px"]
+        lo, hi = out.calibration.ci95_px
         assert lo <= 536.45 <= hi
-        assert abs(out["focal_length_px"] / 536.45 - 1) < 0.015
-        assert "every corner of the 9x6 board" in out["message"]
+        assert abs(out.focal_length_px / 536.45 - 1) < 0.015
+        assert "every corner of the 9x6 board" in out.message
+        assert out.to_dict()["ci95_px"] == [lo, hi]
     estimated = PhotoSetup(
         DistortionSetup.ESTIMATED,
         principal_point=rp.REFERENCE_PP,

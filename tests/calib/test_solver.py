@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.core.imageio import load_image
 from focalgrid.calib.estimate.kappa import KappaMethod
@@ -18,7 +19,6 @@ from focalgrid.calib.estimate.solver import (
 )
 from focalgrid.calib.grid.detection import detect_grid_lines
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 
 W, H = 960, 540
@@ -56,7 +56,10 @@ def test_the_pipeline_is_the_solver_composed(scene):
     robust = solver.solve_robust(det.families, PP, float(W))
     cal = calibrate(
         si.image,
-        CalibrationOptions(angle_deg=design.alpha_deg, centroid_correction=False),
+        CalibrationOptions(
+            angle_deg=design.alpha_deg,
+            detection=DetectionOptions(centroid_correction=False),
+        ),
     )
     assert cal.focal_length_px == robust.solution.focal_length_px
     assert cal.n_lines == tuple(len(f) for f in robust.families)

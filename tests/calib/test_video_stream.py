@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from focalgrid.calib import CalibrationOptions, DetectionOptions, LensOptions, calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.grid.detection import prior_lines
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import CalibrationOptions, calibrate
 from focalgrid.calib.synth import synthetic as sy
 from focalgrid.calib.video import calibrate_frames, streamable
 
@@ -138,8 +138,12 @@ def test_streaming_ignored_with_lens_distortion():
     from focalgrid.calib.camera.distortion import DistortionModel
 
     assert streamable(CalibrationOptions())
-    assert not streamable(CalibrationOptions(estimate_distortion=DistortionModel.K1))
-    assert not streamable(CalibrationOptions(target="checkerboard"))
+    assert not streamable(
+        CalibrationOptions(lens=LensOptions(estimate=DistortionModel.K1))
+    )
+    assert not streamable(
+        CalibrationOptions(detection=DetectionOptions(target="checkerboard"))
+    )
 
 
 def test_prior_lines_only_inside_its_block(zoom):

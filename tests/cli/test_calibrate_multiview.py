@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
+from focalgrid.calib import calibrate
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.pipeline import calibrate
 from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 

@@ -31,25 +31,26 @@ def test_distortion_flags_resolve_to_the_options(tmp_path):
     add_distortion_arguments(p)
     # a value starting with "-" needs the "=" form (argparse)
     o = distortion_options(p.parse_args(["--distortion=-0.2659,-0.0414@536.45"]))
-    assert o.distortion.k2 == -0.0414 and o.distortion.reference_focal_px == 536.45
-    assert o.estimate_distortion is None and o.principal_point is None
+    assert (
+        o.lens.distortion.k2 == -0.0414
+        and o.lens.distortion.reference_focal_px == 536.45
+    )
+    assert o.lens.estimate is None and o.principal_point is None
     o = distortion_options(p.parse_args(["--estimate-distortion"]))
-    assert o.estimate_distortion is DistortionModel.K1 and o.distortion is None
+    assert o.lens.estimate is DistortionModel.K1 and o.lens.distortion is None
     assert (
         distortion_options(
             p.parse_args(["--estimate-distortion", "k1k2"])
-        ).estimate_distortion
+        ).lens.estimate
         == "k1k2"
     )
-    assert distortion_options(p.parse_args([])).estimate_distortion is None
+    assert distortion_options(p.parse_args([])).lens.estimate is None
     assert (
-        distortion_options(
-            p.parse_args([]), estimate_by_default=True
-        ).estimate_distortion
+        distortion_options(p.parse_args([]), estimate_by_default=True).lens.estimate
         == "k1"
     )
     off = p.parse_args(["--no-estimate-distortion"])
-    assert distortion_options(off, estimate_by_default=True).estimate_distortion is None
+    assert distortion_options(off, estimate_by_default=True).lens.estimate is None
     path = tmp_path / "cam.yml"
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
     fs.write("camera_matrix", K)
@@ -57,7 +58,7 @@ def test_distortion_flags_resolve_to_the_options(tmp_path):
     fs.release()
     o = distortion_options(p.parse_args(["--camera-file", str(path)]))
     assert o.principal_point == pytest.approx((342.05, 235.98))
-    assert o.distortion.reference_focal_px == pytest.approx(536.45)
+    assert o.lens.distortion.reference_focal_px == pytest.approx(536.45)
     for bad in (
         ["--distortion", "0.1", "--camera-file", str(path)],
         ["--distortion", "0.1", "--estimate-distortion"],

@@ -83,5 +83,5 @@ def test_checkerboard_render_key(tmp_path):
     meta = render_checkerboard(
         cfg, fake, cfg.cameras[0], width_mm=300.0004, tilt_deg=40.0
     )
-    assert meta["key"] == "eee1e1995350d65c"
+    assert meta["key"] == "bba4a7edfe100a98"  # ("kind": "checkerboard")
     assert fake.calls[0][2] == CheckerboardParams(width_mm=300.0, tilt_deg=40.0)

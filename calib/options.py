@@ -1,0 +1,283 @@
+"""The calibrator's settings, one small frozen options object per stage.
+
+:class:`CalibrationOptions` holds what the whole view shares (the pattern's angle,
+the principal point, the interval's level) and one object per stage of
+:func:`.pipeline.calibrate`:
+
+- :class:`DetectionOptions` (steps 2-3): what the image shows and how its lines
+  are found;
+- :class:`LensOptions` (step 4): the lens distortion, given or estimated, and a
+  previous calibration's uncertainty;
+- :class:`FocalOptions` (steps 5-6): how f and its uncertainty are estimated, and
+  when a view is refused as too flat.
+
+Each has a ``check()`` that validates and normalises it (strings to enums,
+numbers to floats); :meth:`CalibrationOptions.check` checks them all for an image
+size. Nothing here imports the stages, so the options are light to build.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+
+from .camera import CameraUncertainty, Distortion, DistortionModel, image_centre
+from .core import InputError, parse_pair
+from .estimate import ALPHA_STAR_DEG, CovarianceModel, KappaMethod
+
+__all__ = [
+    "CalibrationOptions",
+    "DetectionOptions",
+    "FocalOptions",
+    "LensOptions",
+    "Target",
+]
+
+
+class Target(StrEnum):
+    """What the image shows."""
+
+    GRID = "grid"
+    CHECKERBOARD = "checkerboard"
+
+
+@dataclass(frozen=True)
+class DetectionOptions:
+    """Steps 2-3: what the image shows and how its lines are found.
+
+    Attributes:
+        target (Target): ``grid`` (the stroke pattern) or ``checkerboard``.
+            Defaults to grid.
+        board (tuple[int, int] | str | None): a checkerboard's inner corners (cols,
+            rows), e.g. (9, 6) or "9x6": the corners are found with OpenCV and
+            their rows and columns are the two families. Implies
+            ``target=checkerboard``. Defaults to None (the board-size-free edge
+            method).
+        cell (tuple[float, float] | str | None): with ``board``, the cells' width
+            and height (e.g. mm; only the aspect matters), "W,H" or a pair.
+            Defaults to None (square cells).
+        max_stroke_width_px (float): widest stroke looked for (pixels). Defaults
+            to 10.
+        centroid_correction (bool): move the strokes' ridge points from the
+            midpoints of their images onto the images of their centre lines
+            (:func:`.grid.centroid_corrected`; pattern without distortion only).
+            Defaults to True.
+        defocus_correction (bool): remove the ridge shift that defocus varying
+            across the plate causes (:func:`.grid.correct_detection`; pattern
+            without distortion only; sharp images are left as they are).
+            Defaults to True.
+    """
+
+    target: Target | str = Target.GRID
+    board: tuple[int, int] | str | None = None
+    cell: tuple[float, float] | str | None = None
+    max_stroke_width_px: float = 10.0
+    centroid_correction: bool = True
+    defocus_correction: bool = True
+
+    def check(self) -> DetectionOptions:
+        """The options validated: the target an enum, the board parsed (and the
+        target then ``CHECKERBOARD``), the cell two positive numbers.
+
+        Raises:
+            InputError: an unknown target, a bad board or cell.
+        """
+        try:
+            target = Target(str(self.target).lower())
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        board = self.board
+        if board is not None:
+            from .checkerboard import parse_board
+
+            board = parse_board(board)
+            target = Target.CHECKERBOARD
+        cell = self.cell
+        if cell is not None:
+            cell = parse_pair(
+                cell, float, f"cell size must be W,H (e.g. 25,20), got {cell!r}"
+            )
+            if not all(math.isfinite(v) and v > 0 for v in cell):
+                raise InputError(f"cell size must be two positive numbers, got {cell}")
+        return replace(self, target=target, board=board, cell=cell)
+
+
+@dataclass(frozen=True)
+class LensOptions:
+    """Step 4: the lens distortion removed from the points, and a previous
+    calibration's uncertainty.
+
+    Attributes:
+        distortion (Distortion | None): known lens distortion, applied to the
+            ridge points before line fitting. If it has no ``reference_focal_px``
+            it is normalised by the tentative f and f solves f = F(f) (the
+            variance scaled by 1 / (1 - F')^2). Defaults to none.
+        estimate (DistortionModel | str | None): ``k1``, ``k1k2`` or ``division``:
+            estimate radial distortion from the straightness of the detected lines
+            (plumb-line, re-estimated after outlier lines are dropped); its
+            uncertainty is propagated into the interval. Excludes ``distortion``.
+            Defaults to None.
+        required (bool): with ``estimate``, whether a plumb-line estimate the
+            lines do not determine is an error (True) or the calibration goes on
+            as a pinhole and says so in ``distortion_source`` (False). Defaults to
+            True.
+        camera_uncertainty (CameraUncertainty | None): the covariance of a
+            previous calibration's f (the normaliser of a given ``distortion``),
+            principal point and distortion coefficients (e.g. from ``focalgrid
+            lens``): propagated into sigma (first order, central differences at
+            half a standard deviation, the lines held fixed) and into the degrees
+            of freedom (Welch-Satterthwaite with its ``dof``). Rows that do not
+            apply are ignored: the distortion's when it is estimated from this
+            image (held at its estimate) or absent, f's when the distortion has no
+            ``reference_focal_px``. Defaults to None (taken as exact).
+    """
+
+    distortion: Distortion | None = None
+    estimate: DistortionModel | str | None = None
+    required: bool = True
+    camera_uncertainty: CameraUncertainty | None = None
+
+    @property
+    def removes_distortion(self) -> bool:
+        """Whether a distortion is given or estimated (the lines are curved)."""
+        return self.distortion is not None or self.estimate is not None
+
+    def check(self) -> LensOptions:
+        """The options validated: the model an enum.
+
+        Raises:
+            InputError: an unknown model, or both a distortion and its estimate.
+        """
+        try:
+            model = (
+                None
+                if self.estimate is None
+                else DistortionModel(str(self.estimate).lower())
+            )
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        if model is not None and self.distortion is not None:
+            raise InputError("give a distortion or estimate it, not both")
+        return replace(self, estimate=model)
+
+
+@dataclass(frozen=True)
+class FocalOptions:
+    """Steps 5-6: how f and its uncertainty are estimated.
+
+    Attributes:
+        kappa_method (KappaMethod | str): how kappa is estimated. Defaults to
+            ``RENORMALIZATION`` (the residual kappa rescaled per family by the
+            lines' scatter about their vanishing point, with a Student t
+            interval; coverage-tested; the paper's half-width rule gives far too
+            wide intervals on clean images).
+        covariance_model (CovarianceModel | str): V[n] model. Defaults to eq. 2.
+        initial_focal_px (float | None): starting f (pixels). Defaults to
+            max(W, H).
+        min_tilt_deg (float): refuse (NotObservableError) views whose plate is
+            closer than this to fronto-parallel (degrees). Defaults to 0 (only
+            the observability and sigma checks).
+    """
+
+    kappa_method: KappaMethod | str = KappaMethod.RENORMALIZATION
+    covariance_model: CovarianceModel | str = CovarianceModel.PAPER
+    initial_focal_px: float | None = None
+    min_tilt_deg: float = 0.0
+
+    def check(self) -> FocalOptions:
+        """The options validated: the enums as enums.
+
+        Raises:
+            InputError: an unknown kappa rule or covariance model.
+        """
+        try:
+            kappa_method = KappaMethod(str(self.kappa_method).lower())
+            covariance_model = CovarianceModel(str(self.covariance_model).lower())
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        return replace(
+            self, kappa_method=kappa_method, covariance_model=covariance_model
+        )
+
+
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """Every setting of :func:`.pipeline.calibrate`.
+
+    f is always conditional on the principal point (given, or the image centre).
+
+    Attributes:
+        angle_deg (float): angle between the two families on the plate, both
+            directions pointing away from the camera (degrees). Defaults to
+            alpha* = 66.42182152.
+        principal_point (tuple[float, float] | None): (cx, cy) pixels. Defaults to
+            the image centre ((W - 1) / 2, (H - 1) / 2).
+        confidence (float): level of ``ci_px``. Defaults to 0.95.
+        sensor_width_mm (float | None): report ``focal_length_mm`` too.
+        detection (DetectionOptions): steps 2-3.
+        lens (LensOptions): step 4.
+        focal (FocalOptions): steps 5-6.
+    """
+
+    angle_deg: float = ALPHA_STAR_DEG
+    principal_point: tuple[float, float] | None = None
+    confidence: float = 0.95
+    sensor_width_mm: float | None = None
+    detection: DetectionOptions = field(default_factory=DetectionOptions)
+    lens: LensOptions = field(default_factory=LensOptions)
+    focal: FocalOptions = field(default_factory=FocalOptions)
+
+    def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
+        """The options validated and normalised for an image of ``image_size``:
+        numbers as floats, the principal point resolved (the image centre if
+        None), every stage's options checked.
+
+        Args:
+            image_size (tuple[int, int]): (W, H) pixels.
+
+        Returns:
+            CalibrationOptions: a checked copy.
+
+        Raises:
+            InputError: a bad angle, confidence, principal point or stage option.
+        """
+        angle_deg = _number(self.angle_deg, "the angle")
+        if not (0.0 < angle_deg < 180.0) or not math.isfinite(angle_deg):
+            raise InputError(
+                f"the angle between the families must be in (0, 180) degrees, got "
+                f"{angle_deg:g}"
+            )
+        confidence = _number(self.confidence, "confidence")
+        if not (0.0 < confidence < 1.0):
+            raise InputError(f"confidence must be in (0, 1), got {confidence:g}")
+        return replace(
+            self,
+            angle_deg=angle_deg,
+            confidence=confidence,
+            principal_point=_principal_point(self.principal_point, image_size),
+            detection=self.detection.check(),
+            lens=self.lens.check(),
+            focal=self.focal.check(),
+        )
+
+
+def _number(value, what: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be a number, got {value!r}") from exc
+
+
+def _principal_point(principal_point, size: tuple[int, int]) -> tuple[float, float]:
+    if principal_point is None:
+        return image_centre(*size)
+    try:
+        pp = tuple(float(v) for v in principal_point)
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"principal point must be two numbers, got {principal_point!r}"
+        ) from exc
+    if len(pp) != 2 or not all(math.isfinite(v) for v in pp):
+        raise InputError(f"principal point must be two numbers, got {pp}")
+    return pp
