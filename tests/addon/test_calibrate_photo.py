@@ -208,7 +208,7 @@ def test_unreadable_photo_is_an_error_and_changes_nothing(focalgrid_addon, tmp_p
     bad = tmp_path / "photo.png"
     bad.write_bytes(b"not an image at all")
     before = _snapshot(bpy)
-    with pytest.raises(RuntimeError, match="cannot read an image"):
+    with pytest.raises(RuntimeError, match="is not an image OpenCV can read"):
         bpy.ops.focalgrid.calibrate_image(filepath=str(bad))
     assert _snapshot(bpy) == before
 

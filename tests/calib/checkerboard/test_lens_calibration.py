@@ -22,7 +22,7 @@ from focalgrid.calib.checkerboard.lens_calibration import (
 from focalgrid.calib.core.errors import InputError
 from focalgrid.cli import main
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "opencv-left"
+DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "opencv-left"
 needs_data = pytest.mark.skipif(
     not DATA.is_dir(), reason="the sample photos (../shared/data) are not here"
 )
