@@ -87,6 +87,8 @@ VOLATILE = {
     "time_ratio",
     "cpu_seconds",
     "seconds_per_image",
+    "design_seconds",
+    "lens_seconds",
 }
 
 #: Per file type, the fields that change from run to run (a timestamp or an id),
@@ -110,6 +112,11 @@ MASKS: dict[str, list[tuple[bytes, bytes]]] = {
         (rb"(\$(?:FINGERPRINTGUID|VERSIONGUID)\r?\n *2\r?\n)[^\r\n]*", rb"\1<id>"),
         # ezdxf's own metadata: "<version> @ <time written>"
         (rb"([0-9.]+ @ )[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9:.]+\+00:00", rb"\1<time>"),
+    ],
+    # matplotlib's SVG: the date it was written and ids from a random salt
+    ".svg": [
+        (rb"<dc:date>[^<]*</dc:date>", rb"<dc:date><time></dc:date>"),
+        (rb"\b([mp])[0-9a-f]{10}\b", rb"\1<id>"),
     ],
     # 3MF: a zip (fixed member dates) whose model gives every object a random UUID;
     # masked inside the unpacked members (see :func:`mask_bytes`)
@@ -856,8 +863,39 @@ def compare(before: dict, after: dict) -> tuple[int, list[str]]:
     return _walk(a, b, "", 0.0, diffs), diffs
 
 
+#: Run-to-run strings: temporary folders, and the clock Blender prints.
+RUN_TO_RUN = [
+    (re.compile(r"/tmp/tmp[A-Za-z0-9_]+"), "<tmp>"),
+    (re.compile(r"^tmp[A-Za-z0-9_]{8}$"), "<tmp>"),
+    (re.compile(r"^\d\d:\d\d\.\d+ "), "<clock> "),
+]
+
+
+def _normal(v: str) -> str:
+    for pat, rep in RUN_TO_RUN:
+        v = pat.sub(rep, v)
+    return v
+
+
+def _json_after_lines(lines: list[str]):
+    """Text lines that end in a JSON object (a command that prints a log line
+    before its ``--json``): (the lines before it, the object), or None."""
+    for i, line in enumerate(lines):
+        if line == "{":
+            try:
+                return lines[:i], json.loads("\n".join(lines[i:]))
+            except json.JSONDecodeError:
+                return None
+    return None
+
+
 def _walk(a, b, path: str, rtol: float, diffs: list[str]) -> int:
     """Compare recursively; returns the number of numbers compared."""
+    if isinstance(a, list) and isinstance(b, list) and a and b:
+        if all(isinstance(x, str) for x in a + b):
+            ja, jb = _json_after_lines(a), _json_after_lines(b)
+            if ja is not None and jb is not None:
+                return _walk(list(ja), list(jb), path, rtol, diffs)
     if isinstance(a, dict) and isinstance(b, dict):
         n = 0
         for k in sorted(set(a) | set(b)):
@@ -884,6 +922,8 @@ def _walk(a, b, path: str, rtol: float, diffs: list[str]) -> int:
         if rel > rtol:
             diffs.append(f"{path}: {a!r} -> {b!r} (rel {rel:.2e})")
         return 1
+    if isinstance(a, str) and isinstance(b, str) and _normal(a) == _normal(b):
+        return 0
     if a != b:
         diffs.append(f"{path}: {a!r:.100} -> {b!r:.100}")
     return 0
@@ -972,7 +1012,6 @@ def main(argv=None) -> int:
         f"differences: {len(diffs)}",
         *diffs,
         f"files whose bytes differ as written (masked fields only): {len(raw)}",
-        *raw,
     ]
     return write_result(lines, args.out, bool(diffs))
 
