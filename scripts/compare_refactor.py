@@ -960,6 +960,14 @@ def write_result(lines: list[str], out: Path | None, failed: bool) -> int:
     return 1 if failed else 0
 
 
+def _load(path: Path) -> dict:
+    """A capture, plain or gzipped (``.json.gz``, as committed)."""
+    import gzip
+
+    data = path.read_bytes()
+    return json.loads(gzip.decompress(data) if path.suffix == ".gz" else data)
+
+
 def _sections(text: str) -> list[str]:
     names = [s for s in text.split(",") if s]
     bad = sorted(set(names) - set(SECTIONS))
@@ -1000,8 +1008,7 @@ def main(argv=None) -> int:
         KEEP[:] = [args.keep] if args.keep else []
         capture(args.inputs, args.out, args.only)
         return 0
-    before = json.loads(args.before.read_text())
-    after = json.loads(args.after.read_text())
+    before, after = _load(args.before), _load(args.after)
     n, diffs = compare(before, after)
     files, masked = count_files(before)
     raw = raw_differences(before, after)

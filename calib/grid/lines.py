@@ -429,7 +429,6 @@ def refine_lines(
             return [None] * L
         alive &= fit.runs.count() >= 5
         _move_to_fits(cur, fit, alive)
-        lattice_centre = prof.centre
     # final RidgeLines from the last pass's robust fits
     ik = fit.ik
     ok_k, peak_k = prof.ok[ik], prof.peak[ik]

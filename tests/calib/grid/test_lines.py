@@ -1,5 +1,6 @@
 """The vectorised pieces of calib.lines against their plain definitions."""
 
+import math
 from dataclasses import replace
 
 import cv2
@@ -197,3 +198,30 @@ def test_refit_lines_flat_equals_refit_lines():
     alone = mixed[0].refit(moved[0])
     assert np.array_equal(got[0].midpoint, alone.midpoint)
     assert np.array_equal(got[1].midpoint, want[1].midpoint)
+
+
+def test_every_pass_samples_on_the_lattice_of_the_image_centre():
+    """The profiles of every pass sit every ``step_px`` from the foot of the
+    perpendicular from the image's centre (``sampling.lattice``): a line's ridge
+    points, projected on the line, are whole steps from that foot. A later pass
+    anchored anywhere else (the refinement once anchored its second pass to the
+    first elements of the centroid offsets) samples between those places."""
+    H, W = 240, 320
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    # a bright ridge 2 px wide along a line at 30 degrees through (150.3, 118.7)
+    t = np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
+    n = np.array([-t[1], t[0]])
+    p0 = np.array([150.3, 118.7])
+    d = (xx - p0[0]) * n[0] + (yy - p0[1]) * n[1]
+    response = np.exp(-0.5 * (d / 1.0) ** 2).astype(np.float32)
+    coarse = np.array([[p0 - 90 * t + 0.6 * n, p0 + 90 * t + 0.6 * n]])
+    step = 2.0
+    for passes in (1, 2, 3):
+        (line,) = ln.refine_lines(response, coarse, step_px=step, passes=passes)
+        centre = np.array([(W - 1) / 2.0, (H - 1) / 2.0])
+        u = line.direction / np.linalg.norm(line.direction)
+        s = (np.asarray(line.points) - centre) @ u / step
+        # whole steps from the centre's foot (the last pass's direction differs
+        # from the fitted one by far less than would move them by 1e-3 step)
+        off = s - np.round(s)
+        assert np.max(np.abs(off)) < 1e-3, (passes, np.max(np.abs(off)))
