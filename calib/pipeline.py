@@ -194,13 +194,7 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         principal_point=pp,
     )
     std = budget.std_px
-    if tilt < float(o.focal.min_tilt_deg):
-        raise NotObservableError(
-            f"weakly observable: the pattern is {tilt:.1f} degrees from "
-            f"fronto-parallel (< {float(o.focal.min_tilt_deg):g}); f = {f_hat:.1f} +- "
-            f"{std:.1f} px would understate its error; incline it (ideally by "
-            "beta* = 49.1 degrees)"
-        )
+    _check_tilt(tilt, o.focal.min_tilt_deg, f_hat, std)
     # step 7: the interval
     detected = np.array([ln.extent for f in det.families for ln in f]).reshape(-1, 2, 2)
     return replace(
@@ -419,6 +413,23 @@ def _check_observable(
     return f_ref
 
 
+def _check_tilt(tilt_deg: float, min_tilt_deg: float, f_hat: float, std: float):
+    """Refuse a view closer than ``min_tilt_deg`` to fronto-parallel: its f and
+    sigma would understate the error the principal point and the distortion
+    model leave.
+
+    Raises:
+        NotObservableError: the plate is tilted by less than ``min_tilt_deg``.
+    """
+    if tilt_deg < float(min_tilt_deg):
+        raise NotObservableError(
+            f"weakly observable: the pattern is {tilt_deg:.1f} degrees from "
+            f"fronto-parallel (< {float(min_tilt_deg):g}); f = {f_hat:.1f} +- "
+            f"{std:.1f} px would understate its error; incline it (ideally by "
+            "beta* = 49.1 degrees)"
+        )
+
+
 def _kappa_report(
     sol: FocalSolution,
     kappa_method: KappaMethod,
@@ -506,13 +517,7 @@ def _calibrate_board(
             f"{std / f_hat:.0%}): the board is (nearly) parallel to the image "
             "plane; incline it (ideally by beta* = 49.1 degrees)"
         )
-    if fit.tilt_deg < float(o.focal.min_tilt_deg):
-        raise NotObservableError(
-            f"weakly observable: the pattern is {fit.tilt_deg:.1f} degrees from "
-            f"fronto-parallel (< {float(o.focal.min_tilt_deg):g}); f = {f_hat:.1f} +- "
-            f"{std:.1f} px would understate its error; incline it (ideally by "
-            "beta* = 49.1 degrees)"
-        )
+    _check_tilt(fit.tilt_deg, o.focal.min_tilt_deg, f_hat, std)
     return _board_result(corners, fit, budget, o, (W, H), found).with_sensor_width(
         o.sensor_width_mm
     )

@@ -402,24 +402,20 @@ def refine_lines(
     alive = np.ones(L, dtype=bool)
     trim = 1.5 * stroke_width_px + 2
     H, W = response.shape
-    lattice_centre = ((W - 1) / 2.0, (H - 1) / 2.0)
+    sampling = _Sampling(
+        ((W - 1) / 2.0, (H - 1) / 2.0),
+        h,
+        offs,
+        step_px,
+        extend_px,
+        stroke_width_px,
+        dark,
+    )
     n_pass = max(int(passes), 1)
     for k in range(n_pass):
         if not fixed_crossings:
             crossing_lines = cur
-        prof = _sample_profiles(
-            response,
-            cur,
-            alive,
-            lattice_centre,
-            crossing_lines,
-            h,
-            offs,
-            step_px,
-            extend_px,
-            stroke_width_px,
-            dark,
-        )
+        prof = _sample_profiles(response, cur, alive, crossing_lines, sampling)
         if prof is None:
             return [None] * L
         if recentre and k == n_pass - 1:
@@ -471,33 +467,39 @@ class _Profiles:
     centre: np.ndarray
 
 
+@dataclass(frozen=True)
+class _Sampling:
+    """How :func:`refine_lines` samples the profiles: on the lattice anchored at the
+    image centre ``lattice_centre``, every ``step_px``, ``extend_px`` beyond the
+    ends, windows of half-length ``h`` (offsets ``offs``), crossings masked for
+    strokes of ``stroke_width_px``, troughs if ``dark``."""
+
+    lattice_centre: tuple[float, float]
+    h: int
+    offs: np.ndarray
+    step_px: float
+    extend_px: float
+    stroke_width_px: float
+    dark: bool
+
+
 def _sample_profiles(
-    response,
-    cur,
-    alive,
-    lattice_centre,
-    crossing_lines,
-    h,
-    offs,
-    step_px,
-    extend_px,
-    stroke_width_px,
-    dark,
+    response, cur, alive, crossing_lines, smp: _Sampling
 ) -> _Profiles | None:
-    """The profiles of the lines ``cur`` on a lattice anchored at
-    ``lattice_centre``, their crossings with ``crossing_lines`` masked; lines
-    without a profile are marked dead in ``alive`` (in place). None when no line
-    has one."""
+    """The profiles of the lines ``cur`` on the lattice of ``smp``, their
+    crossings with ``crossing_lines`` masked; lines without a profile are marked
+    dead in ``alive`` (in place). None when no line has one."""
+    h, offs, step_px, dark = smp.h, smp.offs, smp.step_px, smp.dark
     H, W = response.shape
     length = np.linalg.norm(cur[:, 1] - cur[:, 0], axis=1)
     alive &= length > 1e-6
     t_l, u0, k_lo, n_i, origin = lattice(
-        cur, length, alive, lattice_centre, step_px, extend_px
+        cur, length, alive, smp.lattice_centre, step_px, smp.extend_px
     )
     if not n_i.any():
         return None
     anchor = np.stack([origin, origin + t_l], axis=1)
-    s_c, margin, valid = crossings(anchor, t_l, crossing_lines, h, stroke_width_px)
+    s_c, margin, valid = crossings(anchor, t_l, crossing_lines, h, smp.stroke_width_px)
     j, bx, by, n_in = inside_samples(
         origin, t_l, n_i, (W, H), h, step_px, (s_c, margin, valid)
     )
