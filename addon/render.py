@@ -12,12 +12,58 @@ from ..calib.errors import InputError
 
 
 class Engine(StrEnum):
-    """Render engines (``RenderSettings.engine``). Cycles is the dependable one:
-    Workbench and EEVEE need an OpenGL context (software EGL when headless)."""
+    """Render engines. Cycles is the dependable one: Workbench and EEVEE need an
+    OpenGL context (software EGL when headless).
+
+    The values are the add-on's own names (Blender 5's engine ids), the same in
+    every Blender version; :func:`engine_id` gives the id the running Blender uses
+    (EEVEE is ``BLENDER_EEVEE_NEXT`` in 4.2-4.5). ``Engine("EEVEE")``,
+    ``Engine("BLENDER_EEVEE_NEXT")``, ``Engine("workbench")`` ... are accepted too.
+    """
 
     CYCLES = "CYCLES"
     EEVEE = "BLENDER_EEVEE"
     WORKBENCH = "BLENDER_WORKBENCH"
+
+    @classmethod
+    def _missing_(cls, value: object) -> Engine | None:
+        if isinstance(value, str):
+            return ENGINE_ALIASES.get(value.strip().upper())
+        return None
+
+
+#: Every spelling :class:`Engine` accepts (upper case) and what it means.
+ENGINE_ALIASES: dict[str, Engine] = {
+    "CYCLES": Engine.CYCLES,
+    "EEVEE": Engine.EEVEE,
+    "BLENDER_EEVEE": Engine.EEVEE,
+    "BLENDER_EEVEE_NEXT": Engine.EEVEE,
+    "WORKBENCH": Engine.WORKBENCH,
+    "BLENDER_WORKBENCH": Engine.WORKBENCH,
+}
+
+
+def engine_id(engine: Engine | str, version: tuple[int, ...] | None = None) -> str:
+    """The ``RenderSettings.engine`` id of ``engine`` in a Blender version.
+
+    EEVEE Next replaced EEVEE in Blender 4.2 under the id ``BLENDER_EEVEE_NEXT``;
+    Blender 5.0 renamed it back to ``BLENDER_EEVEE``. Cycles and Workbench keep
+    their ids.
+
+    Args:
+        engine (Engine | str): an engine, in any spelling :class:`Engine` takes.
+        version (tuple[int, ...] | None): Blender's version; the running one
+            (``bpy.app.version``) when None.
+
+    Returns:
+        str: the engine id to assign to ``scene.render.engine``.
+    """
+    engine = Engine(engine)
+    if version is None:
+        version = tuple(bpy.app.version)
+    if engine is Engine.EEVEE and (4, 2) <= tuple(version[:2]) < (5, 0):
+        return "BLENDER_EEVEE_NEXT"
+    return engine.value
 
 
 @dataclass(frozen=True)
@@ -49,7 +95,8 @@ def configure_render(scene: bpy.types.Scene, params: RenderParams) -> None:
     if params.samples < 1:
         raise InputError(f"samples must be at least 1, got {params.samples}")
     r = scene.render
-    r.engine = Engine(params.engine).value
+    engine = Engine(params.engine)
+    r.engine = engine_id(engine)
     r.use_border = False
     r.use_compositing = False
     r.use_sequencer = False
@@ -69,7 +116,7 @@ def configure_render(scene: bpy.types.Scene, params: RenderParams) -> None:
     vs.look = "None"
     vs.exposure = 0.0
     vs.gamma = 1.0
-    if params.engine is Engine.CYCLES or params.engine == "CYCLES":
+    if engine is Engine.CYCLES:
         c = scene.cycles
         c.device = "CPU"
         c.samples = int(params.samples)
@@ -86,7 +133,7 @@ def configure_render(scene: bpy.types.Scene, params: RenderParams) -> None:
         c.transparent_max_bounces = 2
         c.caustics_reflective = False
         c.caustics_refractive = False
-    elif params.engine == Engine.EEVEE:
+    elif engine is Engine.EEVEE:
         scene.eevee.taa_render_samples = int(params.samples)
 
 

@@ -23,6 +23,23 @@ from .common import (
 
 HELP = "render the optimal rig in Blender, calibrate the render, compare with the truth"
 
+#: ``--engine`` spellings and the add-on's engine names they stand for (the same
+#: table as ``addon.render.ENGINE_ALIASES``, which the parser may not import: it
+#: would load bpy). The add-on turns the name into the running Blender's id.
+ENGINE_NAMES = {
+    "CYCLES": "CYCLES",
+    "EEVEE": "BLENDER_EEVEE",
+    "BLENDER_EEVEE": "BLENDER_EEVEE",
+    "BLENDER_EEVEE_NEXT": "BLENDER_EEVEE",
+    "WORKBENCH": "BLENDER_WORKBENCH",
+    "BLENDER_WORKBENCH": "BLENDER_WORKBENCH",
+}
+
+
+def engine_name(value: str) -> str:
+    """``--engine``'s type: any spelling in :data:`ENGINE_NAMES`, any case."""
+    return ENGINE_NAMES.get(value.strip().upper(), value)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The verification options."""
@@ -48,8 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--engine",
         default="CYCLES",
-        choices=["CYCLES", "BLENDER_EEVEE", "BLENDER_WORKBENCH"],
-        help="render engine (default CYCLES)",
+        type=engine_name,
+        choices=sorted(set(ENGINE_NAMES.values())),
+        metavar="{CYCLES,EEVEE,WORKBENCH}",
+        help="render engine (default CYCLES); EEVEE is looked up per Blender "
+        "version (BLENDER_EEVEE_NEXT in 4.2-4.5); the ids BLENDER_EEVEE, "
+        "BLENDER_EEVEE_NEXT and BLENDER_WORKBENCH are accepted too",
     )
     a("--seed", type=int, default=0, help="Cycles sampling seed (default 0)")
     a("--no-light-box", action="store_true", help="leave the light box out")

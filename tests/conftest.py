@@ -6,7 +6,28 @@ runs ``bpy.ops.wm.read_homefile(app_template="")`` before each of them.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import pytest
+
+_ADDON_TESTS = Path(__file__).resolve().parent / "addon"
+
+
+def pytest_collection_modifyitems(config, items):
+    """With ``FOCALGRID_BLENDER_TESTS_ONLY=1`` (``./scripts/test --bpy VERSION``
+    without test paths), keep only the Blender tests: ``tests/addon`` and the tests
+    marked ``blender`` elsewhere."""
+    if os.environ.get("FOCALGRID_BLENDER_TESTS_ONLY") != "1":
+        return
+    keep, drop = [], []
+    for item in items:
+        in_addon = _ADDON_TESTS in Path(str(item.path)).resolve().parents
+        blender = item.get_closest_marker("blender") is not None
+        (keep if in_addon or blender else drop).append(item)
+    if drop:
+        config.hook.pytest_deselected(items=drop)
+        items[:] = keep
 
 
 @pytest.fixture(autouse=True)

@@ -122,6 +122,8 @@ def test_render_matches_blender_intrinsics(case, tmp_path):
     frac = [(0.2, 0.25), (0.8, 0.2), (0.5, 0.5), (0.25, 0.8), (0.78, 0.72), (0.1, 0.55)]
     depths = [900.0, 1300.0, 1000.0, 1600.0, 1150.0, 800.0]
     mat = bpy.data.materials.new("dot")
+    if mat.node_tree is None:  # Blender 4.x: node trees are opt-in
+        mat.use_nodes = True
     nt = mat.node_tree
     nt.nodes.clear()
     em = nt.nodes.new("ShaderNodeEmission")

@@ -1,10 +1,15 @@
-"""Build the linux-x64 extension zip, install it like *Install from Disk*, drive it.
+"""Build the linux-x64 extension zip for this Python, install it like *Install from
+Disk* into this venv's bpy, drive it.
+
+Run in the default venv (Python 3.13, bpy 5.x) this builds and drives the cp313 zip
+(Blender 5.1-5.3); run in ``.venv-bpy-4.5.18`` (``./scripts/test --bpy 4.5.18``) the
+cp311 zip (Blender 4.5 LTS and 5.0), with Blender 4.5's numpy 1.26.
 
 One module-scoped fixture runs, each in its own process:
 
-1. ``scripts/build_extension.py --platform linux-x64`` (downloads the wheels from
-   PyPI into a temporary cache, or into ``$FOCALGRID_WHEELS_DIR`` when set, builds
-   with ``blender_ext.py build --split-platforms`` and validates the zip);
+1. ``scripts/build_extension.py --platform linux-x64 --python 3.X`` (downloads the
+   wheels from PyPI into a temporary cache, or into ``$FOCALGRID_WHEELS_DIR`` when
+   set, builds with ``blender_ext.py build --split-platforms`` and validates the zip);
 2. ``python -S scripts/check_extension_install.py <zip>``: a fresh
    ``BLENDER_USER_RESOURCES``, only Blender's own packages on ``sys.path`` (so a
    missing wheel cannot hide behind the dev venv), network connections blocked, install
@@ -29,10 +34,16 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.blender, pytest.mark.slow]
+pytestmark = [pytest.mark.blender, pytest.mark.slow, pytest.mark.install]
 
 ROOT = Path(__file__).resolve().parents[2]
 PLATFORM = "linux-x64"
+PYTHON = f"{sys.version_info[0]}.{sys.version_info[1]}"
+#: The Blender range each Python's zip declares (scripts/build_extension.py PYTHONS).
+RANGES = {
+    "3.11": ("4.5.0", "5.1.0", "blender4.5-5.0"),
+    "3.13": ("5.1.0", "5.4.0", "blender5.1-5.3"),
+}
 MAX_ZIP_MB = 350.0
 FRAME = "480x270"
 SAMPLES = 16  # 8 works too, but seed 0 then lands at 1.95 σ: too near the edge
@@ -56,14 +67,14 @@ def built(tmp_path_factory) -> dict:
         [
             sys.executable,
             str(ROOT / "scripts" / "build_extension.py"),
-            *("--platform", PLATFORM, "--out", str(tmp / "dist")),
+            *("--platform", PLATFORM, "--python", PYTHON, "--out", str(tmp / "dist")),
             *("--build-dir", str(tmp / "build"), "--wheels-dir", str(wheels)),
             "--json",
         ],
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
-    info = json.loads(proc.stdout.strip().splitlines()[-1])[PLATFORM]
+    info = json.loads(proc.stdout.strip().splitlines()[-1])[PLATFORM][PYTHON]
     info["log"] = proc.stdout
     return info
 
@@ -100,7 +111,9 @@ def _step(summary: dict, name: str) -> dict:
 
 def test_zip_is_built_validated_and_small(built):
     zip_path = Path(built["zip"])
-    assert zip_path.name == "focalgrid-0.1.0-linux_x64.zip"
+    vmin, vmax, label = RANGES[PYTHON]
+    tag = "cp" + PYTHON.replace(".", "")
+    assert zip_path.name == f"focalgrid-0.1.0-{label}-{tag}-linux_x64.zip"
     size_mb = zip_path.stat().st_size / 1e6
     assert size_mb < MAX_ZIP_MB
     assert "blender_ext validate" in built["log"]
@@ -108,6 +121,13 @@ def test_zip_is_built_validated_and_small(built):
         manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
         names = zf.namelist()
     assert manifest["platforms"] == [PLATFORM]
+    assert manifest["blender_version_min"] == vmin
+    assert manifest["blender_version_max"] == vmax
+    import bpy
+
+    # this venv's Blender is inside the zip's range (max is exclusive)
+    here = tuple(bpy.app.version)
+    assert tuple(map(int, vmin.split("."))) <= here < tuple(map(int, vmax.split(".")))
     wheels = [Path(w).name for w in manifest["wheels"]]
     assert all(f"wheels/{w}" in names for w in wheels)
     dists = {w.split("-")[0].lower() for w in wheels}
@@ -118,10 +138,19 @@ def test_zip_is_built_validated_and_small(built):
         "scipy",
     } <= dists
     assert not dists & {"numpy", "requests", "urllib3", "certifi", "bpy"}
-    # Every binary wheel is for linux x86_64 (the platform tag is the last field).
+    # Every binary wheel is for linux x86_64 (the platform tag is the last field)
+    # and this Python (cpXY, or an abi3 wheel built for an older one).
     for w in wheels:
-        tag = w[: -len(".whl")].split("-")[-1]
-        assert tag == "any" or ("linux" in tag and "x86_64" in tag), w
+        pytag, abi, plat = w[: -len(".whl")].split("-")[-3:]
+        assert plat == "any" or ("linux" in plat and "x86_64" in plat), w
+        assert pytag.startswith("py3") or tag in pytag.split(".") or abi == "abi3", w
+    # the wheels are exactly the committed list's (less Windows' colorama)
+    listed = set()
+    for line in (ROOT / "requirements" / f"{tag}.txt").read_text().splitlines():
+        pin, _, marker = line.split("#")[0].partition(";")
+        if pin.strip() and 'sys_platform == "win32"' not in marker:
+            listed.add(pin.split("==")[0].strip().lower().replace("-", "_"))
+    assert {w.split("-")[0].lower() for w in wheels} == listed
 
 
 def test_installs_and_enables_like_install_from_disk(checked):

@@ -27,10 +27,13 @@ SAMPLES = 4
 
 
 def _scene_with_rig(bpy, tmp_path):
+    from focalgrid.addon.render import Engine, engine_id
+
     sc = bpy.context.scene
     sc.render.resolution_x, sc.render.resolution_y = SIZE
     sc.render.resolution_percentage = 100
-    sc.render.engine = "BLENDER_EEVEE"  # the job switches to Cycles
+    # EEVEE's id in this Blender (BLENDER_EEVEE_NEXT in 4.5); the job switches to Cycles
+    sc.render.engine = engine_id(Engine.EEVEE)
     sc.view_settings.view_transform = "AgX"
     sc.render.filepath = "//my_renders/frame_"
     p = sc.focalgrid
