@@ -14,6 +14,8 @@ from bpy.props import (
 
 from ..calib.theory import ALPHA_STAR_DEG, BETA_STAR_DEG
 
+#: The add-on's engine names (addon.render.Engine), the same in every Blender;
+#: configure_render sets the running Blender's id (EEVEE: BLENDER_EEVEE_NEXT in 4.5).
 _ENGINES = [
     ("CYCLES", "Cycles", "Cycles on the CPU (dependable, also headless)"),
     ("BLENDER_EEVEE", "EEVEE", "EEVEE (needs OpenGL)"),

@@ -47,8 +47,9 @@ class VerifyParams:
         beta_deg (float | None): plate inclination. Defaults to the optimum for α.
         out_dir (Path): where render, overlay, design and result JSON go.
             Defaults to ``renders/verify``.
-        engine (str): render engine (``CYCLES``, ``BLENDER_EEVEE``,
-            ``BLENDER_WORKBENCH``). Defaults to Cycles.
+        engine (str): render engine (``CYCLES``, ``EEVEE``, ``WORKBENCH`` or the
+            ids ``BLENDER_EEVEE``, ``BLENDER_EEVEE_NEXT``, ``BLENDER_WORKBENCH``;
+            ``render.engine_id`` gives the running Blender's). Defaults to Cycles.
         seed (int): Cycles sampling seed. Defaults to 0.
         confidence (float): confidence level of the interval. Defaults to 0.95.
         light_box (bool): build the light box. Defaults to True.

@@ -38,7 +38,13 @@ ENGINE_NAMES = {
 
 def engine_name(value: str) -> str:
     """``--engine``'s type: any spelling in :data:`ENGINE_NAMES`, any case."""
-    return ENGINE_NAMES.get(value.strip().upper(), value)
+    name = ENGINE_NAMES.get(value.strip().upper())
+    if name is None:
+        raise argparse.ArgumentTypeError(
+            f"{value!r} is not an engine: choose CYCLES, EEVEE or WORKBENCH (or the "
+            "ids BLENDER_EEVEE, BLENDER_EEVEE_NEXT, BLENDER_WORKBENCH)"
+        )
+    return name
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,7 +72,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--engine",
         default="CYCLES",
         type=engine_name,
-        choices=sorted(set(ENGINE_NAMES.values())),
         metavar="{CYCLES,EEVEE,WORKBENCH}",
         help="render engine (default CYCLES); EEVEE is looked up per Blender "
         "version (BLENDER_EEVEE_NEXT in 4.2-4.5); the ids BLENDER_EEVEE, "
