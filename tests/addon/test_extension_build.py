@@ -233,8 +233,8 @@ def _requirement_names(dist, env) -> set[str]:
 def test_blender_shipped_is_what_bpy_brings():
     """Never leave out a wheel that this Blender's own Python does not have: what
     the list's distributions (as installed here) need and the list leaves out must
-    come with this venv's bpy (bpy 4.5 brings no attrs/cattrs, 5.x does; neither is
-    needed)."""
+    come with this venv's bpy (bpy 4.5 and 5.0 bring no attrs/cattrs, 5.1+ do;
+    neither is needed)."""
     from importlib import metadata
 
     purelib = Path(sysconfig.get_paths()["purelib"])
