@@ -143,7 +143,7 @@ def test_zip_is_built_validated_and_small(built):
     for w in wheels:
         pytag, abi, plat = w[: -len(".whl")].split("-")[-3:]
         assert plat == "any" or ("linux" in plat and "x86_64" in plat), w
-        assert pytag.startswith("py3") or tag in pytag.split(".") or abi == "abi3", w
+        assert {"py3", tag} & set(pytag.split(".")) or abi == "abi3", w
     # the wheels are exactly the committed list's (less Windows' colorama)
     listed = set()
     for line in (ROOT / "requirements" / f"{tag}.txt").read_text().splitlines():
