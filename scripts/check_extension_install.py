@@ -510,7 +510,7 @@ def main(argv: list[str] | None = None) -> int:
     out_dir = work / "out"
     out_dir.mkdir()
     if sys.flags.no_site:
-        purelib = args.site_packages or default_site_packages()
+        purelib = (args.site_packages or default_site_packages()).resolve()
         linked = make_blender_site(work / "blender_site", purelib)
         sys.path.insert(0, str(work / "blender_site"))
     else:
