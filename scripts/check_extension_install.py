@@ -17,8 +17,8 @@ or an absolute ``import focalgrid`` in the add-on then fails here instead of bei
 hidden by the venv. Without ``-S`` it refuses to run unless ``--allow-site`` is given.
 
 The last line of standard output is a JSON summary (``{"ok": bool, "steps": {...}}``)
-that tests/addon/test_extension_install.py asserts on. Exit status 0 if every step
-passed.
+that tests/scripts/test_check_extension_install.py asserts on. Exit status 0 if every
+step passed.
 
 Usage::
 

@@ -2,7 +2,8 @@
 command line with bpy.utils.register_cli_command (Blender 4.2+), and its handler is
 ``focalgrid.cli.main``: the same output and exit status. The bpy module has no
 ``-c``, so the callback Blender would call is recorded and called here; the
-installed zip's command is driven by tests/addon/test_extension_install.py (slow).
+installed zip's command is driven by
+tests/scripts/test_check_extension_install.py (slow).
 """
 
 from __future__ import annotations

@@ -1,6 +1,8 @@
-"""The extension manifest and the build script's pure parts (fast, no network).
+"""The extension manifest and scripts/build_extension.py's pure parts (fast, no
+network).
 
-The full build + install + drive check is tests/addon/test_extension_install.py.
+The full build + install + drive check is
+tests/scripts/test_check_extension_install.py.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
-"""The add-on in bpy: registration, generate_rig (objects, dimensions, camera pose,
-regeneration without leftovers), error reporting, export and the panel."""
+"""addon/scene.py in bpy, through the add-on: registration, generate_rig (objects,
+dimensions, camera pose, regeneration without leftovers), error reporting, export
+and a render of the rig (the panel is tests/addon/test_panel.py)."""
 
 from __future__ import annotations
-
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -249,37 +248,6 @@ def test_export_fabrication(focalgrid_addon, tmp_path):
     assert bpy.ops.focalgrid.export_fabrication(
         directory=str(out), formats={"svg"}, overwrite=True
     ) == {"FINISHED"}
-
-
-def test_panel_draws(focalgrid_addon):
-    """The panel classes draw without errors for the default and custom settings
-    (called with a stand-in layout, as there is no UI region headless)."""
-    import bpy
-
-    from focalgrid.addon import panel
-
-    calls = []
-
-    class Layout:
-        use_property_split = use_property_decorate = enabled = False
-
-        def __getattr__(self, name):
-            def f(*args, **kw):
-                calls.append((name, args, kw))
-                return Layout()
-
-            return f
-
-    class Ctx:
-        scene = bpy.context.scene
-
-    for custom in (False, True):
-        bpy.context.scene.focalgrid.use_scene_camera = not custom
-        bpy.context.scene.focalgrid.has_result = custom
-        for cls in panel.CLASSES:
-            cls.draw(SimpleNamespace(layout=Layout()), Ctx())
-    ops = {a[0] for n, a, _ in calls if n == "operator"}
-    assert {"focalgrid.generate_rig", "focalgrid.render_verify"} <= ops
 
 
 def test_render_shows_the_design(focalgrid_addon, tmp_path):

@@ -1,5 +1,6 @@
-"""The panel's fabrication process (fdm/laser/print and its smallest feature)
-for the design, and its lens-distortion option for Render and Verify."""
+"""addon/panel.py: the panels draw; the panel's fabrication process (fdm/laser/print
+and its smallest feature) for the design, and its lens-distortion option for Render
+and Verify."""
 
 from __future__ import annotations
 
@@ -131,3 +132,34 @@ def test_render_verify_through_the_panels_lens(focalgrid_addon, tmp_path):
     # the camera and the frame are the scene's again
     assert (sc.render.resolution_x, sc.render.resolution_y) == (640, 360)
     assert sc.camera.data.sensor_fit == "AUTO" and sc.camera.data.shift_x == 0
+
+
+def test_panel_draws(focalgrid_addon):
+    """The panel classes draw without errors for the default and custom settings
+    (called with a stand-in layout, as there is no UI region headless)."""
+    import bpy
+
+    from focalgrid.addon import panel
+
+    calls = []
+
+    class Layout:
+        use_property_split = use_property_decorate = enabled = False
+
+        def __getattr__(self, name):
+            def f(*args, **kw):
+                calls.append((name, args, kw))
+                return Layout()
+
+            return f
+
+    class Ctx:
+        scene = bpy.context.scene
+
+    for custom in (False, True):
+        bpy.context.scene.focalgrid.use_scene_camera = not custom
+        bpy.context.scene.focalgrid.has_result = custom
+        for cls in panel.CLASSES:
+            cls.draw(SimpleNamespace(layout=Layout()), Ctx())
+    ops = {a[0] for n, a, _ in calls if n == "operator"}
+    assert {"focalgrid.generate_rig", "focalgrid.render_verify"} <= ops
