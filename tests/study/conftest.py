@@ -1,11 +1,17 @@
-"""Fixtures of the study's tests: a renderer's ``verify_optics`` without Blender."""
+"""Fixtures of the study's tests: a renderer without Blender (its ``verify_optics``
+and the whole :class:`focalgrid.study.Renderer`), for tests/study and the stages'
+tests in tests/study/stages."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import pytest
+
+from focalgrid.study import CameraSpec
 
 
 def synthetic_verify_optics(
@@ -77,3 +83,81 @@ def synthetic_verify_optics(
 def verify_optics():
     """:func:`synthetic_verify_optics`."""
     return synthetic_verify_optics
+
+
+class SyntheticRenderer:
+    """A :class:`focalgrid.study.Renderer` drawing the design analytically; it
+    counts its renders and records what each call of ``render_grid`` asked."""
+
+    def __init__(self):
+        self.renders = 0
+        self.grid_calls: list[dict] = []
+
+    def version(self) -> str | None:
+        return None
+
+    def _design(self, cam: CameraSpec, **kw):
+        from focalgrid.calib.camera.model import blender_intrinsics
+        from focalgrid.calib.pattern.design import DesignParams, design_pattern
+
+        w, h = cam.resolution
+        camera = blender_intrinsics(
+            cam.lens_mm, cam.sensor_width_mm, w, h, shift_x=cam.shift_x
+        ).camera()
+        given = {k: v for k, v in kw.items() if v is not None}
+        return design_pattern(DesignParams(camera=camera, **given))
+
+    def _draw(self, design, out_dir: Path) -> str:
+        from focalgrid.calib.synth.synthetic import render_design
+
+        self.renders += 1
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / "render.png"
+        cv2.imwrite(str(path), render_design(design).image)
+        return str(path)
+
+    def verify_camera(self, cam, out_dir: Path, *, samples: int) -> dict:
+        from focalgrid.study.stages.lens_sweep import calibrate_cached
+
+        d = self._design(cam)
+        res = {
+            "render": self._draw(d, out_dir),
+            "true_focal_length_px": d.camera.focal_length_px,
+            "principal_point_px": list(d.camera.principal_point_px),
+            "alpha_deg": d.alpha_deg,
+            "lines_per_family": d.lines_per_family,
+        }
+        return calibrate_cached(res, out_dir)
+
+    def render_grid(self, cam, out_dir: Path, *, samples, seed, tilt_deg, **kw):
+        from focalgrid.calib.pattern.design import pose_matrix
+
+        self.grid_calls.append({"seed": seed, "tilt_deg": tilt_deg, **kw})
+        d = self._design(cam, **kw)
+        if tilt_deg is not None:
+            d = replace(
+                d,
+                beta_deg=float(tilt_deg),
+                T_cam_plate=pose_matrix(math.radians(tilt_deg), d.distance_mm),
+            )
+        return {
+            "render": self._draw(d, out_dir),
+            "f_true": d.camera.focal_length_px,
+            "principal_point": list(d.camera.principal_point_px),
+            "alpha_deg": d.alpha_deg,
+            "beta_deg": d.beta_deg,
+            "lines_per_family": d.lines_per_family,
+            "distance_mm": d.distance_mm,
+            "plate_mm": [d.plate.width_mm, d.plate.length_mm],
+        }
+
+    def render_checkerboard(self, cam, out_dir, *, samples, board):
+        raise AssertionError("opencv is off in this test")
+
+
+@pytest.fixture
+def synthetic_renderer(verify_optics):
+    """A :class:`SyntheticRenderer` with :func:`synthetic_verify_optics`."""
+    fake = SyntheticRenderer()
+    fake.verify_optics = verify_optics
+    return fake
