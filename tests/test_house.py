@@ -1,5 +1,6 @@
 """The house inside the floors: ``calib``'s rooms and their doors, no import
-circles, no reaches for another module's private names, no long functions.
+circles, no reaches for another module's private names, no long functions, and
+tests that mirror the tree.
 
 ``calib`` is split into rooms (sub-packages), bottom to top::
 
@@ -10,6 +11,11 @@ may use every room. A room uses only the rooms :data:`CALIB_ALLOWED` lists. Ever
 room's ``__init__`` is its door: product code outside a room imports only what the
 door exports (``from ..calib.grid import RidgeLine``), never a module behind it
 (``from ..calib.grid.lines import RidgeLine``); tests may reach a room's inside.
+
+Every product module ``<room>/<path>/<module>.py`` has its tests in
+``tests/<room>/<path>/test_<module>.py`` or, split by aspect, in
+``tests/<room>/<path>/test_<module>_<aspect>.py`` (a package's ``__init__`` and
+the modules in :data:`NO_TEST_FILE` aside).
 
 Everything is read from the source (AST); nothing is imported.
 """
@@ -44,6 +50,13 @@ CALIB_STAGES = ("pipeline", "photo", "video", "overlay")
 #: A function this long or longer (docstring not counted) is to be split into
 #: named steps.
 MAX_FUNCTION_LINES = 100
+
+#: Product modules without a test file of their own, and why.
+NO_TEST_FILE = {
+    # ``python -m focalgrid.cli``: two lines calling cli.main, which every CLI
+    # test runs (tests/clirun.py runs it this way)
+    "cli/__main__.py": "runs cli.main",
+}
 
 
 def product_modules(root: Path = ROOT) -> list[Path]:
@@ -226,6 +239,43 @@ def long_functions(root: Path = ROOT) -> list[str]:
     return out
 
 
+def mirrored_test_file(path: Path, root: Path = ROOT) -> Path:
+    """Where the tests of a product module go: ``tests/<its folder>/test_<name>.py``."""
+    rel = path.relative_to(root)
+    return root / "tests" / rel.parent / f"test_{path.stem}.py"
+
+
+def _tested_module(test_name: str, modules: set[str]) -> str | None:
+    """The module a ``test_<name>.py`` tests: the longest of ``modules`` that
+    ``<name>`` is or starts with followed by ``_<aspect>`` (so
+    ``test_calibrate_views.py`` is ``calibrate_views``', not ``calibrate``')."""
+    name = test_name.removeprefix("test_")
+    hits = [m for m in modules if name == m or name.startswith(m + "_")]
+    return max(hits, key=len) if hits else None
+
+
+def modules_without_tests(root: Path = ROOT) -> list[str]:
+    """The product modules with neither ``test_<module>.py`` nor a
+    ``test_<module>_<aspect>.py`` of their own in the mirrored folder of
+    ``root/tests``."""
+    folders: dict[Path, set[str]] = defaultdict(set)
+    for path in product_modules(root):
+        rel = path.relative_to(root).as_posix()
+        if path.name != "__init__.py" and rel not in NO_TEST_FILE:
+            folders[path.parent].add(path.stem)
+    out = []
+    for folder, modules in sorted(folders.items()):
+        tests = mirrored_test_file(folder / "x.py", root).parent
+        tested = {
+            _tested_module(t.stem, modules) for t in sorted(tests.glob("test_*.py"))
+        }
+        for m in sorted(modules - tested):
+            want = mirrored_test_file(folder / f"{m}.py", root)
+            rel = (folder / f"{m}.py").relative_to(root).as_posix()
+            out.append(f"{rel}: no {want.relative_to(root).as_posix()}")
+    return out
+
+
 def test_calib_rooms_use_only_the_rooms_below_and_their_doors():
     assert all((ROOT / "calib" / r / "__init__.py").is_file() for r in CALIB_ROOMS)
     found = room_violations()
@@ -247,6 +297,13 @@ def test_no_function_of_a_hundred_lines():
     assert not found, "split into named steps:\n" + "\n".join(found)
 
 
+def test_every_module_has_its_test_file():
+    found = modules_without_tests()
+    assert not found, "tests mirror the tree:\n" + "\n".join(found)
+    for rel in NO_TEST_FILE:
+        assert (ROOT / rel).is_file(), f"{rel} is gone: drop it from NO_TEST_FILE"
+
+
 @pytest.fixture
 def tiny_house(tmp_path):
     """A product tree with every fault once."""
@@ -266,6 +323,21 @@ def tiny_house(tmp_path):
     write("cad/b.py", "from . import a\n")  # a circle
     body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES - 1))
     write("cli/long.py", f'def f():\n    """doc"""\n{body}\n')
+    write("cli/__main__.py", "")  # exempt (NO_TEST_FILE)
+    write("cad/c.py", "")
+    write("cad/c_d.py", "")
+    # tests: errors' own file, lines' by aspect, a's; b's in the wrong folder and
+    # under a name that only starts like it; c_d's, which is not c's; none for
+    # cli/long.py
+    for rel in (
+        "calib/core/test_errors.py",
+        "calib/grid/test_lines_coarse.py",
+        "cad/test_a.py",
+        "test_b.py",
+        "cad/test_bb.py",
+        "cad/test_c_d_aspect.py",
+    ):
+        write(f"tests/{rel}", "")
     return tmp_path
 
 
@@ -280,4 +352,9 @@ def test_the_checks_see_each_fault(tiny_house):
     assert found == [["focalgrid.cad.a", "focalgrid.cad.b"]], found
     assert long_functions(tiny_house) == [
         f"cli/long.py:1 f: {MAX_FUNCTION_LINES} lines"
+    ]
+    assert modules_without_tests(tiny_house) == [
+        "cad/b.py: no tests/cad/test_b.py",
+        "cad/c.py: no tests/cad/test_c.py",
+        "cli/long.py: no tests/cli/test_long.py",
     ]
