@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from stlfile import stl_triangles
 
 from focalgrid.cad.bedsplit import (
     DOVETAIL_DEPTH_MM,
@@ -49,14 +50,6 @@ def test_the_cells_partition_the_footprint_and_fit_the_bed(w, d, bed):
 def test_a_bed_too_small_is_refused():
     with pytest.raises(InputError, match="cannot be split"):
         plan_split((0, 300, 0, 150), (10, 10))
-
-
-def _stl_triangles(path):
-    data = path.read_bytes()
-    n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
-    rec = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
-    assert len(data) == 84 + n * rec.itemsize, "not a binary STL"
-    return np.frombuffer(data, dtype=rec, count=n, offset=84)["v"].astype(float)
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +95,7 @@ def test_every_printed_part_fits_and_their_union_is_the_box(fab):
         assert (a.X, a.Y, a.Z) == pytest.approx((b.X, b.Y, b.Z), abs=1e-3)
     # the STL of each part is the STEP's solid
     for i, p in enumerate(parts):
-        tri = _stl_triangles(fab / f"lightbox_part{i + 1}.stl")
+        tri = stl_triangles(fab / f"lightbox_part{i + 1}.stl")
         vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
         assert vol / 6 == pytest.approx(p.volume, rel=2e-4)
         lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)

@@ -9,6 +9,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from stlfile import stl_triangles
 
 from focalgrid.cad import FabricationOptions, Format, fabricate
 from focalgrid.cad.options import Page
@@ -182,19 +183,11 @@ def test_plate_strokes_coincide_with_the_design(plate_step, design):
     assert np.array_equal(in_step[far], in_design[far])
 
 
-def _stl_triangles(path):
-    data = path.read_bytes()
-    n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
-    rec = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
-    assert len(data) == 84 + n * rec.itemsize, "not a binary STL"
-    return np.frombuffer(data, dtype=rec, count=n, offset=84)["v"].astype(float)
-
-
 @pytest.mark.parametrize(
     "name", ["plate_body.stl", "plate_strokes.stl", "lightbox_printed.stl"]
 )
 def test_stl_is_watertight_and_has_the_step_volume(run, plate_step, name):
-    tri = _stl_triangles(run[0] / name)
+    tri = stl_triangles(run[0] / name)
     assert len(tri) > 12
     v, idx = np.unique(np.round(tri.reshape(-1, 3), 5), axis=0, return_inverse=True)
     f = idx.reshape(-1, 3)

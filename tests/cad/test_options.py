@@ -10,22 +10,14 @@ import sys
 
 import pytest
 
-from focalgrid.cad.options import (
-    ALL_FORMATS,
-    FabricationOptions,
-    Format,
-    Page,
-    parse_bed,
-    parse_formats,
-    parse_page,
-    parse_sheet,
-)
+from focalgrid.cad import options as fo
+from focalgrid.cad.options import Format, Page
 from focalgrid.calib.core.errors import InputError
 
 
 def test_defaults():
-    o = FabricationOptions()
-    assert tuple(o.formats) == ALL_FORMATS == tuple(Format)
+    o = fo.FabricationOptions()
+    assert tuple(o.formats) == fo.ALL_FORMATS == tuple(Format)
     assert (o.material_mm, o.kerf_mm, o.sheet_mm, o.page) == (
         3.0,
         0.15,
@@ -44,11 +36,11 @@ def test_defaults():
         ("step,stl", (Format.STEP, Format.STL)),
         (" STEP , .3mf ,, svg", (Format.STEP, Format.THREE_MF, Format.SVG)),
         (["pdf", Format.DXF, "pdf"], (Format.PDF, Format.DXF)),  # once each
-        (ALL_FORMATS, ALL_FORMATS),
+        (fo.ALL_FORMATS, fo.ALL_FORMATS),
     ],
 )
 def test_parse_formats(given, want):
-    assert parse_formats(given) == want
+    assert fo.parse_formats(given) == want
 
 
 @pytest.mark.parametrize(
@@ -57,25 +49,26 @@ def test_parse_formats(given, want):
 )
 def test_parse_formats_refuses(given, match):
     with pytest.raises(InputError, match=match) as info:
-        parse_formats(given)
+        fo.parse_formats(given)
     if "unknown" in match:
         assert all(f.value in str(info.value) for f in Format)  # lists the known
 
 
 def test_pages():
-    assert parse_page(" Letter ") is Page.LETTER and parse_page(Page.A4) is Page.A4
+    assert fo.parse_page(" Letter ") is Page.LETTER
+    assert fo.parse_page(Page.A4) is Page.A4
     assert Page.A4.size_mm == (210.0, 297.0)
     assert Page.LETTER.size_mm == pytest.approx((8.5 * 25.4, 11 * 25.4))
     with pytest.raises(InputError, match="unknown page size 'a3'"):
-        parse_page("a3")
+        fo.parse_page("a3")
 
 
-@pytest.mark.parametrize("parse", [parse_sheet, parse_bed])
+@pytest.mark.parametrize("parse", [fo.parse_sheet, fo.parse_bed])
 def test_sizes(parse):
     assert parse("600x400") == (600.0, 400.0)
     assert parse("220.5×220") == (220.5, 220.0)
     assert parse((300, 200)) == (300.0, 200.0)
-    word = "sheet" if parse is parse_sheet else "bed"
+    word = "sheet" if parse is fo.parse_sheet else "bed"
     for bad in ("600", "axb", (1, 2, 3)):
         with pytest.raises(InputError, match=f"{word} size must look like"):
             parse(bad)

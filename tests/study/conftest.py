@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import pytest
 
-from focalgrid.study import CameraSpec
+from focalgrid.study import CameraSpec, make_config
 
 
 def synthetic_verify_optics(
@@ -161,3 +161,15 @@ def synthetic_renderer(verify_optics):
     fake = SyntheticRenderer()
     fake.verify_optics = verify_optics
     return fake
+
+
+@pytest.fixture
+def small_config(tmp_path):
+    """The quick study for one 35 mm camera at 640x360, in ``tmp_path``: a
+    function of :func:`focalgrid.study.make_config`'s overrides."""
+
+    def make(**overrides):
+        camera = CameraSpec("35 mm", 35.0, (640, 360))
+        return make_config(tmp_path, quick=True, cameras=(camera,), **overrides)
+
+    return make

@@ -9,7 +9,6 @@ from __future__ import annotations
 import pytest
 
 from focalgrid.calib.estimate import BETA_STAR_DEG
-from focalgrid.study import CameraSpec, make_config
 from focalgrid.study.stages.beta import fixed_fit, redesigned_fit, stage_beta
 
 BETAS = (40.0, 44.0, 49.1066053, 54.0, 58.0)
@@ -48,15 +47,9 @@ def test_the_fits_refuse_what_has_no_minimum():
     assert fixed_fit(_rows()[:2]) == {}
 
 
-def test_the_stage(tmp_path, synthetic_renderer):
+def test_the_stage(small_config, synthetic_renderer):
     betas = (40.0, 49.1066053, 58.0)
-    cfg = make_config(
-        tmp_path,
-        quick=True,
-        cameras=(CameraSpec("35 mm", 35.0, (640, 360)),),
-        betas_deg=betas,
-        beta_trials=3,
-    )
+    cfg = small_config(betas_deg=betas, beta_trials=3)
     res = stage_beta(cfg, synthetic_renderer)
     calls = synthetic_renderer.grid_calls
     base = calls[0]

@@ -10,7 +10,6 @@ import math
 import pytest
 from scipy.stats import f as fdist
 
-from focalgrid.study import CameraSpec, make_config
 from focalgrid.study.config import GOAL_PREDICTED_STD_RATIO
 from focalgrid.study.stages.claim import claim_ratios, held_equal, stage_claim
 
@@ -49,13 +48,8 @@ def test_held_equal_names_the_shared_distance_and_n():
     assert "(812.3 mm)" in text and "(N = 11)" in text
 
 
-def test_the_stage(tmp_path, synthetic_renderer):
-    cfg = make_config(
-        tmp_path,
-        quick=True,
-        cameras=(CameraSpec("35 mm", 35.0, (640, 360)),),
-        claim_trials=3,
-    )
+def test_the_stage(small_config, synthetic_renderer):
+    cfg = small_config(claim_trials=3)
     d = stage_claim(cfg, synthetic_renderer).to_dict()
     opt_call, sq_call = synthetic_renderer.grid_calls
     assert opt_call["alpha_deg"] is None and sq_call["alpha_deg"] == 90.0

@@ -14,7 +14,7 @@ from focalgrid.calib.core import read_json
 from focalgrid.calib.core.errors import PatternNotFoundError
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.synth.synthetic import render_design
-from focalgrid.study import CameraSpec, make_config
+from focalgrid.study import CameraSpec
 from focalgrid.study.stages.lens_sweep import (
     calibrate_cached,
     lens_row,
@@ -92,8 +92,8 @@ def test_calibrate_cached(tmp_path):
         calibrate_cached({**res, "render": str(tmp_path / "blank.png")}, tmp_path)
 
 
-def test_the_stage_resumes_from_its_cache(tmp_path, synthetic_renderer):
-    cfg = make_config(tmp_path, quick=True, cameras=(CAM,), lens_seeds=2)
+def test_the_stage_resumes_from_its_cache(small_config, synthetic_renderer):
+    cfg = small_config(lens_seeds=2)
     d = stage_lens(cfg, synthetic_renderer).to_dict()
     (row,) = d["rows"]
     assert row["label"] == "35 mm" and abs(row["error_pct"]) < 0.01

@@ -8,7 +8,6 @@ from __future__ import annotations
 import pytest
 
 from focalgrid.calib.synth import Degradation
-from focalgrid.study import CameraSpec, make_config
 from focalgrid.study.config import noise_conditions
 from focalgrid.study.stages.noise import condition_row, stage_noise
 
@@ -63,15 +62,8 @@ def test_against_opencv():
     assert failing["opencv"]["failures"] == 1 and not failing["opencv_pass"]
 
 
-def test_the_stage(tmp_path, synthetic_renderer):
-    cfg = make_config(
-        tmp_path,
-        quick=True,
-        cameras=(CameraSpec("35 mm", 35.0, (640, 360)),),
-        trials=3,
-        render_seeds=2,
-        opencv=False,
-    )
+def test_the_stage(small_config, synthetic_renderer):
+    cfg = small_config(trials=3, render_seeds=2, opencv=False)
     d = stage_noise(cfg, synthetic_renderer).to_dict()
     assert [c["seed"] for c in synthetic_renderer.grid_calls] == [0, 1]
     assert [c["condition"] for c in d["conditions"]] == [
