@@ -18,46 +18,17 @@ import argparse
 import json
 import os
 import platform
-import statistics
-import time
 from pathlib import Path
 
+import benchlib
 import numpy as np
-
-
-def _time(fn, repeats: int) -> tuple[float, float, object]:
-    out = fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        out = fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    return statistics.median(wall), statistics.median(cpu), out
-
-
-def _time_alternately(fns, repeats: int) -> list[tuple[float, float, object]]:
-    """Median wall and CPU seconds of each function, timed in rounds (one call of
-    each per round, after one warm-up call each)."""
-    outs = [fn() for fn in fns]
-    wall = [[] for _ in fns]
-    cpu = [[] for _ in fns]
-    for _ in range(repeats):
-        for k, fn in enumerate(fns):
-            t0, c0 = time.perf_counter(), time.process_time()
-            outs[k] = fn()
-            wall[k].append(time.perf_counter() - t0)
-            cpu[k].append(time.process_time() - c0)
-    return [
-        (statistics.median(w), statistics.median(c), o)
-        for w, c, o in zip(wall, cpu, outs, strict=True)
-    ]
 
 
 def main() -> None:
     import cv2
 
     from focalgrid.calib import calibrate
+    from focalgrid.calib.checkerboard.board import board_points
     from focalgrid.calib.pattern import DesignParams, default_camera, design_pattern
     from focalgrid.calib.synth import synthetic as sy
 
@@ -101,39 +72,17 @@ def main() -> None:
     ).image
 
     pattern = (9, 6)  # inner corners of a 10 x 7 board
-    obj = np.zeros((pattern[0] * pattern[1], 3), np.float32)
-    obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2) * 30.0
-    flags = (
-        cv2.CALIB_FIX_PRINCIPAL_POINT
-        | cv2.CALIB_FIX_ASPECT_RATIO
-        | cv2.CALIB_ZERO_TANGENT_DIST
-        | cv2.CALIB_FIX_K1
-        | cv2.CALIB_FIX_K2
-        | cv2.CALIB_FIX_K3
-    )
+    obj = board_points(pattern, (30.0, 30.0)).astype(np.float32)
 
     def opencv():
         ok, corners = cv2.findChessboardCornersSB(board, pattern)
         if not ok:
             raise RuntimeError("OpenCV did not find the checkerboard")
-        K0 = np.array(
-            [
-                [1500.0, 0, (cam.width_px - 1) / 2],
-                [0, 1500.0, (cam.height_px - 1) / 2],
-                [0, 0, 1],
-            ]
-        )
-        _, K, *_ = cv2.calibrateCamera(
-            [obj],
-            [corners],
-            (cam.width_px, cam.height_px),
-            K0,
-            np.zeros(5),
-            flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS,
-        )
-        return float(K[0, 0])
+        size = (cam.width_px, cam.height_px)
+        centre = ((cam.width_px - 1) / 2, (cam.height_px - 1) / 2)
+        return benchlib.opencv_one_view(obj, corners, size, 1500.0, centre)[0]
 
-    (t_ours, c_ours, cal), (t_cv, c_cv, f_cv) = _time_alternately(
+    (t_ours, c_ours, cal), (t_cv, c_cv, f_cv) = benchlib.time_alternately(
         [lambda: calibrate(grid), opencv], args.repeats
     )
     res = {
@@ -229,10 +178,12 @@ def distortion_benchmark(repeats: int, out: Path) -> dict:
     rows = []
     estimated = CalibrationOptions(lens=LensOptions(estimate="k1"))
     for name, img in cases:
-        off_w, off_c, off = _time(
+        off_w, off_c, off = benchlib.time_median(
             lambda img=img: calibrate(img, CalibrationOptions()), repeats
         )
-        on_w, on_c, on = _time(lambda img=img: calibrate(img, estimated), repeats)
+        on_w, on_c, on = benchlib.time_median(
+            lambda img=img: calibrate(img, estimated), repeats
+        )
         rows.append(
             {
                 "case": name,

@@ -31,6 +31,7 @@ import sys
 import time
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
 
@@ -238,11 +239,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=24, help="noise seeds per row")
     p.add_argument("--rays", type=int, default=64, help="path-tracer rays per pixel")
     p.add_argument("--out", type=Path, default=Path("benchmarks/defocus.json"))
-    args = p.parse_args(argv)
-    report = run(args)
-    write_outputs(report, args.out)
-    print(args.out.with_suffix(".md").read_text())
-    return 0
+    return benchlib.run_and_report(p.parse_args(argv), run, write_outputs)
 
 
 if __name__ == "__main__":

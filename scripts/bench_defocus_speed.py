@@ -29,106 +29,74 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-SIZES = ((960, 540), (1920, 1080), (3840, 2160))
-
-#: One job per line on stdin, one line of JSON out: a still or a streamed video,
-#: calibrated once with the correction as asked.
-WORKER = r"""
-import json, sys, time
-import cv2, numpy as np
-cv2.setNumThreads(1)
-from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
-from focalgrid.calib import video
-images = {}
-def load(p):
-    if p not in images:
-        npy = p.endswith(".npy")
-        images[p] = np.load(p) if npy else cv2.imread(p, cv2.IMREAD_UNCHANGED)
-    return images[p]
-for line in sys.stdin:
-    job = json.loads(line)
-    pp = tuple(job["pp"]) if job.get("pp") else None
-    o = CalibrationOptions(angle_deg=job["angle"], principal_point=pp,
-                           detection=DetectionOptions(defocus_correction=job["on"]))
-    t0, c0 = time.perf_counter(), time.process_time()
-    if "reps" in job:  # the correction's own time, on the detection
-        from focalgrid.calib.core import load_image
-        from focalgrid.calib.grid import correct_detection, detect_grid_lines
-        grey = load_image(load(job["image"]))
-        det = detect_grid_lines(grey)
-        ts = []
-        for _ in range(job["reps"]):
-            t = time.perf_counter()
-            correct_detection(grey, det)
-            ts.append(time.perf_counter() - t)
-        print(json.dumps({"min": min(ts), "median": sorted(ts)[len(ts) // 2]}))
-        sys.stdout.flush()
-        continue
-    if "frames" in job:
-        frames = [(k, None, load(p)) for k, p in enumerate(job["frames"])]
-        res = video.calibrate_frames(frames, o, stream=True)
-        f = [r.calibration.focal_length_px for r in res]
-        n = len(frames)
-    else:
-        try:
-            f, n = calibrate(load(job["image"]), o).focal_length_px, 1
-        except Exception as exc:  # a failed detection is a result too
-            f, n = repr(exc), 1
-    s, c = time.perf_counter() - t0, time.process_time() - c0
-    print(json.dumps({"s": s / n, "cpu": c / n, "f": f}), flush=True)
-"""
+ROOT = benchlib.ROOT
+SIZES = benchlib.SIZES
 
 
-def _worker(pythonpath: str) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": pythonpath}
-    env.update(dict.fromkeys(("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"), "1"))
-    env["MKL_NUM_THREADS"] = "1"
-    return subprocess.Popen(
-        [sys.executable, "-c", WORKER],
-        env=env,
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+def _worker():
+    """The job handler of a worker process (``benchlib.serve``): a still or a
+    streamed video, calibrated once with the correction as asked (or, with
+    ``reps``, the correction's own time on the still's detection)."""
+    import cv2
 
+    cv2.setNumThreads(1)
+    from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate, video
 
-def _ask(proc: subprocess.Popen, job: dict) -> dict:
-    proc.stdin.write(json.dumps(job) + "\n")
-    proc.stdin.flush()
-    return json.loads(proc.stdout.readline())
+    load = benchlib.ImageCache()
+
+    def handle(job: dict):
+        pp = tuple(job["pp"]) if job.get("pp") else None
+        o = CalibrationOptions(
+            angle_deg=job["angle"],
+            principal_point=pp,
+            detection=DetectionOptions(defocus_correction=job["on"]),
+        )
+        t0, c0 = time.perf_counter(), time.process_time()
+        if "reps" in job:  # the correction's own time, on the detection
+            from focalgrid.calib.core import load_image
+            from focalgrid.calib.grid import correct_detection, detect_grid_lines
+
+            grey = load_image(load(job["image"]))
+            det = detect_grid_lines(grey)
+            ts = []
+            for _ in range(job["reps"]):
+                t = time.perf_counter()
+                correct_detection(grey, det)
+                ts.append(time.perf_counter() - t)
+            return {"min": min(ts), "median": sorted(ts)[len(ts) // 2]}
+        if "frames" in job:
+            frames = [(k, None, load(p)) for k, p in enumerate(job["frames"])]
+            res = video.calibrate_frames(frames, o, stream=True)
+            f = [r.calibration.focal_length_px for r in res]
+            n = len(frames)
+        else:
+            try:
+                f, n = calibrate(load(job["image"]), o).focal_length_px, 1
+            except Exception as exc:  # a failed detection is a result too
+                f, n = repr(exc), 1
+        s, c = time.perf_counter() - t0, time.process_time() - c0
+        return {"s": s / n, "cpu": c / n, "f": f}
+
+    return handle
 
 
 def _sharp(tmp: Path, frames: int) -> tuple[dict, dict]:
     """The sharp stills and the 1920x1080 video (PNG paths), as bench_speed's."""
-    import cv2
-
-    from focalgrid.calib.camera.model import Camera
-    from focalgrid.calib.pattern import DesignParams, design_pattern
-    from focalgrid.calib.synth import synthetic as sy
-
     stills, video = {}, {}
     for w, h in SIZES:
-        d = design_pattern(DesignParams(camera=Camera(35 / 36 * w, w, h)))
-        paths = []
-        for k in range(frames if (w, h) == (1920, 1080) else 1):
-            cam = Camera((35 + 0.2 * k) / 36 * w, w, h)
-            im = sy.render_design(
-                d, camera=cam, noise=0.02, blur_px=0.5, rng=np.random.default_rng(k)
-            ).image
-            paths.append(str(tmp / f"sharp_{w}x{h}_{k:03d}.png"))
-            cv2.imwrite(paths[-1], im)
-        stills[f"{w}x{h} sharp"] = {"image": paths[0], "angle": d.alpha_deg}
+        n = frames if (w, h) == (1920, 1080) else 1
+        paths, alpha = benchlib.sharp_frames(tmp, (w, h), n, prefix="sharp_")
+        stills[f"{w}x{h} sharp"] = {"image": paths[0], "angle": alpha}
         if len(paths) > 1:
-            video = {"frames": paths, "angle": d.alpha_deg}
+            video = {"frames": paths, "angle": alpha}
     return stills, video
 
 
@@ -188,21 +156,6 @@ def _model(tmp: Path, f_numbers, seeds: int) -> dict:
     return out
 
 
-def _git(*args: str) -> bytes:
-    return subprocess.run(
-        ["git", *args], cwd=ROOT, capture_output=True, check=True
-    ).stdout
-
-
-def _export(ref: str, tmp: Path) -> Path:
-    pkg = tmp / "before" / "focalgrid"
-    pkg.mkdir(parents=True)
-    subprocess.run(
-        ["tar", "-x", "-C", str(pkg)], input=_git("archive", ref), check=True
-    )
-    return pkg.parent
-
-
 def _timed(workers: dict, jobs: dict, rounds: int) -> dict:
     """Every cost job with the correction off and on, on both sides, ``rounds``
     times (the first round a warm-up, not kept)."""
@@ -212,7 +165,7 @@ def _timed(workers: dict, jobs: dict, rounds: int) -> dict:
             sides = list(workers) if r % 2 == 0 else list(workers)[::-1]
             for side in sides:
                 for on in (False, True) if r % 2 == 0 else (True, False):
-                    ans = _ask(workers[side], {**job, "on": on})
+                    ans = workers[side]({**job, "on": on})
                     if r:
                         out[side][name]["on" if on else "off"].append(ans)
         print(f"round {r}/{rounds}", file=sys.stderr)
@@ -221,8 +174,8 @@ def _timed(workers: dict, jobs: dict, rounds: int) -> dict:
 
 def _results(workers: dict, job: dict) -> dict:
     """f with the correction on both sides, and without it (after)."""
-    out = {side: _ask(w, {**job, "on": True})["f"] for side, w in workers.items()}
-    off = _ask(workers["after"], {**job, "on": False})["f"]
+    out = {side: w({**job, "on": True})["f"] for side, w in workers.items()}
+    off = workers["after"]({**job, "on": False})["f"]
     return {**out, "off": off, "truth": job["truth"]}
 
 
@@ -266,12 +219,10 @@ def main() -> None:
     )
     args = ap.parse_args()
     t_start = time.perf_counter()
-    before = _git("rev-parse", args.before).decode().strip()
+    before = benchlib.git("rev-parse", args.before)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        after = tmp / "after"
-        after.mkdir()
-        (after / "focalgrid").symlink_to(ROOT)
+        after = benchlib.this_tree(tmp)
         stills, video = _sharp(tmp, args.frames)
         cost_jobs = {**stills, "1920x1080 streamed video": video}
         result_jobs = {
@@ -279,14 +230,14 @@ def main() -> None:
             **_model(tmp, [float(v) for v in args.f_numbers.split(",")], args.seeds),
         }
         workers = {
-            "before": _worker(str(_export(before, tmp))),
-            "after": _worker(str(after)),
+            "before": benchlib.Worker(__file__, benchlib.export_tree(before, tmp)),
+            "after": benchlib.Worker(__file__, after),
         }
         try:
             timed = _timed(workers, cost_jobs, args.rounds)
             own = {
                 name: {
-                    side: _ask(w, {**job, "on": True, "reps": 20})
+                    side: w({**job, "on": True, "reps": 20})
                     for side, w in workers.items()
                 }
                 for name, job in stills.items()
@@ -296,8 +247,7 @@ def main() -> None:
             }
         finally:
             for w in workers.values():
-                w.stdin.close()
-                w.wait()
+                w.close()
     report = {
         "before_commit": before,
         "rounds": args.rounds,
@@ -381,4 +331,7 @@ def _markdown(rep: dict) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    if benchlib.is_worker():
+        benchlib.serve(_worker)
+    else:
+        main()

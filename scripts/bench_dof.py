@@ -27,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
 
@@ -263,11 +264,7 @@ def main(argv=None) -> int:
         action="store_true",
         help="take the renders already in --work; only calibrate and measure",
     )
-    args = p.parse_args(argv)
-    report = run(args)
-    write_outputs(report, args.out)
-    print(args.out.with_suffix(".md").read_text())
-    return 0
+    return benchlib.run_and_report(p.parse_args(argv), run, write_outputs)
 
 
 if __name__ == "__main__":

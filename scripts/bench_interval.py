@@ -23,18 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from focalgrid.study.stats import wilson
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The synthetic image conditions (noise as a fraction of full scale, blur px).
 CONDITIONS = ((0.03, 0.6), (0.01, 1.0))
-
-
-def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h
 
 
 def image_study(trials: int, seed: int = 1000) -> list[dict]:
@@ -84,7 +78,7 @@ def image_study(trials: int, seed: int = 1000) -> list[dict]:
                     "rule": rule,
                     "trials": trials,
                     "coverage": inside[rule] / trials,
-                    "coverage_ci": list(_wilson(inside[rule], trials)),
+                    "coverage_ci": list(wilson(inside[rule], trials)),
                     "z_std": float(np.std(zs, ddof=1)),
                     "z_mean": float(np.mean(zs)),
                 }
@@ -118,7 +112,7 @@ def line_study(trials: int, seed: int = 7) -> list[dict]:
                 "lines_per_family": n_lines,
                 "raw_coverage": k_raw / trials,
                 "renormalized_coverage": k_new / trials,
-                "renormalized_coverage_ci": list(_wilson(k_new, trials)),
+                "renormalized_coverage_ci": list(wilson(k_new, trials)),
                 "renormalized_z_std": float(np.std(err / std, ddof=1)),
                 "median_dof": float(np.median(dof)),
             }

@@ -26,116 +26,77 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SIZES = ((960, 540), (1920, 1080), (3840, 2160))
-THREADS = {
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-}
+import benchlib
 
-#: A worker process with the package to time first on sys.path: it reads one job
-#: per line on stdin (a still, or a video in one mode), runs it once and answers
-#: one line of JSON. Two workers (before, after) are driven alternately.
-WORKER = r"""
-import json, os, sys, time
-import cv2
-cv2.setNumThreads(1)
-if os.environ.get("BENCH_AS_CLI"):
-    # as the focalgrid command runs (cli.main): the allocator keeps freed memory
-    from focalgrid.cli.common import keep_freed_memory
-    assert keep_freed_memory()
-from focalgrid.calib import CalibrationOptions, calibrate
-from focalgrid.calib import video
-cache = {}
-def img(p):
+ROOT = benchlib.ROOT
+SIZES = benchlib.SIZES
+
+
+def _worker():
+    """The job handler of a worker process (``benchlib.serve``), the package to time
+    first on ``sys.path``: a job is a still, or a video in one mode, run once; the
+    answer its times and f. Two workers (before, after) are driven alternately."""
+    import cv2
+
+    cv2.setNumThreads(1)
+    if os.environ.get("BENCH_AS_CLI"):
+        # as the focalgrid command runs (cli.main): the allocator keeps freed memory
+        from focalgrid.cli.common import keep_freed_memory
+
+        assert keep_freed_memory()
+    from focalgrid.calib import CalibrationOptions, calibrate, video
+
     # as a video hands frames over: the decoded 8-bit array (BGR or grey)
-    if p not in cache:
-        cache[p] = cv2.imread(p, cv2.IMREAD_UNCHANGED)
-    return cache[p]
-for line in sys.stdin:
-    job = json.loads(line)
-    o = CalibrationOptions(angle_deg=job["angle"])
-    if "still" in job:
-        im = img(job["still"])
-        t, c = time.perf_counter(), time.process_time()
-        cal = calibrate(im, o)
-        dt, dc = time.perf_counter() - t, time.process_time() - c
-        ans = {"s": dt, "cpu": dc, "f": cal.focal_length_px, "std": cal.std_px}
-    elif job["stream"] and not hasattr(video, "streamable"):
-        ans = None
-    else:
+    img = benchlib.ImageCache()
+
+    def handle(job: dict):
+        o = CalibrationOptions(angle_deg=job["angle"])
+        if "still" in job:
+            im = img(job["still"])
+            t, c = time.perf_counter(), time.process_time()
+            cal = calibrate(im, o)
+            dt, dc = time.perf_counter() - t, time.process_time() - c
+            return {"s": dt, "cpu": dc, "f": cal.focal_length_px, "std": cal.std_px}
+        if job["stream"] and not hasattr(video, "streamable"):
+            return None
         frames = [(k, None, img(p)) for k, p in enumerate(job["frames"])]
         kw = {"stream": True} if job["stream"] else {}
         marks = []
+
         def done(k, r):
             marks.append(time.process_time())
+
         t, c = time.perf_counter(), time.process_time()
         res = video.calibrate_frames(frames, o, progress=done, **kw)
         dt, dc = time.perf_counter() - t, time.process_time() - c
         # the frames after the first (a stream's steady state): CPU per frame
         rest = (marks[-1] - marks[0]) / max(len(marks) - 1, 1)
-        ans = {
+        return {
             "s": dt / len(frames),
             "cpu": dc / len(frames),
             "cpu_rest": rest,
             "f": [r.calibration.focal_length_px for r in res],
             "std": [r.calibration.std_px for r in res],
         }
-    print(json.dumps(ans), flush=True)
-"""
+
+    return handle
 
 
-class _Worker:
-    def __init__(self, pythonpath: str, *, as_cli: bool = False):
-        env = {**os.environ, **THREADS, "PYTHONPATH": pythonpath}
-        env.pop("BENCH_AS_CLI", None)
-        if as_cli:
-            env["BENCH_AS_CLI"] = "1"
-        self.p = subprocess.Popen(
-            [sys.executable, "-c", WORKER],
-            env=env,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-
-    def __call__(self, job: dict):
-        self.p.stdin.write(json.dumps(job) + "\n")
-        self.p.stdin.flush()
-        return json.loads(self.p.stdout.readline())
-
-    def close(self) -> None:
-        self.p.stdin.close()
-        self.p.wait()
+def _new_worker(pythonpath: str, *, as_cli: bool = False) -> benchlib.Worker:
+    return benchlib.Worker(
+        __file__, pythonpath, env={"BENCH_AS_CLI": "1" if as_cli else None}
+    )
 
 
 def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
-    import cv2
-    import numpy as np
-
-    from focalgrid.calib.camera.model import Camera
-    from focalgrid.calib.pattern import DesignParams, design_pattern
-    from focalgrid.calib.synth import synthetic as sy
-
     stills, videos, alpha = {}, {}, None
     for w, h in SIZES:
-        d = design_pattern(DesignParams(camera=Camera(35 / 36 * w, w, h)))
-        alpha = d.alpha_deg
-        paths = []
-        for k in range(n):
-            cam = Camera((35 + 0.2 * k) / 36 * w, w, h)
-            si = sy.render_design(
-                d, camera=cam, noise=0.02, blur_px=0.5, rng=np.random.default_rng(k)
-            )
-            p = tmp / f"{w}x{h}_{k:03d}.png"
-            cv2.imwrite(str(p), si.image)
-            paths.append(str(p))
+        paths, alpha = benchlib.sharp_frames(tmp, (w, h), n)
         stills[f"{w}x{h} synthetic"] = paths[0]
         videos[f"{w}x{h}"] = paths
     return stills, videos, alpha
@@ -304,26 +265,15 @@ def main() -> None:
     for spec in args.still:
         if "=" not in spec or not Path(spec.split("=", 1)[1]).is_file():
             ap.error(f"--still wants NAME=PATH of an existing image, got {spec!r}")
-    base = subprocess.run(
-        ["git", "rev-parse", args.before]
+    base = (
+        benchlib.git("rev-parse", args.before)
         if args.before
-        else ["git", "merge-base", "HEAD", "main"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+        else benchlib.git("merge-base", "HEAD", "main")
+    )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        old = tmp / "before" / "focalgrid"
-        old.mkdir(parents=True)
-        archive = subprocess.run(
-            ["git", "archive", base], cwd=ROOT, capture_output=True, check=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
-        new_path = tmp / "after"
-        new_path.mkdir()
-        (new_path / "focalgrid").symlink_to(ROOT)
+        old = benchlib.export_tree(base, tmp)
+        new_path = benchlib.this_tree(tmp)
         stills, videos, alpha = _frames(tmp, args.frames)
         for spec in args.still:
             name, path = spec.split("=", 1)
@@ -332,9 +282,9 @@ def main() -> None:
         for name, paths in videos.items():
             jobs[name + ":single"] = {"frames": paths, "stream": False}
             jobs[name + ":stream"] = {"frames": paths, "stream": True}
-        workers = {"before": _Worker(str(old.parent)), "after": _Worker(str(new_path))}
+        workers = {"before": _new_worker(str(old)), "after": _new_worker(str(new_path))}
         if args.as_cli:
-            workers["cli"] = _Worker(str(new_path), as_cli=True)
+            workers["cli"] = _new_worker(str(new_path), as_cli=True)
         res: dict = {"before_commit": base, "rows": []}
         for which in workers:
             res[which] = {}
@@ -402,4 +352,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if benchlib.is_worker():
+        benchlib.serve(_worker)
+    else:
+        main()

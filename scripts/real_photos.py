@@ -28,6 +28,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import benchlib
+
 from focalgrid.calib import DetectionOptions, FocalOptions, LensOptions
 from focalgrid.calib.camera import Distortion, DistortionModel
 from focalgrid.calib.core import NotObservableError, PatternNotFoundError
@@ -256,6 +258,8 @@ def opencv_view(
     import cv2
     import numpy as np
 
+    from focalgrid.calib.checkerboard.board import board_points
+
     res = ViewResult(name=name, mode=mode)
     t0 = time.perf_counter()
     grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
@@ -276,31 +280,18 @@ def opencv_view(
         )
         corners = cv2.undistortPoints(corners, Kr, dist, P=Kr).astype(np.float32)
         dist = np.zeros(5)
-    obj = np.zeros((PATTERN[0] * PATTERN[1], 3), np.float32)
-    obj[:, :2] = np.mgrid[0 : PATTERN[0], 0 : PATTERN[1]].T.reshape(-1, 2)
-    K = np.array([[600.0, 0, REFERENCE_PP[0]], [0, 600.0, REFERENCE_PP[1]], [0, 0, 1]])
-    flags = (
-        cv2.CALIB_USE_INTRINSIC_GUESS
-        | cv2.CALIB_FIX_PRINCIPAL_POINT
-        | cv2.CALIB_FIX_ASPECT_RATIO
-        | cv2.CALIB_FIX_K1
-        | cv2.CALIB_FIX_K2
-        | cv2.CALIB_FIX_K3
-        | cv2.CALIB_FIX_TANGENT_DIST
-    )
-    out = cv2.calibrateCameraExtended(
-        [obj],
-        [corners],
+    res.f, res.std, rms = benchlib.opencv_one_view(
+        board_points(PATTERN).astype(np.float32),
+        corners,
         grey.shape[::-1],
-        K,
+        600.0,
+        REFERENCE_PP,
         dist,
-        flags=flags,
+        with_std=True,
     )
     res.seconds = time.perf_counter() - t0
-    res.f = float(out[1][0, 0])
-    res.std = float(np.ravel(out[5])[1])  # fy's (fx is tied to it)
-    res.half = 1.96 * res.std
-    res.extra["rms_px"] = float(out[0])
+    res.half = 1.96 * res.std  # OpenCV's sigma of fy (fx is tied to it)
+    res.extra["rms_px"] = rms
     return res
 
 

@@ -153,26 +153,14 @@ def _hd_board(seed, yaw_deg):
 
 def _opencv_one_view(corners, board):
     """OpenCV's one-view calibrateCamera: principal point, aspect fixed, no
-    distortion, on the same corners."""
-    import cv2
+    distortion, on the same corners (scripts/benchlib.py, the benchmarks' own)."""
+    from benchlib import opencv_one_view
 
     from focalgrid.calib.checkerboard.board import board_points
 
     X = board_points(board).astype(np.float32)
-    K = np.array([[1500.0, 0, PP_HD[0]], [0, 1500.0, PP_HD[1]], [0, 0, 1]])
-    flags = (
-        cv2.CALIB_USE_INTRINSIC_GUESS
-        | cv2.CALIB_FIX_PRINCIPAL_POINT
-        | cv2.CALIB_FIX_ASPECT_RATIO
-        | cv2.CALIB_FIX_K1
-        | cv2.CALIB_FIX_K2
-        | cv2.CALIB_FIX_K3
-        | cv2.CALIB_ZERO_TANGENT_DIST
-    )
-    out = cv2.calibrateCamera(
-        [X], [corners.astype(np.float32)], (1920, 1080), K, np.zeros(5), flags=flags
-    )
-    return float(out[1][0, 0])
+    c = corners.astype(np.float32)
+    return opencv_one_view(X, c, (1920, 1080), 1500.0, PP_HD)[0]
 
 
 @pytest.mark.parametrize("pose", list(POSES))
