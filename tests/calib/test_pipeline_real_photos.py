@@ -10,9 +10,7 @@ today and the mark makes the test fail if they start passing unnoticed.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,14 +35,10 @@ OPENCV_AT_F = "OpenCV single view, corners undistorted (reference f)"
 
 
 def _script():
-    name = "focalgrid_real_photos_script"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts/real_photos.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    """scripts/real_photos.py (scripts/ is on pytest's pythonpath)."""
+    import real_photos
+
+    return real_photos
 
 
 @pytest.fixture(scope="module")

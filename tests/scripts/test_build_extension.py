@@ -7,7 +7,6 @@ tests/scripts/test_check_extension_install.py.
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 import subprocess
 import sys
@@ -16,22 +15,12 @@ import tomllib
 import zipfile
 from pathlib import Path
 
+import build_extension  # scripts/ is on pytest's pythonpath
+import check_extension_install as check_install
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIFEST = ROOT / "blender_manifest.toml"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return module
-
-
-build_extension = _load("build_extension")
-check_install = _load("check_extension_install")
 
 
 def test_manifest_declares_what_the_issue_asks():

@@ -6,12 +6,9 @@ from __future__ import annotations
 
 import io
 import json
-import runpy
 import zipfile
-from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "compare_refactor.py"
-mask_bytes = runpy.run_path(str(SCRIPT))["mask_bytes"]
+from compare_refactor import mask_bytes  # scripts/ is on pytest's pythonpath
 
 GREY = "COLOUR_RGB('',0.95,0.95,0.92)"
 BLACK = "DRAUGHTING_PRE_DEFINED_COLOUR('black')"
