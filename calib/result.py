@@ -178,7 +178,7 @@ class Calibration:
             "iterations": int(self.iterations),
             "image_size_px": [int(v) for v in self.image_size],
             "target": str(self.target),
-            "renormalization_c": [float(c) for c in self.renormalization_c],
+            "renormalization_c": [_num(c) for c in self.renormalization_c],
             "variance_inflation": [float(v) for v in self.variance_inflation],
             "dof": _num(self.dof),
         }

@@ -81,12 +81,6 @@ def test_to_dict_is_plain_json():
     assert back["conditional_on_principal_point"] is True
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="renormalization_c is NaN without the renormalization (a board's "
-    "corners, the default) and to_dict writes it as NaN, which is not JSON: "
-    "`focalgrid calibrate --board 9x6 --json` prints [NaN, NaN]",
-)
 def test_to_dict_of_the_defaults_is_plain_json():
     json.dumps(_cal().to_dict(), allow_nan=False)
 
