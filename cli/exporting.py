@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 #: The formats (kept here so that building the parser imports no numpy or OpenCV;
-#: ``tests/cli/test_exporting.py`` checks it equals ``calib.camera.FORMATS``).
+#: ``tests/cli/test_exporting.py`` checks it equals ``calib.camera.writers.FORMATS``).
 FORMATS = ("opencv", "ros", "colmap", "kalibr", "json", "blender")
 
 
