@@ -9,7 +9,10 @@ the principal point, the interval's level) and one object per stage of
 - :class:`LensOptions` (step 4): the lens distortion, given or estimated, and a
   previous calibration's uncertainty;
 - :class:`FocalOptions` (steps 5-6): how f and its uncertainty are estimated, and
-  when a view is refused as too flat.
+  when a view is refused as too flat;
+- :class:`PatternOptions` (steps 5-6): the pattern as made: exact, the reference
+  square's readings, or a process's default tolerance (the angle the solver
+  uses and the pattern's own part of sigma).
 
 Each has a ``check()`` that validates and normalises it (strings to enums,
 numbers to floats); :meth:`CalibrationOptions.check` checks them all for an image
@@ -25,12 +28,20 @@ from enum import StrEnum
 from .camera import CameraUncertainty, Distortion, DistortionModel, image_centre
 from .core import InputError, parse_pair
 from .estimate import ALPHA_STAR_DEG, CovarianceModel, KappaMethod
+from .pattern import (
+    DEFAULT_READING_SIGMA_MM,
+    PatternSource,
+    PrintShape,
+    parse_as_built,
+    symmetric_directions_deg,
+)
 
 __all__ = [
     "CalibrationOptions",
     "DetectionOptions",
     "FocalOptions",
     "LensOptions",
+    "PatternOptions",
     "Target",
 ]
 
@@ -202,6 +213,103 @@ class FocalOptions:
 
 
 @dataclass(frozen=True)
+class PatternOptions:
+    """Steps 5-6: the pattern as made, and what it does to the angle and to sigma.
+
+    The library's default is **exact**: :func:`.pipeline.calibrate` takes the
+    pattern to be the design (what a render is, and a glass or metrology target),
+    so a library user who renders a design gets the design's angle and no
+    pattern part, as before. A photo of a print is not exact: ``focalgrid
+    calibrate`` (and Blender's Calibrate Photo) default to
+    :meth:`process_default` ("print"), and the reference square's readings
+    (:meth:`from_readings`) replace that assumption by a measurement. Build these
+    for photos of a print in a library too.
+
+    Attributes:
+        shape (PrintShape): the print's in-plane shape and its uncertainty
+            (:mod:`.pattern.asbuilt`). Defaults to exact.
+        directions_deg (tuple[float, float] | None): the two families' directions
+            on the plate as designed (degrees from plate x, the design's
+            ``families[i].direction_deg``): the printed angle between them is the
+            one the solver uses. Defaults to None: symmetric about plate y at
+            :attr:`CalibrationOptions.angle_deg` (the default design), or along
+            plate x and y for a checkerboard's edges.
+    """
+
+    shape: PrintShape = field(default_factory=PrintShape)
+    directions_deg: tuple[float, float] | None = None
+
+    @classmethod
+    def exact(cls, directions_deg=None) -> PatternOptions:
+        """A pattern whose geometry is trusted: renders, glass, metrology."""
+        return cls(PrintShape.exact(), directions_deg)
+
+    @classmethod
+    def process_default(
+        cls, process: str = "print", directions_deg=None
+    ) -> PatternOptions:
+        """Nothing measured: ``process``'s documented default tolerance
+        (:data:`.pattern.PROCESS_TOLERANCES`; an assumption derived from what
+        the interval must cover, see ``docs/as-built.md``)."""
+        return cls(PrintShape.process_default(process), directions_deg)
+
+    @classmethod
+    def from_readings(
+        cls,
+        text: str,
+        sigma_mm: float = DEFAULT_READING_SIGMA_MM,
+        directions_deg=None,
+    ) -> PatternOptions:
+        """The reference square's readings, ``"X,Y,D1,D2@N"`` (or ``@NX,NY``; mm)
+        or ``"exact"`` (:func:`.pattern.parse_as_built`)."""
+        return cls(parse_as_built(text, sigma_mm), directions_deg)
+
+    @property
+    def source(self) -> PatternSource:
+        """exact, readings or default."""
+        return self.shape.source
+
+    def directions(self, angle_deg: float, checkerboard: bool = False):
+        """The designed directions (degrees): given, or the default for the
+        angle (checkerboard edges: plate x and y)."""
+        if self.directions_deg is not None:
+            return tuple(float(v) for v in self.directions_deg)
+        if checkerboard:
+            return (0.0, 90.0)
+        return symmetric_directions_deg(angle_deg)
+
+    def check(self, angle_deg: float) -> PatternOptions:
+        """The options validated: a shape, and directions ``angle_deg`` apart.
+
+        Raises:
+            InputError: not a :class:`PrintShape`, or directions that do not
+                make the angle.
+        """
+        if not isinstance(self.shape, PrintShape):
+            raise InputError(
+                f"the pattern's shape must be a PrintShape, got {self.shape!r}"
+            )
+        if self.directions_deg is None:
+            return self
+        try:
+            d = tuple(float(v) for v in self.directions_deg)
+        except (TypeError, ValueError) as exc:
+            raise InputError(
+                f"the families' directions must be two numbers, got "
+                f"{self.directions_deg!r}"
+            ) from exc
+        between = abs((d[1] - d[0] + 180.0) % 360.0 - 180.0) if len(d) == 2 else 0
+        if len(d) != 2 or not all(math.isfinite(v) for v in d):
+            raise InputError(f"the families' directions must be two numbers, got {d}")
+        if abs(between - angle_deg) > 1e-6:
+            raise InputError(
+                f"the families' directions {d[0]:g} and {d[1]:g} degrees make "
+                f"{between:g} degrees, not the angle {angle_deg:g}"
+            )
+        return replace(self, directions_deg=d)
+
+
+@dataclass(frozen=True)
 class CalibrationOptions:
     """Every setting of :func:`.pipeline.calibrate`.
 
@@ -218,6 +326,9 @@ class CalibrationOptions:
         detection (DetectionOptions): steps 2-3.
         lens (LensOptions): step 4.
         focal (FocalOptions): steps 5-6.
+        pattern (PatternOptions): the pattern as made. Defaults to exact (see
+            :class:`PatternOptions`: the command line's default for a photo is
+            the process's tolerance).
     """
 
     angle_deg: float = ALPHA_STAR_DEG
@@ -227,6 +338,7 @@ class CalibrationOptions:
     detection: DetectionOptions = field(default_factory=DetectionOptions)
     lens: LensOptions = field(default_factory=LensOptions)
     focal: FocalOptions = field(default_factory=FocalOptions)
+    pattern: PatternOptions = field(default_factory=PatternOptions)
 
     def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
         """The options validated and normalised for an image of ``image_size``:
@@ -259,6 +371,7 @@ class CalibrationOptions:
             detection=self.detection.check(),
             lens=self.lens.check(),
             focal=self.focal.check(),
+            pattern=self.pattern.check(angle_deg),
         )
 
 

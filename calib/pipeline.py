@@ -49,6 +49,7 @@ from .estimate import (
     KappaMethod,
     SolverOptions,
     UncertaintyBudget,
+    add_independent_part,
     estimate_kappa,
     family_variance_shares,
     observability_denominator,
@@ -64,7 +65,7 @@ from .grid import (
     resplit_undistorted,
 )
 from .options import CalibrationOptions, Target
-from .result import Calibration
+from .result import Calibration, PatternReport
 
 __all__ = ["MIN_DENOMINATOR", "calibrate"]
 
@@ -118,9 +119,25 @@ def calibrate(
     return _calibrate_lines(grey, o)
 
 
+def _pattern_angle(o: CalibrationOptions) -> PatternReport:
+    """The printed angle between the families, and its standard deviation, from
+    the pattern as made (:class:`.options.PatternOptions`): the design's angle
+    itself when the print is taken to be the design."""
+    checkerboard = o.detection.target is Target.CHECKERBOARD
+    directions = o.pattern.directions(o.angle_deg, checkerboard)
+    shape = o.pattern.shape
+    angle = o.angle_deg
+    if shape.mismatch != 0 or shape.skew_rad != 0:
+        angle = math.degrees(shape.angle_rad(directions))
+    std = math.degrees(shape.angle_std_rad(directions))
+    return PatternReport(shape, o.angle_deg, angle, std, directions)
+
+
 def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     """Steps 2-7 with two families of lines (the pattern, a checkerboard's edges
-    or a board's corner rows and columns)."""
+    or a board's corner rows and columns), the families at the printed angle."""
+    pattern = _pattern_angle(o)
+    o = replace(o, angle_deg=pattern.angle_deg)
     H, W = grey.shape
     pp = o.principal_point
     # steps 2-3: the lines of both families
@@ -192,7 +209,9 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         camera_uncertainty=o.lens.camera_uncertainty,
         focal_at=lambda pp_c, d: solver.focal_px(fams, pp_c, f_hat, d),
         principal_point=pp,
+        angle_std_rad=math.radians(pattern.angle_std_deg),
     )
+    pattern = replace(pattern, focal_per_degree=math.radians(budget.focal_per_radian))
     std = budget.std_px
     if tilt < float(o.focal.min_tilt_deg):
         raise NotObservableError(
@@ -207,6 +226,8 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         _result(o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)),
         detected_segments=detected,
         detected_family_sizes=(len(det.families[0]), len(det.families[1])),
+        std_pattern_px=budget.std_pattern_px,
+        pattern=pattern,
     )
 
 
@@ -488,7 +509,7 @@ def _calibrate_board(
         if o.focal.initial_focal_px
         else float(max(W, H))
     )
-    cell = o.detection.cell or (1.0, 1.0)
+    cell, pattern, sign = _board_cell(corners, o)
     fit = fit_board(
         corners,
         o.detection.board,
@@ -498,7 +519,8 @@ def _calibrate_board(
         cell=cell,
         f0=f0,
     )
-    budget = _board_budget(corners, fit, o, cell)
+    pattern = _board_pattern_gradient(corners, fit, o, pattern, sign)
+    budget = _board_budget(corners, fit, o, cell, pattern)
     f_hat, std = fit.focal_length_px, budget.std_px
     if not (math.isfinite(std) and std < MAX_RELATIVE_STD * f_hat):
         raise NotObservableError(
@@ -513,14 +535,108 @@ def _calibrate_board(
             f"{std:.1f} px would understate its error; incline it (ideally by "
             "beta* = 49.1 degrees)"
         )
-    return _board_result(corners, fit, budget, o, (W, H), found).with_sensor_width(
-        o.sensor_width_mm
+    return replace(
+        _board_result(corners, fit, budget, o, (W, H), found),
+        std_pattern_px=budget.std_pattern_px,
+        pattern=pattern,
+    ).with_sensor_width(o.sensor_width_mm)
+
+
+#: The steps of the central differences of a board's f in the printed cell's
+#: mismatch and skew (radians): well inside the linear range (f moves by about
+#: 0.2 % per 0.1 %), well above the fit's convergence.
+_CELL_STEPS = (1e-3, 1e-3)
+
+
+def _board_nominal_cell(o: CalibrationOptions) -> tuple[float, float]:
+    """The nominal cell (width, height): the readings' nominal rectangle over the
+    board's cells, else ``--cell``, else square.
+
+    Raises:
+        InputError: readings with ``cell`` too, or of a square board (its two
+            axes cannot be told apart in the image).
+    """
+    shape = o.pattern.shape
+    cols, rows = o.detection.board
+    if shape.readings is None:
+        return tuple(o.detection.cell or (1.0, 1.0))
+    if o.detection.cell is not None:
+        raise InputError(
+            "give the cells' shape by --cell or by --as-built readings, not both"
+        )
+    if cols == rows:
+        raise InputError(
+            f"a {cols}x{rows} board's rows and columns cannot be told apart in the "
+            "image, so readings along them cannot be assigned: use a board with "
+            "different counts (e.g. 9x6)"
+        )
+    nx, ny = shape.readings.nominal_mm
+    return (nx / (cols - 1), ny / (rows - 1))
+
+
+def _board_cell(corners, o: CalibrationOptions):
+    """The printed cell for the board's fit (a (w, h) pair, or a 2x2 matrix when
+    the print is not the design), the pattern report, and the sign of the skew
+    in the corners' index frame (-1: the frame mirrors the board's x, y)."""
+    from .checkerboard import index_frame_mirrored
+    from .pattern import angle_from_metric, cell_matrix
+
+    shape = o.pattern.shape
+    nominal = _board_nominal_cell(o)
+    mirrored = index_frame_mirrored(corners, o.detection.board)
+    sign = -1.0 if mirrored else 1.0
+    cell = nominal
+    if shape.mismatch != 0 or shape.skew_rad != 0:
+        cell = cell_matrix(shape.mismatch, sign * shape.skew_rad, nominal)
+    edges = (0.0, 90.0)
+    pattern = PatternReport(
+        shape,
+        90.0,
+        math.degrees(angle_from_metric(shape.metric, edges)),
+        math.degrees(shape.angle_std_rad(edges)),
+        edges,
+        mirrored=mirrored,
     )
+    return cell, pattern, sign
 
 
-def _board_budget(corners, fit, o: CalibrationOptions, cell) -> UncertaintyBudget:
-    """sigma of a board's f: the corners' part (the fit's), and a camera file's
-    part with its degrees of freedom combined by Welch-Satterthwaite."""
+def _board_pattern_gradient(corners, fit, o, pattern: PatternReport, sign: float):
+    """The report with df/d(mismatch, skew) by central differences of the
+    board's fit in the printed cell (the lines' part held fixed); unchanged for
+    an exact pattern."""
+    from .checkerboard import focal_only
+    from .pattern import cell_matrix
+
+    shape = pattern.shape
+    if not np.any(np.asarray(shape.cov)):
+        return pattern
+    nominal = _board_nominal_cell(o)
+    x0 = np.array([shape.mismatch, sign * shape.skew_rad])
+    grad = []
+    for k, h in enumerate(_CELL_STEPS):
+        e = np.zeros(2)
+        e[k] = h
+        fs = [
+            focal_only(
+                corners,
+                o.detection.board,
+                o.principal_point,
+                fit.distortion,
+                cell=cell_matrix(*(x0 + t * e), nominal),
+                f0=fit.focal_length_px,
+            )
+            for t in (1.0, -1.0)
+        ]
+        grad.append((fs[0] - fs[1]) / (2 * h))
+    return replace(pattern, gradient_px=(float(grad[0]), float(sign * grad[1])))
+
+
+def _board_budget(
+    corners, fit, o: CalibrationOptions, cell, pattern: PatternReport
+) -> UncertaintyBudget:
+    """sigma of a board's f: the corners' part (the fit's), a camera file's part
+    with its degrees of freedom combined by Welch-Satterthwaite, and the printed
+    cell's part (infinite degrees of freedom)."""
     from .checkerboard import focal_only
     from .estimate import camera_variance
 
@@ -546,6 +662,11 @@ def _board_budget(corners, fit, o: CalibrationOptions, cell) -> UncertaintyBudge
         if var_c > 0:
             den = part**2 / dof + var_c**2 / c_dof
             dof = std**4 / den if den > 0 else math.inf
+    std_pat = 0.0
+    if pattern.gradient_px is not None:
+        g = np.asarray(pattern.gradient_px)
+        std_pat = math.sqrt(max(float(g @ np.asarray(pattern.shape.cov) @ g), 0.0))
+        std, dof = add_independent_part(std, dof, std_pat)
     return UncertaintyBudget(
         std_px=std,
         std_lines_px=std_lines,
@@ -553,6 +674,7 @@ def _board_budget(corners, fit, o: CalibrationOptions, cell) -> UncertaintyBudge
         std_camera_px=std_cam,
         dof=float(dof),
         variance_inflation=(1.0, 1.0),
+        std_pattern_px=std_pat,
     )
 
 

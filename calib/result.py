@@ -13,8 +13,64 @@ from .checkerboard import BoardFit
 from .core import InputError, quantile
 from .estimate import KappaMethod, UncertaintyBudget, VanishingPoint
 from .options import Target
+from .pattern import PatternSource, PrintShape
 
-__all__ = ["Calibration"]
+__all__ = ["Calibration", "PatternReport"]
+
+
+@dataclass(frozen=True)
+class PatternReport:
+    """The pattern as made, as one view used it.
+
+    Attributes:
+        shape (PrintShape): the print's shape and its uncertainty (exact, the
+            readings' or a process's default).
+        designed_angle_deg (float): the angle between the families as designed.
+        angle_deg (float): the printed angle the view was solved with (a board:
+            the angle between its cells' edges).
+        angle_std_deg (float): its standard deviation.
+        directions_deg (tuple[float, float]): the families' designed directions on
+            the plate (degrees from plate x).
+        focal_per_degree (float): (1/f) df/dalpha of this view (per degree; nan
+            for a board, whose f is fitted on every corner).
+        gradient_px (tuple[float, float] | None): a board's df/d(mismatch, skew)
+            (pixels per unit; the skew in radians), None for lines.
+        mirrored (bool): a board's corners were found in an order that mirrors
+            plate x, y as the camera sees them (the skew's sign taken so).
+    """
+
+    shape: PrintShape
+    designed_angle_deg: float
+    angle_deg: float
+    angle_std_deg: float
+    directions_deg: tuple[float, float]
+    focal_per_degree: float = math.nan
+    gradient_px: tuple[float, float] | None = None
+    mirrored: bool = False
+
+    @property
+    def source(self) -> PatternSource:
+        return self.shape.source
+
+    def describe(self) -> str:
+        """One line for the report."""
+        return self.shape.describe()
+
+    def to_dict(self) -> dict:
+        out = {
+            "source": str(self.shape.source),
+            "process": self.shape.process,
+            "description": self.shape.describe(),
+            "designed_angle_deg": float(self.designed_angle_deg),
+            "angle_deg": float(self.angle_deg),
+            "angle_std_deg": float(self.angle_std_deg),
+            "directions_deg": [float(v) for v in self.directions_deg],
+            "focal_per_degree": _num(self.focal_per_degree),
+            "shape": self.shape.to_dict(),
+        }
+        if self.gradient_px is not None:
+            out["gradient_px"] = [float(v) for v in self.gradient_px]
+        return out
 
 
 @dataclass(frozen=True)
@@ -66,8 +122,13 @@ class Calibration:
             uncertainty (0 if given or none).
         std_camera_px (float): the part from a previous calibration's uncertainty
             (``camera_uncertainty``: its principal point, distortion and the
-            distortion's focal length; 0 if none); std_px^2 = the sum of the
-            three squares.
+            distortion's focal length; 0 if none).
+        std_pattern_px (float): the part from the pattern as made (the printed
+            angle's uncertainty, or a board's cell shape: the reference square's
+            readings or the process's default tolerance; 0 if exact);
+            std_px^2 = the sum of the four squares.
+        pattern (PatternReport | None): the pattern as made, as this view used
+            it (which source, the printed angle, df/dalpha).
         tilt_deg (float): angle between the plate's normal and the optical axis,
             from the vanishing points and f.
         board (tuple[int, int] | None): inner corners (cols, rows) when the
@@ -115,6 +176,8 @@ class Calibration:
     std_lines_px: float = float("nan")
     std_distortion_px: float = 0.0
     std_camera_px: float = 0.0
+    std_pattern_px: float = 0.0
+    pattern: PatternReport | None = field(default=None, repr=False, compare=False)
     tilt_deg: float = float("nan")
     board: tuple[int, int] | None = None
     tracks: list = field(default_factory=list, repr=False)
@@ -190,6 +253,8 @@ class Calibration:
         out["std_lines_px"] = _num(self.std_lines_px)
         out["std_distortion_px"] = float(self.std_distortion_px)
         out["std_camera_px"] = float(self.std_camera_px)
+        out["std_pattern_px"] = float(self.std_pattern_px)
+        out["pattern"] = None if self.pattern is None else self.pattern.to_dict()
         out["tilt_deg"] = _num(self.tilt_deg)
         out["board"] = None if self.board is None else [int(v) for v in self.board]
         if self.board is not None:

@@ -6,7 +6,14 @@ calibration from several photos with OpenCV (:mod:`.lens_calibration`). Uses
 
 from __future__ import annotations
 
-from .board import BoardFit, fit_board, focal_only, vanishing_points_px
+from .board import (
+    BoardFit,
+    board_points,
+    fit_board,
+    focal_only,
+    index_frame_mirrored,
+    vanishing_points_px,
+)
 from .corners import (
     detect_board_lines,
     detect_checkerboard_lines,
@@ -18,6 +25,7 @@ from .lens_calibration import calibrate_lens
 
 __all__ = [
     "BoardFit",
+    "board_points",
     "calibrate_lens",
     "detect_board_lines",
     "detect_checkerboard_lines",
@@ -25,6 +33,7 @@ __all__ = [
     "find_board_size",
     "fit_board",
     "focal_only",
+    "index_frame_mirrored",
     "parse_board",
     "vanishing_points_px",
 ]

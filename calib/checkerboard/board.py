@@ -78,13 +78,35 @@ class BoardFit:
     which: str
 
 
-def board_points(board: tuple[int, int], cell: tuple[float, float] = (1.0, 1.0)):
+def board_points(board: tuple[int, int], cell=(1.0, 1.0)):
     """Object points (cols * rows, 3) of the inner corners, row by row (OpenCV's
-    order), in units of ``cell = (width, height)``."""
+    order): corner (j, i) at (j w, i h) for ``cell = (width, height)``, or at
+    C (j, i) for a 2x2 matrix C (a printed cell that is not a rectangle: its
+    columns are the cell's edges along a row and along a column,
+    :func:`..pattern.cell_matrix`)."""
     cols, rows = board
-    w, h = (float(v) for v in cell)
+    C = np.asarray(cell, dtype=float)
+    if C.shape == (2,):
+        C = np.diag(C)
+    if C.shape != (2, 2) or not np.all(np.isfinite(C)):
+        raise InputError(f"a cell is (width, height) or a 2x2 matrix, got {cell!r}")
     j, i = np.meshgrid(np.arange(cols), np.arange(rows))
-    return np.column_stack([j.ravel() * w, i.ravel() * h, np.zeros(cols * rows)])
+    P = np.column_stack([j.ravel(), i.ravel()]).astype(float) @ C.T
+    return np.column_stack([P, np.zeros(cols * rows)])
+
+
+def index_frame_mirrored(corners_px: np.ndarray, board: tuple[int, int]) -> bool:
+    """Whether the corners' index frame (j along a row, i along a column, in
+    OpenCV's order) mirrors the board's own x (along a row) and y (up) as the
+    camera sees them: then a skew read on the board changes sign in the index
+    frame. Seen from the front, x to the right and y up make a negative cross
+    product in pixels (y down); the index frame is mirrored when its own is
+    positive."""
+    cols, rows = board
+    g = np.asarray(corners_px, dtype=float).reshape(rows, cols, 2)
+    vj = g[0, -1] - g[0, 0]
+    vi = g[-1, 0] - g[0, 0]
+    return float(vj[0] * vi[1] - vj[1] * vi[0]) > 0
 
 
 def _n_free(estimate) -> int:
@@ -202,8 +224,9 @@ def fit_board(
             ``reference_focal_px``, else by the f being estimated, as OpenCV).
         estimate (DistortionModel | None): estimate k1 (k1, k2; or the division
             model's lambda) with f instead.
-        cell (tuple[float, float]): cell width and height (only their ratio
-            matters). Defaults to square.
+        cell (tuple[float, float] | ndarray (2, 2)): cell width and height
+            (only their ratio matters), or a printed cell's matrix (see
+            :func:`board_points`). Defaults to square.
         f0 (float): fallback starting f (pixels).
         jackknife (bool): add the grouped jackknife. Defaults to True.
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 from .budget import (
     MAX_RELATIVE_STD,
     UncertaintyBudget,
+    add_independent_part,
     camera_variance,
+    focal_per_radian,
     uncertainty_budget,
 )
 from .focal import (
@@ -61,11 +63,13 @@ __all__ = [
     "UncertaintyBudget",
     "VanishingPoint",
     "ViewObservation",
+    "add_independent_part",
     "camera_variance",
     "estimate_focal",
     "estimate_kappa",
     "estimate_radial_distortion",
     "family_variance_shares",
+    "focal_per_radian",
     "fuse_views",
     "inverse_variance_grid",
     "normalised_variance",

@@ -1,6 +1,6 @@
 """Step 6 of the pipeline: the uncertainty budget of f.
 
-V[f] (eq. 14) has up to three parts, added as variances:
+V[f] (eq. 14) has up to four parts, added as variances:
 
 - the lines' noise: eq. 14 with each family's V[m] (eq. 8) rescaled by its noise
   level (``RENORMALIZATION``: c N / (N - 2), with Satterthwaite's degrees of
@@ -9,7 +9,11 @@ V[f] (eq. 14) has up to three parts, added as variances:
 - an estimated distortion's uncertainty (first-order, central differences);
 - a previous calibration's (camera file's) uncertainty of the principal point,
   the distortion and its focal length (first-order, central differences at half a
-  standard deviation), its degrees of freedom combined by Welch-Satterthwaite.
+  standard deviation), its degrees of freedom combined by Welch-Satterthwaite;
+- the pattern as made: the printed angle's uncertainty sigma_alpha (the reference
+  square's readings, or a process's default tolerance) times |df/dalpha| =
+  f sin(alpha) / |D| with D = 2 m3 m3' - cos(alpha) (m3^2 + m3'^2) the view's own
+  observability denominator (eq. 13-14), on infinite degrees of freedom.
 
 The interval is f_hat -+ t sigma with Student's t quantile (:func:`.stats.quantile`).
 """
@@ -23,7 +27,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import InputError, NotObservableError, propagate_variance
-from .focal import FocalEstimate, focal_variance, renormalized_std
+from .focal import (
+    FocalEstimate,
+    focal_variance,
+    observability_denominator,
+    renormalized_std,
+)
 
 #: The largest sigma_f / f for which an answer is still given.
 MAX_RELATIVE_STD = 0.1
@@ -34,7 +43,7 @@ class UncertaintyBudget:
     """sigma_f and its parts.
 
     Attributes:
-        std_px (float): sqrt(V[f]) (pixels); std_px^2 = the sum of the three
+        std_px (float): sqrt(V[f]) (pixels); std_px^2 = the sum of the four
             parts' squares.
         std_lines_px (float): the part from the lines' noise (pixels).
         std_distortion_px (float): the part from an estimated distortion's
@@ -45,6 +54,10 @@ class UncertaintyBudget:
             known).
         variance_inflation (tuple[float, float]): the factor applied to each
             family's V[m].
+        std_pattern_px (float): the part from the pattern as made (pixels; 0 for
+            an exact pattern).
+        focal_per_radian (float): (1/f) df/dalpha of this view (per radian;
+            nan for a board).
     """
 
     std_px: float
@@ -53,6 +66,30 @@ class UncertaintyBudget:
     std_camera_px: float = 0.0
     dof: float = math.inf
     variance_inflation: tuple[float, float] = (1.0, 1.0)
+    std_pattern_px: float = 0.0
+    focal_per_radian: float = math.nan
+
+
+def focal_per_radian(m1: np.ndarray, m2: np.ndarray, angle_rad: float) -> float:
+    """(1/f) df/dalpha of f solved from two vanishing points at the angle alpha
+    (per radian): -sin(alpha) / D, D the observability denominator with both
+    N-vectors pointing away from the camera (m3 >= 0). From G(f, alpha) =
+    (p.p' + f^2)^2 - (|p|^2 + f^2)(|p'|^2 + f^2) cos^2 alpha = 0:
+    df/dalpha = -G_alpha / G_f = -f sin(alpha) / D."""
+    d = float(observability_denominator(m1, m2, angle_rad))
+    return -math.sin(angle_rad) / d if d != 0 else math.inf
+
+
+def add_independent_part(
+    std: float, dof: float, part: float, part_dof: float = math.inf
+) -> tuple[float, float]:
+    """sigma with one more independent part, and its Welch-Satterthwaite degrees
+    of freedom."""
+    total = math.sqrt(std**2 + part**2)
+    den = (std**4 / dof if math.isfinite(dof) else 0.0) + (
+        part**4 / part_dof if math.isfinite(part_dof) else 0.0
+    )
+    return total, (total**4 / den if den > 0 else math.inf)
 
 
 def variance_inflation(
@@ -230,8 +267,10 @@ def uncertainty_budget(
     camera_uncertainty=None,
     focal_at: Callable[[tuple[float, float], object], float] | None = None,
     principal_point: tuple[float, float] | None = None,
+    angle_std_rad: float = 0.0,
 ) -> UncertaintyBudget:
-    """sigma_f from the lines, an estimated distortion and a camera file.
+    """sigma_f from the lines, an estimated distortion, a camera file and the
+    pattern as made.
 
     Args:
         est (FocalEstimate): the final estimate.
@@ -249,13 +288,15 @@ def uncertainty_budget(
         focal_at (callable | None): ((cx, cy), distortion) -> f_hat. Defaults to
             None.
         principal_point (tuple[float, float] | None): (cx, cy) used (pixels).
+        angle_std_rad (float): the printed angle's standard deviation (radians;
+            0: exact). Defaults to 0.
 
     Returns:
         UncertaintyBudget: sigma, its parts and the degrees of freedom.
 
     Raises:
         NotObservableError: if sigma / f_ref reaches :data:`MAX_RELATIVE_STD`
-            once a distortion's or a camera file's part is added.
+            once a distortion's, a camera file's or the pattern's part is added.
     """
     std, inflation, dof = lines_part(
         est,
@@ -297,6 +338,18 @@ def uncertainty_budget(
                 f"f is not observable from this view with the camera file's "
                 f"uncertainty (relative uncertainty {std / f_ref:.0%})"
             )
+    m1, m2 = est.vanishing[0].m, est.vanishing[1].m
+    per_rad = focal_per_radian(m1, m2, angle_rad)
+    std_pat = 0.0
+    if angle_std_rad > 0:
+        std_pat = abs(per_rad) * float(est.focal_length_px) * float(angle_std_rad)
+        std, dof = add_independent_part(std, dof, std_pat)
+        if not std < MAX_RELATIVE_STD * f_ref:
+            raise NotObservableError(
+                f"f is not observable from this view with the pattern's tolerance "
+                f"(relative uncertainty {std / f_ref:.0%}): measure the print's "
+                "reference square (--as-built)"
+            )
     return UncertaintyBudget(
         std_px=std,
         std_lines_px=std_lines,
@@ -304,4 +357,6 @@ def uncertainty_budget(
         std_camera_px=std_cam,
         dof=float(dof),
         variance_inflation=inflation,
+        std_pattern_px=std_pat,
+        focal_per_radian=per_rad,
     )

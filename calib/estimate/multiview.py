@@ -41,15 +41,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..core import InputError, NotObservableError, quantile
 from .budget import MAX_RELATIVE_STD
+from .sharedpattern import pattern_blocks, separation_message, with_prior_on
 
 __all__ = [
     "JointCalibration",
+    "JointPattern",
     "ViewObservation",
     "fuse_views",
 ]
@@ -101,6 +103,15 @@ class ViewObservation:
     #: the roll and tilt in messages), and it says nothing about the principal
     #: point.
     board: bool = False
+    #: The print's angle's standard deviation (radians; the reference square's
+    #: readings or a process's default tolerance): one error shared by every view
+    #: of that print, never reduced by fusing (0: the pattern is exact).
+    angle_std_rad: float = 0.0
+    #: A board's df/d(mismatch, skew) of its printed cell (pixels per unit), the
+    #: cell's (mismatch, skew) it was fitted with, and their covariance (2, 2).
+    pattern_gradient_px: tuple[float, float] | None = None
+    pattern_mean: tuple[float, float] = (0.0, 0.0)
+    pattern_cov: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_calibration(cls, cal, label: str = "") -> ViewObservation:
@@ -118,6 +129,7 @@ class ViewObservation:
                 for v, k in zip(cal.vanishing, infl, strict=True)
             ]
         )
+        pattern = getattr(cal, "pattern", None)
         return cls(
             m=m,
             cov=cov,
@@ -127,7 +139,10 @@ class ViewObservation:
             std_px=float(cal.std_px),
             extra_var_px2=float(cal.std_distortion_px) ** 2,
             common_std_px=float(cal.std_camera_px),
-            dof=float(cal.dof),
+            dof=_dof_without_pattern(cal),
+            angle_std_rad=0.0
+            if pattern is None
+            else math.radians(float(pattern.angle_std_deg)),
             image_size=tuple(int(v) for v in cal.image_size),
             label=label,
         )
@@ -173,7 +188,17 @@ class ViewObservation:
     def _from_board(cls, cal, label: str) -> ViewObservation:
         rot = np.asarray(cal.board_fit.rotation, dtype=float)
         common = float(cal.std_camera_px)
-        own = max(float(cal.std_px) ** 2 - common**2, 0.0)
+        pat = float(getattr(cal, "std_pattern_px", 0.0))
+        own = max(float(cal.std_px) ** 2 - common**2 - pat**2, 0.0)
+        pattern = getattr(cal, "pattern", None)
+        extra = {}
+        if pattern is not None and pattern.gradient_px is not None:
+            shape = pattern.shape
+            extra = {
+                "pattern_gradient_px": tuple(float(v) for v in pattern.gradient_px),
+                "pattern_mean": (float(shape.mismatch), float(shape.skew_rad)),
+                "pattern_cov": np.asarray(shape.cov, dtype=float),
+            }
         return cls(
             m=np.array([rot[:, 0], rot[:, 1]]),
             cov=np.zeros((2, 3, 3)),
@@ -183,11 +208,22 @@ class ViewObservation:
             std_px=float(cal.std_px),
             extra_var_px2=own,
             common_std_px=common,
-            dof=float(cal.dof),
+            dof=_dof_without_pattern(cal),
             image_size=tuple(int(v) for v in cal.image_size),
             label=label,
             board=True,
+            **extra,
         )
+
+    def pattern_variance(self) -> float:
+        """This view's pattern part of V[g] if its print were its own (the
+        views of different prints)."""
+        if self.board:
+            if self.pattern_gradient_px is None or self.pattern_cov is None:
+                return 0.0
+            g = np.asarray(self.pattern_gradient_px)
+            return float(g @ self.pattern_cov @ g)
+        return (math.sin(self.angle_rad) * self.angle_std_rad) ** 2
 
     def constraint(self, f: float, c) -> tuple[float, float, np.ndarray]:
         """g(theta), V[g] and dg/d(f, cx, cy) at the focal length ``f`` and the
@@ -246,6 +282,77 @@ class ViewObservation:
 
 
 @dataclass(frozen=True)
+class JointPattern:
+    """The print's angle (and a board's cell) in the joint estimate.
+
+    Attributes:
+        angle_deg (float): the angle between the families (a board: between its
+            cells' edges) the joint estimate holds.
+        angle_std_deg (float): its standard deviation (0: fixed, an exact
+            pattern).
+        angle_dof (float): its degrees of freedom.
+        shared (bool): a shared unknown of the views (its prior the tolerance the
+            views carry); False: fixed at the views' angle.
+        estimated (bool): estimated from the views alone (no prior).
+        cell_mismatch (float | None): a board's printed cell: x/y mismatch.
+        cell_mismatch_std (float): its standard deviation.
+        cell_skew_deg (float | None): its skew (degrees).
+        cell_skew_std_deg (float): its standard deviation.
+        cell_dof (tuple[float, float]): their degrees of freedom.
+        cell_estimated (tuple[bool, bool]): which of the two the views estimated
+            without a prior.
+    """
+
+    angle_deg: float
+    angle_std_deg: float = 0.0
+    angle_dof: float = math.inf
+    shared: bool = False
+    estimated: bool = False
+    cell_mismatch: float | None = None
+    cell_mismatch_std: float = 0.0
+    cell_skew_deg: float | None = None
+    cell_skew_std_deg: float = 0.0
+    cell_dof: tuple[float, float] = (math.inf, math.inf)
+    cell_estimated: tuple[bool, bool] = (False, False)
+
+    def interval(self, confidence: float) -> tuple[float, float]:
+        """angle -+ t sigma (degrees)."""
+        z = quantile(confidence, self.angle_dof)
+        return (
+            self.angle_deg - z * self.angle_std_deg,
+            self.angle_deg + z * self.angle_std_deg,
+        )
+
+    def to_dict(self, confidence: float) -> dict:
+        out = {
+            "angle_deg": _num(self.angle_deg),
+            "angle_std_deg": float(self.angle_std_deg),
+            "angle_dof": _num(self.angle_dof),
+            "angle_ci_deg": [_num(v) for v in self.interval(confidence)],
+            "shared": bool(self.shared),
+            "estimated": bool(self.estimated),
+        }
+        if self.cell_mismatch is not None:
+            z = [quantile(confidence, d) for d in self.cell_dof]
+            out["cell"] = {
+                "mismatch": float(self.cell_mismatch),
+                "mismatch_std": float(self.cell_mismatch_std),
+                "mismatch_ci": [
+                    float(self.cell_mismatch - z[0] * self.cell_mismatch_std),
+                    float(self.cell_mismatch + z[0] * self.cell_mismatch_std),
+                ],
+                "skew_deg": float(self.cell_skew_deg),
+                "skew_std_deg": float(self.cell_skew_std_deg),
+                "skew_ci_deg": [
+                    float(self.cell_skew_deg - z[1] * self.cell_skew_std_deg),
+                    float(self.cell_skew_deg + z[1] * self.cell_skew_std_deg),
+                ],
+                "estimated": [bool(v) for v in self.cell_estimated],
+            }
+        return out
+
+
+@dataclass(frozen=True)
 class JointCalibration:
     """The result of :func:`fuse_views`.
 
@@ -295,6 +402,18 @@ class JointCalibration:
     view_std_px: list[float] = field(default_factory=list)
     principal_point_dof: tuple[float, float] | None = None
     iterations: int = 0
+    std_pattern_px: float = 0.0
+    pattern: JointPattern = field(default_factory=lambda: JointPattern(math.nan))
+
+    @property
+    def angle_ci_deg(self) -> tuple[float, float]:
+        """The print's angle -+ t sigma at ``confidence``."""
+        return self.pattern.interval(self.confidence)
+
+    @property
+    def angle_ci95_deg(self) -> tuple[float, float]:
+        """The print's angle -+ t_0.975 sigma."""
+        return self.pattern.interval(0.95)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -360,6 +479,12 @@ class JointCalibration:
             "flagged": [self.labels[i] or i for i in self.flagged],
             "views": list(self.labels),
             "principal_point_estimated": bool(self.principal_point_estimated),
+            "std_pattern_px": float(self.std_pattern_px),
+            "angle_deg": _num(self.pattern.angle_deg),
+            "angle_std_deg": float(self.pattern.angle_std_deg),
+            "angle_ci_deg": [_num(v) for v in self.angle_ci_deg],
+            "angle_ci95_deg": [_num(v) for v in self.angle_ci95_deg],
+            "pattern": self.pattern.to_dict(self.confidence),
         }
         if self.principal_point_estimated:
             out["principal_point_px"] = [float(v) for v in self.principal_point_px]
@@ -378,14 +503,34 @@ def _num(v) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def _dof_without_pattern(cal) -> float:
+    """The degrees of freedom of a view's sigma without its pattern part (which
+    has infinite degrees of freedom: Welch-Satterthwaite's denominator is the
+    same without it)."""
+    dof = float(cal.dof)
+    pat = float(getattr(cal, "std_pattern_px", 0.0))
+    std = float(cal.std_px)
+    if not (pat > 0 and math.isfinite(dof) and std > 0):
+        return dof
+    rest = max(std * std - pat * pat, 0.0)
+    return dof * (rest / (std * std)) ** 2
+
+
 def fuse_views(
     views: Sequence[ViewObservation],
     *,
     estimate_principal_point: bool = False,
     confidence: float = 0.95,
     max_iterations: int = 100,
+    estimate_angle: bool = False,
+    one_print: bool = True,
 ) -> JointCalibration:
     """One f (and optionally one principal point) from several views.
+
+    The pattern as made (:mod:`.sharedpattern`): views of one print share its
+    error, so its angle (a board's cell) is one more shared unknown with the
+    views' tolerance as its prior, and the pattern's part of sigma is never
+    reduced by sqrt(N). Exact views (the library's default) have none.
 
     Args:
         views (Sequence[ViewObservation]): the views (at least one; three with
@@ -395,27 +540,57 @@ def fuse_views(
             point. Defaults to False.
         confidence (float): level of ``ci_px``. Defaults to 0.95.
         max_iterations (int): Gauss-Newton steps at most. Defaults to 100.
+        estimate_angle (bool): estimate the print's angle (a board's cell aspect
+            and skew) from the views alone, without the tolerance as a prior
+            (``--angle estimate``); refused when the views cannot separate it
+            from f. Defaults to False.
+        one_print (bool): the views are of one print (its error shared); False:
+            each view's pattern part is its own (views of different prints).
+            Defaults to True.
 
     Returns:
         JointCalibration: the joint estimate, its covariance and the chi^2 test.
 
     Raises:
         InputError: no views, or views of different sizes with
-            ``estimate_principal_point``.
-        NotObservableError: the views cannot pin the principal point down (the
-            message names the degeneracy).
+            ``estimate_principal_point``, or views of one print solved with
+            different angles.
+        NotObservableError: the views cannot pin the principal point down, or
+            (``estimate_angle``) cannot separate f from the angle (the message
+            names the degeneracy).
     """
     views = list(views)
     _check_views(views, estimate_principal_point)
-    fit = _JointFit(views, estimate_principal_point)
-    theta, iterations = fit.solve(max_iterations)
-    g, var, jac = fit.evaluate(theta)
+    blocks = pattern_blocks(views, estimate=estimate_angle, one_print=one_print)
+    fit = _JointFit(views, estimate_principal_point, blocks, not one_print)
+    theta, iterations, fit = _solve_separating(fit, max_iterations)
+    g, var, jac, nu = fit.evaluate(theta)
     w = 1.0 / var
     normal = _normal_matrix(jac, w)
-    _check_observable(views, normal, g, float(theta[0]), estimate_principal_point)
-    cov, dof, std = _covariance(views, normal, jac, w, var)
-    test = _chi2_test(g, w, jac, np.array([v.dof for v in views]))
-    return _joint_result(views, theta, (cov, dof, std), test, confidence, iterations)
+    _check_observable(
+        views, normal, g, float(theta[0]), estimate_principal_point, fit.base
+    )
+    unc = _covariance(views, normal, jac, w, var, nu)
+    test = _chi2_test(g, w, jac, nu, len(views))
+    return _joint_result(views, theta, unc, test, confidence, iterations, fit)
+
+
+def _solve_separating(fit: _JointFit, max_iterations: int):
+    """Solve; with a freely estimated angle (cell), refuse views that cannot
+    separate it from f, and keep an undetermined board skew at its prior."""
+    theta, iterations = fit.solve(max_iterations)
+    for k, b in enumerate(fit.blocks):
+        if not any(b.free):
+            continue
+        std = fit.block_std(theta, k)
+        if b.kind == "cell" and not std[1] < b.tolerance[1]:
+            fit = fit.with_block(k, with_prior_on(b, [False, True]))
+            theta, iterations = fit.solve(max_iterations)
+            std = fit.block_std(theta, k)
+        why = separation_message(fit.views, fit.blocks[k], std)
+        if why is not None:
+            raise NotObservableError(why)
+    return theta, iterations, fit
 
 
 def _check_views(views: list[ViewObservation], estimate_principal_point: bool):
@@ -460,48 +635,118 @@ def _normal_matrix(jac: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 class _JointFit:
     """The weighted least squares of the views' constraints in theta = (f) or
-    (f, cx, cy), minimised by Gauss-Newton with step halving."""
+    (f, cx, cy), then each print's shared unknowns (:mod:`.sharedpattern`),
+    with their priors as pseudo-observations, minimised by Gauss-Newton with
+    step halving."""
 
-    def __init__(self, views: list[ViewObservation], estimate_principal_point: bool):
+    def __init__(
+        self,
+        views: list[ViewObservation],
+        estimate_principal_point: bool,
+        blocks=(),
+        independent_pattern: bool = False,
+    ):
         self.views = views
         self.estimate_pp = estimate_principal_point
-        self.p = 3 if estimate_principal_point else 1
+        self.base = 3 if estimate_principal_point else 1
+        self.blocks = list(blocks)
+        self.independent_pattern = independent_pattern
+        self.offsets = []
+        p = self.base
+        for b in self.blocks:
+            self.offsets.append(p)
+            p += b.size
+        self.p = p
+        self.n_prior = sum(len(b.prior_rows) for b in self.blocks)
+
+    def with_block(self, k: int, block) -> _JointFit:
+        """The same fit with block ``k`` replaced."""
+        blocks = list(self.blocks)
+        blocks[k] = block
+        return _JointFit(self.views, self.estimate_pp, blocks, self.independent_pattern)
 
     def start(self) -> np.ndarray:
         """The inverse-variance weighted mean of the views' f (and their mean
-        principal point)."""
+        principal point), the shared unknowns at their priors."""
         fs = np.array([v.focal_px for v in self.views])
         ws = 1.0 / np.array([v.std_px for v in self.views]) ** 2
         f0 = float(np.sum(ws * fs) / np.sum(ws))
         c0 = np.mean([v.principal_point for v in self.views], axis=0)
-        return np.array([f0, *c0]) if self.estimate_pp else np.array([f0])
+        th = [f0, *c0] if self.estimate_pp else [f0]
+        for b in self.blocks:
+            th.extend(float(v) for v in b.start)
+        return np.array(th)
 
-    def evaluate(self, th):
-        """Every view's g, V[g] and dg/dtheta at ``th``."""
+    def _view_rows(self, th):
+        """The views' g, V[g] and dg/dtheta."""
         n = len(self.views)
-        g, var, jac = np.empty(n), np.empty(n), np.empty((n, self.p))
+        g, var, jac = np.empty(n), np.empty(n), np.zeros((n, self.p))
         for i, v in enumerate(self.views):
             c = th[1:3] if self.estimate_pp else v.principal_point
             g[i], var[i], grad = v.constraint(float(th[0]), c)
-            jac[i] = grad[: self.p]
+            jac[i, : self.base] = grad[: self.base]
+            if self.independent_pattern:
+                var[i] += v.pattern_variance()
+        for b, off in zip(self.blocks, self.offsets, strict=True):
+            for i in b.views:
+                v = self.views[i]
+                if b.kind == "angle":
+                    a = float(th[off])
+                    g[i] += math.cos(v.angle_rad) - math.cos(a)
+                    jac[i, off] = math.sin(a)
+                else:
+                    grad = np.asarray(v.pattern_gradient_px, dtype=float)
+                    g[i] -= float(grad @ th[off : off + 2])
+                    jac[i, off : off + 2] = -grad
         return g, var, jac
+
+    def evaluate(self, th):
+        """Every row's g, V[g], dg/dtheta and degrees of freedom: the views',
+        then the priors' (infinite dof)."""
+        g, var, jac = self._view_rows(th)
+        nu = [v.dof for v in self.views]
+        rows_g, rows_j = [], []
+        for b, off in zip(self.blocks, self.offsets, strict=True):
+            for r in b.prior_rows:
+                row = np.zeros(self.p)
+                row[off : off + b.size] = r
+                rows_g.append(float(r @ (th[off : off + b.size] - b.start)))
+                rows_j.append(row)
+        if rows_g:
+            g = np.concatenate([g, rows_g])
+            var = np.concatenate([var, np.ones(len(rows_g))])
+            jac = np.vstack([jac, rows_j])
+            nu += [math.inf] * len(rows_g)
+        return g, var, jac, np.array(nu, dtype=float)
 
     def cost(self, th) -> float:
         """sum g^2 / V[g] (inf for a non-positive f)."""
         if not th[0] > 0:
             return math.inf
-        g, var, _ = self.evaluate(th)
+        g, var, _, _ = self.evaluate(th)
         return float(np.sum(g * g / var))
 
     def gauss_newton_step(self, theta):
         """The Gauss-Newton step at ``theta`` (None when the normal matrix is
         singular)."""
-        g, var, jac = self.evaluate(theta)
+        g, var, jac, _ = self.evaluate(theta)
         w = 1.0 / var
         try:
             return -np.linalg.solve(_normal_matrix(jac, w), jac.T @ (w * g))
         except np.linalg.LinAlgError:
             return None
+
+    def block_std(self, theta, k: int) -> np.ndarray:
+        """Block ``k``'s standard deviations at ``theta`` (inf where the normal
+        matrix is singular)."""
+        _, var, jac, _ = self.evaluate(theta)
+        off, size = self.offsets[k], self.blocks[k].size
+        try:
+            cov = np.linalg.inv(_normal_matrix(jac, 1.0 / var))
+        except np.linalg.LinAlgError:
+            return np.full(size, math.inf)
+        d = np.diag(cov)[off : off + size]
+        return np.where(d > 0, np.sqrt(np.abs(d)), math.inf)
 
     def line_search(self, theta, step, s_now):
         """(lambda, theta + lambda step, its cost) for the first lambda = 1, 1/2,
@@ -528,39 +773,68 @@ class _JointFit:
             if found is None:
                 break
             lam, theta, s_now = found
-            if np.max(np.abs(lam * step)) <= 1e-10 * theta[0]:
+            if np.max(np.abs(lam * step[: self.base])) <= 1e-10 * theta[0] and (
+                np.max(np.abs(lam * step[self.base :]), initial=0.0) <= 1e-13
+            ):
                 break
         return theta, it
 
 
-def _check_observable(views, normal, g, f_hat: float, estimate_principal_point):
+def _check_observable(
+    views, normal, g, f_hat: float, estimate_principal_point, base: int = 1
+):
     """Refuse a joint estimate that is not finite, or a principal point whose
-    weakest direction is looser than MAX_PRINCIPAL_POINT_RELATIVE_STD f."""
+    weakest direction is looser than MAX_PRINCIPAL_POINT_RELATIVE_STD f (in the
+    (f, cx, cy) block: ``base`` parameters before the print's)."""
     p = normal.shape[0]
     if not (np.all(np.isfinite(normal)) and np.all(np.isfinite(g)) and f_hat > 0):
         raise NotObservableError(
-            _degeneracy(views, math.inf, np.full(p, math.nan), f_hat)
+            _degeneracy(views, math.inf, np.full(base, math.nan), f_hat)
             if estimate_principal_point
             else "f is not observable from these views (no finite joint estimate)"
         )
-    lam_n, vec_n = np.linalg.eigh(normal)
-    weakest = 1.0 / math.sqrt(lam_n[0]) if lam_n[0] > 0 else math.inf
-    if estimate_principal_point and not (
+    if not estimate_principal_point:
+        return
+    if p == base:
+        lam_n, vec_n = np.linalg.eigh(normal)
+        weakest = 1.0 / math.sqrt(lam_n[0]) if lam_n[0] > 0 else math.inf
+        direction = vec_n[:, 0]
+    else:
+        try:
+            block = np.linalg.inv(normal)[:base, :base]
+            lam_c, vec_c = np.linalg.eigh(block)
+            weakest = math.sqrt(lam_c[-1]) if lam_c[-1] > 0 else math.inf
+            direction = vec_c[:, -1]
+        except np.linalg.LinAlgError:
+            weakest, direction = math.inf, np.full(base, math.nan)
+    if not (
         math.isfinite(weakest) and weakest < MAX_PRINCIPAL_POINT_RELATIVE_STD * f_hat
     ):
-        raise NotObservableError(_degeneracy(views, weakest, vec_n[:, 0], f_hat))
+        raise NotObservableError(_degeneracy(views, weakest, direction, f_hat))
 
 
-def _covariance(views, normal, jac, w, var) -> tuple[np.ndarray, list[float], float]:
+@dataclass(frozen=True)
+class _Uncertainty:
+    """The joint estimate's covariance (Meier's factor applied), each
+    parameter's degrees of freedom, sigma_f with the part common to all views,
+    and sigma_f's part from the print's prior."""
+
+    cov: np.ndarray
+    dof: list[float]
+    std: float
+    std_pattern: float
+
+
+def _covariance(views, normal, jac, w, var, nu) -> _Uncertainty:
     """The covariance of theta_hat (Meier's factor applied), each parameter's
-    degrees of freedom (Welch-Satterthwaite) and sigma_f with the part common to
-    all views."""
+    degrees of freedom (Welch-Satterthwaite), sigma_f with the part common to
+    all views, and the priors' part of sigma_f (the rows after the views')."""
     p = normal.shape[0]
+    n = len(views)
     cov = np.linalg.inv(normal)
-    # theta_hat - theta = -B g to first order: B's rows give each view's share
+    # theta_hat - theta = -B g to first order: B's rows give each row's share
     b = cov @ (jac.T * w)
-    shares = b * b * var  # (p, n): view i's part of Var[theta_k]
-    nu = np.array([v.dof for v in views])
+    shares = b * b * var  # (p, rows): row i's part of Var[theta_k]
     dof = [_satterthwaite(shares[k], nu) for k in range(p)]
     meier = _meier_factor(shares, nu)
     scale = np.sqrt(meier)
@@ -569,14 +843,17 @@ def _covariance(views, normal, jac, w, var) -> tuple[np.ndarray, list[float], fl
     # a part common to all views (a camera file's) is not reduced by fusing:
     # at most the weighted sum of the views' parts (same sign)
     common = float(
-        np.sum(np.abs(b[0] * jac[:, 0]) * np.array([v.common_std_px for v in views]))
+        np.sum(
+            np.abs(b[0, :n] * jac[:n, 0]) * np.array([v.common_std_px for v in views])
+        )
     )
     var_f = float(cov[0, 0])
     std = math.sqrt(var_f + common**2)
     if common > 0:
         den = float(np.sum(shares[0] ** 2 / nu)) + common**4 / float(np.min(nu))
         dof[0] = (var_f + common**2) ** 2 / den if den > 0 else math.inf
-    return cov, dof, std
+    std_pattern = math.sqrt(max(float(np.sum(shares[0, n:])), 0.0))
+    return _Uncertainty(cov, dof, std, std_pattern)
 
 
 def _meier_factor(shares: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -593,32 +870,35 @@ def _meier_factor(shares: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(meier), meier, 1.0)
 
 
-def _chi2_test(g, w, jac, nu) -> tuple[float, int, float | None, list, list[int]]:
+def _chi2_test(
+    g, w, jac, nu, n_views: int
+) -> tuple[float, int, float | None, list, list[int]]:
     """chi^2, its degrees of freedom, its p-value, each view's deleted residual
-    and the flagged views (the last three only with dof > 0)."""
-    n, p = jac.shape
+    and the flagged views (the last three only with dof > 0); the rows after
+    the first ``n_views`` are the priors'."""
+    rows, p = jac.shape
     e = g * np.sqrt(w)
     chi2_val = float(np.sum(e * e))
-    chi2_dof = n - p
+    chi2_dof = rows - p
     p_value = None
-    residuals = [math.nan] * n
+    residuals = [math.nan] * n_views
     flagged: list[int] = []
     if chi2_dof > 0:
         from scipy.stats import chi2 as chi2_dist
 
         p_value = float(chi2_dist.sf(chi2_val, chi2_dof))
-        residuals, flagged = _flag_views(g, w, jac, nu)
+        residuals, flagged = _flag_views(g, w, jac, nu, n_views)
     return chi2_val, chi2_dof, p_value, residuals, flagged
 
 
 def _joint_result(
-    views, theta, uncertainty, test, confidence: float, iterations: int
+    views, theta, unc: _Uncertainty, test, confidence: float, iterations: int, fit
 ) -> JointCalibration:
     """The :class:`JointCalibration` (refused when sigma_f is too large)."""
-    cov, dof, std = uncertainty
+    cov, dof, std = unc.cov, unc.dof, unc.std
     chi2_val, chi2_dof, p_value, residuals, flagged = test
     f_hat = float(theta[0])
-    estimate_principal_point = len(theta) == 3
+    estimate_principal_point = fit.estimate_pp
     z = quantile(confidence, dof[0])
     pp_std = pp_dof = None
     pp = tuple(float(c) for c in views[0].principal_point)
@@ -652,19 +932,68 @@ def _joint_result(
         view_std_px=[float(v.std_px) for v in views],
         principal_point_dof=pp_dof,
         iterations=iterations,
+        std_pattern_px=unc.std_pattern,
+        pattern=_pattern_result(views, theta, unc, fit),
     )
 
 
-def _flag_views(g, w, jac, nu) -> tuple[list[float], list[int]]:
+def _pattern_result(views, theta, unc: _Uncertainty, fit) -> JointPattern:
+    """The print's angle (a board's cell) as the joint estimate has it: shared
+    and refined by the views, estimated freely, or fixed (exact)."""
+    lines = [v for v in views if not v.board]
+    angle = lines[0].angle_rad if lines else math.pi / 2
+    out = JointPattern(angle_deg=math.degrees(angle))
+    for b, off in zip(fit.blocks, fit.offsets, strict=True):
+        sl = slice(off, off + b.size)
+        est = tuple(float(v) for v in theta[sl])
+        std = tuple(math.sqrt(max(float(c), 0.0)) for c in np.diag(unc.cov)[sl])
+        dof = tuple(float(d) for d in unc.dof[sl])
+        if b.kind == "angle":
+            out = replace(
+                out,
+                angle_deg=math.degrees(est[0]),
+                angle_std_deg=math.degrees(std[0]),
+                angle_dof=dof[0],
+                shared=True,
+                estimated=b.free[0],
+            )
+        else:
+            d = b.base[0] + est[0]
+            s = b.base[1] + est[1]
+            out = replace(
+                out,
+                cell_mismatch=d,
+                cell_mismatch_std=std[0],
+                cell_skew_deg=math.degrees(s),
+                cell_skew_std_deg=math.degrees(std[1]),
+                cell_dof=dof,
+                cell_estimated=b.free,
+                shared=True,
+                estimated=out.estimated or b.free[0],
+            )
+            if not lines:
+                # the cells' edges: 90 degrees less the skew
+                out = replace(
+                    out,
+                    angle_deg=math.degrees(math.acos(s / math.sqrt(1 - d * d))),
+                    angle_std_deg=math.degrees(std[1]),
+                    angle_dof=dof[1],
+                )
+    return out
+
+
+def _flag_views(g, w, jac, nu, n_views: int) -> tuple[list[float], list[int]]:
     """Each view's deleted residual (its constraint against the others' joint
     estimate, standardised; linearised at the joint estimate), and the views that
     disagree: the worst beyond the Bonferroni quantile is flagged and left out,
     and the test repeated on the rest, so that one bad view does not drag the
-    others' residuals."""
-    n, p = jac.shape
-    active = np.ones(n, dtype=bool)
+    others' residuals. Rows after the first ``n_views`` (the priors) are never
+    flagged."""
+    rows, p = jac.shape
+    is_view = np.arange(rows) < n_views
+    active = np.ones(rows, dtype=bool)
     flagged: list[int] = []
-    residuals = [math.nan] * n
+    residuals = [math.nan] * n_views
     first = True
     while active.sum() > p:
         ja, wa, ga = jac[active], w[active], g[active]
@@ -677,18 +1006,18 @@ def _flag_views(g, w, jac, nu) -> tuple[list[float], list[int]]:
         step = -cov @ (ja.T @ (wa * ga))
         e = (g + jac @ step) * np.sqrt(w)
         hat = w * np.einsum("ip,pq,iq->i", jac, cov, jac)
-        t = np.full(n, np.nan)
+        t = np.full(rows, np.nan)
         with np.errstate(divide="ignore", invalid="ignore"):
             # active views: deleted residual e / sqrt(1 - h); left-out views: their
             # prediction error from the active ones, e / sqrt(1 + h)
             t = np.where(active, e / np.sqrt(1 - hat), e / np.sqrt(1 + hat))
         t = np.where(active & (hat >= 1 - 1e-9), np.nan, t)
         if first:
-            residuals = [float(v) for v in t]
+            residuals = [float(v) for v in t[:n_views]]
             first = False
-        k = int(active.sum())
+        k = int((active & is_view).sum())
         z = np.array([quantile(1 - FLAG_LEVEL / k, v) for v in nu])
-        score = np.where(active & np.isfinite(t), np.abs(t) / z, -np.inf)
+        score = np.where(active & is_view & np.isfinite(t), np.abs(t) / z, -np.inf)
         worst = int(np.argmax(score))
         if not score[worst] > 1:
             break

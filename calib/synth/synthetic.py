@@ -347,9 +347,11 @@ def render_design(
     stroke: float = 0.06,
     background: float = 0.12,
     clutter: int = 0,
+    print_affine: np.ndarray | None = None,
     **kwargs,
 ) -> SyntheticImage:
-    """Render a :class:`~..pattern.Design` (white plate, black strokes).
+    """Render a :class:`~..pattern.Design` (white plate, black strokes), as
+    designed or as a mis-made print of it.
 
     Args:
         design (Design): the pattern (``stroke_polygons()``, ``T_cam_plate``,
@@ -362,6 +364,11 @@ def render_design(
         background (float): background grey level. Defaults to 0.12.
         clutter (int): number of random dark background lines on the plate border
             region (outliers). Defaults to 0.
+        print_affine (ndarray (2, 2) | None): a mis-made print: every plate point
+            p (strokes, plate, clutter) is printed at A p (about the plate origin;
+            :func:`printer_affine` builds A from a printer's scales and skew). The
+            truth (segments, vanishing points, ``angle_deg``) is the print's.
+            Defaults to None (the design itself).
         **kwargs: passed to :func:`render_polygons` (supersample, blur_px, noise,
             rng, bit_depth).
 
@@ -370,6 +377,11 @@ def render_design(
     """
     cam = camera or design.camera
     T = np.asarray(design.T_cam_plate, dtype=float)
+    if print_affine is not None:
+        # the print's plate points A p, seen at the design's pose
+        A = np.asarray(print_affine, dtype=float)
+        T = T.copy()
+        T[:3, :2] = T[:3, :2] @ A
     roll = roll_matrix(math.radians(roll_deg))
     layers = [(plate, [design.plate.corners()])]
     if clutter:
@@ -402,11 +414,38 @@ def render_design(
         )
         for fam in design.families
     ]
-    vps = []
+    vps, dirs = [], []
     for fam in design.families:
         d3 = roll @ (T[:3, :2] @ fam.direction)
         vps.append(cam.project(d3))
-    return SyntheticImage(img, cam, segs, np.array(vps), float(design.alpha_deg))
+        dirs.append(d3 / np.linalg.norm(d3))
+    angle = float(design.alpha_deg)
+    if print_affine is not None:
+        angle = math.degrees(math.acos(float(np.clip(dirs[0] @ dirs[1], -1, 1))))
+    return SyntheticImage(img, cam, segs, np.array(vps), angle)
+
+
+def printer_affine(
+    scale_x: float = 1.0,
+    scale_y: float = 1.0,
+    skew_deg: float = 0.0,
+    bed_angle_deg: float = 0.0,
+) -> np.ndarray:
+    """A mis-made print's affine map A (2, 2) in plate coordinates: the machine
+    scales its x axis by ``scale_x`` and its y axis by ``scale_y``, and its axes
+    meet at 90 degrees - ``skew_deg`` (> 0: the printed angle between plate x
+    and y is acute, so the lower-left corner of a printed square is acute); the
+    plate's x axis lies at ``bed_angle_deg`` from the machine's x
+    (counter-clockwise seen from the printed face). The whole print's rotation
+    is left out (the pose absorbs it).
+
+    Machine frame: A_m = [[sx, sy sin k], [0, sy cos k]]; in plate coordinates
+    A = R(phi)^T A_m R(phi)."""
+    k = math.radians(skew_deg)
+    Am = np.array([[scale_x, scale_y * math.sin(k)], [0.0, scale_y * math.cos(k)]])
+    c, s = math.cos(math.radians(bed_angle_deg)), math.sin(math.radians(bed_angle_deg))
+    R = np.array([[c, -s], [s, c]])
+    return R.T @ Am @ R
 
 
 def checkerboard_polygons(
@@ -450,13 +489,16 @@ def render_checkerboard(
     distance_mm: float = 400.0,
     board_yaw_deg: float = 0.0,
     roll_deg: float = 0.0,
+    print_affine: np.ndarray | None = None,
     **kwargs,
 ) -> SyntheticImage:
     """Render a checkerboard tilted about the camera x axis by ``beta_deg``.
 
     The board's first edge direction is turned by ``board_yaw_deg`` in its plane
     (0 puts it along the tilt axis; a yaw keeps both families' vanishing points
-    finite).
+    finite). ``print_affine`` (2, 2): a mis-made print, every board point p
+    printed at A p (in the board's own frame, before the yaw; see
+    :func:`printer_affine`).
 
     Returns:
         SyntheticImage: with the corner-line families as ``segments``.
@@ -468,6 +510,9 @@ def render_checkerboard(
     Rz = np.eye(4)
     Rz[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
     T = T @ Rz
+    if print_affine is not None:
+        T = T.copy()
+        T[:3, :2] = T[:3, :2] @ np.asarray(print_affine, dtype=float)
     cells, corners = checkerboard_polygons(rows, cols, square_mm, angle_deg=angle_deg)
     margin = square_mm * 0.6
     e1 = np.array([1.0, 0.0])
