@@ -10,8 +10,10 @@ The public API (imported lazily, so that ``import focalgrid.calib`` stays light)
 - :func:`calibrate` — focal length with a confidence interval from one image of
   the pattern or a checkerboard (:mod:`.pipeline`);
 - :class:`CalibrationOptions` — its settings, one options object per stage:
-  :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`
-  (:mod:`.options`); :class:`Target` says what the image shows;
+  :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`,
+  :class:`PatternOptions` (the pattern as made: exact by default, the reference
+  square's readings, or a process's default tolerance) (:mod:`.options`);
+  :class:`Target` says what the image shows;
 - :class:`Calibration` — the result: f, sigma and its parts, the interval, the
   vanishing points and lines, ``to_dict()`` for JSON (:mod:`.result`);
 - :class:`PhotoSetup`, :func:`photo_options`, :func:`calibrate_photo` and
@@ -40,6 +42,7 @@ _EXPORTS = {
     "DetectionOptions": ".options",
     "FocalOptions": ".options",
     "LensOptions": ".options",
+    "PatternOptions": ".options",
     "Target": ".options",
     "PhotoSetup": ".photo",
     "PhotoCalibration": ".photo",

@@ -8,7 +8,13 @@ import json
 
 from .views import expand_images, print_view, view_json, view_options, wants_frames
 
-__all__ = ["add_arguments", "add_distortion_arguments", "run"]
+__all__ = [
+    "add_arguments",
+    "add_distortion_arguments",
+    "add_pattern_arguments",
+    "angle_arg",
+    "run",
+]
 
 HELP = (
     "recover the focal length (with a confidence interval) from one image, or "
@@ -31,12 +37,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--angle",
-        type=float,
-        default=ALPHA_STAR_DEG,
-        metavar="DEG",
-        help="angle between the two line families on the plate "
-        f"(default alpha* = {ALPHA_STAR_DEG:.8f}; 90 for a checkerboard)",
+        type=angle_arg,
+        default=None,
+        metavar="DEG|estimate",
+        help="angle between the two line families on the plate as designed "
+        f"(default: --design's, else alpha* = {ALPHA_STAR_DEG:.8f}; 90 for a "
+        "checkerboard); 'estimate': estimate the print's angle (a board's cell "
+        "aspect and skew) jointly with f from 2 or more (3 recommended) views of "
+        "one print at different tilts, e.g. 35, 49 and 60 degrees",
     )
+    add_pattern_arguments(parser)
     parser.add_argument(
         "--principal-point",
         default=None,
@@ -109,6 +119,63 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_video_arguments(parser)
 
 
+def angle_arg(text: str) -> float | str:
+    """``--angle``: degrees, or "estimate"."""
+    t = str(text).strip().lower()
+    if t == "estimate":
+        return t
+    try:
+        return float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"the angle must be degrees or 'estimate', got {text!r}"
+        ) from None
+
+
+def add_pattern_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--design``, ``--as-built``, ``--as-built-sigma`` and ``--process``: the
+    pattern as made (docs/as-built.md)."""
+    from ..calib.pattern import DEFAULT_READING_SIGMA_MM, PROCESS_TOLERANCES
+
+    parser.add_argument(
+        "--design",
+        default=None,
+        metavar="FILE",
+        help="the pattern's design JSON (focalgrid design --out): its angle, its "
+        "families' directions on the plate (for the as-built angle) and its "
+        "process",
+    )
+    parser.add_argument(
+        "--as-built",
+        default=None,
+        metavar="X,Y,D1,D2@N|exact",
+        help="the print's reference square as measured (mm, on the printed face as "
+        "the camera sees it: X = AB along plate x, Y = AD up the plate, D1 = AC "
+        "lower-left to upper-right, D2 = BD lower-right to upper-left; N the "
+        "square's nominal side, or @NX,NY): the as-built angle and its own part of "
+        "sigma; type every decimal read (the resolution is taken from them). "
+        "'exact': the geometry is trusted (renders, glass, metrology targets). "
+        "Default: the process's default tolerance (--process)",
+    )
+    parser.add_argument(
+        "--as-built-sigma",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="one reading's standard deviation, the rule's accuracy (default "
+        f"{DEFAULT_READING_SIGMA_MM:g} mm, a steel rule; the typed resolution is "
+        "added to it)",
+    )
+    parser.add_argument(
+        "--process",
+        choices=sorted(PROCESS_TOLERANCES),
+        default=None,
+        help="how the pattern was made, for its default tolerance when nothing is "
+        "measured (default: --design's process, else print); a documented "
+        "assumption, not a measurement: see docs/as-built.md",
+    )
+
+
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     """``--per-frame``, ``--constant-focal``, ``--stream`` and ``--fps`` (a video, or
     several images taken as the frames of a sequence)."""
@@ -149,6 +216,15 @@ def run(args: argparse.Namespace) -> int:
     from ..calib import calibrate
 
     images = expand_images(args.image)
+    if getattr(args, "angle", None) == "estimate" and not (
+        len(images) > 1 or wants_frames(args)
+    ):
+        from ..calib.core import InputError
+
+        raise InputError(
+            "--angle estimate takes two or more views of one print (three "
+            "recommended, at tilts such as 35, 49 and 60 degrees)"
+        )
     if len(images) > 1 or args.principal_point == "estimate" or wants_frames(args):
         from .calibrate_views import run_views
 

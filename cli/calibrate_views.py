@@ -66,7 +66,10 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
     obs = [ViewObservation.from_calibration(cal, label=path) for path, cal in done]
     try:
         joint = fuse_views(
-            obs, estimate_principal_point=estimate, confidence=args.confidence
+            obs,
+            estimate_principal_point=estimate,
+            confidence=args.confidence,
+            estimate_angle=getattr(args, "angle", None) == "estimate",
         )
     except NotObservableError as exc:
         if not left_out:
@@ -114,7 +117,7 @@ def print_joint(joint, *, per_view: bool = True, noun: str = "view") -> None:
     )
     how = (
         f"Student t, {joint.dof:.0f} degrees of freedom"
-        if math.isfinite(joint.dof)
+        if math.isfinite(joint.dof) and joint.dof < 1e6
         else "normal"
     )
     print(f"{joint.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px  ({how})")
@@ -126,6 +129,7 @@ def print_joint(joint, *, per_view: bool = True, noun: str = "view") -> None:
         )
     else:
         print(f"               f is conditional on each {noun}'s principal point")
+    _print_joint_pattern(joint, noun)
     if joint.chi2_dof > 0:
         agree = (
             f"the {noun}s agree with one f"
@@ -157,6 +161,41 @@ def print_joint(joint, *, per_view: bool = True, noun: str = "view") -> None:
         joint.labels, joint.view_focal_px, joint.view_std_px, strict=True
     ):
         print(f"  view         {f:.3f} +- {s:.3f} px  {label}")
+
+
+def _print_joint_pattern(joint, noun: str) -> None:
+    """The print's angle (a board's cell) in the joint estimate, and the
+    pattern's part of its sigma."""
+    pat = joint.pattern
+    if not pat.shared:
+        return
+    lo, hi = joint.angle_ci_deg
+    how = (
+        f"estimated from the {noun}s"
+        if pat.estimated
+        else f"shared by the {noun}s, its tolerance the prior"
+    )
+    print(
+        f"angle          {pat.angle_deg:.4f} deg  (sigma {pat.angle_std_deg:.4f}; "
+        f"{joint.confidence:.0%} [{lo:.4f}, {hi:.4f}]; {how})"
+    )
+    if pat.cell_mismatch is not None:
+        print(
+            f"cell           x/y mismatch {100 * pat.cell_mismatch:+.3f} +- "
+            f"{100 * pat.cell_mismatch_std:.3f} %, skew {pat.cell_skew_deg:+.3f} +- "
+            f"{pat.cell_skew_std_deg:.3f} deg"
+        )
+    if pat.estimated:
+        print(
+            f"               f and the angle from the {noun}s alone (correlation "
+            f"{pat.focal_correlation:+.3f}); f's sigma carries the angle's"
+        )
+        return
+    share = 100 * joint.std_pattern_px / joint.focal_length_px
+    print(
+        f"sigma parts    pattern {joint.std_pattern_px:.3f} px ({share:.3f} % of f; "
+        f"one print's error, shared by every {noun}, not reduced by fusing)"
+    )
 
 
 def run_frames(args: argparse.Namespace, images: list[str]) -> int:
@@ -194,6 +233,7 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
     joint = fuse_views(
         [ViewObservation.from_calibration(r.calibration, r.label) for r in found],
         confidence=args.confidence,
+        estimate_angle=getattr(args, "angle", None) == "estimate",
     )
     if args.json:
         print(json.dumps(_frames_json(results, joint, args.constant_focal)))

@@ -13,6 +13,7 @@ import math
 __all__ = [
     "camera_file_label",
     "expand_images",
+    "pattern_setup",
     "photo_setup",
     "print_view",
     "view_json",
@@ -85,8 +86,10 @@ def view_options(args: argparse.Namespace, image=None):
         pp_source = f"--camera-file {args.camera_file}"
     if args.principal_point is not None:
         pp_source = f"--principal-point {args.principal_point}"
+    angle_deg, pattern = pattern_setup(args)
     base = CalibrationOptions(
-        angle_deg=args.angle,
+        angle_deg=angle_deg,
+        pattern=pattern,
         confidence=args.confidence,
         sensor_width_mm=args.sensor_width,
         detection=DetectionOptions(
@@ -100,6 +103,75 @@ def view_options(args: argparse.Namespace, image=None):
         distortion_option = camera_file_label(args.camera_file, options)
     unc = options.lens.camera_uncertainty
     return options, pp_source, distortion_option, unc
+
+
+def pattern_setup(args: argparse.Namespace):
+    """The designed angle and the :class:`~..calib.PatternOptions` of
+    ``--angle``, ``--design``, ``--as-built``, ``--as-built-sigma`` and
+    ``--process``: the readings, ``exact``, or (nothing measured) the process's
+    default tolerance, the process being ``--process``, else the design's, else
+    print.
+
+    Raises:
+        InputError: conflicting flags, an unreadable design, bad readings.
+    """
+    from ..calib import PatternOptions
+    from ..calib.core import InputError
+    from ..calib.pattern import DEFAULT_READING_SIGMA_MM
+
+    angle = getattr(args, "angle", None)
+    text = getattr(args, "as_built", None)
+    sigma = getattr(args, "as_built_sigma", None)
+    readings = text is not None and text.strip().lower() != "exact"
+    if sigma is not None and not readings:
+        raise InputError(
+            "--as-built-sigma is the readings' accuracy: give the readings with "
+            "--as-built X,Y,D1,D2@N"
+        )
+    if angle == "estimate" and text is not None:
+        raise InputError(
+            "--angle estimate measures the print's angle from the views and "
+            "--as-built gives it: give one (with --as-built, several views refine "
+            "the angle with the readings as its prior)"
+        )
+    if readings and getattr(args, "cell", None) is not None:
+        raise InputError(
+            "give the cells' shape by --cell or by --as-built readings, not both"
+        )
+    angle_deg, directions, design_process = _design_angle(args, angle)
+    if text is None:
+        process = getattr(args, "process", None) or design_process or "print"
+        return angle_deg, PatternOptions.process_default(process, directions)
+    s = DEFAULT_READING_SIGMA_MM if sigma is None else float(sigma)
+    return angle_deg, PatternOptions.from_readings(text, s, directions)
+
+
+def _design_angle(args: argparse.Namespace, angle):
+    """(the designed angle, the families' directions or None, the design's
+    process or None) from ``--design`` and ``--angle``."""
+    from ..calib.core import InputError
+    from ..calib.estimate import ALPHA_STAR_DEG
+
+    path = getattr(args, "design", None)
+    if not path:
+        designed = float(angle) if isinstance(angle, float) else ALPHA_STAR_DEG
+        return designed, None, None
+    if getattr(args, "board", None) or getattr(args, "target", "grid") != "grid":
+        raise InputError(
+            "--design describes the stroke grid; for a checkerboard give its "
+            "readings with --as-built alone"
+        )
+    from ..calib.pattern import Design
+
+    design = Design.load(path)
+    if isinstance(angle, float) and abs(angle - design.alpha_deg) > 1e-6:
+        raise InputError(
+            f"--angle {angle:g} differs from the design's {design.alpha_deg:g} "
+            "degrees: give --angle or --design"
+        )
+    directions = tuple(float(f.direction_deg) for f in design.families)
+    process = (design.extra.get("fabrication") or {}).get("process")
+    return float(design.alpha_deg), directions, process
 
 
 def view_json(cal, pp_source: str, distortion_option: str, unc) -> dict:
@@ -117,7 +189,7 @@ def print_view(cal, pp_source: str, unc) -> None:
     print(f"focal length   {cal.focal_length_px:.3f} px  (sigma {cal.std_px:.3f} px)")
     how = (
         f"Student t, {cal.dof:.0f} degrees of freedom"
-        if math.isfinite(cal.dof)
+        if math.isfinite(cal.dof) and cal.dof < 1e6
         else "normal"
     )
     print(f"{cal.confidence:.0%} interval   [{lo:.3f}, {hi:.3f}] px  ({how})")
@@ -138,15 +210,20 @@ def print_view(cal, pp_source: str, unc) -> None:
         print(d.describe(None if given_ref else cal.focal_length_px))
     else:
         print(f"distortion     {cal.distortion_source} (pinhole)")
-    if cal.distortion is not None or unc is not None:
-        parts = (
-            f"sigma parts    lines {cal.std_lines_px:.3f} px, distortion "
-            f"{cal.std_distortion_px:.3f} px"
-        )
+    pattern = getattr(cal, "pattern", None)
+    if pattern is not None:
+        print(f"pattern        {pattern.describe()}")
+    if cal.distortion is not None or unc is not None or cal.std_pattern_px > 0:
+        parts = f"sigma parts    lines {cal.std_lines_px:.3f} px"
+        if cal.distortion is not None or unc is not None:
+            parts += f", distortion {cal.std_distortion_px:.3f} px"
         if unc is not None:
             why = f" ({unc.method})" if unc.method else ""
             parts += f", camera file {cal.std_camera_px:.3f} px{why}"
+        parts += f", pattern {cal.std_pattern_px:.3f} px"
         print(parts)
+    if pattern is not None and pattern.source != "exact":
+        print(_pattern_line(cal, pattern))
     if cal.board:
         print(f"method         {cal.method}")
     src = "corners" if cal.board else "lines"
@@ -162,6 +239,22 @@ def print_view(cal, pp_source: str, unc) -> None:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
+
+
+def _pattern_line(cal, pattern) -> str:
+    """The printed angle (a board's cell) and the pattern's share of f."""
+    share = 100 * cal.std_pattern_px / cal.focal_length_px
+    if cal.board:
+        return (
+            f"               the pattern's part is {share:.3f} % of f (the printed "
+            "cell's aspect and skew)"
+        )
+    return (
+        f"               the printed angle {pattern.angle_deg:.4f} +- "
+        f"{pattern.angle_std_deg:.4f} deg (designed {pattern.designed_angle_deg:.4f}); "
+        f"df/dalpha {100 * pattern.focal_per_degree:+.2f} % of f per degree; the "
+        f"pattern's part is {share:.3f} % of f"
+    )
 
 
 def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):

@@ -61,6 +61,13 @@ __all__ = [
 MAX_PRINCIPAL_POINT_RELATIVE_STD = 0.02
 #: Tail probability (family-wise, Bonferroni over the views) of the flag test.
 FLAG_LEVEL = 0.05
+#: A print's shared angle is looked for within this many degrees of the views'
+#: (the design's, or the as-built readings'): 2 degrees is a 4 % difference of a
+#: print's x and y scales, far beyond any printer, and beyond it the views'
+#: constraints admit the degenerate solution f -> 0 at the image angle of the
+#: families (90 degrees at the optimal pose), which views that disagree with one
+#: f (a zoom) run to.
+MAX_ANGLE_SHIFT_DEG = 2.0
 
 
 @dataclass(frozen=True)
@@ -301,6 +308,8 @@ class JointPattern:
         cell_dof (tuple[float, float]): their degrees of freedom.
         cell_estimated (tuple[bool, bool]): which of the two the views estimated
             without a prior.
+        focal_correlation (float): the correlation of f with the angle (a
+            board: with the cell's mismatch); 0 when fixed.
     """
 
     angle_deg: float
@@ -314,6 +323,7 @@ class JointPattern:
     cell_skew_std_deg: float = 0.0
     cell_dof: tuple[float, float] = (math.inf, math.inf)
     cell_estimated: tuple[bool, bool] = (False, False)
+    focal_correlation: float = 0.0
 
     def interval(self, confidence: float) -> tuple[float, float]:
         """angle -+ t sigma (degrees)."""
@@ -331,6 +341,7 @@ class JointPattern:
             "angle_ci_deg": [_num(v) for v in self.interval(confidence)],
             "shared": bool(self.shared),
             "estimated": bool(self.estimated),
+            "focal_correlation": float(self.focal_correlation),
         }
         if self.cell_mismatch is not None:
             z = [quantile(confidence, d) for d in self.cell_dof]
@@ -570,7 +581,7 @@ def fuse_views(
     _check_observable(
         views, normal, g, float(theta[0]), estimate_principal_point, fit.base
     )
-    unc = _covariance(views, normal, jac, w, var, nu)
+    unc = _covariance(views, normal, jac, w, var, nu, fit.fixed_angle_std)
     test = _chi2_test(g, w, jac, nu, len(views))
     return _joint_result(views, theta, unc, test, confidence, iterations, fit)
 
@@ -579,6 +590,15 @@ def _solve_separating(fit: _JointFit, max_iterations: int):
     """Solve; with a freely estimated angle (cell), refuse views that cannot
     separate it from f, and keep an undetermined board skew at its prior."""
     theta, iterations = fit.solve(max_iterations)
+    if fit.at_bound(theta):
+        if any(b.kind == "angle" and b.free[0] for b in fit.blocks):
+            raise NotObservableError(
+                "--angle estimate: the views do not agree with one f and one angle "
+                f"(the angle ran more than {MAX_ANGLE_SHIFT_DEG:g} degrees from the "
+                "design's): are they of one print, through one lens at one zoom?"
+            )
+        fit = fit.without_angle()
+        theta, iterations = fit.solve(max_iterations)
     for k, b in enumerate(fit.blocks):
         if not any(b.free):
             continue
@@ -658,6 +678,9 @@ class _JointFit:
             p += b.size
         self.p = p
         self.n_prior = sum(len(b.prior_rows) for b in self.blocks)
+        #: the views' angle's tolerance when it is not a shared unknown but
+        #: propagated (the views disagree: :meth:`without_angle`)
+        self.fixed_angle_std = 0.0
 
     def with_block(self, k: int, block) -> _JointFit:
         """The same fit with block ``k`` replaced."""
@@ -753,12 +776,42 @@ class _JointFit:
         ... that does not raise the cost (None below 1e-6)."""
         lam = 1.0
         while lam > 1e-6:
-            trial = theta + lam * step
+            trial = self.bounded(theta + lam * step)
             s_try = self.cost(trial)
             if s_try <= s_now * (1 + 1e-12):
                 return lam, trial, s_try
             lam *= 0.5
         return None
+
+    def bounded(self, th) -> np.ndarray:
+        """``th`` with each shared angle kept within :data:`MAX_ANGLE_SHIFT_DEG`
+        of the views' angle."""
+        th = np.array(th, dtype=float)
+        bound = math.radians(MAX_ANGLE_SHIFT_DEG)
+        for b, off in zip(self.blocks, self.offsets, strict=True):
+            if b.kind == "angle":
+                a0 = float(b.start[0])
+                th[off] = min(max(th[off], a0 - bound), a0 + bound)
+        return th
+
+    def at_bound(self, th) -> bool:
+        """Whether a shared angle ran to its bound (no minimum inside)."""
+        bound = math.radians(MAX_ANGLE_SHIFT_DEG)
+        return any(
+            abs(float(th[off]) - float(b.start[0])) >= 0.99 * bound
+            for b, off in zip(self.blocks, self.offsets, strict=True)
+            if b.kind == "angle"
+        )
+
+    def without_angle(self) -> _JointFit:
+        """The fit with the angle fixed at the views' (its tolerance then
+        propagated, :func:`_covariance`)."""
+        blocks = [b for b in self.blocks if b.kind != "angle"]
+        fit = _JointFit(self.views, self.estimate_pp, blocks, self.independent_pattern)
+        fit.fixed_angle_std = next(
+            float(b.tolerance[0]) for b in self.blocks if b.kind == "angle"
+        )
+        return fit
 
     def solve(self, max_iterations: int) -> tuple[np.ndarray, int]:
         """theta_hat and the number of steps taken."""
@@ -825,10 +878,14 @@ class _Uncertainty:
     std_pattern: float
 
 
-def _covariance(views, normal, jac, w, var, nu) -> _Uncertainty:
+def _covariance(
+    views, normal, jac, w, var, nu, fixed_angle_std: float = 0.0
+) -> _Uncertainty:
     """The covariance of theta_hat (Meier's factor applied), each parameter's
     degrees of freedom (Welch-Satterthwaite), sigma_f with the part common to
-    all views, and the priors' part of sigma_f (the rows after the views')."""
+    all views, and the priors' part of sigma_f (the rows after the views'; or,
+    the angle fixed, its tolerance ``fixed_angle_std`` propagated with the signed
+    sum of the views' sensitivities: one error in all of them)."""
     p = normal.shape[0]
     n = len(views)
     cov = np.linalg.inv(normal)
@@ -853,7 +910,20 @@ def _covariance(views, normal, jac, w, var, nu) -> _Uncertainty:
         den = float(np.sum(shares[0] ** 2 / nu)) + common**4 / float(np.min(nu))
         dof[0] = (var_f + common**2) ** 2 / den if den > 0 else math.inf
     std_pattern = math.sqrt(max(float(np.sum(shares[0, n:])), 0.0))
+    if fixed_angle_std > 0:
+        # f_hat moves by -sum_v b_v dg_v/dalpha when the views' angle does
+        sens = [math.sin(v.angle_rad) if not v.board else 0.0 for v in views]
+        std_pattern = abs(float(np.sum(b[0, :n] * np.array(sens)))) * fixed_angle_std
+        std, dof[0] = _with_part(std, dof[0], std_pattern)
     return _Uncertainty(cov, dof, std, std_pattern)
+
+
+def _with_part(std: float, dof: float, part: float) -> tuple[float, float]:
+    """sigma with one more part on infinite dof, and Welch-Satterthwaite's dof."""
+    total = math.sqrt(std * std + part * part)
+    if not math.isfinite(dof):
+        return total, dof
+    return total, dof * (total / std) ** 4 if std > 0 else math.inf
 
 
 def _meier_factor(shares: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -942,12 +1012,22 @@ def _pattern_result(views, theta, unc: _Uncertainty, fit) -> JointPattern:
     and refined by the views, estimated freely, or fixed (exact)."""
     lines = [v for v in views if not v.board]
     angle = lines[0].angle_rad if lines else math.pi / 2
-    out = JointPattern(angle_deg=math.degrees(angle))
+    # (an angle fixed at the views' because they disagree keeps its tolerance)
+    out = JointPattern(
+        angle_deg=math.degrees(angle), angle_std_deg=math.degrees(fit.fixed_angle_std)
+    )
     for b, off in zip(fit.blocks, fit.offsets, strict=True):
         sl = slice(off, off + b.size)
         est = tuple(float(v) for v in theta[sl])
         std = tuple(math.sqrt(max(float(c), 0.0)) for c in np.diag(unc.cov)[sl])
         dof = tuple(float(d) for d in unc.dof[sl])
+        c = unc.cov
+        corr = (
+            float(c[0, off] / math.sqrt(c[0, 0] * c[off, off]))
+            if c[off, off] > 0
+            else 0.0
+        )
+        out = replace(out, focal_correlation=corr)
         if b.kind == "angle":
             out = replace(
                 out,

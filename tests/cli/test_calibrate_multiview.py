@@ -47,7 +47,9 @@ def views(tmp_path_factory):
 
 
 def _json(capsys, argv):
-    rc = main(["calibrate", *map(str, argv), "--json", "--no-estimate-distortion"])
+    # renders: the print is the design (--as-built exact), as the library's default
+    argv = [*map(str, argv), "--json", "--no-estimate-distortion"]
+    rc = main(["calibrate", *argv, "--as-built", "exact"])
     out = capsys.readouterr()
     assert rc == 0, out.err
     return json.loads(out.out)

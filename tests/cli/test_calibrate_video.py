@@ -54,6 +54,8 @@ def test_constant_lens_video(tmp_path, capsys):
             "calibrate",
             str(video),
             "--no-estimate-distortion",
+            "--as-built",  # renders: the print is the design
+            "exact",
             "--per-frame",
             str(table),
             "--json",
@@ -99,6 +101,7 @@ def test_zoom_sequence_frames_disagree(tmp_path, capsys):
     pattern = str(tmp_path / "zoom_%04d.png")
     table = tmp_path / "zoom.csv"
     argv = ["calibrate", pattern, "--no-estimate-distortion", "--fps", "25"]
+    argv += ["--as-built", "exact"]  # renders: the print is the design
     rc = main([*argv, "--per-frame", str(table)])
     assert rc == 0
     capsys.readouterr()
@@ -137,6 +140,7 @@ def test_stream_sequence(tmp_path, capsys):
         tables[mode] = tmp_path / f"{mode}.csv"
         extra = ["--stream"] if mode == "stream" else []
         argv = ["calibrate", pattern, "--no-estimate-distortion", *extra]
+        argv += ["--as-built", "exact"]  # renders: the print is the design
         assert main([*argv, "--per-frame", str(tables[mode])]) == 0
         got = capsys.readouterr()
         assert "note: --stream" not in got.err
