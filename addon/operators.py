@@ -409,10 +409,79 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         ),
         default="",
     )
+    as_built_readings: StringProperty(
+        name="As Built X,Y,D1,D2",
+        description=(
+            "The print's reference square as measured, in mm, on the printed face "
+            "as the camera sees it: X = AB along the plate's x, Y = AD up the "
+            "plate, D1 = AC (lower-left to upper-right), D2 = BD (lower-right to "
+            "upper-left); type every decimal read. For a checkerboard: its "
+            "inner-corner rectangle. Empty: not measured (the process's default "
+            "tolerance)"
+        ),
+        default="",
+    )
+    as_built_nominal: StringProperty(
+        name="Nominal Side (mm)",
+        description=(
+            "The reference square's nominal side N (or NX,NY for a rectangle), in mm"
+        ),
+        default="",
+    )
+    as_built_sigma: FloatProperty(
+        name="Reading Sigma (mm)",
+        description=(
+            "One reading's standard deviation, the rule's accuracy (0.2 mm: a "
+            "steel rule; 0.05 mm: a caliper); the typed resolution is added"
+        ),
+        default=0.2,
+        min=0.0,
+        soft_max=1.0,
+    )
+    pattern_process: EnumProperty(
+        name="Made By",
+        description=(
+            "How the pattern was made: its default tolerance when nothing is "
+            "measured (an assumption; measure the reference square to replace it)"
+        ),
+        items=[
+            ("PRINT", "Print", "Printed on paper or film"),
+            ("FDM", "FDM", "3D printed"),
+            ("LASER", "Laser", "Laser engraved or cut"),
+            (
+                "EXACT",
+                "Exact",
+                "A target whose geometry is trusted (a render, glass or a metrology "
+                "target): no pattern part in the interval",
+            ),
+        ],
+        default="PRINT",
+    )
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
+
+    def _pattern(self):
+        """The pattern as made: the readings (with the nominal side), exact, or
+        the process's default tolerance (the command line's --as-built,
+        --as-built-sigma and --process)."""
+        from ..calib import PatternOptions
+        from ..calib.core import InputError
+
+        readings = self.as_built_readings.strip()
+        if readings:
+            nominal = self.as_built_nominal.strip()
+            if not nominal:
+                raise InputError(
+                    "the reference square's readings need its nominal side (mm)"
+                )
+            return PatternOptions.from_readings(
+                f"{readings}@{nominal}", float(self.as_built_sigma)
+            )
+        if self.pattern_process == "EXACT":
+            return PatternOptions.exact()
+        return PatternOptions.process_default(self.pattern_process.lower())
 
     def _photo_setup(self):
         """The photo's set-up from the lens options (the CLI's min-tilt rule)."""
@@ -464,7 +533,11 @@ class FOCALGRID_OT_calibrate_image(bpy.types.Operator):
         try:
             progress(0.1, "calibrating")
             photo = calibrate_photo(
-                path, self._photo_setup(), alpha_deg=p.alpha_deg, **self._target()
+                path,
+                self._photo_setup(),
+                alpha_deg=p.alpha_deg,
+                pattern=self._pattern(),
+                **self._target(),
             )
             settings = photo_camera_settings(photo, self.sensor_width or None)
         except FocalgridError as exc:

@@ -16,7 +16,13 @@ from pathlib import Path
 
 from .camera import COEFFICIENT_NAMES, Distortion, DistortionModel
 from .core import InputError
-from .options import CalibrationOptions, DetectionOptions, LensOptions, Target
+from .options import (
+    CalibrationOptions,
+    DetectionOptions,
+    LensOptions,
+    PatternOptions,
+    Target,
+)
 from .pipeline import calibrate
 from .result import Calibration
 
@@ -248,7 +254,19 @@ class PhotoCalibration:
             f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
             f"({pp[0]:.1f}, {pp[1]:.1f})"
             + (f"; {cal.method}" if cal.board is not None else "")
+            + self._pattern_note()
         )
+
+    def _pattern_note(self) -> str:
+        """The pattern's source and its part of sigma."""
+        pat = self.calibration.pattern
+        if pat is None:
+            return ""
+        source = str(pat.source)
+        if pat.shape.process:
+            source += f" ({pat.shape.process})"
+        share = 100 * self.calibration.std_pattern_px / self.focal_length_px
+        return f"; pattern {source}: {share:.2f} % of f in sigma"
 
     def to_dict(self) -> dict:
         """A JSON-ready summary with the calibration's ``to_dict()``."""
@@ -277,6 +295,7 @@ def calibrate_photo(
     target: Target | str = Target.GRID,
     board: tuple[int, int] | str | None = None,
     cell: tuple[float, float] | str | None = None,
+    pattern: PatternOptions | None = None,
 ) -> PhotoCalibration:
     """Calibrate a photo of the stroke grid or of a checkerboard (principal point
     at the image centre, or as ``setup`` says); the photo is read once.
@@ -294,6 +313,12 @@ def calibrate_photo(
             (cols, rows): every corner is used (implies a checkerboard).
         cell (tuple[float, float] | str | None): the board's cell width and
             height (their ratio matters). Defaults to square.
+        pattern (PatternOptions | None): the pattern as made: the reference
+            square's readings (:meth:`PatternOptions.from_readings`), exact
+            (:meth:`PatternOptions.exact`: a trusted target), or a process's
+            default tolerance. Defaults to the print's default tolerance: a photo
+            shows a print, whose shape is not the design's (unlike
+            :func:`.pipeline.calibrate`, whose default is exact for renders).
 
     Returns:
         PhotoCalibration: the photo's size, the angle, the options and the
@@ -315,6 +340,7 @@ def calibrate_photo(
         angle_deg=angle,
         confidence=confidence,
         detection=DetectionOptions(target=target, board=board, cell=cell),
+        pattern=pattern if pattern is not None else PatternOptions.process_default(),
     )
     options = photo_options(setup, base, image_size=(w, h))
     cal = calibrate(img, options)

@@ -258,8 +258,12 @@ def test_the_matched_camera_sees_the_plate_where_the_renderer_did(
     truth.data.shift_x, truth.data.shift_y = SHIFT
     truth.matrix_world = Matrix(sr["matrix_world"])
     cam_file = _camera_file(tmp_path, sr["K"], PORTRAIT, name="true.yml", fmt="opencv")
+    # a render: its print is the design (Made By: Exact), as verify's
     assert bpy.ops.focalgrid.calibrate_image(
-        filepath=sr["render"], lens_distortion="CAMERA_FILE", camera_file=str(cam_file)
+        filepath=sr["render"],
+        lens_distortion="CAMERA_FILE",
+        camera_file=str(cam_file),
+        pattern_process="EXACT",
     ) == {"FINISHED"}
     matched = sc.camera
     assert matched is not truth
@@ -340,3 +344,65 @@ def test_camera_file_in_no_known_format_is_an_error_and_changes_nothing(
             camera_file=str(path),
         )
     assert _snapshot(bpy) == before
+
+
+def test_the_pattern_as_made_reaches_the_interval(
+    focalgrid_addon, shifted_portrait_render, tmp_path
+):
+    """The four readings (and the nominal side, sigma), Exact and the process's
+    default reach the calibration as the command line's --as-built,
+    --as-built-sigma and --process do: the same f and sigma as calibrate_photo
+    with the same PatternOptions, the source in the panel's result; readings
+    without the nominal side, or inconsistent ones, an ERROR with the scene
+    unchanged."""
+    import bpy
+
+    from focalgrid.calib import PatternOptions
+    from focalgrid.calib.photo import PhotoSetup, calibrate_photo
+
+    sr = shifted_portrait_render
+    alpha = bpy.context.scene.focalgrid.alpha_deg
+    cases = [
+        (
+            {
+                "as_built_readings": "185.2,184.9,261.8,261.7",
+                "as_built_nominal": "185",
+                "as_built_sigma": 0.05,
+            },
+            PatternOptions.from_readings("185.2,184.9,261.8,261.7@185", 0.05),
+        ),
+        ({"pattern_process": "EXACT"}, PatternOptions.exact()),
+        ({"pattern_process": "FDM"}, PatternOptions.process_default("fdm")),
+        ({}, PatternOptions.process_default("print")),
+    ]
+    for props, pattern in cases:
+        assert bpy.ops.focalgrid.calibrate_image(
+            filepath=sr["render"], lens_distortion="NONE", **props
+        ) == {"FINISHED"}
+        p = bpy.context.scene.focalgrid
+        ref = calibrate_photo(
+            sr["render"], PhotoSetup(), alpha_deg=alpha, pattern=pattern
+        )
+        # (the panel's numbers are Blender's float32)
+        assert p.result_f_px == pytest.approx(ref.focal_length_px, rel=1e-6)
+        half = 0.5 * (p.result_ci_high_px_at - p.result_ci_low_px_at)
+        lo, hi = ref.ci_px
+        assert half == pytest.approx(0.5 * (hi - lo), abs=2e-4)
+        assert (ref.calibration.std_pattern_px > 0) == (pattern.source != "exact")
+    for props, match in (
+        ({"as_built_readings": "185.2,184.9,261.8,261.7"}, "nominal side"),
+        (
+            {
+                "as_built_readings": "185.2,184.9,263.8,261.7",
+                "as_built_nominal": "185",
+                "as_built_sigma": 0.05,
+            },
+            "inconsistent",
+        ),
+    ):
+        before = _snapshot(bpy)
+        with pytest.raises(RuntimeError, match=match):
+            bpy.ops.focalgrid.calibrate_image(
+                filepath=sr["render"], lens_distortion="NONE", **props
+            )
+        assert _snapshot(bpy) == before
