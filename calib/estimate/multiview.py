@@ -165,9 +165,11 @@ class ViewObservation:
         dof: float = math.inf,
         image_size=None,
         label: str = "",
+        angle_std_rad: float = 0.0,
     ) -> ViewObservation:
         """From an unbatched :class:`~.focal.FocalEstimate` (line-level
-        simulations), each V[m] times its family's noise ``levels``."""
+        simulations), each V[m] times its family's noise ``levels``;
+        ``angle_std_rad``: the print's angle's tolerance."""
         from .focal import focal_variance
 
         m = np.array([np.asarray(v.m, dtype=float) for v in est.vanishing])
@@ -189,6 +191,7 @@ class ViewObservation:
             dof=float(dof),
             image_size=image_size,
             label=label,
+            angle_std_rad=float(angle_std_rad),
         )
 
     @classmethod
@@ -591,11 +594,16 @@ def _solve_separating(fit: _JointFit, max_iterations: int):
     separate it from f, and keep an undetermined board skew at its prior."""
     theta, iterations = fit.solve(max_iterations)
     if fit.at_bound(theta):
-        if any(b.kind == "angle" and b.free[0] for b in fit.blocks):
+        free = [k for k, b in enumerate(fit.blocks) if b.kind == "angle" and b.free[0]]
+        if free:
+            k = free[0]
+            why = separation_message(fit.views, fit.blocks[k], fit.block_std(theta, k))
             raise NotObservableError(
-                "--angle estimate: the views do not agree with one f and one angle "
-                f"(the angle ran more than {MAX_ANGLE_SHIFT_DEG:g} degrees from the "
-                "design's): are they of one print, through one lens at one zoom?"
+                why
+                or "--angle estimate: the views do not agree with one f and one "
+                f"angle (the angle ran more than {MAX_ANGLE_SHIFT_DEG:g} degrees "
+                "from the design's): are they of one print, through one lens at "
+                "one zoom?"
             )
         fit = fit.without_angle()
         theta, iterations = fit.solve(max_iterations)
