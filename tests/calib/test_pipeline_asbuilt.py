@@ -304,3 +304,54 @@ def test_board_readings_refusals():
                 ),
             ),
         )
+
+
+def test_board_angle_estimate_fits_f_the_aspect_and_the_skew():
+    """Four views of one board print (tilts 30-55 deg, turned -20..40 deg in its
+    plane), first order in each view's cell: f, the cells' mismatch and skew
+    jointly, the truth inside each 95 % interval; from three of them the aspect
+    is no better than the default tolerance, and that is refused."""
+    from focalgrid.calib import DetectionOptions
+    from focalgrid.calib.core import quantile
+
+    A = printer_affine(1.0, 1.003, 0.1)
+    G = A.T @ A
+    d_true = (G[0, 0] - G[1, 1]) / (G[0, 0] + G[1, 1])
+    s_true = math.degrees(2 * G[0, 1] / (G[0, 0] + G[1, 1]))
+    views = []
+    for k, (beta, yaw) in enumerate([(40, 25), (30, -20), (55, 10), (45, 40)]):
+        img = render_checkerboard(
+            BOARD_CAM,
+            rows=ROWS,
+            cols=COLS,
+            square_mm=SQ,
+            beta_deg=beta,
+            distance_mm=380.0,
+            board_yaw_deg=yaw,
+            print_affine=A,
+            noise=0.01,
+            blur_px=0.6,
+            rng=np.random.default_rng(60 + k),
+        ).image
+        cal = calibrate(
+            img,
+            CalibrationOptions(
+                angle_deg=90.0,
+                principal_point=BOARD_CAM.principal_point_px,
+                detection=DetectionOptions(board=BOARD),
+                pattern=PatternOptions.process_default(),
+            ),
+        )
+        views.append(ViewObservation.from_calibration(cal, f"{beta}/{yaw}"))
+    j = fuse_views(views, estimate_angle=True)
+    pat = j.pattern
+    assert pat.cell_estimated == (True, True)
+    lo, hi = j.ci95_px
+    assert lo <= BOARD_CAM.focal_length_px <= hi
+    z = [quantile(0.95, v) for v in pat.cell_dof]
+    assert abs(pat.cell_mismatch - d_true) <= z[0] * pat.cell_mismatch_std
+    assert abs(pat.cell_skew_deg - s_true) <= z[1] * pat.cell_skew_std_deg
+    lo, hi = j.angle_ci95_deg
+    assert lo <= 90.0 - s_true <= hi
+    with pytest.raises(NotObservableError, match="cell's aspect"):
+        fuse_views(views[:3], estimate_angle=True)
