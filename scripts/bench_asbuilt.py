@@ -270,7 +270,9 @@ def _markdown(result: dict) -> str:
             "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for key in ("joint/joint_default", "joint/angle_estimate"):
-            s = summ[key]
+            s = summ.get(key)
+            if s is None:
+                continue
             if not s["n"]:
                 lines.append(f"| {key[6:]} | 0 ({s['failed']} failed) | | | | | | |")
                 continue
@@ -285,6 +287,8 @@ def _markdown(result: dict) -> str:
                 f"{s['angle_std_deg_median']:.4f} deg |"
             )
         lines.append("")
+    if result.get("photos"):
+        lines += _photos_markdown(result["photos"])
     lines += [
         "**Reading the table.** `nominal` is the error a print makes when the design's "
         "angle is taken as exact. At 35 deg a reading's resolution alone (0.1 mm on "
@@ -296,13 +300,129 @@ def _markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+PHOTOS = ROOT.parent / "shared/data/opencv-left"
+TILTED = ("left02", "left05", "left06", "left08", "left09", "left11", "left13")
+
+
+def real_photos(folder: Path) -> dict:
+    """OpenCV's seven tilted sample photos of a printed 9x6 board (reference
+    distortion and principal point, as docs/real-photos.md), each view with the
+    board taken as exact and with the print process's default tolerance, and the
+    seven fused; against the 12-view reference f = 536.45 px (itself an
+    estimate: jackknife sigma 2.23 px)."""
+    from focalgrid.calib import (
+        CalibrationOptions,
+        DetectionOptions,
+        LensOptions,
+        PatternOptions,
+        calibrate,
+    )
+    from focalgrid.calib.camera import Distortion
+    from focalgrid.calib.estimate import ViewObservation, fuse_views
+
+    f_ref, pp = 536.45, (342.05, 235.98)
+    dist = Distortion(-0.2659, -0.0414, 0.0020, -0.0003, 0.2419)
+    out = {"views": {}, "joint": {}}
+    for mode, pattern in (
+        ("exact", PatternOptions.exact()),
+        ("default", PatternOptions.process_default("print")),
+    ):
+        obs = []
+        for name in TILTED:
+            cal = calibrate(
+                folder / f"{name}.jpg",
+                CalibrationOptions(
+                    angle_deg=90.0,
+                    principal_point=pp,
+                    detection=DetectionOptions(board=(9, 6)),
+                    lens=LensOptions(distortion=dist),
+                    pattern=pattern,
+                ),
+            )
+            lo, hi = cal.ci95_px
+            out["views"].setdefault(name, {})[mode] = {
+                "f_px": cal.focal_length_px,
+                "std_px": cal.std_px,
+                "pattern_px": cal.std_pattern_px,
+                "inside": bool(lo <= f_ref <= hi),
+                "z": (cal.focal_length_px - f_ref) / cal.std_px,
+            }
+            obs.append(ViewObservation.from_calibration(cal, name))
+        j = fuse_views(obs)
+        lo, hi = j.ci95_px
+        both = math.hypot(j.std_px, 2.23)
+        out["joint"][mode] = {
+            "f_px": j.focal_length_px,
+            "std_px": j.std_px,
+            "pattern_px": j.std_pattern_px,
+            "ci95_px": [lo, hi],
+            "z_against_reference": (j.focal_length_px - f_ref) / both,
+            "chi2": j.chi2,
+            "chi2_dof": j.chi2_dof,
+            "cell": j.pattern.to_dict(0.95).get("cell"),
+        }
+    return out
+
+
+def _photos_markdown(ph: dict) -> list[str]:
+    lines = [
+        "## OpenCV's sample photos (a printed 9x6 board)",
+        "",
+        "The seven tilted views with the reference distortion and principal point; "
+        "the board taken as exact (as `scripts/real_photos.py`), and with the print "
+        "process's default tolerance (the command line's default). The reference "
+        "f = 536.45 px is itself an estimate (jackknife sigma 2.23 px).",
+        "",
+        "| view | exact: f +- sigma (z) | default: f +- sigma (z) | pattern part |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name, r in ph["views"].items():
+        e, d = r["exact"], r["default"]
+        lines.append(
+            f"| {name} | {e['f_px']:.2f} +- {e['std_px']:.2f} ({e['z']:+.2f}"
+            f"{'' if e['inside'] else ', outside'}) | {d['f_px']:.2f} +- "
+            f"{d['std_px']:.2f} ({d['z']:+.2f}{'' if d['inside'] else ', outside'}) "
+            f"| {d['pattern_px']:.2f} px |"
+        )
+    for mode, j in ph["joint"].items():
+        cell = j.get("cell") or {}
+        extra = (
+            f"; the cells' mismatch {100 * cell['mismatch']:+.3f} +- "
+            f"{100 * cell['mismatch_std']:.3f} %, skew {cell['skew_deg']:+.3f} +- "
+            f"{cell['skew_std_deg']:.3f} deg"
+            if cell
+            else ""
+        )
+        lines.append(
+            f"\n**Seven fused, {mode}:** {j['f_px']:.2f} +- {j['std_px']:.2f} px "
+            f"(pattern part {j['pattern_px']:.2f} px), z against the reference "
+            f"{j['z_against_reference']:+.2f} (both sigmas), chi2 {j['chi2']:.1f} on "
+            f"{j['chi2_dof']}{extra}."
+        )
+    return [*lines, ""]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--prints", type=int, default=40)
     ap.add_argument("--turned", type=int, default=10, help="prints turned on the bed")
     ap.add_argument("--seed", type=int, default=2323)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks")
+    ap.add_argument("--photos", type=Path, default=PHOTOS, help="OpenCV's samples")
+    ap.add_argument(
+        "--photos-only",
+        action="store_true",
+        help="only the sample photos, added to an existing asbuilt.json",
+    )
     args = ap.parse_args(argv)
+    if args.photos_only:
+        path = args.out / "asbuilt.json"
+        result = json.loads(path.read_text())
+        result["photos"] = real_photos(args.photos)
+        path.write_text(json.dumps(result, indent=1))
+        (args.out / "asbuilt.md").write_text(_markdown(result))
+        print(_markdown(result))
+        return 0
     t0 = time.time()
     design = _design()
     rng = np.random.default_rng(args.seed)
@@ -349,6 +469,8 @@ def main(argv=None) -> int:
         else None,
         "rows": sets,
     }
+    if (args.photos / "left02.jpg").is_file():
+        result["photos"] = real_photos(args.photos)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "asbuilt.json").write_text(json.dumps(result, indent=1))
     (args.out / "asbuilt.md").write_text(_markdown(result))
