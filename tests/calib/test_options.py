@@ -72,3 +72,57 @@ def test_check_normalises():
 def test_check_raises_the_input_errors(kw, match):
     with pytest.raises(InputError, match=match):
         CalibrationOptions(**kw).check((W, H))
+
+
+def test_the_pattern_is_exact_by_default_and_its_directions_checked():
+    """The library's default is the design itself (renders: no pattern part);
+    directions must make the angle."""
+    from focalgrid.calib import PatternOptions
+    from focalgrid.calib.pattern import PrintShape
+
+    o = CalibrationOptions().check((W, H))
+    assert o.pattern.source == "exact" and o.pattern.shape.is_exact
+    assert o.pattern.directions(o.angle_deg) == pytest.approx(
+        (90 - ALPHA_STAR_DEG / 2, 90 + ALPHA_STAR_DEG / 2)
+    )
+    assert o.pattern.directions(90.0, checkerboard=True) == (0.0, 90.0)
+    good = PatternOptions(PrintShape.process_default(), (10.0, 10.0 + ALPHA_STAR_DEG))
+    assert CalibrationOptions(pattern=good).check((W, H)).pattern.directions_deg
+    for bad in ((10.0, 80.0), ("a", 1.0), (1.0,)):
+        with pytest.raises(InputError):
+            CalibrationOptions(pattern=PatternOptions(directions_deg=bad)).check((W, H))
+    with pytest.raises(InputError, match="PrintShape"):
+        CalibrationOptions(pattern=PatternOptions(shape="print")).check((W, H))
+
+
+def test_verify_and_the_study_calibrate_renders_as_exact(monkeypatch):
+    """focalgrid verify (addon.verify_steps.calibrate_render) and the study's
+    trials (study.trials.focalgrid_trial) build CalibrationOptions whose pattern
+    is exact: their renders' print is the design."""
+    import focalgrid.calib.pipeline as pipeline
+    from focalgrid.addon.verify_steps import calibrate_render
+    from focalgrid.study.trials import focalgrid_trial
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(image, options=None):
+        seen.append(options)
+        raise Stop
+
+    monkeypatch.setattr(pipeline, "calibrate", fake)
+    with pytest.raises(Stop):
+        calibrate_render(
+            {
+                "render": "x.png",
+                "alpha_deg": ALPHA_STAR_DEG,
+                "principal_point_px": [479.5, 269.5],
+                "confidence": 0.95,
+            }
+        )
+    with pytest.raises(Stop):
+        focalgrid_trial(fake, "x.png", alpha_deg=ALPHA_STAR_DEG, principal_point=(1, 2))
+    assert len(seen) == 2
+    assert all(o.pattern.source == "exact" for o in seen)
