@@ -452,9 +452,14 @@ class PrintShape:
             )
         r = self.readings
         sd = np.sqrt(np.diag(self.cov))
+        typed = ", ".join(
+            f"{v:.{max(0, round(-math.log10(q))) if q > 0 else 3}f}"
+            for v, q in zip(r.lengths_mm, r.resolution_mm, strict=True)
+        )
+        nx, ny = r.nominal_mm
+        what = "square" if nx == ny else "rectangle"
         return (
-            f"readings {', '.join(f'{v:g}' for v in r.lengths_mm)} mm of a "
-            f"{r.nominal_mm[0]:g} x {r.nominal_mm[1]:g} mm square: x/y mismatch "
+            f"readings {typed} mm of a {nx:g} x {ny:g} mm {what}: x/y mismatch "
             f"{100 * self.mismatch:+.3f} +- {100 * sd[0]:.3f} %, skew "
             f"{self.skew_deg:+.3f} +- {math.degrees(sd[1]):.3f} deg, scale "
             f"{self.scale_x:.4f} x {self.scale_y:.4f} (residual z = {r.z:+.2f})"
