@@ -394,6 +394,11 @@ class JointCalibration:
         view_focal_px (list[float]): each view's own f (for the report).
         view_std_px (list[float]): each view's own sigma.
         iterations (int): Gauss-Newton steps.
+        std_pattern_px (float): the part of ``std_px`` from the print's
+            tolerance (its prior; one error shared by the views, not reduced by
+            fusing; 0 for an exact pattern or with ``estimate_angle``).
+        pattern (JointPattern): the print's angle (a board's cell) as the joint
+            estimate holds it (``angle_ci_deg``, ``angle_ci95_deg``).
     """
 
     focal_length_px: float
