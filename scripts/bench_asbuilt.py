@@ -114,7 +114,7 @@ def run_print(design, A, rng, seed: int) -> dict:
     f_true = cam.focal_length_px
     modes = _modes(A, rng)
     out = {"tilts": {}, "truth_angle_deg": None}
-    views = []
+    views, true_views = [], []
     for k, tilt in enumerate(TILTS):
         beta = design.beta_deg if tilt is None else tilt
         d = replace(
@@ -129,11 +129,12 @@ def run_print(design, A, rng, seed: int) -> dict:
         )
         out["truth_angle_deg"] = si.angle_deg
         row = {}
-        for name, pattern in modes.items():
+        for name, pattern in [*modes.items(), ("true_angle", None)]:
+            # true_angle: the print's own angle given, exact (the lines' part alone)
             opts = CalibrationOptions(
-                angle_deg=design.alpha_deg,
+                angle_deg=design.alpha_deg if pattern is not None else si.angle_deg,
                 principal_point=cam.principal_point_px,
-                pattern=pattern,
+                pattern=pattern if pattern is not None else modes["nominal"],
             )
             try:
                 cal = calibrate(si.image, opts)
@@ -143,11 +144,17 @@ def run_print(design, A, rng, seed: int) -> dict:
             row[name] = _record(cal, f_true)
             if name == "default":
                 views.append(ViewObservation.from_calibration(cal, f"{beta:.1f}"))
+            if name == "true_angle":
+                true_views.append(ViewObservation.from_calibration(cal, f"{beta:.1f}"))
         out["tilts"][f"{beta:.1f}"] = row
     out["joint"] = {}
-    for name, estimate in (("joint_default", False), ("angle_estimate", True)):
+    for name, estimate, vs in (
+        ("joint_default", False, views),
+        ("angle_estimate", True, views),
+        ("joint_true_angle", False, true_views),
+    ):
         try:
-            j = fuse_views(views, estimate_angle=estimate)
+            j = fuse_views(vs, estimate_angle=estimate)
         except FocalgridError as exc:
             out["joint"][name] = {"error": str(exc)}
             continue
@@ -186,9 +193,12 @@ def _summary(rows: list[dict], keys: list[str]) -> dict:
             continue
         e = np.abs([x["error_pct"] for x in ok])
         k_in = sum(x["inside"] for x in ok)
+        z = np.array([x["error_pct"] / x["std_pct"] for x in ok])
         rec = {
             "n": len(ok),
             "failed": failed,
+            "z_mean": float(z.mean()),
+            "z_sd": float(z.std(ddof=1)) if len(z) > 1 else math.nan,
             "max_abs_error_pct": float(e.max()),
             "median_abs_error_pct": float(np.median(e)),
             "within_0.1pct": float(np.mean(e <= 0.1)),
@@ -216,10 +226,10 @@ def _get(row: dict, key: str):
 
 def _keys(rows) -> list[str]:
     tilts = list(rows[0]["tilts"])
-    keys = [
-        f"{t}/{m}" for t in tilts for m in ("nominal", "rounded", "noisy", "default")
-    ]
-    return [*keys, "joint/joint_default", "joint/angle_estimate"]
+    modes = ("nominal", "rounded", "noisy", "default", "true_angle")
+    keys = [f"{t}/{m}" for t in tilts for m in modes]
+    joints = ("joint_default", "angle_estimate", "joint_true_angle")
+    return [*keys, *(f"joint/{j}" for j in joints)]
 
 
 def _markdown(result: dict) -> str:
@@ -243,8 +253,9 @@ def _markdown(result: dict) -> str:
         lines += [f"## {title}", ""]
         lines += [
             "| tilt | mode | n | median abs error | max abs error | within 0.1 % | "
-            "coverage (Wilson) | pattern part of sigma (mean / max, % of f) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "coverage (Wilson) | z mean / sd | pattern part of sigma (mean / max, % "
+            "of f) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for key, s in summ.items():
             where, name = key.split("/")
@@ -260,16 +271,21 @@ def _markdown(result: dict) -> str:
                 f"| {where} | {name} | {s['n']} | {s['median_abs_error_pct']:.3f} % | "
                 f"{s['max_abs_error_pct']:.3f} % | {100 * s['within_0.1pct']:.0f} % | "
                 f"{100 * s['coverage95']:.1f} % ({100 * lo:.0f}-{100 * hi:.0f}) | "
+                f"{s['z_mean']:+.2f} / {s['z_sd']:.2f} | "
                 f"{s['pattern_pct_mean']:.3f} / {s['pattern_pct_max']:.3f} |"
             )
         lines += [
             "",
             "| three tilts jointly | n | median abs error | max abs error | "
-            "within 0.3 % | f coverage (Wilson) | angle coverage (Wilson) | "
-            "angle sigma (median) |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "within 0.3 % | f coverage (Wilson) | f's z mean / sd | angle coverage "
+            "(Wilson) | angle sigma (median) |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
-        for key in ("joint/joint_default", "joint/angle_estimate"):
+        for key in (
+            "joint/joint_default",
+            "joint/angle_estimate",
+            "joint/joint_true_angle",
+        ):
             s = summ.get(key)
             if s is None:
                 continue
@@ -278,13 +294,17 @@ def _markdown(result: dict) -> str:
                 continue
             lo, hi = s["coverage95_wilson"]
             alo, ahi = s["angle_coverage95_wilson"]
+            angle = (
+                f"{100 * s['angle_coverage95']:.1f} % ({100 * alo:.0f}-{100 * ahi:.0f})"
+                f" | {s['angle_std_deg_median']:.4f} deg"
+                if s["angle_std_deg_median"] > 0
+                else "(given) | 0"
+            )
             lines.append(
                 f"| {key[6:]} | {s['n']} | {s['median_abs_error_pct']:.4f} % | "
                 f"{s['max_abs_error_pct']:.4f} % | {100 * s['within_0.3pct']:.0f} % | "
                 f"{100 * s['coverage95']:.1f} % ({100 * lo:.0f}-{100 * hi:.0f}) | "
-                f"{100 * s['angle_coverage95']:.1f} % "
-                f"({100 * alo:.0f}-{100 * ahi:.0f}) | "
-                f"{s['angle_std_deg_median']:.4f} deg |"
+                f"{s['z_mean']:+.2f} / {s['z_sd']:.2f} | {angle} |"
             )
         lines.append("")
     if result.get("photos"):
