@@ -241,8 +241,11 @@ def test_lens_cli_on_the_sample_photos(tmp_path, capsys):
     assert rc == 0 and got["camera_uncertainty"].startswith("jackknife")
     # (since issue 13 the corners' part is the row/column jackknife, larger here)
     assert got["std_camera_px"] > 0 and got["std_lines_px"] > 0
+    # (since issue 23 a photo's print carries its default tolerance too)
+    assert got["std_pattern_px"] > 0 and got["pattern"]["source"] == "default"
     assert got["std_px"] == pytest.approx(
-        math.hypot(got["std_lines_px"], got["std_camera_px"]), rel=1e-9
+        math.hypot(got["std_lines_px"], got["std_camera_px"], got["std_pattern_px"]),
+        rel=1e-9,
     )
     assert got["ci95_px"][0] <= 536.45 <= got["ci95_px"][1]
     rc = main([*cmd, "--camera-file", str(out), "--json", "--no-camera-uncertainty"])
