@@ -99,34 +99,119 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     return to_grey(read_image(image))
 
 
+#: The default pixel limit (width x height) of an image or a video frame: the
+#: largest camera sensors sold make 150-200 MP (medium format, 2024), and a
+#: calibration costs about :data:`BYTES_PER_PIXEL` bytes of memory per pixel
+#: (``benchmarks/memory.md``), so 200 MP needs about 1 GB. Raise it with
+#: :func:`set_max_pixels` (the command line's ``--max-pixels``).
+DEFAULT_MAX_PIXELS = 200_000_000
+#: Peak memory of a calibration per pixel of the image (``benchmarks/memory.md``).
+BYTES_PER_PIXEL = 5
+
+#: An image file may hold at most this many bytes per pixel of the limit (16-bit
+#: RGBA without compression, the largest OpenCV reads, is 8).
+MAX_FILE_BYTES_PER_PIXEL = 8
+
+_max_pixels = DEFAULT_MAX_PIXELS
+
+
+def set_max_pixels(limit: int | None) -> int:
+    """Set the pixel limit of :func:`read_image` and video frames (None: the
+    default); returns the limit now in force.
+
+    Raises:
+        InputError: a limit that is not a positive whole number.
+    """
+    global _max_pixels
+    if limit is None:
+        _max_pixels = DEFAULT_MAX_PIXELS
+        return _max_pixels
+    if isinstance(limit, bool) or not float(limit) >= 1 or limit != int(limit):
+        raise InputError(f"the pixel limit must be a positive integer, got {limit!r}")
+    _max_pixels = int(limit)
+    return _max_pixels
+
+
+def max_pixels() -> int:
+    """The pixel limit in force (:func:`set_max_pixels`)."""
+    return _max_pixels
+
+
+def check_pixels(width: int, height: int, what: str) -> None:
+    """Refuse an image (or a frame) of ``width`` x ``height`` beyond the pixel
+    limit, or of no pixels, before it is decoded.
+
+    Raises:
+        InputError: naming ``what``, the size, the limit and what to do.
+    """
+    w, h = int(width), int(height)
+    if w <= 0 or h <= 0:
+        raise InputError(f"{what} says it is {w}x{h} px: the file is damaged")
+    n = w * h
+    if n > _max_pixels:
+        need = n * BYTES_PER_PIXEL / 1e9
+        raise InputError(
+            f"{what} is {w}x{h} px ({n / 1e6:.0f} MP), above the limit of "
+            f"{_max_pixels / 1e6:.0f} MP (about {need:.1f} GB of memory would be "
+            "needed): downscale it, or raise the limit with --max-pixels"
+        )
+
+
 def read_image(path: str | os.PathLike) -> np.ndarray:
     """The image file as OpenCV decodes it, unchanged (8/16-bit or float, grey or
     BGR(A)): what :func:`load_image` turns into grey.
 
+    The size in the file's header is checked against the pixel limit
+    (:func:`check_pixels`) before anything is decoded; what the decoder prints
+    (libpng, libtiff) is caught and put into the error.
+
     Raises:
-        InputError: if the file is missing, unreadable or not an image.
+        InputError: if the file is missing, unreadable, beyond the pixel limit
+            or not an image.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise InputError(f"expected an image path or array, got {type(path).__name__}")
     import cv2
 
+    from .decoders import native_messages
+    from .fileio import describe_os_error
+    from .imageheader import HEADER_BYTES, header_size
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"no such image file: {path}")
-    if path.suffix.lower() == ".exr":
-        os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
     try:
+        if path.is_dir():
+            raise InputError(f"{path} is a folder, not an image file")
+        if not path.is_file():
+            raise InputError(f"no such image file: {path}")
+        if path.suffix.lower() == ".exr":
+            os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
+        with open(path, "rb") as fh:
+            head = fh.read(HEADER_BYTES)
+            if not head:
+                raise InputError(f"{path} is empty")
+            size = header_size(head)
+            if size is not None:
+                check_pixels(*size, f"the image {path}")
+            n_bytes = os.fstat(fh.fileno()).st_size
+            if n_bytes > MAX_FILE_BYTES_PER_PIXEL * _max_pixels + HEADER_BYTES:
+                raise InputError(
+                    f"the image {path} is {n_bytes / 1e9:.1f} GB, more than an "
+                    f"image of {_max_pixels / 1e6:.0f} MP (the pixel limit) can "
+                    "be: raise the limit with --max-pixels"
+                )
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    if data.size == 0:
-        raise InputError(f"{path} is empty")
-    try:
-        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
-    except cv2.error:
-        img = None
+        raise InputError(f"cannot read {path}: {describe_os_error(exc)}") from exc
+    with native_messages() as said:
+        try:
+            img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
+        except cv2.error:
+            img = None
+    del data
     if img is None:
-        raise InputError(f"{path} is not an image OpenCV can read")
+        why = f" ({said.summary()})" if said.text.strip() else ""
+        raise InputError(f"{path} is not an image OpenCV can read{why}")
+    check_pixels(img.shape[1], img.shape[0], f"the image {path}")
     return img
 
 
