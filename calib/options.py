@@ -143,12 +143,27 @@ class LensOptions:
         """Whether a distortion is given or estimated (the lines are curved)."""
         return self.distortion is not None or self.estimate is not None
 
-    def check(self) -> LensOptions:
-        """The options validated: the model an enum.
+    def check(
+        self,
+        image_size: tuple[int, int] | None = None,
+        principal_point: tuple[float, float] | None = None,
+    ) -> LensOptions:
+        """The options validated: the model an enum; a given distortion with its
+        own focal length (``@F``, a camera file's) plausible for an image of
+        ``image_size`` about ``principal_point`` (it does not fold over inside
+        the image, :meth:`~.camera.Distortion.check_plausible`).
 
         Raises:
-            InputError: an unknown model, or both a distortion and its estimate.
+            InputError: an unknown model, both a distortion and its estimate, or
+                a distortion no lens has.
         """
+        d = self.distortion
+        if (
+            image_size is not None
+            and getattr(d, "reference_focal_px", None)
+            and hasattr(d, "check_plausible")
+        ):
+            d.check_plausible(*image_size, principal_point)
         try:
             model = (
                 None
@@ -251,13 +266,14 @@ class CalibrationOptions:
         confidence = _number(self.confidence, "confidence")
         if not (0.0 < confidence < 1.0):
             raise InputError(f"confidence must be in (0, 1), got {confidence:g}")
+        pp = _principal_point(self.principal_point, image_size)
         return replace(
             self,
             angle_deg=angle_deg,
             confidence=confidence,
-            principal_point=_principal_point(self.principal_point, image_size),
+            principal_point=pp,
             detection=self.detection.check(),
-            lens=self.lens.check(),
+            lens=self.lens.check(image_size, pp),
             focal=self.focal.check(),
         )
 

@@ -175,6 +175,7 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
     est = sol.estimate
     f_hat = float(est.focal_length_px)
     f_ref = _check_observable(est, alpha, o.angle_deg, f0, (W, H))
+    _check_given_distortion(o, f_hat, (W, H))
     tilt = _tilt_deg(est.vanishing[0].m, est.vanishing[1].m)
     # step 6: sigma's parts
     budget = uncertainty_budget(
@@ -208,6 +209,27 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         detected_segments=detected,
         detected_family_sizes=(len(det.families[0]), len(det.families[1])),
     )
+
+
+def _check_given_distortion(
+    o: CalibrationOptions, focal_px: float, size: tuple[int, int]
+) -> None:
+    """A given distortion normalised by the focal length being estimated (no
+    ``@F``) is checked once f is solved: it must not fold over inside the image
+    (:meth:`~.camera.Distortion.check_plausible`; with ``@F`` or a camera file
+    :meth:`.options.LensOptions.check` did it already)."""
+    d = o.lens.distortion
+    if (
+        hasattr(d, "check_plausible")
+        and getattr(d, "reference_focal_px", None) is None
+        and math.isfinite(focal_px)
+    ):
+        d.check_plausible(
+            *size,
+            o.principal_point,
+            focal_px,
+            what=f"the lens distortion at the solved f = {focal_px:.1f} px",
+        )
 
 
 def _result(
@@ -498,6 +520,7 @@ def _calibrate_board(
         cell=cell,
         f0=f0,
     )
+    _check_given_distortion(o, float(fit.focal_length_px), (W, H))
     budget = _board_budget(corners, fit, o, cell)
     f_hat, std = fit.focal_length_px, budget.std_px
     if not (math.isfinite(std) and std < MAX_RELATIVE_STD * f_hat):

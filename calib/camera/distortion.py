@@ -44,6 +44,14 @@ from ..core import InputError
 #: Names of the five coefficients, in OpenCV's order.
 COEFFICIENT_NAMES: tuple[str, ...] = ("k1", "k2", "p1", "p2", "k3")
 
+#: A distortion may move the image's corner at most this factor closer to or
+#: farther from the principal point (:meth:`Distortion.check_plausible`). Real
+#: lenses that OpenCV's model describes stay within 3x (a 150-degree wide-angle
+#: lens: about 2.5x); the factor keeps the models that fold beyond the image
+#: (OpenCV's sample camera) and refuses coefficients such as k1 = 1e308, whose
+#: undistorted image is a point.
+MAX_RADIUS_FACTOR = 10.0
+
 
 class DistortionModel(StrEnum):
     """Which radial coefficients :func:`estimate_radial_distortion` frees."""
@@ -340,6 +348,114 @@ class Distortion:
             reference_focal_px=float(focal_length_px),
             division=self.division,
         )
+
+    def check_plausible(
+        self,
+        width_px: int,
+        height_px: int,
+        principal_point: Sequence[float] | None = None,
+        focal_length_px: float | None = None,
+        *,
+        what: str = "the lens distortion",
+    ) -> Distortion:
+        """Refuse a distortion no lens has, for an image of ``width_px`` x
+        ``height_px``: one whose radial map folds over (is not monotonic) within
+        the image's own radius, so that two image points would undistort to
+        one, or one that moves the image's corner more than
+        :data:`MAX_RADIUS_FACTOR` times closer or farther. A model that folds
+        only outside the image is fine (high-order fits often do).
+
+        Args:
+            width_px, height_px (int): the image's size.
+            principal_point (tuple | None): (cx, cy); the image centre if None.
+            focal_length_px (float | None): the normaliser when the distortion
+                has no ``reference_focal_px``.
+            what (str): the distortion's name in the message.
+
+        Returns:
+            Distortion: ``self``.
+
+        Raises:
+            InputError: the model folds over or stretches the image beyond the
+                factor, naming the radius and what to do.
+        """
+        if self.is_identity:
+            return self
+        s = self.scale(focal_length_px)
+        w, h = float(width_px), float(height_px)
+        c = (
+            np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+            if principal_point is None
+            else as_principal_point(principal_point)
+        )
+        corners = np.array(
+            [[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]]
+        )
+        r_image = float(np.max(np.hypot(*(corners - c).T))) / s  # distorted
+        if not (math.isfinite(r_image) and r_image > 0):
+            return self
+        values = ", ".join(
+            f"{n} = {getattr(self, n):.4g}"
+            for n in COEFFICIENT_NAMES
+            if getattr(self, n)
+        )
+        how = (
+            f"{what} ({values}, normalised by {s:.6g} px) is not a lens for this "
+            f"{int(width_px)}x{int(height_px)} image"
+        )
+        fix = (
+            "check the coefficients, their order (k1,k2,p1,p2,k3) and focal length "
+            "(@F), or recalibrate the lens with the board in the image's corners"
+        )
+        with np.errstate(all="ignore"):
+            r_u = np.linspace(0.0, MAX_RADIUS_FACTOR * r_image, 20001)[1:]
+            if self.division:
+                # x_u = x_d / (1 + lam r_d^2): valid while 1 + lam r^2 > 0 and
+                # lam r^2 < 1 (monotonic), on the image's distorted radii
+                r_d = np.linspace(0.0, r_image, 2001)[1:]
+                lam_r2 = self.k1 * r_d * r_d
+                bad = ~(1.0 + lam_r2 > 0) | ~(lam_r2 < 1.0)
+                if bad.any():
+                    where = r_d[int(np.argmax(bad))] * s
+                    raise InputError(
+                        f"{how}: the division model folds over {where:.0f} px from "
+                        f"the principal point, inside the image (whose corner is "
+                        f"{r_image * s:.0f} px away); {fix}"
+                    )
+                corner_u = r_image / (1.0 + self.k1 * r_image**2)
+                ratio, beyond = corner_u / r_image, False
+            else:
+                r2 = r_u * r_u
+                radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3))
+                r_d = r_u * radial
+                slope = 1.0 + r2 * (3 * self.k1 + r2 * (5 * self.k2 + r2 * 7 * self.k3))
+                bad = ~(slope > 0) | ~np.isfinite(r_d)
+                reach = np.nonzero(r_d >= r_image)[0]
+                first_bad = int(np.argmax(bad)) if bad.any() else r_u.size
+                if reach.size == 0 or reach[0] > first_bad:
+                    where = r_d[first_bad - 1] if first_bad > 0 else 0.0
+                    if first_bad < r_u.size:
+                        raise InputError(
+                            f"{how}: it folds over {where * s:.0f} px from the "
+                            f"principal point, inside the image (whose corner is "
+                            f"{r_image * s:.0f} px away); {fix}"
+                        )
+                    raise InputError(
+                        f"{how}: it moves the image's corner more than "
+                        f"{MAX_RADIUS_FACTOR:g} times farther out; {fix}"
+                    )
+                ratio = float(r_u[reach[0]]) / r_image
+                beyond = reach[0] == 0  # closer than the sampling resolves
+        if not (1.0 / MAX_RADIUS_FACTOR <= ratio <= MAX_RADIUS_FACTOR):
+            far = ratio > 1
+            factor = ratio if far else (1 / ratio if ratio > 0 else math.inf)
+            raise InputError(
+                f"{how}: it moves the image's corner {'over ' if beyond else ''}"
+                f"{factor:.3g} times "
+                f"{'farther from' if far else 'closer to'} the principal point (at "
+                f"most {MAX_RADIUS_FACTOR:g}); {fix}"
+            )
+        return self
 
     # --------------------------------------------------------------- the maps
     def distort_points(

@@ -27,6 +27,14 @@ f's interval):
   standard deviations only, taken as independent;
 - FileStorage YAML/XML: ``intrinsics_covariance`` (an 8x8 ``opencv-matrix`` in
   the order above) with ``covariance_dof``, or ``std_deviations_intrinsics``.
+
+Hostile files are refused in one :class:`InputError`: a file is read only up to
+:data:`MAX_CAMERA_FILE_BYTES` and nested at most :data:`MAX_CAMERA_FILE_DEPTH`
+deep (both checked before parsing), integers have at most
+:data:`~..core.MAX_INT_DIGITS` digits, and what is read is checked
+(:func:`check_camera_file`): finite numbers of the right shapes, a positive
+focal length, an image size of whole pixels, a principal point near the image
+and a distortion that does not fold over inside it.
 """
 
 from __future__ import annotations
@@ -39,7 +47,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import InputError
+from ..core import (
+    MAX_INT_DIGITS,
+    InputError,
+    bracket_depth,
+    loads_json_capped,
+    read_text_capped,
+)
 from .camerafile import (
     BLENDER_SCHEMA,
     CAMERA_SCHEMA,
@@ -74,6 +88,19 @@ _W_KEYS = ("image_width", "width", "imageWidth")
 _H_KEYS = ("image_height", "height", "imageHeight")
 _SIZE_KEYS = ("image_size", "imageSize", "size", "resolution")
 _STD_KEYS = ("std_deviations_intrinsics", "stdDeviationsIntrinsics")
+
+#: A camera file is read only up to this size: real ones (OpenCV, ROS, Kalibr,
+#: COLMAP, focalgrid's JSON with its 8x8 covariance) are 0.3-4 KB.
+MAX_CAMERA_FILE_BYTES = 1 << 20
+#: How deep a camera file may nest (maps, lists, XML elements): real ones nest
+#: 3 (OpenCV's matrix: root, matrix, data) to 4 (a Kalibr T_cam_imu row, a
+#: JSON covariance row).
+MAX_CAMERA_FILE_DEPTH = 16
+#: An image side in a camera file may be at most this many pixels.
+MAX_IMAGE_SIDE_PX = 1_000_000
+#: A focal length may be at most this many times the image's longer side (a
+#: field of view of 0.06 degrees; a 2000 mm lens on a 6 mm sensor is 330).
+MAX_FOCAL_PER_SIDE = 1000.0
 
 
 def _check_cov(c: np.ndarray, path: Path, what: str) -> np.ndarray:
@@ -113,7 +140,12 @@ def _uncertainty_from_json(data, path: Path) -> CameraUncertainty | None:
         return None if std is None else _uncertainty_from_std(std, path)
     if not isinstance(cov, dict):
         raise InputError(f"{path}: covariance must be an object with a matrix")
-    names = list(cov.get("parameters", PARAMETERS))
+    names = cov.get("parameters", PARAMETERS)
+    if not isinstance(names, (list, tuple)) or not all(
+        isinstance(n, str) for n in names
+    ):
+        raise InputError(f"{path}: covariance parameters must be a list of names")
+    names = list(names)
     bad = [n for n in names if n not in PARAMETERS]
     if bad or len(set(names)) != len(names):
         raise InputError(
@@ -179,14 +211,34 @@ def _dist(a: np.ndarray | None, path: Path) -> np.ndarray | None:
     return out
 
 
-def _size(w, h, size) -> tuple[int, int] | None:
+def _size(w, h, size, path: Path | str = "camera file") -> tuple[int, int] | None:
     if w is not None and h is not None:
-        return (round(float(w)), round(float(h)))
-    if size is not None:
-        s = np.asarray(size, dtype=float).reshape(-1)
-        if s.size == 2:
-            return (round(float(s[0])), round(float(s[1])))
-    return None
+        pair = [w, h]
+    elif size is not None:
+        pair = size
+        if isinstance(pair, dict):
+            pair = [pair.get("width"), pair.get("height")]
+    else:
+        return None
+    try:
+        s = np.asarray(pair, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"{path}: the image size must be two whole numbers of pixels"
+        ) from exc
+    if s.size != 2:
+        return None
+    if not np.all(np.isfinite(s)) or np.any(s != np.round(s)):
+        raise InputError(
+            f"{path}: the image size must be two whole numbers of pixels, got "
+            f"{s.tolist()}"
+        )
+    if np.any(s < 1) or np.any(s > MAX_IMAGE_SIDE_PX):
+        raise InputError(
+            f"{path}: the image size {s[0]:.6g}x{s[1]:.6g} is not one a camera "
+            f"makes (1 to {MAX_IMAGE_SIDE_PX} px a side)"
+        )
+    return (int(s[0]), int(s[1]))
 
 
 def _first(d: dict, keys: tuple[str, ...]):
@@ -194,6 +246,13 @@ def _first(d: dict, keys: tuple[str, ...]):
         if k in d and d[k] is not None:
             return d[k]
     return None
+
+
+def _scalar(value, what: str, path: Path) -> float:
+    """A JSON number (not a bool, a string or a list)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{path}: {what} must be a number, got {value!r:.40}")
+    return float(value)
 
 
 def _from_json(data: dict, path: Path):
@@ -209,20 +268,21 @@ def _from_json(data: dict, path: Path):
     if k is not None and not isinstance(k, (int, float)):
         K = _camera_matrix(_matrix(k, "camera matrix", path), path)
     elif all(n in data for n in ("fx", "cx", "cy")):
-        fx = float(data["fx"])
-        fy = float(data.get("fy", fx))
-        K = _camera_matrix(
-            np.array([[fx, 0, data["cx"]], [0, fy, data["cy"]], [0, 0, 1]]), path
-        )
+        fx = _scalar(data["fx"], "fx", path)
+        fy = _scalar(data.get("fy", fx), "fy", path)
+        cx, cy = _scalar(data["cx"], "cx", path), _scalar(data["cy"], "cy", path)
+        K = _camera_matrix(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), path)
     else:
         raise InputError(
             f"{path}: no camera matrix (camera_matrix / K, or fx, fy, cx, cy)"
         )
     d = _first(data, _D_KEYS)
     if d is None and any(n in data for n in COEFFICIENT_NAMES):
-        d = [float(data.get(n, 0.0)) for n in COEFFICIENT_NAMES]
+        d = [_scalar(data.get(n, 0.0), n, path) for n in COEFFICIENT_NAMES]
     dist = _dist(None if d is None else _matrix(d, "distortion", path), path)
-    size = _size(_first(data, _W_KEYS), _first(data, _H_KEYS), _first(data, _SIZE_KEYS))
+    size = _size(
+        _first(data, _W_KEYS), _first(data, _H_KEYS), _first(data, _SIZE_KEYS), path
+    )
     division = str(data.get("distortion_model", "")).lower() == "division"
     if division and (dist is None or np.any(dist[1:] != 0)):
         raise InputError(f"{path}: the division model has one coefficient (k1)")
@@ -253,24 +313,36 @@ def _read_filestorage(path: Path):
             "camera JSON)"
         )
 
+    if not fs.root().isMap():
+        fs.release()
+        raise InputError(f"{path}: a camera file is a map of named values")
+
     def node_value(name):
         n = fs.getNode(name)
         if n.empty():
             return None
+        if n.isString():
+            raise InputError(f"{path}: {name} must be numbers, got text")
         if n.isMap() and not n.getNode("data").empty():
             # OpenCV matrices have a `dt` key and read with mat(); ROS maps do not.
             if not n.getNode("dt").empty():
                 return n.mat()
-            return _seq(n.getNode("data"))
+            return _seq(n.getNode("data"), name)
         if n.isSeq():
-            return _seq(n)
+            return _seq(n, name)
         if n.isReal() or n.isInt():
             return n.real()
-        m = n.mat()
-        return m
+        if n.isMap():
+            raise InputError(f"{path}: {name} must be numbers, got a map")
+        return n.mat()
 
-    def _seq(n):
-        return [n.at(i).real() for i in range(n.size())]
+    def _seq(n, name):
+        if not n.isSeq():
+            raise InputError(f"{path}: {name} must be a list of numbers")
+        items = [n.at(i) for i in range(n.size())]
+        if not all(i.isReal() or i.isInt() for i in items):
+            raise InputError(f"{path}: {name} must be a list of numbers")
+        return [i.real() for i in items]
 
     K = None
     for key in _K_KEYS:
@@ -313,7 +385,7 @@ def _read_filestorage(path: Path):
         if std is not None:
             unc = _uncertainty_from_std(std, path)
     fs.release()
-    return CameraFile(K, dist, _size(w, h, s), unc)
+    return CameraFile(K, dist, _size(w, h, s, path), unc)
 
 
 def read_camera_file(path: str | Path) -> CameraFile:
@@ -327,29 +399,163 @@ def read_camera_file(path: str | Path) -> CameraFile:
 
     Returns:
         CameraFile: K (3x3, pixels), dist ((5,) or None), image size ((W, H) or
-        None) and uncertainty (:class:`CameraUncertainty` or None).
+        None) and uncertainty (:class:`CameraUncertainty` or None), checked
+        (:func:`check_camera_file`).
 
     Raises:
-        InputError: if the file is missing or holds no usable camera matrix, or
-            its covariance is malformed.
+        InputError: if the file is missing, larger than
+            :data:`MAX_CAMERA_FILE_BYTES`, nested deeper than
+            :data:`MAX_CAMERA_FILE_DEPTH`, holds no usable camera matrix, or
+            anything in it is malformed or implausible.
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"camera file not found: {p}")
-    text = p.read_text(errors="replace")
+    text = _camera_text(p)
+    try:
+        cf = _parse_camera_text(p, text)
+    except InputError:
+        raise
+    except (
+        RecursionError,
+        ValueError,
+        TypeError,
+        KeyError,
+        IndexError,
+        OverflowError,
+        SystemError,
+    ) as exc:
+        raise InputError(
+            f"{p}: not a camera file focalgrid can read ({_why(exc)})"
+        ) from exc
+    except Exception as exc:
+        import cv2
+
+        if isinstance(exc, cv2.error):
+            raise InputError(
+                f"{p}: not a camera file focalgrid can read (OpenCV's parser: "
+                f"{_why(exc)})"
+            ) from exc
+        raise
+    return check_camera_file(cf, p)
+
+
+def _why(exc: BaseException) -> str:
+    """An exception's message on one line, short."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _camera_text(p: Path) -> str:
+    """The file's text, size and nesting checked before any parser sees it."""
+    text = read_text_capped(p, "camera file", MAX_CAMERA_FILE_BYTES)
+    if not text.strip():
+        raise InputError(f"camera file {p} is empty")
+    long_int = _LONG_INTEGER.search(text)
+    if long_int:
+        raise InputError(
+            f"{p} holds a number of {len(long_int.group())} digits; camera files "
+            f"hold at most {MAX_INT_DIGITS}"
+        )
+    depth = camera_file_depth(text)
+    if depth > MAX_CAMERA_FILE_DEPTH:
+        raise InputError(
+            f"{p} nests {depth} levels deep; a camera file nests at most "
+            f"{MAX_CAMERA_FILE_DEPTH} (real ones 3 or 4)"
+        )
+    return text
+
+
+def _parse_camera_text(p: Path, text: str) -> CameraFile:
     other = read_other_format(p, text)
     if other is not None:
         return other
     stripped = text.lstrip()
     if stripped.startswith("{"):
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError:
+            data = loads_json_capped(text, str(p), max_depth=MAX_CAMERA_FILE_DEPTH)
+        except InputError:
             data = None
         # OpenCV FileStorage JSON stores matrices as {"type_id": "opencv-matrix", ...}
         if isinstance(data, dict) and "opencv-matrix" not in text:
             return _from_json(data, p)
     return _read_filestorage(p)
+
+
+#: A run of digits longer than any number a camera file holds (not a fraction's).
+_LONG_INTEGER = re.compile(rf"(?<![\d.])\d{{{MAX_INT_DIGITS + 1},}}(?![\d.])")
+_XML_TAG = re.compile(r"<(/?)[A-Za-z_][^<>]*?(/?)>")
+
+
+def camera_file_depth(text: str) -> int:
+    """How deep a camera file's text nests, whatever its format: JSON's and flow
+    YAML's brackets, block YAML's indentation, XML's elements."""
+    depth = bracket_depth(text)
+    stack: list[int] = []
+    for line in text.splitlines():
+        body = line.lstrip(" ")
+        if not body or body.startswith("#"):
+            continue
+        indent = len(line) - len(body)
+        while stack and stack[-1] >= indent:
+            stack.pop()
+        stack.append(indent)
+        depth = max(depth, len(stack))
+    if "<" in text:
+        level = 0
+        for m in _XML_TAG.finditer(text):
+            if m.group(1):
+                level -= 1
+            elif not m.group(2):
+                level += 1
+                depth = max(depth, level)
+    return depth
+
+
+def check_camera_file(cf: CameraFile, path: Path | str) -> CameraFile:
+    """Refuse what no camera has: a camera matrix that is not finite, not of the
+    form [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0 and within
+    :data:`MAX_FOCAL_PER_SIDE` of the image; a principal point far outside the
+    image; non-finite distortion coefficients. (Whether the distortion folds
+    over inside the image is checked where it is used, with the photo's size:
+    :meth:`~..options.LensOptions.check`.)
+
+    Returns:
+        CameraFile: ``cf``.
+
+    Raises:
+        InputError: what is wrong, naming the file.
+    """
+    K = np.asarray(cf.K, dtype=float)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise InputError(f"{path}: the camera matrix must be 3x3 finite numbers")
+    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
+        raise InputError(f"{path}: the camera matrix's last row must be 0 0 1")
+    if K[1, 0] != 0:
+        raise InputError(f"{path}: the camera matrix's [1, 0] entry must be 0")
+    fx, fy = float(K[0, 0]), float(K[1, 1])
+    if not (fx > 0 and fy > 0):
+        raise InputError(f"{path}: the camera matrix has no positive focal lengths")
+    if not 0.1 <= fy / fx <= 10:
+        raise InputError(
+            f"{path}: fx = {fx:.6g} and fy = {fy:.6g} px differ more than 10 times"
+        )
+    if cf.image_size is not None:
+        w, h = cf.image_size
+        if max(fx, fy) > MAX_FOCAL_PER_SIDE * max(w, h):
+            raise InputError(
+                f"{path}: a focal length of {max(fx, fy):.6g} px is more than "
+                f"{MAX_FOCAL_PER_SIDE:g} times the {w}x{h} image's longer side"
+            )
+        cx, cy = float(K[0, 2]), float(K[1, 2])
+        if not (-2 * w <= cx <= 3 * w and -2 * h <= cy <= 3 * h):
+            raise InputError(
+                f"{path}: the principal point ({cx:.6g}, {cy:.6g}) px is far "
+                f"outside the {w}x{h} image"
+            )
+    if cf.dist is not None:
+        d = np.asarray(cf.dist, dtype=float).reshape(-1)
+        if d.shape != (5,) or not np.all(np.isfinite(d)):
+            raise InputError(f"{path}: the distortion must be 5 finite numbers")
+    return cf
 
 
 def load_camera_file(
@@ -446,7 +652,7 @@ def _read_colmap(rows: list[list[str]], path: Path) -> CameraFile:
         )
     try:
         p = dict(zip(names, (float(v) for v in values), strict=True))
-        size = (int(w), int(h))
+        size = _size(int(w), int(h), None, path)
     except ValueError as exc:
         raise InputError(f"{path}: COLMAP camera line is not numeric") from exc
     if any(p.get(k, 0.0) != 0 for k in ("k4", "k5", "k6")):
@@ -511,8 +717,12 @@ def parse_simple_yaml(text: str, path: Path | str = "YAML") -> dict:
     def is_item(s: str) -> bool:
         return s == "-" or s.startswith("- ")
 
-    def block(indent: int):
+    def block(indent: int, depth: int = 1):
         nonlocal pos
+        if depth > MAX_CAMERA_FILE_DEPTH:
+            raise InputError(
+                f"{path}: YAML nested more than {MAX_CAMERA_FILE_DEPTH} levels deep"
+            )
         if is_item(lines[pos][1]):
             out_list = []
             while (
@@ -541,7 +751,7 @@ def parse_simple_yaml(text: str, path: Path | str = "YAML") -> dict:
                 lines[pos][0] > indent
                 or (lines[pos][0] == indent and is_item(lines[pos][1]))
             ):
-                out[key] = block(lines[pos][0])
+                out[key] = block(lines[pos][0], depth + 1)
             else:
                 out[key] = None
         return out
@@ -593,11 +803,11 @@ def _read_kalibr(data: dict, path: Path) -> CameraFile:
         raise InputError(
             f"{path}: Kalibr distortion_model {model!r} is not supported (radtan)"
         )
-    w, h = _numbers(cam.get("resolution"), 2, "resolution", path)
+    size = _size(*_numbers(cam.get("resolution"), 2, "resolution", path), None, path)
     K = np.array([[fu, 0.0, pu], [0.0, fv, pv], [0.0, 0.0, 1.0]])
     if not (fu > 0 and fv > 0):
         raise InputError(f"{path}: Kalibr intrinsics have no positive focal length")
-    return CameraFile(K, dist, (round(w), round(h)), None)
+    return CameraFile(K, dist, size, None)
 
 
 def _read_blender(data: dict, path: Path) -> CameraFile:
@@ -619,7 +829,7 @@ def _read_blender(data: dict, path: Path) -> CameraFile:
             shift_x=float(data.get("shift_x", 0.0)),
             shift_y=float(data.get("shift_y", 0.0)),
         )
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{path}: incomplete Blender camera file ({exc})") from exc
     K = np.array([[bi.fx, 0.0, bi.cx], [0.0, bi.fy, bi.cy], [0.0, 0.0, 1.0]])
     d = data.get("dist_coeffs")
@@ -634,8 +844,8 @@ def read_other_format(path: Path, text: str) -> CameraFile | None:
     stripped = text.lstrip()
     if stripped.startswith("{"):
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError:
+            data = loads_json_capped(text, str(path), max_depth=MAX_CAMERA_FILE_DEPTH)
+        except InputError:
             return None
         if isinstance(data, dict) and data.get("schema") == BLENDER_SCHEMA:
             return _read_blender(data, path)
@@ -656,8 +866,10 @@ def read_camera(path: str | Path) -> CameraModel:
     cf = read_camera_file(p)
     model = CameraModel.from_camera_file(cf, source=str(p))
     try:
-        data = json.loads(p.read_text())
-    except (ValueError, OSError):
+        data = loads_json_capped(
+            _camera_text(p), str(p), max_depth=MAX_CAMERA_FILE_DEPTH
+        )
+    except InputError:
         return model
     if isinstance(data, dict) and data.get("schema") == BLENDER_SCHEMA:
         # the sensor across the image's x axis, when the file's fit says it is

@@ -326,7 +326,19 @@ def test_camera_covariance_propagation_matches_monte_carlo():
         )
 
     first = run(theta, CameraUncertainty(cov, 11.0, "test"))
-    draws = rng.multivariate_normal(theta, cov, size=80)
+    # a draw whose model folds over inside the image is no lens, and the
+    # calibrator refuses it (issue 25): such draws (6 of the first 80) are drawn
+    # again, so the spread is that of the lenses the covariance describes
+    draws = []
+    while len(draws) < 80:
+        t = rng.multivariate_normal(theta, cov)
+        try:
+            Distortion(*t[3:], reference_focal_px=t[0]).check_plausible(
+                640, 480, (t[1], t[2])
+            )
+        except InputError:
+            continue
+        draws.append(t)
     f = np.array([run(t).focal_length_px for t in draws])
     mc = float(np.std(f, ddof=1))
     # 80 draws: the observed spread's sampling bounds, plus 10 % for the first-order
