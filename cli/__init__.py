@@ -5,7 +5,11 @@ and nothing below imports it. Each subcommand is a module of this package (see
 ``COMMANDS``) that defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``, imports nothing heavy at module level (so that ``focalgrid
 --help`` stays fast), and calls the same public functions as the Blender operators.
-Errors a user can cause exit with status 2 and one line on stderr, never a traceback.
+Every failure a user or their machine can cause (a bad option value, an unreadable
+input, a full disk, a closed pipe) exits with status 2 and one line on stderr,
+``focalgrid COMMAND: error: ...``, never a traceback (:func:`.common.run_command`);
+a bug keeps its traceback. Progress goes to stderr only when it is a terminal, or
+with ``--progress``. ``docs/errors.md`` lists the limits and the refusals.
 
 Run it as ``focalgrid ...`` (the installed entry point), ``python -m focalgrid.cli
 ...``, or inside a Blender binary with ``blender -b -P cli/blender_entry.py --
@@ -19,8 +23,6 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from ..calib.core import FocalgridError
-
 #: Subcommand name -> its module in this package.
 COMMANDS: dict[str, str] = {
     "demo": ".demo",
@@ -33,10 +35,16 @@ COMMANDS: dict[str, str] = {
     "study": ".study",
 }
 
+#: The subcommands that read images, which get ``--max-pixels``.
+IMAGE_COMMANDS = ("calibrate", "lens")
+
 
 def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every available subcommand."""
-    parser = argparse.ArgumentParser(
+    """Build the argument parser with every available subcommand (each option
+    hardened against hostile values, :func:`.common.harden`)."""
+    from .common import Parser, add_run_arguments, harden
+
+    parser = Parser(
         prog="focalgrid",
         description=(
             "Focal length calibration with the optimal grid pattern of Kanatani & "
@@ -45,39 +53,39 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.commands = {}
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name, __name__)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
+        add_run_arguments(p, images=name in IMAGE_COMMANDS)
         p.set_defaults(_run=module.run)
+        parser.commands[name] = p
+    harden(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 ok, 1 check failed, 2 user error)."""
-    for stream in (sys.stdout, sys.stderr):
-        # Output has Greek letters and ±; never crash on an ASCII-only terminal.
-        if hasattr(stream, "reconfigure"):
-            stream.reconfigure(errors="backslashreplace")
-    from .common import join_negative_values, keep_freed_memory
+    """Run the CLI; returns the exit status (0 ok, 1 check failed, 2 user error,
+    130 interrupted, 143 terminated)."""
+    from .common import (
+        fail,
+        guard_streams,
+        join_negative_values,
+        keep_freed_memory,
+        os_error_message,
+        run_command,
+    )
 
+    guard_streams()
     # a run of the command is a process of its own: reuse freed memory
     keep_freed_memory()
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else argv
-    args = parser.parse_args(join_negative_values(parser, argv))
     try:
-        return int(args._run(args) or 0)
-    except FocalgridError as exc:
-        print(f"focalgrid {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"focalgrid {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # the reader went away (``| head``): stop quietly, as Unix tools do
-        import os
-
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141
+        args = parser.parse_args(join_negative_values(parser, argv))
+    except SystemExit as exc:  # --help (0), or a bad option (2, its one line)
+        return exc.code if isinstance(exc.code, int) else 2
+    except OSError as exc:  # --help into a closed pipe
+        return fail(None, os_error_message(exc))
+    return run_command(args)

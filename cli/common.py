@@ -1,15 +1,414 @@
-"""Helpers shared by the subcommands: argument types (camera, sizes, points), option
-forwarding, and running the command line in a Blender binary or the installed copy."""
+"""Helpers shared by the subcommands: the error path (one line on stderr and exit
+status 2 for every failure a user or their machine causes), argument types
+(finite numbers, camera, sizes, points), progress on stderr, outputs written as
+one step, option forwarding, and running the command line in a Blender binary or
+the installed copy."""
 
 from __future__ import annotations
 
 import argparse
+import errno
+import math
+import os
+import signal
 import subprocess
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..calib.core import InputError
+from ..calib.core import FocalgridError, InputError
+
+# ------------------------------------------------------------ argument parsing
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with the command line's error: one line, ``focalgrid COMMAND:
+    error: ...`` and exit status 2, without the usage block (``--help`` has it).
+    Unrecognised arguments are reported by the subcommand they were given to."""
+
+    commands: dict[str, argparse.ArgumentParser]
+
+    def error(self, message: str):
+        """Print one line and exit with status 2."""
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} -h)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, with an unrecognised argument reported by its
+        subcommand's parser (``focalgrid design: error: ...``)."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            sub = getattr(self, "commands", {}).get(getattr(ns, "command", None), self)
+            sub.error(f"unrecognized arguments: {' '.join(extras)}")
+        return ns
+
+
+def one_line(message: object) -> str:
+    """``message`` on one line (newlines and runs of spaces made one space)."""
+    return " ".join(str(message).split())
+
+
+#: An integer option may have at most this many digits (Python refuses to
+#: convert 4300 and more, and nothing the options count comes near 20).
+MAX_OPTION_DIGITS = 20
+
+
+def finite_float(text: str) -> float:
+    """An option's number: refuses empty text, NaN and infinities."""
+    t = str(text).strip()
+    if not t:
+        raise argparse.ArgumentTypeError("needs a number, got an empty value")
+    try:
+        v = float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"needs a finite number, got {text!r}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """:func:`finite_float` above zero."""
+    v = finite_float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return v
+
+
+def whole_int(text: str) -> int:
+    """An option's whole number (at most :data:`MAX_OPTION_DIGITS` digits)."""
+    t = str(text).strip()
+    if not t:
+        raise argparse.ArgumentTypeError("needs a whole number, got an empty value")
+    if len(t.lstrip("+-")) > MAX_OPTION_DIGITS:
+        raise argparse.ArgumentTypeError(
+            f"needs a whole number of at most {MAX_OPTION_DIGITS} digits"
+        )
+    try:
+        return int(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"needs a whole number, got {text!r}"
+        ) from None
+
+
+def nonempty_text(text: str) -> str:
+    """An option's text: refuses an empty (or all-blank) value."""
+    if not str(text).strip():
+        raise argparse.ArgumentTypeError(
+            "is empty: give a value or leave the option out"
+        )
+    return text
+
+
+def nonempty_path(text: str) -> Path:
+    """:func:`nonempty_text` as a path."""
+    return Path(nonempty_text(text))
+
+
+def _refusing_empty(kind):
+    """``kind`` (an option's own type) after :func:`nonempty_text`."""
+
+    def convert(text):
+        return kind(nonempty_text(text))
+
+    convert.__name__ = getattr(kind, "__name__", "value")
+    return convert
+
+
+class _StoreOnce(argparse._StoreAction):
+    """An option that takes one value and may be given once: a second value is
+    an error, not silently the one used."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given", {})
+        if self.dest in given:
+            raise argparse.ArgumentError(
+                self,
+                f"given twice ({given[self.dest]!r} and {values!r}): give it once",
+            )
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: The types every option of that type gets (:func:`harden`).
+_HARDENED = {
+    float: finite_float,
+    int: whole_int,
+    None: nonempty_text,
+    str: nonempty_text,
+}
+
+
+def harden(parser: argparse.ArgumentParser) -> None:
+    """Make every option of ``parser`` (and its subcommands) refuse hostile
+    values, whatever its module declared: a float option refuses NaN, infinities
+    and empty text, an integer option more than :data:`MAX_OPTION_DIGITS` digits,
+    a text or path option an empty value; and an option that takes one value
+    may be given once."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                harden(sub)
+            continue
+        if action.nargs == 0:
+            continue
+        kind = action.type
+        if kind in _HARDENED:
+            action.type = _HARDENED[kind]
+        elif kind is Path:
+            action.type = nonempty_path
+        elif kind not in _HARDENED.values() and kind not in (
+            nonempty_path,
+            positive_float,
+        ):
+            action.type = _refusing_empty(kind)
+        if type(action) is argparse._StoreAction:
+            action.__class__ = _StoreOnce
+
+
+# ------------------------------------------------------------ progress, notes
+
+#: Whether a progress line without its end (a carriage-return bar) is on stderr.
+_open_line = [False]
+#: Notes for the user, printed on stderr once the command has succeeded.
+_notes: list[str] = []
+
+
+def wants_progress(args: argparse.Namespace) -> bool:
+    """Progress is shown on stderr when it is a terminal, or with ``--progress``;
+    never with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return False
+    if getattr(args, "progress", False):
+        return True
+    try:
+        return bool(sys.stderr.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+class Progress:
+    """Progress on stderr by :func:`wants_progress`: whole lines (:meth:`line`)
+    or one bar redrawn in place (:meth:`bar`, ended by :meth:`end`). An error
+    line never lands after a half-drawn bar (:func:`end_progress_line`)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.on = wants_progress(args)
+
+    def line(self, text: str) -> None:
+        """A whole line of progress."""
+        if self.on:
+            end_progress_line(erase=False)
+            _stderr(text + "\n")
+
+    def bar(self, text: str) -> None:
+        """Redraw the bar in place (no line end)."""
+        if self.on:
+            _stderr("\r" + text)
+            _open_line[0] = True
+
+    def end(self) -> None:
+        """End the bar's line."""
+        end_progress_line(erase=False)
+
+
+def _stderr(text: str) -> None:
+    try:
+        sys.stderr.write(text)
+        sys.stderr.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def end_progress_line(*, erase: bool = True) -> None:
+    """End a half-drawn progress bar: erased on a terminal when ``erase``
+    (before an error line), else ended with a newline."""
+    if not _open_line[0]:
+        return
+    _open_line[0] = False
+    tty = False
+    try:
+        tty = sys.stderr.isatty()
+    except (AttributeError, ValueError, OSError):
+        pass
+    _stderr("\r\x1b[K" if erase and tty else "\n")
+
+
+def note(text: str) -> None:
+    """A note for the user (e.g. an option that does not apply), printed on
+    stderr after the command succeeds; an error replaces it."""
+    _notes.append(one_line(text))
+
+
+# ------------------------------------------------------------ the error path
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that cleanup runs as for Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+class _ClosedStream:
+    """Standard output when the process was started with it closed: writing to
+    it is an error (one line, exit 2), not a silent loss."""
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "the standard output is closed")
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+
+def guard_streams() -> None:
+    """Prepare the standard streams: no encoding error on an ASCII terminal
+    (the output has Greek letters and ±), and a closed stdout reported."""
+    if sys.stdout is None:
+        sys.stdout = _ClosedStream()
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+            except (OSError, ValueError):
+                pass
+
+
+def os_error_message(exc: OSError) -> str:
+    """The one line of an operating-system error no helper has described."""
+    from ..calib.core import describe_os_error
+
+    why = describe_os_error(exc)
+    if exc.filename is not None:
+        return f"{exc.filename}: {why}"
+    if exc.errno in (errno.EPIPE, errno.EBADF, errno.ENOSPC, errno.EFBIG):
+        return f"cannot write the standard output: {why}"
+    return why
+
+
+def _silence_stdout() -> None:
+    """Flush stdout; when that fails (a closed pipe, a full disk), point its
+    descriptor at the null device so that the exit's own flush cannot fail."""
+    try:
+        sys.stdout.flush()
+        return
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        fd = sys.stdout.fileno()
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, fd)
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def fail(command: str | None, message: object, status: int = 2) -> int:
+    """Print ``focalgrid COMMAND: error: MESSAGE`` (one line) and return
+    ``status``; a half-drawn progress bar is erased first and pending notes
+    dropped."""
+    end_progress_line()
+    _notes.clear()
+    _silence_stdout()
+    name = f"focalgrid {command}" if command else "focalgrid"
+    _stderr(f"{name}: error: {one_line(message)}\n")
+    return status
+
+
+def _stopped(command: str, how: str, status: int) -> int:
+    end_progress_line()
+    _notes.clear()
+    _silence_stdout()
+    _stderr(f"focalgrid {command}: {how}\n")
+    return status
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """Run the parsed subcommand through the one error path.
+
+    Returns the command's status (0 done, 1 a check failed); 2 and one line on
+    stderr for a :class:`FocalgridError`, an operating-system error (a full disk,
+    a read-only folder, a closed pipe) or memory running out; 130 on Ctrl-C and
+    143 on SIGTERM, after the command's cleanup ran. Anything else is a bug and
+    keeps its traceback. numpy's RuntimeWarnings (overflow on hostile values)
+    are not shown: the checks that follow report what matters, in one line.
+    """
+    from ..calib.core import set_max_pixels
+
+    command = args.command
+    _notes.clear()
+    previous = _install(signal.SIGTERM, _on_sigterm)
+    if getattr(args, "progress", False):
+        os.environ["FOCALGRID_PROGRESS"] = "1"  # (for the study's bars, too)
+    try:
+        set_max_pixels(getattr(args, "max_pixels", None))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            status = int(args._run(args) or 0)
+        end_progress_line(erase=False)
+        sys.stdout.flush()
+    except FocalgridError as exc:
+        return fail(command, exc)
+    except OSError as exc:
+        if exc.errno is None:
+            raise
+        return fail(command, os_error_message(exc))
+    except MemoryError:
+        return fail(
+            command,
+            "out of memory: the input is too large for this machine (for images, "
+            "see --max-pixels)",
+        )
+    except KeyboardInterrupt:
+        return _stopped(command, "interrupted", 130)
+    except Terminated:
+        return _stopped(command, "terminated", 143)
+    finally:
+        _install(signal.SIGTERM, previous)
+        set_max_pixels(None)
+    for text in _notes:
+        _stderr(f"focalgrid {command}: note: {text}\n")
+    _notes.clear()
+    return status
+
+
+def _install(signum, handler):
+    """Set a signal's handler in the main thread; the previous one (None
+    elsewhere, where nothing is changed)."""
+    if handler is None:
+        return None
+    try:
+        return signal.signal(signum, handler)
+    except (ValueError, OSError):  # not the main thread
+        return None
+
+
+# ------------------------------------------------------------ outputs
+
+
+def commit_outputs(items, *, make_parents: bool = False) -> list[Path]:
+    """Write a command's output files as one step, after its report: stdout is
+    flushed first (a closed or full stdout fails before any file is written),
+    then every file goes beside its path and is renamed into place together
+    (:func:`~..calib.core.write_files_atomic`), so a failure leaves no new file
+    and no changed one.
+
+    Args:
+        items (Iterable[tuple[path, str | bytes]]): the files.
+        make_parents (bool): create missing folders (removed on failure).
+    """
+    from ..calib.core import write_files_atomic
+
+    items = list(items)
+    if not items:
+        return []
+    sys.stdout.flush()
+    return write_files_atomic(items, make_parents=make_parents)
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -40,6 +439,8 @@ def parse_point(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(
             f"a point must look like X,Y (pixels), got {text!r}"
         ) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"a point must be finite, got {text!r}")
     return x, y
 
 
@@ -312,3 +713,43 @@ def keep_freed_memory() -> bool:
     trim = mallopt(_M_TRIM_THRESHOLD, _TRIM_BYTES)
     mmap = mallopt(_M_MMAP_THRESHOLD, _MMAP_BYTES)
     return bool(trim and mmap)
+
+
+def add_run_arguments(p: argparse.ArgumentParser, *, images: bool = False) -> None:
+    """The options every subcommand has: ``--progress`` (and, for the commands
+    that read images, ``--max-pixels``)."""
+    have = {s for a in p._actions for s in a.option_strings}
+    if "--progress" not in have:
+        p.add_argument(
+            "--progress",
+            action="store_true",
+            help="show progress on stderr even when it is not a terminal "
+            "(default: only on a terminal; --quiet, where a command has it, wins)",
+        )
+    if images and "--max-pixels" not in have:
+        from ..calib.core import DEFAULT_MAX_PIXELS
+
+        p.add_argument(
+            "--max-pixels",
+            type=pixel_count,
+            default=None,
+            metavar="N",
+            help="refuse images (and video frames) of more pixels than this, read "
+            "from the file's header before decoding (default "
+            f"{DEFAULT_MAX_PIXELS // 1_000_000}M, about 1 GB of memory; e.g. "
+            "300M or 3e8); see docs/errors.md",
+        )
+
+
+def pixel_count(text: str) -> int:
+    """``--max-pixels``: a positive count, ``300000000``, ``3e8`` or ``300M``."""
+    t = nonempty_text(text).strip().upper().removesuffix("P")
+    scale = 1
+    if t.endswith("M"):
+        t, scale = t[:-1], 1_000_000
+    v = finite_float(t) * scale
+    if not (v >= 1 and v == int(v)):
+        raise argparse.ArgumentTypeError(
+            f"needs a positive pixel count such as 300M, got {text!r}"
+        )
+    return int(v)
