@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..calib.core import InputError
+from ..calib.core import InputError, describe_os_error
 from .options import (
     FabricationOptions,
     Format,
@@ -157,9 +157,15 @@ def fabricate(
     wanted = job.file_names()
     _check_out_dir(out_dir, wanted, o.overwrite)
     tmp = _staging_dir(out_dir)
-    try:
-        timings = _Writer(job, tmp).write_all(report)
-        job.write_records(tmp, wanted[:-1], timings)
+    try:  # (also on Ctrl-C and, from the command line, SIGTERM)
+        try:
+            timings = _Writer(job, tmp).write_all(report)
+            job.write_records(tmp, wanted[:-1], timings)
+        except OSError as exc:
+            raise InputError(
+                f"cannot write the fabrication files for {out_dir}: "
+                f"{describe_os_error(exc)}"
+            ) from exc
         written = _move_into_place(tmp, out_dir, wanted, report)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -299,11 +305,22 @@ def _move_into_place(tmp: Path, out_dir: Path, wanted: list[str], report):
     if missing:  # pragma: no cover - an exporter silently wrote nothing
         raise RuntimeError(f"exporters did not write {missing}")
     report(0.98, "moving the files into place")
-    out_dir.mkdir(exist_ok=True)
+    made = not out_dir.exists()
     written = []
-    for n in wanted:
-        os.replace(tmp / n, out_dir / n)
-        written.append(out_dir / n)
+    try:
+        out_dir.mkdir(exist_ok=True)
+        for n in wanted:
+            os.replace(tmp / n, out_dir / n)
+            written.append(out_dir / n)
+    except OSError as exc:
+        if made:  # a folder this run made holds nothing of a failed run
+            for w in written:
+                w.unlink(missing_ok=True)
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise InputError(
+            f"cannot move the fabrication files into {out_dir}: "
+            f"{describe_os_error(exc)}"
+        ) from exc
     return written
 
 
@@ -456,7 +473,7 @@ class _Writer:
 def _export_step(shape, path: Path, **kwargs) -> None:
     from build123d import Unit, export_step
 
-    _ok(export_step(shape, path, unit=Unit.MM, **kwargs))
+    _ok(export_step(shape, path, unit=Unit.MM, **kwargs), path)
 
 
 def _export_stl(shape, path: Path) -> None:
@@ -468,7 +485,8 @@ def _export_stl(shape, path: Path) -> None:
             path,
             tolerance=STL_TOLERANCE_MM,
             angular_tolerance=STL_ANGULAR_TOLERANCE,
-        )
+        ),
+        path,
     )
 
 
@@ -560,6 +578,11 @@ def _stroke_depth(design) -> float:
     return stroke_depth(design)
 
 
-def _ok(result) -> None:
+def _ok(result, path: Path) -> None:
+    """An exporter's False as the error: it fails when it cannot write (a full
+    disk, a file-size limit), which is the machine's, not a bug."""
     if result is False:
-        raise RuntimeError("a build123d exporter reported failure")
+        raise InputError(
+            f"cannot write {path.name}: build123d's exporter failed (is the disk "
+            "full, or the folder not writable?)"
+        )

@@ -5,6 +5,7 @@ vanishing points from the principal point."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -116,14 +117,54 @@ def draw_overlay(image, calibration) -> np.ndarray:
     return out
 
 
-def write_overlay(image, calibration, path: str | os.PathLike) -> None:
-    """Write :func:`draw_overlay` to ``path`` (format from the extension)."""
+def overlay_format(path: str | os.PathLike) -> str:
+    """The image ending of an overlay path (``.png``), checked before any work.
+
+    Raises:
+        InputError: an ending OpenCV cannot write.
+    """
     import cv2
 
+    suffix = Path(path).suffix.lower()
+    try:
+        ok = bool(suffix) and cv2.haveImageWriter("overlay" + suffix)
+    except cv2.error:
+        ok = False
+    if not ok:
+        raise InputError(
+            f"cannot write the overlay as {Path(path).name!r}: end the name with an "
+            "image format OpenCV writes (.png, .jpg, .tif, .bmp, .webp)"
+        )
+    return suffix
+
+
+def encode_overlay(image, calibration, path: str | os.PathLike) -> bytes:
+    """:func:`draw_overlay` encoded in the format of ``path``'s ending, in memory.
+
+    Raises:
+        InputError: an ending OpenCV cannot write.
+    """
+    import cv2
+
+    suffix = overlay_format(path)
     pic = draw_overlay(image, calibration)
     try:
-        ok = cv2.imwrite(os.fspath(path), pic)
+        ok, buf = cv2.imencode(suffix, pic)
     except cv2.error as exc:
-        raise InputError(f"cannot write the overlay to {path}: {exc}") from exc
+        raise InputError(f"cannot encode the overlay as {suffix}: {exc}") from exc
     if not ok:
-        raise InputError(f"cannot write the overlay to {path}")
+        raise InputError(f"cannot encode the overlay as {suffix}")
+    return buf.tobytes()
+
+
+def write_overlay(image, calibration, path: str | os.PathLike) -> None:
+    """Write :func:`draw_overlay` to ``path`` (format from the extension),
+    atomically: beside it, then renamed, so that a reader (or a concurrent
+    writer of the same path) never sees a torn file.
+
+    Raises:
+        InputError: an ending OpenCV cannot write, or the file cannot be written.
+    """
+    from .core import write_bytes_atomic
+
+    write_bytes_atomic(path, encode_overlay(image, calibration, path))

@@ -7,6 +7,7 @@ with its reason, not guessed.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -40,15 +41,54 @@ def is_video(path: str | os.PathLike) -> bool:
 
 
 def video_frame_count(path: str | os.PathLike) -> int | None:
-    """The container's frame count (None if it does not say)."""
+    """The container's frame count (None if it does not say, or the file is not
+    a video: :func:`read_video` says why)."""
     import cv2
 
-    cap = cv2.VideoCapture(str(path))
-    try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    finally:
-        cap.release()
+    from .core import native_messages
+
+    with native_messages():
+        cap = cv2.VideoCapture(str(path))
+        try:
+            n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+        finally:
+            cap.release()
     return n if n > 0 else None
+
+
+def _open_video(path: str | os.PathLike):
+    """An opened ``cv2.VideoCapture`` of ``path``, its frame size checked against
+    the pixel limit (:func:`~.core.check_pixels`) before a frame is decoded.
+
+    Raises:
+        InputError: no such file, a folder, not a video OpenCV reads (with what
+            the decoder said), or frames beyond the pixel limit.
+    """
+    import cv2
+
+    from .core import check_pixels, native_messages
+
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{path} is a folder, not a video")
+    if not p.is_file():
+        raise InputError(f"no such video: {path}")
+    with native_messages() as said:
+        cap = cv2.VideoCapture(str(path))
+        opened = cap.isOpened()
+    if not opened:
+        cap.release()
+        why = f": {said.summary()}" if said.text.strip() else ""
+        raise InputError(f"cannot read the video {path} (OpenCV VideoCapture{why})")
+    w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+    h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    if w > 0 or h > 0:
+        try:
+            check_pixels(w, h, f"a frame of the video {path}")
+        except InputError:
+            cap.release()
+            raise
+    return cap
 
 
 def read_video(
@@ -56,24 +96,29 @@ def read_video(
 ) -> Iterator[tuple[int, float | None, np.ndarray]]:
     """The frames of a video: (index from 0, time in s or None, BGR image).
 
+    The frame size the container states is checked against the pixel limit
+    before any frame is decoded, and every decoded frame is checked too (a
+    stream may change size); what the decoder prints is caught.
+
     Raises:
-        InputError: OpenCV cannot open the file.
+        InputError: OpenCV cannot open the file, or a frame is beyond the pixel
+            limit.
     """
     import cv2
 
-    if not Path(path).is_file():
-        raise InputError(f"no such video: {path}")
-    cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        raise InputError(f"cannot read the video {path} (OpenCV VideoCapture)")
+    from .core import check_pixels, native_messages
+
+    cap = _open_video(path)
     fps = float(cap.get(cv2.CAP_PROP_FPS))
     try:
         k = 0
         while True:
-            ok, frame = cap.read()
-            if not ok:
+            with native_messages():
+                ok, frame = cap.read()
+            if not ok or frame is None:
                 break
-            t = k / fps if fps > 0 else None
+            check_pixels(frame.shape[1], frame.shape[0], f"frame {k} of {path}")
+            t = k / fps if fps > 0 and math.isfinite(fps) else None
             yield k, t, frame
             k += 1
     finally:

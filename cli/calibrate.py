@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from .common import commit_outputs
 from .views import expand_images, print_view, view_json, view_options, wants_frames
 
 __all__ = ["add_arguments", "add_distortion_arguments", "run"]
@@ -162,11 +163,11 @@ def run(args: argparse.Namespace) -> int:
     exports = _check_exports(args)
     options, pp_source, distortion_option, unc = view_options(args, image)
     cal = calibrate(image, options)
+    outputs, exported = _export_outputs(exports, cal, options)
     if args.overlay:
-        from ..calib.overlay import write_overlay
+        from ..calib.overlay import encode_overlay
 
-        write_overlay(image, cal, args.overlay)
-    exported = _write_exports(exports, cal, options)
+        outputs.append((args.overlay, encode_overlay(image, cal, args.overlay)))
     if args.json:
         out = view_json(cal, pp_source, distortion_option, unc)
         if exports:
@@ -174,8 +175,10 @@ def run(args: argparse.Namespace) -> int:
                 {"format": e.format, "path": str(e.path)} for e in exports
             ]
         print(json.dumps(out))
+        commit_outputs(outputs)  # the overlay and the exports as one step
         return 0
     print_view(cal, pp_source, unc)
+    commit_outputs(outputs)
     for line in exported:
         print(line)
     return 0
@@ -189,17 +192,18 @@ def _check_exports(args: argparse.Namespace) -> list:
     return check_exports(args)
 
 
-def _write_exports(exports: list, cal, options) -> list[str]:
-    """Write the calibrated camera to every ``--export``; the report's lines."""
+def _export_outputs(exports: list, cal, options) -> tuple[list, list[str]]:
+    """The calibrated camera in every ``--export`` format (not yet written) and
+    the report's lines."""
     if not exports:
-        return []
+        return [], []
     from ..calib.camera import CameraModel
-    from .exporting import write_exports
+    from .exporting import export_outputs
 
     model = CameraModel.from_calibration(
         cal, camera_uncertainty=options.lens.camera_uncertainty
     )
-    return write_exports(model, exports)
+    return export_outputs(model, exports)
 
 
 def add_board_arguments(parser: argparse.ArgumentParser) -> None:

@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from copy import copy
 
+from .common import Progress, commit_outputs, note
 from .views import print_view, view_json, view_options, wants_frames
 
 __all__ = ["calibrate_views", "print_joint", "run_frames", "run_views"]
@@ -37,8 +37,9 @@ def calibrate_views(args: argparse.Namespace, images: list[str]):
     if args.principal_point == "estimate":
         pp_source += ", the start of the joint estimate"
     done, left_out = [], []
+    progress = Progress(args)
     for k, path in enumerate(images):
-        print(f"view {k + 1}/{len(images)}: {path}", file=sys.stderr, flush=True)
+        progress.line(f"view {k + 1}/{len(images)}: {path}")
         try:
             done.append((path, calibrate(path, options)))
         except (PatternNotFoundError, NotObservableError) as exc:
@@ -163,7 +164,7 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
     """A video (one file) or an image sequence (several): each frame's f (the
     ``--per-frame`` table), the frames fused into one f and whether they agree
     with it; ``--constant-focal`` reports the fused f alone."""
-    from ..calib.core import InputError, PatternNotFoundError, write_text_atomic
+    from ..calib.core import InputError, PatternNotFoundError
     from ..calib.estimate import ViewObservation, fuse_views
     from ..calib.video import calibrate_frames, per_frame_csv, streamable
 
@@ -173,19 +174,21 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
     frames, total, labels = _frame_source(args, images)
     stream = bool(getattr(args, "stream", False))
     if stream and not streamable(options):
-        print(
-            "note: --stream applies to the stroke grid without lens distortion "
-            "(--no-estimate-distortion); every frame is detected from scratch",
-            file=sys.stderr,
+        note(
+            "--stream applies to the stroke grid without lens distortion "
+            "(--no-estimate-distortion); every frame was detected from scratch"
         )
+    bar = Progress(args)
     results = calibrate_frames(
-        frames, options, progress=_frame_progress(total), labels=labels, stream=stream
+        frames,
+        options,
+        progress=_frame_progress(total, bar),
+        labels=labels,
+        stream=stream,
     )
-    print(file=sys.stderr)
+    bar.end()
     if not results:
         raise InputError(f"no frames in {images[0]}")
-    if args.per_frame:
-        write_text_atomic(args.per_frame, per_frame_csv(results))
     found = [r for r in results if r.calibration is not None]
     if not found:
         raise PatternNotFoundError(
@@ -199,6 +202,8 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
         print(json.dumps(_frames_json(results, joint, args.constant_focal)))
     else:
         _print_frames(results, joint, args.constant_focal)
+    if args.per_frame:  # after the report, so a failed run leaves no table
+        commit_outputs([(args.per_frame, per_frame_csv(results))])
     return 0
 
 
@@ -219,9 +224,9 @@ def _frame_source(args: argparse.Namespace, images: list[str]):
     return frames, len(images), images.__getitem__
 
 
-def _frame_progress(total: int | None):
+def _frame_progress(total: int | None, out: Progress):
     """A progress callback (frames done, the frame's result) that draws a bar on
-    stderr with the frames lost so far."""
+    stderr with the frames lost so far (when ``out`` shows progress)."""
     lost = [0]
 
     def progress(done: int, res) -> None:
@@ -230,12 +235,7 @@ def _frame_progress(total: int | None):
         width = 30
         fill = min(width, round(width * done / n)) if n else width
         bar = "#" * fill + "." * (width - fill)
-        print(
-            f"\r[{bar}] {done}/{total or '?'} frames, {lost[0]} lost",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
+        out.bar(f"[{bar}] {done}/{total or '?'} frames, {lost[0]} lost")
 
     return progress
 

@@ -343,10 +343,12 @@ def run_command(args: argparse.Namespace) -> int:
     command = args.command
     _notes.clear()
     previous = _install(signal.SIGTERM, _on_sigterm)
+    forced = os.environ.get("FOCALGRID_PROGRESS")
     if getattr(args, "progress", False):
         os.environ["FOCALGRID_PROGRESS"] = "1"  # (for the study's bars, too)
     try:
         set_max_pixels(getattr(args, "max_pixels", None))
+        check_outputs(args)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             status = int(args._run(args) or 0)
@@ -371,6 +373,8 @@ def run_command(args: argparse.Namespace) -> int:
     finally:
         _install(signal.SIGTERM, previous)
         set_max_pixels(None)
+        if forced is None:
+            os.environ.pop("FOCALGRID_PROGRESS", None)
     for text in _notes:
         _stderr(f"focalgrid {command}: note: {text}\n")
     _notes.clear()
@@ -389,6 +393,60 @@ def _install(signum, handler):
 
 
 # ------------------------------------------------------------ outputs
+
+
+#: (command, option's dest) -> what the output is: a "file", an "image" (an
+#: overlay: an ending OpenCV writes), a "plot" (an ending matplotlib writes) or a
+#: "folder". Checked before the command's work (:func:`check_outputs`).
+OUTPUTS: dict[tuple[str, str], str] = {
+    ("calibrate", "overlay"): "image",
+    ("calibrate", "per_frame"): "file",
+    ("design", "out"): "file",
+    ("design", "plot"): "plot",
+    ("theory", "plot"): "folder",
+    ("lens", "out"): "file",
+    ("fabricate", "out"): "folder",
+    ("demo", "out"): "folder",
+    ("verify", "out"): "folder",
+    ("study", "out"): "folder",
+}
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse the command's output paths before any work (so that an hour of
+    work is not lost to a typo): a file output that is a folder, or whose folder
+    is a file; an overlay or a figure whose ending cannot be written; a folder
+    output that is a file; two outputs on one path.
+
+    Raises:
+        InputError: the first problem, naming the option.
+    """
+    from ..calib.core import check_output_path
+
+    seen: dict[str, str] = {}
+    for (command, dest), kind in OUTPUTS.items():
+        value = getattr(args, dest, None) if args.command == command else None
+        if value is None:
+            continue
+        option = "--" + dest.replace("_", "-")
+        path = Path(value)
+        if kind == "folder":
+            if path.exists() and not path.is_dir():
+                raise InputError(f"{option} {path} exists and is not a folder")
+            continue
+        check_output_path(path, option)
+        key = os.path.abspath(path)
+        if key in seen:
+            raise InputError(f"{seen[key]} and {option} name the same file {path}")
+        seen[key] = option
+        if kind == "image":
+            from ..calib.overlay import overlay_format
+
+            overlay_format(path)
+        elif kind == "plot":
+            from ..calib.pattern import plot_format
+
+            plot_format(path)
 
 
 def commit_outputs(items, *, make_parents: bool = False) -> list[Path]:
@@ -411,6 +469,10 @@ def commit_outputs(items, *, make_parents: bool = False) -> list[Path]:
     return write_files_atomic(items, make_parents=make_parents)
 
 
+#: The largest frame side ``--resolution`` takes: Blender's largest render.
+MAX_RESOLUTION_PX = 65536
+
+
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1920x1080"`` -> (1920, 1080); raises InputError (at least 16x16)."""
     from ..calib.core import parse_pair
@@ -420,6 +482,11 @@ def parse_resolution(text: str) -> tuple[int, int]:
     )
     if w < 16 or h < 16:
         raise InputError(f"resolution must be at least 16x16, got {text!r}")
+    if w > MAX_RESOLUTION_PX or h > MAX_RESOLUTION_PX:
+        raise InputError(
+            f"resolution must be at most {MAX_RESOLUTION_PX} px a side (Blender's "
+            f"largest frame), got {text!r}"
+        )
     return w, h
 
 
@@ -451,17 +518,19 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
         p (ArgumentParser): the subcommand's parser.
     """
     g = p.add_argument_group("camera (defaults: 35 mm lens, 36 mm sensor, 1920x1080)")
-    g.add_argument("--lens", type=float, metavar="MM", help="lens focal length (mm)")
+    g.add_argument(
+        "--lens", type=positive_float, metavar="MM", help="lens focal length (mm)"
+    )
     g.add_argument(
         "--sensor-width",
-        type=float,
+        type=positive_float,
         default=36.0,
         metavar="MM",
         help="sensor width (mm). Default 36",
     )
     g.add_argument(
         "--sensor-height",
-        type=float,
+        type=positive_float,
         default=24.0,
         metavar="MM",
         help="sensor height (mm), for --sensor-fit VERTICAL. Default 24",
@@ -474,7 +543,7 @@ def add_camera_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--focal-px",
-        type=float,
+        type=positive_float,
         metavar="PX",
         help="focal length in pixels (instead of --lens)",
     )
@@ -511,7 +580,7 @@ def add_process_arguments(p: argparse.ArgumentParser, *, kerf: bool = True) -> N
     )
     g.add_argument(
         "--nozzle-mm",
-        type=float,
+        type=positive_float,
         default=0.4,
         metavar="MM",
         help="FDM nozzle width, the smallest fdm feature. Default 0.4",
@@ -519,7 +588,7 @@ def add_process_arguments(p: argparse.ArgumentParser, *, kerf: bool = True) -> N
     if kerf:
         g.add_argument(
             "--kerf-mm",
-            type=float,
+            type=positive_float,
             default=0.15,
             metavar="MM",
             help="laser kerf (engraved line width), the smallest laser feature. "
@@ -527,7 +596,7 @@ def add_process_arguments(p: argparse.ArgumentParser, *, kerf: bool = True) -> N
         )
     g.add_argument(
         "--dpi",
-        type=float,
+        type=positive_float,
         default=300.0,
         metavar="DPI",
         help="printer resolution; the smallest print feature is 2 dots. Default 300",

@@ -11,7 +11,9 @@ from .common import (
     add_camera_arguments,
     add_process_arguments,
     camera_from_args,
+    commit_outputs,
     limits_from_args,
+    positive_float,
 )
 
 HELP = "design the optimal pattern for a camera and write its design JSON"
@@ -24,13 +26,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     size = g.add_mutually_exclusive_group()
     size.add_argument(
         "--distance-mm",
-        type=float,
+        type=positive_float,
         metavar="MM",
         help="camera to pattern centre along the optical axis",
     )
     size.add_argument(
         "--plate-width-mm",
-        type=float,
+        type=positive_float,
         metavar="MM",
         help="width of the whole plate (default 300 mm)",
     )
@@ -54,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--stroke-width-px",
-        type=float,
+        type=positive_float,
         default=4.0,
         metavar="PX",
         help="stroke width in the image. Default 4",
@@ -68,14 +70,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--border-mm",
-        type=float,
+        type=positive_float,
         default=10.0,
         metavar="MM",
         help="plate border around the grid. Default 10",
     )
     g.add_argument(
         "--kappa",
-        type=float,
+        type=positive_float,
         default=0.05,
         metavar="PX2",
         help="assumed image resolution κ = ε²/ρ for the predicted σ of f "
@@ -100,26 +102,26 @@ def add_optics_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--f-number",
-        type=float,
+        type=positive_float,
         metavar="N",
         help="the lens's f-number: report the blur at the pattern's near and far "
         "edges, diffraction and the f-numbers that keep the strokes apart",
     )
     g.add_argument(
         "--focus-mm",
-        type=float,
+        type=positive_float,
         metavar="MM",
         help="focus distance (default: the one that balances the near and far blur)",
     )
     g.add_argument(
         "--pixel-pitch-um",
-        type=float,
+        type=positive_float,
         metavar="UM",
         help="pixel pitch (default: sensor width / frame width)",
     )
     g.add_argument(
         "--wavelength-nm",
-        type=float,
+        type=positive_float,
         default=550.0,
         metavar="NM",
         help="wavelength for diffraction. Default 550",
@@ -300,18 +302,15 @@ def run(args: argparse.Namespace) -> int:
 
             lines += optics_lines(optics) + optimization_lines(design)
         print("\n".join(lines))
-    if args.out is not None:
-        from ..calib.core import write_text_atomic
-
-        write_text_atomic(args.out, text)
-        if not args.json:
-            print(f"wrote {args.out}")
+    outputs = [] if args.out is None else [(args.out, text)]
     if args.plot is not None:
-        from ..calib.pattern import plot_design
+        from ..calib.pattern import design_figure, plot_format
 
-        plot_design(design, args.plot)
-        if not args.json:
-            print(f"wrote {args.plot}")
+        outputs.append((args.plot, design_figure(design, plot_format(args.plot))))
+    commit_outputs(outputs, make_parents=True)  # all or nothing, after the report
+    if not args.json:
+        for path, _ in outputs:
+            print(f"wrote {path}")
     if not math.isfinite(design.distance_mm):
         return 1
     return 0

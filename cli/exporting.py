@@ -58,3 +58,19 @@ def write_exports(model, exports: list) -> list[str]:
 
     write(model, exports)
     return [f"exported       {e.format}: {e.path}" for e in exports]
+
+
+def export_outputs(model, exports: list) -> tuple[list, list[str]]:
+    """The files of every export, not yet written (for
+    :func:`.common.commit_outputs`, with the command's other outputs), and the
+    lines to report once they are.
+
+    Raises:
+        InputError: a format cannot hold this camera.
+    """
+    if not exports:
+        return [], []
+    from ..calib.camera import export_files
+
+    files = export_files(model, exports)
+    return files, [f"exported       {e.format}: {e.path}" for e in exports]

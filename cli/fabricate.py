@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..cad.options import ALL_FORMATS, Page
-from .common import add_process_arguments, limits_from_args
+from .common import Progress, add_process_arguments, limits_from_args
 
 HELP = "write the plate (STEP/STL/3MF), printable pattern (SVG/PDF) and light box"
 
@@ -82,9 +81,10 @@ def run(args: argparse.Namespace) -> int:
         bed = "220x220"
     design = Design.load(args.design)
 
+    shown = Progress(args)  # (a terminal or --progress; never --quiet)
+
     def progress(fraction: float, message: str) -> None:
-        if not args.quiet:
-            print(f"[{fraction * 100:3.0f}%] {message}", file=sys.stderr)
+        shown.line(f"[{fraction * 100:3.0f}%] {message}")
 
     options = FabricationOptions(
         formats=formats,

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 HELP = (
@@ -49,16 +48,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_export_argument(parser)
 
 
-def _progress(done: int, total: int, what: str) -> None:
-    print(f"\r[{done}/{total}] {what:<40}", end="", file=sys.stderr, flush=True)
-    if done >= total:
-        print(file=sys.stderr)
+def _progress(args: argparse.Namespace):
+    """The photos' progress bar on stderr (:class:`.common.Progress`)."""
+    from .common import Progress
+
+    bar = Progress(args)
+    if not bar.on:
+        return None
+
+    def progress(done: int, total: int, what: str) -> None:
+        bar.bar(f"[{done}/{total}] {what:<40}")
+        if done >= total:
+            bar.end()
+
+    return progress
 
 
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the summary and write the camera file."""
     from ..calib.checkerboard import calibrate_lens
-    from ..calib.core import InputError, write_json_atomic
+    from ..calib.core import InputError, json_default
+    from .common import commit_outputs
 
     if args.out is not None and not Path(args.out).parent.is_dir():
         raise InputError(f"the folder of {args.out} does not exist")
@@ -72,14 +82,16 @@ def run(args: argparse.Namespace) -> int:
         args.photos,
         args.board,
         fix_k3=args.fix_k3,
-        progress=None if args.quiet else _progress,
+        progress=_progress(args),
     )
     out = cal.to_dict()
-    exported = _write_exports(exports, cal)
+    outputs, exported = _export_outputs(exports, cal)
     if args.out is not None:
-        write_json_atomic(args.out, out, make_parents=False)
+        text = json.dumps(out, indent=1, default=json_default) + "\n"
+        outputs.append((args.out, text))
     if args.json:
         print(json.dumps(out))
+        commit_outputs(outputs)  # the camera file and the exports as one step
         return 0
     p, sj, sf = cal.parameters, cal.std(), cal.std("formal")
     n = len(cal.views)
@@ -109,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
     )
     for v, why in cal.skipped:
         print(f"skipped        {v}: {why}")
+    commit_outputs(outputs)  # the camera file and the exports as one step
     if args.out is not None:
         print(
             f"wrote {args.out} (use: focalgrid calibrate PHOTO --camera-file "
@@ -127,11 +140,12 @@ def _check_exports(args: argparse.Namespace) -> list:
     return check_exports(args)
 
 
-def _write_exports(exports: list, cal) -> list[str]:
-    """Write the lens calibration's camera to every ``--export``."""
+def _export_outputs(exports: list, cal) -> tuple[list, list[str]]:
+    """The lens calibration's camera in every ``--export`` format (not yet
+    written) and the report's lines."""
     if not exports:
-        return []
+        return [], []
     from ..calib.camera import CameraModel
-    from .exporting import write_exports
+    from .exporting import export_outputs
 
-    return write_exports(CameraModel.from_lens(cal), exports)
+    return export_outputs(CameraModel.from_lens(cal), exports)

@@ -40,9 +40,13 @@ def run(args: argparse.Namespace) -> int:
             f"(standard deviation ratio {s['std_ratio']:.4f})"
         )
     if args.plot is not None:
-        from ..calib.pattern import plot_theory_figures
+        from ..calib.pattern import theory_figure_files
+        from .common import commit_outputs
 
-        paths = plot_theory_figures(args.plot)
+        # drawn in memory, then written as one step: a failure leaves no file
+        # and no folder it made
+        files = [(args.plot / name, data) for name, data in theory_figure_files()]
+        paths = commit_outputs(files, make_parents=True)
         if not args.json:
             for path in paths:
                 print(f"wrote {path}")

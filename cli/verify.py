@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 from .common import (
     forward_argv,
@@ -249,9 +248,13 @@ def run(args: argparse.Namespace) -> int:
 
     params = params_from_args(args)
 
+    from .common import Progress
+
+    shown = Progress(args)  # (a terminal or --progress)
+
     def report(fraction: float, message: str) -> None:
         if not args.json:
-            print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
+            shown.line(f"[{100 * fraction:3.0f} %] {message}")
 
     result = run_verification(params, progress=report)
     if args.json:

@@ -31,7 +31,7 @@ from .readers import (
     read_camera,
     read_camera_file,
 )
-from .writers import blender_settings, check_exports, write_exports
+from .writers import blender_settings, check_exports, export_files, write_exports
 
 __all__ = [
     "COEFFICIENT_NAMES",
@@ -49,6 +49,7 @@ __all__ = [
     "blender_settings",
     "check_exports",
     "division_undistort",
+    "export_files",
     "image_centre",
     "lens_mm_from_focal_px",
     "parse_principal_point",

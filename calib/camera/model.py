@@ -64,8 +64,14 @@ class Camera:
         _positive("focal length", self.focal_length_px)
         for name in ("width_px", "height_px"):
             v = getattr(self, name)
-            if int(v) != v or v < 1:
-                raise InputError(f"{name} must be a positive whole number, got {v}")
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float, np.integer, np.floating))
+                or not math.isfinite(v)
+                or int(v) != v
+                or v < 1
+            ):
+                raise InputError(f"{name} must be a positive whole number, got {v!r}")
             object.__setattr__(self, name, int(v))
         if self.principal_point_px is None:
             pp = image_centre(self.width_px, self.height_px)

@@ -386,20 +386,27 @@ def check_exports(texts) -> list[Export]:
     return exports
 
 
+def export_files(model: CameraModel, exports) -> list[tuple[Path, str]]:
+    """The (path, text) of every export, nothing written: a camera a format
+    cannot hold fails here.
+
+    Raises:
+        InputError: a format cannot hold the camera.
+    """
+    return [(e.path, format_camera(model, e.format)) for e in exports]
+
+
 def write_exports(model: CameraModel, exports) -> list[Export]:
     """Write ``model`` in every export's format: all texts are made first (so a
     camera a format cannot hold writes nothing), then written together
     (:func:`~.fileio.write_texts_atomic`).
 
     Raises:
-        InputError: a format cannot hold the camera, or a file cannot be written.
+        InputError: a format cannot hold the camera, or a file cannot be written
+            (then none is).
     """
     from ..core import write_texts_atomic
 
     exports = list(exports)
-    texts = [(e.path, format_camera(model, e.format)) for e in exports]
-    try:
-        write_texts_atomic(texts)
-    except OSError as exc:
-        raise InputError(f"--export: cannot write: {exc}") from exc
+    write_texts_atomic(export_files(model, exports))
     return exports

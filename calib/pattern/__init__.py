@@ -6,6 +6,8 @@ figures (:mod:`.plots`). Uses ``core``, ``camera``, ``grid`` and ``estimate``.
 from __future__ import annotations
 
 from .design import (
+    MAX_DESIGN_BYTES,
+    MAX_DESIGN_DEPTH,
     Adapt,
     Design,
     DesignParams,
@@ -24,15 +26,26 @@ from .optics import (
     optimize_for_optics,
     summary_lines,
 )
-from .plots import plot_design, plot_theory_figures
+from .plots import (
+    PLOT_FORMATS,
+    design_figure,
+    plot_design,
+    plot_format,
+    plot_theory_figures,
+    theory_figure_files,
+)
 
 __all__ = [
+    "MAX_DESIGN_BYTES",
+    "MAX_DESIGN_DEPTH",
+    "PLOT_FORMATS",
     "Adapt",
     "Design",
     "DesignParams",
     "MakerLimits",
     "OpticsParams",
     "default_camera",
+    "design_figure",
     "design_pattern",
     "fit_to_limits",
     "measure_defocus_px",
@@ -41,7 +54,9 @@ __all__ = [
     "optimize_for_optics",
     "plate_to_image",
     "plot_design",
+    "plot_format",
     "plot_theory_figures",
     "pose_matrix",
     "summary_lines",
+    "theory_figure_files",
 ]

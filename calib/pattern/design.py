@@ -535,63 +535,29 @@ class Design:
 
     @classmethod
     def from_dict(cls, d: dict) -> Design:
-        """Read a design object; raises InputError on a malformed one."""
+        """Read a design object; raises InputError on a malformed one: a missing
+        or mistyped field, a number that is not finite, a shape that is wrong, a
+        length that is not positive (:func:`_checked_design`)."""
         if not isinstance(d, dict):
             raise InputError("a design must be a JSON object")
         if d.get("schema") != SCHEMA:
             raise InputError(f"not a focalgrid design (schema must be {SCHEMA!r})")
         try:
-            cam = d["camera"]
-            fams = tuple(
-                Family(
-                    float(f["direction_deg"]),
-                    tuple(
-                        Stroke(
-                            tuple(map(float, s["p0_mm"])),
-                            tuple(map(float, s["p1_mm"])),
-                            float(s["width0_mm"]),
-                            float(s["width1_mm"]),
-                        )
-                        for s in f["strokes"]
-                    ),
-                )
-                for f in d["families"]
-            )
-            if len(fams) != 2:
-                raise InputError("a design has exactly two families")
-            design = cls(
-                camera=Camera.from_dict(cam),
-                alpha_deg=float(d["alpha_deg"]),
-                beta_deg=float(d["beta_deg"]),
-                lines_per_family=int(d["lines_per_family"]),
-                stroke_width_px=float(d["stroke_width_px"]),
-                margin_px=float(d["margin_px"]),
-                distance_mm=float(d["distance_mm"]),
-                T_cam_plate=_matrix(d["T_cam_plate"], "T_cam_plate"),
-                T_world_plate=_matrix(d["T_world_plate"], "T_world_plate"),
-                region_mm=np.asarray(d["region_mm"], dtype=float).reshape(4, 2),
-                crossings_mm=np.asarray(d["crossings_mm"], dtype=float).reshape(-1, 2),
-                families=fams,
-                plate=Plate(**{k: float(v) for k, v in d["plate"].items()}),
-                light_box=LightBox(**{k: float(v) for k, v in d["light_box"].items()}),
-                lens_mm=cam.get("lens_mm"),
-                sensor_width_mm=cam.get("sensor_width_mm"),
-                extra=dict(d.get("extra", {})),
-            )
+            return _checked_design(cls, d)
         except InputError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError, IndexError) as exc:
             raise InputError(f"malformed design: {type(exc).__name__}: {exc}") from exc
-        return design
 
     @classmethod
     def from_json(cls, text: str) -> Design:
-        """Parse JSON text; raises InputError if it is not a valid design."""
-        try:
-            d = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"the design is not valid JSON: {exc}") from exc
-        return cls.from_dict(d)
+        """Parse JSON text; raises InputError if it is not a valid design (nested
+        deeper than :data:`MAX_DESIGN_DEPTH`, integers too long, malformed)."""
+        from ..core import loads_json_capped
+
+        return cls.from_dict(
+            loads_json_capped(text, "the design", max_depth=MAX_DESIGN_DEPTH)
+        )
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the JSON atomically (temporary file + rename)."""
@@ -601,12 +567,129 @@ class Design:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Design:
-        """Read a design file; raises InputError if missing or malformed."""
-        try:
-            text = Path(path).read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read design file {path}: {exc}") from exc
-        return cls.from_json(text)
+        """Read a design file; raises InputError if missing, larger than
+        :data:`MAX_DESIGN_BYTES` or malformed."""
+        from ..core import read_text_capped
+
+        return cls.from_json(read_text_capped(path, "design file", MAX_DESIGN_BYTES))
+
+
+#: A design file is read only up to this size: a design of 301 lines per family
+#: for an 8K frame is 0.2 MB.
+MAX_DESIGN_BYTES = 16 << 20
+#: How deep a design file may nest: the schema nests 6 (families, strokes,
+#: points), its extra and optics blocks less.
+MAX_DESIGN_DEPTH = 32
+#: At most this many strokes per family (the designer draws at most 10000).
+MAX_STROKES = 10000
+
+
+def _finite(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(
+            f"malformed design: {name} must be a number, got {value!r:.40}"
+        )
+    v = float(value)
+    if not math.isfinite(v):
+        raise InputError(f"malformed design: {name} must be finite, got {v}")
+    return v
+
+
+def _positive_field(value, name: str) -> float:
+    v = _finite(value, name)
+    if v <= 0:
+        raise InputError(f"malformed design: {name} must be positive, got {v:g}")
+    return v
+
+
+def _points(value, shape, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim != len(shape) or any(
+        n is not None and a.shape[i] != n for i, n in enumerate(shape)
+    ):
+        raise InputError(f"malformed design: {name} has the shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"malformed design: {name} must be finite numbers")
+    return a
+
+
+def _stroke(s: dict) -> Stroke:
+    p0 = _points(s["p0_mm"], (2,), "a stroke's p0_mm")
+    p1 = _points(s["p1_mm"], (2,), "a stroke's p1_mm")
+    if np.array_equal(p0, p1):
+        raise InputError("malformed design: a stroke has equal ends")
+    return Stroke(
+        tuple(p0.tolist()),
+        tuple(p1.tolist()),
+        _positive_field(s["width0_mm"], "a stroke's width0_mm"),
+        _positive_field(s["width1_mm"], "a stroke's width1_mm"),
+    )
+
+
+def _family(f: dict) -> Family:
+    strokes = f["strokes"]
+    if not isinstance(strokes, list) or not 1 <= len(strokes) <= MAX_STROKES:
+        raise InputError(f"malformed design: a family has 1 to {MAX_STROKES} strokes")
+    return Family(
+        _finite(f["direction_deg"], "a family's direction_deg"),
+        tuple(_stroke(s) for s in strokes),
+    )
+
+
+def _checked_design(cls, d: dict) -> Design:
+    """The :class:`Design` of a design object, every field checked."""
+    cam = d["camera"]
+    if not isinstance(cam, dict):
+        raise InputError("malformed design: camera must be an object")
+    if not isinstance(d["families"], list) or len(d["families"]) != 2:
+        raise InputError("a design has exactly two families")
+    fams = tuple(_family(f) for f in d["families"])
+    alpha = _finite(d["alpha_deg"], "alpha_deg")
+    beta = _finite(d["beta_deg"], "beta_deg")
+    if not (0 < alpha < 180 and 0 < beta < 90):
+        raise InputError(
+            f"malformed design: alpha must be in (0, 180) and beta in (0, 90) "
+            f"degrees, got {alpha:g} and {beta:g}"
+        )
+    lines = d["lines_per_family"]
+    if (
+        isinstance(lines, bool)
+        or not isinstance(lines, int)
+        or not (1 <= lines <= MAX_STROKES)
+    ):
+        raise InputError(
+            f"malformed design: lines_per_family must be 1 to {MAX_STROKES}"
+        )
+    plate = {k: _finite(v, f"plate.{k}") for k, v in d["plate"].items()}
+    box = {k: _finite(v, f"light_box.{k}") for k, v in d["light_box"].items()}
+    plate = Plate(**plate)
+    if not (plate.width_mm > 0 and plate.length_mm > 0 and plate.thickness_mm > 0):
+        raise InputError("malformed design: the plate must have positive sizes")
+    extra = d.get("extra", {})
+    if not isinstance(extra, dict):
+        raise InputError("malformed design: extra must be an object")
+    lens, sensor = cam.get("lens_mm"), cam.get("sensor_width_mm")
+    return cls(
+        camera=Camera.from_dict(cam),
+        alpha_deg=alpha,
+        beta_deg=beta,
+        lines_per_family=lines,
+        stroke_width_px=_positive_field(d["stroke_width_px"], "stroke_width_px"),
+        margin_px=_finite(d["margin_px"], "margin_px"),
+        distance_mm=_positive_field(d["distance_mm"], "distance_mm"),
+        T_cam_plate=_matrix(d["T_cam_plate"], "T_cam_plate"),
+        T_world_plate=_matrix(d["T_world_plate"], "T_world_plate"),
+        region_mm=_points(d["region_mm"], (4, 2), "region_mm"),
+        crossings_mm=_points(d["crossings_mm"], (None, 2), "crossings_mm"),
+        families=fams,
+        plate=plate,
+        light_box=LightBox(**box),
+        lens_mm=None if lens is None else _positive_field(lens, "camera.lens_mm"),
+        sensor_width_mm=None
+        if sensor is None
+        else _positive_field(sensor, "camera.sensor_width_mm"),
+        extra=dict(extra),
+    )
 
 
 def _matrix(v, name: str) -> np.ndarray:

@@ -1,7 +1,13 @@
-"""Figures (matplotlib, imported lazily): the paper's figure 8 and design drawings."""
+"""Figures (matplotlib, imported lazily): the paper's figure 8 and design drawings.
+
+Every figure is drawn into memory first and written atomically (beside its path,
+then renamed): a figure that cannot be drawn or written leaves nothing, and a
+file it was to replace stays as it was.
+"""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +32,51 @@ def _pyplot():
     return plt
 
 
+#: The file endings a figure can be written as (matplotlib's formats;
+#: ``tests/calib/pattern/test_plots.py`` checks they are matplotlib's).
+PLOT_FORMATS = (
+    "eps",
+    "jpeg",
+    "jpg",
+    "pdf",
+    "pgf",
+    "png",
+    "ps",
+    "raw",
+    "rgba",
+    "svg",
+    "svgz",
+    "tif",
+    "tiff",
+    "webp",
+)
+
+
+def plot_format(path: str | Path) -> str:
+    """The figure format of ``path``'s ending.
+
+    Raises:
+        InputError: an ending matplotlib cannot write, naming those it can.
+    """
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext not in PLOT_FORMATS:
+        raise InputError(
+            f"cannot draw a figure as {Path(path).name!r}: end the name with one of "
+            f".{', .'.join(PLOT_FORMATS)}"
+        )
+    return ext
+
+
+def _figure_bytes(fig, fmt: str) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt)
+    return buf.getvalue()
+
+
 def _out_dir(out_dir: str | Path) -> Path:
     out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create {out}: {exc}") from exc
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out} exists and is not a folder")
     return out
 
 
@@ -39,13 +84,22 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     """Write figure 8a (V(α)) and 8b (contours of 1/V(θ, θ', α*)) as PNG and SVG.
 
     Args:
-        out_dir (str | Path): folder to write into (created if needed).
+        out_dir (str | Path): folder to write into (created if needed; when the
+            figures cannot be written, none is and a folder made is removed).
 
     Returns:
         list[Path]: the four files written.
     """
-    plt = _pyplot()
+    from ..core import write_files_atomic
+
     out = _out_dir(out_dir)
+    files = [(out / name, data) for name, data in theory_figure_files()]
+    return write_files_atomic(files, make_parents=True)
+
+
+def theory_figure_files() -> list[tuple[str, bytes]]:
+    """Figures 8a and 8b as PNG and SVG, in memory: (file name, bytes)."""
+    plt = _pyplot()
     written = []
 
     alphas = np.radians(np.linspace(5.0, 175.0, 341))
@@ -70,9 +124,7 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     ax.legend()
     fig.tight_layout()
     for ext in ("png", "svg"):
-        p = out / f"fig8a_variance_vs_alpha.{ext}"
-        fig.savefig(p)
-        written.append(p)
+        written.append((f"fig8a_variance_vs_alpha.{ext}", _figure_bytes(fig, ext)))
     plt.close(fig)
 
     th = np.radians(np.linspace(1.0, 89.0, 177))
@@ -97,9 +149,8 @@ def plot_theory_figures(out_dir: str | Path) -> list[Path]:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     for ext in ("png", "svg"):
-        p = out / f"fig8b_inverse_variance_contours.{ext}"
-        fig.savefig(p)
-        written.append(p)
+        name = f"fig8b_inverse_variance_contours.{ext}"
+        written.append((name, _figure_bytes(fig, ext)))
     plt.close(fig)
     return written
 
@@ -109,16 +160,22 @@ def plot_design(design, path: str | Path) -> Path:
 
     Args:
         design (Design): the design.
-        path (str | Path): output image (PNG, SVG or PDF by extension).
+        path (str | Path): output image (PNG, SVG, PDF, ... by its ending,
+            :data:`PLOT_FORMATS`); its folder is created if needed.
 
     Returns:
         Path: the file written.
     """
+    from ..core import write_bytes_atomic
+
+    return write_bytes_atomic(path, design_figure(design, plot_format(path)))
+
+
+def design_figure(design, fmt: str = "png") -> bytes:
+    """:func:`plot_design`'s figure in memory, as ``fmt`` (:data:`PLOT_FORMATS`)."""
     from matplotlib.patches import Polygon
 
     plt = _pyplot()
-    path = Path(path)
-    _out_dir(path.parent)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 5.2), dpi=80)
     colours = ("C0", "C3")
     plate = design.plate.corners()
@@ -159,6 +216,6 @@ def plot_design(design, path: str | Path) -> Path:
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(path)
+    data = _figure_bytes(fig, fmt)
     plt.close(fig)
-    return path
+    return data

@@ -57,6 +57,7 @@ def test_constant_lens_video(tmp_path, capsys):
             "--per-frame",
             str(table),
             "--json",
+            "--progress",  # stderr is not a terminal here
         ]
     )
     got = capsys.readouterr()

@@ -35,7 +35,7 @@ def test_flags_map_onto_the_lens():
     [
         (["--k2", "0.1"], "--k2 needs --k1"),
         (["--k1", "2"], "k1 must be a number in [-1, 1]"),
-        (["--k1", "nan"], "k1 must be a number in [-1, 1]"),
+        (["--k1", "nan"], "argument --k1: needs a finite number"),  # (the parser)
     ],
 )
 def test_bad_lens_is_a_user_error_and_writes_nothing(tmp_path, capsys, argv, message):
