@@ -151,6 +151,10 @@ def photo_options(
             )
             if cf.division:
                 distortion = replace(distortion, division=True)
+            if image_size is not None:  # (named after its file)
+                distortion.check_plausible(
+                    *image_size, pp, what=f"the distortion in {setup.camera_file}"
+                )
     elif setup.distortion is DistortionSetup.GIVEN:
         distortion = setup.coefficients
     elif setup.distortion is DistortionSetup.ESTIMATED:

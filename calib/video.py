@@ -69,10 +69,10 @@ def _open_video(path: str | os.PathLike):
     from .core import check_pixels, native_messages
 
     p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{path} is a folder, not a video")
     if not p.is_file():
-        raise InputError(f"no such video: {path}")
+        from .core import not_a_file
+
+        raise not_a_file(p, "video")
     with native_messages() as said:
         cap = cv2.VideoCapture(str(path))
         opened = cap.isOpened()

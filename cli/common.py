@@ -92,6 +92,14 @@ def whole_int(text: str) -> int:
         ) from None
 
 
+def positive_int(text: str) -> int:
+    """:func:`whole_int` of at least 1."""
+    v = whole_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return v
+
+
 def nonempty_text(text: str) -> str:
     """An option's text: refuses an empty (or all-blank) value."""
     if not str(text).strip():
@@ -161,6 +169,7 @@ def harden(parser: argparse.ArgumentParser) -> None:
         elif kind not in _HARDENED.values() and kind not in (
             nonempty_path,
             positive_float,
+            positive_int,
         ):
             action.type = _refusing_empty(kind)
         if type(action) is argparse._StoreAction:
@@ -630,6 +639,7 @@ def camera_from_args(args: argparse.Namespace):
     if args.focal_px is not None and args.lens is not None:
         raise InputError("give --lens or --focal-px, not both")
     if args.focal_px is not None:
+        _check_focal(args.focal_px, w, h, "--focal-px")
         return Camera(args.focal_px, w, h, args.principal_point), None, None
     lens = 35.0 if args.lens is None else args.lens
     intr = blender_intrinsics(
@@ -640,8 +650,23 @@ def camera_from_args(args: argparse.Namespace):
         sensor_height_mm=args.sensor_height,
         sensor_fit=args.sensor_fit,
     )
+    _check_focal(intr.fx, w, h, "--lens")
     cam = Camera(intr.fx, w, h, args.principal_point)
     return cam, lens, args.sensor_width
+
+
+#: A focal length may be at most this many times the frame's longer side (a
+#: field of view of 0.06 degrees; a 2000 mm lens on a 6 mm sensor is 330).
+MAX_FOCAL_PER_SIDE = 1000.0
+
+
+def _check_focal(focal_px: float, w: int, h: int, option: str) -> None:
+    if not focal_px <= MAX_FOCAL_PER_SIDE * max(w, h):
+        raise InputError(
+            f"{option}: a focal length of {focal_px:.4g} px is more than "
+            f"{MAX_FOCAL_PER_SIDE:g} times the {w}x{h} frame's longer side (a field "
+            "of view under 0.06 degrees): check the lens and the sensor size"
+        )
 
 
 def forward_argv(

@@ -16,6 +16,7 @@ from .common import (
     forward_argv,
     is_installed_copy,
     parse_resolution,
+    positive_int,
     run_in_blender,
     run_installed,
 )
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--percentage", type=int, default=100, help="resolution percentage (default 100)")
     a("--shift-x", type=float, default=0.0, help="lens shift x (default 0)")
     a("--shift-y", type=float, default=0.0, help="lens shift y (default 0)")
-    a("--samples", type=int, default=32, help="Cycles samples (default 32)")
+    a("--samples", type=positive_int, default=32, help="Cycles samples (default 32)")
     a("--lines", type=int, default=None, help="lines per family (default: automatic)")
     a("--stroke-width", type=float, default=4.0, help="stroke width in px (default 4)")
     a("--alpha", type=float, default=None, help="angle between families, deg (α*)")
@@ -240,6 +241,10 @@ def _lens_line(d: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     """Render, calibrate and compare; print the result (text or ``--json``)."""
     parse_resolution(args.resolution)  # fail early, with the CLI's message
+    if not 1 <= args.percentage <= 100:
+        from ..calib.core import InputError
+
+        raise InputError(f"--percentage must be in 1..100, got {args.percentage}")
     if args.blender:
         return run_in_blender(args.blender, ["verify", *script_argv(args)])
     if args.use_installed and not is_installed_copy():

@@ -65,6 +65,11 @@ def detect_checkerboard_lines(
     )
 
 
+#: The most inner corners a side a board may have (printed boards have up to
+#: about 50; OpenCV's detector slows down with the corner count).
+MAX_BOARD_CORNERS = 200
+
+
 def parse_board(board) -> tuple[int, int]:
     """``(cols, rows)`` of inner corners from ``"9x6"`` or a pair of integers.
 
@@ -80,6 +85,11 @@ def parse_board(board) -> tuple[int, int]:
     )
     if cols < 3 or rows < 3:
         raise InputError(f"a board needs >= 3x3 inner corners, got {cols}x{rows}")
+    if cols > MAX_BOARD_CORNERS or rows > MAX_BOARD_CORNERS:
+        raise InputError(
+            f"a board has at most {MAX_BOARD_CORNERS} inner corners a side, got "
+            f"{cols}x{rows}"
+        )
     return (cols, rows)
 
 

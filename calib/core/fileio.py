@@ -291,6 +291,22 @@ def write_json_atomic(
 MAX_INT_DIGITS = 20
 
 
+def not_a_file(path: str | os.PathLike, noun: str) -> InputError:
+    """The error for an input path that is not a readable file (``noun``: "image
+    file", "video", ...): a folder, a broken symbolic link or a loop of them, or
+    nothing at all."""
+    p = Path(path)
+    if p.is_dir():
+        return InputError(f"the {noun} {p} is a folder, not a file")
+    if p.is_symlink():
+        return InputError(
+            f"the {noun} {p} is a symbolic link to nothing (broken, or a loop)"
+        )
+    if p.exists():
+        return InputError(f"the {noun} {p} is not a regular file")
+    return InputError(f"no such {noun}: {p}")
+
+
 def read_text_capped(path: str | os.PathLike, what: str, max_bytes: int) -> str:
     """The UTF-8 text of a small input file (a camera file, a design), refused
     before reading when it is larger than ``max_bytes``.
@@ -301,10 +317,8 @@ def read_text_capped(path: str | os.PathLike, what: str, max_bytes: int) -> str:
     """
     p = Path(path)
     try:
-        if p.is_dir():
-            raise InputError(f"{what} {p} is a folder, not a file")
         if not p.is_file():
-            raise InputError(f"{what} not found: {p}")
+            raise not_a_file(p, what)
         size = p.stat().st_size
         if size > max_bytes:
             raise InputError(

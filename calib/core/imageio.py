@@ -174,15 +174,13 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     import cv2
 
     from .decoders import native_messages
-    from .fileio import describe_os_error
+    from .fileio import describe_os_error, not_a_file
     from .imageheader import HEADER_BYTES, header_size
 
     path = Path(path)
     try:
-        if path.is_dir():
-            raise InputError(f"{path} is a folder, not an image file")
         if not path.is_file():
-            raise InputError(f"no such image file: {path}")
+            raise not_a_file(path, "image file")
         if path.suffix.lower() == ".exr":
             os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
         with open(path, "rb") as fh:

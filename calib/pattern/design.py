@@ -571,7 +571,11 @@ class Design:
         :data:`MAX_DESIGN_BYTES` or malformed."""
         from ..core import read_text_capped
 
-        return cls.from_json(read_text_capped(path, "design file", MAX_DESIGN_BYTES))
+        text = read_text_capped(path, "design file", MAX_DESIGN_BYTES)
+        try:
+            return cls.from_json(text)
+        except InputError as exc:
+            raise InputError(f"design file {path}: {exc}") from exc
 
 
 #: A design file is read only up to this size: a design of 301 lines per family
