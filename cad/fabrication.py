@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..calib.core import InputError, describe_os_error
+from ..calib.core import InputError, describe_os_error, native_messages
 from .options import (
     FabricationOptions,
     Format,
@@ -357,13 +357,15 @@ class _Writer:
         ]  # fmt: skip
 
     def write_all(self, report) -> dict[str, float]:
-        """Run every wanted step; returns each one's seconds."""
+        """Run every wanted step; returns each one's seconds. What the native
+        libraries print meanwhile (OCCT, fontconfig) is caught, not shown."""
         timings: dict[str, float] = {}
         for wanted, fraction, message, key, method in self.steps():
             if wanted:
                 report(fraction, message)
                 t0 = time.perf_counter()
-                method()
+                with native_messages():
+                    method()
                 timings[key] = round(time.perf_counter() - t0, 3)
         return timings
 
@@ -473,7 +475,13 @@ class _Writer:
 def _export_step(shape, path: Path, **kwargs) -> None:
     from build123d import Unit, export_step
 
-    _ok(export_step(shape, path, unit=Unit.MM, **kwargs), path)
+    try:
+        result = export_step(shape, path, unit=Unit.MM, **kwargs)
+    except RuntimeError as exc:  # build123d raises on a failed write
+        if "Failed to write" not in str(exc):
+            raise
+        result = False
+    _ok(result, path)
 
 
 def _export_stl(shape, path: Path) -> None:

@@ -379,6 +379,13 @@ def run_command(args: argparse.Namespace) -> int:
         return _stopped(command, "interrupted", 130)
     except Terminated:
         return _stopped(command, "terminated", 143)
+    except Exception as exc:
+        # a signal that landed inside an extension's import or a callback
+        # arrives wrapped (ImportError: initialization failed, from Terminated)
+        cause = _signal_cause(exc)
+        if cause is None:
+            raise
+        return _stopped(command, *cause)
     finally:
         _install(signal.SIGTERM, previous)
         set_max_pixels(None)
@@ -388,6 +395,20 @@ def run_command(args: argparse.Namespace) -> int:
         _stderr(f"focalgrid {command}: note: {text}\n")
     _notes.clear()
     return status
+
+
+def _signal_cause(exc: BaseException) -> tuple[str, int] | None:
+    """("terminated", 143) or ("interrupted", 130) when ``exc`` was caused by
+    SIGTERM or Ctrl-C (through its chain of causes), else None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, Terminated):
+            return ("terminated", 143)
+        if isinstance(exc, KeyboardInterrupt):
+            return ("interrupted", 130)
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _install(signum, handler):
