@@ -126,6 +126,13 @@ def camera_files() -> dict[str, str]:
         "xxe.xml": '<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY x SYSTEM '
         '"file:///etc/passwd">]>\n<opencv_storage><fx>&x;</fx></opencv_storage>\n',
         "latin1.yml": "%YAML:1.0\n---\n# caf\xe9\n",
+        # cv2's FileNode.mat() corrupted the heap (free(): invalid next size)
+        "matrix_negative_cols.yml": "%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix"
+        "\n   rows: 5\n   cols: -1\n   dt: d\n   data: [1]\n",
+        "matrix_nd_negative.yml": "%YAML:1.0\n---\ncamera_matrix: "
+        "!!opencv-nd-matrix\n   sizes: [ -9 ]\n   dt: d\n   data: [1]\n",
+        "matrix_dt_bogus.yml": "%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n"
+        "   rows: 3\n   cols: 3\n   dt: zz\n   data: [1,0,0,0,1,0,0,0,1]\n",
     }
 
 

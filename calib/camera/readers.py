@@ -96,6 +96,9 @@ MAX_CAMERA_FILE_BYTES = 1 << 20
 #: 3 (OpenCV's matrix: root, matrix, data) to 4 (a Kalibr T_cam_imu row, a
 #: JSON covariance row).
 MAX_CAMERA_FILE_DEPTH = 16
+#: A matrix in a camera file may be at most this many rows or columns (the
+#: largest real one is the 8x8 covariance).
+MAX_MATRIX_SIDE = 64
 #: An image side in a camera file may be at most this many pixels.
 MAX_IMAGE_SIDE_PX = 1_000_000
 #: A focal length may be at most this many times the image's longer side (a
@@ -324,17 +327,47 @@ def _read_filestorage(path: Path):
         if n.isString():
             raise InputError(f"{path}: {name} must be numbers, got text")
         if n.isMap() and not n.getNode("data").empty():
-            # OpenCV matrices have a `dt` key and read with mat(); ROS maps do not.
+            # OpenCV matrices have a `dt` key; ROS maps do not
             if not n.getNode("dt").empty():
-                return n.mat()
+                return _opencv_matrix(n, name)
             return _seq(n.getNode("data"), name)
         if n.isSeq():
             return _seq(n, name)
         if n.isReal() or n.isInt():
             return n.real()
-        if n.isMap():
-            raise InputError(f"{path}: {name} must be numbers, got a map")
-        return n.mat()
+        raise InputError(f"{path}: {name} must be numbers")
+
+    def _opencv_matrix(n, name):
+        # read field by field: cv2's own FileNode.mat() corrupts the heap on a
+        # negative size (rows: 5, cols: -1), so it is never called
+        sizes = n.getNode("sizes")  # !!opencv-nd-matrix (OpenCV 5's 1-D arrays)
+        if sizes.isSeq():
+            dims = [sizes.at(i) for i in range(sizes.size())]
+            if not (1 <= len(dims) <= 2 and all(d.isInt() for d in dims)):
+                raise InputError(f"{path}: {name}'s sizes must be 1 or 2 integers")
+            shape = [int(d.real()) for d in dims]
+            r, c = shape[0], shape[1] if len(shape) == 2 else 1
+        else:
+            rows, cols = n.getNode("rows"), n.getNode("cols")
+            if not (rows.isInt() and cols.isInt()):
+                raise InputError(f"{path}: {name}'s rows and cols must be integers")
+            r, c = int(rows.real()), int(cols.real())
+        dt = n.getNode("dt")
+        m = re.fullmatch(r"([1-4]?)([ucwsifdh])", dt.string() if dt.isString() else "")
+        if not m:
+            raise InputError(f"{path}: {name} has no OpenCV element type (dt)")
+        channels = int(m.group(1) or 1)
+        if not (1 <= r <= MAX_MATRIX_SIDE and 1 <= c <= MAX_MATRIX_SIDE):
+            raise InputError(
+                f"{path}: {name} is {r}x{c}; a camera file's matrices are 1 to "
+                f"{MAX_MATRIX_SIDE} a side"
+            )
+        data = _seq(n.getNode("data"), name)
+        if len(data) != r * c * channels:
+            raise InputError(
+                f"{path}: {name} holds {len(data)} numbers for {r}x{c}x{channels}"
+            )
+        return np.asarray(data, dtype=float).reshape(r, c * channels)
 
     def _seq(n, name):
         if not n.isSeq():

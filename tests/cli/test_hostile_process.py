@@ -41,6 +41,28 @@ def inputs(tmp_path_factory) -> Path:
     ).image
     cv2.imwrite(str(a / "grid.png"), img)
     design.save(a / "design.json")
+    video = cv2.VideoWriter(
+        str(a / "clip.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 24, (W, H), False
+    )
+    for _ in range(2):
+        video.write(img)
+    video.release()
+    board = Camera(600.0, W, H)
+    for i, (beta, yaw, dist) in enumerate(
+        [(20, 10, 420), (35, -15, 450), (45, 25, 480), (30, 40, 430), (50, -30, 520)]
+    ):
+        view = sy.render_checkerboard(
+            board,
+            rows=7,
+            cols=10,
+            square_mm=25.0,
+            beta_deg=beta,
+            board_yaw_deg=yaw,
+            distance_mm=dist,
+            noise=0.01,
+            rng=np.random.default_rng(i),
+        ).image
+        cv2.imwrite(str(a / f"board{i}.png"), view)
     return a
 
 
@@ -108,8 +130,32 @@ def _file_size_limit(limit: int):
             "calibrate",
             32768,
         ),
+        (
+            [
+                "calibrate",
+                "{A}/clip.avi",
+                "--no-estimate-distortion",
+                "--per-frame",
+                "{T}/frames.csv",
+            ],
+            "calibrate",
+            64,
+        ),
+        (
+            [
+                "lens",
+                *(f"{{A}}/board{i}.png" for i in range(5)),
+                "--quiet",
+                "-o",
+                "{T}/lens.json",
+                "--export",
+                "opencv={T}/lens.yml",
+            ],
+            "lens",
+            512,
+        ),
     ],
-    ids=["design", "theory-plot", "calibrate-overlay"],
+    ids=["design", "theory-plot", "calibrate-overlay", "per-frame", "lens"],
 )
 def test_a_full_disk_leaves_nothing(inputs, tmp_path, argv, command, limit):
     (tmp_path / "old.json").write_text('{"keep": "me"}\n')
