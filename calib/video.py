@@ -31,6 +31,9 @@ __all__ = [
 
 #: File name endings read with OpenCV's VideoCapture.
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm")
+#: A per-frame table is read only up to this size (an hour at 60 frames a second
+#: is about 15 MB).
+MAX_TABLE_BYTES = 256 << 20
 #: The ``--per-frame`` table's header.
 CSV_HEADER = "frame,time_s,focal_length_px,std_px,lo_px,hi_px,n_lines"
 
@@ -66,12 +69,10 @@ def _open_video(path: str | os.PathLike):
     """
     import cv2
 
-    from .core import check_pixels, native_messages
+    from .core import check_pixels, is_file, native_messages, not_a_file
 
     p = Path(path)
-    if not p.is_file():
-        from .core import not_a_file
-
+    if not is_file(p):
         raise not_a_file(p, "video")
     with native_messages() as said:
         cap = cv2.VideoCapture(str(path))
@@ -273,13 +274,10 @@ def read_per_frame_csv(
             with the wrong number of fields, a frame that is not an integer or
             repeats, or a focal length that is not a positive finite number.
     """
+    from .core import read_text_capped
+
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"no such per-frame table: {path}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {p.name}: {exc}") from exc
+    text = read_text_capped(p, "per-frame table", MAX_TABLE_BYTES)
     rows = [ln.strip() for ln in text.splitlines() if ln.strip()]
     if not rows or rows[0].replace(" ", "") != CSV_HEADER:
         raise InputError(

@@ -51,6 +51,7 @@ from ..core import (
     MAX_INT_DIGITS,
     InputError,
     bracket_depth,
+    is_file,
     loads_json_capped,
     read_text_capped,
 )
@@ -615,7 +616,7 @@ def principal_point_uncertainty(text: str) -> CameraUncertainty | None:
     """The principal point's covariance when ``--principal-point`` names a file
     that has one (None for 'cx,cy' or a file without)."""
     t = str(text).strip()
-    if not Path(t).is_file():
+    if not is_file(t):
         return None
     unc = read_camera_file(t).uncertainty
     return None if unc is None else unc.restricted(("cx", "cy"))
@@ -643,7 +644,7 @@ def parse_principal_point(text: str) -> tuple[float, float]:
         else:
             if math.isfinite(cx) and math.isfinite(cy):
                 return (cx, cy)
-    if Path(t).is_file():
+    if is_file(t):
         return principal_point_from_file(t)
     raise InputError(
         f"--principal-point expects 'cx,cy' (pixels) or a calibration file, got {t!r}"

@@ -296,15 +296,27 @@ def not_a_file(path: str | os.PathLike, noun: str) -> InputError:
     file", "video", ...): a folder, a broken symbolic link or a loop of them, or
     nothing at all."""
     p = Path(path)
-    if p.is_dir():
-        return InputError(f"the {noun} {p} is a folder, not a file")
-    if p.is_symlink():
-        return InputError(
-            f"the {noun} {p} is a symbolic link to nothing (broken, or a loop)"
-        )
-    if p.exists():
-        return InputError(f"the {noun} {p} is not a regular file")
+    try:
+        if p.is_dir():
+            return InputError(f"the {noun} {p} is a folder, not a file")
+        if p.is_symlink():
+            return InputError(
+                f"the {noun} {p} is a symbolic link to nothing (broken, or a loop)"
+            )
+        if p.exists():
+            return InputError(f"the {noun} {p} is not a regular file")
+    except OSError as exc:  # a name too long for the system
+        return InputError(f"the {noun} {p}: {describe_os_error(exc)}")
     return InputError(f"no such {noun}: {p}")
+
+
+def is_file(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a regular file (False, not an error, for a name the
+    system refuses, e.g. too long)."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def read_text_capped(path: str | os.PathLike, what: str, max_bytes: int) -> str:

@@ -31,7 +31,8 @@ def header_size(head: bytes) -> tuple[int, int] | None:
         except (struct.error, IndexError, ValueError):
             size = None
         if size is not None:
-            return size
+            w, h = (int(v) for v in size)
+            return (w, h) if w >= 0 and h >= 0 else None
     return None
 
 
@@ -85,11 +86,12 @@ def _tiff(b: bytes):
     else:
         return None
     found = {}
+    head = struct.calcsize(order + first)
     for k in range(min(n, 4096)):
         e = entries + k * size
-        tag, kind, _ = struct.unpack(order + first, b[e : e + struct.calcsize(first)])
+        tag, kind, _ = struct.unpack(order + first, b[e : e + head])
         if tag in (256, 257):
-            v = b[e + struct.calcsize(first) : e + size]
+            v = b[e + head : e + size]
             fmt = {3: "H", 4: "I", 16: "Q"}.get(kind)
             if fmt is None:
                 return None

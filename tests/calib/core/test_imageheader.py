@@ -1,0 +1,174 @@
+"""An image's size from its header, the pixel limit checked before decoding, and
+the decoders' messages caught (issue 25)."""
+
+from __future__ import annotations
+
+import os
+import struct
+
+import cv2
+import numpy as np
+import pytest
+from hostile import png_header
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from focalgrid.calib.core import (
+    DEFAULT_MAX_PIXELS,
+    InputError,
+    header_size,
+    max_pixels,
+    native_messages,
+    read_image,
+    set_max_pixels,
+)
+
+ENDINGS = [".png", ".jpg", ".tif", ".bmp", ".webp", ".ppm", ".pgm", ".pbm", ".pam",
+           ".pfm", ".hdr", ".jp2", ".ras", ".gif", ".avif"]  # fmt: skip
+
+
+@pytest.mark.parametrize("ending", ENDINGS)
+def test_the_header_gives_the_size_of_what_opencv_writes(ending):
+    img = (np.random.default_rng(0).random((123, 257, 3)) * 255).astype(np.uint8)
+    if ending in (".pfm", ".hdr"):
+        img = img.astype(np.float32) / 255
+    elif ending in (".pgm", ".pbm"):
+        img = img[..., 0]
+    if not cv2.haveImageWriter("x" + ending):
+        pytest.skip(f"this OpenCV writes no {ending}")
+    ok, buf = cv2.imencode(ending, img)
+    assert ok
+    assert header_size(buf.tobytes()) == (257, 123)
+
+
+def test_exr_and_bigtiff_headers():
+    attr = (
+        b"dataWindow\0box2i\0"
+        + struct.pack("<i", 16)
+        + struct.pack("<iiii", 0, 0, 4999, 2999)
+    )
+    exr = (
+        b"\x76\x2f\x31\x01"
+        + b"\x02\0\0\0"
+        + b"channels\0chlist\0"
+        + struct.pack("<i", 0)
+        + attr
+        + b"\0"
+    )
+    assert header_size(exr) == (5000, 3000)
+    entries = struct.pack("<HHQQ", 256, 16, 1, 70000) + struct.pack(
+        "<HHQQ", 257, 4, 1, 60000
+    )
+    big = b"II+\0" + struct.pack("<HHQ", 8, 0, 16) + struct.pack("<Q", 2) + entries
+    assert header_size(big) == (70000, 60000)
+    assert header_size(png_header(100000, 7)) == (100000, 7)
+
+
+@settings(max_examples=400, deadline=None, derandomize=True)
+@given(
+    magic=st.sampled_from(
+        [
+            b"",
+            b"\x89PNG\r\n\x1a\n",
+            b"\xff\xd8",
+            b"II*\0",
+            b"MM\0*",
+            b"II+\0",
+            b"BM",
+            b"RIFF\0\0\0\0WEBPVP8 ",
+            b"GIF89a",
+            b"P5",
+            b"PF",
+            b"\x76\x2f\x31\x01",
+            b"#?RADIANCE\n",
+            b"\xff\x4f\xff\x51",
+            b"\x59\xa6\x6a\x95",
+            b"\0\0\0\x18ftypavif",
+        ]
+    ),
+    rest=st.binary(max_size=300),
+)
+def test_any_header_gives_a_size_or_none(magic, rest):
+    size = header_size(magic + rest)
+    assert size is None or (
+        len(size) == 2 and all(isinstance(v, int) and v >= 0 for v in size)
+    )
+
+
+@settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(
+    magic=st.sampled_from(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            b"\xff\xd8\xff\xe0",
+            b"II*\0",
+            b"BM",
+            b"GIF89a",
+            b"P6\n",
+            b"RIFF\0\0\0\0WEBP",
+        ]
+    ),
+    rest=st.binary(min_size=0, max_size=2000),
+)
+def test_damaged_images_are_refused_in_one_error(tmp_path, capfd, magic, rest):
+    path = tmp_path / "damaged.img"
+    path.write_bytes(magic + rest)
+    try:
+        img = read_image(path)
+    except InputError as exc:
+        assert "\n" not in str(exc).strip()
+    else:
+        assert img.size > 0
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""  # nothing printed by a decoder
+
+
+def test_a_header_beyond_the_limit_is_refused_before_decoding(tmp_path, monkeypatch):
+    path = tmp_path / "huge.png"
+    path.write_bytes(png_header(30000, 30000) + b"\0" * 100)
+
+    def no_decode(*a, **k):
+        raise AssertionError("decoded a refused image")
+
+    monkeypatch.setattr(cv2, "imdecode", no_decode)
+    with pytest.raises(InputError, match=r"900 MP\), above the limit of 200 MP"):
+        read_image(path)
+
+
+def test_the_limit_can_be_raised_and_lowered(tmp_path):
+    path = tmp_path / "small.png"
+    cv2.imwrite(str(path), np.zeros((100, 120), np.uint8))
+    try:
+        assert set_max_pixels(12000) == 12000
+        assert read_image(path).shape == (100, 120)
+        set_max_pixels(11999)
+        with pytest.raises(InputError, match="--max-pixels"):
+            read_image(path)
+        with pytest.raises(InputError):
+            set_max_pixels(0)
+    finally:
+        set_max_pixels(None)
+    assert max_pixels() == DEFAULT_MAX_PIXELS
+
+
+def test_native_messages_are_caught_and_descriptor_2_restored(capfd):
+    with native_messages() as said:
+        os.write(2, b"libfoo: something broke\n")
+    assert said.text == "libfoo: something broke\n"
+    assert said.summary() == "libfoo: something broke"
+    os.write(2, b"after\n")
+    assert capfd.readouterr().err == "after\n"
+
+
+def test_a_truncated_png_names_what_libpng_said(tmp_path, capfd):
+    path = tmp_path / "t.png"
+    _ok, buf = cv2.imencode(".png", np.full((200, 200), 128, np.uint8))
+    path.write_bytes(buf.tobytes()[:80])
+    with pytest.raises(InputError, match="not an image OpenCV can read"):
+        read_image(path)
+    assert capfd.readouterr().err == ""
