@@ -71,20 +71,34 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
+#: Rows of a colour image converted at a time hold about this many pixels: the
+#: colour planes are split one band at a time, not the whole image at once.
+_BAND_PIXELS = 1 << 20
+
+
 def _grey_from_bgr8(img: np.ndarray) -> np.ndarray:
     """8-bit BGR(A) to float32 grey in [0, 1] without a float colour copy: the
     channels weighted straight into float32 (OpenCV's 0.114 B + 0.587 G + 0.299 R,
     each over 255). Within 2e-7 of dividing by 255 and then cvtColor (at most 1.5
     float32 steps, rounding), with 255 still exactly 1; about half the time on a
-    3840x2160 frame (10 against 21 ms at best, one core, in calibrate())."""
+    3840x2160 frame (10 against 21 ms at best, one core, in calibrate()).
+
+    The planes are split in bands of rows (:data:`_BAND_PIXELS`), so the peak is
+    the colour image and the grey one (7 bytes a pixel), not also three planes
+    of the whole image (10); the values are the same bit for bit (each pixel is
+    weighted alone)."""
     import cv2
 
-    b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
     # allocated by numpy, which asks for huge pages on large arrays: the later
     # full-resolution sampling from it is then faster than from OpenCV's buffer
     grey = np.empty(img.shape[:2], np.float32)
-    cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
-    return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
+    band = max(1, _BAND_PIXELS // max(1, img.shape[1]))
+    for r0 in range(0, img.shape[0], band):
+        b, g, r = cv2.split(np.ascontiguousarray(img[r0 : r0 + band]))[:3]
+        out = grey[r0 : r0 + band]
+        cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+        cv2.addWeighted(out, 1.0, r, 0.299 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+    return grey
 
 
 def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:

@@ -46,3 +46,21 @@ def test_float_images_clipped_and_non_finite_replaced():
     np.testing.assert_array_equal(
         to_grey(clean), np.clip(clean.astype(np.float32), 0, 1)
     )
+
+
+def test_colour_to_grey_in_bands_is_the_whole_image_conversion(monkeypatch):
+    """8-bit colour is converted a band of rows at a time (issue 25: the peak
+    memory of a photo), with the values of the whole-image conversion, bit for
+    bit, whatever the band's size."""
+    import cv2
+
+    from focalgrid.calib.core import imageio
+
+    img = np.random.default_rng(3).integers(0, 256, (301, 517, 4), dtype=np.uint8)
+    b, g, r = cv2.split(img)[:3]
+    whole = np.empty(img.shape[:2], np.float32)
+    cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=whole, dtype=cv2.CV_32F)
+    cv2.addWeighted(whole, 1.0, r, 0.299 / 255, 0.0, dst=whole, dtype=cv2.CV_32F)
+    for band_pixels in (1, 517 * 7, 517 * 300, 1 << 20):
+        monkeypatch.setattr(imageio, "_BAND_PIXELS", band_pixels)
+        assert np.array_equal(imageio.to_grey(img), whole)
