@@ -454,6 +454,9 @@ def check_outputs(args: argparse.Namespace) -> None:
     from ..calib.core import check_output_path
 
     seen: dict[str, str] = {}
+    inputs = _input_paths(args)
+    for text in getattr(args, "export", None) or ():
+        _not_an_input(str(text).partition("=")[2].strip(), "--export", inputs)
     for (command, dest), kind in OUTPUTS.items():
         value = getattr(args, dest, None) if args.command == command else None
         if value is None:
@@ -465,6 +468,7 @@ def check_outputs(args: argparse.Namespace) -> None:
                 raise InputError(f"{option} {path} exists and is not a folder")
             continue
         check_output_path(path, option)
+        _not_an_input(path, option, inputs)
         key = os.path.abspath(path)
         if key in seen:
             raise InputError(f"{seen[key]} and {option} name the same file {path}")
@@ -477,6 +481,43 @@ def check_outputs(args: argparse.Namespace) -> None:
             from ..calib.pattern import plot_format
 
             plot_format(path)
+
+
+#: The options that name input files.
+_INPUTS = ("image", "photos", "camera_file", "principal_point", "design")
+
+
+def _input_paths(args: argparse.Namespace) -> list[Path]:
+    """The existing files the command reads (its images, camera file, design)."""
+    out = []
+    for dest in _INPUTS:
+        value = getattr(args, dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, (str, os.PathLike)) and str(v).strip():
+                try:
+                    if Path(v).is_file():
+                        out.append(Path(v))
+                except (OSError, ValueError):
+                    pass
+    return out
+
+
+def _not_an_input(path, option: str, inputs: list[Path]) -> None:
+    """Refuse an output that would replace one of the command's inputs (an
+    overlay written over the photo it is drawn on)."""
+    if not str(path).strip():
+        return
+    try:
+        if not Path(path).exists():
+            return
+        for inp in inputs:
+            if os.path.samefile(path, inp):
+                raise InputError(
+                    f"{option} {path} is one of the command's inputs; it would be "
+                    "replaced: write elsewhere"
+                )
+    except OSError:
+        return
 
 
 def commit_outputs(items, *, make_parents: bool = False) -> list[Path]:

@@ -81,7 +81,12 @@ def assets(tmp_path_factory) -> Path:
     with open(designs / "huge.json", "wb") as fh:  # sparse: no disk used
         fh.truncate(17 << 20)
     (designs / "loop.json").symlink_to("loop.json")
+    ASSETS[:] = [a]
     return a
+
+
+#: The inputs' folder, once made (for the setups that copy from it).
+ASSETS: list[Path] = []
 
 
 @dataclass(frozen=True)
@@ -274,6 +279,14 @@ CASES: dict[str, Case] = {
     "overlay-and-export-one-step": _c(
         G + " --overlay {T}/o.png --export json={T}/no/x.json", "folder"
     ),
+    "overlay-over-its-image": _c(
+        "calibrate {T}/mine.png --overlay {T}/mine.png", "inputs", "image"
+    ),
+    "export-over-the-camera-file": _c(
+        "calibrate {T}/mine.png --camera-file {T}/cam.json --export json={T}/cam.json",
+        "inputs",
+        "image",
+    ),
     "calibrate-stdout-full": _c(
         G + " --json --overlay {T}/o.png", "standard output", "full-stdout"
     ),
@@ -391,6 +404,13 @@ def _prepare(setup: str, t: Path, monkeypatch) -> None:
         (t / "file.txt").write_text("keep me\n")
     elif setup == "old":
         (t / "old.json").write_text('{"keep": "me"}\n')
+    elif setup == "image":
+        import shutil
+
+        shutil.copy(ASSETS[0] / "grid.png", t / "mine.png")
+        (t / "cam.json").write_text(
+            json.dumps({"camera_matrix": [[500, 0, 320], [0, 500, 240], [0, 0, 1]]})
+        )
     elif setup == "full-stdout":
         monkeypatch.setattr(sys, "stdout", _FullStdout())
     elif setup == "broken-pipe":
