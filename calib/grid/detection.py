@@ -203,16 +203,11 @@ def detect_lines(
     split = _split(coarse, labels, (W, H), min_lines)
     used = np.concatenate(split.families)
     if settle and not recentre:
-        # the reduced copy serves the settling alone: it is handed over in a box
-        # and this frame lets go of it, so that it is freed before the
-        # full-resolution pass (a fifth of the peak memory on large frames)
-        box = [
-            fine_response if fine_response_small is None else fine_response_small(small)
-        ]
-        small = tiny = resp = None
         fitted, width0, half = _settled_refinement(
             fine_response,
-            box,
+            fine_response
+            if fine_response_small is None
+            else fine_response_small(small),
             1.0 if fine_response_small is None else scale,
             coarse,
             split,
@@ -314,7 +309,7 @@ def _refinement(
 
 
 def _settled_refinement(
-    fine, small_box, scale, coarse, split, *, dark, margin_px, max_half_window_px
+    fine, fine_small, scale, coarse, split, *, dark, margin_px, max_half_window_px
 ):
     """The lines settled (:func:`.settle.settle_lines`, on the reduced copy of a
     large frame), then refined once from there, every decision taken against the
@@ -322,16 +317,12 @@ def _settled_refinement(
     same stroke are one), the stroke width and window measured on them, the
     crossings masked by them (not by the rejected candidates, which a video's next
     frame does not search for: a stray line across a stroke is left to the
-    robust fits). Returns (fitted, stroke width, half window).
-
-    ``small_box`` is a one-item list holding the reduced copy: it is taken out,
-    and released once the lines are settled (before the full-resolution pass)."""
+    robust fits). Returns (fitted, stroke width, half window)."""
     from . import lines as ln
     from .fixed_point import distinct_lines, settle_lines
 
     start = coarse[np.concatenate(split.families)]
     width0 = _stroke_width_guess(fine, coarse[split.families[0]], dark=dark)
-    fine_small = small_box.pop()
     settled, ok, _ = settle_lines(
         fine_small,
         (start + 0.5) * scale - 0.5,
@@ -339,7 +330,6 @@ def _settled_refinement(
         stroke_width_px=(width0 + margin_px) * scale,
         dark=dark,
     )
-    del fine_small, _
     settled = (settled + 0.5) / scale - 0.5
     # one per stroke; every candidate maps to its stroke's line
     rep = distinct_lines(settled, ok)
