@@ -892,7 +892,7 @@ def add_run_arguments(p: argparse.ArgumentParser, *, images: bool = False) -> No
             metavar="N",
             help="refuse images (and video frames) of more pixels than this, read "
             "from the file's header before decoding (default "
-            f"{DEFAULT_MAX_PIXELS // 1_000_000}M, about 1 GB of memory; e.g. "
+            f"{DEFAULT_MAX_PIXELS // 1_000_000}M, about 1.6 GB of memory; e.g. "
             "300M or 3e8); see docs/errors.md",
         )
 

@@ -241,14 +241,14 @@ def _lens_line(d: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     """Render, calibrate and compare; print the result (text or ``--json``)."""
     parse_resolution(args.resolution)  # fail early, with the CLI's message
-    if not 1 <= args.percentage <= 100:
-        from ..calib.core import InputError
-
-        raise InputError(f"--percentage must be in 1..100, got {args.percentage}")
     if args.blender:
         return run_in_blender(args.blender, ["verify", *script_argv(args)])
     if args.use_installed and not is_installed_copy():
         return run_installed(["verify", *script_argv(args)], "verify")
+    if not 1 <= args.percentage <= 100:  # (before the scene and --out are touched)
+        from ..calib.core import InputError
+
+        raise InputError(f"percentage must be in 1..100, got {args.percentage}")
     from ..addon.verify import run_verification
 
     params = params_from_args(args)

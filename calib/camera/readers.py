@@ -293,133 +293,145 @@ def _from_json(data: dict, path: Path):
     return CameraFile(K, dist, size, _uncertainty_from_json(data, path), division)
 
 
-def _read_filestorage(path: Path):
+def _open_filestorage(text: str, path: Path):
+    """``cv2.FileStorage`` of the text (with a YAML header added when it has
+    none), its root a map; InputError when OpenCV cannot parse it."""
     import cv2
 
-    text = path.read_text(errors="replace")
     attempts = [text]
     if not text.lstrip().startswith(("%YAML", "<?xml", "<opencv", "{")):
         attempts.append("%YAML:1.0\n---\n" + text)
-    fs = None
     for t in attempts:
         try:
             fs = cv2.FileStorage(t, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
         except (cv2.error, SystemError):  # SystemError: cv2's parser, some inputs
-            fs = None
             continue
         if fs.isOpened() and not fs.root().empty():
-            break
-        fs = None
-    if fs is None:
-        raise InputError(
-            f"{path}: cannot read as an OpenCV YAML/XML file (nor as ROS "
-            "camera_info, COLMAP cameras.txt, Kalibr camchain or focalgrid / Blender "
-            "camera JSON)"
-        )
+            if not fs.root().isMap():
+                fs.release()
+                raise InputError(f"{path}: a camera file is a map of named values")
+            return fs
+    raise InputError(
+        f"{path}: cannot read as an OpenCV YAML/XML file (nor as ROS "
+        "camera_info, COLMAP cameras.txt, Kalibr camchain or focalgrid / Blender "
+        "camera JSON)"
+    )
 
-    if not fs.root().isMap():
-        fs.release()
-        raise InputError(f"{path}: a camera file is a map of named values")
 
-    def node_value(name):
-        n = fs.getNode(name)
+class _Nodes:
+    """A FileStorage's named values as numbers, read field by field: cv2's own
+    ``FileNode.mat()`` corrupts the heap on a negative size (``rows: 5, cols:
+    -1``), so it is never called."""
+
+    def __init__(self, fs, path: Path):
+        self.fs, self.path = fs, path
+
+    def value(self, name: str):
+        """A number, a list of numbers or a matrix; None when absent."""
+        n = self.fs.getNode(name)
         if n.empty():
             return None
         if n.isString():
-            raise InputError(f"{path}: {name} must be numbers, got text")
+            raise InputError(f"{self.path}: {name} must be numbers, got text")
         if n.isMap() and not n.getNode("data").empty():
             # OpenCV matrices have a `dt` key; ROS maps do not
             if not n.getNode("dt").empty():
-                return _opencv_matrix(n, name)
-            return _seq(n.getNode("data"), name)
+                return self._matrix(n, name)
+            return self._seq(n.getNode("data"), name)
         if n.isSeq():
-            return _seq(n, name)
+            return self._seq(n, name)
         if n.isReal() or n.isInt():
             return n.real()
-        raise InputError(f"{path}: {name} must be numbers")
+        raise InputError(f"{self.path}: {name} must be numbers")
 
-    def _opencv_matrix(n, name):
-        # read field by field: cv2's own FileNode.mat() corrupts the heap on a
-        # negative size (rows: 5, cols: -1), so it is never called
+    def first(self, keys: tuple[str, ...]):
+        """The value of the first of ``keys`` present, or None."""
+        return next((v for k in keys if (v := self.value(k)) is not None), None)
+
+    def _shape(self, n, name: str) -> tuple[int, int]:
         sizes = n.getNode("sizes")  # !!opencv-nd-matrix (OpenCV 5's 1-D arrays)
         if sizes.isSeq():
             dims = [sizes.at(i) for i in range(sizes.size())]
             if not (1 <= len(dims) <= 2 and all(d.isInt() for d in dims)):
-                raise InputError(f"{path}: {name}'s sizes must be 1 or 2 integers")
+                raise InputError(f"{self.path}: {name}'s sizes must be 1 or 2 integers")
             shape = [int(d.real()) for d in dims]
-            r, c = shape[0], shape[1] if len(shape) == 2 else 1
-        else:
-            rows, cols = n.getNode("rows"), n.getNode("cols")
-            if not (rows.isInt() and cols.isInt()):
-                raise InputError(f"{path}: {name}'s rows and cols must be integers")
-            r, c = int(rows.real()), int(cols.real())
+            return shape[0], shape[1] if len(shape) == 2 else 1
+        rows, cols = n.getNode("rows"), n.getNode("cols")
+        if not (rows.isInt() and cols.isInt()):
+            raise InputError(f"{self.path}: {name}'s rows and cols must be integers")
+        return int(rows.real()), int(cols.real())
+
+    def _matrix(self, n, name: str) -> np.ndarray:
+        r, c = self._shape(n, name)
         dt = n.getNode("dt")
         m = re.fullmatch(r"([1-4]?)([ucwsifdh])", dt.string() if dt.isString() else "")
         if not m:
-            raise InputError(f"{path}: {name} has no OpenCV element type (dt)")
+            raise InputError(f"{self.path}: {name} has no OpenCV element type (dt)")
         channels = int(m.group(1) or 1)
         if not (1 <= r <= MAX_MATRIX_SIDE and 1 <= c <= MAX_MATRIX_SIDE):
             raise InputError(
-                f"{path}: {name} is {r}x{c}; a camera file's matrices are 1 to "
+                f"{self.path}: {name} is {r}x{c}; a camera file's matrices are 1 to "
                 f"{MAX_MATRIX_SIDE} a side"
             )
-        data = _seq(n.getNode("data"), name)
+        data = self._seq(n.getNode("data"), name)
         if len(data) != r * c * channels:
             raise InputError(
-                f"{path}: {name} holds {len(data)} numbers for {r}x{c}x{channels}"
+                f"{self.path}: {name} holds {len(data)} numbers for {r}x{c}x{channels}"
             )
         return np.asarray(data, dtype=float).reshape(r, c * channels)
 
-    def _seq(n, name):
+    def _seq(self, n, name: str) -> list[float]:
         if not n.isSeq():
-            raise InputError(f"{path}: {name} must be a list of numbers")
+            raise InputError(f"{self.path}: {name} must be a list of numbers")
         items = [n.at(i) for i in range(n.size())]
         if not all(i.isReal() or i.isInt() for i in items):
-            raise InputError(f"{path}: {name} must be a list of numbers")
+            raise InputError(f"{self.path}: {name} must be a list of numbers")
         return [i.real() for i in items]
 
-    K = None
+
+def _filestorage_matrix(nodes: _Nodes, path: Path) -> np.ndarray:
     for key in _K_KEYS:
-        v = node_value(key)
+        v = nodes.value(key)
         if v is not None and np.asarray(v).size == 9:
-            K = _camera_matrix(np.asarray(v, dtype=float), path)
-            break
-    if K is None:
-        fx = node_value("fx")
-        cx, cy = node_value("cx"), node_value("cy")
-        if fx is None or cx is None or cy is None:
-            raise InputError(f"{path}: no camera matrix (camera_matrix / K) found")
-        fy = node_value("fy") or fx
-        K = _camera_matrix(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), path)
-    d = None
-    for key in _D_KEYS:
-        v = node_value(key)
-        if v is not None:
-            d = np.asarray(v, dtype=float)
-            break
-    dist = _dist(d, path)
-    w = next((node_value(k) for k in _W_KEYS if node_value(k) is not None), None)
-    h = next((node_value(k) for k in _H_KEYS if node_value(k) is not None), None)
-    s = next((node_value(k) for k in _SIZE_KEYS if node_value(k) is not None), None)
-    unc = None
-    c = node_value("intrinsics_covariance")
-    if c is not None:
-        c = np.asarray(c, dtype=float)
-        n = len(PARAMETERS)
-        if c.size != n * n:
-            raise InputError(
-                f"{path}: intrinsics_covariance must be an {n}x{n} matrix over "
-                f"{', '.join(PARAMETERS)}"
-            )
-        c = _check_cov(c.reshape(n, n), path, "intrinsics_covariance")
-        dof = node_value("covariance_dof")
-        unc = CameraUncertainty(c, math.inf if dof is None else float(dof), "")
-    else:
-        std = next((v for k in _STD_KEYS if (v := node_value(k)) is not None), None)
-        if std is not None:
-            unc = _uncertainty_from_std(std, path)
-    fs.release()
-    return CameraFile(K, dist, _size(w, h, s, path), unc)
+            return _camera_matrix(np.asarray(v, dtype=float), path)
+    fx = nodes.value("fx")
+    cx, cy = nodes.value("cx"), nodes.value("cy")
+    if fx is None or cx is None or cy is None:
+        raise InputError(f"{path}: no camera matrix (camera_matrix / K) found")
+    fy = nodes.value("fy") or fx
+    return _camera_matrix(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), path)
+
+
+def _filestorage_uncertainty(nodes: _Nodes, path: Path) -> CameraUncertainty | None:
+    c = nodes.value("intrinsics_covariance")
+    if c is None:
+        std = nodes.first(_STD_KEYS)
+        return None if std is None else _uncertainty_from_std(std, path)
+    c = np.asarray(c, dtype=float)
+    n = len(PARAMETERS)
+    if c.size != n * n:
+        raise InputError(
+            f"{path}: intrinsics_covariance must be an {n}x{n} matrix over "
+            f"{', '.join(PARAMETERS)}"
+        )
+    c = _check_cov(c.reshape(n, n), path, "intrinsics_covariance")
+    dof = nodes.value("covariance_dof")
+    return CameraUncertainty(c, math.inf if dof is None else float(dof), "")
+
+
+def _read_filestorage(path: Path, text: str) -> CameraFile:
+    fs = _open_filestorage(text, path)
+    try:
+        nodes = _Nodes(fs, path)
+        K = _filestorage_matrix(nodes, path)
+        d = nodes.first(_D_KEYS)
+        dist = _dist(None if d is None else np.asarray(d, dtype=float), path)
+        size = _size(
+            nodes.first(_W_KEYS), nodes.first(_H_KEYS), nodes.first(_SIZE_KEYS), path
+        )
+        return CameraFile(K, dist, size, _filestorage_uncertainty(nodes, path))
+    finally:
+        fs.release()
 
 
 def read_camera_file(path: str | Path) -> CameraFile:
@@ -480,7 +492,7 @@ def _why(exc: BaseException) -> str:
 
 def _camera_text(p: Path) -> str:
     """The file's text, size and nesting checked before any parser sees it."""
-    text = read_text_capped(p, "camera file", MAX_CAMERA_FILE_BYTES)
+    text = read_text_capped(p, "camera file", MAX_CAMERA_FILE_BYTES, errors="replace")
     if not text.strip():
         raise InputError(f"camera file {p} is empty")
     long_int = _LONG_INTEGER.search(text)
@@ -511,7 +523,7 @@ def _parse_camera_text(p: Path, text: str) -> CameraFile:
         # OpenCV FileStorage JSON stores matrices as {"type_id": "opencv-matrix", ...}
         if isinstance(data, dict) and "opencv-matrix" not in text:
             return _from_json(data, p)
-    return _read_filestorage(p)
+    return _read_filestorage(p, text)
 
 
 #: A run of digits longer than any number a camera file holds (not a fraction's).

@@ -319,9 +319,12 @@ def is_file(path: str | os.PathLike) -> bool:
         return False
 
 
-def read_text_capped(path: str | os.PathLike, what: str, max_bytes: int) -> str:
+def read_text_capped(
+    path: str | os.PathLike, what: str, max_bytes: int, *, errors: str = "strict"
+) -> str:
     """The UTF-8 text of a small input file (a camera file, a design), refused
-    before reading when it is larger than ``max_bytes``.
+    before reading when it is larger than ``max_bytes``; ``errors`` as for
+    ``bytes.decode`` ("replace": a stray Latin-1 comment is not an error).
 
     Raises:
         InputError: missing, a folder, unreadable, too large, not UTF-8 text or
@@ -346,7 +349,7 @@ def read_text_capped(path: str | os.PathLike, what: str, max_bytes: int) -> str:
     if b"\0" in data:
         raise InputError(f"{what} {p} is not a text file (it holds NUL bytes)")
     try:
-        return data.decode("utf-8-sig")
+        return data.decode("utf-8-sig", errors=errors)
     except UnicodeDecodeError as exc:
         raise InputError(f"{what} {p} is not UTF-8 text ({exc.reason})") from exc
 

@@ -114,13 +114,15 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
 
 
 #: The default pixel limit (width x height) of an image or a video frame: the
-#: largest camera sensors sold make 150-200 MP (medium format, 2024), and a
+#: largest camera sensors sold make 150-200 MP (medium format), and a
 #: calibration costs about :data:`BYTES_PER_PIXEL` bytes of memory per pixel
-#: (``benchmarks/memory.md``), so 200 MP needs about 1 GB. Raise it with
+#: (``benchmarks/memory.md``), so 200 MP needs about 1.6 GB. Raise it with
 #: :func:`set_max_pixels` (the command line's ``--max-pixels``).
 DEFAULT_MAX_PIXELS = 200_000_000
-#: Peak memory of a calibration per pixel of the image (``benchmarks/memory.md``).
-BYTES_PER_PIXEL = 5
+#: Peak memory of a calibration per pixel of the image, grey or colour
+#: (``benchmarks/memory.md``: 7.1 for an 8-bit grey PNG, 6.8 for a colour JPEG,
+#: above about 160 MB for Python and the libraries).
+BYTES_PER_PIXEL = 7
 
 #: An image file may hold at most this many bytes per pixel of the limit (16-bit
 #: RGBA without compression, the largest OpenCV reads, is 8).
