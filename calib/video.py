@@ -7,6 +7,7 @@ with its reason, not guessed.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -30,6 +31,9 @@ __all__ = [
 
 #: File name endings read with OpenCV's VideoCapture.
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm")
+#: A per-frame table is read only up to this size (an hour at 60 frames a second
+#: is about 15 MB).
+MAX_TABLE_BYTES = 256 << 20
 #: The ``--per-frame`` table's header.
 CSV_HEADER = "frame,time_s,focal_length_px,std_px,lo_px,hi_px,n_lines"
 
@@ -40,15 +44,52 @@ def is_video(path: str | os.PathLike) -> bool:
 
 
 def video_frame_count(path: str | os.PathLike) -> int | None:
-    """The container's frame count (None if it does not say)."""
+    """The container's frame count (None if it does not say, or the file is not
+    a video: :func:`read_video` says why)."""
     import cv2
 
-    cap = cv2.VideoCapture(str(path))
-    try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    finally:
-        cap.release()
+    from .core import native_messages
+
+    with native_messages():
+        cap = cv2.VideoCapture(str(path))
+        try:
+            n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+        finally:
+            cap.release()
     return n if n > 0 else None
+
+
+def _open_video(path: str | os.PathLike):
+    """An opened ``cv2.VideoCapture`` of ``path``, its frame size checked against
+    the pixel limit (:func:`~.core.check_pixels`) before a frame is decoded.
+
+    Raises:
+        InputError: no such file, a folder, not a video OpenCV reads (with what
+            the decoder said), or frames beyond the pixel limit.
+    """
+    import cv2
+
+    from .core import check_pixels, is_file, native_messages, not_a_file
+
+    p = Path(path)
+    if not is_file(p):
+        raise not_a_file(p, "video")
+    with native_messages() as said:
+        cap = cv2.VideoCapture(str(path))
+        opened = cap.isOpened()
+    if not opened:
+        cap.release()
+        why = f": {said.summary()}" if said.text.strip() else ""
+        raise InputError(f"cannot read the video {path} (OpenCV VideoCapture{why})")
+    w = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+    h = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    if w > 0 or h > 0:
+        try:
+            check_pixels(w, h, f"a frame of the video {path}")
+        except InputError:
+            cap.release()
+            raise
+    return cap
 
 
 def read_video(
@@ -56,24 +97,29 @@ def read_video(
 ) -> Iterator[tuple[int, float | None, np.ndarray]]:
     """The frames of a video: (index from 0, time in s or None, BGR image).
 
+    The frame size the container states is checked against the pixel limit
+    before any frame is decoded, and every decoded frame is checked too (a
+    stream may change size); what the decoder prints is caught.
+
     Raises:
-        InputError: OpenCV cannot open the file.
+        InputError: OpenCV cannot open the file, or a frame is beyond the pixel
+            limit.
     """
     import cv2
 
-    if not Path(path).is_file():
-        raise InputError(f"no such video: {path}")
-    cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        raise InputError(f"cannot read the video {path} (OpenCV VideoCapture)")
+    from .core import check_pixels, native_messages
+
+    cap = _open_video(path)
     fps = float(cap.get(cv2.CAP_PROP_FPS))
     try:
         k = 0
         while True:
-            ok, frame = cap.read()
-            if not ok:
+            with native_messages():
+                ok, frame = cap.read()
+            if not ok or frame is None:
                 break
-            t = k / fps if fps > 0 else None
+            check_pixels(frame.shape[1], frame.shape[0], f"frame {k} of {path}")
+            t = k / fps if fps > 0 and math.isfinite(fps) else None
             yield k, t, frame
             k += 1
     finally:
@@ -228,13 +274,10 @@ def read_per_frame_csv(
             with the wrong number of fields, a frame that is not an integer or
             repeats, or a focal length that is not a positive finite number.
     """
+    from .core import read_text_capped
+
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"no such per-frame table: {path}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read {p.name}: {exc}") from exc
+    text = read_text_capped(p, "per-frame table", MAX_TABLE_BYTES)
     rows = [ln.strip() for ln in text.splitlines() if ln.strip()]
     if not rows or rows[0].replace(" ", "") != CSV_HEADER:
         raise InputError(

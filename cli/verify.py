@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 from .common import (
     forward_argv,
     is_installed_copy,
     parse_resolution,
+    positive_int,
     run_in_blender,
     run_installed,
 )
@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a("--percentage", type=int, default=100, help="resolution percentage (default 100)")
     a("--shift-x", type=float, default=0.0, help="lens shift x (default 0)")
     a("--shift-y", type=float, default=0.0, help="lens shift y (default 0)")
-    a("--samples", type=int, default=32, help="Cycles samples (default 32)")
+    a("--samples", type=positive_int, default=32, help="Cycles samples (default 32)")
     a("--lines", type=int, default=None, help="lines per family (default: automatic)")
     a("--stroke-width", type=float, default=4.0, help="stroke width in px (default 4)")
     a("--alpha", type=float, default=None, help="angle between families, deg (α*)")
@@ -271,13 +271,21 @@ def run(args: argparse.Namespace) -> int:
         return run_in_blender(args.blender, ["verify", *script_argv(args)])
     if args.use_installed and not is_installed_copy():
         return run_installed(["verify", *script_argv(args)], "verify")
+    if not 1 <= args.percentage <= 100:  # (before the scene and --out are touched)
+        from ..calib.core import InputError
+
+        raise InputError(f"percentage must be in 1..100, got {args.percentage}")
     from ..addon.verify import run_verification
 
     params = params_from_args(args)
 
+    from .common import Progress
+
+    shown = Progress(args)  # (a terminal or --progress)
+
     def report(fraction: float, message: str) -> None:
         if not args.json:
-            print(f"[{100 * fraction:3.0f} %] {message}", file=sys.stderr, flush=True)
+            shown.line(f"[{100 * fraction:3.0f} %] {message}")
 
     result = run_verification(params, progress=report)
     if args.json:

@@ -71,20 +71,34 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
+#: Rows of a colour image converted at a time hold about this many pixels: the
+#: colour planes are split one band at a time, not the whole image at once.
+_BAND_PIXELS = 1 << 20
+
+
 def _grey_from_bgr8(img: np.ndarray) -> np.ndarray:
     """8-bit BGR(A) to float32 grey in [0, 1] without a float colour copy: the
     channels weighted straight into float32 (OpenCV's 0.114 B + 0.587 G + 0.299 R,
     each over 255). Within 2e-7 of dividing by 255 and then cvtColor (at most 1.5
     float32 steps, rounding), with 255 still exactly 1; about half the time on a
-    3840x2160 frame (10 against 21 ms at best, one core, in calibrate())."""
+    3840x2160 frame (10 against 21 ms at best, one core, in calibrate()).
+
+    The planes are split in bands of rows (:data:`_BAND_PIXELS`), so the peak is
+    the colour image and the grey one (7 bytes a pixel), not also three planes
+    of the whole image (10); the values are the same bit for bit (each pixel is
+    weighted alone)."""
     import cv2
 
-    b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
     # allocated by numpy, which asks for huge pages on large arrays: the later
     # full-resolution sampling from it is then faster than from OpenCV's buffer
     grey = np.empty(img.shape[:2], np.float32)
-    cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
-    return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
+    band = max(1, _BAND_PIXELS // max(1, img.shape[1]))
+    for r0 in range(0, img.shape[0], band):
+        b, g, r = cv2.split(np.ascontiguousarray(img[r0 : r0 + band]))[:3]
+        out = grey[r0 : r0 + band]
+        cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+        cv2.addWeighted(out, 1.0, r, 0.299 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+    return grey
 
 
 def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
@@ -99,34 +113,119 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     return to_grey(read_image(image))
 
 
+#: The default pixel limit (width x height) of an image or a video frame: the
+#: largest camera sensors sold make 150-200 MP (medium format), and a
+#: calibration costs about :data:`BYTES_PER_PIXEL` bytes of memory per pixel
+#: (``benchmarks/memory.md``), so 200 MP needs about 1.6 GB. Raise it with
+#: :func:`set_max_pixels` (the command line's ``--max-pixels``).
+DEFAULT_MAX_PIXELS = 200_000_000
+#: Peak memory of a calibration per pixel of the image, grey or colour
+#: (``benchmarks/memory.md``: 7.1 for an 8-bit grey PNG, 6.8 for a colour JPEG,
+#: above about 160 MB for Python and the libraries).
+BYTES_PER_PIXEL = 7
+
+#: An image file may hold at most this many bytes per pixel of the limit (16-bit
+#: RGBA without compression, the largest OpenCV reads, is 8).
+MAX_FILE_BYTES_PER_PIXEL = 8
+
+_max_pixels = DEFAULT_MAX_PIXELS
+
+
+def set_max_pixels(limit: int | None) -> int:
+    """Set the pixel limit of :func:`read_image` and video frames (None: the
+    default); returns the limit now in force.
+
+    Raises:
+        InputError: a limit that is not a positive whole number.
+    """
+    global _max_pixels
+    if limit is None:
+        _max_pixels = DEFAULT_MAX_PIXELS
+        return _max_pixels
+    if isinstance(limit, bool) or not float(limit) >= 1 or limit != int(limit):
+        raise InputError(f"the pixel limit must be a positive integer, got {limit!r}")
+    _max_pixels = int(limit)
+    return _max_pixels
+
+
+def max_pixels() -> int:
+    """The pixel limit in force (:func:`set_max_pixels`)."""
+    return _max_pixels
+
+
+def check_pixels(width: int, height: int, what: str) -> None:
+    """Refuse an image (or a frame) of ``width`` x ``height`` beyond the pixel
+    limit, or of no pixels, before it is decoded.
+
+    Raises:
+        InputError: naming ``what``, the size, the limit and what to do.
+    """
+    w, h = int(width), int(height)
+    if w <= 0 or h <= 0:
+        raise InputError(f"{what} says it is {w}x{h} px: the file is damaged")
+    n = w * h
+    if n > _max_pixels:
+        need = n * BYTES_PER_PIXEL / 1e9
+        raise InputError(
+            f"{what} is {w}x{h} px ({n / 1e6:.0f} MP), above the limit of "
+            f"{_max_pixels / 1e6:.0f} MP (about {need:.1f} GB of memory would be "
+            "needed): downscale it, or raise the limit with --max-pixels"
+        )
+
+
 def read_image(path: str | os.PathLike) -> np.ndarray:
     """The image file as OpenCV decodes it, unchanged (8/16-bit or float, grey or
     BGR(A)): what :func:`load_image` turns into grey.
 
+    The size in the file's header is checked against the pixel limit
+    (:func:`check_pixels`) before anything is decoded; what the decoder prints
+    (libpng, libtiff) is caught and put into the error.
+
     Raises:
-        InputError: if the file is missing, unreadable or not an image.
+        InputError: if the file is missing, unreadable, beyond the pixel limit
+            or not an image.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise InputError(f"expected an image path or array, got {type(path).__name__}")
     import cv2
 
+    from .decoders import native_messages
+    from .fileio import describe_os_error, not_a_file
+    from .imageheader import HEADER_BYTES, header_size
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"no such image file: {path}")
-    if path.suffix.lower() == ".exr":
-        os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
     try:
+        if not path.is_file():
+            raise not_a_file(path, "image file")
+        if path.suffix.lower() == ".exr":
+            os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
+        with open(path, "rb") as fh:
+            head = fh.read(HEADER_BYTES)
+            if not head:
+                raise InputError(f"{path} is empty")
+            size = header_size(head)
+            if size is not None:
+                check_pixels(*size, f"the image {path}")
+            n_bytes = os.fstat(fh.fileno()).st_size
+            if n_bytes > MAX_FILE_BYTES_PER_PIXEL * _max_pixels + HEADER_BYTES:
+                raise InputError(
+                    f"the image {path} is {n_bytes / 1e9:.1f} GB, more than an "
+                    f"image of {_max_pixels / 1e6:.0f} MP (the pixel limit) can "
+                    "be: raise the limit with --max-pixels"
+                )
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    if data.size == 0:
-        raise InputError(f"{path} is empty")
-    try:
-        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
-    except cv2.error:
-        img = None
+        raise InputError(f"cannot read {path}: {describe_os_error(exc)}") from exc
+    with native_messages() as said:
+        try:
+            img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
+        except cv2.error:
+            img = None
+    del data
     if img is None:
-        raise InputError(f"{path} is not an image OpenCV can read")
+        why = f" ({said.summary()})" if said.text.strip() else ""
+        raise InputError(f"{path} is not an image OpenCV can read{why}")
+    check_pixels(img.shape[1], img.shape[0], f"the image {path}")
     return img
 
 

@@ -21,6 +21,8 @@ from .asbuilt import (
     symmetric_directions_deg,
 )
 from .design import (
+    MAX_DESIGN_BYTES,
+    MAX_DESIGN_DEPTH,
     Adapt,
     Design,
     DesignParams,
@@ -39,10 +41,20 @@ from .optics import (
     optimize_for_optics,
     summary_lines,
 )
-from .plots import plot_design, plot_theory_figures
+from .plots import (
+    PLOT_FORMATS,
+    design_figure,
+    plot_design,
+    plot_format,
+    plot_theory_figures,
+    theory_figure_files,
+)
 
 __all__ = [
     "DEFAULT_READING_SIGMA_MM",
+    "MAX_DESIGN_BYTES",
+    "MAX_DESIGN_DEPTH",
+    "PLOT_FORMATS",
     "PROCESS_TOLERANCES",
     "Adapt",
     "Design",
@@ -55,6 +67,7 @@ __all__ = [
     "angle_from_metric",
     "cell_matrix",
     "default_camera",
+    "design_figure",
     "design_pattern",
     "fit_to_limits",
     "measure_defocus_px",
@@ -64,10 +77,12 @@ __all__ = [
     "parse_as_built",
     "plate_to_image",
     "plot_design",
+    "plot_format",
     "plot_theory_figures",
     "pose_matrix",
     "readings_from_metric",
     "solve_readings",
     "summary_lines",
     "symmetric_directions_deg",
+    "theory_figure_files",
 ]

@@ -169,7 +169,7 @@ def test_several_views_share_the_print(shots, capsys):
         (["--as-built", "exact", "--as-built-sigma", "0.1"], "give the readings"),
         (["--angle", "estimate"], "two or more views"),
         (["--angle", "60", "--design", "DESIGN"], "give --angle or --design"),
-        (["--design", "MISSING"], "cannot read design file"),
+        (["--design", "MISSING"], "no such design file"),
         (["--board", "9x6", "--design", "DESIGN"], "checkerboard"),
         (
             ["--board", "9x6", "--cell", "1,1", "--as-built", READINGS],

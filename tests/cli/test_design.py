@@ -89,7 +89,5 @@ def test_refusals_are_one_line(argv, message, capsys, tmp_path):
 
 
 def test_distance_and_plate_width_exclude_each_other(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["design", "--distance-mm", "800", "--plate-width-mm", "300"])
-    assert info.value.code == 2
+    assert main(["design", "--distance-mm", "800", "--plate-width-mm", "300"]) == 2
     assert "not allowed with" in capsys.readouterr().err

@@ -59,4 +59,4 @@ def test_an_unusable_plot_folder_is_one_line(tmp_path):
     (tmp_path / "file").write_text("x")
     r = run_cli("theory", "--plot", str(tmp_path / "file" / "figs"))
     assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1 and "cannot create" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "cannot write" in r.stderr

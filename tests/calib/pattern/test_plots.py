@@ -39,7 +39,7 @@ def test_theory_figures(tmp_path):
 
 def test_a_folder_in_the_way_is_an_input_error(tmp_path):
     (tmp_path / "file").write_text("x")
-    with pytest.raises(InputError, match="cannot create"):
+    with pytest.raises(InputError, match="cannot write"):
         plot_theory_figures(tmp_path / "file" / "figs")
 
 
