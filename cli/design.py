@@ -16,6 +16,9 @@ from .common import (
 
 HELP = "design the optimal pattern for a camera and write its design JSON"
 
+#: Under this side (mm) the summary suggests a wider border (calib.pattern.asmade).
+SMALL_SQUARE_MM = 100.0
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``focalgrid design``."""
@@ -255,7 +258,28 @@ def summary_lines(design, kappa: float | None = None) -> list[str]:
                 f"predicted   σ_f = {s:.3f} px ({100 * s / cam.focal_length_px:.4f} %) "
                 f"for κ = {kappa:g} px² (σ scales with √κ)"
             )
-    return lines
+    return lines + print_lines(design)
+
+
+def print_lines(design) -> list[str]:
+    """The reference square and the fabrication error budget, as text."""
+    from ..calib.pattern import tolerance_lines
+
+    sq = design.reference_square
+    if sq is None:
+        lines = ["square      no room on the plate for a reference square"]
+    else:
+        a = sq.corners_mm[0]
+        lines = [
+            f"square      {sq.description()}; A (lower-left seen from the camera) "
+            f"at ({a[0]:.1f}, {a[1]:.1f}) mm on the plate"
+        ]
+        if sq.side_mm < SMALL_SQUARE_MM:
+            lines.append(
+                f"            the square is under {SMALL_SQUARE_MM:g} mm: a wider "
+                "--border-mm or a larger plate measures the print better"
+            )
+    return lines + tolerance_lines(design.tolerances)
 
 
 def run(args: argparse.Namespace) -> int:

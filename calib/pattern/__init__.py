@@ -1,10 +1,19 @@
 """The optimal pattern for a camera (section 9): the design and its JSON
-(:mod:`.design`), the lens's depth of field and diffraction (:mod:`.optics`) and the
-figures (:mod:`.plots`). Uses ``core``, ``camera``, ``grid`` and ``estimate``.
+(:mod:`.design`), the lens's depth of field and diffraction (:mod:`.optics`), the
+figures (:mod:`.plots`), the pattern as made (:mod:`.asmade`: the print's error model
+and the reference square) and its fabrication error budget (:mod:`.tolerances`).
+Uses ``core``, ``camera``, ``grid`` and ``estimate``.
 """
 
 from __future__ import annotations
 
+from .asmade import (
+    PrintError,
+    ReferenceSquare,
+    print_points,
+    print_points_many,
+    reference_square,
+)
 from .design import (
     Adapt,
     Design,
@@ -25,6 +34,13 @@ from .optics import (
     summary_lines,
 )
 from .plots import plot_design, plot_theory_figures
+from .tolerances import (
+    Tolerances,
+    exact_shift,
+    fabrication_tolerances,
+    line_level_focal,
+    tolerance_lines,
+)
 
 __all__ = [
     "Adapt",
@@ -32,9 +48,15 @@ __all__ = [
     "DesignParams",
     "MakerLimits",
     "OpticsParams",
+    "PrintError",
+    "ReferenceSquare",
+    "Tolerances",
     "default_camera",
     "design_pattern",
+    "exact_shift",
+    "fabrication_tolerances",
     "fit_to_limits",
+    "line_level_focal",
     "measure_defocus_px",
     "optics_report",
     "optimization_lines",
@@ -43,5 +65,9 @@ __all__ = [
     "plot_design",
     "plot_theory_figures",
     "pose_matrix",
+    "print_points",
+    "print_points_many",
+    "reference_square",
     "summary_lines",
+    "tolerance_lines",
 ]

@@ -20,6 +20,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ import numpy as np
 from ..camera import Camera
 from ..core import InputError
 from ..estimate import ALPHA_STAR_DEG, optimal_beta
+from .pose import pose_matrix
 
 SCHEMA = "focalgrid.design/1"
 
@@ -47,22 +49,6 @@ PRINT_MIN_DOTS = 2.0
 
 
 # --------------------------------------------------------------------------- geometry
-def pose_matrix(beta: float, distance: float) -> np.ndarray:
-    """T_cam_plate for the standard pose: tilt about the camera's x axis by β, the
-    plate origin on the optical axis at ``distance``.
-
-    Returns:
-        ndarray (4, 4): maps plate coordinates to camera coordinates.
-    """
-    cb, sb = math.cos(beta), math.sin(beta)
-    T = np.eye(4)
-    T[:3, 0] = (1.0, 0.0, 0.0)  # plate x = tilt axis = camera x
-    T[:3, 1] = (0.0, -cb, sb)  # plate y: up the slope, receding
-    T[:3, 2] = (0.0, -sb, -cb)  # plate normal, toward the camera
-    T[:3, 3] = (0.0, 0.0, distance)
-    return T
-
-
 def plate_to_image(
     camera: Camera, T_cam_plate: np.ndarray, pts: np.ndarray
 ) -> np.ndarray:
@@ -472,6 +458,25 @@ class Design:
             for fam in self.families
         ]
 
+    @cached_property
+    def reference_square(self):
+        """The reference square every fabricated output carries
+        (:class:`.asmade.ReferenceSquare`), or None if the plate has no room."""
+        from .asmade import reference_square
+
+        try:
+            return reference_square(self)
+        except InputError:
+            return None
+
+    @cached_property
+    def tolerances(self):
+        """The fabrication error budget (:class:`.tolerances.Tolerances`; computed
+        once, about 50 ms)."""
+        from .tolerances import fabrication_tolerances
+
+        return fabrication_tolerances(self)
+
     # ------------------------------------------------------------------- JSON
     def to_dict(self) -> dict:
         """The JSON object (schema ``focalgrid.design/1``)."""
@@ -527,7 +532,16 @@ class Design:
                 "camera_distance_mm": self.light_box.camera_distance_mm,
             },
             **({"extra": self.extra} if self.extra else {}),
+            **self._derived_blocks(),
         }
+
+    def _derived_blocks(self) -> dict:
+        """``reference_square`` and ``tolerances``: derived from the rest, written
+        for the reader, never read back (like ``T_world_cam``)."""
+        sq = self.reference_square
+        out = {} if sq is None else {"reference_square": sq.to_dict()}
+        out["tolerances"] = self.tolerances.to_dict()
+        return out
 
     def to_json(self, indent: int | None = 2) -> str:
         """Serialise to JSON text."""
