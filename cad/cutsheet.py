@@ -3,6 +3,13 @@
 Cut lines are hairlines (0.01 mm, red) on the layer "cut"; part labels are engraved
 text outlines (blue) on the layer "engrave". The SVG document is exactly the sheet
 size in mm. Outlines are kerf-compensated (see :mod:`.lightbox`).
+
+Every sheet with room for it also carries, on the engrave layer, a reference square
+(:func:`sheet_square`, at most 200 mm, in the largest free square of the sheet): four
+corner crosses A (lower-left), B, C, D and a line of its nominal lengths. Measured
+after engraving, it checks the laser's own x/y scale and squareness before the
+plate is engraved; the readings ``calibrate --as-built`` wants are the plate's own
+square, not this one.
 """
 
 from __future__ import annotations
@@ -22,6 +29,38 @@ CUT_LAYER = "cut"
 ENGRAVE_LAYER = "engrave"
 HAIRLINE_MM = 0.01
 LABEL_MM = 6.0
+#: The sheets' reference square's crosses (half arm) and letters (mm).
+SHEET_CROSS_MM = 3.0
+SHEET_LETTER_MM = 5.0
+
+
+def square_shapes(sq) -> list:
+    """The engraved marks of a sheet's :class:`.lightbox.SheetSquare`: the crosses
+    (lines), the letters A-D outward of the corners and its nominal lengths at its
+    centre (text)."""
+    from build123d import Edge
+
+    r = SHEET_CROSS_MM
+    out = []
+    off = r + SHEET_LETTER_MM * 0.8
+    for name, (x, y), (sx, sy) in zip(
+        "ABCD", sq.corners_mm, ((-1, -1), (1, -1), (1, 1), (-1, 1)), strict=True
+    ):
+        out.append(Edge.make_line((x - r, y, 0), (x + r, y, 0)))
+        out.append(Edge.make_line((x, y - r, 0), (x, y + r, 0)))
+        txt = Text(name, font_size=SHEET_LETTER_MM)
+        out.append(txt.moved(Location((x + sx * off, y + sy * off, 0))))
+    (ax, ay), (cx, cy) = sq.corners_mm[0], sq.corners_mm[2]
+    lines = (
+        f"REFERENCE SQUARE {sq.side_mm:g} MM",
+        f"AB = AD = {sq.side_mm:.1f}  AC = BD = {sq.diagonal_mm:.1f}",
+    )
+    for k, line in enumerate(lines):
+        txt = Text(line, font_size=LABEL_MM * 0.7)
+        out.append(
+            txt.moved(Location(((ax + cx) / 2, (ay + cy) / 2 + (0.5 - k) * 7, 0)))
+        )
+    return out
 
 
 @dataclass(frozen=True)

@@ -211,6 +211,8 @@ class _Job:
     split: tuple | None = None
     drawing: object = None
     tiles: list = field(default_factory=list)
+    sheet_squares: list = field(default_factory=list)  # per box sheet, or None
+    diffuser_square: object = None
 
     def wants(self, *fmts: Format) -> bool:
         """Whether any of ``fmts`` is to be written."""
@@ -221,7 +223,13 @@ class _Job:
         the diffuser on its own, the printed box split for the bed, the printable
         pattern and its tiles."""
         from . import printable
-        from .lightbox import build_light_box, diffuser_panel, nest
+        from .lightbox import (
+            build_light_box,
+            diffuser_panel,
+            nest,
+            occupied_boxes,
+            sheet_square,
+        )
 
         report(0.0, "laying out the light box")
         k = self.kerf_mm
@@ -231,6 +239,14 @@ class _Job:
         self.diffuser = diffuser_panel(self.box).compensated(k)
         self.diffuser_place = nest([self.diffuser], self.sheet)
         self.n_sheets = 1 + max(p.sheet for p in self.placements)
+        self.sheet_squares = [
+            sheet_square(occupied_boxes(self.drawn, self.placements, i), self.sheet)
+            for i in range(self.n_sheets)
+        ]
+        self.diffuser_square = sheet_square(
+            occupied_boxes({"DIFFUSER": self.diffuser}, self.diffuser_place, 0),
+            self.sheet,
+        )
         if self.bed is not None:
             from . import bedsplit, solids
 
@@ -438,11 +454,19 @@ class _Writer:
         labels = {n: cutsheet.place_label(p, n) for n, p in job.drawn.items()}
         for i in range(job.n_sheets):
             cut, eng = cutsheet.sheet_shapes(job.drawn, job.placements, labels, i)
+            eng += self._square(job.sheet_squares[i])
             self._write_sheet(cut, eng, f"lightbox_sheet{i + 1}")
         parts = {"DIFFUSER": job.diffuser}
         lab = {"DIFFUSER": cutsheet.place_label(job.diffuser, "DIFFUSER")}
         cut, eng = cutsheet.sheet_shapes(parts, job.diffuser_place, lab, 0)
+        eng += self._square(job.diffuser_square)
         self._write_sheet(cut, eng, "lightbox_diffuser")
+
+    @staticmethod
+    def _square(square) -> list:
+        from . import cutsheet
+
+        return [] if square is None else cutsheet.square_shapes(square)
 
     def _write_sheet(self, cut, eng, stem: str) -> None:
         from . import cutsheet
@@ -505,6 +529,7 @@ def _manifest(job: _Job, files: list[str], timings: dict) -> dict:
             for p in job.placements
         ],
         "page": job.page.value,
+        "reference_squares": _square_info(job),
         "seconds": timings,
     }
     if job.limits is not None:
@@ -512,6 +537,20 @@ def _manifest(job: _Job, files: list[str], timings: dict) -> dict:
     if job.split is not None:
         manifest["printed_parts"] = split_info(job.split)
     return manifest
+
+
+def _square_info(job: _Job) -> dict:
+    """Where the reference squares are: the plate's (on the 1:1 pattern and the
+    printed plate, plate mm) and each cut sheet's (sheet mm, or null)."""
+    sq = job.design.reference_square
+    sheets = {
+        f"lightbox_sheet{i + 1}": None if q is None else q.to_dict()
+        for i, q in enumerate(job.sheet_squares)
+    }
+    sheets["lightbox_diffuser"] = (
+        None if job.diffuser_square is None else job.diffuser_square.to_dict()
+    )
+    return {"plate": None if sq is None else sq.to_dict(), "cut_sheets": sheets}
 
 
 def _plate_info(design) -> dict:

@@ -712,3 +712,91 @@ def nest(
         )
         shelf[3] += w + gap_mm
     return out
+
+
+# ------------------------------------------------- the sheets' reference square
+#: The sheets' reference square: at most this side (mm), none under the least.
+SHEET_SQUARE_MM = 200.0
+SHEET_SQUARE_MIN_MM = 100.0
+#: The room its crosses and letters need around it (mm).
+SHEET_SQUARE_PAD_MM = 10.0
+
+
+@dataclass(frozen=True)
+class SheetSquare:
+    """A reference square engraved on a cut sheet (sheet mm).
+
+    Attributes:
+        side_mm (float): its side.
+        corners_mm (tuple): A (lower-left), B, C, D as (x, y).
+    """
+
+    side_mm: float
+    corners_mm: tuple[tuple[float, float], ...]
+
+    @property
+    def diagonal_mm(self) -> float:
+        """The nominal diagonals AC and BD."""
+        return self.side_mm * 2**0.5
+
+    def to_dict(self) -> dict:
+        """For ``fabrication.json``."""
+        return {
+            "side_mm": self.side_mm,
+            "diagonal_mm": self.diagonal_mm,
+            "corners_mm": {
+                k: list(c) for k, c in zip("ABCD", self.corners_mm, strict=True)
+            },
+        }
+
+
+def occupied_boxes(panels: dict[str, Panel], placements: list[Placement], sheet: int):
+    """The placed parts' bounding boxes (lo, hi) on one sheet (sheet mm)."""
+    out = []
+    for pl in placements:
+        if pl.sheet != sheet:
+            continue
+        p = panels[pl.name]
+        q = pl.apply(np.vstack([p.outline, *p.holes]) if p.holes else p.outline)
+        out.append((q.min(axis=0), q.max(axis=0)))
+    return out
+
+
+def largest_free_square(
+    boxes, sheet_mm: tuple[float, float], *, margin_mm: float = 5.0, gap_mm: float = 4.0
+) -> tuple[float, float, float]:
+    """The largest axis-aligned square (x, y, side) inside the sheet less its
+    margin that keeps ``gap_mm`` from every box; its lower-left corner is tried at
+    the margin and beyond every box's right and top edges."""
+    sw, sh = sheet_mm
+    grown = [(np.asarray(lo) - gap_mm, np.asarray(hi) + gap_mm) for lo, hi in boxes]
+    xs = {margin_mm, *(float(hi[0]) for _, hi in grown)}
+    ys = {margin_mm, *(float(hi[1]) for _, hi in grown)}
+    best = (margin_mm, margin_mm, 0.0)
+    for x in sorted(xs):
+        for y in sorted(ys):
+            side = min(sw - margin_mm - x, sh - margin_mm - y)
+            for lo, hi in grown:
+                if hi[0] <= x or hi[1] <= y:
+                    continue  # behind the corner
+                side = min(side, max(lo[0] - x, lo[1] - y))
+            if side > best[2]:
+                best = (x, y, side)
+    return best
+
+
+def sheet_square(boxes, sheet_mm: tuple[float, float]) -> SheetSquare | None:
+    """The reference square of a sheet: the largest that fits its free room (with
+    :data:`SHEET_SQUARE_PAD_MM` around it for the crosses and letters), at most
+    :data:`SHEET_SQUARE_MM`, a multiple of 5 mm; None under
+    :data:`SHEET_SQUARE_MIN_MM`."""
+    x, y, room = largest_free_square(boxes, sheet_mm)
+    side = min(
+        SHEET_SQUARE_MM, 5.0 * int((room - 2 * SHEET_SQUARE_PAD_MM) / 5.0 + 1e-9)
+    )
+    if side < SHEET_SQUARE_MIN_MM:
+        return None
+    x0 = x + (room - side) / 2.0
+    y0 = y + (room - side) / 2.0
+    c = ((x0, y0), (x0 + side, y0), (x0 + side, y0 + side), (x0, y0 + side))
+    return SheetSquare(float(side), tuple((float(a), float(b)) for a, b in c))

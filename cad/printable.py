@@ -4,10 +4,12 @@ The drawing is laid out once as a list of primitives in document millimetres (x
 right, y up, origin at the lower-left corner) and rendered twice: as SVG by hand
 (``width``/``height`` in mm, a viewBox in mm) and as PDF with matplotlib's PDF
 backend (figure size = document size / 25.4 inches, one axes spanning the figure,
-limits in mm). The plate appears with its outline, the strokes filled black, a
-100 mm scale bar, a 20 mm check square and the design's parameters in the lower
-right corner. The pattern is seen from the camera's side: plate x to the right,
-plate y (up the slope, the far edge) up the page.
+limits in mm). The plate appears with its outline, the strokes filled black, the
+reference square's corner crosses and letters A-D in the plate's border strips
+(:func:`calib.pattern.reference_square`), a 100 mm scale bar, a 20 mm check square
+and the design's parameters (with the square's nominal lengths) in the lower right
+corner. The pattern is seen from the camera's side: plate x to the right, plate y
+(up the slope, the far edge) up the page.
 """
 
 from __future__ import annotations
@@ -31,6 +33,11 @@ PAGE_MARGIN_MM = 10.0
 PAGE_FOOTER_MM = 16.0
 OVERLAP_MM = 10.0
 PT_PER_MM = 72.0 / 25.4
+#: The tiles' second footer line: a square across taped tiles measures the taping.
+TILE_NOTE = (
+    "The reference square A-D measured across taped tiles measures the taping: "
+    "for as-built readings print pattern.pdf on one sheet ({w:.0f} x {h:.0f} mm)."
+)
 
 
 @dataclass
@@ -40,6 +47,7 @@ class Drawing:
     width: float
     height: float
     fills: list[tuple[str, np.ndarray]] = field(default_factory=list)  # (id, poly)
+    marks: list[tuple[str, np.ndarray]] = field(default_factory=list)  # (id, poly)
     lines: list[tuple[np.ndarray, float, bool]] = field(default_factory=list)
     texts: list[tuple[float, float, float, str, str]] = field(default_factory=list)
     rects: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
@@ -62,7 +70,37 @@ def parameter_lines(design) -> list[str]:
         f"before the box, {lb.camera_height_mm:.1f} mm high",
         f"plate {pl.width_mm:.1f} x {pl.length_mm:.1f} x {pl.thickness_mm:g} mm "
         "(far edge up)",
+        *square_lines(design),
     ]
+
+
+def square_lines(design) -> list[str]:
+    """The reference square's nominal lengths, as printed with the parameters."""
+    sq = design.reference_square
+    if sq is None:
+        return []
+    return [
+        f"reference square A-D: X = AB = Y = AD = {sq.side_mm:.1f} mm, "
+        f"D1 = AC = D2 = BD = {sq.diagonal_mm:.1f} mm (cross centres)"
+    ]
+
+
+def square_marks(design) -> list[tuple[str, np.ndarray]]:
+    """The reference square's marks as (id, polygon in plate mm): each corner's
+    cross (two bars) and letter (its strokes)."""
+    sq = design.reference_square
+    if sq is None:
+        return []
+    out = []
+    crosses = sq.cross_polygons()
+    for i, name in enumerate("ABCD"):
+        out += [
+            (f"cross-{name}-x", crosses[2 * i]),
+            (f"cross-{name}-y", crosses[2 * i + 1]),
+        ]
+    for name, segs in sq.letter_polygons():
+        out += [(f"letter-{name}-{k}", p) for k, p in enumerate(segs)]
+    return out
 
 
 def layout(design) -> Drawing:
@@ -79,6 +117,7 @@ def layout(design) -> Drawing:
     for fam_i, fam in enumerate(design.stroke_polygons()):
         for k, poly in enumerate(fam):
             d.fills.append((f"stroke-{fam_i}-{k}", np.asarray(poly) + off))
+    d.marks = [(i, np.asarray(p) + off) for i, p in square_marks(design)]
     d.lines.append((pl.corners() + off, 0.2, True))  # plate outline (cut line)
     # scale bar with 10 mm ticks
     x0, y0 = m, m + 14.0
@@ -124,6 +163,10 @@ def _svg_elements(d: Drawing, H: float, off=(0.0, 0.0)) -> list[str]:
     out = ['<g id="strokes" fill="#000000" stroke="none">']
     out += [f'<polygon id="{i}" points="{pts(p)}"/>' for i, p in d.fills]
     out.append("</g>")
+    if d.marks:
+        out.append('<g id="reference-square" fill="#000000" stroke="none">')
+        out += [f'<polygon id="{i}" points="{pts(p)}"/>' for i, p in d.marks]
+        out.append("</g>")
     out.append('<g id="marks" fill="#000000" stroke="none">')
     for name, (x, y, w, h) in d.rects.items():
         out.append(
@@ -242,6 +285,9 @@ def svg_tiles(d: Drawing, page: Page) -> list[tuple[str, str]]:
                 '<g fill="#000000" font-family="sans-serif">',
                 f'<text x="{_fmt(x_win)}" y="{_fmt(ph - fy - 8)}" '
                 f'font-size="{_fmt(TEXT_MM)}">{_esc(label)}</text>',
+                f'<text x="{_fmt(x_win)}" y="{_fmt(ph - fy - 12)}" '
+                f'font-size="{_fmt(TEXT_MM * 0.8)}">'
+                f"{_esc(TILE_NOTE.format(w=d.width, h=d.height))}</text>",
                 f'<text x="{_fmt(x_win + SCALE_BAR_MM + 3)}" '
                 f'y="{_fmt(ph - fy - 2.2)}" font-size="{_fmt(TEXT_MM)}">100 mm</text>',
                 "</g>",
@@ -269,7 +315,7 @@ def _draw(ax, d: Drawing, offset=(0.0, 0.0), clip=None) -> None:
 
     off = np.asarray(offset, dtype=float)
     arts = []
-    for _, p in d.fills:
+    for _, p in [*d.fills, *d.marks]:
         arts.append(ax.add_patch(Polygon(p + off, closed=True, fc="black", lw=0)))
     for x, y, w, h in d.rects.values():
         arts.append(
@@ -410,6 +456,14 @@ def write_pdf_tiles(d: Drawing, path: Path, page: Page) -> Tiling:
                     fy + 2.2,
                     "100 mm",
                     fontsize=TEXT_MM * PT_PER_MM,
+                    ha="left",
+                    va="baseline",
+                )
+                ax.text(
+                    x_win,
+                    fy + 12,
+                    TILE_NOTE.format(w=d.width, h=d.height),
+                    fontsize=TEXT_MM * 0.8 * PT_PER_MM,
                     ha="left",
                     va="baseline",
                 )

@@ -5,7 +5,9 @@ Imported only when fabricating (it imports build123d).
 * Plate frame (docs/conventions.md): the pattern is the plane z = 0, the plate body
   fills −thickness ≤ z ≤ 0. The strokes are a separate body, inlaid flush from
   z = −stroke depth to 0, and the plate body is the rectangle minus the strokes,
-  so a two-material printer prints black strokes in a white plate.
+  so a two-material printer prints black strokes in a white plate. The reference
+  square's corner crosses and letters (:func:`calib.pattern.reference_square`) are
+  inlaid in the strokes body the same way, in the plate's border strips.
 * The printable light box is in the world frame: the design's wedge grown by a wall
   around the plate, with a rim up to the plate's top face, a pocket that holds the
   diffuser sheet and the plate (the plate then sits exactly at ``T_world_plate``),
@@ -66,6 +68,13 @@ def _location(T: np.ndarray) -> Location:
     return plane.location
 
 
+def mark_polygons(design) -> list[np.ndarray]:
+    """The reference square's marks (convex polygons, plate mm), inlaid with the
+    strokes; none when the plate has no room for a square."""
+    sq = design.reference_square
+    return [] if sq is None else sq.polygons()
+
+
 def plate_parts(design) -> tuple[Part, Part]:
     """The plate body and the strokes body, in the plate frame (mm).
 
@@ -80,6 +89,7 @@ def plate_parts(design) -> tuple[Part, Part]:
     thk = float(pl.thickness_mm)
     depth = stroke_depth(design)
     polys = [p for fam in design.stroke_polygons() for p in fam]
+    polys += mark_polygons(design)
     faces = [_face(p) for p in polys]
     union = faces[0].fuse(*faces[1:]).clean() if len(faces) > 1 else faces[0]
     strokes = extrude(union, amount=depth, dir=(0, 0, -1))
@@ -240,6 +250,7 @@ def plate_assembly(plate: Part, strokes: Part) -> Compound:
 
 __all__ = [
     "diffuser_sheet",
+    "mark_polygons",
     "plate_assembly",
     "plate_parts",
     "printable_box",

@@ -14,6 +14,7 @@ from focalgrid.cad import FabricationOptions, Format, fabricate
 from focalgrid.cad.options import Page
 from focalgrid.cad.poly import point_in_polygon, polygons_meet
 from focalgrid.cad.printable import layout, tiling
+from focalgrid.cad.solids import mark_polygons
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.pattern.design import DesignParams, design_pattern
 
@@ -113,8 +114,10 @@ def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
         total, rel=1e-6
     )
     # strokes volume = union area × depth; Monte Carlo area of the design's union
+    # (its strokes and the reference square's marks)
     rng = np.random.default_rng(3)
     polys = [p for fam in design.stroke_polygons() for p in fam]
+    polys += mark_polygons(design)
     pts = np.column_stack(
         [
             rng.uniform(pl.x_min_mm, pl.x_max_mm, 400_000),
@@ -142,6 +145,7 @@ def test_plate_strokes_coincide_with_the_design(plate_step, design):
             edges.append(((a.X, a.Y), (b.X, b.Y)))
     edges = np.array(edges)  # (E, 2, 2)
     polys = [p for fam in design.stroke_polygons() for p in fam]
+    polys += mark_polygons(design)  # the reference square's, inlaid alike
     segs = np.array(
         [(p[i], p[(i + 1) % 4]) for p in polys for i in range(4)]
     )  # (S, 2, 2)
@@ -505,3 +509,154 @@ def test_only_the_requested_formats(design, tmp_path):
         + [f"lightbox_sheet{i}.svg" for i in range(1, len(names) - 2)]
     )
     assert Format("3mf") is Format.THREE_MF
+
+
+# ---------------------------------------------------------- the reference square
+def _cross_centres_from_bars(polys: list[np.ndarray]) -> np.ndarray:
+    """The four crosses' centres (A, B, C, D) from their bars (8 rectangles, in
+    the order x-bar, y-bar per corner): where each pair's centre lines meet."""
+    out = []
+    for k in range(4):
+        hx, vy = polys[2 * k], polys[2 * k + 1]
+        out.append([vy[:, 0].mean(), hx[:, 1].mean()])
+    return np.array(out)
+
+
+def _lengths(c: np.ndarray) -> np.ndarray:
+    a, b, cc, d = c
+    return np.linalg.norm([b - a, d - a, cc - a, d - b], axis=1)
+
+
+def test_square_on_the_1to1_svg_and_its_tiles(run, design):
+    sq = design.reference_square
+    root = ET.parse(run[0] / "pattern.svg").getroot()
+    ns = {"s": "http://www.w3.org/2000/svg"}
+    H = _svg_mm(root.get("height"))
+    g = root.find(".//s:g[@id='reference-square']", ns)
+    assert g is not None
+    polys = {}
+    for el in g.findall("s:polygon", ns):
+        pts = np.array(
+            [[float(v) for v in q.split(",")] for q in el.get("points").split()]
+        )
+        pts[:, 1] = H - pts[:, 1]
+        polys[el.get("id")] = pts
+    bars = [polys[f"cross-{n}-{a}"] for n in "ABCD" for a in "xy"]
+    measured = _lengths(_cross_centres_from_bars(bars))
+    assert measured == pytest.approx(sq.nominal_readings(), abs=1e-3)
+    assert {k.split("-")[1] for k in polys if k.startswith("letter")} == set("ABCD")
+    # the square is the plate's: in the same place as on the plate, relative to
+    # the strokes (the document's offset)
+    d = layout(design)
+    shift = d.fills[0][1][0] - design.stroke_polygons()[0][0][0]
+    centres = _cross_centres_from_bars(bars)
+    assert centres - shift == pytest.approx(sq.corners_mm, abs=1e-3)
+    text = "".join(root.itertext())
+    assert f"AB = Y = AD = {sq.side_mm:.1f} mm" in text
+
+
+def _dark_centroid(img, x_mm, y_mm, half_mm, px_per_mm, H_mm):
+    """The centroid (mm, y up) of the dark pixels in a window around a point."""
+    r = round(half_mm * px_per_mm)
+    cx, cy = round(x_mm * px_per_mm), round((H_mm - y_mm) * px_per_mm)
+    win = 255.0 - img[cy - r : cy + r + 1, cx - r : cx + r + 1].astype(float)
+    ys, xs = np.mgrid[cy - r : cy + r + 1, cx - r : cx + r + 1]
+    w = win.sum()
+    return np.array([(xs * win).sum() / w, H_mm * px_per_mm - (ys * win).sum() / w])
+
+
+def test_square_measured_on_the_rasterised_pdf(run, design):
+    """pattern.pdf rendered at 254 dpi (0.1 mm pixels): each cross's centre is the
+    centroid of its dark pixels (the cross is symmetric about it); the four
+    lengths are the nominal ones within 0.05 mm (half a pixel: anti-aliased
+    bars' centroids are sub-pixel)."""
+    pdfium = pytest.importorskip("pypdfium2")
+    sq = design.reference_square
+    d = layout(design)
+    dpi = 254.0
+    ppm = dpi / 25.4
+    img = np.asarray(
+        pdfium.PdfDocument(run[0] / "pattern.pdf")[0]
+        .render(scale=dpi / 72, grayscale=True)
+        .to_pil()
+    )
+    if img.ndim == 3:
+        img = img[..., 0]
+    shift = d.fills[0][1][0] - design.stroke_polygons()[0][0][0]
+    centres = np.array(
+        [
+            _dark_centroid(img, *(c + shift), sq.arm_mm + 0.4, ppm, d.height) / ppm
+            for c in sq.corners_mm
+        ]
+    )
+    assert _lengths(centres) == pytest.approx(sq.nominal_readings(), abs=0.05)
+
+
+def test_tiles_say_the_square_measures_the_taping(run):
+    pdfium = pytest.importorskip("pypdfium2")
+    doc = pdfium.PdfDocument(run[0] / "pattern_a4.pdf")
+    for i in range(len(doc)):
+        text = doc[i].get_textpage().get_text_range()
+        assert "measures the taping" in text.replace("\r", "").replace("\n", " ")
+    full = pdfium.PdfDocument(run[0] / "pattern.pdf")[0].get_textpage()
+    assert "reference square A-D" in full.get_text_range()
+
+
+def _engraved_crosses(msp, arm: float) -> np.ndarray:
+    """Centres of the engrave layer's crosses: pairs of lines 2 × ``arm`` long, one
+    along x and one along y, with the same midpoint."""
+    hs, vs = [], []
+    for e in msp:
+        if e.dxf.layer != "engrave" or e.dxftype() != "LINE":
+            continue
+        a, b = np.array(e.dxf.start)[:2], np.array(e.dxf.end)[:2]
+        if abs(np.linalg.norm(b - a) - 2 * arm) > 1e-6:
+            continue
+        (hs if abs(a[1] - b[1]) < 1e-9 else vs).append((a + b) / 2)
+    out = [h for h in hs if any(np.allclose(h, v, atol=1e-6) for v in vs)]
+    return np.array(sorted(out, key=lambda p: (round(p[1], 3), p[0])))
+
+
+def test_square_on_every_cut_sheet(run):
+    ezdxf = pytest.importorskip("ezdxf")
+    from focalgrid.cad.cutsheet import SHEET_CROSS_MM
+
+    manifest = json.loads((run[0] / "fabrication.json").read_text())
+    sheets = manifest["reference_squares"]["cut_sheets"]
+    assert set(sheets) == {
+        *(f"lightbox_sheet{i + 1}" for i in range(manifest["sheets"])),
+        "lightbox_diffuser",
+    }
+    assert all(sheets.values()), "a cut sheet without a reference square"
+    assert max(s["side_mm"] for s in sheets.values()) == 200.0
+    for stem, info in sheets.items():
+        doc = ezdxf.readfile(run[0] / f"{stem}.dxf")
+        msp = doc.modelspace()
+        c = _engraved_crosses(msp, SHEET_CROSS_MM)
+        assert len(c) == 4
+        a, b, d_, cc = c  # sorted by y then x: A, B, then D, C
+        n = info["side_mm"]
+        assert _lengths(np.array([a, b, cc, d_])) == pytest.approx(
+            [n, n, n * 2**0.5, n * 2**0.5], abs=1e-6
+        )
+        assert a == pytest.approx(info["corners_mm"]["A"], abs=1e-6)
+        # clear of every part: no cut outline's box reaches into the square
+        for poly in _loops(msp):
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+            assert np.any(hi < a - SHEET_CROSS_MM) or np.any(lo > cc + SHEET_CROSS_MM)
+        svg = (run[0] / f"{stem}.svg").read_text()
+        assert svg.count("<path") > 0
+
+
+def test_square_inlaid_in_the_printed_plate(run, design):
+    """The strokes body of plate.step and plate_strokes.stl reaches exactly over
+    the strokes and the marks (the far crosses stand above the far strokes)."""
+    polys = [p for fam in design.stroke_polygons() for p in fam]
+    marks = mark_polygons(design)
+    assert marks
+    lo = np.vstack(polys + marks).min(axis=0)
+    hi = np.vstack(polys + marks).max(axis=0)
+    assert hi[1] > np.vstack(polys)[:, 1].max() + 1.0  # the marks do stand out
+    tri = _stl_triangles(run[0] / "plate_strokes.stl").reshape(-1, 3)
+    assert tri[:, :2].min(axis=0) == pytest.approx(lo, abs=1e-3)
+    assert tri[:, :2].max(axis=0) == pytest.approx(hi, abs=1e-3)

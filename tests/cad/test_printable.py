@@ -70,5 +70,6 @@ def test_layout_fits_the_plate_and_the_marks():
         assert y + h < pts[:, 1].min()
     assert lay.rects["scale-bar"][2] == 100.0
     text = svg_text(lay)
-    assert 'width="' in text and text.count("<polygon id=") == len(lay.fills)
+    n_polygons = len(lay.fills) + len(lay.marks)
+    assert 'width="' in text and text.count("<polygon id=") == n_polygons
     assert lay.width >= 100 + 2 * 10  # a narrow plate still has room for the bar
