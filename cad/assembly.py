@@ -1,9 +1,13 @@
 """The assembly sheet (``assembly.pdf``): the parts, the order of assembly and the
-camera's position, with dimensions (matplotlib's PDF backend, A4 landscape).
+camera's position, with dimensions, and how to measure the print (matplotlib's PDF
+backend, A4 landscape).
 
 Page 1 lists every part with its size and file; page 2 draws the rig from the side
 and from above with its dimensions and the camera in place, and gives the order of
-assembly. All lengths are mm, from the design and the solids that are exported.
+assembly; page 3 draws the plate with its reference square A-D as the camera sees it
+and says how to take the four readings ``calibrate --as-built`` wants, which way to
+read a mirrored (backlit, seen-from-behind) print, and how flat the plate must be.
+All lengths are mm, from the design and the solids that are exported.
 """
 
 from __future__ import annotations
@@ -95,6 +99,46 @@ ASSEMBLY_STEPS_LASER = [
 ]
 
 
+def measuring_steps(design) -> list[str]:
+    """How to measure the print (page 3), with this design's numbers."""
+    sq = design.reference_square
+    tol = design.tolerances
+    h = tol.hold[0]
+    n = sq.side_mm
+    flat = "–" if h.bow_x_mm is None else f"{h.bow_x_mm:.2f}"
+    return [
+        "Measure the print as it will be used: the film or plate mounted, flat, at "
+        "room temperature. Measure one sheet: a square measured across taped tiles "
+        "measures the taping.",
+        "Read on the printed face as the camera sees it. A is the cross at the "
+        "lower left seen from the camera (the near edge, where the strokes are "
+        "narrowest, at the bottom), B lower right, C upper right, D upper left.",
+        f"With a steel rule or a caliper, cross centre to cross centre: X = AB "
+        f"(along the plate's x, the tilt axis), Y = AD (up the slope), D1 = AC "
+        f"(lower left to upper right), D2 = BD (lower right to upper left). "
+        f"Nominal: X = Y = {n:.1f}, D1 = D2 = {sq.diagonal_mm:.1f}.",
+        "Read to the finest graduation and type every decimal you read (185.3, "
+        "not 185; 185.30 if the caliper shows it): the calibrator takes the "
+        "resolution of a reading from its decimals.",
+        "A backlit print seen from behind is mirrored. If the letters read "
+        "mirrored from the camera (a film lying ink side down, seen through the "
+        "film), the camera's lower left is B: enter X = AB, Y = BC, D1 = BD, "
+        "D2 = AC (the diagonals swapped). For this pattern (families symmetric "
+        "about the plate's y axis) the swap changes nothing; for a checkerboard or "
+        "an asymmetric design it does.",
+        f"Then: focalgrid calibrate IMAGE --as-built X,Y,D1,D2@{n:g} "
+        "[--as-built-sigma S] (S: one reading's 1 sigma in mm; 0.2 for a steel "
+        "rule).",
+        "The square cannot see a bow. Lay a straightedge across the plate's width: "
+        f"a gap of {flat} mm in the middle moves f by 0.1 % (the design JSON's "
+        "tolerances block gives the whole budget).",
+        "The laser-cut sheets carry a reference square of their own: engrave and "
+        "measure it first, and if its sides differ by more than 0.2 mm calibrate "
+        "the laser's steps per mm. The readings above are the plate's, not the "
+        "sheet's.",
+    ]
+
+
 def write_assembly_pdf(
     design, path: Path, *, panels=None, diffuser_mm=None, split=None
 ) -> None:
@@ -154,11 +198,73 @@ def write_assembly_pdf(
         ]
         y = 0.3
         fig.text(0.04, y, "Order of assembly", fontsize=10, weight="bold")
-        for i, s in enumerate(steps):
-            for k, line in enumerate(textwrap.wrap(f"{i + 1}. {s}", 140)):
-                y -= 0.04 if k == 0 else 0.028
-                fig.text(0.05 if k == 0 else 0.065, y, line, fontsize=TEXT_PT)
+        _numbered(fig, steps, y, 140)
         pdf.savefig(fig)
+        if design.reference_square is not None:
+            pdf.savefig(_measure_page(design))
+
+
+def _numbered(fig, steps: list[str], y: float, width: int, x: float = 0.05) -> None:
+    """Numbered, wrapped steps from ``y`` down (figure fractions)."""
+    for i, s in enumerate(steps):
+        for k, line in enumerate(textwrap.wrap(f"{i + 1}. {s}", width)):
+            y -= 0.04 if k == 0 else 0.028
+            fig.text(x if k == 0 else x + 0.015, y, line, fontsize=TEXT_PT)
+
+
+def _measure_page(design):
+    """Page 3: the plate as the camera sees it, its square and the readings."""
+    from matplotlib.figure import Figure
+
+    W, H = PAGE_MM
+    fig = Figure(figsize=(W / 25.4, H / 25.4))
+    fig.text(
+        0.04, 0.94, "focalgrid: measure the print (all mm)", fontsize=14, weight="bold"
+    )
+    _square_view(fig.add_axes((0.03, 0.08, 0.42, 0.8)), design)
+    fig.text(0.48, 0.88, "The four readings", fontsize=10, weight="bold")
+    _numbered(fig, measuring_steps(design), 0.885, 78, x=0.48)
+    return fig
+
+
+def _square_view(ax, design) -> None:
+    """The plate seen from the camera: its outline, the grid region, the square's
+    crosses A-D and the four lengths."""
+    sq = design.reference_square
+    pl = design.plate
+    ax.fill(*np.vstack([pl.corners(), pl.corners()[:1]]).T, color="0.97", ec="black")
+    rg = np.asarray(design.region_mm)
+    ax.fill(*np.vstack([rg, rg[:1]]).T, color="0.85", ec="0.6", lw=0.5)
+    ax.text(*rg.mean(axis=0), "pattern", ha="center", va="center", fontsize=TEXT_PT)
+    c = sq.corners_mm
+    r = 4 * sq.arm_mm
+    for name, (x, y), side in zip("ABCD", c, (-1, 1, 1, -1), strict=True):
+        ax.plot([x - r, x + r], [y, y], color="black", lw=1.0)
+        ax.plot([x, x], [y - r, y + r], color="black", lw=1.0)
+        ax.text(x + side * 2.2 * r, y, name, ha="center", va="center", fontsize=11)
+    a, b, cc, d = c
+    for p, q, label, off in (
+        (a, b, f"X = AB = {sq.side_mm:.1f}", (0, -14)),
+        (a, d, f"Y = AD = {sq.side_mm:.1f}", (-14, 0)),
+    ):
+        _dim(ax, p, q, label, off)
+    for p, q, label, t in ((a, cc, "D1 = AC", 0.7), (b, d, "D2 = BD", 0.3)):
+        ax.annotate(
+            "", q, p, arrowprops={"arrowstyle": "<->", "lw": 0.6, "color": "0.3"}
+        )
+        m = np.asarray(p) + t * (np.asarray(q) - np.asarray(p))
+        ax.text(*m, label, fontsize=TEXT_PT, ha="center", backgroundcolor="w")
+    ax.text(
+        0.5 * (pl.x_min_mm + pl.x_max_mm),
+        pl.y_min_mm - 30,
+        "near edge (bottom of the image); the camera looks from here",
+        ha="center",
+        fontsize=TEXT_PT,
+    )
+    ax.set_title("the plate as the camera sees it (far edge up)", fontsize=10)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.margins(0.12)
 
 
 def _dim(ax, p0, p1, text, off, **kw) -> None:

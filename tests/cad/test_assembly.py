@@ -39,7 +39,7 @@ def test_the_sheet_names_and_dimensions_every_part(design, tmp_path, bed):
     )
     manifest = json.loads((out / "fabrication.json").read_text())
     _, pages, text = _read(out / "assembly.pdf")
-    assert len(pages) == 2
+    assert len(pages) == 3
     for p in pages:  # A4 landscape
         assert p.get_size() == pytest.approx(
             (PAGE_MM[0] * 72 / 25.4, PAGE_MM[1] * 72 / 25.4), abs=0.5
@@ -75,6 +75,22 @@ def test_the_sheet_names_and_dimensions_every_part(design, tmp_path, bed):
     assert f"{lb.incline_deg:.2f} deg" in text
     assert "Order of assembly" in text and "1. " in text and "5. " in text
     assert "camera" in text.lower()
+    # page 3: how to measure the print
+    sq = design.reference_square
+    for needle in (
+        "X = AB",
+        "Y = AD",
+        "D1 = AC",
+        "D2 = BD",
+        "lower left seen from the camera",
+        "mirrored",
+        "D1 = BD, D2 = AC",
+        "type every decimal",
+        f"X = Y = {sq.side_mm:.1f}, D1 = D2 = {sq.diagonal_mm:.1f}",
+        f"--as-built X,Y,D1,D2@{sq.side_mm:g}",
+        "measures the taping",
+    ):
+        assert needle in text, needle
 
 
 def test_the_sheet_rasterises_to_drawings(design, tmp_path):
