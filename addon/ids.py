@@ -25,6 +25,8 @@ RIG_COLLECTION = "focalgrid rig"
 OBJ_PLATE = "focalgrid plate"
 OBJ_STROKES = "focalgrid strokes"
 OBJ_LIGHT_BOX = "focalgrid light box"
+#: The reference square's marks (only when asked: ``reference_square``).
+OBJ_REFERENCE_SQUARE = "focalgrid reference square"
 MAT_PLATE = "focalgrid plate emission"
 MAT_STROKES = "focalgrid strokes"
 MAT_LIGHT_BOX = "focalgrid light box"
@@ -34,3 +36,6 @@ WORLD = "focalgrid world"
 TAG = "focalgrid_rig"
 #: Custom property (on the rig collection) holding the design JSON.
 DESIGN_PROP = "focalgrid_design"
+#: Custom property (on the rig collection) holding the print error it was built
+#: with (:class:`calib.pattern.PrintError` as JSON), only when it has one.
+PRINT_ERROR_PROP = "focalgrid_print_error"

@@ -108,7 +108,12 @@ class FOCALGRID_OT_generate_rig(bpy.types.Operator):
             design = design_pattern(
                 scene.design_params_for_scene(sc, **props.design_kwargs(p))
             )
-            scene.build_rig(sc, design, light_box=p.light_box)
+            scene.build_rig(
+                sc,
+                design,
+                light_box=p.light_box,
+                reference_square=p.show_reference_square,
+            )
             scene.set_depth_of_field(sc.camera, design, *props.depth_of_field(p))
         except FocalgridError as exc:
             for struct, values in saved:  # e.g. a stroke too narrow for the process

@@ -65,6 +65,7 @@ class FOCALGRID_PT_main(_Base, bpy.types.Panel):
         row.enabled = not p.beta_optimal
         row.prop(p, "beta_deg")
         box.prop(p, "light_box")
+        box.prop(p, "show_reference_square")
         process_box(layout, p)
 
         layout.operator(ids.OP_GENERATE_RIG, icon="MESH_GRID")

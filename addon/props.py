@@ -125,6 +125,15 @@ class FocalgridProperties(bpy.types.PropertyGroup):
         description="Build the light box under the plate",
         default=True,
     )
+    show_reference_square: BoolProperty(
+        name="Reference Square",
+        description=(
+            "Show the reference square's corner crosses A-D in the plate's border "
+            "strips, as the fabricated plate carries them (off: the rig and its "
+            "renders without them)"
+        ),
+        default=False,
+    )
 
     # --- how the plate is made (its smallest feature) ---------------------------
     process: EnumProperty(

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from typing import Any
 
 import bpy
@@ -314,6 +315,102 @@ def stroke_quads_mm(design: Any) -> list[np.ndarray]:
     return quads
 
 
+#: Pieces along each stroke of a bowed print, and the plate's top grid then.
+BOW_PIECES = 24
+BOW_GRID = (48, 32)
+
+
+def _flat_quads_mesh(quads: list[np.ndarray]):
+    """Vertices (plate mm, just above the plate) and faces of flat quads."""
+    verts, faces = [], []
+    for q in quads:
+        k = len(verts)
+        verts.extend([x, y, STROKE_OFFSET_MM] for x, y in q)
+        faces.append([k, k + 1, k + 2, k + 3])
+    return np.array(verts, dtype=float).reshape(-1, 3), faces
+
+
+def _printed_quads_mesh(design: Any, quads: list[np.ndarray], error, pieces: int):
+    """Vertices and faces of quads moved by a print error
+    (:func:`calib.pattern.print_points`): each split into ``pieces`` along its
+    long edges, so that a bow bends it; just above the (bowed) plate."""
+    from ..calib.pattern import print_points
+
+    verts, faces = [], []
+    u = np.linspace(0.0, 1.0, pieces + 1)[:, None]
+    for q in quads:
+        # q: p0-, p1-, p1+, p0+ (stroke order; any convex quad keeps its shape)
+        left = q[0] + u * (q[1] - q[0])
+        right = q[3] + u * (q[2] - q[3])
+        pts = print_points(design.plate, error, np.vstack([left, right]))
+        pts[:, 2] += STROKE_OFFSET_MM
+        k = len(verts)
+        verts.extend(pts.tolist())
+        n = pieces + 1
+        faces += [[k + i, k + i + 1, k + n + i + 1, k + n + i] for i in range(pieces)]
+    return np.array(verts, dtype=float).reshape(-1, 3), faces
+
+
+def _bowed_plate(design: Any, error):
+    """The plate's mesh with its top face bowed like the print (a grid), its
+    bottom flat at -thickness and planar sides."""
+    from ..calib.pattern import print_points
+
+    pl = design.plate
+    nx, ny = BOW_GRID
+    xs = np.linspace(pl.x_min_mm, pl.x_max_mm, nx + 1)
+    ys = np.linspace(pl.y_min_mm, pl.y_max_mm, ny + 1)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    flat = np.stack([gx, gy], -1).reshape(-1, 2)
+    z = print_points(pl, replace(error, scale_x=1.0, scale_y=1.0, skew_deg=0.0), flat)
+    top = np.column_stack([flat, z[:, 2]])
+    t = pl.thickness_mm
+    idx = np.arange(len(top)).reshape(nx + 1, ny + 1)
+    faces = [
+        [idx[i, j], idx[i + 1, j], idx[i + 1, j + 1], idx[i, j + 1]]
+        for i in range(nx)
+        for j in range(ny)
+    ]
+    b = len(top)
+    bottom = [
+        [pl.x_min_mm, pl.y_min_mm, -t],
+        [pl.x_max_mm, pl.y_min_mm, -t],
+        [pl.x_max_mm, pl.y_max_mm, -t],
+        [pl.x_min_mm, pl.y_max_mm, -t],
+    ]
+    faces.append([b + 3, b + 2, b + 1, b])  # bottom, facing -z
+    faces.append([b, b + 1, *idx[::-1, 0].tolist()])  # near side, -y
+    faces.append([b + 1, b + 2, *idx[-1, ::-1].tolist()])  # right side, +x
+    faces.append([b + 2, b + 3, *idx[:, -1].tolist()])  # far side, +y
+    faces.append([b + 3, b, *idx[0, :].tolist()])  # left side, -x
+    return np.vstack([top, bottom]), [[int(i) for i in f] for f in faces]
+
+
+def _plate_mesh(design: Any, error) -> tuple[np.ndarray, list]:
+    p = design.plate
+    if error is not None and error.has_bow:
+        return _bowed_plate(design, error)
+    return _box(p.x_min_mm, p.x_max_mm, p.y_min_mm, p.y_max_mm, -p.thickness_mm, 0)
+
+
+def _marks_mesh(design: Any, quads: list[np.ndarray], error):
+    if error is None or error.is_exact:
+        return _flat_quads_mesh(quads)
+    return _printed_quads_mesh(design, quads, error, BOW_PIECES if error.has_bow else 1)
+
+
+def reference_square_quads_mm(design: Any) -> list[np.ndarray]:
+    """The reference square's marks (crosses and letters), each ndarray (4, 2) in
+    plate mm, counter-clockwise seen from the camera side."""
+    quads = []
+    for q in design.reference_square.polygons():
+        q = np.asarray(q, dtype=float).reshape(4, 2)
+        x, y = q[:, 0], q[:, 1]
+        area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+        quads.append(q if area2 > 0 else q[::-1].copy())
+    return quads
+
+
 def build_rig(
     scene: bpy.types.Scene,
     design: Any,
@@ -322,6 +419,8 @@ def build_rig(
     move_camera: bool = True,
     set_world: bool = True,
     emission_strength: float = PLATE_EMISSION_STRENGTH,
+    reference_square: bool = False,
+    print_error: Any = None,
 ) -> bpy.types.Collection:
     """Build (or rebuild) the rig for ``design`` in its own collection.
 
@@ -341,10 +440,18 @@ def build_rig(
             Defaults to True.
         emission_strength (float): plate emission strength (1 = white at the
             'Standard' view transform). Defaults to 0.9.
+        reference_square (bool): add the reference square's crosses and letters
+            (black, like the strokes) in the plate's border strips. Defaults to
+            False: the rig and its renders are those without it.
+        print_error (calib.pattern.PrintError | None): render a mis-made print:
+            the strokes (and the square) moved by it, each split into
+            :data:`BOW_PIECES` along its length when it bows, and the plate's
+            top bowed with them. Defaults to None (the design exactly).
 
     Returns:
         bpy.types.Collection: the rig collection (holds the design JSON in its
-        ``focalgrid_design`` custom property).
+        ``focalgrid_design`` custom property, and a print error in
+        ``focalgrid_print_error``).
     """
     d = _design_dict(design)
     remove_rig(scene)
@@ -352,17 +459,12 @@ def build_rig(
     coll = _tag(bpy.data.collections.new(ids.RIG_COLLECTION))
     scene.collection.children.link(coll)
     coll[ids.DESIGN_PROP] = design.to_json()
+    if print_error is not None and not print_error.is_exact:
+        coll[ids.PRINT_ERROR_PROP] = json.dumps(print_error.to_dict())
 
     T_world_plate = np.array(d["T_world_plate"], dtype=float)
     p = d["plate"]
-    v, f = _box(
-        p["x_min_mm"],
-        p["x_max_mm"],
-        p["y_min_mm"],
-        p["y_max_mm"],
-        -p["thickness_mm"],
-        0,
-    )
+    v, f = _plate_mesh(design, print_error)
     _mesh_object(
         ids.OBJ_PLATE,
         v,
@@ -372,20 +474,14 @@ def build_rig(
         T_world_plate,
     )
 
-    quads = stroke_quads_mm(design)
-    verts, faces = [], []
-    for q in quads:
-        k = len(verts)
-        verts.extend([x, y, STROKE_OFFSET_MM] for x, y in q)
-        faces.append([k, k + 1, k + 2, k + 3])
-    _mesh_object(
-        ids.OBJ_STROKES,
-        np.array(verts, dtype=float).reshape(-1, 3),
-        faces,
-        _material_diffuse(ids.MAT_STROKES, 0.0),
-        coll,
-        T_world_plate,
-    )
+    strokes_material = _material_diffuse(ids.MAT_STROKES, 0.0)
+    v, f = _marks_mesh(design, stroke_quads_mm(design), print_error)
+    _mesh_object(ids.OBJ_STROKES, v, f, strokes_material, coll, T_world_plate)
+    if reference_square and design.reference_square is not None:
+        v, f = _marks_mesh(design, reference_square_quads_mm(design), print_error)
+        _mesh_object(
+            ids.OBJ_REFERENCE_SQUARE, v, f, strokes_material, coll, T_world_plate
+        )
 
     if light_box:
         lb = d["light_box"]
