@@ -127,10 +127,12 @@ class BlenderRenderer:
         lines_per_family: int | None,
         distance_mm: float | None,
         tilt_deg: float | None,
+        print_error: dict | None = None,
     ) -> dict:
         """The focalgrid rig for one camera and pattern (see
-        :meth:`study.Renderer.render_grid`)."""
-        from ..calib.pattern import design_pattern, pose_matrix
+        :meth:`study.Renderer.render_grid`), of a mis-made print with
+        ``print_error``."""
+        from ..calib.pattern import PrintError, design_pattern, pose_matrix
         from . import render as rnd
         from . import scene as rig
         from .verify import setup_scene
@@ -151,7 +153,8 @@ class BlenderRenderer:
                 beta_deg=float(tilt_deg),
                 T_cam_plate=pose_matrix(math.radians(tilt_deg), design.distance_mm),
             )  # T_world_plate kept: the camera moves around the plate
-        rig.build_rig(sc, design, light_box=tilt_deg is None)
+        error = None if print_error is None else PrintError.from_dict(print_error)
+        rig.build_rig(sc, design, light_box=tilt_deg is None, print_error=error)
         truth = rig.scene_intrinsics(sc).camera()
         rnd.configure_render(sc, rnd.RenderParams(samples=samples, seed=seed))
         t0 = time.perf_counter()
@@ -168,6 +171,7 @@ class BlenderRenderer:
             "lines_per_family": design.lines_per_family,
             "distance_mm": design.distance_mm,
             "plate_mm": [design.plate.width_mm, design.plate.length_mm],
+            **({} if error is None else {"print_error": error.to_dict()}),
             "render_seconds": round(time.perf_counter() - t0, 2),
         }
 

@@ -19,7 +19,39 @@ GOAL_OPENCV_RMS_RATIO = 0.5
 GOAL_OPENCV_TIME_RATIO = 0.2
 
 #: The stages, in the order they run.
-STAGES = ("lens", "noise", "claim", "beta", "optics")
+STAGES = ("lens", "noise", "claim", "beta", "optics", "asmade")
+
+#: The as-made stage's goal: the measured shift of f within this fraction of the
+#: predicted one wherever the prediction is at least ASMADE_MIN_Z σ (issue 23).
+GOAL_ASMADE_REL = 0.10
+ASMADE_MIN_Z = 5.0
+
+#: The mis-made prints of the as-made stage: (tilt in degrees or None for the
+#: design's pose, calib.pattern.PrintError's fields). Scale, skew and bow of the
+#: sizes printers make (0.2-0.5 % between the axes, 0.1-0.2° of skew, half a mm of
+#: bow), a bow along the slope at 0.5 mm (from 0.75 mm on, the robust solver drops
+#: the most curved lines: docs/tolerances.md), and an aligned skew whose effect is
+#: of second order (too small to check: it shows the zero).
+ASMADE_PRINTS: tuple = (
+    (None, {"scale_x": 1.002, "scale_y": 0.998}),
+    (None, {"scale_x": 1.002, "scale_y": 0.998, "bed_angle_deg": 90.0}),
+    (None, {"skew_deg": 0.2, "bed_angle_deg": 45.0}),
+    (None, {"skew_deg": 0.2}),
+    (None, {"scale_x": 1.003, "scale_y": 0.998, "skew_deg": 0.1}),
+    (None, {"bow_x_mm": 0.5}),
+    (None, {"bow_x_mm": -0.5}),
+    (None, {"bow_y_mm": 0.5}),
+    (35.0, {"scale_x": 1.002, "scale_y": 0.998}),
+    (60.0, {"scale_x": 1.002, "scale_y": 0.998}),
+    (60.0, {"bow_x_mm": 0.5}),
+)
+#: Its quick subset (CI).
+ASMADE_QUICK: tuple = (
+    (None, {"scale_x": 1.002, "scale_y": 0.998}),
+    (None, {"skew_deg": 0.2, "bed_angle_deg": 45.0}),
+    (None, {"bow_x_mm": 0.5}),
+    (60.0, {"scale_x": 1.002, "scale_y": 0.998}),
+)
 
 
 @dataclass(frozen=True)
@@ -77,6 +109,7 @@ class StudyConfig:
             rendered through the lens and estimated.
         optics_trials (int): Monte Carlo trials per optics condition.
         optics_noise (float): their sensor noise (fraction of full scale).
+        asmade_prints (tuple): the as-made stage's prints (:data:`ASMADE_PRINTS`).
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
     """
 
@@ -104,6 +137,7 @@ class StudyConfig:
     )
     optics_trials: int = 40
     optics_noise: float = 0.01
+    asmade_prints: tuple = ASMADE_PRINTS
     cache: Path | None = None
 
     @property
@@ -164,6 +198,7 @@ def make_config(
             f_numbers=(2.8, 22.0),
             distortions=((-0.2, 0.05),),
             optics_trials=4,
+            asmade_prints=ASMADE_QUICK,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())

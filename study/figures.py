@@ -236,9 +236,48 @@ def fig_optics(optics: dict, out_dir: Path) -> list[str]:
     return ["fig_optics.png"]
 
 
+def fig_asmade(asmade: dict, out_dir: Path) -> list[str]:
+    """``fig_asmade.png``: each mis-made print's measured shift of f (± 2σ)
+    against the budget's prediction, with the ±10 % band."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows = [r for r in asmade["rows"] if r["ok"] and r["predicted_pct"] is not None]
+    if not rows:
+        return []
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    p = np.array([r["predicted_pct"] for r in rows])
+    m = np.array([r["measured_pct"] for r in rows])
+    s = np.array([r["sigma_pct"] for r in rows])
+    lim = 1.15 * max(np.abs(p).max(), np.abs(m).max(), 0.1)
+    x = np.linspace(-lim, lim, 3)
+    rel = asmade["rel_tolerance"]
+    ax.fill_between(x, x * (1 - rel), x * (1 + rel), color="g", alpha=0.15,
+                    label=f"±{100 * rel:g} % of the prediction")  # fmt: skip
+    ax.plot(x, x, color="k", lw=0.8)
+    for checked, mark, lab in ((True, "o", "checked (≥ 5σ)"), (False, "x", "under 5σ")):
+        k = np.array([r["checked"] == checked for r in rows])
+        if k.any():
+            ax.errorbar(p[k], m[k], yerr=2 * s[k], fmt=mark, capsize=3, label=lab)
+    for r, pi, mi in zip(rows, p, m, strict=True):
+        pose = "" if r["tilt_deg"] is None else f" @{r['tilt_deg']:g}°"
+        ax.annotate(r["label"] + pose, (pi, mi), fontsize=6, xytext=(3, -8),
+                    textcoords="offset points")  # fmt: skip
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_xlabel("predicted shift of f (% of f, the design's tolerances)")
+    ax.set_ylabel("measured shift of f (% of f, ± 2σ)")
+    ax.set_title("Mis-made prints: measured against predicted")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.savefig(out_dir / "fig_asmade.png", **_SAVE)
+    plt.close(fig)
+    return ["fig_asmade.png"]
+
+
 def write_figures(report: dict, out_dir: Path) -> list[str]:
-    """The five figures (PNG): error vs lens, coverage vs noise, focalgrid vs
-    OpenCV, error vs β, real optics, for the sections the report has.
+    """The six figures (PNG): error vs lens, coverage vs noise, focalgrid vs
+    OpenCV, error vs β, real optics, the pattern as made, for the sections the
+    report has.
 
     Args:
         report (dict): the report (report.json's content).
@@ -261,4 +300,7 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     optics = report.get("optics")
     if optics and optics.get("rows"):
         names += fig_optics(optics, out_dir)
+    asmade = report.get("asmade")
+    if asmade and asmade.get("rows"):
+        names += fig_asmade(asmade, out_dir)
     return names

@@ -76,10 +76,14 @@ class Renderer(Protocol):
         lines_per_family: int | None,
         distance_mm: float | None,
         tilt_deg: float | None,
+        print_error: dict | None = None,
     ) -> dict:
         """Render the focalgrid rig designed for (α, β, N, distance) (None: the
         design's defaults); with ``tilt_deg`` that pattern is turned about its tilt
-        axis to ``tilt_deg`` and the light box is left out.
+        axis to ``tilt_deg`` and the light box is left out. With ``print_error``
+        (``calib.pattern.PrintError.to_dict()``; the study passes it only when it
+        renders a mis-made print) the strokes are those of that print: moved by
+        ``calib.pattern.print_points``, the plate bowed with them.
 
         Returns:
             dict: ``render`` (path of ``out_dir/render.png``), ``design`` (path of

@@ -24,6 +24,7 @@ def render_grid(
     distance_mm: float | None = None,
     seed: int = 0,
     tilt_deg: float | None = None,
+    print_error: dict | None = None,
 ) -> dict:
     """Render (or find in the cache) the focalgrid rig for one camera and pattern.
 
@@ -31,7 +32,9 @@ def render_grid(
     is (the same plate, strokes and distance) and only turned about its tilt axis
     to ``tilt_deg``: the paper's setting of a fixed pattern (fixed r, d, l) seen at
     another inclination. It may then underfill the frame or run out of it; the
-    light box is left out.
+    light box is left out. With ``print_error`` (a mis-made print,
+    ``calib.pattern.PrintError.to_dict()``; None or the exact print: the design)
+    the renderer moves the strokes by it.
 
     Returns:
         dict: ``key``, ``spec``, then :meth:`Renderer.render_grid`'s entries
@@ -51,6 +54,12 @@ def render_grid(
     }
     if tilt_deg is not None:
         spec["tilt_deg"] = tilt_deg
+    extra = {}
+    if print_error:
+        from ..calib.pattern import PrintError
+
+        if not PrintError.from_dict(print_error).is_exact:
+            spec["print_error"] = extra["print_error"] = dict(print_error)
     key = config_key(spec)
     folder = cfg.cache_dir / key
     meta = read_json(folder / "meta.json")
@@ -66,6 +75,7 @@ def render_grid(
         lines_per_family=lines_per_family,
         distance_mm=distance_mm,
         tilt_deg=tilt_deg,
+        **extra,
     )
     meta = {"key": key, "spec": spec, **made}
     write_json(folder / "meta.json", meta)

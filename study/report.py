@@ -214,6 +214,27 @@ def optics_headline(optics: dict | None) -> list[Row]:
     return out
 
 
+def asmade_headline(asmade: dict | None) -> list[Row]:
+    """The summary row of the pattern as made."""
+    rows = (asmade or {}).get("rows") or []
+    if not rows:
+        return []
+    worst = asmade.get("worst_rel_error")
+    under = sum(1 for r in rows if r["ok"] and not r["checked"])
+    return [
+        (
+            "pattern as made: f shift of mis-made prints (scale, skew, bow) against "
+            "the design's tolerances",
+            f"within {100 * asmade['rel_tolerance']:g} % wherever the shift is "
+            f"≥ {asmade['min_z']:g}σ",
+            f"{asmade['confirmed']}/{asmade['checked']} checked prints"
+            + ("" if worst is None else f" (worst {100 * worst:.1f} %)")
+            + (f"; {under} under {asmade['min_z']:g}σ" if under else ""),
+            "yes" if asmade["all_confirmed"] else "no",
+        )
+    ]
+
+
 def headline(report: dict) -> list[Row]:
     """The summary table: (claim, goal, measured, met?) per goal of the issue."""
     return (
@@ -222,6 +243,7 @@ def headline(report: dict) -> list[Row]:
         + claim_headline(report.get("claim"))
         + beta_headline(report.get("beta"))
         + optics_headline(report.get("optics"))
+        + asmade_headline(report.get("asmade"))
     )
 
 
@@ -605,6 +627,45 @@ def optics_section(optics: dict) -> list[str]:
     return [*L, *(_optics_line(r) for r in optics["rows"]), ""]
 
 
+def _asmade_line(r: dict) -> str:
+    pose = "design" if r["tilt_deg"] is None else f"tilt {r['tilt_deg']:g}°"
+    if not r["ok"]:
+        return f"| {r['label']} | {pose} | {fmt(r['predicted_pct'], '+.4f')} | – | " + (
+            f"failed: {r.get('error', '')} | – | – | no |"
+        )
+    rel = r.get("rel_error")
+    return (
+        f"| {r['label']} | {pose} | {fmt(r['predicted_pct'], '+.4f')} "
+        f"| {fmt(r['line_level_pct'], '+.4f')} "
+        f"| {r['measured_pct']:+.4f} ± {r['sigma_pct']:.4f} "
+        f"| {fmt(r['z_predicted'], '.0f')} "
+        f"| {'–' if rel is None else f'{100 * rel:+.1f} %'} "
+        f"| {'yes' if r['confirmed'] else ('no' if r['checked'] else '(under 5σ)')} |"
+    )
+
+
+def asmade_section(asmade: dict) -> list[str]:
+    """The mis-made prints: predicted and measured shifts of f."""
+    L = [
+        "## The pattern as made: mis-made prints against the fabrication budget",
+        "",
+        "Each print rendered clean with its strokes moved by its error "
+        "(calib.pattern.print_points: x/y scale, skew, the plate's x at an angle "
+        "to the machine's, bow across the width or along the slope), calibrated "
+        "with the designed angle; the shift is f's against the exact print's at "
+        "the same pose, σ the two calibrations' in quadrature. Predicted: the "
+        "design's tolerances block, first order; line level: the detector's "
+        "lines on the whole print (docs/tolerances.md). Checked where the "
+        f"prediction is ≥ {asmade['min_z']:g}σ: within "
+        f"{100 * asmade['rel_tolerance']:g} %.",
+        "",
+        "| print | pose | predicted (% of f) | line level (%) | measured ± σ (%) "
+        "| z | measured/predicted − 1 | confirmed |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    return [*L, *(_asmade_line(r) for r in asmade["rows"]), ""]
+
+
 def provenance_section(runs: dict) -> list[str]:
     """When, at which commit and with which calibrator each stage ran."""
     if not runs:
@@ -668,6 +729,8 @@ def format_report(report: dict) -> str:
         L += beta_section(report["beta"])
     if report.get("optics"):
         L += optics_section(report["optics"])
+    if report.get("asmade"):
+        L += asmade_section(report["asmade"])
     L += provenance_section(report.get("stage_runs", {}))
     L += figures_section(report.get("figures"))
     L += errors_section(report.get("errors"))

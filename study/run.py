@@ -29,6 +29,11 @@ Stages (:data:`study.config.STAGES`):
     rendered through the lens and estimated; each condition's clean render
     verified, then a seeded Monte Carlo of 1 % sensor noise (coverage, error,
     k1's error).
+``asmade``
+    the pattern as made: prints with an x/y scale mismatch, a skew and a bow
+    rendered (the strokes moved by ``calib.pattern.print_points``), calibrated
+    with the designed angle, and their f shift against the design's fabrication
+    error budget (within 10 % wherever the predicted shift is at least 5σ).
 
 Renders are cached under ``<out>/cache/<hash of the configuration>/`` and each
 Monte Carlo condition's trials under ``<out>/cache/mc-<hash>.json``, so an
@@ -53,7 +58,14 @@ from .cache import (
 from .config import STAGES, StudyConfig
 from .renderer import Renderer
 from .report import write_report
-from .stages import stage_beta, stage_claim, stage_lens, stage_noise, stage_optics
+from .stages import (
+    stage_asmade,
+    stage_beta,
+    stage_claim,
+    stage_lens,
+    stage_noise,
+    stage_optics,
+)
 
 #: Each stage's function: (cfg, renderer) -> a result with ``to_dict()``.
 STAGE_FUNCTIONS = {
@@ -62,6 +74,7 @@ STAGE_FUNCTIONS = {
     "claim": stage_claim,
     "beta": stage_beta,
     "optics": stage_optics,
+    "asmade": stage_asmade,
 }
 
 

@@ -39,6 +39,7 @@ from .tolerances import (
     exact_shift,
     fabrication_tolerances,
     line_level_focal,
+    predicted_shift_pct,
     tolerance_lines,
 )
 
@@ -63,6 +64,7 @@ __all__ = [
     "optimize_for_optics",
     "plate_to_image",
     "plot_design",
+    "predicted_shift_pct",
     "plot_theory_figures",
     "pose_matrix",
     "print_points",

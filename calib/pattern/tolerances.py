@@ -608,6 +608,31 @@ def _deg(v):
     return None if v is None else math.degrees(v)
 
 
+def predicted_shift_pct(sens: Sensitivity, error: PrintError) -> float | None:
+    """The first-order Δf/f (% of f) of a print at the pose of ``sens`` (a row of
+    the budget), every error's effect added with its sign.
+
+    The print's in-plane part A = I + E acts through its strain S = (E + Eᵀ)/2
+    (a rotation does nothing): S₁₁ − S₂₂ is an x/y mismatch along the plate's
+    axes and 2 S₁₂ a skew with them aligned, whatever the bed angle (a skew at
+    45° is a mismatch of σ along the plate's axes). So
+    Δf/f = mismatch · (S₁₁ − S₂₂) + skew · 2 S₁₂ + bow_x h_x + bow_y h_y, with the
+    row's sensitivities. None when one of them is unknown.
+    """
+    E = error.affine() - np.eye(2)
+    a = float(E[0, 0] - E[1, 1])
+    b = float(E[0, 1] + E[1, 0])
+    parts = [
+        (sens.mismatch_pct_per_pct, 100.0 * a),
+        (sens.skew_pct_per_tenth_deg, b / math.radians(0.1)),
+        (sens.bow_x_pct_per_mm, error.bow_x_mm),
+        (sens.bow_y_pct_per_mm, error.bow_y_mm),
+    ]
+    if any(k is None and v != 0.0 for k, v in parts):
+        return None
+    return float(sum(k * v for k, v in parts if v != 0.0))
+
+
 def _fmt(v, spec: str = ".2f", unit: str = "") -> str:
     """A number for the text, or "–" when it is not known."""
     return "–" if v is None else f"{v:{spec}}{unit}"
@@ -730,6 +755,7 @@ __all__ = [
     "exact_slopes",
     "fabrication_tolerances",
     "line_level_focal",
+    "predicted_shift_pct",
     "tilted_pose",
     "tolerance_lines",
 ]

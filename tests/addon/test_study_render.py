@@ -131,7 +131,7 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["quick"] and report["errors"] == {}
-    for stage in ("lens", "noise", "claim", "beta", "optics"):
+    for stage in ("lens", "noise", "claim", "beta", "optics", "asmade"):
         assert stage in report, stage
     md = (out / "report.md").read_text()
     assert "## Lens sweep" in md and "## Against OpenCV" in md
@@ -141,8 +141,13 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
         "fig_beta",
         "fig_opencv",
         "fig_optics",
+        "fig_asmade",
     ):
         assert (out / f"{name}.png").stat().st_size > 1000
+    asmade = report["asmade"]  # quick: 4 prints at 640 x 360
+    assert len(asmade["rows"]) == 4 and all(r["ok"] for r in asmade["rows"])
+    assert asmade["checked"] >= 3
+    assert "## The pattern as made" in md
 
     rows = report["lens"]["rows"]
     assert len(rows) == 2
@@ -210,3 +215,33 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     for stage in ("noise", "claim", "beta", "optics"):
         assert report3[stage] == report2[stage]
     assert set(report3["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_a_misprint_rendered_in_blender_moves_f_as_predicted(tmp_path):
+    """A 1.002 x 0.998 print at 640 x 360, 16 samples: its f moves by the budget's
+    0.70 % (about 50σ here) within the stage's 10 %."""
+    from focalgrid.addon.study_render import BlenderRenderer
+    from focalgrid.calib.pattern import PrintError
+    from focalgrid.study.config import CameraSpec
+    from focalgrid.study.stages.asmade import calibrate_render, print_row
+
+    r = BlenderRenderer()
+    cam = CameraSpec("35 mm", 35.0, (640, 360))
+    kw = dict(
+        samples=16,
+        seed=0,
+        alpha_deg=None,
+        beta_deg=None,
+        lines_per_family=None,
+        distance_mm=None,
+        tilt_deg=None,
+    )
+    err = PrintError(scale_x=1.002, scale_y=0.998)
+    g0 = r.render_grid(cam, tmp_path / "exact", **kw)
+    g1 = r.render_grid(cam, tmp_path / "print", print_error=err.to_dict(), **kw)
+    assert g1["print_error"] == err.to_dict() and "print_error" not in g0
+    row = print_row(None, err, g1, calibrate_render(g1), calibrate_render(g0))
+    assert row["checked"] and row["confirmed"], row
+    assert row["predicted_pct"] == pytest.approx(0.700, abs=1e-3)

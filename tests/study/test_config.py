@@ -8,11 +8,17 @@ from pathlib import Path
 import pytest
 
 from focalgrid.study import STAGES, CameraSpec, StudyConfig, make_config
-from focalgrid.study.config import full_cameras, noise_conditions, quick_cameras
+from focalgrid.study.config import (
+    ASMADE_PRINTS,
+    ASMADE_QUICK,
+    full_cameras,
+    noise_conditions,
+    quick_cameras,
+)
 
 
 def test_stages_in_order():
-    assert STAGES == ("lens", "noise", "claim", "beta", "optics")
+    assert STAGES == ("lens", "noise", "claim", "beta", "optics", "asmade")
 
 
 def test_quick_sizes():
@@ -25,6 +31,7 @@ def test_quick_sizes():
     assert cfg.tilts_deg == (40.0, 50.0) and cfg.tilt_trials == 3
     assert (cfg.render_seeds, cfg.lens_seeds) == (2, 2)
     assert cfg.stages == STAGES and cfg.seed == 2026 and cfg.opencv
+    assert cfg.asmade_prints == ASMADE_QUICK and len(ASMADE_QUICK) == 4
 
 
 def test_full_sizes():
@@ -35,6 +42,9 @@ def test_full_sizes():
         "35 mm, shift (0.1, 0.05)", 35.0, (1920, 1080), shift_x=0.1, shift_y=0.05
     )
     assert (cfg.samples, cfg.trials, cfg.claim_trials) == (64, 100, 200)
+    assert cfg.asmade_prints == ASMADE_PRINTS
+    # every quick print is one of the full study's
+    assert set(map(repr, ASMADE_QUICK)) <= set(map(repr, ASMADE_PRINTS))
 
 
 def test_overrides_none_keeps_the_mode_default():

@@ -57,7 +57,9 @@ class SyntheticRenderer:
         }
         return calibrate_cached(res, out_dir)
 
-    def render_grid(self, cam, out_dir: Path, *, samples, seed, tilt_deg, **kw):
+    def render_grid(
+        self, cam, out_dir: Path, *, samples, seed, tilt_deg, print_error=None, **kw
+    ):
         from focalgrid.calib.pattern.design import pose_matrix
 
         d = self._design(cam, **kw)
@@ -67,8 +69,20 @@ class SyntheticRenderer:
                 beta_deg=float(tilt_deg),
                 T_cam_plate=pose_matrix(math.radians(tilt_deg), d.distance_mm),
             )
+        if print_error is None:
+            render = self._draw(d, out_dir)
+        else:  # a mis-made print: its strokes moved (tests/printrender.py)
+            from printrender import render_print
+
+            from focalgrid.calib.pattern import PrintError
+
+            self.renders += 1
+            out_dir.mkdir(parents=True, exist_ok=True)
+            render = str(out_dir / "render.png")
+            cv2.imwrite(render, render_print(d, PrintError.from_dict(print_error)))
         return {
-            "render": self._draw(d, out_dir),
+            "render": render,
+            "design": str(d.save(out_dir / "design.json")),
             "f_true": d.camera.focal_length_px,
             "principal_point": list(d.camera.principal_point_px),
             "alpha_deg": d.alpha_deg,
@@ -123,6 +137,8 @@ def test_study_without_blender(tmp_path, verify_optics):
     assert md == format_report(saved)
     assert "## Against OpenCV" not in md and "## Noise study" in md
     assert "## Real optics" in md
+    assert "## The pattern as made" in md and "fig_asmade.png" in saved["figures"]
+    assert len(saved["asmade"]["rows"]) == 4 and saved["asmade"]["checked"] >= 3
 
     # Again: every render and every Monte Carlo condition comes from the cache.
     made = fake.renders
@@ -134,5 +150,13 @@ def test_study_without_blender(tmp_path, verify_optics):
     # A subset: the other stages are kept from the previous report.
     sub = run_study(replace(cfg, stages=("claim",)), renderer=fake)
     assert sub["lens"] == again["lens"] and sub["beta"] == again["beta"]
-    assert set(sub["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
+    assert set(sub["stage_runs"]) == {
+        "lens",
+        "noise",
+        "claim",
+        "beta",
+        "optics",
+        "asmade",
+    }
+    assert sub["asmade"] == again["asmade"]
     assert sub["optics"] == again["optics"]
