@@ -104,7 +104,6 @@ def measuring_steps(design) -> list[str]:
     sq = design.reference_square
     tol = design.tolerances
     h = tol.hold[0]
-    n = sq.side_mm
     flat = "–" if h.bow_x_mm is None else f"{h.bow_x_mm:.2f}"
     return [
         "Measure the print as it will be used: the film or plate mounted, flat, at "
@@ -116,7 +115,7 @@ def measuring_steps(design) -> list[str]:
         f"With a steel rule or a caliper, cross centre to cross centre: X = AB "
         f"(along the plate's x, the tilt axis), Y = AD (up the slope), D1 = AC "
         f"(lower left to upper right), D2 = BD (lower right to upper left). "
-        f"Nominal: X = Y = {n:.1f}, D1 = D2 = {sq.diagonal_mm:.1f}.",
+        f"Nominal: {sq.lengths_text()}.",
         "Read to the finest graduation and type every decimal you read (185.3, "
         "not 185; 185.30 if the caliper shows it): the calibrator takes the "
         "resolution of a reading from its decimals.",
@@ -126,7 +125,7 @@ def measuring_steps(design) -> list[str]:
         "D2 = AC (the diagonals swapped). For this pattern (families symmetric "
         "about the plate's y axis) the swap changes nothing; for a checkerboard or "
         "an asymmetric design it does.",
-        f"Then: focalgrid calibrate IMAGE --as-built X,Y,D1,D2@{n:g} "
+        f"Then: focalgrid calibrate IMAGE --as-built X,Y,D1,D2@{sq.nominal_spec()} "
         "[--as-built-sigma S] (S: one reading's 1 sigma in mm; 0.2 for a steel "
         "rule).",
         "The square cannot see a bow. Lay a straightedge across the plate's width: "
@@ -244,8 +243,8 @@ def _square_view(ax, design) -> None:
         ax.text(x + side * 2.2 * r, y, name, ha="center", va="center", fontsize=11)
     a, b, cc, d = c
     for p, q, label, off in (
-        (a, b, f"X = AB = {sq.side_mm:.1f}", (0, -14)),
-        (a, d, f"Y = AD = {sq.side_mm:.1f}", (-14, 0)),
+        (a, b, f"X = AB = {sq.side_x_mm:.1f}", (0, -14)),
+        (a, d, f"Y = AD = {sq.side_y_mm:.1f}", (-14, 0)),
     ):
         _dim(ax, p, q, label, off)
     for p, q, label, t in ((a, cc, "D1 = AC", 0.7), (b, d, "D2 = BD", 0.3)):

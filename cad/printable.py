@@ -79,10 +79,7 @@ def square_lines(design) -> list[str]:
     sq = design.reference_square
     if sq is None:
         return []
-    return [
-        f"reference square A-D: X = AB = Y = AD = {sq.side_mm:.1f} mm, "
-        f"D1 = AC = D2 = BD = {sq.diagonal_mm:.1f} mm (cross centres)"
-    ]
+    return [f"reference {sq.name} A-D: {sq.lengths_text()} (cross centres)"]
 
 
 def square_marks(design) -> list[tuple[str, np.ndarray]]:

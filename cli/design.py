@@ -274,7 +274,7 @@ def print_lines(design) -> list[str]:
             f"square      {sq.description()}; A (lower-left seen from the camera) "
             f"at ({a[0]:.1f}, {a[1]:.1f}) mm on the plate"
         ]
-        if sq.side_mm < SMALL_SQUARE_MM:
+        if min(sq.side_x_mm, sq.side_y_mm) < SMALL_SQUARE_MM:
             lines.append(
                 f"            the square is under {SMALL_SQUARE_MM:g} mm: a wider "
                 "--border-mm or a larger plate measures the print better"

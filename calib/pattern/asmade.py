@@ -241,10 +241,13 @@ def print_points_many(plate, errors, pts) -> np.ndarray:
 # -------------------------------------------------------------- the reference square
 @dataclass(frozen=True)
 class ReferenceSquare:
-    """The reference square of a design (plate mm).
+    """The reference square of a design (plate mm): a square, or a rectangle where
+    the border strips are more than :data:`MAX_SQUARE_MM` apart (its y side is
+    their spacing, its x side at most 200 mm).
 
     Attributes:
-        side_mm (float): its side (X = Y nominal).
+        side_x_mm (float): its side along x (AB nominal).
+        side_y_mm (float): its side along y (AD nominal).
         corners_mm (ndarray (4, 2)): A (lower-left as the camera sees it, near-left),
             B (near-right), C (far-right), D (far-left).
         line_width_mm (float): the marks' line width.
@@ -252,16 +255,39 @@ class ReferenceSquare:
         letter_mm (float): the letters' height.
     """
 
-    side_mm: float
+    side_x_mm: float
+    side_y_mm: float
     corners_mm: np.ndarray
     line_width_mm: float
     arm_mm: float
     letter_mm: float
 
     @property
+    def is_square(self) -> bool:
+        """Whether both sides are equal."""
+        return self.side_x_mm == self.side_y_mm
+
+    @property
+    def side_mm(self) -> float | None:
+        """The side of a square (None for a rectangle)."""
+        return self.side_x_mm if self.is_square else None
+
+    @property
     def diagonal_mm(self) -> float:
         """The nominal diagonals D1 = AC and D2 = BD."""
-        return self.side_mm * math.sqrt(2.0)
+        return math.hypot(self.side_x_mm, self.side_y_mm)
+
+    @property
+    def name(self) -> str:
+        """ "square" or "rectangle"."""
+        return "square" if self.is_square else "rectangle"
+
+    def nominal_spec(self) -> str:
+        """The nominal size as ``--as-built ...@N`` takes it: ``185`` or
+        ``200,250`` (NX,NY)."""
+        if self.is_square:
+            return f"{self.side_x_mm:g}"
+        return f"{self.side_x_mm:g},{self.side_y_mm:g}"
 
     def nominal_readings(self) -> tuple[float, float, float, float]:
         """(X, Y, D1, D2) of the design: AB, AD, AC, BD."""
@@ -330,18 +356,35 @@ class ReferenceSquare:
         pts = np.vstack(self.polygons())
         return np.array([pts.min(axis=0), pts.max(axis=0)])
 
+    def lengths_text(self) -> str:
+        """The nominal lengths: "X = AB = Y = AD = 185.0 mm, D1 = AC = D2 = BD =
+        261.6 mm" (a rectangle: X and Y apart)."""
+        nx, ny, dg = self.side_x_mm, self.side_y_mm, self.diagonal_mm
+        sides = (
+            f"X = AB = Y = AD = {nx:.1f} mm"
+            if self.is_square
+            else f"X = AB = {nx:.1f} mm, Y = AD = {ny:.1f} mm"
+        )
+        return f"{sides}, D1 = AC = D2 = BD = {dg:.1f} mm"
+
     def description(self) -> str:
         """One line: the nominal lengths and how to measure them."""
-        n, dg = self.side_mm, self.diagonal_mm
+        size = (
+            f"{self.side_x_mm:.1f} mm"
+            if self.is_square
+            else f"{self.side_x_mm:.1f} x {self.side_y_mm:.1f} mm"
+        )
         return (
-            f"reference square {n:.1f} mm: X = AB = Y = AD = {n:.1f} mm, "
-            f"D1 = AC = D2 = BD = {dg:.1f} mm, cross centre to cross centre"
+            f"reference {self.name} {size}: {self.lengths_text()}, cross centre to "
+            "cross centre"
         )
 
     def to_dict(self) -> dict:
         """The design JSON's ``reference_square`` block."""
         return {
             "side_mm": self.side_mm,
+            "side_x_mm": self.side_x_mm,
+            "side_y_mm": self.side_y_mm,
             "corners_mm": {
                 k: [float(v) for v in p]
                 for k, p in zip("ABCD", self.corners_mm, strict=True)
@@ -362,10 +405,12 @@ def _segment_polygon(a, b, width: float) -> np.ndarray:
 
 
 def reference_square(design, line_width_mm: float | None = None) -> ReferenceSquare:
-    """The largest reference square (at most :data:`MAX_SQUARE_MM`, its side a
-    multiple of :data:`SQUARE_STEP_MM`) whose corners lie in the middle of the
-    plate's near and far border strips, centred on the plate, its sides along the
-    plate's axes.
+    """The reference square: its corners in the middle of the plate's near and far
+    border strips (their spacing rounded down to :data:`SQUARE_STEP_MM` is its y
+    side), centred on the plate, its sides along the plate's axes; a square when
+    that spacing is at most :data:`MAX_SQUARE_MM` and the plate is wide enough,
+    else a rectangle with an x side of at most :data:`MAX_SQUARE_MM` (the strips
+    are the only place the detector never takes the marks for strokes).
 
     Args:
         design (Design): the design (its plate and border).
@@ -393,20 +438,21 @@ def reference_square(design, line_width_mm: float | None = None) -> ReferenceSqu
     span_y = y_far - y_near
     side_room = arm + LETTER_GAP_MM + _FONT_WIDTH * letter + lw + border / 2.0
     span_x = pl.width_mm - 2.0 * side_room
-    n = math.floor(min(span_y, span_x, MAX_SQUARE_MM) / SQUARE_STEP_MM + 1e-9)
-    side = n * SQUARE_STEP_MM
-    if side < 10.0:
+    step = SQUARE_STEP_MM
+    ny = math.floor(span_y / step + 1e-9) * step
+    nx = math.floor(min(ny, span_x, MAX_SQUARE_MM) / step + 1e-9) * step
+    if min(nx, ny) < 10.0:
         raise InputError("the plate has no room for a reference square")
-    y0 = y_near + (span_y - side) / 2.0
+    y0 = y_near + (span_y - ny) / 2.0
     region = np.asarray(design.region_mm, dtype=float)
-    gap = min(region[:, 1].min() - y0, y0 + side - region[:, 1].max())
+    gap = min(region[:, 1].min() - y0, y0 + ny - region[:, 1].max())
     arm = max(0.75, min(arm, gap - 1.0))  # the arms stay 1 mm clear of the grid
     xc = plate_centre(pl)[0]
-    h = side / 2.0
+    h = nx / 2.0
     corners = np.array(
-        [[xc - h, y0], [xc + h, y0], [xc + h, y0 + side], [xc - h, y0 + side]]
+        [[xc - h, y0], [xc + h, y0], [xc + h, y0 + ny], [xc - h, y0 + ny]]
     )
-    return ReferenceSquare(side, corners, lw, arm, letter)
+    return ReferenceSquare(float(nx), float(ny), corners, lw, arm, letter)
 
 
 __all__ = [

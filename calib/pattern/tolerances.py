@@ -43,7 +43,7 @@ TILTS_DEG = (25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0)
 #: The bow of the one-sided difference (mm); the samples' spacing (px) and most.
 BOW_STEP_MM = 0.01
 SAMPLE_STEP_PX = 10.0
-MAX_SAMPLES = 1024
+MAX_SAMPLES = 256
 #: A line shorter than this in the image (px, or 4 % of the short side) is not
 #: detected (the detector's ``min_length_px``).
 MIN_LINE_PX = 30.0
@@ -462,7 +462,7 @@ class Hold:
         f_within_pct (float): the target.
         mismatch_pct (float | None): x/y scale mismatch |εx − εy|, axes aligned.
         square_sides_differ_mm (float | None): the same as |X − Y| on the
-            reference square.
+            reference square (|X − Y·NX/NY| on a rectangle).
         skew_deg (float | None): skew, axes aligned (second order).
         skew_45deg_deg (float | None): skew, the plate at 45° on the bed.
         bow_x_mm (float | None): bow across the width (sagitta over W).
@@ -495,7 +495,8 @@ class Tolerances:
         vs_tilt (tuple[Sensitivity, ...]): the plate turned to each tilt.
         plate_width_mm (float): W, the bow across the width is over it.
         plate_length_mm (float): L, the bow along the slope is over it.
-        square_mm (float): the reference square's side.
+        square_mm (tuple[float, float] | None): the reference square's sides
+            (NX, NY), or None.
         advice (dict): ``general``, ``print``, ``fdm``, ``laser`` (one paragraph
             each).
     """
@@ -505,7 +506,7 @@ class Tolerances:
     vs_tilt: tuple[Sensitivity, ...]
     plate_width_mm: float
     plate_length_mm: float
-    square_mm: float
+    square_mm: tuple[float, float] | None
     advice: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -523,6 +524,7 @@ class Tolerances:
             ),
             "plate_width_mm": self.plate_width_mm,
             "plate_length_mm": self.plate_length_mm,
+            "square_mm": None if self.square_mm is None else list(self.square_mm),
             "at_pose": self.at_pose.to_dict(),
             "hold": [h.to_dict() for h in self.hold],
             "vs_tilt": [r.to_dict() for r in self.vs_tilt],
@@ -557,9 +559,10 @@ def fabrication_tolerances(design) -> Tolerances:
     ]
     at_pose, rows = rows[0], tuple(rows[1:])
     try:
-        square = reference_square(design).side_mm
+        sq = reference_square(design)
+        square = (sq.side_x_mm, sq.side_y_mm)
     except InputError:  # a plate without room for a square
-        square = 0.0
+        square = None
     holds = _holds(design, T0, at_pose, square)
     tol = Tolerances(
         at_pose=at_pose,
@@ -567,12 +570,12 @@ def fabrication_tolerances(design) -> Tolerances:
         vs_tilt=rows,
         plate_width_mm=float(design.plate.width_mm),
         plate_length_mm=float(design.plate.length_mm),
-        square_mm=float(square),
+        square_mm=square,
     )
     return replace(tol, advice=advice(tol))
 
 
-def _holds(design, T0, at_pose: Sensitivity, square: float) -> tuple[Hold, ...]:
+def _holds(design, T0, at_pose: Sensitivity, square) -> tuple[Hold, ...]:
     lims = {
         k: exact_limits(design, T0, k, TARGETS_PCT)
         for k in ("mismatch", "skew", "skew45", "angle")
@@ -592,8 +595,8 @@ def _holds(design, T0, at_pose: Sensitivity, square: float) -> tuple[Hold, ...]:
                 f_within_pct=t,
                 mismatch_pct=None if mm is None else 100 * mm,
                 square_sides_differ_mm=None
-                if mm is None or not square
-                else mm * square,
+                if mm is None or square is None
+                else mm * square[0],
                 skew_deg=_deg(lims["skew"][i]),
                 skew_45deg_deg=_deg(lims["skew45"][i]),
                 bow_x_mm=bx[i],
@@ -647,12 +650,19 @@ def advice(tol: Tolerances) -> dict:
     process and a general one)."""
     p, h = tol.at_pose, tol.hold[0]
     sq = tol.square_mm
-    sides = (
-        f"; on the {sq:g} mm reference square, AB and AD within "
-        f"{_fmt(h.square_sides_differ_mm, '.2f', ' mm')} of each other"
-        if sq
-        else ""
-    )
+    if sq is None:
+        sides = ""
+    elif sq[0] == sq[1]:
+        sides = (
+            f"; on the {sq[0]:g} mm reference square, AB and AD within "
+            f"{_fmt(h.square_sides_differ_mm, '.2f', ' mm')} of each other"
+        )
+    else:
+        sides = (
+            f"; on the {sq[0]:g} x {sq[1]:g} mm reference rectangle, AB and "
+            f"AD·{sq[0]:g}/{sq[1]:g} within "
+            f"{_fmt(h.square_sides_differ_mm, '.2f', ' mm')} of each other"
+        )
     flat = (
         f"within {_fmt(h.bow_x_mm, '.2f', ' mm')} across its "
         f"{tol.plate_width_mm:.0f} mm width"

@@ -86,7 +86,8 @@ def test_the_sheet_names_and_dimensions_every_part(design, tmp_path, bed):
         "mirrored",
         "D1 = BD, D2 = AC",
         "type every decimal",
-        f"X = Y = {sq.side_mm:.1f}, D1 = D2 = {sq.diagonal_mm:.1f}",
+        f"Nominal: X = AB = Y = AD = {sq.side_mm:.1f} mm, D1 = AC = D2 = BD = "
+        f"{sq.diagonal_mm:.1f} mm",
         f"--as-built X,Y,D1,D2@{sq.side_mm:g}",
         "measures the taping",
     ):

@@ -108,6 +108,12 @@ def test_plate_step_volumes_and_bounding_boxes(run, plate_step, design):
     sb = kids["strokes"].bounding_box()
     assert sb.min.Z == pytest.approx(-depth, abs=1e-3)
     assert sb.max.Z == pytest.approx(0.0, abs=1e-3)
+    # in the plane: the strokes and the reference square's marks together
+    flat = np.vstack(
+        [p for fam in design.stroke_polygons() for p in fam] + mark_polygons(design)
+    )
+    assert (sb.min.X, sb.min.Y) == pytest.approx(tuple(flat.min(axis=0)), abs=1e-3)
+    assert (sb.max.X, sb.max.Y) == pytest.approx(tuple(flat.max(axis=0)), abs=1e-3)
     # plate + strokes fill the rectangle exactly
     total = pl.width_mm * pl.length_mm * pl.thickness_mm
     assert kids["plate"].volume + kids["strokes"].volume == pytest.approx(

@@ -130,11 +130,25 @@ def test_default_square_in_the_border_strips(design):
 
 def test_square_is_capped_and_rounded():
     cam = default_camera()[0]
-    big = design_pattern(DesignParams(camera=cam, plate_width_mm=600.0))
-    assert reference_square(big).side_mm == MAX_SQUARE_MM
+    # a wider plate: its strips farther apart than 200 mm, so a rectangle whose x
+    # side is capped at 200 and whose y side is the strips' spacing
+    wide = design_pattern(DesignParams(camera=cam, plate_width_mm=600))
+    big = reference_square(wide)
+    ny = 5 * math.floor((wide.plate.length_mm - wide.plate.border_mm) / 5)
+    assert big.side_x_mm == MAX_SQUARE_MM and big.side_y_mm == ny > MAX_SQUARE_MM
+    assert not big.is_square and big.side_mm is None
+    assert big.nominal_spec() == f"200,{ny:g}"
+    assert big.diagonal_mm == pytest.approx(math.hypot(200, ny))
+    assert f"reference rectangle 200.0 x {ny:.1f} mm" in big.description()
     small = design_pattern(DesignParams(camera=cam, plate_width_mm=150.0))
-    side = reference_square(small).side_mm
-    assert side % 5 == 0 and side <= small.plate.length_mm - small.plate.border_mm
+    sq = reference_square(small)
+    assert sq.is_square and sq.nominal_spec() == f"{sq.side_mm:g}"
+    assert sq.side_mm % 5 == 0
+    assert sq.side_mm <= small.plate.length_mm - small.plate.border_mm
+    # the rows stay in the strips whatever the size: never over the grid
+    for d, s in ((wide, big), (small, sq)):
+        ys, rg = s.corners_mm[:, 1], d.region_mm[:, 1]
+        assert ys.min() < rg.min() - s.arm_mm and ys.max() > rg.max() + s.arm_mm
 
 
 def test_readings_of_a_misprint(design):
