@@ -627,6 +627,11 @@ def optics_section(optics: dict) -> list[str]:
     return [*L, *(_optics_line(r) for r in optics["rows"]), ""]
 
 
+def _z(z: float | None) -> str:
+    """z to one decimal under 10 (4.9 must not read as 5), else whole."""
+    return "–" if z is None else (f"{z:.1f}" if z < 10 else f"{z:.0f}")
+
+
 def _asmade_line(r: dict) -> str:
     pose = "design" if r["tilt_deg"] is None else f"tilt {r['tilt_deg']:g}°"
     if not r["ok"]:
@@ -638,7 +643,7 @@ def _asmade_line(r: dict) -> str:
         f"| {r['label']} | {pose} | {fmt(r['predicted_pct'], '+.4f')} "
         f"| {fmt(r['line_level_pct'], '+.4f')} "
         f"| {r['measured_pct']:+.4f} ± {r['sigma_pct']:.4f} "
-        f"| {fmt(r['z_predicted'], '.0f')} "
+        f"| {_z(r['z_predicted'])} "
         f"| {'–' if rel is None else f'{100 * rel:+.1f} %'} "
         f"| {'yes' if r['confirmed'] else ('no' if r['checked'] else '(under 5σ)')} |"
     )
