@@ -11,8 +11,6 @@ one and composited once per stroke.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from focalgrid.calib.pattern.asmade import PrintError, print_points
@@ -155,4 +153,4 @@ def shift_pct(cal, design) -> float:
     return 100.0 * (float(cal.focal_length_px) - f) / f
 
 
-__all__ = ["calibrate_print", "math", "render_print", "shift_pct"]
+__all__ = ["calibrate_print", "render_print", "shift_pct"]

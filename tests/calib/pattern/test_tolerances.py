@@ -169,19 +169,15 @@ def test_design_json_round_trip_with_the_blocks(design, tmp_path):
 
 
 def test_old_designs_without_the_blocks_still_load(design, tmp_path):
-    old = design.to_dict()
-    del old["tolerances"], old["reference_square"]
+    new = design.to_dict()
+    old = {k: v for k, v in new.items() if k not in ("tolerances", "reference_square")}
     p = tmp_path / "old.json"
     p.write_text(json.dumps(old))
     d = Design.load(p)
-    assert d.to_dict()["tolerances"] == design.to_dict()["tolerances"]
+    assert d.to_dict() == new  # written again, it gains the blocks
     # a stale block is never read: the design's own numbers are written back
     stale = {**old, "tolerances": {"at_pose": {"mismatch_pct_per_pct": 99}}}
-    assert Design.from_dict(stale).to_dict()["tolerances"] == old_tol(design)
-
-
-def old_tol(design):
-    return design.to_dict()["tolerances"]
+    assert Design.from_dict(stale).to_dict()["tolerances"] == new["tolerances"]
 
 
 @pytest.mark.parametrize(
