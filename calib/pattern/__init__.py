@@ -1,8 +1,10 @@
 """The optimal pattern for a camera (section 9): the design and its JSON
 (:mod:`.design`), the pattern as made (:mod:`.asbuilt`: the reference
-square's readings or the process's default tolerance), the lens's depth of
-field and diffraction (:mod:`.optics`) and the figures (:mod:`.plots`). Uses
-``core``, ``camera``, ``grid`` and ``estimate``.
+square's readings or the process's default tolerance; :mod:`.asmade`: the print's
+error model and the reference square drawn), its fabrication error budget
+(:mod:`.tolerances`), the lens's depth of field and diffraction (:mod:`.optics`)
+and the figures (:mod:`.plots`). Uses ``core``, ``camera``, ``grid`` and
+``estimate``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,13 @@ from .asbuilt import (
     readings_from_metric,
     solve_readings,
     symmetric_directions_deg,
+)
+from .asmade import (
+    PrintError,
+    ReferenceSquare,
+    print_points,
+    print_points_many,
+    reference_square,
 )
 from .design import (
     MAX_DESIGN_BYTES,
@@ -49,6 +58,14 @@ from .plots import (
     plot_theory_figures,
     theory_figure_files,
 )
+from .tolerances import (
+    Tolerances,
+    exact_shift,
+    fabrication_tolerances,
+    line_level_focal,
+    predicted_shift_pct,
+    tolerance_lines,
+)
 
 __all__ = [
     "DEFAULT_READING_SIGMA_MM",
@@ -62,14 +79,20 @@ __all__ = [
     "MakerLimits",
     "OpticsParams",
     "PatternSource",
+    "PrintError",
     "PrintShape",
     "Readings",
+    "ReferenceSquare",
+    "Tolerances",
     "angle_from_metric",
     "cell_matrix",
     "default_camera",
     "design_figure",
     "design_pattern",
+    "exact_shift",
+    "fabrication_tolerances",
     "fit_to_limits",
+    "line_level_focal",
     "measure_defocus_px",
     "optics_report",
     "optimization_lines",
@@ -80,9 +103,14 @@ __all__ = [
     "plot_format",
     "plot_theory_figures",
     "pose_matrix",
+    "predicted_shift_pct",
+    "print_points",
+    "print_points_many",
     "readings_from_metric",
+    "reference_square",
     "solve_readings",
     "summary_lines",
     "symmetric_directions_deg",
     "theory_figure_files",
+    "tolerance_lines",
 ]

@@ -29,6 +29,17 @@ def parts(design):
     return solids.plate_parts(design)
 
 
+@pytest.fixture(scope="module")
+def bare_parts(design):
+    """The plate without the reference square's marks."""
+    keep = solids.mark_polygons
+    solids.mark_polygons = lambda d: []
+    try:
+        return solids.plate_parts(design)
+    finally:
+        solids.mark_polygons = keep
+
+
 def _covered_area_mm2(design) -> float:
     """Area the stroke polygons cover: their areas less the crossings' (a stroke
     of one family overlaps only strokes of the other, in a convex quadrilateral
@@ -57,8 +68,18 @@ def test_stroke_depth_is_at_most_half_the_plate():
     assert solids.stroke_depth(plate(1.5)) == 0.75
 
 
-def test_plate_and_strokes_partition_the_block(design, parts):
-    body, strokes = parts
+def test_the_marks_are_inlaid_apart_from_the_strokes(design, parts, bare_parts):
+    marks = solids.mark_polygons(design)
+    assert marks  # this design has room for the reference square
+    faces = [solids._face(p) for p in marks]
+    area = faces[0].fuse(*faces[1:]).clean().area
+    added = parts[1].volume - bare_parts[1].volume
+    # a mark overlapping a stroke would add less than its own area's volume
+    assert added == pytest.approx(solids.stroke_depth(design) * area, rel=1e-9)
+
+
+def test_plate_and_strokes_partition_the_block(design, bare_parts):
+    body, strokes = bare_parts
     pl = design.plate
     thk = pl.thickness_mm
     depth = solids.stroke_depth(design)

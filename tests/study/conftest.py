@@ -129,7 +129,9 @@ class SyntheticRenderer:
         }
         return calibrate_cached(res, out_dir)
 
-    def render_grid(self, cam, out_dir: Path, *, samples, seed, tilt_deg, **kw):
+    def render_grid(
+        self, cam, out_dir: Path, *, samples, seed, tilt_deg, print_error=None, **kw
+    ):
         from focalgrid.calib.pattern.design import pose_matrix
 
         self.grid_calls.append({"seed": seed, "tilt_deg": tilt_deg, **kw})
@@ -140,8 +142,20 @@ class SyntheticRenderer:
                 beta_deg=float(tilt_deg),
                 T_cam_plate=pose_matrix(math.radians(tilt_deg), d.distance_mm),
             )
+        if print_error is None:
+            render = self._draw(d, out_dir)
+        else:  # a mis-made print: its strokes moved (tests/printrender.py)
+            from printrender import render_print
+
+            from focalgrid.calib.pattern import PrintError
+
+            self.renders += 1
+            out_dir.mkdir(parents=True, exist_ok=True)
+            render = str(out_dir / "render.png")
+            cv2.imwrite(render, render_print(d, PrintError.from_dict(print_error)))
         return {
-            "render": self._draw(d, out_dir),
+            "render": render,
+            "design": str(d.save(out_dir / "design.json")),
             "f_true": d.camera.focal_length_px,
             "principal_point": list(d.camera.principal_point_px),
             "alpha_deg": d.alpha_deg,

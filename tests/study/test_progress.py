@@ -6,7 +6,8 @@ from __future__ import annotations
 from focalgrid.study.progress import bar
 
 
-def test_the_bar_counts_on_stderr(capsys):
+def test_the_bar_counts_on_stderr(capsys, monkeypatch):
+    monkeypatch.setenv("FOCALGRID_PROGRESS", "1")  # as --progress does
     with bar(4, "renders") as b:
         for _ in range(4):
             b.update(1)
@@ -16,3 +17,11 @@ def test_the_bar_counts_on_stderr(capsys):
     final = err.replace("\r", "\n").strip().splitlines()[-1]
     assert final.startswith("renders") and "4/4" in final and "100%" in final
     assert b.leave
+
+
+def test_no_bar_when_stderr_is_not_a_terminal(capsys, monkeypatch):
+    monkeypatch.delenv("FOCALGRID_PROGRESS", raising=False)
+    with bar(4, "renders") as b:
+        for _ in range(4):
+            b.update(1)
+    assert capsys.readouterr() == ("", "")

@@ -53,6 +53,8 @@ def test_study_without_blender(tmp_path, synthetic_renderer):
     assert md == format_report(saved)
     assert "## Against OpenCV" not in md and "## Noise study" in md
     assert "## Real optics" in md
+    assert "## The pattern as made" in md and "fig_asmade.png" in saved["figures"]
+    assert len(saved["asmade"]["rows"]) == 4 and saved["asmade"]["checked"] >= 3
 
     # Again: every render and every Monte Carlo condition comes from the cache.
     made = fake.renders
@@ -64,5 +66,13 @@ def test_study_without_blender(tmp_path, synthetic_renderer):
     # A subset: the other stages are kept from the previous report.
     sub = run_study(replace(cfg, stages=("claim",)), renderer=fake)
     assert sub["lens"] == again["lens"] and sub["beta"] == again["beta"]
-    assert set(sub["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
+    assert set(sub["stage_runs"]) == {
+        "lens",
+        "noise",
+        "claim",
+        "beta",
+        "optics",
+        "asmade",
+    }
+    assert sub["asmade"] == again["asmade"]
     assert sub["optics"] == again["optics"]
