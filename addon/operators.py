@@ -164,6 +164,8 @@ class FOCALGRID_OT_render_verify(bpy.types.Operator):
             ),
             depth_of_field=props.depth_of_field(p),
             lens=props.lens_model(p),
+            camera=props.camera_model(p),
+            camera_seed=p.camera_seed,
         )
 
     def _failed(self, context, message: str):

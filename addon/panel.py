@@ -120,6 +120,11 @@ class FOCALGRID_PT_render(_Base, bpy.types.Panel):
         col.prop(p, "k1")
         col.prop(p, "k2")
         col.prop(p, "lens_supersample")
+        layout.prop(p, "use_camera_pipeline")
+        col = layout.column(align=True)
+        col.enabled = p.use_camera_pipeline
+        col.prop(p, "camera_pipeline")
+        col.prop(p, "camera_seed")
         layout.prop(p, "output_dir")
         layout.operator(ids.OP_RENDER_VERIFY, icon="RENDER_STILL")
         layout.operator(ids.OP_CALIBRATE_IMAGE, icon="IMAGE_DATA")

@@ -220,6 +220,28 @@ class FocalgridProperties(bpy.types.PropertyGroup):
         max=4,
     )
 
+    # --- a colour camera's pipeline ---------------------------------------------
+    use_camera_pipeline: BoolProperty(
+        name="Camera Pipeline",
+        description="Render and Verify through a colour camera's pipeline (lateral "
+        "chromatic aberration, vignetting, a Bayer mosaic and OpenCV's demosaic, "
+        "noise, sharpening, JPEG): the calibrator then fits green and measures "
+        "the other channels on its lines",
+        default=False,
+    )
+    camera_pipeline: StringProperty(
+        name="Camera",
+        description="A preset (default, phone, ideal) and key=value overrides, "
+        "e.g. phone,demosaic=vng,jpeg_quality=85 (docs/colour.md)",
+        default="default",
+    )
+    camera_seed: IntProperty(
+        name="Seed",
+        description="The camera pipeline's random seed (its noise)",
+        default=0,
+        min=0,
+    )
+
     # --- render ----------------------------------------------------------------
     engine: EnumProperty(name="Engine", items=_ENGINES, default="CYCLES")
     samples: IntProperty(name="Samples", default=32, min=1, soft_max=1024)
@@ -300,6 +322,19 @@ def lens_model(props: FocalgridProperties):
     if not props.use_distortion:
         return None
     return LensModel(props.k1, props.k2, supersample=props.lens_supersample)
+
+
+def camera_model(props: FocalgridProperties):
+    """The :class:`calib.synth.CameraPipeline` of the panel (None: off).
+
+    Raises:
+        InputError: a bad camera text.
+    """
+    from ..calib.synth import parse_camera
+
+    if not props.use_camera_pipeline:
+        return None
+    return parse_camera(props.camera_pipeline)
 
 
 def design_kwargs(props: FocalgridProperties) -> dict:

@@ -62,6 +62,11 @@ class VerifyParams:
         k2 (float): its k2 (with ``k1``). Defaults to 0.
         lens_supersample (int): wide-render pixels per output pixel side for
             the lens. Defaults to 2.
+        camera_pipeline (str | None): put the render through a colour camera's
+            pipeline before calibrating it: a preset and ``key=value`` overrides
+            (:func:`calib.synth.parse_camera`, e.g. ``"default"`` or
+            ``"phone,demosaic=vng"``). Defaults to None (the render as it is).
+        camera_seed (int): the pipeline's random seed. Defaults to 0.
     """
 
     lens_mm: float = 35.0
@@ -85,6 +90,21 @@ class VerifyParams:
     k1: float | None = None
     k2: float = 0.0
     lens_supersample: int = 2
+    camera_pipeline: str | None = None
+    camera_seed: int = 0
+
+    def camera(self):
+        """The :class:`calib.synth.CameraPipeline` to put the render through (None:
+        the render as it is).
+
+        Raises:
+            InputError: an unknown preset, parameter or value.
+        """
+        from ..calib.synth import parse_camera
+
+        return (
+            None if self.camera_pipeline is None else parse_camera(self.camera_pipeline)
+        )
 
     def lens(self):
         """The :class:`calib.lensrender.LensModel` to render through (None: a
@@ -159,6 +179,8 @@ def render_and_calibrate(
     confidence: float = 0.95,
     isolate: bool = True,
     lens=None,
+    camera=None,
+    camera_seed: int = 0,
     progress: Progress = _no_progress,
 ) -> dict:
     """Render ``scene`` from its camera, calibrate the render, compare with the
@@ -182,6 +204,9 @@ def render_and_calibrate(
         lens (calib.lensrender.LensModel | None): render through this lens and
             estimate its k1, k2 (see :class:`.verify_job.VerifyJob`). Defaults
             to None.
+        camera (calib.synth.CameraPipeline | None): put the render through this
+            colour camera first (seeded by ``camera_seed``). Defaults to None.
+        camera_seed (int): its seed. Defaults to 0.
         progress (Progress): called with (fraction, message).
 
     Returns:
@@ -202,6 +227,8 @@ def render_and_calibrate(
         isolate=isolate,
         lens=lens,
         restore_settings=False,
+        camera=camera,
+        camera_seed=camera_seed,
     )
     return job.run(progress=progress)
 
@@ -223,6 +250,7 @@ def run_verification(
     from . import scene as rig
 
     lens = params.lens()  # bad coefficients: an error before anything changes
+    camera = params.camera()
     progress(0.0, "setting up the scene")
     sc = setup_scene(params)
     t0 = time.perf_counter()
@@ -252,13 +280,17 @@ def run_verification(
         render_params=rp,
         confidence=params.confidence,
         lens=lens,
+        camera=camera,
+        camera_seed=params.camera_seed,
         progress=sub,
     )
     result["design_seconds"] = round(t_design, 3)
     result["params"] = {
         k: (str(v) if isinstance(v, Path) else v)
         for k, v in asdict(params).items()
-        if v is not None or k not in ("f_number", "focus_mm", "k1")
+        if (v is not None or k not in ("f_number", "focus_mm", "k1"))
+        # (a render without a camera pipeline: the params as they always were)
+        and (params.camera_pipeline is not None or not k.startswith("camera_"))
     }
     if optics is not None:
         result["optics"] = optics

@@ -97,6 +97,11 @@ class VerifyJob:
         restore_settings (bool): put the render settings back when the job
             finishes, too (a cancel always does). Defaults to False: they stay, as
             the panel documents.
+        camera (calib.synth.CameraPipeline | None): put the render through a
+            colour camera's pipeline (seeded by ``camera_seed``) before it is
+            calibrated (:func:`.verify_steps.apply_camera_to_render`). Defaults
+            to None (the render as it is).
+        camera_seed (int): the pipeline's random seed. Defaults to 0.
     """
 
     def __init__(
@@ -111,6 +116,8 @@ class VerifyJob:
         depth_of_field: tuple | None = None,
         lens=None,
         restore_settings: bool = False,
+        camera=None,
+        camera_seed: int = 0,
     ) -> None:
         from . import render as rnd
 
@@ -122,6 +129,8 @@ class VerifyJob:
         self.isolate = isolate
         self.depth_of_field = depth_of_field
         self.lens = lens
+        self.camera = camera
+        self.camera_seed = int(camera_seed)
         self._lens_saved: list[tuple[object, dict]] = []
         self.restore_settings = restore_settings
         self.step_index = 0
@@ -249,6 +258,12 @@ class VerifyJob:
             sc, self.design, self._render_path, self.params, self.confidence
         )
         self.result["design"] = str(design_path)
+        if self.camera is not None:
+            self.result["camera_pipeline"] = {
+                "pipeline": self.camera.to_dict(),
+                "label": self.camera.label(),
+                "seed": self.camera_seed,
+            }
         if self.lens is not None:
             self._render_path = self.out / "render_pinhole_wide.png"
             sc.render.filepath = str(self._render_path)

@@ -96,10 +96,46 @@ def apply_lens_to_render(result: dict) -> None:
     lens["lens_seconds"] = round(time.perf_counter() - t0, 3)
 
 
+def apply_camera_to_render(result: dict) -> None:
+    """With a camera pipeline (``result["camera_pipeline"]``), the render put
+    through a colour camera's lens, sensor and ISP (pure, no ``bpy``): written as
+    ``render_camera.png`` beside it, which becomes ``result["render"]`` (the grey
+    render is kept as ``render_grey``); timed in ``camera_seconds``. Green is
+    never resampled, so the truth stays the Blender camera's f."""
+    import cv2
+    import numpy as np
+
+    from ..calib.core import InputError
+    from ..calib.synth import CameraPipeline, camera_from_render
+
+    cam = result.get("camera_pipeline")
+    if cam is None:
+        return
+    t0 = time.perf_counter()
+    render = Path(result["render"])
+    img = cv2.imread(str(render), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputError(f"cannot read the render {render}")
+    bgr = camera_from_render(
+        img,
+        CameraPipeline.from_dict(cam["pipeline"]),
+        np.random.default_rng(int(cam["seed"])),
+        pp=tuple(result["principal_point_px"]),
+        f_px=float(result["true_focal_length_px"]),
+    )
+    out = render.with_name("render_camera.png")
+    if not cv2.imwrite(str(out), bgr):
+        raise InputError(f"cannot write {out}")
+    result["render_grey"] = str(render)
+    result["render"] = str(out)
+    cam["seconds"] = round(time.perf_counter() - t0, 3)
+
+
 def lens_and_calibrate(result: dict):
-    """:func:`apply_lens_to_render`, then :func:`calibrate_render` (the job's
-    calibrate step; pure)."""
+    """:func:`apply_lens_to_render`, :func:`apply_camera_to_render`, then
+    :func:`calibrate_render` (the job's calibrate step; pure)."""
     apply_lens_to_render(result)
+    apply_camera_to_render(result)
     return calibrate_render(result)
 
 
@@ -123,6 +159,26 @@ def compare_lens(lens: dict, cal, f_true: float) -> None:
             "k2_estimated": k.k2,
             "k2_std": std[1],
         }
+    )
+
+
+def compare_colour(cam: dict, cal) -> None:
+    """The lateral CA measured on a camera pipeline's render against the one it
+    was made with, into ``cam`` (``ca_true`` and, from the calibration's colour
+    report, ``ca_measured`` and a one-line ``measured``)."""
+    p = cam["pipeline"]
+    cam["ca_true"] = {"r": float(p["ca_red"]), "b": float(p["ca_blue"])}
+    report = getattr(cal, "colour", None)
+    if report is None:
+        return
+    cam["channel"] = report.channel
+    cam["ca_measured"] = {
+        c: None if m is None else {"scale": m.scale, "std": m.std}
+        for c, m in report.lateral_ca.items()
+    }
+    cam["measured"] = report.summary() + (
+        f" (true red {100 * cam['ca_true']['r']:+.4f} %, blue "
+        f"{100 * cam['ca_true']['b']:+.4f} %)"
     )
 
 
@@ -165,6 +221,8 @@ def finish_result(result: dict, cal, scene, out: Path) -> dict:
     )
     if "lens_distortion" in result:
         compare_lens(result["lens_distortion"], cal, f_true)
+    if "camera_pipeline" in result:
+        compare_colour(result["camera_pipeline"], cal)
     overlay_path = out / "overlay.png"
     write_overlay(result["render"], cal, str(overlay_path))
     result["overlay"] = str(overlay_path)
@@ -172,6 +230,9 @@ def finish_result(result: dict, cal, scene, out: Path) -> dict:
         f"f = {f:.2f} px (true {f_true:.2f}), {100 * confidence:g} % "
         f"[{lo:.2f}, {hi:.2f}]: " + ("truth inside" if inside else "truth OUTSIDE")
     )
+    colour = (result.get("camera_pipeline") or {}).get("measured")
+    if colour:
+        result["message"] += f"; {colour}"
     lens = result.get("lens_distortion") or {}
     if lens.get("k1_estimated") is not None:
         result["message"] += (

@@ -10,8 +10,9 @@ The public API (imported lazily, so that ``import focalgrid.calib`` stays light)
 - :func:`calibrate` — focal length with a confidence interval from one image of
   the pattern or a checkerboard (:mod:`.pipeline`);
 - :class:`CalibrationOptions` — its settings, one options object per stage:
-  :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`
-  (:mod:`.options`); :class:`Target` says what the image shows;
+  :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`,
+  :class:`ImageOptions` (a colour photo's :class:`Channel`) (:mod:`.options`);
+  :class:`Target` says what the image shows;
 - :class:`Calibration` — the result: f, sigma and its parts, the interval, the
   vanishing points and lines, ``to_dict()`` for JSON (:mod:`.result`);
 - :class:`PhotoSetup`, :func:`photo_options`, :func:`calibrate_photo` and
@@ -40,6 +41,8 @@ _EXPORTS = {
     "DetectionOptions": ".options",
     "FocalOptions": ".options",
     "LensOptions": ".options",
+    "ImageOptions": ".options",
+    "Channel": ".options",
     "Target": ".options",
     "PhotoSetup": ".photo",
     "PhotoCalibration": ".photo",

@@ -9,7 +9,9 @@ the principal point, the interval's level) and one object per stage of
 - :class:`LensOptions` (step 4): the lens distortion, given or estimated, and a
   previous calibration's uncertainty;
 - :class:`FocalOptions` (steps 5-6): how f and its uncertainty are estimated, and
-  when a view is refused as too flat.
+  when a view is refused as too flat;
+- :class:`ImageOptions` (step 1): which plane of a colour photo is calibrated
+  (green by default) and what the other planes measure (docs/colour.md).
 
 Each has a ``check()`` that validates and normalises it (strings to enums,
 numbers to floats); :meth:`CalibrationOptions.check` checks them all for an image
@@ -28,9 +30,12 @@ from .estimate import ALPHA_STAR_DEG, CovarianceModel, KappaMethod
 
 __all__ = [
     "CalibrationOptions",
+    "Channel",
     "DetectionOptions",
     "FocalOptions",
+    "ImageOptions",
     "LensOptions",
+    "RidgeWeights",
     "Target",
 ]
 
@@ -201,6 +206,69 @@ class FocalOptions:
         )
 
 
+class Channel(StrEnum):
+    """Which plane of a colour image is calibrated."""
+
+    #: green for a colour image; a grey image, or one whose channels agree to
+    #: within :data:`.core.imageio.GREY_TOLERANCE_LEVELS`, as grey (luma)
+    AUTO = "auto"
+    GREEN = "g"
+    RED = "r"
+    BLUE = "b"
+    #: today's grey: 0.299 R + 0.587 G + 0.114 B
+    LUMA = "luma"
+
+
+class RidgeWeights(StrEnum):
+    """The ridge points' weights in the grid's detection (docs/colour.md, "What
+    is not corrected": signed weights remove the noise pedestal and vignetting's
+    ramp but, in the detection's narrow window, turn JPEG's chroma subsampling
+    into a bias of green five times larger, so they are not the default)."""
+
+    #: the ink above the brighter window end, clipped at 0
+    CLIPPED = "clipped"
+    #: the ink about the straight line through the window's ends, not clipped
+    SIGNED = "signed"
+
+
+@dataclass(frozen=True)
+class ImageOptions:
+    """Step 1: which plane of a colour photo is calibrated, and what the others
+    measure (docs/colour.md).
+
+    Attributes:
+        channel (Channel | str): ``auto`` (default: green for colour input, a grey
+            image as it is), ``g``, ``r``, ``b`` or ``luma``.
+        green_sites (bool): re-interpolate green from the sensor's green sites
+            when the demosaic's pattern is found in the image
+            (:func:`.grid.colour.green_phase`), so that no red or blue reaches
+            it. Defaults to True.
+        lateral_ca (bool): measure the other planes on the lines found, for
+            ``focal_length_px_by_channel`` and the lateral chromatic aberration.
+            Defaults to True.
+        ridge_weights (RidgeWeights | str): the grid detection's ridge weights.
+            Defaults to ``clipped`` (as always).
+    """
+
+    channel: Channel | str = Channel.AUTO
+    green_sites: bool = True
+    lateral_ca: bool = True
+    ridge_weights: RidgeWeights | str = RidgeWeights.CLIPPED
+
+    def check(self) -> ImageOptions:
+        """The options validated: the enums as enums.
+
+        Raises:
+            InputError: an unknown channel or weights.
+        """
+        try:
+            channel = Channel(str(self.channel).lower())
+            weights = RidgeWeights(str(self.ridge_weights).lower())
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        return replace(self, channel=channel, ridge_weights=weights)
+
+
 @dataclass(frozen=True)
 class CalibrationOptions:
     """Every setting of :func:`.pipeline.calibrate`.
@@ -218,6 +286,7 @@ class CalibrationOptions:
         detection (DetectionOptions): steps 2-3.
         lens (LensOptions): step 4.
         focal (FocalOptions): steps 5-6.
+        image (ImageOptions): step 1, a colour image's plane.
     """
 
     angle_deg: float = ALPHA_STAR_DEG
@@ -227,6 +296,7 @@ class CalibrationOptions:
     detection: DetectionOptions = field(default_factory=DetectionOptions)
     lens: LensOptions = field(default_factory=LensOptions)
     focal: FocalOptions = field(default_factory=FocalOptions)
+    image: ImageOptions = field(default_factory=ImageOptions)
 
     def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
         """The options validated and normalised for an image of ``image_size``:
@@ -259,6 +329,7 @@ class CalibrationOptions:
             detection=self.detection.check(),
             lens=self.lens.check(),
             focal=self.focal.check(),
+            image=self.image.check(),
         )
 
 

@@ -248,6 +248,7 @@ class PhotoCalibration:
             f"[{lo:.2f}, {hi:.2f}]{lens_note}; conditional on the principal point "
             f"({pp[0]:.1f}, {pp[1]:.1f})"
             + (f"; {cal.method}" if cal.board is not None else "")
+            + (f"; {cal.colour.summary()}" if cal.colour is not None else "")
         )
 
     def to_dict(self) -> dict:

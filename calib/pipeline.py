@@ -4,7 +4,8 @@ The pipeline (Kanatani & Maruyama's appendix, done with sub-pixel line fits), on
 stage a module, each taking a small frozen options object and handing the next a
 dataclass:
 
-1. load the image (:mod:`.core.imageio`);
+1. load the image (:mod:`.core.imageio`); of a colour photo one plane, green by
+   default (:mod:`.colour`);
 2. find the strokes and fit lines to them (:mod:`.grid.detection`; checkerboards:
    :mod:`.checkerboard`) ->  :class:`~.grid.Detection`;
 3. split the lines into the two concurrent families, rejecting the rest
@@ -18,7 +19,9 @@ dataclass:
    :class:`~.estimate.FocalSolution`;
 6. sigma's parts and degrees of freedom (:mod:`.estimate.budget`) ->
    :class:`~.estimate.UncertaintyBudget`;
-7. the interval f +- t sigma -> :class:`~.result.Calibration`.
+7. the interval f +- t sigma -> :class:`~.result.Calibration`; of a colour photo
+   the other planes measured on the lines found: f per channel and the lateral
+   chromatic aberration (:func:`.colour.colour_report`).
 
 :class:`~.options.CalibrationOptions` holds every setting, one options object per
 stage; :mod:`.photo` resolves a photo's set-up (distortion, principal point, camera
@@ -33,11 +36,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .colour import ColourInput, ColourReport, colour_report, load_view
 from .core import (
     InputError,
     NotObservableError,
     PatternNotFoundError,
-    load_image,
     quantile,
 )
 from .estimate import (
@@ -62,8 +65,9 @@ from .grid import (
     detect_grid_lines,
     perpendicular_vanishing_points,
     resplit_undistorted,
+    signed_weights,
 )
-from .options import CalibrationOptions, Target
+from .options import CalibrationOptions, RidgeWeights, Target
 from .result import Calibration
 
 __all__ = ["MIN_DENOMINATOR", "calibrate"]
@@ -78,6 +82,11 @@ def calibrate(
     """Focal length and its confidence interval from one image of the pattern.
 
     f is always conditional on the principal point (given, or the image centre).
+
+    A colour image is calibrated on one plane, green unless
+    ``options.image.channel`` says otherwise, and the other planes are measured
+    on its lines (``Calibration.colour``); a grey image, and a colour one whose
+    channels agree, exactly as always (:func:`.colour.load_view`).
 
     Args:
         image (str | PathLike | ndarray): image file or array (grey, BGR or BGRA;
@@ -94,9 +103,20 @@ def calibrate(
         NotObservableError: vanishing points at infinity (f not observable), or
             the distortion estimate is not determined by the lines.
     """
-    grey = load_image(image)
+    opts = options if options is not None else CalibrationOptions()
+    grey, colour = load_view(image, opts.image)
     H, W = grey.shape
-    o = (options if options is not None else CalibrationOptions()).check((W, H))
+    o = opts.check((W, H))
+    cal = _calibrate_view(grey, o, colour)
+    if colour is not None and o.image.lateral_ca and cal.colour is None:
+        cal = _planes_calibrated(colour, cal, o)
+    return cal
+
+
+def _calibrate_view(
+    grey: np.ndarray, o: CalibrationOptions, colour: ColourInput | None
+) -> Calibration:
+    """Steps 2-7 on the grey image (or the colour photo's plane) by the target."""
     if o.detection.board is not None:
         return _calibrate_board(grey, o)
     if o.detection.target is Target.CHECKERBOARD and o.angle_deg == 90.0:
@@ -115,16 +135,20 @@ def calibrate(
             method="vanishing points of two families of edges (no corner grid "
             "found: the two-family estimate)",
         )
-    return _calibrate_lines(grey, o)
+    return _calibrate_lines(grey, o, colour)
 
 
-def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
+def _calibrate_lines(
+    grey: np.ndarray, o: CalibrationOptions, colour: ColourInput | None = None
+) -> Calibration:
     """Steps 2-7 with two families of lines (the pattern, a checkerboard's edges
-    or a board's corner rows and columns)."""
+    or a board's corner rows and columns); of a colour photo's plane, the other
+    planes measured on the lines (the stroke grid)."""
     H, W = grey.shape
     pp = o.principal_point
     # steps 2-3: the lines of both families
-    det = _detect(grey, o)
+    with signed_weights(_signed_detection(o, colour)):
+        det = _detect(grey, o)
     if o.detection.defocus_correction and _pinhole_grid(o):
         from .grid import correct_detection
 
@@ -203,11 +227,75 @@ def _calibrate_lines(grey: np.ndarray, o: CalibrationOptions) -> Calibration:
         )
     # step 7: the interval
     detected = np.array([ln.extent for f in det.families for ln in f]).reshape(-1, 2, 2)
-    return replace(
+    cal = replace(
         _result(o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)),
         detected_segments=detected,
         detected_family_sizes=(len(det.families[0]), len(det.families[1])),
     )
+    return _measured_colour(cal, colour, grey, fams, det, o)
+
+
+def _measured_colour(cal, colour, grey, fams, det, o: CalibrationOptions):
+    """A colour photo of the stroke grid: the other planes measured on the lines
+    f came from (:func:`.colour.colour_report`); else ``cal`` as it is."""
+    if (
+        colour is None
+        or not o.image.lateral_ca
+        or o.detection.target is not Target.GRID
+    ):
+        return cal
+    report = colour_report(
+        colour,
+        grey,
+        fams,
+        float(cal.focal_length_px),
+        float(cal.std_px),
+        o.principal_point,
+        half_window_px=int((det.refine or {}).get("half_window_px", 6)),
+    )
+    return _with_colour(cal, report, o)
+
+
+def _signed_detection(o: CalibrationOptions, colour: ColourInput | None) -> bool:
+    """Whether the detection takes signed ridge weights
+    (:func:`.grid.signed_weights`): when asked for, on the stroke grid."""
+    return (
+        o.image.ridge_weights is RidgeWeights.SIGNED
+        and o.detection.target is Target.GRID
+    )
+
+
+def _with_colour(cal: Calibration, report: ColourReport, o: CalibrationOptions):
+    """The calibration with its colour report; green corrected by the report's
+    larger-CA rule (:func:`.colour.colour_report`) when it made one."""
+    if not report.correction:
+        return replace(cal, colour=report)
+    f = report.focal_length_px_by_channel[report.channel]
+    std = report.std_px_by_channel[report.channel]
+    z = quantile(o.confidence, cal.dof)
+    return replace(
+        cal,
+        focal_length_px=f,
+        std_px=std,
+        ci_px=(f - z * std, f + z * std),
+        colour=report,
+    )
+
+
+def _planes_calibrated(colour: ColourInput, cal: Calibration, o: CalibrationOptions):
+    """A checkerboard's colour photo: every other plane calibrated on its own with
+    the same options (a board's corners or edges are not strokes to measure on
+    the lines found), f per channel from each, the CA as their ratio to
+    green's."""
+    from .colour import plane_report
+
+    fits = {}
+    for c, plane in colour.other_planes():
+        try:
+            fits[c] = _calibrate_view(plane, o, None)
+        except (PatternNotFoundError, NotObservableError):
+            fits[c] = None
+    return replace(cal, colour=plane_report(colour, cal, fits, o.principal_point))
 
 
 def _result(

@@ -10,6 +10,7 @@ import numpy as np
 
 from .camera import Distortion
 from .checkerboard import BoardFit
+from .colour import ColourReport
 from .core import InputError, quantile
 from .estimate import KappaMethod, UncertaintyBudget, VanishingPoint
 from .options import Target
@@ -87,6 +88,10 @@ class Calibration:
             or every corner of a board of known size).
         board_fit (BoardFit | None): with a board, :func:`.board.fit_board`'s
             result (first-order and jackknife sigma, corner noise, pose).
+        colour (ColourReport | None): a colour photo's channel, f per channel and
+            lateral chromatic aberration (:mod:`.colour`); None for a grey image
+            (and one whose channels agree), whose ``to_dict()`` is then as it
+            always was.
     """
 
     focal_length_px: float
@@ -131,6 +136,7 @@ class Calibration:
     detected_family_sizes: tuple[int, int] | None = field(
         default=None, repr=False, compare=False
     )
+    colour: ColourReport | None = field(default=None, repr=False, compare=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -198,6 +204,8 @@ class Calibration:
         if self.sensor_width_mm is not None:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
             out["focal_length_mm"] = float(self.focal_length_mm)
+        if self.colour is not None:
+            out.update(self.colour.to_dict())
         return out
 
 

@@ -94,6 +94,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "residual = the ridge residuals alone; half-width is the paper's "
         "pessimistic rule)",
     )
+    add_channel_argument(parser)
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object instead of text"
     )
@@ -107,6 +108,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     add_export_argument(parser)
     add_video_arguments(parser)
+
+
+def add_channel_argument(parser: argparse.ArgumentParser) -> None:
+    """``--channel`` (a colour photo's plane, docs/colour.md)."""
+    parser.add_argument(
+        "--channel",
+        choices=["r", "g", "b", "luma"],
+        default=None,
+        help="the plane of a colour photo to calibrate (default: green, "
+        "re-interpolated from the sensor's green sites when the demosaic's pattern "
+        "is found; the others are measured on its lines: f per channel and the "
+        "lateral chromatic aberration; luma: 0.299 R + 0.587 G + 0.114 B, which "
+        "lateral CA biases). A grey image, or one whose channels agree, is "
+        "calibrated as grey",
+    )
 
 
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:

@@ -76,6 +76,7 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
             + "; ".join(f"{path}: {why}" for path, why in left_out)
             + ")"
         ) from exc
+    colour = _joint_colour([cal for _, cal in done], joint)
     if args.json:
         views = []
         for path, cal in done:
@@ -87,7 +88,7 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
                 {
                     "views": views,
                     "excluded": [{"image": p, "error": w} for p, w in left_out],
-                    "joint": joint.to_dict(),
+                    "joint": {**joint.to_dict(), **(colour or {})},
                 }
             )
         )
@@ -101,7 +102,31 @@ def run_views(args: argparse.Namespace, images: list[str]) -> int:
     if left_out:
         print()
     print_joint(joint)
+    _print_joint_colour(colour)
     return 0
+
+
+def _joint_colour(calibrations, joint) -> dict | None:
+    """The views' f per channel and lateral CA fused (colour photos on green;
+    :func:`..calib.colour.joint_colour`), None otherwise."""
+    from ..calib.colour import joint_colour
+
+    return joint_colour(calibrations, joint.focal_length_px, joint.std_px)
+
+
+def _print_joint_colour(colour: dict | None) -> None:
+    if not colour:
+        return
+    by, sd = colour["focal_length_px_by_channel"], colour["std_px_by_channel"]
+    print(
+        "f by channel   "
+        + ", ".join(
+            f"{c} {by[c]:.3f} (sigma {sd[c]:.3f})"
+            for c in ("r", "g", "b")
+            if by.get(c) is not None
+        )
+        + " px (green's joint f, the views' lateral CA)"
+    )
 
 
 def print_joint(joint, *, per_view: bool = True, noun: str = "view") -> None:
@@ -195,10 +220,14 @@ def run_frames(args: argparse.Namespace, images: list[str]) -> int:
         [ViewObservation.from_calibration(r.calibration, r.label) for r in found],
         confidence=args.confidence,
     )
+    colour = _joint_colour([r.calibration for r in found], joint)
     if args.json:
-        print(json.dumps(_frames_json(results, joint, args.constant_focal)))
+        out = _frames_json(results, joint, args.constant_focal)
+        out["joint"].update(colour or {})
+        print(json.dumps(out))
     else:
         _print_frames(results, joint, args.constant_focal)
+        _print_joint_colour(colour)
     return 0
 
 
@@ -255,6 +284,11 @@ def _frames_json(results, joint, constant_focal: bool) -> dict:
                 ci95_px=[float(v) for v in cal.ci95_px],
                 n_lines=int(sum(cal.n_lines)),
             )
+            if getattr(cal, "colour", None) is not None:
+                d = cal.colour.to_dict()
+                item["channel"] = d["channel"]
+                item["focal_length_px_by_channel"] = d["focal_length_px_by_channel"]
+                item["lateral_ca"] = d["lateral_ca"]
         frames_out.append(item)
     out = {"joint": joint.to_dict()}
     if not constant_focal:

@@ -43,6 +43,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "CALIB_FIX_K3): the four-coefficient radtan model, which --export kalibr "
         "needs; k3 then has no variance in the camera file",
     )
+    parser.add_argument(
+        "--channel",
+        choices=["r", "g", "b", "luma"],
+        default=None,
+        help="the plane of colour photos to calibrate (default: green; the others "
+        "give f per channel and the lateral chromatic aberration); grey photos "
+        "are calibrated as grey",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     from .exporting import add_export_argument
 
@@ -73,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
         args.board,
         fix_k3=args.fix_k3,
         progress=None if args.quiet else _progress,
+        channel=getattr(args, "channel", None) or "auto",
     )
     out = cal.to_dict()
     exported = _write_exports(exports, cal)
@@ -109,6 +118,24 @@ def run(args: argparse.Namespace) -> int:
     )
     for v, why in cal.skipped:
         print(f"skipped        {v}: {why}")
+    if cal.colour is not None:
+        by, sd = (
+            cal.colour["focal_length_px_by_channel"],
+            cal.colour["std_px_by_channel"],
+        )
+        print(
+            f"channel        {cal.colour['channel']} (f above); f by channel "
+            + ", ".join(f"{c} {by[c]:.3f} ({sd[c]:.3f})" for c in ("r", "g", "b"))
+            + " px"
+        )
+        ca = cal.colour["lateral_ca"]
+        print(
+            "lateral CA     vs green: "
+            + ", ".join(
+                f"{c} {ca[c]['percent']:+.4f} % ± {100 * ca[c]['std']:.4f}"
+                for c in ("r", "b")
+            )
+        )
     if args.out is not None:
         print(
             f"wrote {args.out} (use: focalgrid calibrate PHOTO --camera-file "

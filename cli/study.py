@@ -34,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     a(
         "--stages",
         default=None,
-        help="comma-separated subset of lens,noise,claim,beta,optics (default: all)",
+        help="comma-separated subset of lens,noise,claim,beta,optics,camera "
+        "(default: all)",
     )
     a("--trials", type=int, default=None, help="Monte Carlo trials per condition")
     a(
@@ -43,6 +44,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="Monte Carlo trials per condition of the optics stage (f-numbers, "
         "lens distortion; default 40, quick 4)",
+    )
+    a(
+        "--camera-trials",
+        type=int,
+        default=None,
+        help="Monte Carlo trials per condition of the camera pipeline stage "
+        "(colour cameras: lateral CA, mosaics, sharpening, JPEG; default 32, "
+        "quick 3)",
     )
     a("--samples", type=int, default=None, help="Cycles samples per render")
     a(
@@ -70,6 +79,7 @@ _FORWARD = [
     ("--stages", "stages", "value"),
     ("--trials", "trials", "value"),
     ("--optics-trials", "optics_trials", "value"),
+    ("--camera-trials", "camera_trials", "value"),
     ("--samples", "samples", "value"),
     ("--render-seeds", "render_seeds", "value"),
     ("--seed", "seed", "value"),
@@ -84,7 +94,7 @@ def script_argv(args: argparse.Namespace) -> list[str]:
 
 
 def _check(args: argparse.Namespace) -> None:
-    for name in ("trials", "optics_trials", "samples", "render_seeds"):
+    for name in ("trials", "optics_trials", "camera_trials", "samples", "render_seeds"):
         v = getattr(args, name, None)
         if v is not None and v < 1:
             raise InputError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
@@ -113,6 +123,7 @@ def config_from_args(args: argparse.Namespace):
         stages=stages,
         trials=args.trials,
         optics_trials=getattr(args, "optics_trials", None),
+        camera_trials=getattr(args, "camera_trials", None),
         samples=args.samples,
         render_seeds=getattr(args, "render_seeds", None),
         seed=args.seed,

@@ -93,6 +93,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="wide-render pixels per output pixel side with --k1 (1-4, default 2)",
     )
+    a(
+        "--camera-pipeline",
+        nargs="?",
+        const="default",
+        default=None,
+        metavar="SPEC",
+        help="put the render through a colour camera's pipeline before calibrating "
+        "it (lateral CA, vignetting, a Bayer mosaic and OpenCV's demosaic, noise, "
+        "sharpening, JPEG; docs/colour.md): a preset (default, phone, ideal) and "
+        "key=value overrides, e.g. 'phone,demosaic=vng,jpeg_quality=85' (without "
+        "SPEC: default); the truth is green's f",
+    )
+    a(
+        "--camera-seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the camera pipeline's random seed (default 0)",
+    )
     a("--json", action="store_true", help="print the result JSON instead of text")
     a(
         "--use-installed",
@@ -131,6 +150,8 @@ _FORWARD = [
     ("--k1", "k1", "value"),
     ("--k2", "k2", "value"),
     ("--lens-supersample", "lens_supersample", "value"),
+    ("--camera-pipeline", "camera_pipeline", "value"),
+    ("--camera-seed", "camera_seed", "value"),
     ("--json", "json", "flag"),
     ("--use-installed", "use_installed", "flag"),
 ]
@@ -177,6 +198,8 @@ def params_from_args(args: argparse.Namespace):
         k1=args.k1,
         k2=args.k2,
         lens_supersample=args.lens_supersample,
+        camera_pipeline=getattr(args, "camera_pipeline", None),
+        camera_seed=getattr(args, "camera_seed", 0),
     )
 
 
@@ -204,6 +227,11 @@ def format_result(result: dict) -> str:
         )
     if "lens_distortion" in result:
         lines.insert(-1, _lens_line(result["lens_distortion"]))
+    if "camera_pipeline" in result:
+        cam = result["camera_pipeline"]
+        lines.insert(
+            -1, f"camera      {cam['label']} (seed {cam['seed']}) -> {result['render']}"
+        )
     if "focal_length_px" in result:
         lo, hi = result["ci_px"]
         conf = 100 * result["confidence"]
@@ -213,6 +241,11 @@ def format_result(result: dict) -> str:
             f"{conf:g} % CI    [{lo:.3f}, {hi:.3f}] px",
             f"lens        {result['lens_mm_recovered']:.4f} mm recovered,"
             f" {result['lens_mm']:g} mm true",
+            *(
+                [f"colour      {result['camera_pipeline']['measured']}"]
+                if (result.get("camera_pipeline") or {}).get("measured")
+                else []
+            ),
             "verdict     "
             + (
                 "PASS: truth inside the interval"

@@ -14,6 +14,7 @@ __all__ = [
     "camera_file_label",
     "expand_images",
     "photo_setup",
+    "print_colour",
     "print_view",
     "view_json",
     "view_options",
@@ -76,7 +77,12 @@ def view_options(args: argparse.Namespace, image=None):
     """The :class:`~..pipeline.CalibrationOptions` of one view, and the report's
     labels: (options, principal point source, distortion option, camera
     uncertainty)."""
-    from ..calib import CalibrationOptions, DetectionOptions, FocalOptions
+    from ..calib import (
+        CalibrationOptions,
+        DetectionOptions,
+        FocalOptions,
+        ImageOptions,
+    )
     from ..calib.photo import photo_options
 
     setup, distortion_option = photo_setup(args, estimate_by_default=True)
@@ -93,6 +99,7 @@ def view_options(args: argparse.Namespace, image=None):
             target=args.target, board=args.board, cell=getattr(args, "cell", None)
         ),
         focal=FocalOptions(kappa_method=args.kappa),
+        image=ImageOptions(channel=getattr(args, "channel", None) or "auto"),
     )
     size = None if image is None else _photo_size(image, setup)
     options = photo_options(setup, base, image_size=size)
@@ -131,6 +138,8 @@ def print_view(cal, pp_source: str, unc) -> None:
         "               f is conditional on the principal point "
         "({:.2f}, {:.2f}) px from {}".format(*cal.principal_point_px, pp_source)
     )
+    if cal.colour is not None:
+        print_colour(cal.colour)
     if cal.distortion is not None:
         print(f"distortion     {cal.distortion_source}: ", end="")
         d = cal.distortion
@@ -162,6 +171,25 @@ def print_view(cal, pp_source: str, unc) -> None:
     for k, (x, y) in enumerate(cal.vanishing_points_px):
         print(f"vanishing pt {k + 1} ({x:.1f}, {y:.1f}) px")
     print("principal pt   ({:.2f}, {:.2f}) px".format(*cal.principal_point_px))
+
+
+def print_colour(report) -> None:
+    """A colour photo's lines: the channel f is green's (or the one asked for),
+    f per channel and the lateral CA (:class:`~..calib.colour.ColourReport`)."""
+    print(f"channel        {report.summary()}")
+    by, sd = report.focal_length_px_by_channel, report.std_px_by_channel
+    print(
+        "f by channel   "
+        + ", ".join(
+            f"{c} {by[c]:.3f} (sigma {sd[c]:.3f})"
+            for c in ("r", "g", "b")
+            if by.get(c) is not None and math.isfinite(by[c])
+        )
+        + " px"
+    )
+    used = report.green_sites.get("used")
+    if report.channel == "g" and used:
+        print(f"green          {used}")
 
 
 def photo_setup(args: argparse.Namespace, *, estimate_by_default: bool = False):

@@ -19,7 +19,7 @@ GOAL_OPENCV_RMS_RATIO = 0.5
 GOAL_OPENCV_TIME_RATIO = 0.2
 
 #: The stages, in the order they run.
-STAGES = ("lens", "noise", "claim", "beta", "optics")
+STAGES = ("lens", "noise", "claim", "beta", "optics", "camera")
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,8 @@ class StudyConfig:
             rendered through the lens and estimated.
         optics_trials (int): Monte Carlo trials per optics condition.
         optics_noise (float): their sensor noise (fraction of full scale).
+        camera_trials (int): Monte Carlo trials per condition of the camera
+            pipeline stage.
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
     """
 
@@ -104,6 +106,7 @@ class StudyConfig:
     )
     optics_trials: int = 40
     optics_noise: float = 0.01
+    camera_trials: int = 32
     cache: Path | None = None
 
     @property
@@ -164,6 +167,7 @@ def make_config(
             f_numbers=(2.8, 22.0),
             distortions=((-0.2, 0.05),),
             optics_trials=4,
+            camera_trials=3,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())

@@ -236,6 +236,41 @@ def fig_optics(optics: dict, out_dir: Path) -> list[str]:
     return ["fig_optics.png"]
 
 
+def fig_camera(camera: dict, out_dir: Path) -> list[str]:
+    """``fig_camera.png``: per condition of the camera pipeline stage, green's
+    and luma's mean z (± its standard error) and coverage."""
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in camera["conditions"] if r["g"].get("n")]
+    if not rows:
+        return []
+    y = list(range(len(rows)))
+    fig, (a1, a2) = plt.subplots(
+        1, 2, figsize=(11, 0.45 * len(rows) + 1.8), sharey=True
+    )
+    for off, m, colour in ((-0.15, "g", "tab:green"), (0.15, "luma", "tab:grey")):
+        z = [r[m].get("mean_z", float("nan")) for r in rows]
+        se = [r[m].get("mean_z_se") or 0.0 for r in rows]
+        a1.errorbar(z, [v + off for v in y], xerr=se, fmt="o", color=colour, label=m)
+        cov = [100 * r[m].get("coverage", float("nan")) for r in rows]
+        a2.plot(cov, [v + off for v in y], "o", color=colour, label=m)
+    a1.axvline(0, color="k", lw=0.8)
+    a1.axvspan(-0.7, 0.7, color="tab:green", alpha=0.08)
+    a1.set_xscale("symlog", linthresh=2)
+    a1.set_yticks(y, [r["condition"] for r in rows], fontsize=8)
+    a1.invert_yaxis()
+    a1.set_xlabel("mean z (error / σ)")
+    a1.legend(fontsize=8)
+    a2.axvspan(90, 98, color="tab:green", alpha=0.1)
+    a2.set_xlabel("coverage of the 95 % interval (%)")
+    a2.set_xlim(0, 102)
+    fig.suptitle(f"Camera pipeline ({camera['trials']} trials per condition)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig_camera.png", **_SAVE)
+    plt.close(fig)
+    return ["fig_camera.png"]
+
+
 def write_figures(report: dict, out_dir: Path) -> list[str]:
     """The five figures (PNG): error vs lens, coverage vs noise, focalgrid vs
     OpenCV, error vs β, real optics, for the sections the report has.
@@ -261,4 +296,7 @@ def write_figures(report: dict, out_dir: Path) -> list[str]:
     optics = report.get("optics")
     if optics and optics.get("rows"):
         names += fig_optics(optics, out_dir)
+    camera = report.get("camera")
+    if camera and camera.get("conditions"):
+        names += fig_camera(camera, out_dir)
     return names

@@ -214,6 +214,26 @@ def optics_headline(optics: dict | None) -> list[Row]:
     return out
 
 
+def camera_headline(camera: dict | None) -> list[Row]:
+    """The summary row of the camera pipeline stage: green's coverage per
+    condition, and luma's under lateral CA."""
+    rows = [r for r in (camera or {}).get("conditions", []) if r["g"].get("n")]
+    if not rows:
+        return []
+    cov = [r["g"]["coverage"] for r in rows]
+    n_pass = sum(r["coverage_pass"] for r in rows)
+    return [
+        (
+            f"camera pipeline ({len(rows)} conditions, {camera['trials']} trials "
+            "each): coverage of green's 95 % interval",
+            "90-98 % in every condition",
+            f"{100 * min(cov):.0f}-{100 * max(cov):.0f} %; {n_pass}/{len(rows)} "
+            "conditions within",
+            "yes" if n_pass == len(rows) else "no",
+        )
+    ]
+
+
 def headline(report: dict) -> list[Row]:
     """The summary table: (claim, goal, measured, met?) per goal of the issue."""
     return (
@@ -222,6 +242,7 @@ def headline(report: dict) -> list[Row]:
         + claim_headline(report.get("claim"))
         + beta_headline(report.get("beta"))
         + optics_headline(report.get("optics"))
+        + camera_headline(report.get("camera"))
     )
 
 
@@ -605,6 +626,49 @@ def optics_section(optics: dict) -> list[str]:
     return [*L, *(_optics_line(r) for r in optics["rows"]), ""]
 
 
+def _camera_cells(s: dict) -> str:
+    if not s.get("n"):
+        return "– | – | – | –"
+    lo, hi = s.get("coverage_ci95", (math.nan, math.nan))
+    return (
+        f"{1e5 * s['bias_rel']:+.2f} | {s['mean_z']:+.2f} | {s['max_abs_z']:.1f} | "
+        f"{100 * s['coverage']:.0f} % [{100 * lo:.0f}-{100 * hi:.0f}]"
+    )
+
+
+def camera_section(camera: dict) -> list[str]:
+    """The camera pipeline table: per condition, green's and luma's relative
+    bias, mean z, largest |z| and coverage, and the lateral CA green's lines
+    measured."""
+    noise = camera.get("base_noise", {})
+    L = [
+        f"## Camera pipeline ({camera['camera']}, {camera['trials']} trials per "
+        f"condition over {camera['render_seeds']} renders)",
+        "",
+        "The renders through a colour camera (calib/synth/camera.py), each effect "
+        "alone and all together; every condition carries Poisson noise of a "
+        f"{noise.get('full_well_e', 0):g} e- full well and "
+        f"{noise.get('read_noise_e', 0):g} e- read noise. Green is the default "
+        "(docs/colour.md); luma is the grey of a colour photo, which lateral CA "
+        "biases by 0.299 a_r + 0.114 a_b. Bias in 1e-5 of f.",
+        "",
+        "| condition | green: bias | mean z | max abs z | coverage [95 % CI] | "
+        "luma: bias | mean z | max abs z | coverage | CA measured − true (r, b; "
+        "1e-5) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in camera["conditions"]:
+        ca = r.get("ca_error") or {}
+        ca_txt = ", ".join(
+            "–" if ca.get(c) is None else f"{1e5 * ca[c]:+.2f}" for c in ("r", "b")
+        )
+        L.append(
+            f"| {r['condition']} | {_camera_cells(r['g'])} | "
+            f"{_camera_cells(r['luma'])} | {ca_txt} |"
+        )
+    return [*L, ""]
+
+
 def provenance_section(runs: dict) -> list[str]:
     """When, at which commit and with which calibrator each stage ran."""
     if not runs:
@@ -668,6 +732,8 @@ def format_report(report: dict) -> str:
         L += beta_section(report["beta"])
     if report.get("optics"):
         L += optics_section(report["optics"])
+    if report.get("camera"):
+        L += camera_section(report["camera"])
     L += provenance_section(report.get("stage_runs", {}))
     L += figures_section(report.get("figures"))
     L += errors_section(report.get("errors"))

@@ -23,6 +23,10 @@ Stages (:data:`study.config.STAGES`):
 ``beta``
     the pose: the optimal grid rendered at several β (same distance and N); the
     measured error curve and its minimum against β* = 49.1°.
+``camera``
+    a colour camera's pipeline (calib/synth/camera.py) on the noise study's
+    renders, each effect alone and all together, calibrated on green and on
+    luma: bias, z and coverage per condition.
 ``optics``
     real optics: an f-number sweep (f/2.8-f/22, depth of field at the design's
     balanced focus) and radial distortion k1 ∈ {−0.2, −0.1, +0.1} with k2,
@@ -53,7 +57,14 @@ from .cache import (
 from .config import STAGES, StudyConfig
 from .renderer import Renderer
 from .report import write_report
-from .stages import stage_beta, stage_claim, stage_lens, stage_noise, stage_optics
+from .stages import (
+    stage_beta,
+    stage_camera,
+    stage_claim,
+    stage_lens,
+    stage_noise,
+    stage_optics,
+)
 
 #: Each stage's function: (cfg, renderer) -> a result with ``to_dict()``.
 STAGE_FUNCTIONS = {
@@ -62,6 +73,7 @@ STAGE_FUNCTIONS = {
     "claim": stage_claim,
     "beta": stage_beta,
     "optics": stage_optics,
+    "camera": stage_camera,
 }
 
 

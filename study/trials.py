@@ -40,6 +40,8 @@ def focalgrid_trial(
     principal_point,
     estimate_distortion: str | None = None,
     reference_focal_px: float | None = None,
+    channel: str | None = None,
+    keep_colour: bool = False,
 ) -> dict:
     """One focalgrid calibration of an image, timed.
 
@@ -52,13 +54,17 @@ def focalgrid_trial(
             (``k1``, ``k1k2``, ``division``). Defaults to None (a pinhole).
         reference_focal_px (float | None): express the estimated k1, k2 with this
             normaliser (the true f). Defaults to the calibrated f.
+        channel (str | None): a colour image's plane (``g``, ``r``, ``b``,
+            ``luma``). Defaults to None (the calibrator's default: green).
+        keep_colour (bool): record the colour report's lateral CA (``ca``: r's and
+            b's scale relative to green) and ``channel``. Defaults to False.
 
     Returns:
         dict: ``ok``, ``f`` (px), ``std`` (px), ``lo``, ``hi``, ``seconds``, and
         ``error`` (the message) when the calibrator failed; ``k1``, ``k2`` when
         the distortion was estimated.
     """
-    from ..calib import CalibrationOptions, DetectionOptions, LensOptions
+    from ..calib import CalibrationOptions, DetectionOptions, ImageOptions, LensOptions
     from ..calib.core import FocalgridError
 
     t0 = time.perf_counter()
@@ -71,6 +77,7 @@ def focalgrid_trial(
                 confidence=0.95,
                 detection=DetectionOptions(target="grid"),
                 lens=LensOptions(estimate=estimate_distortion),
+                image=ImageOptions(channel=channel or "auto"),
             ),
         )
     except FocalgridError as exc:
@@ -89,6 +96,13 @@ def focalgrid_trial(
     for key in ("kappa_method", "kappa", "epsilon_px", "n_lines"):
         if key in d:
             rec[key] = d[key]
+    colour = getattr(cal, "colour", None)
+    if keep_colour and colour is not None:
+        rec["channel"] = colour.channel
+        rec["ca"] = {
+            c: None if m is None else m.scale for c, m in colour.lateral_ca.items()
+        }
+        rec["green_sites"] = colour.green_sites.get("used")
     dist = getattr(cal, "distortion", None)
     if estimate_distortion is not None and dist is not None:
         k = dist.with_reference_focal(reference_focal_px or rec["f"])

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +61,9 @@ class LensCalibration:
         board (tuple[int, int]): inner corners (cols, rows).
         fixed (tuple[str, ...]): parameters held fixed (``("k3",)`` with
             ``fix_k3``; their rows and columns of both covariances are 0).
+        colour (dict | None): colour photos: the channel calibrated (green by
+            default), f per channel and the lateral CA (:func:`channel_focals`);
+            None for grey photos.
     """
 
     camera_matrix: np.ndarray
@@ -75,6 +78,7 @@ class LensCalibration:
     leave_one_out: np.ndarray = field(repr=False)
     board: tuple[int, int] = (9, 6)
     fixed: tuple[str, ...] = ()
+    colour: dict | None = field(default=None, repr=False)
 
     @property
     def parameters(self) -> np.ndarray:
@@ -100,7 +104,7 @@ class LensCalibration:
                 "method": method,
             }
 
-        return {
+        out = {
             "camera_matrix": [[float(v) for v in row] for row in self.camera_matrix],
             "dist_coeffs": [float(v) for v in self.dist_coeffs],
             "image_size": [int(v) for v in self.image_size],
@@ -119,6 +123,9 @@ class LensCalibration:
                 "formal (s^2 (J^T J)^-1)",
             ),
         }
+        if self.colour is not None:
+            out.update(self.colour)
+        return out
 
     def _residual_dof(self) -> int:
         n = len(self.views)
@@ -193,9 +200,12 @@ def calibrate_lens(
     *,
     fix_k3: bool = False,
     progress: Callable[[int, int, str], None] | None = None,
+    channel: str = "auto",
 ) -> LensCalibration:
     """Calibrate a lens from several photos of a checkerboard (see the module
-    docstring).
+    docstring). Colour photos are calibrated on green (``channel``: or ``r``,
+    ``b``, ``luma``), and the other planes give f per channel
+    (:func:`channel_focals`).
 
     Args:
         images (Sequence[str | Path]): the photos (all the same size).
@@ -203,6 +213,8 @@ def calibrate_lens(
             Defaults to (9, 6).
         fix_k3 (bool): hold k3 at 0 (``cv2.CALIB_FIX_K3``). Defaults to False.
         progress (Callable | None): called as ``progress(done, total, what)``.
+        channel (str): a colour photo's plane (``auto``: green; ``r``, ``g``,
+            ``b``, ``luma``). Defaults to auto.
 
     Returns:
         LensCalibration: K, distortion, the covariances and per-view errors.
@@ -211,20 +223,20 @@ def calibrate_lens(
         InputError: unreadable photos, photos of different sizes, or fewer than
             :data:`MIN_VIEWS` views with the board found.
     """
-    from ..core import load_image
+    from ..grid import colour_view
     from .corners import find_board_corners, parse_board
 
     board = parse_board(board)
     paths = [Path(p) for p in images]
     if not paths:
         raise InputError("no photos given")
-    corners, names, skipped = [], [], []
+    corners, names, skipped, colours = [], [], [], []
     size = None
     total = len(paths) + 1
     for k, path in enumerate(paths):
         if progress:
             progress(k, total, f"corners {path.name}")
-        grey = load_image(path)
+        grey, colour = colour_view(path, channel)
         hw = grey.shape[::-1]
         if size is None:
             size = hw
@@ -236,6 +248,7 @@ def calibrate_lens(
         try:
             corners.append(find_board_corners(grey, board))
             names.append(path.stem)
+            colours.append(colour)
         except PatternNotFoundError as exc:
             skipped.append((path.stem, str(exc)))
     if len(corners) < MIN_VIEWS:
@@ -248,9 +261,111 @@ def calibrate_lens(
     out = calibrate_lens_corners(
         corners, size, board, names=names, skipped=skipped, fix_k3=fix_k3
     )
+    if colours and all(c is not None for c in colours):
+        out = replace(out, colour=channel_focals(out, corners, colours, fix_k3))
     if progress:
         progress(total, total, "done")
     return out
+
+
+def refine_corners(plane: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Corners found in one plane refined in another (float32 in [0, 1]) by
+    ``cv2.cornerSubPix`` from where they are, with the window
+    :func:`.corners.find_board_corners` uses (11 × 11)."""
+    import cv2
+
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    c = np.asarray(corners, np.float32).reshape(-1, 1, 2).copy()
+    c = cv2.cornerSubPix(np.asarray(plane, np.float32), c, (11, 11), (-1, -1), crit)
+    return c.reshape(-1, 2).astype(float)
+
+
+def _scaled_focal(obj, corners, size, theta: np.ndarray) -> float:
+    """f of corners found in another plane, with the principal point and the
+    distortion held at ``theta``'s (f, cx, cy, k1, k2, p1, p2, k3): the plane's
+    magnification about the principal point as a focal length (a magnification
+    by 1 + a is f (1 + a) with the same coefficients, which are normalised by
+    f)."""
+    import cv2
+
+    f, cx, cy = (float(v) for v in theta[:3])
+    K0 = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
+    flags = (
+        cv2.CALIB_USE_INTRINSIC_GUESS
+        | cv2.CALIB_FIX_ASPECT_RATIO
+        | cv2.CALIB_FIX_PRINCIPAL_POINT
+        | cv2.CALIB_FIX_K1
+        | cv2.CALIB_FIX_K2
+        | cv2.CALIB_FIX_K3
+        | cv2.CALIB_FIX_TANGENT_DIST
+    )
+    K = cv2.calibrateCamera(
+        [obj] * len(corners),
+        [c.reshape(-1, 1, 2).astype(np.float32) for c in corners],
+        tuple(size),
+        K0,
+        np.asarray(theta[3:8], float),
+        flags=flags,
+    )[1]
+    return float(K[0, 0])
+
+
+def channel_focals(cal: LensCalibration, corners, colours, fix_k3: bool) -> dict:
+    """Colour photos: the corners found in the calibrated plane refined in each
+    other plane (:func:`refine_corners`), and each plane's f with the principal
+    point and the distortion held at the calibrated plane's
+    (:func:`_scaled_focal`: its magnification, the lateral CA), with the
+    jackknife over views of the ratio to green's f (each leave-one-out fit
+    against that of the calibrated plane).
+
+    Returns:
+        dict: ``channel``, ``focal_length_px_by_channel``, ``std_px_by_channel``
+        and ``lateral_ca`` (``reference`` g; r and b: ``scale``, ``std``,
+        ``percent``), as ``focalgrid calibrate --json`` has them.
+    """
+    ref = colours[0].channel
+    obj = _object_points(cal.board)
+    size = cal.image_size
+    n = len(corners)
+    theta = cal.parameters
+    f = {ref: float(theta[0])}
+    loo = {ref: cal.leave_one_out[:, 0]}
+    for c in ("r", "g", "b"):
+        if c == ref:
+            continue
+        cc = [
+            refine_corners(col.plane(c), cn)
+            for col, cn in zip(colours, corners, strict=True)
+        ]
+        f[c] = _scaled_focal(obj, cc, size, theta)
+        loo[c] = np.array(
+            [
+                _scaled_focal(obj, cc[:i] + cc[i + 1 :], size, cal.leave_one_out[i])
+                for i in range(n)
+            ]
+        )
+    del fix_k3  # (the held coefficients are the calibration's, k3 too)
+
+    def jack(v: np.ndarray) -> float:
+        return float(math.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
+
+    sd = {c: jack(loo[c]) for c in f}
+    ca: dict = {"reference": "g"}
+    for c in ("r", "b"):
+        ratio = loo[c] / loo["g"]  # (each pair of one leave-one-out)
+        scale = f[c] / f["g"] - 1.0
+        ca[c] = {
+            "scale": scale,
+            "std": jack(ratio),
+            "percent": 100 * scale,
+            "n_views": n,
+        }
+    return {
+        "channel": ref,
+        "focal_length_px_by_channel": {c: f[c] for c in ("r", "g", "b")},
+        "std_px_by_channel": {c: sd[c] for c in ("r", "g", "b")},
+        "lateral_ca": ca,
+    }
 
 
 def calibrate_lens_corners(

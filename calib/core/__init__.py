@@ -15,7 +15,15 @@ from .fileio import (
     write_text_atomic,
     write_texts_atomic,
 )
-from .imageio import linear_to_srgb8, load_image, read_image, srgb_to_linear
+from .imageio import (
+    colour_planes,
+    linear_to_srgb8,
+    load_image,
+    read_image,
+    split_image,
+    srgb_to_linear,
+    to_grey,
+)
 from .stats import propagate_variance, quantile
 
 __all__ = [
@@ -23,6 +31,7 @@ __all__ = [
     "InputError",
     "NotObservableError",
     "PatternNotFoundError",
+    "colour_planes",
     "json_default",
     "linear_to_srgb8",
     "load_image",
@@ -31,7 +40,9 @@ __all__ = [
     "quantile",
     "read_image",
     "read_json",
+    "split_image",
     "srgb_to_linear",
+    "to_grey",
     "write_json_atomic",
     "write_text_atomic",
     "write_texts_atomic",

@@ -14,6 +14,13 @@ from .errors import InputError
 #: Images smaller than this (pixels, either side) are refused.
 MIN_SIZE_PX = 64
 
+#: A colour image whose three channels agree to within this many levels (of
+#: 255) at every pixel carries no colour: it is taken as grey. A grey image
+#: written as RGB has equal channels (Blender's renders), one that went through
+#: YCbCr (a grey video's frames, MJPEG) differs by 1-2 levels; a camera's photo
+#: of the pattern differs by far more where its lateral CA fringes the strokes.
+GREY_TOLERANCE_LEVELS = 2
+
 
 def to_grey(image: np.ndarray) -> np.ndarray:
     """Convert an image array to float32 grey in [0, 1].
@@ -80,11 +87,89 @@ def _grey_from_bgr8(img: np.ndarray) -> np.ndarray:
     import cv2
 
     b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
+    return _grey_from_planes8(b, g, r)
+
+
+def _grey_from_planes8(b: np.ndarray, g: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """:func:`_grey_from_bgr8`'s arithmetic on the split planes."""
+    import cv2
+
     # allocated by numpy, which asks for huge pages on large arrays: the later
     # full-resolution sampling from it is then faster than from OpenCV's buffer
-    grey = np.empty(img.shape[:2], np.float32)
+    grey = np.empty(g.shape[:2], np.float32)
     cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
     return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
+
+
+def _tolerance(dtype, levels: float) -> float | None:
+    """``levels`` of 255 in the units of ``dtype`` (None: not an image type)."""
+    if dtype == np.uint8:
+        return float(levels)
+    if dtype == np.uint16:
+        return float(levels) * 257.0
+    if np.issubdtype(dtype, np.floating):
+        return float(levels) / 255.0
+    return None
+
+
+def _planes_differ(b, g, r, tol: float) -> bool:
+    """Whether B or R differs from G by more than ``tol`` anywhere (a few rows
+    first: a colour photo usually shows it there)."""
+    import cv2
+
+    def worst(x, y) -> float:
+        if x.dtype in (np.uint8, np.uint16):
+            return float(cv2.minMaxLoc(cv2.absdiff(x, y))[1])
+        with np.errstate(invalid="ignore"):
+            d = np.abs(x.astype(np.float64) - y)
+        return float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+
+    step = max(1, g.shape[0] // 16)
+    for sl in (slice(None, None, step), slice(None)):
+        if worst(b[sl], g[sl]) > tol or worst(r[sl], g[sl]) > tol:
+            return True
+    return False
+
+
+def split_image(
+    image: np.ndarray, *, tolerance_levels: float = GREY_TOLERANCE_LEVELS
+) -> tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
+    """An image array as grey or as colour planes: ``(grey, None)`` for a grey
+    image and for a colour one whose channels agree to within
+    ``tolerance_levels`` (of 255) at every pixel, ``grey`` being exactly
+    :func:`to_grey`'s; ``(None, (B, G, R))`` for a colour image (the planes
+    contiguous, in their own dtype).
+
+    Raises:
+        InputError: as :func:`to_grey`.
+    """
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] not in (3, 4) or img.dtype == object:
+        return to_grey(img), None
+    tol = _tolerance(img.dtype, tolerance_levels)
+    if tol is None or img.size == 0 or min(img.shape[:2]) < MIN_SIZE_PX:
+        return to_grey(img), None
+    if img.dtype == np.uint8:
+        b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
+        if not _planes_differ(b, g, r, tol):
+            return _grey_from_planes8(b, g, r), None
+        return None, (b, g, r)
+    planes = tuple(np.ascontiguousarray(img[..., i]) for i in range(3))
+    if not _planes_differ(*planes, tol):
+        return to_grey(img), None
+    return None, planes
+
+
+def colour_planes(
+    image: np.ndarray, *, tolerance_levels: float = GREY_TOLERANCE_LEVELS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The B, G and R planes of a colour image whose channels differ somewhere by
+    more than ``tolerance_levels`` (of 255), or None for a grey image and a
+    colour one whose channels agree (:data:`GREY_TOLERANCE_LEVELS`): those are
+    grey (:func:`split_image`)."""
+    return split_image(image, tolerance_levels=tolerance_levels)[1]
 
 
 def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:

@@ -3,11 +3,24 @@ response and the Hough search, the sub-pixel refinement (:mod:`.lines`, sampling
 :mod:`.sampling`), the fixed point that makes it independent of its start
 (:mod:`.fixed_point`), the split into two families (:mod:`.families`), the detection
 stage that strings them together (:mod:`.detection`) and the defocus correction
-(:mod:`.defocus`, stroke moments in :mod:`.profiles`). Uses ``core``.
+(:mod:`.defocus`, stroke moments in :mod:`.profiles`), and a colour photo's planes
+(:mod:`.colour`: the demosaic's green sites, the other planes' offsets from the
+lines). Uses ``core``.
 """
 
 from __future__ import annotations
 
+from .colour import (
+    ChannelOffsets,
+    ColourInput,
+    GreenPhase,
+    Magnification,
+    channel_offsets,
+    colour_view,
+    fit_magnification,
+    green_phase,
+    regreen,
+)
 from .defocus import correct_detection
 from .detection import (
     Detection,
@@ -20,18 +33,29 @@ from .detection import (
 )
 from .lines import RidgeLine, fit_points, refit_lines
 from .profiles import profile_variances
+from .sampling import signed_weights
 
 __all__ = [
+    "ChannelOffsets",
+    "ColourInput",
     "Detection",
+    "GreenPhase",
+    "Magnification",
     "RidgeLine",
     "centroid_corrected",
+    "channel_offsets",
+    "colour_view",
     "correct_detection",
     "detect_grid_lines",
     "detect_lines",
+    "fit_magnification",
     "fit_points",
+    "green_phase",
     "perpendicular_vanishing_points",
     "prior_lines",
     "profile_variances",
     "refit_lines",
+    "regreen",
     "resplit_undistorted",
+    "signed_weights",
 ]

@@ -8,7 +8,44 @@ refinement (:mod:`.settle`), so that both sample the same places the same way.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
 import numpy as np
+
+#: Whether :func:`weights` takes the ink about the straight line through the
+#: window's two ends, unclipped (:func:`signed_weights`), instead of above the
+#: brighter end, clipped at 0.
+_SIGNED: ContextVar[bool] = ContextVar("focalgrid_signed_weights", default=False)
+
+
+@contextmanager
+def signed_weights(on: bool = True) -> Iterator[None]:
+    """Within the block every profile's weights (:func:`weights`) are signed: the
+    ink about the straight line through the means of the window's two outermost
+    samples at each end, not clipped. Clipped weights keep a pedestal of the
+    noise (E[max(n, 0)] = σ/√(2π) in the ink-free tails), which pulls a centroid
+    towards its window's centre, and the brighter end as the baseline keeps a
+    brightness ramp (vignetting) in the ink; signed weights about a straight
+    baseline have neither. ``on=False`` restores the clipped weights inside."""
+    token = _SIGNED.set(bool(on))
+    try:
+        yield
+    finally:
+        _SIGNED.reset(token)
+
+
+def _signed(prof, dark, out=None):
+    """:func:`weights` about the straight line through the ends, unclipped."""
+    n = prof.shape[0]
+    lo = (prof[0] + prof[1]) / 2
+    hi = (prof[-2] + prof[-1]) / 2
+    t = ((np.arange(n, dtype=np.float32) - 0.5) / (n - 2))[:, None]
+    base = lo[None, :] + (hi - lo)[None, :] * t
+    if dark:
+        return np.subtract(base, prof, out=out)
+    return np.subtract(prof, base, out=out)
 
 
 def lattice(cur, length, alive, centre, step, extend):
@@ -140,7 +177,11 @@ def column_centroids(prof, offs, dark=False):
 
 def weights(prof, dark, out=None):
     """The profiles' baseline-subtracted weights, clipped at 0 (of the troughs
-    with ``dark``, without negating the profiles first); into ``out`` if given."""
+    with ``dark``, without negating the profiles first); into ``out`` if given.
+    Within :func:`signed_weights`: about the straight line through the ends,
+    not clipped."""
+    if _SIGNED.get():
+        return _signed(prof, dark, out=out)
     if dark:
         lvl = np.maximum((prof[0] + prof[1]) / 2, (prof[-2] + prof[-1]) / 2)
         wts = np.subtract(lvl[None, :], prof, out=out)

@@ -13,6 +13,14 @@ physical order of a real camera:
 
 Every step is skipped when its parameter is 0 / None, so ``Degradation()`` returns
 the image unchanged (as 8-bit).
+
+With ``camera`` (a :class:`.camera.CameraPipeline`) the chain goes on as a colour
+camera's: the gradient and the blur act on the render's linear light, and the
+camera's lens, sensor and ISP (:func:`.camera.camera_image`: lateral chromatic
+aberration, vignetting, a rolling shutter, a Bayer mosaic and its demosaic,
+Poisson-Gaussian noise, sharpening, JPEG) make the BGR file; the grey noise and
+JPEG of the steps above are then the camera's own (``noise_frac`` 0, no
+``jpeg_quality``).
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..core import InputError
+from .camera import CameraPipeline, camera_from_render, linear_grey
 
 
 @dataclass(frozen=True)
@@ -40,12 +49,16 @@ class Degradation:
         gradient_frac (float): relative brightness drop of the backlight across
             the frame (0.3 = the darkest corner is 30 % darker than the brightest),
             along a random direction. Defaults to 0.
+        camera (CameraPipeline | None): a colour camera's pipeline after the
+            gradient and the blur (the image is then BGR). Defaults to None (a
+            grey sensor: the steps above).
     """
 
     noise_frac: float = 0.0
     blur_px: float = 0.0
     jpeg_quality: int | None = None
     gradient_frac: float = 0.0
+    camera: CameraPipeline | None = None
 
     def __post_init__(self) -> None:
         for name in ("noise_frac", "blur_px", "gradient_frac"):
@@ -56,6 +69,11 @@ class Degradation:
             raise InputError("gradient_frac must be below 1")
         if self.jpeg_quality is not None and not 1 <= int(self.jpeg_quality) <= 100:
             raise InputError(f"JPEG quality must be in 1..100, got {self.jpeg_quality}")
+        if self.camera is not None and (self.noise_frac or self.jpeg_quality):
+            raise InputError(
+                "with a camera pipeline the noise and JPEG are the camera's "
+                "(noise_frac 0, jpeg_quality None)"
+            )
 
     def label(self) -> str:
         """A short human-readable name, e.g. ``"noise 2 % + JPEG 75"``."""
@@ -68,11 +86,18 @@ class Degradation:
             parts.append(f"noise {100 * self.noise_frac:g} %")
         if self.jpeg_quality is not None:
             parts.append(f"JPEG {int(self.jpeg_quality)}")
+        if self.camera is not None:
+            parts.append(self.camera.label())
         return " + ".join(parts) or "clean"
 
     def to_dict(self) -> dict:
-        """JSON-ready dict (the dataclass fields)."""
-        return asdict(self)
+        """JSON-ready dict (the dataclass fields; ``camera`` only when set, so
+        that a grey condition's dict, and the study's cache keys, stay as they
+        were)."""
+        out = asdict(self)
+        if self.camera is None:
+            out.pop("camera")
+        return out
 
 
 def to_grey_float(image: np.ndarray) -> np.ndarray:
@@ -112,7 +137,12 @@ def gradient_field(
 
 
 def degrade(
-    image: np.ndarray, degradation: Degradation, rng: np.random.Generator
+    image: np.ndarray,
+    degradation: Degradation,
+    rng: np.random.Generator,
+    *,
+    principal_point=None,
+    focal_px: float | None = None,
 ) -> np.ndarray:
     """Apply ``degradation`` to a clean render.
 
@@ -120,15 +150,22 @@ def degrade(
         image (ndarray (H, W) | (H, W, 3|4)): the clean render (8-bit or float
             0-255; colour is converted to grey).
         degradation (Degradation): what to apply.
-        rng (numpy.random.Generator): the source of randomness (noise and the
-            gradient's direction); seed it for reproducible trials.
+        rng (numpy.random.Generator): the source of randomness (the gradient's
+            direction, then the noise); seed it for reproducible trials.
+        principal_point (tuple | None): with a camera, the centre of its CA and
+            vignetting (px). Defaults to the image centre.
+        focal_px (float | None): with a camera, its focal length (px), for cos⁴
+            vignetting and a rolling shutter.
 
     Returns:
-        ndarray (H, W) uint8: the degraded grey image.
+        ndarray (H, W) uint8: the degraded grey image; with a camera, its BGR
+        file (uint8 or uint16).
     """
     import cv2
 
     d = degradation
+    if d.camera is not None:
+        return _camera_degrade(image, d, rng, principal_point, focal_px)
     img = to_grey_float(image)
     if d.gradient_frac > 0:
         img = img * gradient_field(
@@ -153,6 +190,25 @@ def degrade(
             raise InputError("JPEG encoding failed")
         out = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
     return out
+
+
+def _camera_degrade(image, d: Degradation, rng, principal_point, focal_px):
+    """:func:`degrade` with a camera: the gradient and the blur on the linear
+    light, then the camera's chain."""
+    import cv2
+
+    lin = linear_grey(image)
+    h, w = lin.shape
+    pp = principal_point if principal_point is not None else ((w - 1) / 2, (h - 1) / 2)
+    if d.gradient_frac > 0:
+        lin = lin * gradient_field(
+            lin.shape, d.gradient_frac, rng.uniform(0.0, 2.0 * math.pi)
+        ).astype(np.float32)
+    if d.blur_px > 0:
+        lin = cv2.GaussianBlur(
+            lin, (0, 0), d.blur_px, d.blur_px, borderType=cv2.BORDER_REFLECT
+        )
+    return camera_from_render(lin, d.camera, rng, pp=pp, f_px=focal_px, linear=True)
 
 
 def trial_rng(seed: int, *keys: int | str) -> np.random.Generator:

@@ -409,6 +409,50 @@ def render_design(
     return SyntheticImage(img, cam, segs, np.array(vps), float(design.alpha_deg))
 
 
+def design_radiance(
+    design,
+    *,
+    ca_red: float = 0.0,
+    ca_blue: float = 0.0,
+    backlight_rgb=(1.0, 1.0, 1.0),
+    roll_deg: float = 0.0,
+    plate: float = 0.9,
+    background: float = 0.05,
+    supersample: int = 4,
+) -> np.ndarray:
+    """Exact linear RGB radiance (H, W, 3) float32 of a design seen through a lens
+    with lateral CA: each channel rendered analytically
+    (:func:`render_design`, 16 bit, black strokes) through a camera whose
+    f is scaled by 1 + ca about the same principal point (a pinhole scaled about
+    its principal point is exactly the magnified image), times the backlight's
+    colour. Green is the design's own camera. Use it with a pipeline whose
+    ``ca_red = ca_blue = 0`` (the CA is in the light already)."""
+    cam = design.camera
+    chans: dict[float, np.ndarray] = {}
+    out = []
+    for a in (ca_red, 0.0, ca_blue):
+        if a not in chans:
+            ci = Camera(
+                cam.focal_length_px * (1.0 + a),
+                cam.width_px,
+                cam.height_px,
+                cam.principal_point_px,
+            )
+            im = render_design(
+                design,
+                camera=ci,
+                roll_deg=roll_deg,
+                plate=plate,
+                stroke=0.0,
+                background=background,
+                supersample=supersample,
+                bit_depth=16,
+            ).image
+            chans[a] = im.astype(np.float32) / np.float32(65535.0)
+        out.append(chans[a])
+    return np.stack(out, axis=-1) * np.asarray(backlight_rgb, np.float32)
+
+
 def checkerboard_polygons(
     rows: int, cols: int, square_mm: float, *, angle_deg: float = 90.0
 ) -> tuple[list[np.ndarray], np.ndarray]:

@@ -2,6 +2,7 @@
 typed result whose ``to_dict()`` is its section of ``report.json``."""
 
 from .beta import BetaResult, stage_beta
+from .camera import CameraResult, stage_camera
 from .claim import ClaimResult, stage_claim
 from .lens_sweep import LensResult, stage_lens
 from .noise import NoiseResult, stage_noise
@@ -9,11 +10,13 @@ from .optics import OpticsResult, stage_optics
 
 __all__ = [
     "BetaResult",
+    "CameraResult",
     "ClaimResult",
     "LensResult",
     "NoiseResult",
     "OpticsResult",
     "stage_beta",
+    "stage_camera",
     "stage_claim",
     "stage_lens",
     "stage_noise",

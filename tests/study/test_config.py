@@ -12,7 +12,7 @@ from focalgrid.study.config import full_cameras, noise_conditions, quick_cameras
 
 
 def test_stages_in_order():
-    assert STAGES == ("lens", "noise", "claim", "beta", "optics")
+    assert STAGES == ("lens", "noise", "claim", "beta", "optics", "camera")
 
 
 def test_quick_sizes():

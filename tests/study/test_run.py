@@ -94,6 +94,7 @@ def test_study_without_blender(tmp_path, verify_optics):
         render_seeds=1,
         opencv=False,
         optics_trials=2,
+        camera_trials=2,
     )
     fake = SyntheticRenderer()
     fake.verify_optics = verify_optics
@@ -123,6 +124,9 @@ def test_study_without_blender(tmp_path, verify_optics):
     assert md == format_report(saved)
     assert "## Against OpenCV" not in md and "## Noise study" in md
     assert "## Real optics" in md
+    cams = saved["camera"]["conditions"]
+    assert [c["g"]["n"] + c["g"]["failures"] for c in cams] == [2] * 4
+    assert "## Camera pipeline" in md and "fig_camera.png" in saved["figures"]
 
     # Again: every render and every Monte Carlo condition comes from the cache.
     made = fake.renders
@@ -134,5 +138,12 @@ def test_study_without_blender(tmp_path, verify_optics):
     # A subset: the other stages are kept from the previous report.
     sub = run_study(replace(cfg, stages=("claim",)), renderer=fake)
     assert sub["lens"] == again["lens"] and sub["beta"] == again["beta"]
-    assert set(sub["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
-    assert sub["optics"] == again["optics"]
+    assert set(sub["stage_runs"]) == {
+        "lens",
+        "noise",
+        "claim",
+        "beta",
+        "optics",
+        "camera",
+    }
+    assert sub["optics"] == again["optics"] and sub["camera"] == again["camera"]

@@ -1,0 +1,394 @@
+"""A colour photo, green first (issue 24; docs/colour.md).
+
+A camera's lens magnifies red, green and blue slightly differently (lateral
+chromatic aberration), so the grey image's lines, a mix of the three, sit where
+no single colour's do, and its f is biased by 0.299 a_r + 0.114 a_b (a_c the
+channel's magnification relative to green). The calibrator therefore fits one
+plane fully, green by default (:func:`load_view`): the densest in a Bayer
+mosaic, and, once re-interpolated from the sensor's own green sites
+(:func:`.grid.green_phase`, :func:`.grid.regreen`), free of the red and blue a
+demosaic like VNG mixes in. The other planes are then measured on the lines
+already found (:func:`colour_report`): each line's offset in them, fitted as a
+magnification about the principal point, gives their f, f_c = f_g (1 + a_c), and
+the lateral CA.
+
+A grey image, and a colour one whose channels agree (:func:`.core.split_image`:
+every Blender render written as RGB), takes the grey path exactly as before.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .core import to_grey
+from .grid import (
+    ColourInput,
+    Magnification,
+    RidgeLine,
+    channel_offsets,
+    colour_view,
+    fit_magnification,
+    regreen,
+)
+from .options import Channel, ImageOptions
+
+__all__ = [
+    "ColourInput",
+    "ColourReport",
+    "colour_report",
+    "joint_colour",
+    "load_view",
+    "plane_report",
+]
+
+#: The planes' order in :func:`.core.split_image` (OpenCV's BGR).
+_INDEX = {"b": 0, "g": 1, "r": 2}
+#: The sensor orders whose green sits where x + y is even (phase 0) or odd (1).
+_ORDERS = {0: ("GRBG", "GBRG"), 1: ("RGGB", "BGGR")}
+#: The larger-CA rule (green's sites not found) corrects f only when the
+#: chosen green's magnification is this many standard errors from 0.
+_RULE_SIGMAS = 3.0
+
+
+def load_view(
+    image, options: ImageOptions | None = None
+) -> tuple[np.ndarray, ColourInput | None]:
+    """The image as the grey array the stages read, and its colour planes
+    (:func:`.grid.colour_view` with the image options' channel and green sites).
+
+    A grey image, a colour one whose channels agree, or ``channel="luma"`` on a
+    grey one: :func:`.core.load_image`'s grey, bit for bit, and None. A colour
+    image: the chosen plane (``auto``: green, re-interpolated from its own sites
+    when they are found), as float32 in [0, 1], and its :class:`ColourInput`.
+
+    Raises:
+        InputError: an unreadable image or a bad option.
+    """
+    o = (options or ImageOptions()).check()
+    return colour_view(image, o.channel.value, green_sites=o.green_sites)
+
+
+@dataclass(frozen=True)
+class ColourReport:
+    """f per channel and the lateral chromatic aberration it implies.
+
+    Attributes:
+        channel (str): the plane calibrated (``g``, ``r``, ``b``, ``luma``).
+        focal_length_px_by_channel (dict[str, float]): f of r, g and b (px); the
+            calibrated plane's is the calibration's f.
+        std_px_by_channel (dict[str, float]): their σ.
+        lateral_ca (dict[str, Magnification | None]): r's and b's magnification
+            relative to green (``scale`` 0.001: 0.1 % larger), None where it
+            could not be measured.
+        corner_px (float): the distance from the principal point to the
+            farthest corner (px): a scale's shift there is scale × corner_px.
+        green_sites (dict): how green was taken (the sensor's green sites found
+            or not, the orders that put green there, what was done).
+        method (str): how the other planes were measured.
+        correction (float): a relative correction of green's f by the larger-CA
+            rule (0: none); the calibration's f is then f (1 + correction).
+        correction_std (float): its standard error.
+    """
+
+    channel: str
+    focal_length_px_by_channel: dict[str, float]
+    std_px_by_channel: dict[str, float]
+    lateral_ca: dict[str, Magnification | None]
+    corner_px: float
+    green_sites: dict = field(default_factory=dict)
+    method: str = "offsets of the other planes' strokes from the lines"
+    correction: float = 0.0
+    correction_std: float = 0.0
+
+    def to_dict(self) -> dict:
+        """The ``--json`` keys it adds (plain floats)."""
+        ca = {"reference": "g"}
+        for c, m in self.lateral_ca.items():
+            ca[c] = None if m is None else _ca_dict(m, self.corner_px)
+        return {
+            "channel": self.channel,
+            "focal_length_px_by_channel": {
+                c: _num(v) for c, v in self.focal_length_px_by_channel.items()
+            },
+            "std_px_by_channel": {
+                c: _num(v) for c, v in self.std_px_by_channel.items()
+            },
+            "lateral_ca": ca,
+            "colour": {
+                "method": self.method,
+                "green_sites": self.green_sites,
+                "correction": float(self.correction),
+                "correction_std": float(self.correction_std),
+            },
+        }
+
+    def summary(self) -> str:
+        """One line: the channel and the lateral CA (the text report)."""
+        name = {"g": "green", "r": "red", "b": "blue", "luma": "luma"}[self.channel]
+        parts = []
+        for c in ("r", "b"):
+            m = self.lateral_ca.get(c)
+            if m is None:
+                continue
+            parts.append(
+                f"{'red' if c == 'r' else 'blue'} {100 * m.scale:+.4f} % "
+                f"± {100 * m.std:.4f} ({m.scale * self.corner_px:+.2f} px at the "
+                "corner)"
+            )
+        ca = "; lateral CA vs green: " + ", ".join(parts) if parts else ""
+        return f"{name} channel{ca}"
+
+
+def _num(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _ca_dict(m: Magnification, corner_px: float) -> dict:
+    return {
+        "scale": m.scale,
+        "std": m.std,
+        "percent": 100 * m.scale,
+        "corner_px": m.scale * corner_px,
+        "shift_px": list(m.shift_px),
+        "n_lines": m.n_lines,
+        "rms_px": m.rms_px,
+    }
+
+
+def _float_plane(p: np.ndarray) -> np.ndarray:
+    return to_grey(p)
+
+
+def _green_sites(colour: ColourInput) -> dict:
+    ph = colour.phase
+    out: dict = {"searched": colour.channel == "g" and colour.green_sites}
+    if ph is not None:
+        out.update(
+            phase=ph.phase,
+            ratio=ph.ratio,
+            orders=list(_ORDERS[ph.phase]) if ph.phase is not None else None,
+        )
+    out["used"] = (
+        "green from its own sites"
+        if colour.regreened
+        else ("the demosaic's green" if colour.channel == "g" else "-")
+    )
+    return out
+
+
+def colour_report(
+    colour: ColourInput,
+    reference: np.ndarray,
+    families,
+    focal_px: float,
+    std_px: float,
+    principal_point,
+    *,
+    half_window_px: int = 6,
+) -> ColourReport:
+    """The other planes measured on the calibrated plane's fitted lines.
+
+    Args:
+        colour (ColourInput): :func:`load_view`'s planes.
+        reference (ndarray (H, W) float32): the plane the lines were fitted on.
+        families (pair of list[RidgeLine]): the lines f came from.
+        focal_px (float): the calibrated plane's f.
+        std_px (float): its σ.
+        principal_point (tuple[float, float]): px.
+        half_window_px (int): the profiles' half-length (the refinement's).
+
+    Returns:
+        ColourReport: with f_c = f (1 + a_c) for every other plane and the CA
+        relative to green.
+    """
+    lines: list[RidgeLine] = [ln for fam in families for ln in fam]
+    ch = Channel(colour.channel)
+    names = [c for c in ("r", "g", "b") if c != ch.value]
+    planes = [_float_plane(colour.planes[_INDEX[c]]) for c in names]
+    # green's sites not found: the larger-CA rule's candidates
+    rule = ch is Channel.GREEN and colour.green_sites and not colour.regreened
+    if rule:
+        g = _float_plane(colour.planes[1])
+        planes += [regreen(g, 0), regreen(g, 1)]
+        names += ["g0", "g1"]
+    off = channel_offsets(
+        reference, planes, lines, principal_point, half_window_px=half_window_px
+    )
+    mags = {
+        n: fit_magnification(off.offsets[k], off.rho, off.normal, off.counts)
+        for k, n in enumerate(names)
+    }
+    correction, corr_std, rule_note = 0.0, 0.0, None
+    if rule:
+        correction, corr_std, rule_note, mags = _larger_ca_rule(mags)
+    ref = ch.value
+    scale = {ref: 0.0, **{n: (m.scale if m else math.nan) for n, m in mags.items()}}
+    sd = {ref: 0.0, **{n: (m.std if m else math.nan) for n, m in mags.items()}}
+    f_ref = focal_px * (1.0 + correction)
+    std_ref = math.hypot(std_px * (1.0 + correction), focal_px * corr_std)
+    by, by_std = {}, {}
+    for c in ("r", "g", "b"):
+        a, sa = scale.get(c, math.nan), sd.get(c, math.nan)
+        by[c] = f_ref * (1.0 + a) if c != ref else f_ref
+        by_std[c] = math.hypot(std_ref * (1.0 + a), f_ref * sa) if c != ref else std_ref
+    ca = _relative_to_green(scale, sd, mags)
+    H, W = reference.shape
+    cx, cy = principal_point
+    corner = max(math.hypot(x - cx, y - cy) for x in (0, W - 1) for y in (0, H - 1))
+    sites = _green_sites(colour)
+    if rule_note:
+        sites["used"] = rule_note
+    return ColourReport(
+        ch.value,
+        by,
+        by_std,
+        ca,
+        float(corner),
+        sites,
+        correction=correction,
+        correction_std=corr_std,
+    )
+
+
+def _larger_ca_rule(mags: dict):
+    """Green's sites were not found (JPEG): of the two greens rebuilt from either
+    quincunx, the one farther from red and blue is the one no red or blue
+    reached (mixing channels with positive weights pulls their scales
+    together). Its magnification relative to the demosaic's green corrects f
+    when it is significant (:data:`_RULE_SIGMAS`). Returns (the relative
+    correction, its σ, the note, the magnifications relative to the corrected
+    green)."""
+    g0, g1, r, b = mags.pop("g0"), mags.pop("g1"), mags.get("r"), mags.get("b")
+    kept = "the demosaic's green (its sites not found)"
+    if g0 is None or g1 is None or r is None or b is None:
+        return 0.0, 0.0, kept, mags
+
+    def spread(g: Magnification) -> float:
+        return abs(r.scale - g.scale) + abs(b.scale - g.scale)
+
+    k, g = (0, g0) if spread(g0) >= spread(g1) else (1, g1)
+    if abs(g.scale) < _RULE_SIGMAS * g.std:
+        return 0.0, 0.0, kept, mags
+    s = 1.0 + g.scale
+    moved = {
+        n: None
+        if m is None
+        else Magnification(
+            (1.0 + m.scale) / s - 1.0, m.std, m.shift_px, m.n_lines, m.rms_px
+        )
+        for n, m in mags.items()
+    }
+    note = (
+        f"the demosaic's green scaled by {100 * g.scale:+.4f} %: the green rebuilt "
+        f"from quincunx {k} ({', '.join(_ORDERS[k])}) is farther from red and blue "
+        "(its sites not found)"
+    )
+    return g.scale, g.std, note, moved
+
+
+def _relative_to_green(scale: dict, sd: dict, mags: dict) -> dict:
+    """r's and b's scale relative to green's, from their scales relative to the
+    calibrated plane."""
+    out = {}
+    for c in ("r", "b"):
+        a_c, a_g = scale.get(c, math.nan), scale.get("g", math.nan)
+        if not (math.isfinite(a_c) and math.isfinite(a_g)):
+            out[c] = None
+            continue
+        rel = (1.0 + a_c) / (1.0 + a_g) - 1.0
+        std = math.hypot(sd.get(c, 0.0), sd.get("g", 0.0))
+        m = mags.get(c)
+        out[c] = Magnification(
+            rel,
+            std,
+            m.shift_px if m else (0.0, 0.0),
+            m.n_lines if m else 0,
+            m.rms_px if m else math.nan,
+        )
+    return out
+
+
+def plane_report(colour: ColourInput, cal, fits: dict, principal_point) -> ColourReport:
+    """A :class:`ColourReport` from every plane calibrated on its own (a
+    checkerboard's photo): ``fits`` maps r, g, b (but the calibrated one) to
+    their Calibration, or None where a plane gave none; the CA is the ratio of
+    their f to green's, its σ from both σ (taken as independent)."""
+    ref = colour.channel
+    f = {ref: float(cal.focal_length_px)}
+    sd = {ref: float(cal.std_px)}
+    for c, fit in fits.items():
+        f[c] = float(fit.focal_length_px) if fit is not None else math.nan
+        sd[c] = float(fit.std_px) if fit is not None else math.nan
+    ca = {}
+    for c in ("r", "b"):
+        if not (
+            math.isfinite(f.get(c, math.nan)) and math.isfinite(f.get("g", math.nan))
+        ):
+            ca[c] = None
+            continue
+        rel = f[c] / f["g"] - 1.0
+        std = math.hypot(sd[c], sd["g"] * f[c] / f["g"]) / f["g"]
+        n = (fits.get(c) or cal).n_lines
+        ca[c] = Magnification(rel, std, (0.0, 0.0), int(sum(n)), math.nan)
+    W, H = cal.image_size
+    cx, cy = principal_point
+    corner = max(math.hypot(x - cx, y - cy) for x in (0, W - 1) for y in (0, H - 1))
+    return ColourReport(
+        ref,
+        {c: f.get(c, math.nan) for c in ("r", "g", "b")},
+        {c: sd.get(c, math.nan) for c in ("r", "g", "b")},
+        ca,
+        float(corner),
+        _green_sites(colour),
+        method="each plane calibrated on its own (a checkerboard)",
+    )
+
+
+def joint_colour(calibrations, focal_px: float, std_px: float) -> dict | None:
+    """Several views' (or frames') colour reports fused: each channel's scale
+    relative to green, weighted by 1/σ² over the views that measured it (σ
+    scaled up by the views' scatter when that is larger, Birge's ratio), applied
+    to the joint f. None unless every view is a colour one calibrated on green.
+
+    Returns:
+        dict: ``focal_length_px_by_channel``, ``std_px_by_channel`` and
+        ``lateral_ca`` (r and b: ``scale``, ``std``, ``percent``, ``n_views``), as
+        one view's ``--json`` has them.
+    """
+    reports = [getattr(c, "colour", None) for c in calibrations]
+    if not reports or any(r is None or r.channel != "g" for r in reports):
+        return None
+    by = {"g": float(focal_px)}
+    sd = {"g": float(std_px)}
+    ca: dict = {"reference": "g"}
+    for c in ("r", "b"):
+        ms = [r.lateral_ca.get(c) for r in reports]
+        ms = [m for m in ms if m is not None and m.std > 0 and math.isfinite(m.scale)]
+        if not ms:
+            by[c] = sd[c] = None
+            ca[c] = None
+            continue
+        a = np.array([m.scale for m in ms])
+        w = 1.0 / np.array([m.std for m in ms]) ** 2
+        mean = float(np.sum(w * a) / np.sum(w))
+        std = float(1.0 / math.sqrt(np.sum(w)))
+        if len(ms) > 1:
+            chi2 = float(np.sum(w * (a - mean) ** 2))
+            std *= max(1.0, math.sqrt(chi2 / (len(ms) - 1)))
+        by[c] = focal_px * (1.0 + mean)
+        sd[c] = math.hypot(std_px * (1.0 + mean), focal_px * std)
+        ca[c] = {
+            "scale": mean,
+            "std": std,
+            "percent": 100 * mean,
+            "n_views": len(ms),
+        }
+    return {
+        "focal_length_px_by_channel": by,
+        "std_px_by_channel": sd,
+        "lateral_ca": ca,
+    }

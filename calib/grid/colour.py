@@ -1,0 +1,383 @@
+"""Colour photos: the sensor's green sites in a demosaiced image, green
+re-interpolated from its own sites, and the red and blue strokes' offsets from
+green's fitted lines (the lateral chromatic aberration).
+
+A camera's colour image is a Bayer mosaic demosaiced. Every OpenCV demosaic
+(bilinear, edge-aware, VNG) keeps each raw sample at its own site; at the other
+sites green is interpolated, from green alone (bilinear, edge-aware) or from the
+local red and blue (VNG: green = red + a smooth colour difference), which mixes
+the red and blue magnifications into green's. :func:`green_phase` finds which of
+the two quincunxes holds the raw green, and :func:`regreen` rebuilds green there
+from its own samples only.
+
+:func:`channel_offsets` samples the other planes across green's fitted lines and
+returns each line's mean offset of the stroke's centroid from the line, measured
+the same way in green itself (so that what the centroid does to any stroke
+cancels); :func:`fit_magnification` fits a magnification about the principal
+point to them, δ = a ρ + s·ν (ρ the line's signed distance from the principal
+point, ν its normal, s a shift of the plane).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import read_image, split_image, to_grey
+from .lines import RidgeLine
+from .sampling import profile_centroids, remap_response
+
+#: :func:`green_phase`'s least ratio of the two quincunxes' unexplained
+#: high-pass variance (raw sites over interpolated ones) for a decision.
+PHASE_MIN_RATIO = 1.5
+#: Its crops (px, even), four of them, at the frame's quarter points.
+PHASE_CROP_PX = 192
+
+
+def _avg4(img: np.ndarray) -> np.ndarray:
+    """The mean of each pixel's four edge neighbours (float32, reflected border)."""
+    import cv2
+
+    k = np.array([[0, 0.25, 0], [0.25, 0, 0.25], [0, 0.25, 0]], np.float32)
+    return cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
+
+
+def _parity(h: int, w: int) -> np.ndarray:
+    """(h, w) bool: x + y odd."""
+    return (np.add.outer(np.arange(h) & 1, np.arange(w) & 1) & 1).astype(bool)
+
+
+@dataclass(frozen=True)
+class GreenPhase:
+    """:func:`green_phase`'s decision.
+
+    Attributes:
+        phase (int | None): 0 when the raw green sits where x + y is even (GRBG,
+            GBRG), 1 where it is odd (RGGB, BGGR), None when undecided.
+        ratio (float): the larger quincunx's unexplained high-pass variance over
+            the smaller one's (1 for an image that was never a mosaic).
+    """
+
+    phase: int | None
+    ratio: float
+
+
+def green_phase(
+    b: np.ndarray,
+    g: np.ndarray,
+    r: np.ndarray,
+    *,
+    min_ratio: float = PHASE_MIN_RATIO,
+    crop: int = PHASE_CROP_PX,
+) -> GreenPhase:
+    """Which quincunx holds the sensor's raw green, from four crops of the planes.
+
+    At the interpolated sites green's high-pass (the pixel less the mean of its
+    four neighbours) is explained by its neighbours (bilinear, edge-aware: it is
+    their mean, or two of them) or by the red and blue high-pass at that pixel
+    (VNG); at the raw sites it is not. Per quincunx, the variance of green's
+    high-pass left after a least-squares fit on red's and blue's; the raw one has
+    the larger. Lossless images are decided (tests/calib/grid/test_colour.py);
+    JPEG's 8×8 blocks and chroma subsampling hide the difference, and the
+    detector then abstains rather than guess (``phase`` None).
+
+    Args:
+        b, g, r (ndarray (H, W)): the planes (any dtype).
+        min_ratio (float): the least ratio for a decision. Defaults to
+            :data:`PHASE_MIN_RATIO`.
+        crop (int): the crops' side (px). Defaults to :data:`PHASE_CROP_PX`.
+    """
+    H, W = g.shape
+    crop = int(min(crop, H // 2, W // 2)) & ~1
+    ys = sorted(
+        {max(0, (H // 4 - crop // 2) & ~1), max(0, (3 * H // 4 - crop // 2) & ~1)}
+    )
+    xs = sorted(
+        {max(0, (W // 4 - crop // 2) & ~1), max(0, (3 * W // 4 - crop // 2) & ~1)}
+    )
+    odd = _parity(crop, crop)
+    inner = np.zeros_like(odd)
+    inner[2:-2, 2:-2] = True
+    rows: list[list[np.ndarray]] = [[], []]
+    for y0 in ys:
+        for x0 in xs:
+            hp = []
+            for plane in (r, b, g):
+                sub = np.ascontiguousarray(plane[y0 : y0 + crop, x0 : x0 + crop])
+                sub = sub.astype(np.float32)
+                hp.append(sub - _avg4(sub))
+            stack = np.stack(hp, axis=-1)
+            for k, sel in enumerate((inner & ~odd, inner & odd)):
+                rows[k].append(stack[sel])
+    res, frac = [], []
+    for k in (0, 1):
+        a = np.concatenate(rows[k]).astype(np.float64)
+        coef = np.linalg.lstsq(a[:, :2], a[:, 2], rcond=None)[0]
+        res.append(float(np.mean((a[:, 2] - a[:, :2] @ coef) ** 2)))
+        frac.append(res[-1] / max(float(np.mean(a[:, 2] ** 2)), 1e-300))
+    if max(frac) < 0.01:  # green is red and blue everywhere: one image, no mosaic
+        return GreenPhase(None, 1.0)
+    lo, hi = min(res), max(res)
+    ratio = hi / lo if lo > 0 else (math.inf if hi > 0 else 1.0)
+    if not ratio >= min_ratio:
+        return GreenPhase(None, float(ratio))
+    return GreenPhase(0 if res[0] > res[1] else 1, float(ratio))
+
+
+def regreen(g: np.ndarray, phase: int) -> np.ndarray:
+    """Green (float32 (H, W)) with the sites off ``phase`` replaced by the mean of
+    their four neighbours, which are all raw green sites: bilinear interpolation
+    from green's own samples, so that no red or blue reaches it."""
+    g = np.asarray(g, np.float32)
+    out = _avg4(g)
+    p = int(phase)
+    out[0::2, p::2] = g[0::2, p::2]
+    out[1::2, 1 - p :: 2] = g[1::2, 1 - p :: 2]
+    return out
+
+
+#: The planes' order in :func:`.core.split_image` (OpenCV's BGR).
+_INDEX = {"b": 0, "g": 1, "r": 2}
+
+
+@dataclass(frozen=True)
+class ColourInput:
+    """What :func:`colour_view` found in a colour image.
+
+    Attributes:
+        planes (tuple): B, G, R as decoded (their own dtype).
+        channel (str): the plane calibrated (``g``, ``r``, ``b`` or ``luma``).
+        phase (GreenPhase | None): the sensor's green sites (green only).
+        regreened (bool): green was re-interpolated from its own sites.
+        green_sites (bool): green's sites were to be looked for.
+    """
+
+    planes: tuple
+    channel: str
+    phase: GreenPhase | None = None
+    regreened: bool = False
+    green_sites: bool = True
+
+    def plane(self, name: str) -> np.ndarray:
+        """The plane ``r``, ``g`` or ``b`` as float32 in [0, 1]."""
+        return to_grey(self.planes[_INDEX[name]])
+
+    def other_planes(self):
+        """(name, float32 plane) of r, g and b but the calibrated one."""
+        for c in ("r", "g", "b"):
+            if c != self.channel:
+                yield c, self.plane(c)
+
+
+def colour_view(
+    image, channel: str = "auto", *, green_sites: bool = True
+) -> tuple[np.ndarray, ColourInput | None]:
+    """The image (a path or an array) as the grey array the calibrator reads, and
+    its colour planes.
+
+    A grey image, a colour one whose channels agree (:func:`.core.split_image`),
+    or ``channel`` ``auto``/``luma`` on a grey one: :func:`.core.to_grey`'s grey,
+    bit for bit, and None. A colour image: the plane ``channel`` names (``auto``:
+    green; with ``green_sites``, green re-interpolated from the sensor's own
+    green sites when :func:`green_phase` finds them), or ``luma`` (the grey as
+    always), as float32 in [0, 1], and its :class:`ColourInput`.
+
+    Raises:
+        InputError: an unreadable image or an unknown channel.
+    """
+    from ..core import InputError
+
+    if channel not in ("auto", "luma", "r", "g", "b"):
+        raise InputError(f"channel must be r, g, b, luma or auto, got {channel!r}")
+    img = image if isinstance(image, np.ndarray) else read_image(image)
+    grey, planes = split_image(img)
+    if planes is None and channel in ("auto", "luma"):
+        return grey, None
+    if planes is None:
+        arr = np.asarray(img)
+        if arr.ndim != 3:  # one plane: every channel is the image
+            return grey, None
+        planes = tuple(np.ascontiguousarray(arr[..., i]) for i in range(3))
+    ch = "g" if channel == "auto" else channel
+    if ch == "luma":
+        return to_grey(img), ColourInput(planes, ch, green_sites=green_sites)
+    plane = to_grey(planes[_INDEX[ch]])
+    if ch != "g" or not green_sites:
+        return plane, ColourInput(planes, ch, green_sites=green_sites)
+    phase = green_phase(*planes)
+    if phase.phase is None:
+        return plane, ColourInput(planes, ch, phase)
+    return regreen(plane, phase.phase), ColourInput(planes, ch, phase, True)
+
+
+@dataclass(frozen=True)
+class ChannelOffsets:
+    """:func:`channel_offsets`: per line, the other planes' mean offsets from it.
+
+    Attributes:
+        rho (ndarray (L,)): each line's signed distance from the principal point
+            along its normal (px).
+        normal (ndarray (L, 2)): its unit normal.
+        offsets (ndarray (C, L)): per plane, the mean offset (px, along the
+            normal) of its strokes' centroids from the line, less green's own
+            measured the same way; NaN where too few profiles were measured.
+        counts (ndarray (L,)): the profiles measured per line.
+    """
+
+    rho: np.ndarray
+    normal: np.ndarray
+    offsets: np.ndarray
+    counts: np.ndarray
+
+
+def _profile_grid(lines: list[RidgeLine], every: int, principal_point):
+    """Where the profiles sit: every ``every``-th ridge point of each line, across
+    the line's normal. Returns (line index (P,), points (P, 2), normals (P, 2),
+    and each point's signed distance from the principal point along the normal
+    (P,))."""
+    ids, pts, nrm = [], [], []
+    for k, ln in enumerate(lines):
+        p = np.asarray(ln.points, float).reshape(-1, 2)[:: max(1, int(every))]
+        if len(p) < 3:
+            continue
+        pts.append(p)
+        ids.append(np.full(len(p), k))
+        nrm.append(np.repeat(ln.normal[None, :], len(p), axis=0))
+    if not pts:
+        return np.zeros(0, int), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+    pts, nrm = np.concatenate(pts), np.concatenate(nrm)
+    rho = np.einsum("ij,ij->i", pts - np.asarray(principal_point, float), nrm)
+    return np.concatenate(ids), pts, nrm, rho
+
+
+def _centroids(plane, pts, nrm, shift, offs, dark: bool):
+    """Centroids (P,) of the profiles across ``pts`` along ``nrm``, each window
+    centred at ``shift`` (P,) px from the point; NaN where it failed."""
+    o = offs[:, None] + shift[None, :]
+    mx = (pts[None, :, 0] + o * nrm[None, :, 0]).astype(np.float32)
+    my = (pts[None, :, 1] + o * nrm[None, :, 1]).astype(np.float32)
+    prof = remap_response(plane, mx, my)
+    _, _, ok, c = profile_centroids(prof, offs, dark)
+    return np.where(ok, shift + c, np.nan)
+
+
+def channel_offsets(
+    green: np.ndarray,
+    planes: list[np.ndarray],
+    lines: list[RidgeLine],
+    principal_point,
+    *,
+    half_window_px: int = 6,
+    every: int = 2,
+    dark: bool = True,
+) -> ChannelOffsets:
+    """The other ``planes``' strokes' offsets from green's fitted ``lines``.
+
+    Profiles across each line at every ``every``-th of its ridge points (the
+    clipped-weight centroid of :func:`.sampling.profile_centroids`, as the
+    refinement's), sampled a second time centred on the first centroid; the same
+    in ``green`` at the same places. A line's offset is the median over its
+    profiles of (plane − green): the centroid's own pull towards its window's
+    centre, the crossings' and the pixel lattice's effects are the same in every
+    plane and cancel. Its ρ is the mean of its profiles' (curved, distorted
+    strokes: each point's own distance from the principal point).
+
+    Args:
+        green (ndarray (H, W) float32): the plane the lines were fitted on.
+        planes (list of ndarray (H, W) float32): the other planes, same scale.
+        lines (list[RidgeLine]): green's fitted lines (both families).
+        principal_point (tuple[float, float]): px.
+        half_window_px (int): the profiles' half-length. Defaults to 6.
+        every (int): every this many ridge points (2 px apart). Defaults to 2.
+        dark (bool): dark strokes. Defaults to True.
+    """
+    h = int(half_window_px)
+    offs = np.arange(-h, h + 1, dtype=np.float32)
+    ids, pts, nrm, rho_p = _profile_grid(lines, every, principal_point)
+    L = len(lines)
+    normals = np.array([ln.normal for ln in lines], float).reshape(L, 2)
+    out = np.full((len(planes), L), np.nan)
+    counts = np.bincount(ids, minlength=L) if len(ids) else np.zeros(L, int)
+    rho = np.bincount(ids, rho_p, minlength=L) / np.maximum(counts, 1)
+    if len(ids) == 0:
+        return ChannelOffsets(rho, normals, out, counts)
+    zero = np.zeros(len(ids))
+    lim = h - 1.0
+
+    def centred(plane):
+        c1 = _centroids(plane, pts, nrm, zero, offs, dark)
+        c1 = np.clip(np.nan_to_num(c1), -lim, lim)
+        return _centroids(plane, pts, nrm, c1, offs, dark)
+
+    cg = centred(green)
+    order = np.argsort(ids, kind="stable")
+    bounds = np.searchsorted(ids[order], np.arange(L + 1))
+    for c, plane in enumerate(planes):
+        d = (centred(plane) - cg)[order]
+        for k in range(L):
+            v = d[bounds[k] : bounds[k + 1]]
+            v = v[np.isfinite(v)]
+            if len(v) >= 5:
+                out[c, k] = float(np.median(v))
+    return ChannelOffsets(rho, normals, out, counts)
+
+
+@dataclass(frozen=True)
+class Magnification:
+    """:func:`fit_magnification`: a plane's scale about the principal point
+    relative to green's, δ = a ρ + s·ν.
+
+    Attributes:
+        scale (float): a (0.001: the plane is 0.1 % larger than green).
+        std (float): its standard error (from the lines' scatter about the fit).
+        shift_px (tuple[float, float]): s, the plane's shift (px).
+        n_lines (int): lines used.
+        rms_px (float): the lines' RMS residual about the fit (px).
+    """
+
+    scale: float
+    std: float
+    shift_px: tuple[float, float]
+    n_lines: int
+    rms_px: float
+
+
+def fit_magnification(
+    offsets: np.ndarray, rho: np.ndarray, normal: np.ndarray, counts: np.ndarray
+) -> Magnification | None:
+    """The least-squares fit δ_k = a ρ_k + s·ν_k of one plane's line offsets,
+    weighted by the lines' profile counts, with 3.5-robust-σ rejection; None
+    with fewer than 6 lines. σ(a) is the fit's standard error from the lines'
+    residual scatter (a line's offset carries the errors of its whole stroke,
+    which this scatter sees)."""
+    ok = np.isfinite(offsets) & (counts > 0)
+    if ok.sum() < 6:
+        return None
+    A = np.column_stack([rho, normal[:, 0], normal[:, 1]])
+    w = np.sqrt(counts.astype(float))
+    keep = ok.copy()
+    for _ in range(4):
+        Aw, yw = A[keep] * w[keep, None], offsets[keep] * w[keep]
+        coef = np.linalg.lstsq(Aw, yw, rcond=None)[0]
+        res = offsets - A @ coef
+        mad = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-9
+        new = ok & (np.abs(res) <= 3.5 * mad)
+        if new.sum() < 6 or np.array_equal(new, keep):
+            break
+        keep = new
+    Aw, yw = A[keep] * w[keep, None], offsets[keep] * w[keep]
+    coef = np.linalg.lstsq(Aw, yw, rcond=None)[0]
+    r = yw - Aw @ coef
+    dof = int(keep.sum()) - 3
+    s2 = float(r @ r) / max(dof, 1)
+    cov = s2 * np.linalg.pinv(Aw.T @ Aw)
+    rms = float(np.sqrt(np.mean((offsets[keep] - A[keep] @ coef) ** 2)))
+    return Magnification(
+        float(coef[0]),
+        float(math.sqrt(max(cov[0, 0], 0.0))),
+        (float(coef[1]), float(coef[2])),
+        int(keep.sum()),
+        rms,
+    )
