@@ -15,8 +15,15 @@ decoding. Every time is measured twice: wall clock (time.perf_counter) and the
 worker's CPU time (time.process_time); on a shared machine the wall time grows
 with the load, the CPU time much less, so the two side by side show the load.
 
+With ``--colour`` the stills are colour photos instead (a camera pipeline of
+calib/synth/camera.py: lateral CA, a Bayer mosaic and its demosaic, noise; PNG
+and JPEG; and the same scene as a grey image written as RGB), no videos, and the
+result goes to benchmarks/colour_speed.{json,md}: "before" calibrates a colour
+photo on its luma (today's colour still), "after" on green with the other
+planes measured on its lines (issue 24's budget: at most 20 % slower).
+
 Usage: .venv/bin/python scripts/bench_speed.py [--rounds N] [--frames N]
-    [--still WxH=PATH ...] [--out DIR]
+    [--still WxH=PATH ...] [--out DIR] [--colour]
 """
 
 from __future__ import annotations
@@ -139,6 +146,77 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
         stills[f"{w}x{h} synthetic"] = paths[0]
         videos[f"{w}x{h}"] = paths
     return stills, videos, alpha
+
+
+def _colour_stills(tmp: Path) -> tuple[dict, float]:
+    """Colour photos of the optimal design at 1920x1080 and 3840x2160 through a
+    camera pipeline (lateral CA, an RGGB mosaic demosaiced edge-aware, 20 000 e-
+    full well; PNG, and JPEG 90 with VNG), and the first as a grey image written
+    as RGB (equal channels: the grey path)."""
+    import cv2
+    import numpy as np
+
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern import DesignParams, design_pattern
+    from focalgrid.calib.synth import CameraPipeline, camera_image, design_radiance
+
+    stills, alpha = {}, None
+    for w, h in SIZES[1:]:
+        cam = Camera(35 / 36 * w, w, h)
+        d = design_pattern(DesignParams(camera=cam))
+        alpha = d.alpha_deg
+        rgb = design_radiance(
+            d, ca_red=0.0012, ca_blue=-0.001, roll_deg=1.0, supersample=2
+        )
+        for name, kw in (
+            ("PNG, edge-aware", {"demosaic": "ea"}),
+            ("JPEG 90, VNG", {"demosaic": "vng", "jpeg_quality": 90}),
+        ):
+            p = CameraPipeline(
+                bayer="RGGB", full_well_e=20000.0, read_noise_e=3.0, **kw
+            )
+            bgr = camera_image(
+                rgb, p, np.random.default_rng(0), pp=cam.principal_point_px
+            )
+            path = tmp / f"colour_{w}x{h}_{kw['demosaic']}.png"
+            cv2.imwrite(str(path), bgr)
+            stills[f"{w}x{h} colour, {name}"] = str(path)
+            if kw["demosaic"] == "ea":
+                grey = cv2.cvtColor(
+                    cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR
+                )
+                gp = tmp / f"grey_rgb_{w}x{h}.png"
+                cv2.imwrite(str(gp), grey)
+                stills[f"{w}x{h} grey written as RGB"] = str(gp)
+    return stills, alpha
+
+
+def _colour_table(res: dict, stills: dict) -> list[str]:
+    """The colour stills' rows: CPU before (luma) and after (green and the other
+    planes), their ratio, f and how far green's f is from luma's."""
+    lines = [
+        "## One colour still: calibrate() before (luma) and after (green first)",
+        "",
+        "| image | CPU before (ms) | CPU after (ms) | after / before | wall before "
+        "(ms) | wall after (ms) | f before (px) | f after (px) | sigma after (px) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in stills:
+        b, a = res["before"][name], res["after"][name]
+        ratio = _med(a["cpu"]) / _med(b["cpu"])
+        res["rows"].append(
+            {
+                "image": name,
+                "cpu_ratio": ratio,
+                "cpu_before_s": _med(b["cpu"]),
+                "cpu_after_s": _med(a["cpu"]),
+            }
+        )
+        lines.append(
+            f"| {name} | {_ms(b, 'cpu')} | {_ms(a, 'cpu')} | {ratio:.3f} | {_ms(b)} | "
+            f"{_ms(a)} | {b['f']:.4f} | {a['f']:.4f} | {a['std']:.4f} |"
+        )
+    return lines
 
 
 def _med(v) -> float:
@@ -298,6 +376,11 @@ def main() -> None:
         default=None,
         help="the commit to time as 'before' (default: git merge-base HEAD main)",
     )
+    ap.add_argument(
+        "--colour",
+        action="store_true",
+        help="colour stills only (luma before, green after): colour_speed.{json,md}",
+    )
     args = ap.parse_args()
     if args.rounds < 1 or args.frames < 1:
         ap.error("--rounds and --frames must be at least 1")
@@ -324,7 +407,10 @@ def main() -> None:
         new_path = tmp / "after"
         new_path.mkdir()
         (new_path / "focalgrid").symlink_to(ROOT)
-        stills, videos, alpha = _frames(tmp, args.frames)
+        if args.colour:
+            (stills, alpha), videos = _colour_stills(tmp), {}
+        else:
+            stills, videos, alpha = _frames(tmp, args.frames)
         for spec in args.still:
             name, path = spec.split("=", 1)
             stills[name] = path
@@ -389,15 +475,22 @@ def main() -> None:
             else ""
         ),
         "",
-        *_still_table(res, stills),
-        "",
-        *_video_table(res, videos, args.frames),
-        "",
-        *_steady_table(res, videos),
     ]
+    if args.colour:
+        lines[0] = "# colour still speed (scripts/bench_speed.py --colour)"
+        lines += _colour_table(res, stills)
+    else:
+        lines += [
+            *_still_table(res, stills),
+            "",
+            *_video_table(res, videos, args.frames),
+            "",
+            *_steady_table(res, videos),
+        ]
     out = Path(args.out)
-    (out / "speed.json").write_text(json.dumps(res, indent=2) + "\n")
-    (out / "speed.md").write_text("\n".join(lines) + "\n")
+    stem = "colour_speed" if args.colour else "speed"
+    (out / f"{stem}.json").write_text(json.dumps(res, indent=2) + "\n")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -91,32 +91,43 @@ def green_phase(
     """
     H, W = g.shape
     crop = int(min(crop, H // 2, W // 2)) & ~1
-    ys = sorted(
-        {max(0, (H // 4 - crop // 2) & ~1), max(0, (3 * H // 4 - crop // 2) & ~1)}
-    )
-    xs = sorted(
-        {max(0, (W // 4 - crop // 2) & ~1), max(0, (3 * W // 4 - crop // 2) & ~1)}
-    )
-    odd = _parity(crop, crop)
-    inner = np.zeros_like(odd)
-    inner[2:-2, 2:-2] = True
-    rows: list[list[np.ndarray]] = [[], []]
-    for y0 in ys:
-        for x0 in xs:
+    ys = {max(0, (H // 4 - crop // 2) & ~1), max(0, (3 * H // 4 - crop // 2) & ~1)}
+    xs = {max(0, (W // 4 - crop // 2) & ~1), max(0, (3 * W // 4 - crop // 2) & ~1)}
+    # per quincunx the normal equations of hp(G) ~ hp(R), hp(B): sums of the
+    # products (the crops' 2 px borders left out)
+    sums = np.zeros((2, 6))
+    for y0 in sorted(ys):
+        for x0 in sorted(xs):
             hp = []
             for plane in (r, b, g):
-                sub = np.ascontiguousarray(plane[y0 : y0 + crop, x0 : x0 + crop])
-                sub = sub.astype(np.float32)
-                hp.append(sub - _avg4(sub))
-            stack = np.stack(hp, axis=-1)
-            for k, sel in enumerate((inner & ~odd, inner & odd)):
-                rows[k].append(stack[sel])
+                sub = plane[y0 : y0 + crop, x0 : x0 + crop].astype(np.float32)
+                hp.append((sub - _avg4(sub))[2:-2, 2:-2])
+            for k in (0, 1):  # k: x + y parity (the crops start at even offsets)
+                sites = [
+                    np.concatenate(
+                        [h[0::2, k::2].ravel(), h[1::2, 1 - k :: 2].ravel()]
+                    ).astype(np.float64)
+                    for h in hp
+                ]
+                hr, hb, hg = sites
+                # (ufunc sums, not BLAS: no threads, the same bits everywhere)
+                sums[k] += [
+                    np.sum(hr * hr),
+                    np.sum(hr * hb),
+                    np.sum(hb * hb),
+                    np.sum(hr * hg),
+                    np.sum(hb * hg),
+                    np.sum(hg * hg),
+                ]
     res, frac = [], []
     for k in (0, 1):
-        a = np.concatenate(rows[k]).astype(np.float64)
-        coef = np.linalg.lstsq(a[:, :2], a[:, 2], rcond=None)[0]
-        res.append(float(np.mean((a[:, 2] - a[:, :2] @ coef) ** 2)))
-        frac.append(res[-1] / max(float(np.mean(a[:, 2] ** 2)), 1e-300))
+        rr, rb, bb, rg, bg, gg = sums[k]
+        A = np.array([[rr, rb], [rb, bb]])
+        v = np.array([rg, bg])
+        coef = np.linalg.lstsq(A, v, rcond=None)[0]
+        unexplained = max(gg - float(coef @ v), 0.0)  # the residual's sum of squares
+        res.append(unexplained)
+        frac.append(unexplained / max(gg, 1e-300))
     if max(frac) < 0.01:  # green is red and blue everywhere: one image, no mosaic
         return GreenPhase(None, 1.0)
     lo, hi = min(res), max(res)
