@@ -248,12 +248,17 @@ class ImageOptions:
             Defaults to True.
         ridge_weights (RidgeWeights | str): the grid detection's ridge weights.
             Defaults to ``clipped`` (as always).
+        undo_sharpening (bool): on an image the defocus correction corrects, look
+            for a camera's unsharp mask on the strokes and undo it first
+            (:mod:`.grid.unsharp`; grey images too: an image without one is
+            corrected as before). Defaults to True.
     """
 
     channel: Channel | str = Channel.AUTO
     green_sites: bool = True
     lateral_ca: bool = True
     ridge_weights: RidgeWeights | str = RidgeWeights.CLIPPED
+    undo_sharpening: bool = True
 
     def check(self) -> ImageOptions:
         """The options validated: the enums as enums.

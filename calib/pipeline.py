@@ -152,7 +152,7 @@ def _calibrate_lines(
     if o.detection.defocus_correction and _pinhole_grid(o):
         from .grid import correct_detection
 
-        det = correct_detection(grey, det)
+        det = correct_detection(grey, det, undo_sharpening=o.image.undo_sharpening)
     for k, lines in enumerate(det.families):
         if len(lines) < 3:
             raise PatternNotFoundError(
@@ -231,6 +231,7 @@ def _calibrate_lines(
         _result(o, sol, fams, rejected, distortion, lens.source, budget, tilt, (W, H)),
         detected_segments=detected,
         detected_family_sizes=(len(det.families[0]), len(det.families[1])),
+        unsharp_mask=(det.refine or {}).get("unsharp_mask"),
     )
     return _measured_colour(cal, colour, grey, fams, det, o)
 

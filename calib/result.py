@@ -92,6 +92,9 @@ class Calibration:
             lateral chromatic aberration (:mod:`.colour`); None for a grey image
             (and one whose channels agree), whose ``to_dict()`` is then as it
             always was.
+        unsharp_mask (dict | None): the camera's unsharp mask the defocus
+            correction found and undid (:mod:`.grid.unsharp`: ``sigma_px``,
+            ``amount``, ``variance_px2``), None when there was none.
     """
 
     focal_length_px: float
@@ -137,6 +140,7 @@ class Calibration:
         default=None, repr=False, compare=False
     )
     colour: ColourReport | None = field(default=None, repr=False, compare=False)
+    unsharp_mask: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -206,6 +210,8 @@ class Calibration:
             out["focal_length_mm"] = float(self.focal_length_mm)
         if self.colour is not None:
             out.update(self.colour.to_dict())
+        if self.unsharp_mask is not None:
+            out["unsharp_mask_undone"] = dict(self.unsharp_mask)
         return out
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core import srgb_to_linear
 from .lines import RidgeLine, refit_lines
-from .profiles import profile_variances
+from .profiles import crossing_midpoints, profile_variances
 
 #: Profiles whose blur shifts the ridge by less than this (px) everywhere are
 #: left alone (sharp images stay bit for bit as they were).
@@ -84,35 +84,6 @@ def _design_rows(pts: np.ndarray, origin: np.ndarray, scale: float) -> np.ndarra
     return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
 
 
-def _midpoints(lines: list[RidgeLine], others: list[RidgeLine], per_line: int):
-    """Midpoints between consecutive crossings of each of ``lines`` with the
-    ``others`` (all lines at once), about ``per_line`` of them per line, evenly
-    spread along it.
-
-    Returns:
-        tuple: the lines' indices (n,), and the crossings' positions t0 < t1 (n,)
-        along the line from its first end.
-    """
-    if not lines or not others:
-        return np.zeros(0, int), np.zeros(0), np.zeros(0)
-    d = np.array([ln.direction for ln in lines])
-    a = np.array([ln.extent[0] for ln in lines])
-    length = np.hypot(*(np.array([ln.extent[1] for ln in lines]) - a).T)
-    e = np.array([ln.direction for ln in others])
-    w = np.array([ln.midpoint for ln in others])[None] - a[:, None]
-    den = d[:, :1] * e[None, :, 1] - d[:, 1:] * e[None, :, 0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / den
-    t[~((np.abs(den) > 1e-9) & (t > 0) & (t < length[:, None]))] = np.nan
-    t = np.sort(t, axis=1)  # the crossings first, NaN last
-    pairs = np.isfinite(t).sum(axis=1) - 1  # consecutive pairs on each line
-    step = np.maximum(1, pairs // per_line)
-    j = np.arange(t.shape[1] - 1)
-    pick = (j < pairs[:, None]) & (j % step[:, None] == 0)
-    rows, cols = np.nonzero(pick)
-    return rows, t[rows, cols], t[rows, cols + 1]
-
-
 def profile_samples(
     image: np.ndarray,
     families,
@@ -143,7 +114,7 @@ def profile_samples(
     cen, dirs, half = [], [], []
     for k in (0, 1):
         lines = families[k][::every_line]
-        rows, t0, t1 = _midpoints(lines, families[1 - k], per_line)
+        rows, t0, t1 = crossing_midpoints(lines, families[1 - k], per_line)
         wide = 0.45 * (t1 - t0) >= 4
         rows, t0, t1 = rows[wide], t0[wide], t1[wide]
         d = np.array([ln.direction for ln in lines]).reshape(-1, 2)[rows]
@@ -307,7 +278,13 @@ def _keep_width(new: RidgeLine | None, old: RidgeLine) -> RidgeLine:
     return replace(new, width_px=old.width_px, width_slope=old.width_slope)
 
 
-def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = None):
+def correct_detection(
+    grey: np.ndarray,
+    det,
+    *,
+    half_window_px: int | None = None,
+    undo_sharpening: bool = True,
+):
     """The grid's lines with the defocus shift removed, or ``det`` itself when the
     measured shift stays under :data:`MIN_SHIFT_PX` (a sharp image), or when the
     screen (:func:`blur_varies`) finds no blur varying at all, which on a sharp
@@ -320,12 +297,22 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     of ``half_window_px`` (default: :func:`_refine_window`), and then
     corrected (:func:`defocus_corrected`).
 
+    A camera's unsharp mask (``undo_sharpening``) is looked for on the strokes
+    of an image that is to be corrected (:func:`.unsharp.estimate_unsharp`) and,
+    when found, undone before the measurement and the refit
+    (:func:`.unsharp.undo_unsharp`): its negative lobes move the clipped
+    centroid by an amount the σ² field does not predict. An image without one
+    is corrected exactly as before.
+
     Args:
         grey (ndarray (H, W) float32): the image as loaded (sRGB-encoded, [0, 1]).
         det (Detection): the detection of :func:`.detection.detect_grid_lines`.
+        undo_sharpening (bool): look for an unsharp mask and undo it. Defaults
+            to True.
 
     Returns:
-        Detection: with corrected families (``rejected`` and the rest kept).
+        Detection: with corrected families (``rejected`` and the rest kept; with
+        an unsharp mask undone, ``refine["unsharp_mask"]`` says which).
     """
     from . import lines as ln
 
@@ -334,6 +321,14 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
     field = blur_field(grey, det.families, srgb=True)
     if field is None or max_shift_px(det.families, field) < MIN_SHIFT_PX:
         return det
+    mask = None
+    if undo_sharpening:
+        from .unsharp import estimate_unsharp, undo_unsharp
+
+        mask = estimate_unsharp(grey, det.families)
+        if mask is not None:
+            grey = undo_unsharp(grey, mask)
+            field = blur_field(grey, det.families, srgb=True) or field
     linear = srgb_decoded(grey)
     fams = list(det.families)
     sizes = [len(f) for f in fams]
@@ -362,4 +357,7 @@ def correct_detection(grey: np.ndarray, det, *, half_window_px: int | None = Non
         ],
     ]
     field = blur_field(linear, refined) or field
-    return replace(det, families=defocus_corrected(refined, field))
+    out = replace(det, families=defocus_corrected(refined, field))
+    if mask is not None:
+        out = replace(out, refine={**r, "unsharp_mask": mask.to_dict()})
+    return out

@@ -94,3 +94,32 @@ def profile_variances(
     if with_ink:
         return var, tot * (2 * half / (S - 1))
     return var
+
+
+def crossing_midpoints(lines, others, per_line: int):
+    """Midpoints between consecutive crossings of each of ``lines`` with the
+    ``others`` (all lines at once), about ``per_line`` of them per line, evenly
+    spread along it.
+
+    Returns:
+        tuple: the lines' indices (n,), and the crossings' positions t0 < t1 (n,)
+        along the line from its first end.
+    """
+    if not lines or not others:
+        return np.zeros(0, int), np.zeros(0), np.zeros(0)
+    d = np.array([ln.direction for ln in lines])
+    a = np.array([ln.extent[0] for ln in lines])
+    length = np.hypot(*(np.array([ln.extent[1] for ln in lines]) - a).T)
+    e = np.array([ln.direction for ln in others])
+    w = np.array([ln.midpoint for ln in others])[None] - a[:, None]
+    den = d[:, :1] * e[None, :, 1] - d[:, 1:] * e[None, :, 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / den
+    t[~((np.abs(den) > 1e-9) & (t > 0) & (t < length[:, None]))] = np.nan
+    t = np.sort(t, axis=1)  # the crossings first, NaN last
+    pairs = np.isfinite(t).sum(axis=1) - 1  # consecutive pairs on each line
+    step = np.maximum(1, pairs // per_line)
+    j = np.arange(t.shape[1] - 1)
+    pick = (j < pairs[:, None]) & (j % step[:, None] == 0)
+    rows, cols = np.nonzero(pick)
+    return rows, t[rows, cols], t[rows, cols + 1]

@@ -144,7 +144,7 @@ def test_screen_passes_a_blur_gradient_and_then_changes_nothing(defocused, monke
 
 def _midpoints_one_by_one(families, per_line):
     """The profile positions line by line, crossing by crossing (the loop that
-    :func:`.defocus._midpoints` vectorises)."""
+    :func:`.profiles.crossing_midpoints` vectorises)."""
     out = []
     for k in (0, 1):
         for line in families[k]:
