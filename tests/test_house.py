@@ -39,7 +39,7 @@ CALIB_ALLOWED = {
     "synth": {"core", "camera", "grid", "estimate", "pattern", "synth"},
 }
 #: calib's top stages (modules directly in calib/): they may use every room.
-CALIB_STAGES = ("pipeline", "photo", "video", "overlay")
+CALIB_STAGES = ("pipeline", "colour", "photo", "video", "overlay")
 
 #: A function this long or longer (docstring not counted) is to be split into
 #: named steps.

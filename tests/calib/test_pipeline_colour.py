@@ -146,3 +146,27 @@ def test_channels_and_f_per_channel():
         abs(r.colour.lateral_ca["r"].scale - A_R)
         <= 0.05 * A_R + 4 * r.colour.lateral_ca["r"].std
     )
+
+
+def test_the_shared_real_photos_are_grey_and_take_the_grey_path():
+    """OpenCV's sample photos (../shared/data/opencv-left) are one-plane JPEGs:
+    the colour path leaves them, and their three-plane copies, to the grey path."""
+    from pathlib import Path
+
+    from focalgrid.calib.core import read_image
+    from focalgrid.calib.grid import colour_view
+
+    photos = sorted(
+        (Path(__file__).resolve().parents[2].parent / "shared/data/opencv-left").glob(
+            "left*.jpg"
+        )
+    )
+    if not photos:
+        pytest.skip("the shared photos are not here")
+    for p in photos:
+        img = read_image(p)
+        assert img.ndim == 2
+        grey, colour = colour_view(p)
+        assert colour is None and np.array_equal(grey, to_grey(img))
+        bgr = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+        assert colour_view(bgr)[1] is None

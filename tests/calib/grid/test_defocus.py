@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 from mcstats import coverage_bounds, mean_bound
 
-from focalgrid.calib import CalibrationOptions, DetectionOptions, calibrate
+from focalgrid.calib import (
+    CalibrationOptions,
+    DetectionOptions,
+    ImageOptions,
+    calibrate,
+)
 from focalgrid.calib.camera.model import blender_intrinsics
 from focalgrid.calib.core.imageio import linear_to_srgb8, srgb_to_linear
 from focalgrid.calib.grid import defocus
@@ -244,3 +249,84 @@ def test_f_under_depth_of_field_is_unbiased_and_covered(defocused):
     assert abs(np.mean(z[True])) < bound + 0.4
     lo, hi = coverage_bounds(trials)
     assert lo <= inside / trials <= hi
+
+
+def _sharpen8(img8, sigma, amount):
+    """A camera's unsharp mask on the 8-bit sRGB-encoded image."""
+    import cv2
+
+    v = img8.astype(np.float32) / 255.0
+    b = cv2.GaussianBlur(v, (0, 0), sigma, sigma, borderType=cv2.BORDER_REFLECT)
+    return np.clip(np.rint((v + amount * (v - b)) * 255.0), 0, 255).astype(np.uint8)
+
+
+def test_an_unsharp_mask_is_undone_exactly():
+    from focalgrid.calib.grid.unsharp import UnsharpMask, undo_unsharp
+
+    rng = np.random.default_rng(0)
+    p = rng.random((80, 120)).astype(np.float32)
+    import cv2
+
+    for s, a in ((1.0, 0.5), (1.5, 1.0)):
+        q = p + a * (
+            p - cv2.GaussianBlur(p, (0, 0), s, s, borderType=cv2.BORDER_REFLECT)
+        )
+        back = undo_unsharp(q, UnsharpMask(s, a, 0, 0.0))
+        assert np.abs(back - p).max() < 1e-4
+
+
+def test_the_mask_is_found_on_a_defocused_render(defocused):
+    """f/2.8, noise-free: the mask's variance a σ² is found within 15 % (σ and a
+    less well: to first order a mask acts on a blurred profile through a σ²
+    alone), and an unsharpened render has none, so it is corrected exactly as
+    before."""
+    from focalgrid.calib.grid.unsharp import estimate_unsharp
+
+    _, _, (mean, _) = defocused
+    g8 = linear_to_srgb8(mean)
+    grey = g8.astype(np.float32) / 255.0
+    det = detect_grid_lines(grey)
+    assert estimate_unsharp(grey, det.families) is None
+    a = correct_detection(grey, det)
+    b = correct_detection(grey, det, undo_sharpening=False)
+    for fa, fb in zip(a.families, b.families, strict=True):
+        for x, y in zip(fa, fb, strict=True):
+            assert np.array_equal(x.points, y.points)
+    assert "unsharp_mask" not in (a.refine or {})
+    for s, amt in ((1.25, 0.75), (1.5, 1.0)):
+        q = _sharpen8(g8, s, amt).astype(np.float32) / 255.0
+        m = estimate_unsharp(q, detect_grid_lines(q).families)
+        assert m is not None and m.variance_px2 == pytest.approx(amt * s * s, rel=0.15)
+
+
+@pytest.mark.slow
+def test_sharpening_with_depth_of_field_does_not_bias_f(defocused):
+    """Seeded Monte Carlo, f/2.8 on the default design (1920x1080, a path
+    tracer's noise at 256 rays, where the mask's bias stands well above the
+    noise: benchmarks/sharpen.md), an unsharp mask of σ 1.25 px and amount 0.75
+    on the 8-bit sRGB image. Without undoing it the mean z is beyond what the
+    trials allow for an unbiased f; with it |mean z| is within the issue's 0.5
+    plus the trials' tolerance (mcstats.mean_bound of their spread)."""
+    design, _, (mean, second) = defocused
+    f = design.camera.focal_length_px
+    trials = 20
+    z = {False: [], True: []}
+    for seed in range(trials):
+        img = path_traced(
+            mean, second, samples=256, rng=np.random.default_rng([28, 256, seed])
+        )
+        q = _sharpen8(img, 1.25, 0.75)
+        for undo in (False, True):
+            cal = calibrate(
+                q,
+                CalibrationOptions(
+                    angle_deg=design.alpha_deg,
+                    principal_point=design.camera.principal_point_px,
+                    image=ImageOptions(undo_sharpening=undo),
+                ),
+            )
+            z[undo].append((cal.focal_length_px - f) / cal.std_px)
+            assert (cal.unsharp_mask is not None) == undo
+    off, on = np.array(z[False]), np.array(z[True])
+    assert off.mean() > mean_bound(trials, off.std(ddof=1))  # the bias is there
+    assert abs(on.mean()) <= 0.5 + mean_bound(trials, on.std(ddof=1)), on.mean()
