@@ -31,6 +31,7 @@ from .grid import (
     channel_offsets,
     colour_view,
     fit_magnification,
+    mean_of_four,
     regreen,
 )
 from .options import Channel, ImageOptions
@@ -212,8 +213,10 @@ def colour_report(
     # green's sites not found: the larger-CA rule's candidates
     rule = ch is Channel.GREEN and colour.green_sites and not colour.regreened
     if rule:
-        g = _float_plane(colour.planes[1])
-        planes += [regreen(g, 0), regreen(g, 1)]
+        # (the reference is the demosaic's green itself: its mean of four once)
+        g = np.asarray(reference, np.float32)
+        mean4 = mean_of_four(g)
+        planes += [regreen(g, 0, avg4=mean4), regreen(g, 1, avg4=mean4)]
         names += ["g0", "g1"]
     off = channel_offsets(
         reference, planes, lines, principal_point, half_window_px=half_window_px

@@ -19,6 +19,7 @@ from .colour import (
     colour_view,
     fit_magnification,
     green_phase,
+    mean_of_four,
     regreen,
 )
 from .defocus import correct_detection
@@ -51,6 +52,7 @@ __all__ = [
     "fit_magnification",
     "fit_points",
     "green_phase",
+    "mean_of_four",
     "perpendicular_vanishing_points",
     "prior_lines",
     "profile_variances",

@@ -36,7 +36,7 @@ PHASE_MIN_RATIO = 1.5
 PHASE_CROP_PX = 192
 
 
-def _avg4(img: np.ndarray) -> np.ndarray:
+def mean_of_four(img: np.ndarray) -> np.ndarray:
     """The mean of each pixel's four edge neighbours (float32, reflected border)."""
     import cv2
 
@@ -101,7 +101,7 @@ def green_phase(
             hp = []
             for plane in (r, b, g):
                 sub = plane[y0 : y0 + crop, x0 : x0 + crop].astype(np.float32)
-                hp.append((sub - _avg4(sub))[2:-2, 2:-2])
+                hp.append((sub - mean_of_four(sub))[2:-2, 2:-2])
             for k in (0, 1):  # k: x + y parity (the crops start at even offsets)
                 sites = [
                     np.concatenate(
@@ -137,12 +137,13 @@ def green_phase(
     return GreenPhase(0 if res[0] > res[1] else 1, float(ratio))
 
 
-def regreen(g: np.ndarray, phase: int) -> np.ndarray:
+def regreen(g: np.ndarray, phase: int, *, avg4: np.ndarray | None = None) -> np.ndarray:
     """Green (float32 (H, W)) with the sites off ``phase`` replaced by the mean of
     their four neighbours, which are all raw green sites: bilinear interpolation
-    from green's own samples, so that no red or blue reaches it."""
+    from green's own samples, so that no red or blue reaches it (``avg4``: that
+    mean, if the caller has it)."""
     g = np.asarray(g, np.float32)
-    out = _avg4(g)
+    out = mean_of_four(g) if avg4 is None else np.array(avg4, np.float32, copy=True)
     p = int(phase)
     out[0::2, p::2] = g[0::2, p::2]
     out[1::2, 1 - p :: 2] = g[1::2, 1 - p :: 2]
@@ -274,6 +275,23 @@ def _centroids(plane, pts, nrm, shift, offs, dark: bool):
     return np.where(ok, shift + c, np.nan)
 
 
+def _group_medians(ids: np.ndarray, v: np.ndarray, n: int, min_count: int = 5):
+    """Per group 0..n-1 the median of the finite values ``v`` with that id (NaN
+    with fewer than ``min_count``): one sort, no loop."""
+    ok = np.isfinite(v)
+    ids, v = ids[ok], v[ok]
+    order = np.lexsort((v, ids))
+    ids, v = ids[order], v[order]
+    counts = np.bincount(ids, minlength=n)
+    start = np.cumsum(counts) - counts
+    lo = start + (counts - 1) // 2
+    hi = start + counts // 2
+    out = np.full(n, np.nan)
+    has = counts >= min_count
+    out[has] = 0.5 * (v[lo[has]] + v[hi[has]])
+    return out
+
+
 def channel_offsets(
     green: np.ndarray,
     planes: list[np.ndarray],
@@ -281,19 +299,19 @@ def channel_offsets(
     principal_point,
     *,
     half_window_px: int = 6,
-    every: int = 2,
+    every: int = 4,
     dark: bool = True,
 ) -> ChannelOffsets:
     """The other ``planes``' strokes' offsets from green's fitted ``lines``.
 
     Profiles across each line at every ``every``-th of its ridge points (the
     clipped-weight centroid of :func:`.sampling.profile_centroids`, as the
-    refinement's), sampled a second time centred on the first centroid; the same
-    in ``green`` at the same places. A line's offset is the median over its
-    profiles of (plane − green): the centroid's own pull towards its window's
-    centre, the crossings' and the pixel lattice's effects are the same in every
-    plane and cancel. Its ρ is the mean of its profiles' (curved, distorted
-    strokes: each point's own distance from the principal point).
+    refinement's, in a window centred on the ridge point); the same in ``green``
+    at the same places. A line's offset is the median over its profiles of
+    (plane − green): the centroid's own pull towards its window's centre, the
+    crossings' and the pixel lattice's effects are the same in every plane and
+    cancel. Its ρ is the mean of its profiles' (curved, distorted strokes: each
+    point's own distance from the principal point).
 
     Args:
         green (ndarray (H, W) float32): the plane the lines were fitted on.
@@ -301,7 +319,7 @@ def channel_offsets(
         lines (list[RidgeLine]): green's fitted lines (both families).
         principal_point (tuple[float, float]): px.
         half_window_px (int): the profiles' half-length. Defaults to 6.
-        every (int): every this many ridge points (2 px apart). Defaults to 2.
+        every (int): every this many ridge points (2 px apart). Defaults to 4.
         dark (bool): dark strokes. Defaults to True.
     """
     h = int(half_window_px)
@@ -315,23 +333,11 @@ def channel_offsets(
     if len(ids) == 0:
         return ChannelOffsets(rho, normals, out, counts)
     zero = np.zeros(len(ids))
-    lim = h - 1.0
-
-    def centred(plane):
-        c1 = _centroids(plane, pts, nrm, zero, offs, dark)
-        c1 = np.clip(np.nan_to_num(c1), -lim, lim)
-        return _centroids(plane, pts, nrm, c1, offs, dark)
-
-    cg = centred(green)
-    order = np.argsort(ids, kind="stable")
-    bounds = np.searchsorted(ids[order], np.arange(L + 1))
+    cg = _centroids(green, pts, nrm, zero, offs, dark)
     for c, plane in enumerate(planes):
-        d = (centred(plane) - cg)[order]
-        for k in range(L):
-            v = d[bounds[k] : bounds[k + 1]]
-            v = v[np.isfinite(v)]
-            if len(v) >= 5:
-                out[c, k] = float(np.median(v))
+        out[c] = _group_medians(
+            ids, _centroids(plane, pts, nrm, zero, offs, dark) - cg, L
+        )
     return ChannelOffsets(rho, normals, out, counts)
 
 
