@@ -12,7 +12,8 @@ The public API (imported lazily, so that ``import focalgrid.calib`` stays light)
 - :class:`CalibrationOptions` — its settings, one options object per stage:
   :class:`DetectionOptions`, :class:`LensOptions`, :class:`FocalOptions`,
   :class:`PatternOptions` (the pattern as made: exact by default, the reference
-  square's readings, or a process's default tolerance) (:mod:`.options`);
+  square's readings, or a process's default tolerance), :class:`ImageOptions` (a
+  colour photo's :class:`Channel`) (:mod:`.options`);
   :class:`Target` says what the image shows;
 - :class:`Calibration` — the result: f, sigma and its parts, the interval, the
   vanishing points and lines, ``to_dict()`` for JSON (:mod:`.result`);
@@ -43,6 +44,8 @@ _EXPORTS = {
     "FocalOptions": ".options",
     "LensOptions": ".options",
     "PatternOptions": ".options",
+    "ImageOptions": ".options",
+    "Channel": ".options",
     "Target": ".options",
     "PhotoSetup": ".photo",
     "PhotoCalibration": ".photo",

@@ -13,6 +13,8 @@ the principal point, the interval's level) and one object per stage of
 - :class:`PatternOptions` (steps 5-6): the pattern as made: exact, the reference
   square's readings, or a process's default tolerance (the angle the solver
   uses and the pattern's own part of sigma).
+- :class:`ImageOptions` (step 1): which plane of a colour photo is calibrated
+  (green by default) and what the other planes measure (docs/colour.md).
 
 Each has a ``check()`` that validates and normalises it (strings to enums,
 numbers to floats); :meth:`CalibrationOptions.check` checks them all for an image
@@ -38,10 +40,13 @@ from .pattern import (
 
 __all__ = [
     "CalibrationOptions",
+    "Channel",
     "DetectionOptions",
     "FocalOptions",
+    "ImageOptions",
     "LensOptions",
     "PatternOptions",
+    "RidgeWeights",
     "Target",
 ]
 
@@ -227,6 +232,74 @@ class FocalOptions:
         )
 
 
+class Channel(StrEnum):
+    """Which plane of a colour image is calibrated."""
+
+    #: green for a colour image; a grey image, or one whose channels agree to
+    #: within :data:`.core.imageio.GREY_TOLERANCE_LEVELS`, as grey (luma)
+    AUTO = "auto"
+    GREEN = "g"
+    RED = "r"
+    BLUE = "b"
+    #: today's grey: 0.299 R + 0.587 G + 0.114 B
+    LUMA = "luma"
+
+
+class RidgeWeights(StrEnum):
+    """The ridge points' weights in the grid's detection (docs/colour.md, "What
+    is not corrected": signed weights remove the noise pedestal and vignetting's
+    ramp but, in the detection's narrow window, turn JPEG's chroma subsampling
+    into a bias of green five times larger, so they are not the default)."""
+
+    #: the ink above the brighter window end, clipped at 0
+    CLIPPED = "clipped"
+    #: the ink about the straight line through the window's ends, not clipped
+    SIGNED = "signed"
+
+
+@dataclass(frozen=True)
+class ImageOptions:
+    """Step 1: which plane of a colour photo is calibrated, and what the others
+    measure (docs/colour.md).
+
+    Attributes:
+        channel (Channel | str): ``auto`` (default: green for colour input, a grey
+            image as it is), ``g``, ``r``, ``b`` or ``luma``.
+        green_sites (bool): re-interpolate green from the sensor's green sites
+            when the demosaic's pattern is found in the image
+            (:func:`.grid.colour.green_phase`), so that no red or blue reaches
+            it. Defaults to True.
+        lateral_ca (bool): measure the other planes on the lines found, for
+            ``focal_length_px_by_channel`` and the lateral chromatic aberration.
+            Defaults to True.
+        ridge_weights (RidgeWeights | str): the grid detection's ridge weights.
+            Defaults to ``clipped`` (as always).
+        undo_sharpening (bool): on an image the defocus correction corrects, look
+            for a camera's unsharp mask on the strokes and undo it first
+            (:mod:`.grid.unsharp`; grey images too: an image without one is
+            corrected as before). Defaults to True.
+    """
+
+    channel: Channel | str = Channel.AUTO
+    green_sites: bool = True
+    lateral_ca: bool = True
+    ridge_weights: RidgeWeights | str = RidgeWeights.CLIPPED
+    undo_sharpening: bool = True
+
+    def check(self) -> ImageOptions:
+        """The options validated: the enums as enums.
+
+        Raises:
+            InputError: an unknown channel or weights.
+        """
+        try:
+            channel = Channel(str(self.channel).lower())
+            weights = RidgeWeights(str(self.ridge_weights).lower())
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        return replace(self, channel=channel, ridge_weights=weights)
+
+
 @dataclass(frozen=True)
 class PatternOptions:
     """Steps 5-6: the pattern as made, and what it does to the angle and to sigma.
@@ -344,6 +417,7 @@ class CalibrationOptions:
         pattern (PatternOptions): the pattern as made. Defaults to exact (see
             :class:`PatternOptions`: the command line's default for a photo is
             the process's tolerance).
+        image (ImageOptions): step 1, a colour image's plane.
     """
 
     angle_deg: float = ALPHA_STAR_DEG
@@ -354,6 +428,7 @@ class CalibrationOptions:
     lens: LensOptions = field(default_factory=LensOptions)
     focal: FocalOptions = field(default_factory=FocalOptions)
     pattern: PatternOptions = field(default_factory=PatternOptions)
+    image: ImageOptions = field(default_factory=ImageOptions)
 
     def check(self, image_size: tuple[int, int]) -> CalibrationOptions:
         """The options validated and normalised for an image of ``image_size``:
@@ -388,6 +463,7 @@ class CalibrationOptions:
             lens=self.lens.check(image_size, pp),
             focal=self.focal.check(),
             pattern=self.pattern.check(angle_deg),
+            image=self.image.check(),
         )
 
 

@@ -259,6 +259,7 @@ class PhotoCalibration:
             f"({pp[0]:.1f}, {pp[1]:.1f})"
             + (f"; {cal.method}" if cal.board is not None else "")
             + self._pattern_note()
+            + (f"; {cal.colour.summary()}" if cal.colour is not None else "")
         )
 
     def _pattern_note(self) -> str:

@@ -10,6 +10,7 @@ import numpy as np
 
 from .camera import Distortion
 from .checkerboard import BoardFit
+from .colour import ColourReport
 from .core import InputError, quantile
 from .estimate import KappaMethod, UncertaintyBudget, VanishingPoint
 from .options import Target
@@ -148,6 +149,13 @@ class Calibration:
             or every corner of a board of known size).
         board_fit (BoardFit | None): with a board, :func:`.board.fit_board`'s
             result (first-order and jackknife sigma, corner noise, pose).
+        colour (ColourReport | None): a colour photo's channel, f per channel and
+            lateral chromatic aberration (:mod:`.colour`); None for a grey image
+            (and one whose channels agree), whose ``to_dict()`` is then as it
+            always was.
+        unsharp_mask (dict | None): the camera's unsharp mask the defocus
+            correction found and undid (:mod:`.grid.unsharp`: ``sigma_px``,
+            ``amount``, ``variance_px2``), None when there was none.
     """
 
     focal_length_px: float
@@ -194,6 +202,8 @@ class Calibration:
     detected_family_sizes: tuple[int, int] | None = field(
         default=None, repr=False, compare=False
     )
+    colour: ColourReport | None = field(default=None, repr=False, compare=False)
+    unsharp_mask: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def ci95_px(self) -> tuple[float, float]:
@@ -263,6 +273,10 @@ class Calibration:
         if self.sensor_width_mm is not None:
             out["sensor_width_mm"] = float(self.sensor_width_mm)
             out["focal_length_mm"] = float(self.focal_length_mm)
+        if self.colour is not None:
+            out.update(self.colour.to_dict())
+        if self.unsharp_mask is not None:
+            out["unsharp_mask_undone"] = dict(self.unsharp_mask)
         return out
 
 

@@ -106,6 +106,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "residual = the ridge residuals alone; half-width is the paper's "
         "pessimistic rule)",
     )
+    add_channel_argument(parser)
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object instead of text"
     )
@@ -178,6 +179,21 @@ def add_pattern_arguments(parser: argparse.ArgumentParser) -> None:
         help="how the pattern was made, for its default tolerance when nothing is "
         "measured (default: --design's process, else print); a documented "
         "assumption, not a measurement: see docs/as-built.md",
+    )
+
+
+def add_channel_argument(parser: argparse.ArgumentParser) -> None:
+    """``--channel`` (a colour photo's plane, docs/colour.md)."""
+    parser.add_argument(
+        "--channel",
+        choices=["r", "g", "b", "luma"],
+        default=None,
+        help="the plane of a colour photo to calibrate (default: green, "
+        "re-interpolated from the sensor's green sites when the demosaic's pattern "
+        "is found; the others are measured on its lines: f per channel and the "
+        "lateral chromatic aberration; luma: 0.299 R + 0.587 G + 0.114 B, which "
+        "lateral CA biases). A grey image, or one whose channels agree, is "
+        "calibrated as grey",
     )
 
 

@@ -19,7 +19,7 @@ GOAL_OPENCV_RMS_RATIO = 0.5
 GOAL_OPENCV_TIME_RATIO = 0.2
 
 #: The stages, in the order they run.
-STAGES = ("lens", "noise", "claim", "beta", "optics", "asmade")
+STAGES = ("lens", "noise", "claim", "beta", "optics", "asmade", "camera")
 
 #: The as-made stage's goal: the measured shift of f within this fraction of the
 #: predicted one wherever the prediction is at least ASMADE_MIN_Z σ (issue 23).
@@ -110,6 +110,8 @@ class StudyConfig:
         optics_trials (int): Monte Carlo trials per optics condition.
         optics_noise (float): their sensor noise (fraction of full scale).
         asmade_prints (tuple): the as-made stage's prints (:data:`ASMADE_PRINTS`).
+        camera_trials (int): Monte Carlo trials per condition of the camera
+            pipeline stage.
         cache (Path | None): the cache folder. Defaults to ``out_dir / "cache"``.
     """
 
@@ -138,6 +140,7 @@ class StudyConfig:
     optics_trials: int = 40
     optics_noise: float = 0.01
     asmade_prints: tuple = ASMADE_PRINTS
+    camera_trials: int = 32
     cache: Path | None = None
 
     @property
@@ -199,6 +202,7 @@ def make_config(
             distortions=((-0.2, 0.05),),
             optics_trials=4,
             asmade_prints=ASMADE_QUICK,
+            camera_trials=3,
         )
     else:
         cfg = StudyConfig(out_dir=Path(out_dir), cameras=full_cameras())

@@ -34,12 +34,15 @@ from .imageio import (
     BYTES_PER_PIXEL,
     DEFAULT_MAX_PIXELS,
     check_pixels,
+    colour_planes,
     linear_to_srgb8,
     load_image,
     max_pixels,
     read_image,
     set_max_pixels,
+    split_image,
     srgb_to_linear,
+    to_grey,
 )
 from .stats import propagate_variance, quantile
 
@@ -55,6 +58,7 @@ __all__ = [
     "bracket_depth",
     "check_output_path",
     "check_pixels",
+    "colour_planes",
     "describe_os_error",
     "header_size",
     "is_file",
@@ -72,7 +76,9 @@ __all__ = [
     "read_json",
     "read_text_capped",
     "set_max_pixels",
+    "split_image",
     "srgb_to_linear",
+    "to_grey",
     "write_bytes_atomic",
     "write_error",
     "write_files_atomic",

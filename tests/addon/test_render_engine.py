@@ -89,9 +89,7 @@ def test_verify_engine_option_takes_old_and_new_spellings(given, parsed):
 def test_verify_engine_option_refuses_others(capsys):
     from focalgrid.cli import main
 
-    with pytest.raises(SystemExit) as exc:
-        main(["verify", "--engine", "OPENGL"])
-    assert exc.value.code == 2
+    assert main(["verify", "--engine", "OPENGL"]) == 2
     err = capsys.readouterr().err
     assert "--engine" in err and "'OPENGL' is not an engine" in err
     assert err.strip().splitlines()[-1].startswith("focalgrid verify: error:")

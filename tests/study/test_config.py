@@ -18,7 +18,7 @@ from focalgrid.study.config import (
 
 
 def test_stages_in_order():
-    assert STAGES == ("lens", "noise", "claim", "beta", "optics", "asmade")
+    assert STAGES == ("lens", "noise", "claim", "beta", "optics", "asmade", "camera")
 
 
 def test_quick_sizes():

@@ -25,6 +25,7 @@ def test_study_without_blender(tmp_path, synthetic_renderer):
         render_seeds=1,
         opencv=False,
         optics_trials=2,
+        camera_trials=2,
     )
     fake = synthetic_renderer
     report = run_study(cfg, renderer=fake)
@@ -55,6 +56,9 @@ def test_study_without_blender(tmp_path, synthetic_renderer):
     assert "## Real optics" in md
     assert "## The pattern as made" in md and "fig_asmade.png" in saved["figures"]
     assert len(saved["asmade"]["rows"]) == 4 and saved["asmade"]["checked"] >= 3
+    cams = saved["camera"]["conditions"]
+    assert [c["g"]["n"] + c["g"]["failures"] for c in cams] == [2] * 4
+    assert "## Camera pipeline" in md and "fig_camera.png" in saved["figures"]
 
     # Again: every render and every Monte Carlo condition comes from the cache.
     made = fake.renders
@@ -73,6 +77,7 @@ def test_study_without_blender(tmp_path, synthetic_renderer):
         "beta",
         "optics",
         "asmade",
+        "camera",
     }
     assert sub["asmade"] == again["asmade"]
-    assert sub["optics"] == again["optics"]
+    assert sub["optics"] == again["optics"] and sub["camera"] == again["camera"]
