@@ -79,6 +79,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     a("--seed", type=int, default=0, help="Cycles sampling seed (default 0)")
     a("--no-light-box", action="store_true", help="leave the light box out")
+    add_optics_arguments(parser)
+    a("--json", action="store_true", help="print the result JSON instead of text")
+    a(
+        "--use-installed",
+        action="store_true",
+        help="use the installed extension (bl_ext.*.focalgrid), not this checkout",
+    )
+    a(
+        "--blender",
+        default=None,
+        metavar="PATH",
+        help="run in this Blender binary (blender -b -P ...) instead of this Python",
+    )
+
+
+def add_optics_arguments(parser: argparse.ArgumentParser) -> None:
+    """What the render is put through: the lens's depth of field and distortion,
+    and a colour camera's pipeline."""
+    a = parser.add_argument
     a(
         "--f-number",
         type=float,
@@ -137,18 +156,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         metavar="N",
         help="the camera pipeline's random seed (default 0)",
-    )
-    a("--json", action="store_true", help="print the result JSON instead of text")
-    a(
-        "--use-installed",
-        action="store_true",
-        help="use the installed extension (bl_ext.*.focalgrid), not this checkout",
-    )
-    a(
-        "--blender",
-        default=None,
-        metavar="PATH",
-        help="run in this Blender binary (blender -b -P ...) instead of this Python",
     )
 
 

@@ -94,7 +94,8 @@ def test_write_overlay(tmp_path):
     write_overlay(_image(), cal, path)
     back = cv2.imread(str(path), cv2.IMREAD_COLOR)
     np.testing.assert_array_equal(back, draw_overlay(_image(), cal))
-    with pytest.raises(InputError, match="cannot write the overlay"):
-        write_overlay(_image(), cal, tmp_path / "missing" / "o.png")
+    deeper = tmp_path / "missing" / "o.png"  # its folder is made, as the CLI's are
+    write_overlay(_image(), cal, deeper)
+    np.testing.assert_array_equal(cv2.imread(str(deeper), cv2.IMREAD_COLOR), back)
     with pytest.raises(InputError, match="cannot write the overlay"):
         write_overlay(_image(), cal, tmp_path / "o.unknown")

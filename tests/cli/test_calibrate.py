@@ -21,17 +21,25 @@ def _parse(argv):
         ("--distortion", DIST, "distortion"),
         ("--distortion", "-0.2@536.45", "distortion"),
         ("--principal-point", "-3.5,240", "principal_point"),
-        ("--angle", "-90", "angle"),
+        ("--board", "-9x6", "board"),
     ],
 )
 def test_negative_values_both_forms(form, option, value, dest):
     argv = ["calibrate", "x.png"]
     argv += [option, value] if form == "space" else [f"{option}={value}"]
     args = _parse(argv)
-    got = getattr(args, dest)
-    assert (float(got) if dest == "angle" else got) == (
-        float(value) if dest == "angle" else value
-    )
+    assert getattr(args, dest) == value
+
+
+@pytest.mark.parametrize("form", ["space", "equals"])
+def test_a_negative_angle_is_taken_as_its_value_and_refused(form, capsys):
+    argv = ["calibrate", "x.png"]
+    argv += ["--angle", "-90"] if form == "space" else ["--angle=-90"]
+    with pytest.raises(SystemExit):
+        _parse(argv)
+    err = capsys.readouterr().err
+    assert "argument --angle: the angle must be degrees in (0, 180)" in err
+    assert "'-90'" in err and "expected one argument" not in err
 
 
 def test_without_the_join_argparse_fails():

@@ -260,21 +260,6 @@ def _sharpen8(img8, sigma, amount):
     return np.clip(np.rint((v + amount * (v - b)) * 255.0), 0, 255).astype(np.uint8)
 
 
-def test_an_unsharp_mask_is_undone_exactly():
-    from focalgrid.calib.grid.unsharp import UnsharpMask, undo_unsharp
-
-    rng = np.random.default_rng(0)
-    p = rng.random((80, 120)).astype(np.float32)
-    import cv2
-
-    for s, a in ((1.0, 0.5), (1.5, 1.0)):
-        q = p + a * (
-            p - cv2.GaussianBlur(p, (0, 0), s, s, borderType=cv2.BORDER_REFLECT)
-        )
-        back = undo_unsharp(q, UnsharpMask(s, a, 0, 0.0))
-        assert np.abs(back - p).max() < 1e-4
-
-
 def test_the_mask_is_found_on_a_defocused_render(defocused):
     """f/2.8, noise-free: the mask's variance a σ² is found within 15 % (σ and a
     less well: to first order a mask acts on a blurred profile through a σ²

@@ -84,13 +84,7 @@ def test_condition_row_statistics():
     assert row["coverage_pass"] is False  # 100 % is above 98 %
 
 
-def test_stage_runs_and_caches(tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_run import SyntheticRenderer
-
+def test_stage_runs_and_caches(tmp_path, synthetic_renderer):
     cfg = make_config(
         tmp_path / "out",
         quick=True,
@@ -98,7 +92,7 @@ def test_stage_runs_and_caches(tmp_path):
         render_seeds=1,
         camera_trials=2,
     )
-    fake = SyntheticRenderer()
+    fake = synthetic_renderer
     res = stage_camera(cfg, fake).to_dict()
     labels = [r["condition"] for r in res["conditions"]]
     assert labels == [label for label, _ in camera_conditions(True)]
