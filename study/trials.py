@@ -210,10 +210,21 @@ def run_trials(
         dict: ``focalgrid`` and/or ``opencv``: lists of trial records; ``made``:
         when, at which commit and in how many seconds they were run.
     """
-    from ..calib.synth import degrade, trial_rng
-
     grids = [grid] if isinstance(grid, dict) else list(grid or [])
     spec = _mc_spec(cfg, label, degradation, trials, grids, board, grid)
+    return cached_trials(
+        cfg,
+        spec,
+        trials,
+        bar,
+        lambda: _run_trials(cfg, label, degradation, trials, grids, board, bar),
+    )
+
+
+def cached_trials(cfg: StudyConfig, spec: dict, trials: int, bar, run) -> dict:
+    """The trials that ``spec`` names, from ``<cache>/mc-<key>.json`` (the bar
+    advanced by ``trials`` at once), or ``run()``'s (a dict of trial lists),
+    stored there with when, at which commit and in how many seconds they ran."""
     path = cfg.cache_dir / f"mc-{config_key(spec)}.json"
     done = read_json(path)
     if done is not None:
@@ -223,6 +234,15 @@ def run_trials(
         return done
     t_start = time.perf_counter()
     made = {"date_utc": utc_now(), "git_commit": git_commit()}
+    out = run()
+    out["made"] = {**made, "seconds": round(time.perf_counter() - t_start, 1)}
+    write_json(path, out)
+    return out
+
+
+def _run_trials(cfg, label, degradation, trials, grids, board, bar) -> dict:
+    """:func:`run_trials`' trials, run."""
+    from ..calib.synth import degrade, trial_rng
 
     calibrate = calibrate_fn() if grids else None
     grid_imgs = [load_grey(g["render"]) for g in grids]
@@ -242,6 +262,4 @@ def run_trials(
             out["opencv"].append(_board_record(img, board))
         if bar is not None:
             bar.update(1)
-    out["made"] = {**made, "seconds": round(time.perf_counter() - t_start, 1)}
-    write_json(path, out)
     return out

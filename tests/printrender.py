@@ -14,45 +14,20 @@ from __future__ import annotations
 import numpy as np
 
 from focalgrid.calib.pattern.asmade import PrintError, print_points
+from focalgrid.calib.synth.synthetic import polygon_coverage
 
 
 def _coverage(quads_px, shape, sigma_px: float):
-    """{flat pixel index: summed coverage} of convex quads (pixels)."""
-    import cv2
-    from scipy.special import ndtr
-
-    H, W = shape
-    reach = 4.0 * sigma_px + 1.0
+    """The flat pixel indices and coverages of convex quads (pixels), one array
+    of each per quad (calib.synth.synthetic.polygon_coverage)."""
+    W = shape[1]
     idx, cov = [], []
     for poly in quads_px:
-        p = np.asarray(poly, float)
-        area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
-        if abs(area2) < 1e-12:
-            continue
-        e = np.roll(p, -1, axis=0) - p
-        nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-300
-        sgn = np.sign(np.sum((p.mean(axis=0) - p) * nrm, axis=1))
-        nrm *= sgn[:, None]
-        x0 = max(int(np.floor(p[:, 0].min() - reach)), 0)
-        x1 = min(int(np.ceil(p[:, 0].max() + reach)), W - 1)
-        y0 = max(int(np.floor(p[:, 1].min() - reach)), 0)
-        y1 = min(int(np.ceil(p[:, 1].max() + reach)), H - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        grown = np.array([p[k] - reach * (nrm[k] + nrm[k - 1]) for k in range(len(p))])
-        canvas = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
-        g = np.round((grown - [x0, y0]) * 16).astype(np.int32)
-        cv2.fillPoly(canvas, [g], 1, cv2.LINE_8, 4)
-        yy, xx = np.nonzero(canvas)
-        if len(xx) == 0:
-            continue
-        px = np.stack([xx + x0, yy + y0], axis=1).astype(float)
-        c = np.ones(len(px))
-        for k in range(len(p)):
-            c *= ndtr(((px - p[k]) @ nrm[k]) / sigma_px)
-        idx.append((yy + y0) * W + xx + x0)
-        cov.append(c)
+        hit = polygon_coverage(poly, shape, sigma_px)
+        if hit is not None:
+            yy, xx, c = hit
+            idx.append(yy * W + xx)
+            cov.append(c)
     return idx, cov
 
 

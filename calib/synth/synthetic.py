@@ -594,6 +594,60 @@ def render_checkerboard(
     )
 
 
+def polygon_coverage(
+    poly, shape: tuple[int, int], sigma_px: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The analytic edge model's coverage of one convex polygon (pixels): the
+    product over its edges of Phi(signed distance / sigma) at every pixel within
+    reach (4 sigma + 1 px) of it.
+
+    Returns:
+        tuple | None: (rows, columns, coverage) of those pixels, or None for a
+        degenerate polygon or one outside the (H, W) frame.
+    """
+    import cv2
+    from scipy.special import ndtr
+
+    H, W = shape
+    reach = 4.0 * sigma_px + 1.0
+    p = np.asarray(poly, dtype=float)
+    area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+    if abs(area2) < 1e-12:
+        return None
+    e = np.roll(p, -1, axis=0) - p
+    nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-300
+    if area2 > 0:  # counter-clockwise in y-down pixels: inward normals flip
+        nrm = -nrm
+    # make inward: the centroid must have positive distance
+    cen = p.mean(axis=0)
+    sgn = np.sign(np.sum((cen - p) * nrm, axis=1))
+    nrm *= sgn[:, None]
+    x0 = max(int(np.floor(p[:, 0].min() - reach)), 0)
+    x1 = min(int(np.ceil(p[:, 0].max() + reach)), W - 1)
+    y0 = max(int(np.floor(p[:, 1].min() - reach)), 0)
+    y1 = min(int(np.ceil(p[:, 1].max() + reach)), H - 1)
+    if x1 < x0 or y1 < y0:
+        return None
+    # pixels within reach of the polygon: fill the polygon grown by `reach`
+    grown = []
+    for k in range(len(p)):
+        grown.append(p[k] - reach * (nrm[k] + nrm[k - 1]))
+    grown = np.array(grown)
+    canvas = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
+    g = np.round((grown - [x0, y0]) * 16).astype(np.int32)
+    cv2.fillPoly(canvas, [g], 1, cv2.LINE_8, 4)
+    yy, xx = np.nonzero(canvas)
+    if len(xx) == 0:
+        return None
+    px = np.stack([xx + x0, yy + y0], axis=1).astype(float)
+    cov = np.ones(len(px))
+    for k in range(len(p)):
+        sd = (px - p[k]) @ nrm[k]
+        cov *= ndtr(sd / sigma_px)
+    return yy + y0, xx + x0, cov
+
+
 def paint_polygons_analytic(
     image: np.ndarray,
     polygons_px: list[np.ndarray],
@@ -615,49 +669,12 @@ def paint_polygons_analytic(
         value (float): grey value of the polygons.
         sigma_px (float): blur of the edges (pixels). Defaults to 0.6.
     """
-    import cv2
-    from scipy.special import ndtr
-
-    H, W = image.shape
-    reach = 4.0 * sigma_px + 1.0
     trans = np.ones_like(image)
     for poly in polygons_px:
-        p = np.asarray(poly, dtype=float)
-        area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
-        if abs(area2) < 1e-12:
-            continue
-        e = np.roll(p, -1, axis=0) - p
-        nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-300
-        if area2 > 0:  # counter-clockwise in y-down pixels: inward normals flip
-            nrm = -nrm
-        # make inward: the centroid must have positive distance
-        cen = p.mean(axis=0)
-        sgn = np.sign(np.sum((cen - p) * nrm, axis=1))
-        nrm *= sgn[:, None]
-        x0 = max(int(np.floor(p[:, 0].min() - reach)), 0)
-        x1 = min(int(np.ceil(p[:, 0].max() + reach)), W - 1)
-        y0 = max(int(np.floor(p[:, 1].min() - reach)), 0)
-        y1 = min(int(np.ceil(p[:, 1].max() + reach)), H - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        # pixels within reach of the polygon: fill the polygon grown by `reach`
-        grown = []
-        for k in range(len(p)):
-            grown.append(p[k] - reach * (nrm[k] + nrm[k - 1]))
-        grown = np.array(grown)
-        canvas = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
-        g = np.round((grown - [x0, y0]) * 16).astype(np.int32)
-        cv2.fillPoly(canvas, [g], 1, cv2.LINE_8, 4)
-        yy, xx = np.nonzero(canvas)
-        if len(xx) == 0:
-            continue
-        px = np.stack([xx + x0, yy + y0], axis=1).astype(float)
-        cov = np.ones(len(px))
-        for k in range(len(p)):
-            sd = (px - p[k]) @ nrm[k]
-            cov *= ndtr(sd / sigma_px)
-        trans[yy + y0, xx + x0] *= (1.0 - cov).astype(np.float32)
+        hit = polygon_coverage(poly, image.shape, sigma_px)
+        if hit is not None:
+            yy, xx, cov = hit
+            trans[yy, xx] *= (1.0 - cov).astype(np.float32)
     image *= trans
     image += (1.0 - trans) * value
 

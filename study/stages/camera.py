@@ -14,17 +14,10 @@ green's: red and blue are magnified about the principal point.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
-from ...calib.core import read_json
 from ..cache import (
-    CACHED_TRIALS,
     calibrator_fingerprint,
-    config_key,
-    git_commit,
-    utc_now,
-    write_json,
 )
 from ..config import GOAL_COVERAGE, StudyConfig
 from ..progress import bar as progress_bar
@@ -184,10 +177,7 @@ def run_camera_trials(
     ``<cache>/mc-<key>.json``): render k mod len(grids) through the trial's
     camera (seeded by ``trial_rng(seed, "camera", label, k)``), calibrated on
     green and on luma."""
-    import cv2
-
-    from ...calib.synth import Degradation, degrade, trial_rng
-    from ..trials import calibrate_fn
+    from ..trials import cached_trials
 
     spec = {
         "kind": "camera",
@@ -199,15 +189,18 @@ def run_camera_trials(
         "grid": [g["key"] for g in grids],
         "calibrator": calibrator_fingerprint(),
     }
-    path = cfg.cache_dir / f"mc-{config_key(spec)}.json"
-    done = read_json(path)
-    if done is not None:
-        if bar is not None:
-            bar.update(trials)
-        CACHED_TRIALS.append(done.get("made") or {})
-        return done
-    t0 = time.perf_counter()
-    made = {"date_utc": utc_now(), "git_commit": git_commit()}
+    return cached_trials(
+        cfg, spec, trials, bar, lambda: _run(cfg, label, recipe, trials, grids, bar)
+    )
+
+
+def _run(cfg: StudyConfig, label: str, recipe: dict, trials: int, grids, bar) -> dict:
+    """:func:`run_camera_trials`' trials, run."""
+    import cv2
+
+    from ...calib.synth import Degradation, degrade, trial_rng
+    from ..trials import calibrate_fn
+
     calibrate = calibrate_fn()
     renders = [cv2.imread(g["render"], cv2.IMREAD_UNCHANGED) for g in grids]
     out: dict = {m: [] for m in METHODS}
@@ -228,8 +221,6 @@ def run_camera_trials(
             out[m].append(_record(calibrate, img, grids[i], m, camera))
         if bar is not None:
             bar.update(1)
-    out["made"] = {**made, "seconds": round(time.perf_counter() - t0, 1)}
-    write_json(path, out)
     return out
 
 
