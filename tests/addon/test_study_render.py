@@ -131,7 +131,7 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["quick"] and report["errors"] == {}
-    for stage in ("lens", "noise", "claim", "beta", "optics", "asmade"):
+    for stage in ("lens", "noise", "claim", "beta", "optics", "asmade", "camera"):
         assert stage in report, stage
     md = (out / "report.md").read_text()
     assert "## Lens sweep" in md and "## Against OpenCV" in md
@@ -142,12 +142,16 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
         "fig_opencv",
         "fig_optics",
         "fig_asmade",
+        "fig_camera",
     ):
         assert (out / f"{name}.png").stat().st_size > 1000
     asmade = report["asmade"]  # quick: 4 prints at 640 x 360
     assert len(asmade["rows"]) == 4 and all(r["ok"] for r in asmade["rows"])
     assert asmade["checked"] >= 3
     assert "## The pattern as made" in md
+    cams = report["camera"]["conditions"]  # each effect alone and all, on Cycles
+    assert cams and all(c["g"]["n"] + c["g"]["failures"] > 0 for c in cams)
+    assert "## Camera pipeline" in md
 
     rows = report["lens"]["rows"]
     assert len(rows) == 2
@@ -212,9 +216,10 @@ def test_quick_study_end_to_end_and_resume(tmp_path):
     )
     assert run3.returncode == 0, run3.stderr[-3000:]
     report3 = json.loads((out / "report.json").read_text())
-    for stage in ("noise", "claim", "beta", "optics"):
+    kept = ("noise", "claim", "beta", "optics", "asmade", "camera")
+    for stage in kept:
         assert report3[stage] == report2[stage]
-    assert set(report3["stage_runs"]) == {"lens", "noise", "claim", "beta", "optics"}
+    assert set(report3["stage_runs"]) == {"lens", *kept}
 
 
 @pytest.mark.blender
