@@ -374,6 +374,14 @@ def run_boards(args, w, h) -> list[dict]:
     return out
 
 
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson 95 % interval of a binomial share k/n."""
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return c - h, c + h
+
+
 def stats(recs: list[dict]) -> dict:
     ok = [r for r in recs if "z" in r]
     n = len(ok)
@@ -386,6 +394,7 @@ def stats(recs: list[dict]) -> dict:
 
     lo = float(B.ppf(0.025, k, n - k + 1)) if k > 0 else 0.0
     hi = float(B.ppf(0.975, k + 1, n - k)) if k < n else 1.0
+    wl, wh = wilson(k, n)
     std = np.array([r["std"] / r["f"] for r in ok])
     return {
         "n": n,
@@ -396,6 +405,7 @@ def stats(recs: list[dict]) -> dict:
         "max_abs_z": float(np.abs(z).max()),
         "coverage": k / n,
         "coverage_ci": [lo, hi],
+        "coverage_wilson": [wl, wh],
         "bias_rel": float(rel.mean()),
         "bias_rel_se": float(rel.std(ddof=1) / math.sqrt(n)) if n > 1 else None,
         "mean_std_rel": float(std.mean()),
@@ -410,6 +420,22 @@ def _cell(s: dict) -> str:
     return (
         f"{1e5 * s['bias_rel']:+.2f} | {s['mean_z']:+.2f}{se} | {s['max_abs_z']:.1f} | "
         f"{s['coverage']:.2f} [{lo:.2f}, {hi:.2f}]"
+    )
+
+
+def _tolerance(n: int) -> str:
+    """What n trials can tell: the Wilson interval a true 90 % and 95 %
+    coverage would show, and the standard error of the mean of a unit z."""
+    lo90, hi90 = wilson(round(0.90 * n), n)
+    lo95, hi95 = wilson(round(0.95 * n), n)
+    return (
+        f"Tolerance from the {n} trials: a coverage seen as 0.90 is the Wilson "
+        f"interval [{lo90:.3f}, {hi90:.3f}], one seen as 0.95 [{lo95:.3f}, "
+        f"{hi95:.3f}]; a mean of n unit z has standard error 1/√n = "
+        f"{1 / math.sqrt(n):.3f} (the column gives the measured one); the largest "
+        f"|z| of {n} standard normals exceeds 4 with probability "
+        f"{1 - (1 - 6.334e-5) ** n:.3f}. Intervals in the table: Clopper-Pearson; "
+        "Wilson in the JSON (coverage_wilson)."
     )
 
 
@@ -500,6 +526,8 @@ def tables(report: dict) -> list[str]:
             "60 % of the time, else PNG 8/16 bit), its full well drawn log-uniformly "
             "in the band. Goal: coverage ≥ 0.90, |mean z| ≤ 0.7, no |z| > 4.",
             "",
+            _tolerance(len(acc)),
+            "",
             "| full well (e-) | method | n | bias (1e-5) | mean z | max abs z | "
             "coverage | mean σ/f (1e-5) | goal met |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -567,7 +595,17 @@ def main(argv=None) -> int:
     p.add_argument("--accept", type=int, default=96)
     p.add_argument("--board-seeds", type=int, default=8)
     p.add_argument("--out", type=Path, default=Path("benchmarks/camera_pipeline.json"))
+    p.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="write --out from these runs' JSON (conditions, acceptance and boards "
+        "run as separate processes) instead of running",
+    )
     args = p.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, args.out)
     args.lenses = [float(v) for v in args.lenses.split(",")]
     w, h = (int(v) for v in args.resolution.split("x"))
     t0 = time.perf_counter()
@@ -585,6 +623,34 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1, default=float) + "\n")
     args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+def merge(paths: list[Path], out: Path) -> int:
+    """One report from runs of the same code made side by side (say one with
+    ``--accept 0`` and one with ``--seeds 0``): their trials concatenated, the
+    seconds the longest run's (they ran at the same time)."""
+    runs = [json.loads(p.read_text()) for p in paths]
+    first = next((r for r in runs if r["conditions"]), runs[0])
+    report = {
+        "schema": first["schema"],
+        "resolution": first["resolution"],
+        "lenses": first["lenses"],
+        "seeds": first["seeds"],
+        "merged_from": [
+            {k: r[k] for k in ("seeds", "lenses", "seconds")}
+            | {"accept": len(r["acceptance"]), "boards": len(r["boards"])}
+            for r in runs
+        ],
+    }
+    for key in ("conditions", "acceptance", "boards"):
+        report[key] = [x for r in runs for x in r[key]]
+    report["seconds"] = max(r["seconds"] for r in runs)
+    md = tables(report)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1, default=float) + "\n")
+    out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0
 
