@@ -64,6 +64,9 @@ CONDITIONS = [
         {**CA, "ccm": ((1.6, -0.45, -0.15), (-0.2, 1.45, -0.25), (0.05, -0.5, 1.45))},
     ),
     ("all (a random camera per trial)", {"random": True}),
+    # (after the others, so that their trials' seeds stay where they were)
+    ("rolling shutter (tilt 10°/s, 30 ms)", {"rolling": ((10.0, 0.0, 0.0), 0.03)}),
+    ("rolling shutter (pan 10°/s, 30 ms)", {"rolling": ((0.0, 10.0, 0.0), 0.03)}),
 ]
 METHODS = {
     "green": {},
@@ -101,6 +104,11 @@ def _camera(recipe: dict, rng):
     if recipe.get("random"):
         return random_camera(rng)
     kw = {**BASE, **recipe}
+    if "rolling" in kw:  # ((deg/s about x, y, z), readout s): a turning camera
+        from focalgrid.calib.synth import RollingShutter
+
+        omega, readout = kw["rolling"]
+        kw["rolling"] = RollingShutter(readout, tuple(map(math.radians, omega)))
     if kw.get("bayer") == "random":
         kw["bayer"] = str(rng.choice(BAYER_ORDERS))
     return CameraPipeline(**kw)
@@ -167,6 +175,8 @@ def run_conditions(args, w, h) -> list[dict]:
     for lens in args.lenses:
         for seed in range(args.seeds):
             for k, (name, recipe) in enumerate(CONDITIONS):
+                if args.conditions and name not in args.conditions:
+                    continue
                 d, cam, bgr = _photo(lens, w, h, seed, recipe, k)
                 rec = {
                     "condition": name,
@@ -595,6 +605,12 @@ def main(argv=None) -> int:
     p.add_argument("--accept", type=int, default=96)
     p.add_argument("--board-seeds", type=int, default=8)
     p.add_argument("--out", type=Path, default=Path("benchmarks/camera_pipeline.json"))
+    p.add_argument(
+        "--conditions",
+        type=lambda v: [c.strip() for c in v.split(";") if c.strip()],
+        default=[],
+        help="run only these conditions (names as in the table, ';' between)",
+    )
     p.add_argument(
         "--merge",
         type=Path,
