@@ -215,8 +215,7 @@ def colour_report(
     if rule:
         # (the reference is the demosaic's green itself: its mean of four once)
         g = np.asarray(reference, np.float32)
-        mean4 = mean_of_four(g)
-        planes += [regreen(g, 0, avg4=mean4), regreen(g, 1, avg4=mean4)]
+        planes += _both_regreens(g)
         names += ["g0", "g1"]
     off = channel_offsets(
         reference, planes, lines, principal_point, half_window_px=half_window_px
@@ -255,6 +254,18 @@ def colour_report(
         correction=correction,
         correction_std=corr_std,
     )
+
+
+def _both_regreens(g: np.ndarray) -> list[np.ndarray]:
+    """``[regreen(g, 0), regreen(g, 1)]`` with one mean of four and one copy: the
+    two are complementary (each keeps green at its own quincunx and the mean at
+    the other), so the second is written into the mean itself, after the first
+    took its values from it. The same values bit for bit."""
+    mean4 = mean_of_four(g)
+    g0 = np.array(g, np.float32, copy=True)
+    g0[0::2, 1::2] = mean4[0::2, 1::2]  # the sites off quincunx 0 (x + y odd)
+    g0[1::2, 0::2] = mean4[1::2, 0::2]
+    return [g0, regreen(g, 1, avg4=mean4, in_place=True)]
 
 
 def _larger_ca_rule(mags: dict):

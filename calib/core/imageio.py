@@ -108,15 +108,32 @@ def _grey_from_bgr8(img: np.ndarray) -> np.ndarray:
     return grey
 
 
-def _grey_from_planes8(b: np.ndarray, g: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """:func:`_grey_from_bgr8`'s arithmetic on the split planes."""
+def _split8(img: np.ndarray, tol: float):
+    """:func:`split_image` of 8-bit BGR(A): a few rows first (a colour photo
+    usually differs there: its planes split whole), then one band of rows at a
+    time, each band's planes compared and, while they agree, weighted into the
+    grey image as :func:`_grey_from_bgr8` does (the same values bit for bit); the
+    first band that differs makes it colour. A grey image written as RGB costs
+    one conversion and one comparison, not three whole planes as well."""
     import cv2
 
-    # allocated by numpy, which asks for huge pages on large arrays: the later
-    # full-resolution sampling from it is then faster than from OpenCV's buffer
-    grey = np.empty(g.shape[:2], np.float32)
-    cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
-    return cv2.addWeighted(grey, 1.0, r, 0.299 / 255, 0.0, dst=grey, dtype=cv2.CV_32F)
+    def differ(b, g, r) -> bool:
+        # the largest |b - g| and |r - g| in one pass each, without a copy
+        return cv2.norm(b, g, cv2.NORM_INF) > tol or cv2.norm(r, g, cv2.NORM_INF) > tol
+
+    step = max(1, img.shape[0] // 16)
+    if differ(*cv2.split(np.ascontiguousarray(img[::step]))[:3]):
+        return None, tuple(cv2.split(np.ascontiguousarray(img))[:3])
+    grey = np.empty(img.shape[:2], np.float32)
+    band = max(1, _BAND_PIXELS // max(1, img.shape[1]))
+    for r0 in range(0, img.shape[0], band):
+        b, g, r = cv2.split(np.ascontiguousarray(img[r0 : r0 + band]))[:3]
+        if differ(b, g, r):
+            return None, tuple(cv2.split(np.ascontiguousarray(img))[:3])
+        out = grey[r0 : r0 + band]
+        cv2.addWeighted(b, 0.114 / 255, g, 0.587 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+        cv2.addWeighted(out, 1.0, r, 0.299 / 255, 0.0, dst=out, dtype=cv2.CV_32F)
+    return grey, None
 
 
 def _tolerance(dtype, levels: float) -> float | None:
@@ -161,7 +178,6 @@ def split_image(
     Raises:
         InputError: as :func:`to_grey`.
     """
-    import cv2
 
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] not in (3, 4) or img.dtype == object:
@@ -170,10 +186,7 @@ def split_image(
     if tol is None or img.size == 0 or min(img.shape[:2]) < MIN_SIZE_PX:
         return to_grey(img), None
     if img.dtype == np.uint8:
-        b, g, r = cv2.split(np.ascontiguousarray(img))[:3]
-        if not _planes_differ(b, g, r, tol):
-            return _grey_from_planes8(b, g, r), None
-        return None, (b, g, r)
+        return _split8(img, tol)
     planes = tuple(np.ascontiguousarray(img[..., i]) for i in range(3))
     if not _planes_differ(*planes, tol):
         return to_grey(img), None

@@ -137,13 +137,25 @@ def green_phase(
     return GreenPhase(0 if res[0] > res[1] else 1, float(ratio))
 
 
-def regreen(g: np.ndarray, phase: int, *, avg4: np.ndarray | None = None) -> np.ndarray:
+def regreen(
+    g: np.ndarray,
+    phase: int,
+    *,
+    avg4: np.ndarray | None = None,
+    in_place: bool = False,
+) -> np.ndarray:
     """Green (float32 (H, W)) with the sites off ``phase`` replaced by the mean of
     their four neighbours, which are all raw green sites: bilinear interpolation
     from green's own samples, so that no red or blue reaches it (``avg4``: that
-    mean, if the caller has it)."""
+    mean, if the caller has it; ``in_place``: written into ``avg4``, a float32
+    array, rather than a copy)."""
     g = np.asarray(g, np.float32)
-    out = mean_of_four(g) if avg4 is None else np.array(avg4, np.float32, copy=True)
+    if avg4 is None:
+        out = mean_of_four(g)
+    elif in_place and isinstance(avg4, np.ndarray) and avg4.dtype == np.float32:
+        out = avg4
+    else:
+        out = np.array(avg4, np.float32, copy=True)
     p = int(phase)
     out[0::2, p::2] = g[0::2, p::2]
     out[1::2, 1 - p :: 2] = g[1::2, 1 - p :: 2]

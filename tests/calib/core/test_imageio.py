@@ -64,3 +64,33 @@ def test_colour_to_grey_in_bands_is_the_whole_image_conversion(monkeypatch):
     for band_pixels in (1, 517 * 7, 517 * 300, 1 << 20):
         monkeypatch.setattr(imageio, "_BAND_PIXELS", band_pixels)
         assert np.array_equal(imageio.to_grey(img), whole)
+
+
+@pytest.mark.parametrize("band_pixels", [517, 517 * 7, 517 * 300, 1 << 20])
+def test_split_image_in_bands_decides_and_converts_as_the_whole_image(
+    monkeypatch, band_pixels
+):
+    """split_image compares and converts 8-bit colour a band of rows at a time:
+    a grey image written as RGB (channels within the tolerance) comes out as
+    to_grey's grey, bit for bit; a difference beyond it anywhere, even in the
+    last pixel only, makes it colour, its planes the whole image's."""
+    from focalgrid.calib.core import imageio
+
+    monkeypatch.setattr(imageio, "_BAND_PIXELS", band_pixels)
+    rng = np.random.default_rng(4)
+    base = rng.integers(3, 253, (301, 517), dtype=np.uint8)
+    grey_rgb = cv2.cvtColor(base, cv2.COLOR_GRAY2BGR)
+    for img in (grey_rgb, cv2.cvtColor(grey_rgb, cv2.COLOR_BGR2BGRA)):
+        g, planes = imageio.split_image(img)
+        assert planes is None and np.array_equal(g, to_grey(img))
+    near = grey_rgb.copy()
+    near[..., 2] += rng.integers(0, 3, base.shape, dtype=np.uint8)  # <= 2 levels
+    g, planes = imageio.split_image(near)
+    assert planes is None and np.array_equal(g, to_grey(near))
+    for y, x in ((300, 516), (0, 0), (150, 3)):
+        far = grey_rgb.copy()
+        far[y, x, 0] += 3
+        g, planes = imageio.split_image(far)
+        assert g is None and len(planes) == 3
+        for got, want in zip(planes, cv2.split(far), strict=True):
+            assert got.flags.c_contiguous and np.array_equal(got, want)

@@ -151,3 +151,15 @@ def test_grey_and_near_grey_images_take_the_grey_path():
     grey, colour = colour_view(eq, "g")  # asked for: green of an equal image
     assert colour.channel == "g" and np.array_equal(grey, to_grey(eq[..., 1]))
     assert colour_view(g8, "r")[1] is None  # one plane: every channel is the image
+
+
+def test_both_regreens_are_regreen_of_either_quincunx_bit_for_bit():
+    """The larger-CA rule's two greens, made with one mean and one copy
+    (colour._both_regreens), are regreen(g, 0) and regreen(g, 1) exactly."""
+    from focalgrid.calib.colour import _both_regreens
+
+    for shape in ((16, 20), (17, 23)):
+        g = np.random.default_rng(2).random(shape).astype(np.float32)
+        g0, g1 = _both_regreens(g)
+        assert np.array_equal(g0.view(np.uint32), regreen(g, 0).view(np.uint32))
+        assert np.array_equal(g1.view(np.uint32), regreen(g, 1).view(np.uint32))
