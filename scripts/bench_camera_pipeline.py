@@ -467,6 +467,17 @@ def tables(report: dict) -> list[str]:
         "| condition | method | bias (1e-5) | mean z | max abs z | coverage |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
+    if report.get("merged_from"):
+        L[2:2] = [
+            "Merged (--merge) from runs made side by side: "
+            + "; ".join(
+                f"--seeds {r['seeds']} --accept {r['accept']} ({r['boards']} board "
+                f"trials, {r['seconds']:.0f} s)"
+                for r in report["merged_from"]
+            )
+            + ".",
+            "",
+        ]
     recs = report["conditions"]
     for name, _ in CONDITIONS:
         for m in METHODS:
