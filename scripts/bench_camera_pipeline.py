@@ -64,6 +64,9 @@ CONDITIONS = [
         {**CA, "ccm": ((1.6, -0.45, -0.15), (-0.2, 1.45, -0.25), (0.05, -0.5, 1.45))},
     ),
     ("all (a random camera per trial)", {"random": True}),
+    # (after the others, so that their trials' seeds stay where they were)
+    ("rolling shutter (tilt 10°/s, 30 ms)", {"rolling": ((10.0, 0.0, 0.0), 0.03)}),
+    ("rolling shutter (pan 10°/s, 30 ms)", {"rolling": ((0.0, 10.0, 0.0), 0.03)}),
 ]
 METHODS = {
     "green": {},
@@ -101,6 +104,11 @@ def _camera(recipe: dict, rng):
     if recipe.get("random"):
         return random_camera(rng)
     kw = {**BASE, **recipe}
+    if "rolling" in kw:  # ((deg/s about x, y, z), readout s): a turning camera
+        from focalgrid.calib.synth import RollingShutter
+
+        omega, readout = kw["rolling"]
+        kw["rolling"] = RollingShutter(readout, tuple(map(math.radians, omega)))
     if kw.get("bayer") == "random":
         kw["bayer"] = str(rng.choice(BAYER_ORDERS))
     return CameraPipeline(**kw)
@@ -167,6 +175,8 @@ def run_conditions(args, w, h) -> list[dict]:
     for lens in args.lenses:
         for seed in range(args.seeds):
             for k, (name, recipe) in enumerate(CONDITIONS):
+                if args.conditions and name not in args.conditions:
+                    continue
                 d, cam, bgr = _photo(lens, w, h, seed, recipe, k)
                 rec = {
                     "condition": name,
@@ -374,6 +384,14 @@ def run_boards(args, w, h) -> list[dict]:
     return out
 
 
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson 95 % interval of a binomial share k/n."""
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return c - h, c + h
+
+
 def stats(recs: list[dict]) -> dict:
     ok = [r for r in recs if "z" in r]
     n = len(ok)
@@ -386,6 +404,7 @@ def stats(recs: list[dict]) -> dict:
 
     lo = float(B.ppf(0.025, k, n - k + 1)) if k > 0 else 0.0
     hi = float(B.ppf(0.975, k + 1, n - k)) if k < n else 1.0
+    wl, wh = wilson(k, n)
     std = np.array([r["std"] / r["f"] for r in ok])
     return {
         "n": n,
@@ -396,6 +415,7 @@ def stats(recs: list[dict]) -> dict:
         "max_abs_z": float(np.abs(z).max()),
         "coverage": k / n,
         "coverage_ci": [lo, hi],
+        "coverage_wilson": [wl, wh],
         "bias_rel": float(rel.mean()),
         "bias_rel_se": float(rel.std(ddof=1) / math.sqrt(n)) if n > 1 else None,
         "mean_std_rel": float(std.mean()),
@@ -410,6 +430,22 @@ def _cell(s: dict) -> str:
     return (
         f"{1e5 * s['bias_rel']:+.2f} | {s['mean_z']:+.2f}{se} | {s['max_abs_z']:.1f} | "
         f"{s['coverage']:.2f} [{lo:.2f}, {hi:.2f}]"
+    )
+
+
+def _tolerance(n: int) -> str:
+    """What n trials can tell: the Wilson interval a true 90 % and 95 %
+    coverage would show, and the standard error of the mean of a unit z."""
+    lo90, hi90 = wilson(round(0.90 * n), n)
+    lo95, hi95 = wilson(round(0.95 * n), n)
+    return (
+        f"Tolerance from the {n} trials: a coverage seen as 0.90 is the Wilson "
+        f"interval [{lo90:.3f}, {hi90:.3f}], one seen as 0.95 [{lo95:.3f}, "
+        f"{hi95:.3f}]; a mean of n unit z has standard error 1/√n = "
+        f"{1 / math.sqrt(n):.3f} (the column gives the measured one); the largest "
+        f"|z| of {n} standard normals exceeds 4 with probability "
+        f"{1 - (1 - 6.334e-5) ** n:.3f}. Intervals in the table: Clopper-Pearson; "
+        "Wilson in the JSON (coverage_wilson)."
     )
 
 
@@ -431,6 +467,17 @@ def tables(report: dict) -> list[str]:
         "| condition | method | bias (1e-5) | mean z | max abs z | coverage |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
+    if report.get("merged_from"):
+        L[2:2] = [
+            "Merged (--merge) from runs made side by side: "
+            + "; ".join(
+                f"--seeds {r['seeds']} --accept {r['accept']} ({r['boards']} board "
+                f"trials, {r['seconds']:.0f} s)"
+                for r in report["merged_from"]
+            )
+            + ".",
+            "",
+        ]
     recs = report["conditions"]
     for name, _ in CONDITIONS:
         for m in METHODS:
@@ -500,6 +547,8 @@ def tables(report: dict) -> list[str]:
             "60 % of the time, else PNG 8/16 bit), its full well drawn log-uniformly "
             "in the band. Goal: coverage ≥ 0.90, |mean z| ≤ 0.7, no |z| > 4.",
             "",
+            _tolerance(len(acc)),
+            "",
             "| full well (e-) | method | n | bias (1e-5) | mean z | max abs z | "
             "coverage | mean σ/f (1e-5) | goal met |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -567,7 +616,23 @@ def main(argv=None) -> int:
     p.add_argument("--accept", type=int, default=96)
     p.add_argument("--board-seeds", type=int, default=8)
     p.add_argument("--out", type=Path, default=Path("benchmarks/camera_pipeline.json"))
+    p.add_argument(
+        "--conditions",
+        type=lambda v: [c.strip() for c in v.split(";") if c.strip()],
+        default=[],
+        help="run only these conditions (names as in the table, ';' between)",
+    )
+    p.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="write --out from these runs' JSON (conditions, acceptance and boards "
+        "run as separate processes) instead of running",
+    )
     args = p.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, args.out)
     args.lenses = [float(v) for v in args.lenses.split(",")]
     w, h = (int(v) for v in args.resolution.split("x"))
     t0 = time.perf_counter()
@@ -585,6 +650,34 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1, default=float) + "\n")
     args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+def merge(paths: list[Path], out: Path) -> int:
+    """One report from runs of the same code made side by side (say one with
+    ``--accept 0`` and one with ``--seeds 0``): their trials concatenated, the
+    seconds the longest run's (they ran at the same time)."""
+    runs = [json.loads(p.read_text()) for p in paths]
+    first = next((r for r in runs if r["conditions"]), runs[0])
+    report = {
+        "schema": first["schema"],
+        "resolution": first["resolution"],
+        "lenses": first["lenses"],
+        "seeds": first["seeds"],
+        "merged_from": [
+            {k: r[k] for k in ("seeds", "lenses", "seconds")}
+            | {"accept": len(r["acceptance"]), "boards": len(r["boards"])}
+            for r in runs
+        ],
+    }
+    for key in ("conditions", "acceptance", "boards"):
+        report[key] = [x for r in runs for x in r[key]]
+    report["seconds"] = max(r["seconds"] for r in runs)
+    md = tables(report)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1, default=float) + "\n")
+    out.with_suffix(".md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     return 0
 
