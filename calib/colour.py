@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -209,7 +210,8 @@ def colour_report(
     lines: list[RidgeLine] = [ln for fam in families for ln in fam]
     ch = Channel(colour.channel)
     names = [c for c in ("r", "g", "b") if c != ch.value]
-    planes = [_float_plane(colour.planes[_INDEX[c]]) for c in names]
+    # each plane made when it is measured (one float copy at a time)
+    planes = [partial(_float_plane, colour.planes[_INDEX[c]]) for c in names]
     # green's sites not found: the larger-CA rule's candidates
     rule = ch is Channel.GREEN and colour.green_sites and not colour.regreened
     if rule:
@@ -256,16 +258,30 @@ def colour_report(
     )
 
 
-def _both_regreens(g: np.ndarray) -> list[np.ndarray]:
-    """``[regreen(g, 0), regreen(g, 1)]`` with one mean of four and one copy: the
-    two are complementary (each keeps green at its own quincunx and the mean at
-    the other), so the second is written into the mean itself, after the first
-    took its values from it. The same values bit for bit."""
-    mean4 = mean_of_four(g)
-    g0 = np.array(g, np.float32, copy=True)
-    g0[0::2, 1::2] = mean4[0::2, 1::2]  # the sites off quincunx 0 (x + y odd)
-    g0[1::2, 0::2] = mean4[1::2, 0::2]
-    return [g0, regreen(g, 1, avg4=mean4, in_place=True)]
+def _both_regreens(g: np.ndarray) -> list:
+    """Functions making ``regreen(g, 0)`` and ``regreen(g, 1)``, called in that
+    order, with one mean of four and one copy: the two are complementary (each
+    keeps green at its own quincunx and the mean at the other), so the second is
+    written into the mean itself, after the first took its values from it. The
+    same values bit for bit."""
+    mean: list[np.ndarray] = []
+
+    def mean4() -> np.ndarray:
+        if not mean:
+            mean.append(mean_of_four(g))
+        return mean[0]
+
+    def g0() -> np.ndarray:
+        m = mean4()
+        out = np.array(g, np.float32, copy=True)
+        out[0::2, 1::2] = m[0::2, 1::2]  # the sites off quincunx 0 (x + y odd)
+        out[1::2, 0::2] = m[1::2, 0::2]
+        return out
+
+    def g1() -> np.ndarray:  # after g0: it overwrites the mean
+        return regreen(g, 1, avg4=mean4(), in_place=True)
+
+    return [g0, g1]
 
 
 def _larger_ca_rule(mags: dict):

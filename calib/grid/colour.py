@@ -327,7 +327,9 @@ def channel_offsets(
 
     Args:
         green (ndarray (H, W) float32): the plane the lines were fitted on.
-        planes (list of ndarray (H, W) float32): the other planes, same scale.
+        planes (list of ndarray (H, W) float32, or functions returning one): the
+            other planes, same scale; a function is called when its plane is
+            measured, and its array dropped after.
         lines (list[RidgeLine]): green's fitted lines (both families).
         principal_point (tuple[float, float]): px.
         half_window_px (int): the profiles' half-length. Defaults to 6.
@@ -346,10 +348,14 @@ def channel_offsets(
         return ChannelOffsets(rho, normals, out, counts)
     zero = np.zeros(len(ids))
     cg = _centroids(green, pts, nrm, zero, offs, dark)
-    for c, plane in enumerate(planes):
+    for c, source in enumerate(planes):
+        # made here, one at a time, when given as a function: a large photo's
+        # float planes are never all held at once
+        plane = source() if callable(source) else source
         out[c] = _group_medians(
             ids, _centroids(plane, pts, nrm, zero, offs, dark) - cg, L
         )
+        del plane
     return ChannelOffsets(rho, normals, out, counts)
 
 

@@ -160,6 +160,8 @@ def test_both_regreens_are_regreen_of_either_quincunx_bit_for_bit():
 
     for shape in ((16, 20), (17, 23)):
         g = np.random.default_rng(2).random(shape).astype(np.float32)
-        g0, g1 = _both_regreens(g)
+        make0, make1 = _both_regreens(g)  # made in this order, as measured
+        g0 = make0()
+        g1 = make1()
         assert np.array_equal(g0.view(np.uint32), regreen(g, 0).view(np.uint32))
         assert np.array_equal(g1.view(np.uint32), regreen(g, 1).view(np.uint32))
