@@ -218,13 +218,16 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
 #: The default pixel limit (width x height) of an image or a video frame: the
 #: largest camera sensors sold make 150-200 MP (medium format), and a
 #: calibration costs about :data:`BYTES_PER_PIXEL` bytes of memory per pixel
-#: (``benchmarks/memory.md``), so 200 MP needs about 1.6 GB. Raise it with
-#: :func:`set_max_pixels` (the command line's ``--max-pixels``).
+#: (``benchmarks/memory.md``), so 200 MP needs about 1.4 GB (3.4 GB in colour).
+#: Raise it with :func:`set_max_pixels` (the command line's ``--max-pixels``).
 DEFAULT_MAX_PIXELS = 200_000_000
-#: Peak memory of a calibration per pixel of the image, grey or colour
-#: (``benchmarks/memory.md``: 7.1 for an 8-bit grey PNG, 6.8 for a colour JPEG,
-#: above about 160 MB for Python and the libraries).
+#: Peak memory of a calibration per pixel of a grey image
+#: (``benchmarks/memory.md``: 7.1 for an 8-bit grey PNG, above about 160 MB for
+#: Python and the libraries).
 BYTES_PER_PIXEL = 7
+#: The same of a colour photo, calibrated on green with the other planes
+#: measured on its lines (``benchmarks/memory_colour.md``: 17.2 for a colour JPEG).
+COLOUR_BYTES_PER_PIXEL = 17
 
 #: An image file may hold at most this many bytes per pixel of the limit (16-bit
 #: RGBA without compression, the largest OpenCV reads, is 8).
@@ -267,11 +270,12 @@ def check_pixels(width: int, height: int, what: str) -> None:
         raise InputError(f"{what} says it is {w}x{h} px: the file is damaged")
     n = w * h
     if n > _max_pixels:
-        need = n * BYTES_PER_PIXEL / 1e9
+        grey, colour = n * BYTES_PER_PIXEL / 1e9, n * COLOUR_BYTES_PER_PIXEL / 1e9
         raise InputError(
             f"{what} is {w}x{h} px ({n / 1e6:.0f} MP), above the limit of "
-            f"{_max_pixels / 1e6:.0f} MP (about {need:.1f} GB of memory would be "
-            "needed): downscale it, or raise the limit with --max-pixels"
+            f"{_max_pixels / 1e6:.0f} MP (about {grey:.1f} GB of memory would be "
+            f"needed, {colour:.1f} GB for a colour photo): downscale it, or raise "
+            "the limit with --max-pixels"
         )
 
 
