@@ -18,6 +18,10 @@ format (:data:`FORMATS`):
 - ``blender``: ``focalgrid.blender-camera/1``, the Blender camera settings
   (sensor fit and size, lens, shift, resolution, pixel aspect).
 
+A Movie Clip's tracking camera (:class:`~.tracking.TrackingCamera`, the plain
+numbers the add-on reads from ``clip.tracking.camera``) is written in any of these
+formats by :func:`write_tracking_camera`.
+
 Every one of them is read back by :func:`~.intrinsics_io.read_camera_file` (and so
 by ``--camera-file`` and :mod:`.photo`); :func:`read_camera` returns the
 :class:`CameraModel`. Pixel conventions are in ``docs/conventions.md``: in this
@@ -46,6 +50,7 @@ from .camerafile import (
     PARAMETERS,
     CameraModel,
 )
+from .tracking import TrackingCamera
 
 #: The export formats, in the order the help lists them.
 FORMATS: tuple[str, ...] = ("opencv", "ros", "colmap", "kalibr", "json", "blender")
@@ -322,6 +327,21 @@ def format_camera(model: CameraModel, fmt: str) -> str:
     if fmt not in _WRITERS:
         raise InputError(f"unknown camera format {fmt!r}; one of {', '.join(FORMATS)}")
     return _WRITERS[fmt](model)
+
+
+def write_tracking_camera(camera: TrackingCamera, fmt: str = "opencv") -> str:
+    """A Movie Clip's tracking camera as the text of format ``fmt`` (one of
+    :data:`FORMATS`): its focal length, OpenCV's principal point (Blender's
+    ``principal_point_pixels`` converted, ``docs/conventions.md``), the
+    distortion (POLYNOMIAL and BROWN as OpenCV's k1, k2, p1, p2, k3; DIVISION as
+    focalgrid's division model, fitted: only ``json`` holds it), the clip's size
+    and its sensor width. ``--camera-file`` reads the file back.
+
+    Raises:
+        InputError: a format that cannot hold the camera, or a tracking camera
+            OpenCV's model cannot hold (:meth:`~.tracking.TrackingCamera.to_model`).
+    """
+    return format_camera(camera.to_model(), fmt)
 
 
 # ------------------------------------------------------------------ exports
