@@ -5,11 +5,12 @@ circles, no reaches for another module's private names, no long functions.
 
     core  <  camera  <  grid  <  checkerboard, estimate  <  pattern  <  synth
 
-and the stages at its top (``pipeline``, ``photo``, ``video``, ``overlay``), which
-may use every room. A room uses only the rooms :data:`CALIB_ALLOWED` lists. Every
-room's ``__init__`` is its door: product code outside a room imports only what the
-door exports (``from ..calib.grid import RidgeLine``), never a module behind it
-(``from ..calib.grid.lines import RidgeLine``); tests may reach a room's inside.
+and the stages at its top (``pipeline``, ``photo``, ``video``, ``overlay``,
+``clip``), which may use every room. A room uses only the rooms
+:data:`CALIB_ALLOWED` lists. Every room's ``__init__`` is its door: product code
+outside a room imports only what the door exports (``from ..calib.grid import
+RidgeLine``), never a module behind it (``from ..calib.grid.lines import
+RidgeLine``); tests may reach a room's inside.
 
 Everything is read from the source (AST); nothing is imported.
 """
@@ -39,7 +40,7 @@ CALIB_ALLOWED = {
     "synth": {"core", "camera", "grid", "estimate", "pattern", "synth"},
 }
 #: calib's top stages (modules directly in calib/): they may use every room.
-CALIB_STAGES = ("pipeline", "photo", "video", "overlay")
+CALIB_STAGES = ("pipeline", "photo", "video", "overlay", "clip")
 
 #: A function this long or longer (docstring not counted) is to be split into
 #: named steps.
