@@ -1,7 +1,7 @@
 """The Blender add-on: a sidebar panel (3D View → N → focalgrid), four operators, the
 ``File › Import › focalgrid camera`` entry (``camera_import``), the lens keyframed
-from a per-frame CSV (``zoom``) and one PropertyGroup
-at ``Scene.focalgrid``.
+from a per-frame CSV (``zoom``), a Movie Clip's tracking camera (``clip``: Calibrate
+Clip and the Movie Clip Editor's panel) and one PropertyGroup at ``Scene.focalgrid``.
 
 Modules register in the order of :data:`MODULES` (properties first, the panel last)
 and unregister in reverse. Only this package imports ``bpy``; it calls the pure
@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 
 #: Sub-modules with register()/unregister(), in registration order.
-MODULES = ("props", "operators", "camera_import", "zoom", "panel")
+MODULES = ("props", "operators", "camera_import", "zoom", "clip", "panel")
 
 
 def _modules():

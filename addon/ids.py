@@ -13,12 +13,19 @@ OP_CALIBRATE_IMAGE = "focalgrid.calibrate_image"
 OP_IMPORT_CAMERA = "focalgrid.import_camera"
 #: Keyframe the scene camera's lens from a per-frame CSV (``addon/zoom.py``).
 OP_KEYFRAME_LENS = "focalgrid.keyframe_lens"
+#: A Movie Clip's tracking camera (``addon/clip.py``).
+OP_CALIBRATE_CLIP = "focalgrid.calibrate_clip"
+OP_IMPORT_CLIP_CAMERA = "focalgrid.import_clip_camera"
+OP_EXPORT_CLIP_CAMERA = "focalgrid.export_clip_camera"
+OP_CLIP_DISTORTION_NODES = "focalgrid.clip_distortion_nodes"
 
 #: Sidebar panel.
 PANEL_MAIN = "FOCALGRID_PT_main"
 PANEL_RENDER = "FOCALGRID_PT_render"
 PANEL_RESULT = "FOCALGRID_PT_result"
 PANEL_CATEGORY = "focalgrid"
+#: The Movie Clip Editor's panel (sidebar, Track tab).
+PANEL_CLIP = "FOCALGRID_PT_clip"
 
 #: Name of the collection that holds the rig, and of the rig's objects.
 RIG_COLLECTION = "focalgrid rig"

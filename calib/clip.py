@@ -101,6 +101,50 @@ class ClipSource:
         return int(frame) - int(self.frame_start) + int(self.frame_offset)
 
 
+def probe_image(size: tuple[int, int], point: tuple[float, float]) -> np.ndarray:
+    """A black (H, W) float32 frame with one Gaussian dot (sigma 1.5 px) at
+    ``point`` (OpenCV's pixels): what Blender's compositor shifts as a whole is
+    measured on it (:func:`probe_shift`).
+
+    Raises:
+        InputError: the point is not inside the frame by 8 px.
+    """
+    w, h = size
+    x, y = (float(v) for v in point)
+    if not (8 <= x <= w - 9 and 8 <= y <= h - 9):
+        raise InputError(
+            f"the principal point ({x:.1f}, {y:.1f}) is outside the {w}x{h} frame: "
+            "Blender's output shift cannot be measured there"
+        )
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    return np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 1.5**2)).astype(np.float32)
+
+
+def probe_shift(image: np.ndarray, point: tuple[float, float]) -> tuple[float, float]:
+    """Where the dot of :func:`probe_image` landed, less where it was drawn
+    (OpenCV's pixels, y down): the brightest blob's centroid, 9x9 px.
+
+    Raises:
+        InputError: no dot in the image.
+    """
+    img = np.asarray(image, dtype=np.float64)
+    if img.ndim == 3:
+        img = img[..., :3].mean(axis=2)
+    if not np.isfinite(img).all() or img.max() <= 0.1:
+        raise InputError("Blender's output has no probe dot: the shift is unknown")
+    h, w = img.shape
+    iy, ix = np.unravel_index(np.argmax(img), img.shape)
+    x, y = float(ix), float(iy)
+    for _ in range(3):
+        x0, y0 = round(x), round(y)
+        ya, yb, xa, xb = max(y0 - 4, 0), min(y0 + 5, h), max(x0 - 4, 0), min(x0 + 5, w)
+        win = img[ya:yb, xa:xb]
+        ys, xs = np.mgrid[ya:yb, xa:xb]
+        x = float((win * xs).sum() / win.sum())
+        y = float((win * ys).sum() / win.sum())
+    return x - float(point[0]), y - float(point[1])
+
+
 def parse_frames(text: str) -> list[int]:
     """``"1,40,80"`` (commas or spaces; ranges ``10-20``) -> [1, 40, 80].
 
