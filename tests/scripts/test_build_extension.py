@@ -1,11 +1,12 @@
-"""The extension manifest and the build script's pure parts (fast, no network).
+"""The extension manifest and scripts/build_extension.py's pure parts (fast, no
+network).
 
-The full build + install + drive check is tests/addon/test_extension_install.py.
+The full build + install + drive check is
+tests/scripts/test_check_extension_install.py.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import shutil
 import subprocess
@@ -15,22 +16,12 @@ import tomllib
 import zipfile
 from pathlib import Path
 
+import build_extension  # scripts/ is on pytest's pythonpath
+import check_extension_install as check_install
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIFEST = ROOT / "blender_manifest.toml"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return module
-
-
-build_extension = _load("build_extension")
-check_install = _load("check_extension_install")
 
 
 def test_manifest_declares_what_the_issue_asks():
