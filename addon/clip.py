@@ -535,6 +535,7 @@ class FOCALGRID_OT_calibrate_clip(bpy.types.Operator):
                 self._setup(),
                 alpha_deg=context.scene.focalgrid.alpha_deg,
                 sensor_width_mm=sensor or 36.0,
+                pattern=operators.FOCALGRID_OT_calibrate_image._pattern(self),
                 progress=progress,
                 **operators.FOCALGRID_OT_calibrate_image._target(self),
             )

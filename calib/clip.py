@@ -26,7 +26,7 @@ import numpy as np
 
 from .camera import CameraModel, Distortion, TrackingCamera
 from .core import InputError, NotObservableError, PatternNotFoundError
-from .options import CalibrationOptions, DetectionOptions, Target
+from .options import CalibrationOptions, DetectionOptions, PatternOptions, Target
 from .photo import PhotoSetup, photo_options
 from .result import Calibration
 
@@ -305,16 +305,18 @@ class ClipCalibration:
 
 
 def _base_options(
-    alpha_deg: float, confidence: float, target, board, cell
+    alpha_deg: float, confidence: float, target, board, cell, pattern
 ) -> CalibrationOptions:
     """A frame's settings apart from the lens, as :func:`~.photo.calibrate_photo`
-    builds them (a board's families are at 90 degrees)."""
+    builds them (a board's families are at 90 degrees; the pattern as made
+    defaults to a print's tolerance, as a photo's does)."""
     target = Target(str(target).lower()) if board is None else Target.CHECKERBOARD
     angle = 90.0 if target is Target.CHECKERBOARD else float(alpha_deg)
     return CalibrationOptions(
         angle_deg=angle,
         confidence=confidence,
         detection=DetectionOptions(target=target, board=board, cell=cell),
+        pattern=pattern if pattern is not None else PatternOptions.process_default(),
     )
 
 
@@ -390,6 +392,7 @@ def calibrate_clip(
     target: Target | str = Target.GRID,
     board: tuple[int, int] | str | None = None,
     cell: tuple[float, float] | str | None = None,
+    pattern: PatternOptions | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> ClipCalibration:
     """Calibrate frames of a Movie Clip and make its tracking camera.
@@ -405,6 +408,9 @@ def calibrate_clip(
         confidence (float): the interval's level. Defaults to 0.95.
         target, board, cell: the stroke grid or a checkerboard, as
             :func:`~.photo.calibrate_photo` takes them.
+        pattern (PatternOptions | None): the pattern as made (readings, exact, or
+            a process's default tolerance), as for a photo. Defaults to the
+            print's default tolerance.
         progress (callable | None): called with (fraction, message).
 
     Returns:
@@ -429,7 +435,7 @@ def calibrate_clip(
     if len(sizes) != 1:
         raise InputError(f"the clip's frames differ in size: {sorted(sizes)}")
     (size,) = sizes
-    base = _base_options(alpha_deg, confidence, target, board, cell)
+    base = _base_options(alpha_deg, confidence, target, board, cell, pattern)
     options = photo_options(setup or PhotoSetup(), base, image_size=size)
     done, left_out = _calibrate_frames(images, options, progress)
     joint = None

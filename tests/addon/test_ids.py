@@ -17,7 +17,7 @@ def _names(prefix: str) -> dict[str, str]:
 
 def test_the_names_are_distinct_and_well_formed():
     ops = _names("OP_")
-    assert len(set(ops.values())) == len(ops) == 6
+    assert len(set(ops.values())) == len(ops) == 10
     for v in ops.values():
         assert re.fullmatch(r"focalgrid\.[a-z_]+", v), v  # bpy.ops.focalgrid.<name>
     panels = _names("PANEL_")
@@ -31,9 +31,10 @@ def test_the_names_are_distinct_and_well_formed():
 def test_the_registered_classes_are_the_ids(focalgrid_addon):
     import bpy
 
-    from focalgrid.addon import camera_import, operators, panel, zoom
+    from focalgrid.addon import camera_import, clip, operators, panel, zoom
 
-    classes = (*operators.CLASSES, *camera_import.CLASSES, *zoom.CLASSES)
+    ops = (*operators.CLASSES, *camera_import.CLASSES, *zoom.CLASSES, *clip.CLASSES)
+    classes = [c for c in ops if issubclass(c, bpy.types.Operator)]
     assert {c.bl_idname for c in classes} == set(_names("OP_").values())
     for idname in _names("OP_").values():
         # registered: Blender lists it under its C-style name
@@ -44,6 +45,12 @@ def test_the_registered_classes_are_the_ids(focalgrid_addon):
     assert {c.bl_category for c in panel.CLASSES} == {ids.PANEL_CATEGORY}
     for c in panel.CLASSES:
         assert getattr(bpy.types, c.bl_idname) is c
+    # the Movie Clip Editor's panel: its sidebar's Track tab, beside Blender's own
+    (clip_panel,) = [c for c in clip.CLASSES if issubclass(c, bpy.types.Panel)]
+    assert clip_panel.bl_idname == ids.PANEL_CLIP
+    where = (clip_panel.bl_space_type, clip_panel.bl_category)
+    assert where == ("CLIP_EDITOR", "Track")
+    assert getattr(bpy.types, ids.PANEL_CLIP) is clip_panel
 
 
 @pytest.mark.blender

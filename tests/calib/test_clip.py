@@ -17,6 +17,7 @@ from focalgrid.calib.camera.writers import format_camera
 from focalgrid.calib.clip import ClipSource, calibrate_clip, parse_frames, read_frames
 from focalgrid.calib.core import InputError, PatternNotFoundError
 from focalgrid.calib.estimate import ALPHA_STAR_DEG
+from focalgrid.calib.options import PatternOptions
 from focalgrid.calib.photo import DistortionSetup, PhotoSetup
 
 W, H, F = 640, 480, 520.0
@@ -108,19 +109,30 @@ def test_one_frame_with_a_camera_file(lens_clip):
     assert res.focal_length_mm == pytest.approx(res.focal_length_px * 36 / W)
     assert "frame 1" in res.message and "POLYNOMIAL" in res.message
     assert res.to_dict()["tracking_camera"]["distortion_model"] == "POLYNOMIAL"
+    # the pattern as made defaults to a print's tolerance, as a photo's does
+    assert res.frames[0][1].std_pattern_px > 0
+    exact = calibrate_clip(
+        src, [1], setup, alpha_deg=ALPHA_STAR_DEG, sensor_width_mm=36.0,
+        pattern=PatternOptions.exact(),
+    )  # fmt: skip
+    assert exact.frames[0][1].std_pattern_px == 0
+    assert exact.std_px < res.std_px
 
 
 def test_several_frames_fused_the_blank_one_left_out(lens_clip):
     """Frames 1-4 with k1, k2 estimated in each: one joint f, the mean of the
-    frames' distortions, the frame without the pattern left out and named."""
+    frames' distortions, the frame without the pattern left out and named. The
+    frames are renders, so the pattern is exact (a print's tolerance, the
+    default, is shared by the frames and would not shrink with three)."""
     src, dist, _ = lens_clip
     setup = PhotoSetup(
         DistortionSetup.ESTIMATED, model="k1k2", principal_point=PP,
         distortion_required=False,
     )  # fmt: skip
     res = calibrate_clip(
-        src, [1, 2, 3, 4], setup, alpha_deg=ALPHA_STAR_DEG, sensor_width_mm=36.0
-    )
+        src, [1, 2, 3, 4], setup, alpha_deg=ALPHA_STAR_DEG, sensor_width_mm=36.0,
+        pattern=PatternOptions.exact(),
+    )  # fmt: skip
     assert [label for label, _ in res.frames] == ["frame 1", "frame 2", "frame 3"]
     assert [label for label, _ in res.left_out] == ["frame 4"]
     assert res.joint is not None and res.joint.n_views == 3
