@@ -275,6 +275,7 @@ def _new_tree(scene):
         scene.compositing_node_group = tree
         return tree, tree.nodes.new("NodeGroupOutput")
     scene.use_nodes = True
+    scene.node_tree.nodes.clear()  # 4.x starts it with a Render Layers node
     return scene.node_tree, scene.node_tree.nodes.new("CompositorNodeComposite")
 
 
@@ -323,7 +324,10 @@ def measure_output_shift(clip, *, undistort: bool) -> tuple[float, float]:
         r.resolution_x, r.resolution_y, r.resolution_percentage = w, h, 100
         r.engine = "CYCLES"
         probe.cycles.samples = 1
+        probe.cycles.device = "CPU"
         r.use_compositing = True
+        if hasattr(r, "compositor_device"):  # no GPU context headless
+            r.compositor_device = "CPU"
         r.image_settings.file_format = "PNG"
         r.image_settings.color_mode = "BW"
         r.image_settings.color_depth = "16"
@@ -331,8 +335,9 @@ def measure_output_shift(clip, *, undistort: bool) -> tuple[float, float]:
         with tempfile.TemporaryDirectory() as tmp:
             r.filepath = str(Path(tmp) / "probe.png")
             r.use_file_extension = False
-            with bpy.context.temp_override(scene=probe):
-                bpy.ops.render.render(write_still=True)
+            # the probe scene by name: a context override of the scene is not
+            # what 4.5's render operator renders
+            bpy.ops.render.render(write_still=True, scene=probe.name)
             out_img = read_image(r.filepath).astype(np.float64) / 65535.0
     finally:
         bpy.data.scenes.remove(probe)
