@@ -692,10 +692,10 @@ class FOCALGRID_OT_clip_distortion_nodes(bpy.types.Operator):
     def execute(self, context):
         try:
             clip = find_clip(context, self.clip)
-        except FocalgridError as exc:
+            built = build_distortion_nodes(context.scene, clip)
+        except FocalgridError as exc:  # raised before any node is built
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        built = build_distortion_nodes(context.scene, clip)
         self.report({"INFO"}, "focalgrid: " + built)
         return {"FINISHED"}
 

@@ -122,7 +122,8 @@ def probe_image(size: tuple[int, int], point: tuple[float, float]) -> np.ndarray
 
 def probe_shift(image: np.ndarray, point: tuple[float, float]) -> tuple[float, float]:
     """Where the dot of :func:`probe_image` landed, less where it was drawn
-    (OpenCV's pixels, y down): the brightest blob's centroid, 9x9 px.
+    (OpenCV's pixels, y down): the brightest blob's centroid over 13x13 px
+    (4 sigma each side: the window's truncation bias is below 1e-3 px).
 
     Raises:
         InputError: no dot in the image.
@@ -137,7 +138,7 @@ def probe_shift(image: np.ndarray, point: tuple[float, float]) -> tuple[float, f
     x, y = float(ix), float(iy)
     for _ in range(3):
         x0, y0 = round(x), round(y)
-        ya, yb, xa, xb = max(y0 - 4, 0), min(y0 + 5, h), max(x0 - 4, 0), min(x0 + 5, w)
+        ya, yb, xa, xb = max(y0 - 6, 0), min(y0 + 7, h), max(x0 - 6, 0), min(x0 + 7, w)
         win = img[ya:yb, xa:xb]
         ys, xs = np.mgrid[ya:yb, xa:xb]
         x = float((win * xs).sum() / win.sum())

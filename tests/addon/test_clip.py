@@ -407,6 +407,12 @@ def test_bad_input_is_one_line_and_changes_nothing(
     with pytest.raises(RuntimeError, match="200x160"):
         bpy.ops.focalgrid.import_clip_camera(clip=clip.name, filepath=str(small))
     assert _state(clip) == before
+    clip.tracking.camera.principal_point_pixels = (-50.0, -50.0)
+    with pytest.raises(RuntimeError, match="outside the 640x480 frame"):
+        bpy.ops.focalgrid.clip_distortion_nodes(clip=clip.name)
+    tree = _compositor_tree(bpy.context.scene)
+    assert tree is None or not any(n.name.startswith("focalgrid") for n in tree.nodes)
+    assert len(bpy.data.scenes) == 1
     clip.tracking.camera.distortion_model = "NUKE"
     with pytest.raises(RuntimeError, match="NUKE"):
         bpy.ops.focalgrid.export_clip_camera(

@@ -14,7 +14,14 @@ from clipdots import pattern_frame, write_png
 
 from focalgrid.calib.camera import CameraModel, Distortion
 from focalgrid.calib.camera.writers import format_camera
-from focalgrid.calib.clip import ClipSource, calibrate_clip, parse_frames, read_frames
+from focalgrid.calib.clip import (
+    ClipSource,
+    calibrate_clip,
+    parse_frames,
+    probe_image,
+    probe_shift,
+    read_frames,
+)
 from focalgrid.calib.core import InputError, PatternNotFoundError
 from focalgrid.calib.estimate import ALPHA_STAR_DEG
 from focalgrid.calib.options import PatternOptions
@@ -166,3 +173,20 @@ def test_errors(lens_clip, tmp_path):
     write_png(tmp_path / "mix_0002.png", np.zeros((H // 2, W), np.uint8))
     with pytest.raises(InputError, match="differ in size"):
         calibrate_clip(ClipSource(tmp_path / "mix_0001.png"), [1, 2], **kw)
+
+
+def test_the_probe_measures_a_whole_image_shift():
+    """Blender's output shift is measured on one dot (addon/clip.py): a probe
+    moved by (+9.25, -6.5) px, as 4.5's crop moves it, is found moved by that
+    (the shift is taken off when over 0.02 px; Blender's are 0.5 px or more)."""
+    point = (367.8, 198.1)
+    img = probe_image((W, H), point)
+    assert probe_shift(img, point) == pytest.approx((0.0, 0.0), abs=2e-3)
+    moved = probe_image((W, H), (point[0] + 9.25, point[1] - 6.5))
+    assert probe_shift(moved, point) == pytest.approx((9.25, -6.5), abs=2e-3)
+    rgb = np.repeat(moved[..., None], 3, axis=2)
+    assert probe_shift(rgb, point) == pytest.approx((9.25, -6.5), abs=2e-3)
+    with pytest.raises(InputError, match="outside the 640x480 frame"):
+        probe_image((W, H), (-3.0, 100.0))
+    with pytest.raises(InputError, match="no probe dot"):
+        probe_shift(np.zeros((H, W)), point)
