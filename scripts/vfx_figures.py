@@ -50,10 +50,7 @@ def make_clip(tmp: Path):
     import bpy
     from clipdots import dots_frame, load_clip, pattern_frame, write_png
 
-    import focalgrid.addon
-
     bpy.ops.wm.read_homefile(app_template="")
-    focalgrid.addon.register()
     dist = _lens()
     write_png(tmp / "plate_0001.png", pattern_frame((W, H), F, PP, dist, seed=1))
     img, ideal, distorted = dots_frame((W, H), F, PP, dist)
@@ -221,12 +218,19 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "img" / "vfx")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as t:
-        tmp = Path(t)
-        clip, ideal, distorted = make_clip(tmp)
-        fig_plate(tmp, args.out)
-        print("undistorted dots:", fig_dots(clip, ideal, distorted, tmp, args.out))
-        fig_node_tree(clip, args.out)
+    import focalgrid.addon
+
+    focalgrid.addon.register()
+    # unregistered whatever happens: bpy 4.5 does not exit with it registered
+    try:
+        with tempfile.TemporaryDirectory() as t:
+            tmp = Path(t)
+            clip, ideal, distorted = make_clip(tmp)
+            fig_plate(tmp, args.out)
+            print("undistorted dots:", fig_dots(clip, ideal, distorted, tmp, args.out))
+            fig_node_tree(clip, args.out)
+    finally:
+        focalgrid.addon.unregister()
     fig_principal_point(args.out)
     fig_division(args.out)
     print(f"vfx_figures: wrote {args.out}")
