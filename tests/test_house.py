@@ -6,11 +6,12 @@ tests that mirror the tree.
 
     core  <  camera  <  grid  <  checkerboard, estimate  <  pattern  <  synth
 
-and the stages at its top (``pipeline``, ``photo``, ``video``, ``overlay``), which
-may use every room. A room uses only the rooms :data:`CALIB_ALLOWED` lists. Every
-room's ``__init__`` is its door: product code outside a room imports only what the
-door exports (``from ..calib.grid import RidgeLine``), never a module behind it
-(``from ..calib.grid.lines import RidgeLine``); tests may reach a room's inside.
+and the stages at its top (``pipeline``, ``photo``, ``video``, ``overlay``,
+``clip``), which may use every room. A room uses only the rooms
+:data:`CALIB_ALLOWED` lists. Every room's ``__init__`` is its door: product code
+outside a room imports only what the door exports (``from ..calib.grid import
+RidgeLine``), never a module behind it (``from ..calib.grid.lines import
+RidgeLine``); tests may reach a room's inside.
 
 Every product module ``<room>/<path>/<module>.py`` has its tests in
 ``tests/<room>/<path>/test_<module>.py`` or, split by aspect, in
@@ -45,7 +46,7 @@ CALIB_ALLOWED = {
     "synth": {"core", "camera", "grid", "estimate", "pattern", "synth"},
 }
 #: calib's top stages (modules directly in calib/): they may use every room.
-CALIB_STAGES = ("pipeline", "colour", "photo", "video", "overlay")
+CALIB_STAGES = ("pipeline", "colour", "photo", "video", "overlay", "clip")
 
 #: A function this long or longer (docstring not counted) is to be split into
 #: named steps.
