@@ -283,29 +283,9 @@ def _opencv_one_view(grey, params, obj, pp, size) -> dict:
     )
     if not found or corners is None or len(corners) != cols * rows:
         return {"error": "not found"}
-    f0 = float(max(size))
-    K0 = np.array([[f0, 0, pp[0]], [0, f0, pp[1]], [0, 0, 1.0]])
-    flags = (
-        cv2.CALIB_USE_INTRINSIC_GUESS
-        | cv2.CALIB_FIX_PRINCIPAL_POINT
-        | cv2.CALIB_FIX_ASPECT_RATIO
-        | cv2.CALIB_ZERO_TANGENT_DIST
-        | cv2.CALIB_FIX_K1
-        | cv2.CALIB_FIX_K2
-        | cv2.CALIB_FIX_K3
-        | cv2.CALIB_FIX_K4
-        | cv2.CALIB_FIX_K5
-        | cv2.CALIB_FIX_K6
-    )
-    out = cv2.calibrateCameraExtended(
-        [obj],
-        [corners.reshape(-1, 1, 2).astype(np.float32)],
-        size,
-        K0,
-        np.zeros(5),
-        flags=flags,
-        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12),
-    )
+    from focalgrid.study.checkerboard import one_view_calibration
+
+    out = one_view_calibration(obj, corners, size, max(size), pp, with_std=True)
     std = out[5].ravel()
     return {
         "f": float(out[1][0, 0]),

@@ -170,6 +170,53 @@ def square_polygons(params: CheckerboardParams, square_mm: float) -> list[np.nda
     return out
 
 
+def one_view_calibration(
+    obj: np.ndarray,
+    corners: np.ndarray,
+    size: tuple[int, int],
+    initial_focal_px: float,
+    principal_point: tuple[float, float],
+    *,
+    with_std: bool = False,
+):
+    """OpenCV's ``calibrateCamera`` of one view under focalgrid's assumptions:
+    the principal point fixed, aspect 1, no distortion, f started from
+    ``initial_focal_px`` (100 iterations to 1e-12); ``calibrateCameraExtended``
+    with ``with_std`` (the same fit, and the intrinsics' standard deviations).
+
+    Returns:
+        tuple: what OpenCV's function returns (rms, K, dist, rvecs, tvecs, ...).
+    """
+    import cv2
+
+    f0 = float(initial_focal_px)
+    K0 = np.array(
+        [[f0, 0.0, principal_point[0]], [0.0, f0, principal_point[1]], [0, 0, 1.0]]
+    )
+    flags = (
+        cv2.CALIB_USE_INTRINSIC_GUESS
+        | cv2.CALIB_FIX_PRINCIPAL_POINT
+        | cv2.CALIB_FIX_ASPECT_RATIO
+        | cv2.CALIB_ZERO_TANGENT_DIST
+        | cv2.CALIB_FIX_K1
+        | cv2.CALIB_FIX_K2
+        | cv2.CALIB_FIX_K3
+        | cv2.CALIB_FIX_K4
+        | cv2.CALIB_FIX_K5
+        | cv2.CALIB_FIX_K6
+    )
+    run = cv2.calibrateCameraExtended if with_std else cv2.calibrateCamera
+    return run(
+        [obj],
+        [corners.reshape(-1, 1, 2).astype(np.float32)],
+        tuple(size),
+        K0,
+        np.zeros(5),
+        flags=flags,
+        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12),
+    )
+
+
 def opencv_calibrate(
     image: np.ndarray,
     params: CheckerboardParams,
@@ -214,30 +261,9 @@ def opencv_calibrate(
             "seconds": time.perf_counter() - t0,
             "find_seconds": t_find,
         }
-    K0 = np.array(
-        [[f0, 0.0, principal_point[0]], [0.0, f0, principal_point[1]], [0, 0, 1.0]]
-    )
-    flags = (
-        cv2.CALIB_USE_INTRINSIC_GUESS
-        | cv2.CALIB_FIX_PRINCIPAL_POINT
-        | cv2.CALIB_FIX_ASPECT_RATIO
-        | cv2.CALIB_ZERO_TANGENT_DIST
-        | cv2.CALIB_FIX_K1
-        | cv2.CALIB_FIX_K2
-        | cv2.CALIB_FIX_K3
-        | cv2.CALIB_FIX_K4
-        | cv2.CALIB_FIX_K5
-        | cv2.CALIB_FIX_K6
-    )
     obj = object_points(params, square_mm)
-    rms, K, _dist, _r, _t = cv2.calibrateCamera(
-        [obj],
-        [corners.reshape(-1, 1, 2).astype(np.float32)],
-        (w, h),
-        K0,
-        np.zeros(5),
-        flags=flags,
-        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12),
+    rms, K, _dist, _r, _t = one_view_calibration(
+        obj, corners, (w, h), f0, principal_point
     )
     return {
         "found": True,
