@@ -20,6 +20,30 @@ OCV_K = (
 )
 BLENDER = "focalgrid.blender-camera/1"
 
+#: The hostile suites' frame.
+W, H = 640, 480
+
+
+def write_grid(folder: Path):
+    """The default pattern for a 35 mm lens at W x H, drawn with a little noise
+    and blur, as ``folder/grid.png``, and its ``folder/design.json``: the inputs
+    the hostile cases start from. Returns the image."""
+    import cv2
+    import numpy as np
+
+    from focalgrid.calib.camera.model import Camera
+    from focalgrid.calib.pattern.design import DesignParams, design_pattern
+    from focalgrid.calib.synth import synthetic as sy
+
+    cam = Camera(35.0 / 36.0 * W, W, H, ((W - 1) / 2, (H - 1) / 2))
+    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    img = sy.render_design(
+        design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(11)
+    ).image
+    cv2.imwrite(str(folder / "grid.png"), img)
+    design.save(folder / "design.json")
+    return img
+
 
 def png_header(width: int, height: int) -> bytes:
     """A PNG's signature and IHDR claiming ``width`` x ``height`` (8-bit grey),

@@ -28,11 +28,9 @@ from hostile import (
     design_variants,
     png_header,
     snapshot,
+    write_grid,
 )
 
-from focalgrid.calib.camera.model import Camera
-from focalgrid.calib.pattern.design import DesignParams, design_pattern
-from focalgrid.calib.synth import synthetic as sy
 from focalgrid.cli import main
 
 W, H = 640, 480
@@ -42,13 +40,7 @@ W, H = 640, 480
 def assets(tmp_path_factory) -> Path:
     """The inputs every case reads (never written by a case)."""
     a = tmp_path_factory.mktemp("hostile-inputs")
-    cam = Camera(35.0 / 36.0 * W, W, H, ((W - 1) / 2, (H - 1) / 2))
-    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
-    img = sy.render_design(
-        design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(11)
-    ).image
-    cv2.imwrite(str(a / "grid.png"), img)
-    design.save(a / "design.json")
+    img = write_grid(a)
     png = (a / "grid.png").read_bytes()
     (a / "trunc.png").write_bytes(png[: len(png) // 2])
     _ok, jpg = cv2.imencode(".jpg", img)
@@ -75,7 +67,7 @@ def assets(tmp_path_factory) -> Path:
     (cams / "big.yml").write_text("%YAML:1.0\n---\n" + "# pad\n" * 200000)
     designs = a / "designs"
     designs.mkdir()
-    good = json.loads(design.to_json())
+    good = json.loads((a / "design.json").read_text())
     for name, text in design_variants(good).items():
         (designs / name).write_text(text)
     with open(designs / "huge.json", "wb") as fh:  # sparse: no disk used

@@ -20,10 +20,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from hostile import snapshot
+from hostile import snapshot, write_grid
 
 from focalgrid.calib.camera.model import Camera
-from focalgrid.calib.pattern.design import DesignParams, design_pattern
 from focalgrid.calib.synth import synthetic as sy
 
 W, H = 640, 480
@@ -34,13 +33,7 @@ pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="Linux processes
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory) -> Path:
     a = tmp_path_factory.mktemp("hostile-process")
-    cam = Camera(35.0 / 36.0 * W, W, H, ((W - 1) / 2, (H - 1) / 2))
-    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
-    img = sy.render_design(
-        design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(11)
-    ).image
-    cv2.imwrite(str(a / "grid.png"), img)
-    design.save(a / "design.json")
+    img = write_grid(a)
     video = cv2.VideoWriter(
         str(a / "clip.avi"), cv2.VideoWriter_fourcc(*"FFV1"), 24, (W, H), False
     )
