@@ -278,6 +278,13 @@ class ImageOptions:
             for a camera's unsharp mask on the strokes and undo it first
             (:mod:`.grid.unsharp`; grey images too: an image without one is
             corrected as before). Defaults to True.
+        flat_field (bool): on a colour photo of the stroke grid, divide the
+            plane calibrated by the backlight's smooth illumination before its
+            lines are found (:func:`.grid.flatfield.flat_field`), so that
+            vignetting leaves no ramp in the ink for the clipped weights to
+            turn into a magnification; the other planes are measured on the
+            unflattened planes. Grey images never (their path is as always).
+            Defaults to True.
     """
 
     channel: Channel | str = Channel.AUTO
@@ -285,6 +292,7 @@ class ImageOptions:
     lateral_ca: bool = True
     ridge_weights: RidgeWeights | str = RidgeWeights.CLIPPED
     undo_sharpening: bool = True
+    flat_field: bool = True
 
     def check(self) -> ImageOptions:
         """The options validated: the enums as enums.

@@ -164,12 +164,13 @@ def _calibrate_lines(
     H, W = grey.shape
     pp = o.principal_point
     # steps 2-3: the lines of both families
+    fitted = _flat_fielded(grey, o, colour)
     with signed_weights(_signed_detection(o, colour)):
-        det = _detect(grey, o)
+        det = _detect(fitted, o)
     if o.detection.defocus_correction and _pinhole_grid(o):
         from .grid import correct_detection
 
-        det = correct_detection(grey, det, undo_sharpening=o.image.undo_sharpening)
+        det = correct_detection(fitted, det, undo_sharpening=o.image.undo_sharpening)
     for k, lines in enumerate(det.families):
         if len(lines) < 3:
             raise PatternNotFoundError(
@@ -271,6 +272,25 @@ def _measured_colour(cal, colour, grey, fams, det, o: CalibrationOptions):
         half_window_px=int((det.refine or {}).get("half_window_px", 6)),
     )
     return _with_colour(cal, report, o)
+
+
+def _flat_fielded(
+    grey: np.ndarray, o: CalibrationOptions, colour: ColourInput | None
+) -> np.ndarray:
+    """The plane the lines are found on: a colour photo's of the stroke grid
+    divided by its illumination with ``ImageOptions.flat_field``
+    (:func:`.grid.flatfield.flat_field`); a grey image, or any other, as it is
+    (the same array)."""
+    if (
+        colour is None
+        or not o.image.flat_field
+        or o.detection.target is not Target.GRID
+        or o.detection.board is not None
+    ):
+        return grey
+    from .grid.flatfield import flat_field
+
+    return flat_field(grey, o.detection.max_stroke_width_px)
 
 
 def _signed_detection(o: CalibrationOptions, colour: ColourInput | None) -> bool:
