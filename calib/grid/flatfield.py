@@ -22,8 +22,6 @@ import math
 import cv2
 import numpy as np
 
-from ..core import srgb_to_linear
-
 __all__ = ["DEGREE", "FLAT_REDUCE", "backlight", "flat_field"]
 
 #: The reduced copy's scale: 1/4 (the fall-off is smooth at the image's scale).
@@ -42,11 +40,8 @@ _ITERATIONS = 6
 _REJECT_SIGMAS = 2.5
 
 
-def _monomials(u: np.ndarray, v: np.ndarray, degree: int) -> np.ndarray:
-    """The columns u^i v^j, i + j ≤ degree (N, terms)."""
-    return np.stack(
-        [u**i * v**j for i in range(degree + 1) for j in range(degree + 1 - i)], axis=1
-    )
+def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ik,kj->ij", a, b)
 
 
 def backlight(plane: np.ndarray, max_stroke_width_px: float = 10.0) -> np.ndarray:
@@ -87,18 +82,30 @@ def backlight(plane: np.ndarray, max_stroke_width_px: float = 10.0) -> np.ndarra
     half = W / 2.0
     ys = ((np.arange(h) + 0.5) * sy - 0.5 - H / 2.0) / half
     xs = ((np.arange(w) + 0.5) * sx - 0.5 - W / 2.0) / half
-    vv, uu = np.meshgrid(ys, xs, indexing="ij")
-    keep = (closed > _PLATE_FRACTION * level).ravel()
-    if keep.sum() < 4 * (DEGREE + 1) ** 2:
+    D = DEGREE
+    # the surface sum_ij c_ij u^i v^j on the grid is Pv C Pu^T, and the normal
+    # equations' sums are moments of the grid's weights: all separable, small
+    pu = xs[:, None] ** np.arange(2 * D + 1)[None, :]  # (w, 2D+1)
+    pv = ys[:, None] ** np.arange(2 * D + 1)[None, :]  # (h, 2D+1)
+    terms = [(i, j) for i in range(D + 1) for j in range(D + 1 - i)]
+    ii = np.array([t[0] for t in terms])
+    jj = np.array([t[1] for t in terms])
+    keep = closed > _PLATE_FRACTION * level
+    if keep.sum() < 4 * len(terms):
         return np.ones_like(g)
-    A = _monomials(uu.ravel(), vv.ravel(), DEGREE)
-    lc = np.log(np.maximum(closed.ravel().astype(np.float64), 1e-4 * level))
-    y = lc
+    y = np.log(np.maximum(closed.astype(np.float64), 1e-4 * level))
     kept = keep
     coef = None
     for _ in range(_ITERATIONS):
-        coef, *_ = np.linalg.lstsq(A[kept], y[kept], rcond=None)
-        fit = A @ coef
+        wgt = kept.astype(np.float64)
+        # (einsum, not BLAS: a threaded matrix product stalls on a loaded machine)
+        M = _mm(pv.T, _mm(wgt, pu))  # M[b, a] = sum w u^a v^b
+        R = _mm(pv[:, : D + 1].T, _mm(wgt * y, pu[:, : D + 1]))
+        ata = M[jj[:, None] + jj[None, :], ii[:, None] + ii[None, :]]
+        coef = np.linalg.solve(ata, R[jj, ii])
+        C = np.zeros((D + 1, D + 1))
+        C[jj, ii] = coef
+        fit = _mm(pv[:, : D + 1], _mm(C, pu[:, : D + 1].T))
         r = y - fit
         sig = 1.4826 * float(np.median(np.abs(r[kept]))) + 1e-6
         # not plate: far below the surface (under half of it: a surround
@@ -109,30 +116,30 @@ def backlight(plane: np.ndarray, max_stroke_width_px: float = 10.0) -> np.ndarra
             & (r > -_REJECT_SIGMAS * sig)
             & (r < 2 * _REJECT_SIGMAS * sig)
         )
-        if kept.sum() < 4 * (DEGREE + 1) ** 2:
+        if kept.sum() < 4 * len(terms):
             return np.ones_like(g)
-    plate = float(np.percentile((A @ coef)[kept], 99.0))  # (logs)
-    floor = float((A @ coef)[kept].min())
-    # full size: the surface on a full-size grid (separable in the monomials)
-    yf = (np.arange(H) - H / 2.0) / half
-    xf = (np.arange(W) - W / 2.0) / half
-    out = np.zeros((H, W), np.float64)
-    t = 0
-    for i in range(DEGREE + 1):
-        for j in range(DEGREE + 1 - i):
-            out += coef[t] * np.outer(yf**j, xf**i)
-            t += 1
+    plate = float(np.percentile(fit[kept], 99.0))  # (logs)
+    floor = float(fit[kept].min())
     # off the plate the surface is an extrapolation: never below the plate's
-    # darkest fitted level (the surround is divided by no less)
-    return np.exp(np.maximum(out, floor) - plate).astype(np.float32)
+    # darkest fitted level (the surround is divided by no less); full size by
+    # interpolating the reduced grid's surface (smooth at that scale)
+    surf = np.exp(np.maximum(fit, floor) - plate).astype(np.float32)
+    return cv2.resize(surf, (W, H), interpolation=cv2.INTER_LINEAR)
+
+
+def _decode(v: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear light (float32; OpenCV's pow, the
+    same curve as :func:`.core.srgb_to_linear`)."""
+    v = np.asarray(v, np.float32)
+    hi = cv2.pow((v + np.float32(0.055)) / np.float32(1.055), 2.4)
+    return np.where(v <= 0.04045, v / np.float32(12.92), hi).astype(np.float32)
 
 
 def _encode(v: np.ndarray) -> np.ndarray:
-    """Linear light to sRGB-encoded values, in float (not clipped above 1)."""
-    v = np.maximum(v, 0.0)
-    return np.where(
-        v <= 0.0031308, 12.92 * v, 1.055 * np.power(v, 1 / 2.4) - 0.055
-    ).astype(np.float32)
+    """Linear light to sRGB-encoded values, in float32 (not clipped above 1)."""
+    v = np.maximum(np.asarray(v, np.float32), np.float32(0.0))
+    hi = np.float32(1.055) * cv2.pow(v, 1 / 2.4) - np.float32(0.055)
+    return np.where(v <= 0.0031308, np.float32(12.92) * v, hi).astype(np.float32)
 
 
 def flat_field(
@@ -148,7 +155,7 @@ def flat_field(
     the ink, where sRGB is linear, by V). float32, the plane's shape.
     """
     g = np.asarray(plane, np.float32)
-    lin = srgb_to_linear(g * 255.0) if srgb else g
+    lin = _decode(g) if srgb else g
     b = backlight(lin, max_stroke_width_px)
     flat = np.divide(lin, np.maximum(b, 1e-3), dtype=np.float32)
     return _encode(flat) if srgb else flat
