@@ -283,8 +283,8 @@ class ImageOptions:
             lines are found (:func:`.grid.flatfield.flat_field`), so that
             vignetting leaves no ramp in the ink for the clipped weights to
             turn into a magnification; the other planes are measured on the
-            unflattened planes. Grey images never (their path is as always).
-            Defaults to True.
+            unflattened planes. Grey images and ``channel="luma"`` never (the
+            grey path as always). Defaults to True.
     """
 
     channel: Channel | str = Channel.AUTO

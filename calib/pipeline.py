@@ -279,10 +279,11 @@ def _flat_fielded(
 ) -> np.ndarray:
     """The plane the lines are found on: a colour photo's of the stroke grid
     divided by its illumination with ``ImageOptions.flat_field``
-    (:func:`.grid.flatfield.flat_field`); a grey image, or any other, as it is
-    (the same array)."""
+    (:func:`.grid.flatfield.flat_field`); a grey image, ``channel="luma"`` (the
+    grey as always) or any other target as it is (the same array)."""
     if (
         colour is None
+        or colour.channel == "luma"
         or not o.image.flat_field
         or o.detection.target is not Target.GRID
         or o.detection.board is not None
