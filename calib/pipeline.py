@@ -279,7 +279,7 @@ def _flat_fielded(
 ) -> np.ndarray:
     """The plane the lines are found on: a colour photo's of the stroke grid
     divided by its illumination with ``ImageOptions.flat_field``
-    (:func:`.grid.flatfield.flat_field`); a grey image, ``channel="luma"`` (the
+    (:func:`.grid.flat_field`); a grey image, ``channel="luma"`` (the
     grey as always) or any other target as it is (the same array)."""
     if (
         colour is None
@@ -289,7 +289,7 @@ def _flat_fielded(
         or o.detection.board is not None
     ):
         return grey
-    from .grid.flatfield import flat_field
+    from .grid import flat_field
 
     return flat_field(grey, o.detection.max_stroke_width_px)
 

@@ -5,7 +5,7 @@ response and the Hough search, the sub-pixel refinement (:mod:`.lines`, sampling
 stage that strings them together (:mod:`.detection`) and the defocus correction
 (:mod:`.defocus`, stroke moments in :mod:`.profiles`), and a colour photo's planes
 (:mod:`.colour`: the demosaic's green sites, the other planes' offsets from the
-lines). Uses ``core``.
+lines; :mod:`.flatfield`: the plane divided by its illumination). Uses ``core``.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from .detection import (
     prior_lines,
     resplit_undistorted,
 )
+from .flatfield import backlight, flat_field
 from .lines import RidgeLine, fit_points, refit_lines
 from .profiles import profile_variances
 from .sampling import signed_weights
@@ -43,6 +44,7 @@ __all__ = [
     "GreenPhase",
     "Magnification",
     "RidgeLine",
+    "backlight",
     "centroid_corrected",
     "channel_offsets",
     "colour_view",
@@ -51,6 +53,7 @@ __all__ = [
     "detect_lines",
     "fit_magnification",
     "fit_points",
+    "flat_field",
     "green_phase",
     "mean_of_four",
     "perpendicular_vanishing_points",

@@ -17,7 +17,7 @@ import numpy as np
 from mcstats import mean_bound
 
 from focalgrid.calib import CalibrationOptions, ImageOptions, calibrate
-from focalgrid.calib.grid.flatfield import backlight, flat_field
+from focalgrid.calib.grid import backlight, flat_field
 from focalgrid.calib.synth import CameraPipeline, camera_image
 
 TRIALS = 8
