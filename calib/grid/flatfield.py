@@ -68,7 +68,7 @@ def backlight(plane: np.ndarray, max_stroke_width_px: float = 10.0) -> np.ndarra
     h, w = max(8, H // s), max(8, W // s)
     small = cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA)
     sx, sy = W / w, H / h
-    k = 2 * int(math.ceil((2.0 * max_stroke_width_px + 1.0) / min(sx, sy) / 2.0)) + 1
+    k = 2 * math.ceil((2.0 * max_stroke_width_px + 1.0) / min(sx, sy) / 2.0) + 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
     closed = cv2.morphologyEx(
         small, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE
