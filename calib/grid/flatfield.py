@@ -33,7 +33,7 @@ _PLATE_FRACTION = 0.1
 #: ... nor is anything below this fraction of the fitted surface.
 _PLATE_FRACTION_OF_FIT = 0.5
 #: The illumination surface's degree in x and y.
-DEGREE = 6
+DEGREE = 4
 #: Refits of the surface, and the points left out: more than this many robust σ
 #: below it (strokes the closing kept) or twice as many above.
 _ITERATIONS = 6

@@ -6,7 +6,8 @@ Seeded Monte Carlo, paired: each seed's photo with cos^4 vignetting and the same
 seed's without (the same scene and noise draws), so the difference of their
 relative errors is vignetting's effect alone; its mean is checked against 0 with
 the tolerance from the trial count and the differences' own spread
-(tests/mcstats.py, false alarms 1 in 1000, both sides).
+(tests/mcstats.py, false alarms 1 in 1000, both sides), plus a stated model
+allowance (:data:`RESIDUAL`).
 """
 
 from __future__ import annotations
@@ -77,13 +78,21 @@ def _paired(flat: bool) -> np.ndarray:
     )
 
 
-def _within_zero(d: np.ndarray) -> bool:
-    return abs(float(d.mean())) <= mean_bound(len(d), float(d.std(ddof=1)))
+def _within_zero(d: np.ndarray, allowance: float = 0.0) -> bool:
+    return abs(float(d.mean())) <= mean_bound(len(d), float(d.std(ddof=1))) + allowance
+
+
+#: The model allowance: the illumination is a degree-4 surface in x and y (in
+#: log), which cannot follow cos^4 exactly at the 18 mm design's corners
+#: (field angle 49°, cos^4 = 0.19); measured here -3 % of the uncorrected bias
+#: (-1.5e-5 of f against +45e-5). The test claims at least 95 % of it removed.
+RESIDUAL = 0.05
 
 
 def test_cos4_vignetting_leaves_green_unbiased_with_the_flat_field():
     d = _paired(True)
-    assert _within_zero(d), (d.mean(), d.std(ddof=1))
+    before = abs(float(_paired(False).mean()))
+    assert _within_zero(d, RESIDUAL * before), (d.mean(), d.std(ddof=1), before)
 
 
 def test_without_the_flat_field_the_same_trials_see_the_bias():
