@@ -32,6 +32,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
 BASE = {"full_well_e": 20000.0, "read_noise_e": 3.0}
@@ -627,10 +628,7 @@ def main(argv=None) -> int:
     report["boards"] = run_boards(args, w, h) if args.board_seeds else []
     report["seconds"] = time.perf_counter() - t0
     md = tables(report)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1, default=float) + "\n")
-    args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    benchlib.write_report(args.out, report, md)
     return 0
 
 
@@ -655,10 +653,7 @@ def merge(paths: list[Path], out: Path) -> int:
         report[key] = [x for r in runs for x in r[key]]
     report["seconds"] = max(r["seconds"] for r in runs)
     md = tables(report)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1, default=float) + "\n")
-    out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    benchlib.write_report(out, report, md)
     return 0
 
 

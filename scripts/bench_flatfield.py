@@ -24,6 +24,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
 _spec = importlib.util.spec_from_file_location(
@@ -252,10 +253,7 @@ def main(argv=None) -> int:
         report["acceptance"] = run_acceptance(args, w, h) if args.accept else []
         report["seconds"] = time.perf_counter() - t0
     md = tables(report)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1, default=float) + "\n")
-    args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    benchlib.write_report(args.out, report, md)
     return 0
 
 

@@ -29,6 +29,7 @@ import sys
 import time
 from pathlib import Path
 
+import benchlib
 import numpy as np
 
 USMS = ((1.0, 0.5), (1.25, 0.75), (1.5, 1.0))
@@ -277,10 +278,7 @@ def main(argv=None) -> int:
     }
     report["seconds"] = time.perf_counter() - t0
     md = table(report)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=1) + "\n")
-    args.out.with_suffix(".md").write_text("\n".join(md) + "\n")
-    print("\n".join(md))
+    benchlib.write_report(args.out, report, md)
     return 0
 
 

@@ -188,6 +188,15 @@ class ImageCache:
         return self.images[path]
 
 
+def write_report(out: Path, report: dict, md: list[str]) -> None:
+    """A benchmark's report: ``out`` (JSON, numpy numbers as floats) and the same
+    name ending ``.md`` (the markdown lines), the markdown also printed."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=1, default=float) + "\n")
+    out.with_suffix(".md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+
+
 def run_and_report(args, run: Callable, write_outputs: Callable) -> int:
     """``write_outputs(run(args), args.out)``, then the Markdown it wrote beside
     ``args.out`` (``.md``) printed; exit status 0."""

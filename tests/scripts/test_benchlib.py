@@ -214,3 +214,11 @@ def test_run_and_report(tmp_path, capsys):
     assert benchlib.run_and_report(args, run, write_outputs) == 0
     assert json.loads(args.out.read_text()) == {"n": 3}
     assert capsys.readouterr().out == "| n | 3 |\n\n"
+
+
+def test_write_report_writes_json_and_markdown_and_prints_it(tmp_path, capsys):
+    out = tmp_path / "deeper" / "bench.json"
+    benchlib.write_report(out, {"f": np.float64(1.5), "n": 3}, ["# t", "| a |"])
+    assert json.loads(out.read_text()) == {"f": 1.5, "n": 3}
+    assert out.with_suffix(".md").read_text() == "# t\n| a |\n"
+    assert capsys.readouterr().out == "# t\n| a |\n"
