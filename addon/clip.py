@@ -71,6 +71,18 @@ SHIFT_TOL_PX = 0.02
 
 
 # ---------------------------------------------------------------- the clip
+def editor_clip(context):
+    """The clip the Movie Clip Editor shows, or None."""
+    return getattr(getattr(context, "space_data", None), "clip", None)
+
+
+def default_clip_name(op, context) -> None:
+    """An operator's ``clip`` left empty: the editor's clip's name, if any."""
+    clip = editor_clip(context)
+    if not op.clip and clip is not None:
+        op.clip = clip.name
+
+
 def find_clip(context, name: str):
     """The clip ``name``; without a name, the Movie Clip Editor's clip, or the
     file's only clip.
@@ -84,8 +96,7 @@ def find_clip(context, name: str):
             have = ", ".join(repr(c.name) for c in bpy.data.movieclips) or "none"
             raise InputError(f"no Movie Clip named {name!r} (the file has: {have})")
         return clip
-    space = getattr(context, "space_data", None)
-    clip = getattr(space, "clip", None) if space is not None else None
+    clip = editor_clip(context)
     if clip is not None:
         return clip
     if len(bpy.data.movieclips) == 1:
@@ -511,9 +522,7 @@ class FOCALGRID_OT_calibrate_clip(bpy.types.Operator):
     )
 
     def invoke(self, context, event):
-        space = getattr(context, "space_data", None)
-        if not self.clip and getattr(space, "clip", None) is not None:
-            self.clip = space.clip.name
+        default_clip_name(self, context)
         self.frame = context.scene.frame_current
         return context.window_manager.invoke_props_dialog(self)
 
@@ -587,9 +596,7 @@ class FOCALGRID_OT_import_clip_camera(bpy.types.Operator):
     )
 
     def invoke(self, context, event):
-        space = getattr(context, "space_data", None)
-        if not self.clip and getattr(space, "clip", None) is not None:
-            self.clip = space.clip.name
+        default_clip_name(self, context)
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
@@ -641,9 +648,7 @@ class FOCALGRID_OT_export_clip_camera(bpy.types.Operator):
     )
 
     def invoke(self, context, event):
-        space = getattr(context, "space_data", None)
-        if not self.clip and getattr(space, "clip", None) is not None:
-            self.clip = space.clip.name
+        default_clip_name(self, context)
         if not self.filepath:
             self.filepath = "//camera.yml"
         context.window_manager.fileselect_add(self)
