@@ -255,3 +255,28 @@ def snapshot(folder: Path) -> dict[str, tuple]:
             else:
                 out[rel] = ("other", st.st_size, st.st_mtime_ns)
     return out
+
+
+def fuzz_settings(examples: int):
+    """The readers' fuzz tests' hypothesis settings: ``examples`` derandomized
+    examples (the same ones every run), no deadline."""
+    from hypothesis import HealthCheck, settings
+
+    return settings(
+        max_examples=examples,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+
+
+def hostile_numbers(max_abs: int, extra: list):
+    """Numbers as hostile files hold them: any float (NaN and infinities too),
+    integers up to ``max_abs`` in size, and the ``extra`` values."""
+    from hypothesis import strategies as st
+
+    return st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.integers(min_value=-max_abs, max_value=max_abs),
+        st.sampled_from(extra),
+    )

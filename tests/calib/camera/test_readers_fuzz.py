@@ -12,26 +12,18 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hostile import fuzz_settings, hostile_numbers
+from hypothesis import given
 from hypothesis import strategies as st
 
 from focalgrid.calib.camera.camerafile import BLENDER_SCHEMA, CAMERA_SCHEMA
 from focalgrid.calib.camera.readers import read_camera_file
 from focalgrid.calib.core import InputError
 
-FUZZ = settings(
-    max_examples=150,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+FUZZ = fuzz_settings(150)
 
 #: Numbers as hostile files hold them.
-numbers = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.integers(min_value=-(10**30), max_value=10**30),
-    st.sampled_from([0, -0.0, 1e308, -1e308, 5e-324, 640, 480, 500.0, 1]),
-)
+numbers = hostile_numbers(10**30, [0, -0.0, 1e308, -1e308, 5e-324, 640, 480, 500.0, 1])
 scalars = st.one_of(st.none(), st.booleans(), numbers, st.text(max_size=12))
 values = st.recursive(
     scalars,

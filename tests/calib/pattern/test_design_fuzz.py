@@ -10,24 +10,16 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hostile import fuzz_settings, hostile_numbers
+from hypothesis import given
 from hypothesis import strategies as st
 
 from focalgrid.calib.camera.model import Camera
 from focalgrid.calib.core import InputError
 from focalgrid.calib.pattern.design import Design, DesignParams, design_pattern
 
-FUZZ = settings(
-    max_examples=200,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-numbers = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.integers(min_value=-(10**25), max_value=10**25),
-    st.sampled_from([0, -0.0, 1e308, -1, 1]),
-)
+FUZZ = fuzz_settings(200)
+numbers = hostile_numbers(10**25, [0, -0.0, 1e308, -1, 1])
 scalars = st.one_of(st.none(), st.booleans(), numbers, st.text(max_size=8))
 values = st.recursive(
     scalars,
