@@ -26,11 +26,13 @@ import numpy as np
 
 from .core import to_grey
 from .grid import (
+    TRACE_THRESHOLD,
     ColourInput,
     Magnification,
     RidgeLine,
     channel_offsets,
     colour_view,
+    estimate_unsharp,
     fit_magnification,
     mean_of_four,
     regreen,
@@ -40,10 +42,13 @@ from .options import Channel, ImageOptions
 __all__ = [
     "ColourInput",
     "ColourReport",
+    "chroma_allowance",
     "colour_report",
     "joint_colour",
     "load_view",
+    "never_jpeg",
     "plane_report",
+    "sites_allowance",
 ]
 
 #: The planes' order in :func:`.core.split_image` (OpenCV's BGR).
@@ -53,6 +58,17 @@ _ORDERS = {0: ("GRBG", "GBRG"), 1: ("RGGB", "BGGR")}
 #: The larger-CA rule (green's sites not found) corrects f only when the
 #: chosen green's magnification is this many standard errors from 0.
 _RULE_SIGMAS = 3.0
+#: :func:`chroma_allowance`'s bound on the shift of green's f by a JPEG's
+#: subsampled chroma, per unit of |a_r| + |a_b|: this much at the finest
+#: quantisation, and this much more per unit of the chroma table's scale.
+CHROMA_LEAK_FLOOR = 0.005
+CHROMA_LEAK_PER_SCALE = 0.08
+#: :func:`sites_allowance`: the largest amount a camera's sharpening applies
+#: (the issue's range is 0.5-1; a fit beyond it is taken as 1), and the largest
+#: mask variance a σ² that is a camera's (σ 1.5 px at amount 1 is 2.25 px²; an
+#: unsharpened VNG demosaic's strokes can run the fit to 6 px²).
+MAX_SHARPEN_AMOUNT = 1.0
+MAX_MASK_VARIANCE_PX2 = 3.0
 
 
 def load_view(
@@ -93,6 +109,16 @@ class ColourReport:
         correction (float): a relative correction of green's f by the larger-CA
             rule (0: none); the calibration's f is then f (1 + correction).
         correction_std (float): its standard error.
+        chroma_std (float): the relative σ a JPEG's subsampled chroma adds to
+            f (:func:`chroma_allowance`; 0: none), in ``std_px_by_channel``.
+        jpeg (dict | None): the JPEG file's chroma subsampling and quantisation
+            scale (:class:`.core.JpegChroma`), None for any other input.
+        sites_std (float): the relative σ a sharpening after the demosaic adds
+            to green rebuilt from its sites (:func:`sites_allowance`; 0: none).
+        sharpening_amount (float): that mask's amount as found (0: none).
+        ridge_weights (str): the weights the plane's lines were found with
+            (``signed`` on a photo that was never a JPEG by default:
+            :class:`.options.RidgeWeights`).
     """
 
     channel: str
@@ -104,6 +130,11 @@ class ColourReport:
     method: str = "offsets of the other planes' strokes from the lines"
     correction: float = 0.0
     correction_std: float = 0.0
+    chroma_std: float = 0.0
+    jpeg: dict | None = None
+    ridge_weights: str = "clipped"
+    sites_std: float = 0.0
+    sharpening_amount: float = 0.0
 
     def to_dict(self) -> dict:
         """The ``--json`` keys it adds (plain floats)."""
@@ -124,6 +155,11 @@ class ColourReport:
                 "green_sites": self.green_sites,
                 "correction": float(self.correction),
                 "correction_std": float(self.correction_std),
+                "chroma_std": float(self.chroma_std),
+                "jpeg": self.jpeg,
+                "ridge_weights": self.ridge_weights,
+                "sites_std": float(self.sites_std),
+                "sharpening_amount": float(self.sharpening_amount),
             },
         }
 
@@ -219,6 +255,9 @@ def colour_report(
         g = np.asarray(reference, np.float32)
         planes += _both_regreens(g)
         names += ["g0", "g1"]
+    if colour.regreened:  # the demosaic's own green, against the rebuilt one
+        planes.append(partial(colour.plane, "g"))
+        names.append("demosaic")
     off = channel_offsets(
         reference, planes, lines, principal_point, half_window_px=half_window_px
     )
@@ -229,17 +268,22 @@ def colour_report(
     correction, corr_std, rule_note = 0.0, 0.0, None
     if rule:
         correction, corr_std, rule_note, mags = _larger_ca_rule(mags)
+    sites_std, amount = 0.0, 0.0
+    if colour.regreened:
+        sites_std, amount = sites_allowance(mags.pop("demosaic"), reference, families)
     ref = ch.value
     scale = {ref: 0.0, **{n: (m.scale if m else math.nan) for n, m in mags.items()}}
     sd = {ref: 0.0, **{n: (m.std if m else math.nan) for n, m in mags.items()}}
+    ca = _relative_to_green(scale, sd, mags)
+    chroma = chroma_allowance(colour, ca)
     f_ref = focal_px * (1.0 + correction)
     std_ref = math.hypot(std_px * (1.0 + correction), focal_px * corr_std)
+    std_ref = math.hypot(std_ref, f_ref * math.hypot(chroma, sites_std))
     by, by_std = {}, {}
     for c in ("r", "g", "b"):
         a, sa = scale.get(c, math.nan), sd.get(c, math.nan)
         by[c] = f_ref * (1.0 + a) if c != ref else f_ref
         by_std[c] = math.hypot(std_ref * (1.0 + a), f_ref * sa) if c != ref else std_ref
-    ca = _relative_to_green(scale, sd, mags)
     H, W = reference.shape
     cx, cy = principal_point
     corner = max(math.hypot(x - cx, y - cy) for x in (0, W - 1) for y in (0, H - 1))
@@ -255,7 +299,74 @@ def colour_report(
         sites,
         correction=correction,
         correction_std=corr_std,
+        chroma_std=chroma,
+        jpeg=None if colour.jpeg is None else colour.jpeg.to_dict(),
+        sites_std=sites_std,
+        sharpening_amount=amount,
     )
+
+
+def sites_allowance(
+    demosaic: Magnification | None, reference: np.ndarray, families
+) -> tuple[float, float]:
+    """The relative standard uncertainty of green rebuilt from the sensor's
+    sites when the photo was sharpened after its demosaic, and the mask's
+    amount as used; (0, 0) when no mask is found.
+
+    At a raw green site an unsharp mask subtracts a a blur of the plane around
+    it, where the demosaic's interpolated greens sit: from red and blue too with
+    VNG, so the raw sites carry part of the magnification δ that the demosaic's
+    own green shows against the rebuilt one (``demosaic``, measured on the
+    lines: 10-35·10⁻⁵ of f with VNG and CA of 0.1-0.2 %, about 0 with
+    bilinear). On random cameras green's error was -0.16 to -0.49 δ for
+    a/(1 + a) of 0.24 to 0.49 (docs/colour.md). The mask is found on the rebuilt
+    green (:func:`.grid.estimate_unsharp`): its variance a σ² well, a itself to
+    within a factor of two, and a small σ (0.6-0.9 px) runs the fit to its bound
+    on a; so the shift is not corrected but sized, |δ| a/(1 + a) as one
+    standard deviation, a capped at :data:`MAX_SHARPEN_AMOUNT`. A fit whose
+    a σ² exceeds :data:`MAX_MASK_VARIANCE_PX2` is no camera's mask.
+    """
+    if demosaic is None or not math.isfinite(demosaic.scale):
+        return 0.0, 0.0
+    mask = estimate_unsharp(reference, families)
+    if mask is None or mask.variance_px2 > MAX_MASK_VARIANCE_PX2:
+        return 0.0, 0.0
+    a = min(float(mask.amount), MAX_SHARPEN_AMOUNT)
+    return abs(float(demosaic.scale)) * a / (1.0 + a), a
+
+
+def never_jpeg(colour: ColourInput) -> bool:
+    """Whether a colour photo was never a JPEG: not a JPEG file, and its pixels
+    carry no JPEG block grid (:attr:`.grid.ColourInput.block_trace`)."""
+    return colour.jpeg is None and colour.block_trace <= TRACE_THRESHOLD
+
+
+def chroma_allowance(colour: ColourInput, ca: dict) -> float:
+    """The relative standard uncertainty that a JPEG's subsampled chroma adds to
+    the f of a plane (r, g or b; not luma, which the chroma never reaches).
+
+    A JPEG keeps the luma Y = 0.299 R + 0.587 G + 0.114 B at full resolution and
+    the chroma at half (4:2:0, 4:2:2), quantised more coarsely; the decoded
+    green is Y less the chroma, so a stroke's red and blue, magnified by the
+    lateral CA, reach green through the chroma's blur and its quantisation. The
+    shift is not linear in the CA, nor of one sign per channel (quantisation
+    rounds), so it is not corrected; its size is bounded by the measured CA
+    and the chroma table's scale s (:class:`.core.JpegChroma`):
+    (:data:`CHROMA_LEAK_FLOOR` + :data:`CHROMA_LEAK_PER_SCALE` s)
+    (|a_r| + |a_b|), taken as one standard deviation, a_r and a_b as measured.
+    The two constants are a straight line through the RMS shift of green's f
+    per unit of measured |a_r| + |a_b| (less the lines' own noise), on renders
+    through OpenCV's JPEG at qualities 75 to 97 (seeds 0-1 of
+    scripts/bench_jpeg_chroma.py; the intervals checked on seeds 2-4:
+    benchmarks/jpeg_chroma.md).
+    0 for a photo that is not a subsampled JPEG file, or without CA measured."""
+    jpeg = colour.jpeg
+    if jpeg is None or not jpeg.subsampled or colour.channel == "luma":
+        return 0.0
+    total = sum(abs(m.scale) for m in ca.values() if m is not None)
+    if not math.isfinite(total):
+        return 0.0
+    return (CHROMA_LEAK_FLOOR + CHROMA_LEAK_PER_SCALE * jpeg.chroma_scale) * total
 
 
 def _both_regreens(g: np.ndarray) -> list:
@@ -289,9 +400,11 @@ def _larger_ca_rule(mags: dict):
     quincunx, the one farther from red and blue is the one no red or blue
     reached (mixing channels with positive weights pulls their scales
     together). Its magnification relative to the demosaic's green corrects f
-    when it is significant (:data:`_RULE_SIGMAS`). Returns (the relative
-    correction, its σ, the note, the magnifications relative to the corrected
-    green)."""
+    when it is significant (:data:`_RULE_SIGMAS`); when the two candidates'
+    distances from red and blue are within their errors of each other the
+    choice is a guess, and half the candidates' disagreement joins the
+    correction's σ. Returns (the relative correction, its σ, the note, the
+    magnifications relative to the corrected green)."""
     g0, g1, r, b = mags.pop("g0"), mags.pop("g1"), mags.get("r"), mags.get("b")
     kept = "the demosaic's green (its sites not found)"
     if g0 is None or g1 is None or r is None or b is None:
@@ -303,6 +416,14 @@ def _larger_ca_rule(mags: dict):
     k, g = (0, g0) if spread(g0) >= spread(g1) else (1, g1)
     if abs(g.scale) < _RULE_SIGMAS * g.std:
         return 0.0, 0.0, kept, mags
+    std = g.std
+    # red and blue of opposite signs can leave the two candidates' spreads
+    # within their errors of each other: the choice is then a guess, and its
+    # error the candidates' disagreement (a JPEG of a VNG photo: -17e-5 of f
+    # against sigma 3e-5 before this, docs/colour.md)
+    margin = abs(spread(g0) - spread(g1))
+    if margin < _RULE_SIGMAS * 2.0 * math.hypot(g0.std, g1.std):
+        std = math.hypot(std, abs(g0.scale - g1.scale) / 2.0)
     s = 1.0 + g.scale
     moved = {
         n: None
@@ -317,7 +438,7 @@ def _larger_ca_rule(mags: dict):
         f"from quincunx {k} ({', '.join(_ORDERS[k])}) is farther from red and blue "
         "(its sites not found)"
     )
-    return g.scale, g.std, note, moved
+    return g.scale, std, note, moved
 
 
 def _relative_to_green(scale: dict, sd: dict, mags: dict) -> dict:

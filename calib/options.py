@@ -246,11 +246,12 @@ class Channel(StrEnum):
 
 
 class RidgeWeights(StrEnum):
-    """The ridge points' weights in the grid's detection (docs/colour.md, "What
-    is not corrected": signed weights remove the noise pedestal and vignetting's
-    ramp but, in the detection's narrow window, turn JPEG's chroma subsampling
-    into a bias of green five times larger, so they are not the default)."""
+    """The ridge points' weights in the grid's detection (docs/colour.md, "Ridge
+    weights by the photo's history")."""
 
+    #: signed for a colour photo of the grid that was never a JPEG (its file's
+    #: header, :func:`.grid.was_jpeg`), clipped for every other image
+    AUTO = "auto"
     #: the ink above the brighter window end, clipped at 0
     CLIPPED = "clipped"
     #: the ink about the straight line through the window's ends, not clipped
@@ -273,7 +274,10 @@ class ImageOptions:
             ``focal_length_px_by_channel`` and the lateral chromatic aberration.
             Defaults to True.
         ridge_weights (RidgeWeights | str): the grid detection's ridge weights.
-            Defaults to ``clipped`` (as always).
+            Defaults to ``auto``: signed weights (no noise pedestal, no ramp) on
+            a colour photo of the grid that was never a JPEG, whose chroma they
+            would turn into a bias; clipped weights (as always) on a JPEG, a
+            grey image and ``channel="luma"``.
         undo_sharpening (bool): on an image the defocus correction corrects, look
             for a camera's unsharp mask on the strokes and undo it first
             (:mod:`.grid.unsharp`; grey images too: an image without one is
@@ -290,7 +294,7 @@ class ImageOptions:
     channel: Channel | str = Channel.AUTO
     green_sites: bool = True
     lateral_ca: bool = True
-    ridge_weights: RidgeWeights | str = RidgeWeights.CLIPPED
+    ridge_weights: RidgeWeights | str = RidgeWeights.AUTO
     undo_sharpening: bool = True
     flat_field: bool = True
 

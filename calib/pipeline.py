@@ -36,7 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .colour import ColourInput, ColourReport, colour_report, load_view
+from .colour import ColourInput, ColourReport, colour_report, load_view, never_jpeg
 from .core import (
     InputError,
     NotObservableError,
@@ -165,7 +165,8 @@ def _calibrate_lines(
     pp = o.principal_point
     # steps 2-3: the lines of both families
     fitted = _flat_fielded(grey, o, colour)
-    with signed_weights(_signed_detection(o, colour)):
+    signed = _signed_detection(o, colour)
+    with signed_weights(signed):
         det = _detect(fitted, o)
     if o.detection.defocus_correction and _pinhole_grid(o):
         from .grid import correct_detection
@@ -250,10 +251,12 @@ def _calibrate_lines(
         pattern=pattern,
         unsharp_mask=(det.refine or {}).get("unsharp_mask"),
     )
-    return _measured_colour(cal, colour, grey, fams, det, o)
+    return _measured_colour(cal, colour, grey, fams, det, o, signed)
 
 
-def _measured_colour(cal, colour, grey, fams, det, o: CalibrationOptions):
+def _measured_colour(
+    cal, colour, grey, fams, det, o: CalibrationOptions, signed: bool = False
+):
     """A colour photo of the stroke grid: the other planes measured on the lines
     f came from (:func:`.colour.colour_report`); else ``cal`` as it is."""
     if (
@@ -271,6 +274,7 @@ def _measured_colour(cal, colour, grey, fams, det, o: CalibrationOptions):
         o.principal_point,
         half_window_px=int((det.refine or {}).get("half_window_px", 6)),
     )
+    report = replace(report, ridge_weights="signed" if signed else "clipped")
     return _with_colour(cal, report, o)
 
 
@@ -296,17 +300,23 @@ def _flat_fielded(
 
 def _signed_detection(o: CalibrationOptions, colour: ColourInput | None) -> bool:
     """Whether the detection takes signed ridge weights
-    (:func:`.grid.signed_weights`): when asked for, on the stroke grid."""
-    return (
-        o.image.ridge_weights is RidgeWeights.SIGNED
-        and o.detection.target is Target.GRID
-    )
+    (:func:`.grid.signed_weights`), on the stroke grid: when asked for, or by
+    default (``auto``) on a colour photo's plane that was never a JPEG
+    (:func:`.colour.never_jpeg`)."""
+    if o.detection.target is not Target.GRID:
+        return False
+    if o.image.ridge_weights is RidgeWeights.AUTO:
+        return colour is not None and colour.channel != "luma" and never_jpeg(colour)
+    return o.image.ridge_weights is RidgeWeights.SIGNED
 
 
 def _with_colour(cal: Calibration, report: ColourReport, o: CalibrationOptions):
     """The calibration with its colour report; green corrected by the report's
-    larger-CA rule (:func:`.colour.colour_report`) when it made one."""
-    if not report.correction:
+    larger-CA rule (:func:`.colour.colour_report`) when it made one, its σ with
+    a JPEG's chroma allowance (:func:`.colour.chroma_allowance`) and a
+    sharpened demosaic's sites allowance (:func:`.colour.sites_allowance`)
+    when there are any."""
+    if not (report.correction or report.chroma_std or report.sites_std):
         return replace(cal, colour=report)
     f = report.focal_length_px_by_channel[report.channel]
     std = report.std_px_by_channel[report.channel]

@@ -1,7 +1,8 @@
 """Benchmark (not a test): colour photos from a camera's pipeline, each effect
 alone and all together, on several lenses and seeds; the calibrator on green
 (the default), on luma (a colour photo's grey before issue 24) and on green with
-signed ridge weights; random cameras the calibrator was not tuned to, per noise
+the clipped ridge weights (the default's before it took signed ones for photos
+that were never a JPEG); random cameras the calibrator was not tuned to, per noise
 level; and OpenCV's one view of a checkerboard through the same pipelines.
 Writes benchmarks/camera_pipeline.{json,md}.
 
@@ -24,10 +25,12 @@ its σ_f from stdDeviationsIntrinsics.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import math
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -72,7 +75,7 @@ CONDITIONS = [
 METHODS = {
     "green": {},
     "luma": {"channel": "luma"},
-    "green, signed weights": {"ridge_weights": "signed"},
+    "green, clipped weights": {"ridge_weights": "clipped"},
 }
 BOARD_CONDITIONS = [
     "noise alone",
@@ -147,12 +150,13 @@ def _calibrate(bgr, design, image: dict) -> dict:
             for c, m in cal.colour.lateral_ca.items()
         }
         rec["sites"] = cal.colour.green_sites.get("used")
+        rec["chroma_std"] = cal.colour.chroma_std
     return rec
 
 
-def _photo(lens, w, h, seed, recipe, k):
-    """One trial's photo: its camera (seeded per lens, seed and condition) and BGR."""
-    from focalgrid.calib.synth import camera_image
+def _photo(lens, w, h, seed, recipe, k, written=False):
+    """One trial's photo: its camera (seeded per lens, seed and condition) and BGR
+    (``written``: before a JPEG camera's JPEG, for :func:`_as_written`)."""
 
     d = _design(lens, w, h)
     roll = float(np.random.default_rng([int(lens), seed, 999]).uniform(-2, 2))
@@ -160,14 +164,24 @@ def _photo(lens, w, h, seed, recipe, k):
     cam = _camera(recipe, rng)
     rgb = _radiance(lens, w, h, cam.ca_red, cam.ca_blue, roll)
     # (the lateral CA is in the light already, rendered exactly)
-    bgr = camera_image(
+    return d, cam, sensor_image(rgb, cam, rng, d, written=written)
+
+
+def sensor_image(rgb, cam, rng, design, *, written=False):
+    """The camera's BGR image of the radiance ``rgb``, whose lateral CA is in the
+    light already (rendered exactly), so the camera adds none; ``written``:
+    before a JPEG camera's JPEG (for :func:`_as_written` or
+    ``calib.synth.jpeg_bytes``)."""
+    from focalgrid.calib.synth import camera_image
+
+    kw = {"jpeg_quality": None} if written else {}
+    return camera_image(
         rgb,
-        replace(cam, ca_red=0.0, ca_blue=0.0),
+        replace(cam, ca_red=0.0, ca_blue=0.0, **kw),
         rng,
-        pp=d.camera.principal_point_px,
-        f_px=d.camera.focal_length_px,
+        pp=design.camera.principal_point_px,
+        f_px=design.camera.focal_length_px,
     )
-    return d, cam, bgr
 
 
 def run_conditions(args, w, h) -> list[dict]:
@@ -178,7 +192,7 @@ def run_conditions(args, w, h) -> list[dict]:
             for k, (name, recipe) in enumerate(CONDITIONS):
                 if args.conditions and name not in args.conditions:
                     continue
-                d, cam, bgr = _photo(lens, w, h, seed, recipe, k)
+                d, cam, bgr = _photo(lens, w, h, seed, recipe, k, written=True)
                 rec = {
                     "condition": name,
                     "lens": lens,
@@ -186,8 +200,9 @@ def run_conditions(args, w, h) -> list[dict]:
                     "camera": cam.label(),
                     "ca_true": [cam.ca_red, cam.ca_blue],
                 }
-                for m, image in METHODS.items():
-                    rec[m] = _calibrate(bgr, d, image)
+                with _as_written(bgr, cam) as photo:
+                    for m, image in METHODS.items():
+                        rec[m] = _calibrate(photo, d, image)
                 out.append(rec)
             print(
                 f"conditions: {lens:g} mm seed {seed} "
@@ -203,12 +218,28 @@ def run_conditions(args, w, h) -> list[dict]:
 BANDS = [(1000.0, 4000.0), (4000.0, 15000.0), (15000.0, 50000.0)]
 
 
-def run_acceptance(args, w, h) -> list[dict]:
-    """Random cameras (a seed no condition used: 2412), a random lens of
-    ``args.lenses`` and noise band per trial."""
-    from focalgrid.calib.synth import CameraRanges, camera_image, random_camera
+@contextlib.contextmanager
+def _as_written(bgr, cam):
+    """The photo as the camera writes it: the array itself, or for a JPEG camera
+    the path of its JPEG file (calib.synth.jpeg_bytes) in a temporary folder."""
+    if cam.jpeg_quality is None:
+        yield bgr
+        return
+    from focalgrid.calib.synth import jpeg_bytes
 
-    rng0 = np.random.default_rng(2412)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "photo.jpg"
+        path.write_bytes(jpeg_bytes(bgr, cam))
+        yield str(path)
+
+
+def run_acceptance(args, w, h) -> list[dict]:
+    """Random cameras (``args.accept_seed``: 2412 by default, a seed no condition
+    used; 7001 drew cameras none of the calibrator's work had seen), a random lens of
+    ``args.lenses`` and noise band per trial."""
+    from focalgrid.calib.synth import CameraRanges, random_camera
+
+    rng0 = np.random.default_rng(args.accept_seed)
     out = []
     t0 = time.perf_counter()
     for k in range(args.accept):
@@ -220,16 +251,13 @@ def run_acceptance(args, w, h) -> list[dict]:
         d = _design(lens, w, h)
         roll = float(rng.uniform(-2, 2))
         rgb = _radiance(lens, w, h, cam.ca_red, cam.ca_blue, roll)
-        bgr = camera_image(
-            rgb,
-            replace(cam, ca_red=0.0, ca_blue=0.0),
-            rng,
-            pp=d.camera.principal_point_px,
-            f_px=d.camera.focal_length_px,
-        )
+        # (a JPEG camera's photo is read from its file, as a user's is: the
+        # header says how its chroma was stored)
+        bgr = sensor_image(rgb, cam, rng, d, written=True)
         rec = {"trial": k, "lens": lens, "band": list(band), "camera": cam.to_dict()}
-        for m in ("green", "luma"):
-            rec[m] = _calibrate(bgr, d, METHODS[m])
+        with _as_written(bgr, cam) as photo:
+            for m in ("green", "luma"):
+                rec[m] = _calibrate(photo, d, METHODS[m])
         out.append(rec)
         if k % 12 == 11:
             print(
@@ -441,7 +469,9 @@ def tables(report: dict) -> list[str]:
         "Bias in 1e-5 of f (truth: green's f); mean z ± its standard error; "
         "coverage of the 95 % interval [Clopper-Pearson 95 %]. green: the default; "
         "luma: a colour photo's grey (0.299 R + 0.587 G + 0.114 B) as before; green, "
-        "signed weights: ImageOptions(ridge_weights='signed').",
+        "clipped weights: ImageOptions(ridge_weights='clipped'), the weights before "
+        "the default took signed ones for photos that were never a JPEG. A JPEG "
+        "camera's photo is read from its JPEG file.",
         "",
         "## Each effect alone, and all together (lenses pooled)",
         "",
@@ -519,7 +549,7 @@ def tables(report: dict) -> list[str]:
         L += [
             "",
             "## Random cameras (acceptance: parameters, orders and demosaics drawn "
-            "at random, seed 2412)",
+            f"at random, seed {report.get('accept_seed', 2412)})",
             "",
             "Each trial a random lens, a random camera (calib.synth.random_camera: CA "
             "0.05-0.2 % of either sign per channel, cos^4 or polynomial vignetting, a "
@@ -596,6 +626,12 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=16)
     p.add_argument("--accept", type=int, default=96)
     p.add_argument("--board-seeds", type=int, default=8)
+    p.add_argument(
+        "--accept-seed",
+        type=int,
+        default=2412,
+        help="the random cameras' seed (2412: the one the work was measured on)",
+    )
     p.add_argument("--out", type=Path, default=Path("benchmarks/camera_pipeline.json"))
     p.add_argument(
         "--conditions",
@@ -622,6 +658,7 @@ def main(argv=None) -> int:
         "resolution": args.resolution,
         "lenses": args.lenses,
         "seeds": args.seeds,
+        "accept_seed": args.accept_seed,
     }
     report["conditions"] = run_conditions(args, w, h) if args.seeds else []
     report["acceptance"] = run_acceptance(args, w, h) if args.accept else []
@@ -643,6 +680,9 @@ def merge(paths: list[Path], out: Path) -> int:
         "resolution": first["resolution"],
         "lenses": first["lenses"],
         "seeds": first["seeds"],
+        "accept_seed": next(
+            (r.get("accept_seed", 2412) for r in runs if r["acceptance"]), 2412
+        ),
         "merged_from": [
             {k: r[k] for k in ("seeds", "lenses", "seconds")}
             | {"accept": len(r["acceptance"]), "boards": len(r["boards"])}

@@ -112,14 +112,21 @@ def _frames(tmp: Path, n: int) -> tuple[dict, dict, float]:
 def _colour_stills(tmp: Path) -> tuple[dict, float]:
     """Colour photos of the optimal design at 1920x1080 and 3840x2160 through a
     camera pipeline (lateral CA, an RGGB mosaic demosaiced edge-aware, 20 000 e-
-    full well; PNG, and JPEG 90 with VNG), and the first as a grey image written
-    as RGB (equal channels: the grey path)."""
+    full well; PNG, and a JPEG 90 file with VNG), and the first as a grey image
+    written as RGB (equal channels: the grey path)."""
+    from dataclasses import replace
+
     import cv2
     import numpy as np
 
     from focalgrid.calib.camera.model import Camera
     from focalgrid.calib.pattern import DesignParams, design_pattern
-    from focalgrid.calib.synth import CameraPipeline, camera_image, design_radiance
+    from focalgrid.calib.synth import (
+        CameraPipeline,
+        camera_image,
+        design_radiance,
+        jpeg_bytes,
+    )
 
     stills, alpha = {}, None
     for w, h in SIZES[1:]:
@@ -136,11 +143,20 @@ def _colour_stills(tmp: Path) -> tuple[dict, float]:
             p = CameraPipeline(
                 bayer="RGGB", full_well_e=20000.0, read_noise_e=3.0, **kw
             )
+            # (a JPEG camera's still is its JPEG file: the same pixels a decode
+            # of it gives, and the header that says how its chroma was stored)
             bgr = camera_image(
-                rgb, p, np.random.default_rng(0), pp=cam.principal_point_px
+                rgb,
+                replace(p, jpeg_quality=None),
+                np.random.default_rng(0),
+                pp=cam.principal_point_px,
             )
-            path = tmp / f"colour_{w}x{h}_{kw['demosaic']}.png"
-            cv2.imwrite(str(path), bgr)
+            if p.jpeg_quality is None:
+                path = tmp / f"colour_{w}x{h}_{kw['demosaic']}.png"
+                cv2.imwrite(str(path), bgr)
+            else:
+                path = tmp / f"colour_{w}x{h}_{kw['demosaic']}.jpg"
+                path.write_bytes(jpeg_bytes(bgr, p))
             stills[f"{w}x{h} colour, {name}"] = str(path)
             if kw["demosaic"] == "ea":
                 grey = cv2.cvtColor(

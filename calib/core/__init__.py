@@ -29,7 +29,7 @@ from .fileio import (
     write_text_atomic,
     write_texts_atomic,
 )
-from .imageheader import header_size
+from .imageheader import HEADER_BYTES, JpegChroma, header_size, jpeg_chroma
 from .imageio import (
     BYTES_PER_PIXEL,
     DEFAULT_MAX_PIXELS,
@@ -49,9 +49,11 @@ from .stats import propagate_variance, quantile
 __all__ = [
     "BYTES_PER_PIXEL",
     "DEFAULT_MAX_PIXELS",
+    "HEADER_BYTES",
     "MAX_INT_DIGITS",
     "FocalgridError",
     "InputError",
+    "JpegChroma",
     "NativeMessages",
     "NotObservableError",
     "PatternNotFoundError",
@@ -62,6 +64,7 @@ __all__ = [
     "describe_os_error",
     "header_size",
     "is_file",
+    "jpeg_chroma",
     "json_default",
     "linear_to_srgb8",
     "load_image",

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import re
 import struct
+from dataclasses import dataclass
 
-__all__ = ["HEADER_BYTES", "header_size"]
+__all__ = ["HEADER_BYTES", "JpegChroma", "header_size", "jpeg_chroma"]
 
 #: How much of the file is read to find the size: JPEG's SOF may follow EXIF
 #: and ICC segments of up to 64 KiB each.
@@ -68,6 +69,123 @@ def _jpeg(b: bytes):
             return None
         i += 2 + length
     return None
+
+
+#: The IJG (libjpeg) standard chrominance quantisation table, in natural order
+#: (ITU-T T.81 K.2), which a quality q scales by s(q) = 5000 / q below 50 and
+#: 200 - 2 q from 50 (per cent).
+IJG_CHROMA = (
+    (17, 18, 24, 47, 99, 99, 99, 99),
+    (18, 21, 26, 66, 99, 99, 99, 99),
+    (24, 26, 56, 99, 99, 99, 99, 99),
+    (47, 66, 99, 99, 99, 99, 99, 99),
+) + ((99,) * 8,) * 4
+#: The zigzag order of a DQT segment's 64 values (their positions in the block).
+_ZIGZAG = (
+    0, 1, 8, 16, 9, 2, 3, 10, 17, 24, 32, 25, 18, 11, 4, 5,
+    12, 19, 26, 33, 40, 48, 41, 34, 27, 20, 13, 6, 7, 14, 21, 28,
+    35, 42, 49, 56, 57, 50, 43, 36, 29, 22, 15, 23, 30, 37, 44, 51,
+    58, 59, 52, 45, 38, 31, 39, 46, 53, 60, 61, 54, 47, 55, 62, 63,
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class JpegChroma:
+    """How a JPEG file stores its colour (:func:`jpeg_chroma`).
+
+    Attributes:
+        subsampling (tuple[int, int]): the chroma's horizontal and vertical
+            subsampling (2, 2 for 4:2:0; 2, 1 for 4:2:2; 1, 1 for 4:4:4).
+        chroma_scale (float): the chroma quantisation table's scale relative to
+            :data:`IJG_CHROMA` (the median of the 15 lowest frequencies' ratios:
+            IJG quality 90 is 0.2, 80 is 0.4, 97 is 0.06).
+    """
+
+    subsampling: tuple[int, int]
+    chroma_scale: float
+
+    @property
+    def subsampled(self) -> bool:
+        """Whether the chroma has fewer samples than the luma."""
+        return self.subsampling != (1, 1)
+
+    def to_dict(self) -> dict:
+        """Plain numbers for ``--json``."""
+        h, v = self.subsampling
+        name = {(1, 1): "4:4:4", (2, 1): "4:2:2", (2, 2): "4:2:0"}.get((h, v))
+        return {
+            "subsampling": name or f"{h}x{v}",
+            "chroma_quantisation_scale": float(self.chroma_scale),
+        }
+
+
+def jpeg_chroma(head: bytes) -> JpegChroma | None:
+    """The chroma's subsampling and quantisation of a baseline or progressive
+    JPEG from its first bytes (the DQT and SOF segments), or None when the file
+    is not a three-component YCbCr JPEG or its header is cut short."""
+    try:
+        return _jpeg_chroma(head)
+    except (struct.error, IndexError, ValueError, ZeroDivisionError):
+        return None
+
+
+def _jpeg_chroma(b: bytes) -> JpegChroma | None:
+    if b[:2] != b"\xff\xd8":
+        return None
+    tables: dict[int, list[int]] = {}
+    i = 2
+    while i + 4 <= len(b):
+        if b[i] != 0xFF:
+            return None
+        marker = b[i + 1]
+        if marker == 0xFF:
+            i += 1
+            continue
+        if marker in (0x01, *range(0xD0, 0xD8)):
+            i += 2
+            continue
+        (length,) = struct.unpack(">H", b[i + 2 : i + 4])
+        seg = b[i + 4 : i + 2 + length]
+        if marker == 0xDB:
+            _read_dqt(seg, tables)
+        elif marker in _SOF:
+            return _frame_chroma(seg, tables)
+        elif marker == 0xDA:
+            return None
+        i += 2 + length
+    return None
+
+
+def _read_dqt(seg: bytes, tables: dict) -> None:
+    k = 0
+    while k < len(seg):
+        pq, tq = seg[k] >> 4, seg[k] & 15
+        n = 128 if pq else 64
+        vals = seg[k + 1 : k + 1 + n]
+        if len(vals) < n:
+            raise ValueError("short DQT")
+        q = struct.unpack(">64H", vals) if pq else tuple(vals)
+        natural = [0] * 64
+        for z, pos in enumerate(_ZIGZAG):
+            natural[pos] = q[z]
+        tables[tq] = natural
+        k += 1 + n
+
+
+def _frame_chroma(seg: bytes, tables: dict) -> JpegChroma | None:
+    if seg[5] != 3:
+        return None
+    comps = [tuple(seg[6 + 3 * c : 9 + 3 * c]) for c in range(3)]
+    hs = [c[1] >> 4 for c in comps]
+    vs = [c[1] & 15 for c in comps]
+    sub = (max(hs) // max(1, hs[1]), max(vs) // max(1, vs[1]))
+    table = tables.get(comps[1][2])
+    if table is None:
+        return None
+    std = [v for row in IJG_CHROMA for v in row]
+    low = sorted(range(64), key=lambda p: (p // 8 + p % 8, p))[:15]
+    ratios = sorted(table[p] / std[p] for p in low)
+    return JpegChroma(sub, float(ratios[len(ratios) // 2]))
 
 
 def _tiff(b: bytes):

@@ -85,7 +85,9 @@ class ViewObservation:
         std_px (float): the view's own sigma (all parts).
         extra_var_px2 (float): the view's own independent variance beyond the
             lines' (an estimated distortion's), in f (px^2).
-        common_std_px (float): a part common to all views (a camera file's), in f
+        common_std_px (float): a part common to all views (a camera file's, a
+            colour photo's allowances for its JPEG chroma and its sharpened
+            demosaic: the same camera's, the same sign in every view), in f
             (px): not reduced by fusing.
         dof (float): degrees of freedom of the view's sigma.
         image_size (tuple[int, int] | None): (W, H).
@@ -145,7 +147,7 @@ class ViewObservation:
             angle_rad=math.radians(cal.angle_deg),
             std_px=float(cal.std_px),
             extra_var_px2=float(cal.std_distortion_px) ** 2,
-            common_std_px=float(cal.std_camera_px),
+            common_std_px=math.hypot(float(cal.std_camera_px), _colour_part_px(cal)),
             dof=_dof_without_pattern(cal),
             angle_std_rad=0.0
             if pattern is None
@@ -520,6 +522,17 @@ class JointCalibration:
 def _num(v) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
+
+
+def _colour_part_px(cal) -> float:
+    """A colour photo's allowances (px of f): the relative ``chroma_std`` and
+    ``sites_std`` of the colour report the calibration carries (its JPEG chroma
+    and its sharpened demosaic), 0 for any other view."""
+    rep = getattr(cal, "colour", None)
+    if rep is None:
+        return 0.0
+    rel = math.hypot(getattr(rep, "chroma_std", 0.0), getattr(rep, "sites_std", 0.0))
+    return float(cal.focal_length_px) * rel
 
 
 def _dof_without_pattern(cal) -> float:

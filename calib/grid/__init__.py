@@ -33,17 +33,21 @@ from .detection import (
     resplit_undistorted,
 )
 from .flatfield import backlight, flat_field
+from .jpegtrace import TRACE_THRESHOLD, jpeg_trace, was_jpeg
 from .lines import RidgeLine, fit_points, refit_lines
 from .profiles import profile_variances
 from .sampling import signed_weights
+from .unsharp import UnsharpMask, estimate_unsharp
 
 __all__ = [
+    "TRACE_THRESHOLD",
     "ChannelOffsets",
     "ColourInput",
     "Detection",
     "GreenPhase",
     "Magnification",
     "RidgeLine",
+    "UnsharpMask",
     "backlight",
     "centroid_corrected",
     "channel_offsets",
@@ -51,10 +55,12 @@ __all__ = [
     "correct_detection",
     "detect_grid_lines",
     "detect_lines",
+    "estimate_unsharp",
     "fit_magnification",
     "fit_points",
     "flat_field",
     "green_phase",
+    "jpeg_trace",
     "mean_of_four",
     "perpendicular_vanishing_points",
     "prior_lines",
@@ -63,4 +69,5 @@ __all__ = [
     "regreen",
     "resplit_undistorted",
     "signed_weights",
+    "was_jpeg",
 ]

@@ -20,12 +20,20 @@ point, ν its normal, s a shift of the plane).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import read_image, split_image, to_grey
+from ..core import (
+    HEADER_BYTES,
+    JpegChroma,
+    jpeg_chroma,
+    read_image,
+    split_image,
+    to_grey,
+)
 from .lines import RidgeLine
 from .sampling import profile_centroids, remap_response
 
@@ -176,6 +184,8 @@ class ColourInput:
         phase (GreenPhase | None): the sensor's green sites (green only).
         regreened (bool): green was re-interpolated from its own sites.
         green_sites (bool): green's sites were to be looked for.
+        jpeg (JpegChroma | None): how the file stored its colour, when it is a
+            JPEG file (None for an array or any other format).
     """
 
     planes: tuple
@@ -183,6 +193,15 @@ class ColourInput:
     phase: GreenPhase | None = None
     regreened: bool = False
     green_sites: bool = True
+    jpeg: JpegChroma | None = None
+
+    @functools.cached_property
+    def block_trace(self) -> float:
+        """The planes' JPEG block-grid trace (:func:`.jpegtrace.jpeg_trace`),
+        measured when first asked for."""
+        from .jpegtrace import jpeg_trace
+
+        return jpeg_trace(self.planes)
 
     def plane(self, name: str) -> np.ndarray:
         """The plane ``r``, ``g`` or ``b`` as float32 in [0, 1]."""
@@ -216,6 +235,7 @@ def colour_view(
     if channel not in ("auto", "luma", "r", "g", "b"):
         raise InputError(f"channel must be r, g, b, luma or auto, got {channel!r}")
     img = image if isinstance(image, np.ndarray) else read_image(image)
+    jpeg = None if isinstance(image, np.ndarray) else _jpeg_of(image)
     grey, planes = split_image(img)
     if planes is None and channel in ("auto", "luma"):
         return grey, None
@@ -226,14 +246,24 @@ def colour_view(
         planes = tuple(np.ascontiguousarray(arr[..., i]) for i in range(3))
     ch = "g" if channel == "auto" else channel
     if ch == "luma":
-        return to_grey(img), ColourInput(planes, ch, green_sites=green_sites)
+        return to_grey(img), ColourInput(planes, ch, green_sites=green_sites, jpeg=jpeg)
     plane = to_grey(planes[_INDEX[ch]])
     if ch != "g" or not green_sites:
-        return plane, ColourInput(planes, ch, green_sites=green_sites)
+        return plane, ColourInput(planes, ch, green_sites=green_sites, jpeg=jpeg)
     phase = green_phase(*planes)
     if phase.phase is None:
-        return plane, ColourInput(planes, ch, phase)
-    return regreen(plane, phase.phase), ColourInput(planes, ch, phase, True)
+        return plane, ColourInput(planes, ch, phase, jpeg=jpeg)
+    return regreen(plane, phase.phase), ColourInput(planes, ch, phase, True, jpeg=jpeg)
+
+
+def _jpeg_of(path) -> JpegChroma | None:
+    """:func:`.core.jpeg_chroma` of an image file's header (None if unreadable:
+    the file was read a moment ago, so that is a race, not an error)."""
+    try:
+        with open(path, "rb") as fh:
+            return jpeg_chroma(fh.read(HEADER_BYTES))
+    except OSError:
+        return None
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,9 @@ import numpy as np
 #: so below 0.1 px² it is under 0.05 px, a tenth of σ_f there; the fit of an
 #: unsharpened image gives a = 0 (tests/calib/grid/test_unsharp.py).
 MIN_DEFICIT_PX2 = 0.1
+#: The fit's bounds on the amount a and on σ (px).
+AMOUNT_BOUNDS = (0.0, 3.0)
+SIGMA_BOUNDS_PX = (0.3, 4.0)
 #: Profiles fitted: the sharpest of those between crossings.
 FIT_PROFILES = 32
 #: Their half-length (px), at most (kept off the next stroke).
@@ -185,8 +188,12 @@ def estimate_unsharp(
     P, S = prof.shape
     p0 = np.concatenate([[0.3, 1.2], np.tile([0.9, 0.8, 0.0, 4.0, 1.0], P)])
     p0[2::5] = np.clip(np.percentile(prof, 90, axis=1), 0.05, 1.0) ** 2.2
-    lo = np.concatenate([[0.0, 0.3], np.tile([0.0, 0.0, -4.0, 0.5, 0.2], P)])
-    hi = np.concatenate([[3.0, 4.0], np.tile([1.0, 1.0, 4.0, 12.0, 8.0], P)])
+    lo = np.concatenate(
+        [[AMOUNT_BOUNDS[0], SIGMA_BOUNDS_PX[0]], np.tile([0.0, 0.0, -4.0, 0.5, 0.2], P)]
+    )
+    hi = np.concatenate(
+        [[AMOUNT_BOUNDS[1], SIGMA_BOUNDS_PX[1]], np.tile([1.0, 1.0, 4.0, 12.0, 8.0], P)]
+    )
     p0 = np.clip(p0, lo, hi)
     sparsity = lil_matrix((P * S, 2 + 5 * P), dtype=np.int8)
     sparsity[:, :2] = 1

@@ -447,6 +447,18 @@ def _encode(img: np.ndarray, p: CameraPipeline) -> np.ndarray:
     bgr = np.ascontiguousarray(out[..., ::-1])
     if p.jpeg_quality is None:
         return bgr
+    buf = np.frombuffer(jpeg_bytes(bgr, p), np.uint8)
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def jpeg_bytes(bgr: np.ndarray, p: CameraPipeline) -> bytes:
+    """The JPEG file a camera writes of its 8-bit BGR image: ``p``'s quality and
+    chroma sampling (what :func:`camera_image` decodes again; a file keeps the
+    header that says how its chroma was stored)."""
+    import cv2
+
+    if p.jpeg_quality is None:
+        raise InputError("the camera writes no JPEG (jpeg_quality is None)")
     params = [int(cv2.IMWRITE_JPEG_QUALITY), int(p.jpeg_quality)]
     if p.jpeg_sampling == "444":
         params += [
@@ -456,7 +468,7 @@ def _encode(img: np.ndarray, p: CameraPipeline) -> np.ndarray:
     ok, buf = cv2.imencode(".jpg", bgr, params)
     if not ok:  # pragma: no cover - OpenCV always encodes a uint8 image
         raise InputError("JPEG encoding failed")
-    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    return buf.tobytes()
 
 
 def camera_image(

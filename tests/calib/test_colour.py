@@ -170,3 +170,122 @@ def test_the_shared_real_photos_are_grey_and_take_the_grey_path():
         assert colour is None and np.array_equal(grey, to_grey(img))
         bgr = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
         assert colour_view(bgr)[1] is None
+
+
+def _jpeg_file(tmp_path, q: int, sampling: str = "420"):
+    """A photo with lateral CA written as a JPEG file by the camera, and its array."""
+    from focalgrid.calib.synth import jpeg_bytes
+
+    p = CameraPipeline(jpeg_quality=q, jpeg_sampling=sampling)
+    img = _photo(True, 5)
+    path = tmp_path / f"photo{q}_{sampling}.jpg"
+    path.write_bytes(jpeg_bytes(img, p))
+    return path
+
+
+def test_a_subsampled_jpeg_file_carries_the_chroma_allowance(tmp_path):
+    from focalgrid.calib.colour import CHROMA_LEAK_FLOOR, CHROMA_LEAK_PER_SCALE
+
+    path = _jpeg_file(tmp_path, 85)
+    from_file = calibrate(str(path), _options())
+    from_array = calibrate(cv2.imread(str(path), cv2.IMREAD_COLOR), _options())
+    rep = from_file.colour
+    assert rep.jpeg["subsampling"] == "4:2:0"
+    scale = rep.jpeg["chroma_quantisation_scale"]
+    assert scale == pytest.approx(0.3, abs=0.01)  # IJG quality 85: 200 - 2q %
+    ca = sum(abs(m.scale) for m in rep.lateral_ca.values())
+    # the CA is seen (through 4:2:0 chroma at 640x360 it reads low: ~0.17 % of
+    # the 0.25 % rendered)
+    assert 0.5 * (A_R + A_B) < ca < 1.2 * (A_R + A_B)
+    expected = (CHROMA_LEAK_FLOOR + CHROMA_LEAK_PER_SCALE * scale) * ca
+    assert rep.chroma_std == pytest.approx(expected, rel=1e-9)
+    # the same pixels: the same f, σ widened by the allowance in quadrature
+    assert from_file.focal_length_px == from_array.focal_length_px
+    assert from_array.colour.chroma_std == 0.0
+    f = from_file.focal_length_px
+    assert from_file.std_px == pytest.approx(
+        np.hypot(from_array.std_px, f * expected), rel=1e-6
+    )
+    lo, hi = from_file.ci_px
+    assert hi - lo > from_array.ci_px[1] - from_array.ci_px[0]
+
+
+def test_no_allowance_for_full_chroma_or_luma(tmp_path):
+    full = calibrate(str(_jpeg_file(tmp_path, 95, "444")), _options())
+    assert full.colour.jpeg["subsampling"] == "4:4:4"
+    assert full.colour.chroma_std == 0.0
+    luma = calibrate(str(_jpeg_file(tmp_path, 85)), _options(channel="luma"))
+    assert luma.colour.chroma_std == 0.0
+
+
+def test_ridge_weights_follow_the_photos_history(tmp_path):
+    # a lossless colour photo: signed weights; the same scene as a JPEG file, or
+    # its pixels as an array: clipped; auto on a lossless photo is "signed" itself
+    lossless = _photo(True, 6)
+    auto = calibrate(lossless, _options())
+    assert auto.colour.ridge_weights == "signed"
+    signed = calibrate(lossless, _options(ridge_weights="signed"))
+    assert auto.focal_length_px == signed.focal_length_px
+    clipped = calibrate(lossless, _options(ridge_weights="clipped"))
+    assert clipped.colour.ridge_weights == "clipped"
+    assert clipped.focal_length_px != auto.focal_length_px
+    path = _jpeg_file(tmp_path, 90)
+    assert calibrate(str(path), _options()).colour.ridge_weights == "clipped"
+    decoded = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert calibrate(decoded, _options()).colour.ridge_weights == "clipped"
+    # luma: the grey path as always
+    assert calibrate(lossless, _options(channel="luma")).colour.ridge_weights == (
+        "clipped"
+    )
+
+
+def test_grey_images_keep_the_clipped_weights_bit_for_bit():
+    grey = np.ascontiguousarray(_photo(True, 7)[..., 1])
+    auto = calibrate(grey, _options())
+    clipped = calibrate(grey, _options(ridge_weights="clipped"))
+    assert auto.colour is None
+    assert auto.focal_length_px == clipped.focal_length_px
+    assert auto.std_px == clipped.std_px
+
+
+def test_a_sharpened_vng_photo_carries_the_sites_allowance():
+    # sharpened after a VNG demosaic: the raw green sites carry part of red's and
+    # blue's magnification; the report measures the demosaic's green against the
+    # rebuilt one and finds the mask, and the interval widens by their product
+    kw = {"bayer": "RGGB", "demosaic": "vng", "sharpen_sigma": 1.2}
+    sharp = calibrate(_photo(True, 8, sharpen_amount=0.6, **kw), _options())
+    rep = sharp.colour
+    assert rep.green_sites["used"] == "green from its own sites"
+    assert 0.2 < rep.sharpening_amount < 1.5
+    assert rep.sites_std > 0
+    f = sharp.focal_length_px
+    lines_only = np.sqrt(sharp.std_px**2 - (f * rep.sites_std) ** 2)
+    assert sharp.std_px > 1.5 * lines_only
+    # the truth inside the widened interval
+    f0 = _design().camera.focal_length_px
+    assert sharp.ci_px[0] <= f0 <= sharp.ci_px[1]
+
+
+def test_no_sites_allowance_without_a_mask():
+    kw = {"bayer": "RGGB", "demosaic": "bilinear"}
+    plain = calibrate(_photo(True, 9, **kw), _options())
+    assert plain.colour.green_sites["used"] == "green from its own sites"
+    assert plain.colour.sites_std == 0.0 and plain.colour.sharpening_amount == 0.0
+
+
+def test_the_larger_ca_rule_widens_sigma_when_its_choice_is_a_guess():
+    from focalgrid.calib.colour import _larger_ca_rule
+    from focalgrid.calib.grid import Magnification
+
+    def m(scale, std=5e-6):
+        return Magnification(scale, std, (0.0, 0.0), 20, 0.01)
+
+    # red and blue on the same side: the green farther from them is clear
+    clear = {"r": m(150e-5), "b": m(100e-5), "g0": m(-6e-5), "g1": m(12e-5)}
+    corr, std, _, _ = _larger_ca_rule(dict(clear))
+    assert corr == pytest.approx(-6e-5) and std == pytest.approx(5e-6)
+    # red and blue of opposite signs, both candidates equally far: a guess
+    guess = {"r": m(-88.85e-5), "b": m(33.24e-5), "g0": m(-6.42e-5), "g1": m(12.15e-5)}
+    corr, std, _, _ = _larger_ca_rule(dict(guess))
+    assert abs(corr) > 0
+    assert std == pytest.approx(np.hypot(5e-6, (12.15e-5 + 6.42e-5) / 2))

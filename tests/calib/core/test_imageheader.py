@@ -152,3 +152,52 @@ def test_the_limit_can_be_raised_and_lowered(tmp_path):
     finally:
         set_max_pixels(None)
     assert max_pixels() == DEFAULT_MAX_PIXELS
+
+
+@pytest.mark.parametrize("quality", [60, 80, 90, 97])
+@pytest.mark.parametrize(
+    ("factor", "expected"),
+    [(None, (2, 2)), ("422", (2, 1)), ("444", (1, 1))],
+)
+def test_jpeg_chroma_reads_the_subsampling_and_the_table_scale(
+    quality, factor, expected
+):
+    from focalgrid.calib.core import jpeg_chroma
+
+    img = (np.random.default_rng(1).random((48, 80, 3)) * 255).astype(np.uint8)
+    params = [cv2.IMWRITE_JPEG_QUALITY, quality]
+    if factor is not None:
+        code = {"422": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422,
+                "444": cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444}[factor]  # fmt: skip
+        params += [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, code]
+    _ok, buf = cv2.imencode(".jpg", img, params)
+    info = jpeg_chroma(buf.tobytes())
+    assert info.subsampling == expected
+    assert info.subsampled == (expected != (1, 1))
+    # IJG's scaling of its table: 200 - 2q per cent (rounded per entry)
+    assert info.chroma_scale == pytest.approx((200 - 2 * quality) / 100, abs=0.02)
+
+
+def test_jpeg_chroma_is_none_for_grey_other_formats_and_cut_headers():
+    from focalgrid.calib.core import jpeg_chroma
+
+    img = (np.random.default_rng(2).random((32, 32, 3)) * 255).astype(np.uint8)
+    _grey_ok, grey = cv2.imencode(".jpg", img[..., 0])
+    _png_ok, png = cv2.imencode(".png", img)
+    _jpg_ok, jpg = cv2.imencode(".jpg", img)
+    assert jpeg_chroma(grey.tobytes()) is None  # one component
+    assert jpeg_chroma(png.tobytes()) is None
+    head = jpg.tobytes()
+    assert jpeg_chroma(head) is not None
+    for cut in (2, 20, 100, 150):
+        assert jpeg_chroma(head[:cut]) is None
+    assert jpeg_chroma(b"") is None
+
+
+@given(st.binary(max_size=400))
+@settings(max_examples=200, suppress_health_check=[HealthCheck.too_slow])
+def test_jpeg_chroma_never_raises_on_bytes(data):
+    from focalgrid.calib.core import jpeg_chroma
+
+    out = jpeg_chroma(b"\xff\xd8" + data)
+    assert out is None or out.subsampling[0] >= 1

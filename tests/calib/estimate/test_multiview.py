@@ -282,3 +282,26 @@ def test_one_calibration_fused_is_that_calibration():
     assert j.std_px == pytest.approx(cal.std_px, rel=1e-3)
     assert j.dof == pytest.approx(cal.dof, rel=1e-6)
     assert j.ci95_px == pytest.approx(cal.ci95_px, rel=1e-6)
+
+
+def test_a_colour_photos_allowances_are_common_to_the_views():
+    # a JPEG's chroma and a sharpened demosaic bias every view of one camera
+    # alike: they go into common_std_px, which fusing does not reduce
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from focalgrid.calib import calibrate
+    from focalgrid.calib.pattern.design import DesignParams, design_pattern
+
+    cam = Camera(35.0 / 36.0 * 640, 640, 360)
+    design = design_pattern(DesignParams(camera=cam, stroke_width_px=3.0))
+    si = sy.render_design(design, noise=0.02, blur_px=0.5, rng=np.random.default_rng(4))
+    cal = calibrate(si.image)
+    plain = ViewObservation.from_calibration(cal)
+    assert plain.common_std_px == 0.0
+    rep = SimpleNamespace(chroma_std=3e-5, sites_std=4e-5)
+    coloured = ViewObservation.from_calibration(replace(cal, colour=rep))
+    f = cal.focal_length_px
+    assert coloured.common_std_px == pytest.approx(f * 5e-5, rel=1e-12)
+    many = fuse_views([replace(coloured, label=str(k)) for k in range(4)])
+    assert many.std_px >= f * 5e-5

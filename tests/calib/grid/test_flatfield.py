@@ -68,11 +68,13 @@ def _rel(img, **image) -> float:
 
 @functools.cache
 def _paired(flat: bool) -> np.ndarray:
-    """Per seed: the relative error under cos^4 vignetting less the one without."""
+    """Per seed: the relative error under cos^4 vignetting less the one without,
+    with the clipped ridge weights (a JPEG's: the weights whose ramp the flat
+    field was made for; a lossless photo's signed weights have none)."""
+    kw = {"flat_field": flat, "ridge_weights": "clipped"}
     return np.array(
         [
-            _rel(_photo(s, vignetting="cos4"), flat_field=flat)
-            - _rel(_photo(s), flat_field=flat)
+            _rel(_photo(s, vignetting="cos4"), **kw) - _rel(_photo(s), **kw)
             for s in range(TRIALS)
         ]
     )

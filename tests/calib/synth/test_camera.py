@@ -224,3 +224,16 @@ def test_degrade_with_a_camera():
     assert "RGGB/bilinear" in d.label()
     with pytest.raises(InputError):
         Degradation(noise_frac=0.01, camera=CameraPipeline())
+
+
+def test_jpeg_bytes_is_the_file_camera_image_decodes():
+    from focalgrid.calib.synth import jpeg_bytes
+
+    rgb = np.random.default_rng(3).random((48, 64, 3)).astype(np.float32)
+    p = CameraPipeline(jpeg_quality=88)
+    decoded = camera_image(rgb, p, None, pp=(31.5, 23.5))
+    raw = camera_image(rgb, CameraPipeline(), None, pp=(31.5, 23.5))
+    buf = np.frombuffer(jpeg_bytes(raw, p), np.uint8)
+    assert np.array_equal(cv2.imdecode(buf, cv2.IMREAD_COLOR), decoded)
+    with pytest.raises(InputError):
+        jpeg_bytes(raw, CameraPipeline())
