@@ -69,6 +69,9 @@ CHROMA_LEAK_PER_SCALE = 0.08
 #: unsharpened VNG demosaic's strokes can run the fit to 6 px²).
 MAX_SHARPEN_AMOUNT = 1.0
 MAX_MASK_VARIANCE_PX2 = 3.0
+#: ... and the fraction of σ below which the largest sites allowance is not
+#: looked for (0.3: under 4.4 % of σ in quadrature).
+SITES_NEGLIGIBLE = 0.3
 
 
 def load_view(
@@ -270,7 +273,9 @@ def colour_report(
         correction, corr_std, rule_note, mags = _larger_ca_rule(mags)
     sites_std, amount = 0.0, 0.0
     if colour.regreened:
-        sites_std, amount = sites_allowance(mags.pop("demosaic"), reference, families)
+        floor = SITES_NEGLIGIBLE * std_px / focal_px
+        demosaic = mags.pop("demosaic")
+        sites_std, amount = sites_allowance(demosaic, reference, families, floor)
     ref = ch.value
     scale = {ref: 0.0, **{n: (m.scale if m else math.nan) for n, m in mags.items()}}
     sd = {ref: 0.0, **{n: (m.std if m else math.nan) for n, m in mags.items()}}
@@ -307,7 +312,10 @@ def colour_report(
 
 
 def sites_allowance(
-    demosaic: Magnification | None, reference: np.ndarray, families
+    demosaic: Magnification | None,
+    reference: np.ndarray,
+    families,
+    negligible: float = 0.0,
 ) -> tuple[float, float]:
     """The relative standard uncertainty of green rebuilt from the sensor's
     sites when the photo was sharpened after its demosaic, and the mask's
@@ -324,9 +332,19 @@ def sites_allowance(
     within a factor of two, and a small σ (0.6-0.9 px) runs the fit to its bound
     on a; so the shift is not corrected but sized, |δ| a/(1 + a) as one
     standard deviation, a capped at :data:`MAX_SHARPEN_AMOUNT`. A fit whose
-    a σ² exceeds :data:`MAX_MASK_VARIANCE_PX2` is no camera's mask.
+    a σ² exceeds :data:`MAX_MASK_VARIANCE_PX2` is no camera's mask. The mask
+    is not looked for (a fit of 0.5-2 s) when the largest allowance, |δ|/2 at
+    a = 1, is below ``negligible`` (relative): the calibration passes
+    :data:`SITES_NEGLIGIBLE` of its σ/f, which added in quadrature would change
+    σ by under 4.4 % (a bilinear or edge-aware demosaic's δ is about 0), nor
+    when δ is within 3 of its standard errors of 0 (nothing measured to size).
     """
     if demosaic is None or not math.isfinite(demosaic.scale):
+        return 0.0, 0.0
+    delta = abs(float(demosaic.scale))
+    if delta * MAX_SHARPEN_AMOUNT / 2.0 < negligible:
+        return 0.0, 0.0
+    if delta < _RULE_SIGMAS * float(demosaic.std):  # δ not told from 0
         return 0.0, 0.0
     mask = estimate_unsharp(reference, families)
     if mask is None or mask.variance_px2 > MAX_MASK_VARIANCE_PX2:
