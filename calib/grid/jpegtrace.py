@@ -14,6 +14,7 @@ found) less that of grids half a block away, on central crops of the luma.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -40,7 +41,9 @@ HIGH_FROM = 6
 TRACE_THRESHOLD = 0.04
 
 
+@functools.cache
 def _dct_matrix(n: int = 8) -> np.ndarray:
+    """The orthonormal DCT-II matrix (made once)."""
     k = np.arange(n)
     c = np.cos(math.pi * (2 * k[None, :] + 1) * k[:, None] / (2 * n))
     c *= math.sqrt(2.0 / n)
@@ -101,8 +104,14 @@ def _zero_fraction(img: np.ndarray, dy: int, dx: int, n: int) -> float:
     c = _dct_matrix()
     blk = img[dy : dy + n, dx : dx + n].reshape(n // 8, 8, n // 8, 8)
     coef = np.einsum("ij,ajbk,lk->abil", c, blk, c, optimize=True)
+    return float(np.mean(np.abs(coef[..., _high_frequencies()]) < ZERO_LEVELS))
+
+
+@functools.cache
+def _high_frequencies() -> np.ndarray:
+    """(8, 8) bool: the coefficients with u + v >= :data:`HIGH_FROM` (made once)."""
     u, v = np.meshgrid(np.arange(8), np.arange(8), indexing="ij")
-    return float(np.mean(np.abs(coef[..., (u + v) >= HIGH_FROM]) < ZERO_LEVELS))
+    return (u + v) >= HIGH_FROM
 
 
 def was_jpeg(planes) -> bool:
